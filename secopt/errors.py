@@ -1,0 +1,71 @@
+"""Exception hierarchy of secopt.
+
+Every error a user can trigger by bad input is an :class:`InputError`, a
+``ValueError`` subclass whose message names the offending argument or key, the
+expected and the found value. The CLI maps the classes to exit codes:
+
+=====================  =========  ==========================================
+class                  exit code  meaning
+=====================  =========  ==========================================
+``InputError``         2          bad input (argument, matrix, TOML key)
+``InfeasibleError``    3          constraints cannot be met
+``SolverError``        4          the numerical solver failed
+``CrosscheckError``    4          two independent methods disagree
+=====================  =========  ==========================================
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "SecoptError",
+    "InputError",
+    "InfeasibleError",
+    "SolverError",
+    "CrosscheckError",
+    "TruncationWarning",
+]
+
+
+class SecoptError(Exception):
+    """Base class of every error raised on purpose by secopt."""
+
+    exit_code = 1
+
+
+class InputError(SecoptError, ValueError):
+    """Invalid user input; the message names the argument or key."""
+
+    exit_code = 2
+
+
+class InfeasibleError(SecoptError):
+    """The metric constraints cannot be satisfied by any policy.
+
+    Attributes
+    ----------
+    ranges : dict
+        For each constrained metric, the ``(smallest, largest)`` long-run value
+        any policy of the model achieves (``None`` where not computed).
+    """
+
+    exit_code = 3
+
+    def __init__(self, message: str, ranges: dict | None = None):
+        super().__init__(message)
+        self.ranges = dict(ranges or {})
+
+
+class SolverError(SecoptError):
+    """The numerical solver did not return a trustworthy optimum."""
+
+    exit_code = 4
+
+
+class CrosscheckError(SecoptError):
+    """Independent solution methods disagree beyond tolerance."""
+
+    exit_code = 4
+
+
+class TruncationWarning(UserWarning):
+    """The answer depends on the truncation level more than it should."""

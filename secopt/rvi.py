@@ -1,0 +1,196 @@
+r"""Relative value iteration for the average-cost Bellman equation ``Bellman_eqn``.
+
+On a finite model the Bellman equation is
+:math:`\rho + h(s) = \min_\nu \{ c(s,\nu) + \sum_{s'} P(s'|s,\nu)\, h(s') \}`.
+
+Aperiodicity transform
+    Replace :math:`P` by :math:`\tilde P = \tau I + (1-\tau) P` (``tau`` in ``[0, 1)``).
+    The gain and the optimal policies are unchanged, :math:`h = (1-\tau)\tilde h`, and
+    value iteration converges for periodic optimal chains too (Puterman §8.5.4).
+
+Iteration
+    :math:`V_{l+1} = T V_l`, :math:`h_{l+1} = V_{l+1} - V_{l+1}(s_0)` with the reference
+    state :math:`s_0` the start state (the paper's ``(P^f, P_e^f) = (\bar P, \bar P)``).
+
+Stopping rule (span)
+    With :math:`D_l = T h_l - h_l`, Odoni's bounds give
+    :math:`\min_s D_l(s) \le \rho^* \le \max_s D_l(s)`. We stop when
+    :math:`\mathrm{sp}(D_l) \le \varepsilon \max(1, |\rho|)` (``tol``). In floating point the
+    values of far truncated states reach :math:`\rho(A)^{2N}` (1e47 at N = 200) and
+    :math:`D_l(s)` there is only known to about :math:`u\,|h_l(s)|` (``u`` the unit
+    roundoff); each state's deviation is therefore allowed its own rounding error
+    :math:`\kappa u (|T h_l(s)| + |h_l(s)|)`, ``kappa = 64``. Such states carry a
+    long-run mass far below :math:`u`, so they cannot move the gain. The reported
+    ``objective`` is the exact value (:func:`secopt.evaluate.evaluate_policy`) of the
+    greedy policy; it must lie within the final bracket (else :class:`SolverError`).
+
+An iteration budget exhausted without meeting the rule raises :class:`SolverError`
+(never a silent max-iteration result).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .errors import SolverError
+from .evaluate import evaluate_policy
+from .mdp import MDP
+from .objective import Objective
+
+__all__ = ["solve_rvi", "bellman_q"]
+
+KAPPA = 64.0
+UNIT_ROUNDOFF = np.finfo(float).eps / 2
+
+
+def bellman_q(model: MDP, cost: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """State-action values ``c(s,ν) + Σ_s' P(s'|s,ν) h(s')`` (untransformed)."""
+    return cost + model.P @ h
+
+
+def solve_rvi(
+    model: MDP,
+    objective: Objective,
+    *,
+    tol: float = 1e-11,
+    tau: float = 0.1,
+    max_iter: int = 100_000,
+    tie_tol: float = 1e-9,
+):
+    """Solve the average-cost problem by relative value iteration.
+
+    Parameters
+    ----------
+    model : MDP
+    objective : Objective
+    tol : float
+        Relative span tolerance ε of the stopping rule.
+    tau : float
+        Aperiodicity-transform weight, ``0 <= tau < 1``.
+    max_iter : int
+        Iteration budget; exceeding it raises :class:`SolverError`.
+    tie_tol : float
+        Relative gap under which two actions count as tied (reported, not a mismatch).
+
+    Returns
+    -------
+    SolveResult
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from secopt import System, Channel, known_model, Objective
+    >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
+    >>> m = known_model(s, Channel(0.6, 0.6), N=10)
+    >>> r = solve_rvi(m, Objective.information_tradeoff(0.7))
+    >>> r.converged
+    True
+    """
+    from .result import SolveResult
+
+    if not 0.0 <= tau < 1.0:
+        raise ValueError(f"tau must be in [0, 1), found {tau!r}")
+    t0 = time.perf_counter()
+    c = model.cost(objective)
+    P = model.P
+    starts = np.flatnonzero(np.r_[True, model.state_of[1:] != model.state_of[:-1]])
+    s0 = model.start
+    S = model.n_states
+    regular = model.n_pairs % S == 0 and np.array_equal(
+        model.state_of, np.repeat(np.arange(S), model.n_pairs // S)
+    )
+    n_act = model.n_pairs // S
+    Pa = (1.0 - tau) * P  # transformed transitions, scaled once
+    h = np.zeros(S)
+    lo = hi = np.nan
+    converged = False
+    it = 0
+    check_every = 4
+    for it in range(1, max_iter + 1):
+        q = Pa @ h
+        q += c
+        if regular:  # strided np.minimum: ~50x faster than reshape(...).min(axis=1)
+            Th = q[0::n_act].copy()
+            for j in range(1, n_act):
+                np.minimum(Th, q[j::n_act], out=Th)
+        else:
+            Th = np.minimum.reduceat(q, starts)
+        if tau:
+            Th += tau * h
+        if it % check_every == 0 or it == max_iter:
+            D = Th - h
+            slack = np.abs(Th)
+            slack += np.abs(h)
+            slack *= KAPPA * UNIT_ROUNDOFF
+            lo = float((D + slack).min())
+            hi = float((D - slack).max())
+            if hi - lo <= tol * max(1.0, abs(lo), abs(hi)):
+                converged = True
+                h = Th - Th[s0]
+                break
+        Th -= Th[s0]
+        h = Th
+    solve_time = time.perf_counter() - t0
+    if not converged:
+        raise SolverError(
+            f"RVI did not meet the span rule within max_iter={max_iter} iterations "
+            f"(gain bracket [{lo:.12g}, {hi:.12g}])"
+        )
+    # greedy policy and ties on the untransformed Q-values: the transformed fixed point
+    # g + h~ = min(c + (1-tau) P h~) + tau h~ is the Bellman equation for h = (1-tau) h~
+    hq = (1.0 - tau) * h
+    q = bellman_q(model, c, hq)
+    best = np.minimum.reduceat(q, starts)
+    gap = q - best[model.state_of]
+    scale = np.maximum.reduceat(np.abs(q), starts)[model.state_of]
+    tied = gap <= tie_tol * np.maximum(scale, 1.0)
+    greedy_pair = _first_argmin(q, starts, model.n_states)
+    policy = np.zeros((model.n_states, model.n_actions))
+    policy[np.arange(model.n_states), model.action_of[greedy_pair]] = 1.0
+    n_tied_states = np.bincount(model.state_of, weights=tied.astype(float), minlength=model.n_states)
+    ev = evaluate_policy(model, policy, objective)
+    value = ev.value(objective)
+    width = max(abs(value), 1.0) * 1e-9
+    if not (min(lo, hi) - width <= value <= max(lo, hi) + width):
+        raise SolverError(
+            f"RVI: exact value {value:.15g} of the greedy policy lies outside the gain "
+            f"bracket [{lo:.15g}, {hi:.15g}]"
+        )
+    stats = {
+        "name": "rvi",
+        "status": "converged",
+        "setup_time_s": 0.0,
+        "solve_time_s": solve_time,
+        "gain_bracket": [min(lo, hi), max(lo, hi)],
+        "tol": tol,
+        "tau": tau,
+    }
+    return SolveResult(
+        status="optimal",
+        method="rvi",
+        objective=value,
+        metrics=ev.metrics,
+        policy=policy,
+        occupation=None,
+        values=hq,
+        converged=True,
+        iterations=it,
+        randomized_states=0,
+        boundary_mass=ev.boundary_mass,
+        distribution=ev.distribution,
+        solver_stats=stats,
+        model=model,
+        extra={"tied_states": np.flatnonzero(n_tied_states > 1), "q_values": q},
+    )
+
+
+def _first_argmin(q: np.ndarray, starts: np.ndarray, n_states: int) -> np.ndarray:
+    """Pair index of the first minimiser of ``q`` within each state's block."""
+    best = np.minimum.reduceat(q, starts)
+    L = q.size
+    state = np.repeat(np.arange(n_states), np.diff(np.r_[starts, L]))
+    is_min = q <= best[state]
+    cand = np.where(is_min, np.arange(L), L)
+    return np.minimum.reduceat(cand, starts)

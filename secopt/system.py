@@ -1,0 +1,359 @@
+r"""Linear Gaussian plant, the sensor's steady-state Kalman filter and the maps f, g.
+
+The plant and sensor are (paper, eqs. ``state_eqn`` and ``measurement_eqn``)
+
+.. math::  x_{k+1} = A x_k + w_k, \qquad y_k = C x_k + v_k,
+
+with :math:`w_k \sim N(0, Q)`, :math:`v_k \sim N(0, R)`, :math:`Q > 0`, :math:`R > 0`,
+:math:`(A, C)` detectable and :math:`(A, Q^{1/2})` stabilizable. The prior steady-state
+covariance :math:`\bar P^+` solves the filtering DARE
+
+.. math::  \bar P^+ = A \bar P^+ A^T + Q - A \bar P^+ C^T (C \bar P^+ C^T + R)^{-1} C \bar P^+ A^T,
+
+and the filtered steady state is
+:math:`\bar P = \bar P^+ - \bar P^+ C^T (C \bar P^+ C^T + R)^{-1} C \bar P^+`.
+Without a received packet the remote covariance evolves by eq. ``f_defn``,
+:math:`f(X) = A X A^T + Q`; Section VI also uses the Riccati map
+:math:`g(X) = f(X) - A X C^T (C X C^T + R)^{-1} C X A^T`.
+
+Accuracy of :math:`\log\det f^n(\bar P)`
+----------------------------------------
+For an unstable :math:`A` the matrix :math:`f^n(\bar P)` becomes nearly rank one (its
+condition number grows like :math:`\rho(A)^{2n}`), and ``numpy.linalg.slogdet`` loses all
+digits around :math:`n = 60` on the paper's example. With :math:`X_m = f^m(\bar P)`,
+:math:`Y_m = X_m^{-1}` and :math:`G = A^T Q^{-1} A`, the matrix determinant lemma gives
+the increments
+
+.. math::  \delta_m = \log\det X_{m+1} - \log\det X_m = \log\det Q + \log\det (Y_m + G),
+
+and the Woodbury identity propagates the information matrix
+
+.. math::  Y_{m+1} = Q^{-1} - Q^{-1} A (Y_m + G)^{-1} A^T Q^{-1}.
+
+:math:`Y_m + G \geq G > 0` stays well conditioned when :math:`A` is invertible, so each
+increment is accurate to a few ulps and :math:`\log\det f^n(\bar P) = \log\det\bar P +
+\sum_{m<n}\delta_m` is a sum of positive terms (:math:`f^n(\bar P)` increases in the
+Loewner order). For a singular or ill-conditioned :math:`A` secopt falls back to a
+square-root (QR) propagation of a Cholesky factor, which is exact to the accuracy
+``slogdet`` of the factor allows.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+from functools import cached_property
+
+import numpy as np
+import scipy.linalg as sla
+
+from .errors import InputError
+
+__all__ = ["System", "CovarianceChain", "as_matrix"]
+
+#: relative residual accepted for the DARE solution
+DARE_RTOL = 1e-9
+
+
+def as_matrix(name: str, value, *, square: bool = False) -> np.ndarray:
+    """Convert ``value`` to a finite 2-D float array, naming ``name`` on failure.
+
+    Scalars become 1x1 matrices and 1-D sequences become row vectors.
+
+    Examples
+    --------
+    >>> as_matrix("system.C", [1.0, 1.0]).shape
+    (1, 2)
+    """
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a real matrix, found {value!r}") from None
+    if arr.ndim == 0:
+        arr = arr.reshape(1, 1)
+    elif arr.ndim == 1:
+        arr = arr.reshape(1, -1)
+    if arr.ndim != 2 or arr.size == 0:
+        raise InputError(f"{name} must be a non-empty 2-D matrix, found shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} must have finite entries, found {arr.tolist()}")
+    if square and arr.shape[0] != arr.shape[1]:
+        raise InputError(f"{name} must be square, found shape {arr.shape}")
+    return arr
+
+
+def _check_spd(name: str, M: np.ndarray) -> None:
+    scale = max(1.0, float(np.max(np.abs(M))))
+    if not np.allclose(M, M.T, rtol=0.0, atol=1e-12 * scale):
+        raise InputError(f"{name} must be symmetric, found {M.tolist()}")
+    eig = np.linalg.eigvalsh((M + M.T) / 2)
+    if eig[0] <= 1e-14 * scale:
+        raise InputError(
+            f"{name} must be positive definite, found smallest eigenvalue {eig[0]:.6g}"
+        )
+
+
+def _pbh_rank_deficient(A: np.ndarray, B: np.ndarray, observe: bool) -> list[complex]:
+    """Eigenvalues of A with |mu| >= 1 that fail the PBH rank test."""
+    n = A.shape[0]
+    bad = []
+    tol = 1e-9 * max(1.0, np.linalg.norm(A, 2), np.linalg.norm(B, 2))
+    for mu in np.linalg.eigvals(A):
+        if abs(mu) < 1.0 - 1e-12:
+            continue
+        M = np.vstack([A - mu * np.eye(n), B]) if observe else np.hstack([A - mu * np.eye(n), B])
+        s = np.linalg.svd(M, compute_uv=False)
+        if s[min(M.shape) - 1] < tol or np.sum(s > tol) < n:
+            bad.append(complex(mu))
+    return bad
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class System:
+    """Plant ``x+ = A x + w`` with sensor ``y = C x + v``, validated at construction.
+
+    Parameters
+    ----------
+    A : (nx, nx) array_like
+        State matrix.
+    C : (ny, nx) array_like
+        Output matrix.
+    Q : (nx, nx) array_like
+        Process-noise covariance, symmetric positive definite.
+    R : (ny, ny) array_like
+        Measurement-noise covariance, symmetric positive definite.
+
+    Raises
+    ------
+    InputError
+        Naming the matrix: wrong shape, not symmetric, not positive definite,
+        ``(A, C)`` not detectable or ``(A, Q^{1/2})`` not stabilizable.
+
+    Examples
+    --------
+    >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
+    >>> np.round(s.P_bar, 4).tolist()
+    [[1.3411, -0.8244], [-0.8244, 1.0919]]
+    """
+
+    A: np.ndarray
+    C: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+
+    def __post_init__(self):
+        A = as_matrix("system.A", self.A, square=True)
+        nx = A.shape[0]
+        C = as_matrix("system.C", self.C)
+        if C.shape[1] != nx:
+            raise InputError(
+                f"system.C must have {nx} columns to match system.A, found shape {C.shape}"
+            )
+        ny = C.shape[0]
+        Q = as_matrix("system.Q", self.Q, square=True)
+        if Q.shape != (nx, nx):
+            raise InputError(f"system.Q must have shape ({nx}, {nx}), found shape {Q.shape}")
+        R = as_matrix("system.R", self.R, square=True)
+        if R.shape != (ny, ny):
+            raise InputError(f"system.R must have shape ({ny}, {ny}), found shape {R.shape}")
+        _check_spd("system.Q", Q)
+        _check_spd("system.R", R)
+        bad = _pbh_rank_deficient(A, C, observe=True)
+        if bad:
+            raise InputError(
+                "(system.A, system.C) must be detectable, found unobservable eigenvalue(s) "
+                + ", ".join(f"{mu:.6g}" for mu in bad)
+            )
+        Qh = sla.cholesky((Q + Q.T) / 2, lower=True)
+        bad = _pbh_rank_deficient(A, Qh, observe=False)
+        if bad:  # pragma: no cover - impossible with Q > 0, kept for clarity
+            raise InputError(
+                "(system.A, system.Q^(1/2)) must be stabilizable, found uncontrollable "
+                "eigenvalue(s) " + ", ".join(f"{mu:.6g}" for mu in bad)
+            )
+        for name, val in (("A", A), ("C", C), ("Q", (Q + Q.T) / 2), ("R", (R + R.T) / 2)):
+            val.setflags(write=False)
+            object.__setattr__(self, name, val)
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def nx(self) -> int:
+        """State dimension."""
+        return self.A.shape[0]
+
+    @property
+    def ny(self) -> int:
+        """Measurement dimension."""
+        return self.C.shape[0]
+
+    @cached_property
+    def spectral_radius(self) -> float:
+        """:math:`\\rho(A)`, largest eigenvalue magnitude of ``A``."""
+        return float(np.max(np.abs(np.linalg.eigvals(self.A))))
+
+    @property
+    def is_unstable(self) -> bool:
+        """``True`` if :math:`\\rho(A) \\geq 1`."""
+        return self.spectral_radius >= 1.0
+
+    def critical_reception(self) -> float:
+        """Smallest reception probability of eq. ``stability_condition``.
+
+        ``E[P_{k|k}]`` under "always transmit" is bounded iff
+        ``reception > 1 - 1/rho(A)**2``; returns ``1 - 1/rho(A)**2`` (``<= 0``
+        for stable ``A``).
+        """
+        return 1.0 - 1.0 / self.spectral_radius**2
+
+    # ---------------------------------------------------------- steady state
+    @cached_property
+    def P_prior(self) -> np.ndarray:
+        """:math:`\\bar P^+`, stabilizing solution of the filtering DARE."""
+        A, C, Q, R = self.A, self.C, self.Q, self.R
+        P = sla.solve_discrete_are(A.T, C.T, Q, R)
+        P = (P + P.T) / 2
+        S = C @ P @ C.T + R
+        res = A @ P @ A.T + Q - A @ P @ C.T @ np.linalg.solve(S, C @ P @ A.T) - P
+        rel = np.linalg.norm(res) / max(np.linalg.norm(P), 1.0)
+        if not rel <= DARE_RTOL:
+            from .errors import SolverError
+
+            raise SolverError(f"DARE solution has relative residual {rel:.3g} > {DARE_RTOL}")
+        P.setflags(write=False)
+        return P
+
+    @cached_property
+    def P_bar(self) -> np.ndarray:
+        """:math:`\\bar P`, the sensor's filtered steady-state covariance."""
+        P, C = self.P_prior, self.C
+        S = C @ P @ C.T + self.R
+        Pb = P - P @ C.T @ np.linalg.solve(S, C @ P)
+        Pb = (Pb + Pb.T) / 2
+        Pb.setflags(write=False)
+        return Pb
+
+    @cached_property
+    def dare_residual(self) -> float:
+        """Relative Frobenius residual of the DARE at :attr:`P_prior`."""
+        A, C, Q, R, P = self.A, self.C, self.Q, self.R, self.P_prior
+        S = C @ P @ C.T + R
+        res = A @ P @ A.T + Q - A @ P @ C.T @ np.linalg.solve(S, C @ P @ A.T) - P
+        return float(np.linalg.norm(res) / max(np.linalg.norm(P), 1.0))
+
+    # ------------------------------------------------------------------ maps
+    def f(self, X) -> np.ndarray:
+        """Open-loop prediction, eq. ``f_defn``: :math:`f(X) = A X A^T + Q`."""
+        X = np.asarray(X, dtype=float)
+        return self.A @ X @ self.A.T + self.Q
+
+    def g(self, X) -> np.ndarray:
+        """Riccati map of Section VI: :math:`g(X) = f(X) - A X C^T (C X C^T + R)^{-1} C X A^T`."""
+        X = np.asarray(X, dtype=float)
+        A, C = self.A, self.C
+        S = C @ X @ C.T + self.R
+        out = self.f(X) - A @ X @ C.T @ np.linalg.solve(S, C @ X @ A.T)
+        return (out + out.T) / 2
+
+    def chain(self, N: int) -> CovarianceChain:
+        """The set :math:`S^N = \\{f^n(\\bar P)\\}_{n=0}^{N}` with traces and log-dets.
+
+        Parameters
+        ----------
+        N : int
+            Largest power, ``N >= 0``.
+
+        Examples
+        --------
+        >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
+        >>> c = s.chain(3)
+        >>> bool(np.all(np.diff(c.trace) > 0))
+        True
+        """
+        if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 0:
+            raise InputError(f"N must be an integer >= 0, found {N!r}")
+        return CovarianceChain.build(self, int(N))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class CovarianceChain:
+    """Covariances :math:`f^n(\\bar P)`, ``n = 0..N``, with accurate summaries.
+
+    Attributes
+    ----------
+    matrices : (N+1, nx, nx) ndarray
+        ``matrices[n] = f^n(P_bar)``.
+    trace : (N+1,) ndarray
+        ``tr f^n(P_bar)``.
+    logdet : (N+1,) ndarray
+        ``log det f^n(P_bar)`` (natural log), accurate to ~1e-14 relative.
+    logdet_increment : (N,) ndarray
+        ``logdet[n+1] - logdet[n]`` computed directly (no cancellation).
+    """
+
+    matrices: np.ndarray
+    trace: np.ndarray
+    logdet: np.ndarray
+    logdet_increment: np.ndarray
+
+    @classmethod
+    def build(cls, system: System, N: int) -> CovarianceChain:
+        A, Q = system.A, system.Q
+        nx = system.nx
+        X = np.empty((N + 1, nx, nx))
+        X[0] = system.P_bar
+        for n in range(N):
+            Xn = A @ X[n] @ A.T + Q
+            X[n + 1] = (Xn + Xn.T) / 2
+        trace = np.einsum("nii->n", X)
+        inc = _logdet_increments(system, X)
+        logdet = np.empty(N + 1)
+        logdet[0] = np.linalg.slogdet(system.P_bar)[1]
+        logdet[1:] = logdet[0] + np.cumsum(inc)
+        for arr in (X, trace, logdet, inc):
+            arr.setflags(write=False)
+        return cls(X, trace, logdet, inc)
+
+    @property
+    def N(self) -> int:
+        return self.matrices.shape[0] - 1
+
+
+def _logdet_increments(system: System, X: np.ndarray) -> np.ndarray:
+    """``log det X[m+1] - log det X[m]`` for ``m = 0..N-1`` (see module docstring)."""
+    A, Q = system.A, system.Q
+    N = X.shape[0] - 1
+    inc = np.empty(N)
+    if N == 0:
+        return inc
+    Qi = np.linalg.inv(Q)
+    Qi = (Qi + Qi.T) / 2
+    G = A.T @ Qi @ A
+    G = (G + G.T) / 2
+    ldQ = np.linalg.slogdet(Q)[1]
+    if np.linalg.cond(G) < 1e8:
+        Y = np.linalg.inv(X[0])
+        QiA = Qi @ A
+        for m in range(N):
+            M = Y + G
+            Lm = np.linalg.cholesky((M + M.T) / 2)
+            inc[m] = ldQ + 2.0 * np.sum(np.log(np.diag(Lm)))
+            Z = sla.cho_solve((Lm, True), QiA.T)
+            Y = Qi - QiA @ Z
+            Y = (Y + Y.T) / 2
+        return inc
+    warnings.warn(
+        "A^T Q^-1 A is ill-conditioned (A nearly singular): log det f^n(P_bar) falls back "
+        "to a square-root propagation and may lose accuracy for large n",
+        RuntimeWarning,
+        stacklevel=3,
+    )
+    Lq = np.linalg.cholesky(Q)
+    L = np.linalg.cholesky(X[0])
+    prev = 2.0 * np.sum(np.log(np.abs(np.diag(L))))
+    for m in range(N):
+        R_ = np.linalg.qr(np.hstack([A @ L, Lq]).T, mode="r")
+        L = R_.T
+        cur = 2.0 * np.sum(np.log(np.abs(np.diag(R_))))
+        inc[m] = cur - prev
+        prev = cur
+    return inc
