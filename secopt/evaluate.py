@@ -144,8 +144,8 @@ def stationary_distribution(P: sp.sparray, cls: np.ndarray, weight: np.ndarray |
     return p / p.sum()
 
 
-def _solve_hub_last(M: sp.csr_array, r: int) -> np.ndarray:
-    """Solve ``M y = e_r`` by sparse LU with "hub" states (many predecessors) last.
+def _solve_hub_last(M: sp.csr_array, r: int, rhs: np.ndarray | None = None) -> np.ndarray:
+    """Solve ``M y = rhs`` (default ``e_r``) by sparse LU with "hub" states (many predecessors) last.
 
     Reset targets such as ``(0, n_e)`` have a predecessor in every row of the grid;
     eliminating them first fills the factors (COLAMD: 7.5e7 non-zeros at N = 200).
@@ -154,12 +154,13 @@ def _solve_hub_last(M: sp.csr_array, r: int) -> np.ndarray:
     which elimination without pivoting is stable, so pivoting is switched off.
     """
     m = M.shape[0]
-    indeg = np.diff(M.indptr)
-    order = np.lexsort((np.arange(m), indeg > 8))
+    degree = np.diff(M.indptr) + np.diff(sp.csc_array(M).indptr)
+    order = np.lexsort((np.arange(m), degree > 16))
     Mp = sp.csc_array(M[order][:, order])
     lu = spla.splu(Mp, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
-    rhs = np.zeros(m)
-    rhs[r] = 1.0
+    if rhs is None:
+        rhs = np.zeros(m)
+        rhs[r] = 1.0
     y = np.empty(m)
     y[order] = lu.solve(rhs[order])
     return y

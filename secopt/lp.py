@@ -1,0 +1,310 @@
+r"""Average-cost LP over occupation measures, solved by cvxpy + Clarabel.
+
+Primal (occupation measure :math:`x(s,\nu) \ge 0`, Puterman §8.8):
+
+.. math::
+    \min_x \sum_l c_l x_l \quad\text{s.t.}\quad
+    \sum_\nu x(s',\nu) = \sum_l P(s'|l)\, x_l \;\; \forall s', \qquad
+    \sum_l x_l = 1, \qquad \sum_l m_{k,l}\, x_l \le b_k \;\; (k = 1..K),
+
+a bound ``at_least`` being written :math:`-m_k x \le -b_k`. Its dual is the
+value-function LP
+
+.. math::
+    \max_{g, h, \mu \ge 0}\; g - \sum_k \mu_k b_k \quad\text{s.t.}\quad
+    g + h(s) - \sum_{s'} P(s'|l)\, h(s') \le c_l + \sum_k \mu_k m_{k,l} \;\; \forall l,
+
+with :math:`h(s_0) = 0`; :math:`\mu_k` are the Lagrange multipliers of the metric
+constraints and the primal :math:`x` is returned as the multipliers of the pair rows.
+
+Numerical soundness
+-------------------
+Costs reach :math:`\rho(A)^{2N}` (1e47 at N = 200) while occupation masses fall like
+:math:`(1-\lambda)^n`. The plain LP is therefore badly scaled in both spaces: cvxpy +
+Clarabel returns ``optimal_inaccurate`` at N = 10 and fails at N >= 60. secopt solves
+the dual in scaled variables. With the per-state magnitude :math:`w(s) \ge 1` of the
+costs that matter (:meth:`secopt.mdp.MDP.magnitude`):
+
+* unknowns :math:`h(s) = w(s)\,u(s)` (relative values grow like the costs), and
+* each pair row is divided by :math:`w(s)\,\bar c` (:math:`\bar c` the largest scaled cost),
+
+so the row of pair :math:`l` reads
+:math:`g'/w(s) + u(s) - \sum_{s'} P(s'|l)\,\tfrac{w(s')}{w(s)}\,u(s') \le c_l / (w(s)\bar c)`:
+all coefficients are ratios of neighbouring magnitudes (at most :math:`\rho(A)^2` on the
+paper's example) and the multipliers of these rows are the cost-weighted masses
+:math:`w(s)\,x_l`, i.e. each pair's contribution to the objective. Solving the dual (S + 1
+unknowns, L rows) rather than the primal also halves the KKT system. On the paper's
+information objective the status is ``optimal`` for N up to 300.
+
+Policy extraction and crossover
+-------------------------------
+:math:`\pi(\nu|s) = x(s,\nu)/\sum_\nu x(s,\nu)` is well determined only where the mass
+exceeds the solver's resolution (``mass_tol``); states far out carry masses like 1e-80,
+which no double-precision LP can resolve. Those states are completed by Howard policy
+improvement with the exact bias of the current policy (:mod:`secopt.pi`), on the
+Lagrangian cost :math:`c + \sum_k \mu_k m_k`, keeping the resolved states fixed when
+there are constraints (their randomization is the constrained optimum); without
+constraints every state is polished, so the returned policy satisfies the Bellman
+optimality conditions everywhere. The returned ``objective`` is the exact value of the
+returned policy (:func:`secopt.evaluate.evaluate_policy`); the solver's own value is
+``solver_stats["lp_objective"]`` and the two must agree to ``value_rtol`` or a
+:class:`~secopt.errors.SolverError` is raised.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+
+import cvxpy as cp
+import numpy as np
+import scipy.sparse as sp
+
+from .errors import InfeasibleError, InputError, SolverError
+from .mdp import MDP
+from .objective import Constraint, Objective
+from .pi import improve_policy
+
+__all__ = ["solve_lp", "metric_range", "CLARABEL_SETTINGS", "LP_STATUS"]
+
+#: Clarabel settings used by default (its own defaults; scaling makes them sufficient)
+CLARABEL_SETTINGS: dict = {"max_iter": 500}
+
+#: cvxpy status of the *dual* LP -> meaning for the original problem
+LP_STATUS = {
+    "optimal": "optimal",
+    "unbounded": "infeasible",  # dual unbounded <=> primal (constraints) infeasible
+    "infeasible": "unbounded",  # cannot happen for a finite MDP
+    "optimal_inaccurate": "inaccurate",
+    "unbounded_inaccurate": "infeasible_inaccurate",
+    "infeasible_inaccurate": "unbounded_inaccurate",
+}
+
+
+def _bound_rows(constraints) -> list[tuple[str, float, float]]:
+    rows = []
+    for c in constraints:
+        if not isinstance(c, Constraint):
+            raise InputError(f"constraints must be Constraint objects, found {type(c).__name__}")
+        for sense, b in c.bounds():
+            rows.append((c.metric, 1.0 if sense == "<=" else -1.0, b))
+    return rows
+
+
+def _solve_dual(model: MDP, cost: np.ndarray, bounds, weight: np.ndarray, solver: str, settings):
+    S, L = model.n_states, model.n_pairs
+    ws = weight[model.state_of]
+    E = sp.csr_array((np.ones(L), (np.arange(L), model.state_of)), shape=(L, S))
+    G = sp.diags_array(1.0 / ws) @ (E - model.P) @ sp.diags_array(weight)
+    keep = np.arange(S) != model.start
+    G = sp.csc_array(G)[:, keep]
+    cs = cost / ws
+    cscale = max(float(np.max(np.abs(cs))), 1e-300)
+    u = cp.Variable(S - 1)
+    g = cp.Variable()
+    lhs = G @ u + (1.0 / ws) * g
+    rhs = cs / cscale
+    obj = g
+    mu = None
+    if bounds:
+        K = len(bounds)
+        mu = cp.Variable(K, nonneg=True)
+        Mk = np.column_stack([sig * model.metrics[m] / ws for m, sig, _ in bounds])
+        bvec = np.array([sig * b for _, sig, b in bounds])
+        lhs = lhs - Mk @ mu
+        obj = g - bvec @ mu
+    con = lhs <= rhs
+    prob = cp.Problem(cp.Maximize(obj), [con])
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # cvxpy's "may be inaccurate": we raise
+        try:
+            prob.solve(solver=solver, **settings)
+        except cp.error.SolverError as exc:
+            raise SolverError(f"LP solver {solver} failed: {exc}") from None
+    wall = time.perf_counter() - t0
+    st = prob.solver_stats
+    info = {
+        "name": solver,
+        "status": prob.status,
+        "solve_time_s": float(st.solve_time) if st.solve_time is not None else wall,
+        "setup_time_s": wall - (float(st.solve_time) if st.solve_time is not None else 0.0),
+        "solver_iterations": st.num_iters,
+    }
+    if prob.status != "optimal":
+        return None, info
+    x = np.clip(np.asarray(con.dual_value, dtype=float), 0.0, None) / ws
+    h = np.zeros(S)
+    h[keep] = weight[keep] * np.asarray(u.value) * cscale
+    mult = None if mu is None else np.asarray(mu.value) * cscale
+    return {"x": x, "h": h, "value": float(prob.value) * cscale, "mu": mult}, info
+
+
+def metric_range(model: MDP, metric: str, *, solver: str = "CLARABEL") -> tuple[float, float]:
+    """Smallest and largest long-run value of ``metric`` over all stationary policies."""
+    out = []
+    for sign in (1.0, -1.0):
+        obj = Objective({metric: sign})
+        w = model.magnitude(obj)
+        sol, info = _solve_dual(model, sign * model.metrics[metric], [], w, solver, CLARABEL_SETTINGS)
+        if sol is None:
+            raise SolverError(f"range of {metric}: LP status {info['status']}")
+        out.append(sign * sol["value"])
+    return out[0], out[1]
+
+
+def solve_lp(
+    model: MDP,
+    objective: Objective,
+    constraints: tuple[Constraint, ...] | list = (),
+    *,
+    solver: str = "CLARABEL",
+    settings: dict | None = None,
+    mass_tol: float = 1e-9,
+    value_rtol: float = 1e-6,
+):
+    """Solve the (constrained) average-cost problem by the occupation-measure LP.
+
+    Parameters
+    ----------
+    model : MDP
+    objective : Objective
+    constraints : sequence of Constraint
+        Long-run metric bounds.
+    solver : str
+        cvxpy solver name (default ``"CLARABEL"``).
+    settings : dict, optional
+        Solver settings (default :data:`CLARABEL_SETTINGS`).
+    mass_tol : float
+        State mass below which the occupation measure does not determine the action.
+    value_rtol : float
+        Required agreement between the LP value and the exact value of its policy.
+
+    Returns
+    -------
+    SolveResult
+        ``extra["multipliers"]`` lists ``(metric, sense, bound, multiplier, active)``.
+
+    Raises
+    ------
+    InfeasibleError
+        No policy meets the constraints; ``ranges`` gives each metric's achievable range.
+    SolverError
+        The solver did not reach ``optimal`` or its value disagrees with its policy.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from secopt import System, Channel, known_model, Objective, solve_rvi
+    >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
+    >>> m = known_model(s, Channel(0.6, 0.6), N=10)
+    >>> o = Objective.information_tradeoff(0.7)
+    >>> abs(solve_lp(m, o).objective - solve_rvi(m, o).objective) < 1e-12
+    True
+    """
+    from .result import SolveResult
+
+    t_start = time.perf_counter()
+    constraints = tuple(constraints)
+    bounds = _bound_rows(constraints)
+    cost = model.cost(objective)
+    weight = model.magnitude(objective, constraints)
+    sol, info = _solve_dual(
+        model, cost, bounds, weight, solver, CLARABEL_SETTINGS if settings is None else settings
+    )
+    if sol is None:
+        meaning = LP_STATUS.get(info["status"], info["status"])
+        if meaning == "infeasible":
+            ranges = {m: metric_range(model, m, solver=solver) for m in {b[0] for b in bounds}}
+            txt = "; ".join(f"{m} achievable in [{lo:.10g}, {hi:.10g}]" for m, (lo, hi) in ranges.items())
+            raise InfeasibleError(f"constraints are infeasible: {txt}", ranges)
+        raise SolverError(
+            f"LP solver {solver} returned status {info['status']!r} ({meaning}); "
+            "the result is not trustworthy"
+        )
+    x = sol["x"]
+    S, A = model.n_states, model.n_actions
+    X = np.zeros((S, A))
+    X[model.state_of, model.action_of] = x
+    mass = X.sum(axis=1)
+    resolved = mass > mass_tol
+    pol = np.zeros((S, A))
+    pol[resolved] = X[resolved] / mass[resolved, None]
+    pol[pol < 1e-7] = 0.0
+    pol[resolved] /= pol[resolved].sum(axis=1, keepdims=True)
+    # Lagrangian cost; unresolved states start from its greedy action w.r.t. the LP dual
+    lag = cost.copy()
+    if bounds:
+        for (m, sig, _), mu_k in zip(bounds, sol["mu"], strict=True):
+            lag += sig * mu_k * model.metrics[m]
+    q = lag + model.P @ sol["h"]
+    Qs = np.full((S, A), np.inf)
+    Qs[model.state_of, model.action_of] = q
+    greedy = np.argmin(Qs, axis=1)
+    pol[~resolved] = 0.0
+    pol[~resolved, greedy[~resolved]] = 1.0
+    lag_obj = Objective({**objective.weights}) if not bounds else _lagrangian_objective(objective, bounds, sol["mu"])
+    t_cross = time.perf_counter()
+    pol, ev, h, cross_it, changed = improve_policy(
+        model, pol, lag, lag_obj, frozen=resolved if bounds else None
+    )
+    cross_time = time.perf_counter() - t_cross
+    value = ev.value(objective)
+    raw = sol["value"]
+    if bounds:
+        raw_obj = float(cost @ x)
+    else:
+        raw_obj = raw
+    if abs(raw_obj - value) > value_rtol * max(1.0, abs(value)):
+        raise SolverError(
+            f"LP value {raw_obj:.12g} and the exact value {value:.12g} of its policy differ "
+            f"by more than {value_rtol:g} (relative)"
+        )
+    rec = ev.distribution > 0
+    p1 = pol[:, -1]
+    randomized = int(np.sum(rec & (p1 > 1e-9) & (p1 < 1 - 1e-9)))
+    multipliers = []
+    if bounds:
+        for (m, sig, b), mu_k in zip(bounds, sol["mu"], strict=True):
+            val = ev.metrics[m]
+            active = abs(val - b) <= 1e-6 * max(1.0, abs(b))
+            multipliers.append(
+                {"metric": m, "sense": "<=" if sig > 0 else ">=", "bound": b,
+                 "multiplier": float(mu_k), "active": bool(active), "value": val}
+            )
+    info.update(
+        {
+            "lp_objective": raw_obj,
+            "lp_dual_objective": raw,
+            "crossover_iterations": cross_it,
+            "crossover_changed_states": int(changed.sum()),
+            "resolved_states": int(resolved.sum()),
+            "crossover_time_s": cross_time,
+            "total_time_s": time.perf_counter() - t_start,
+        }
+    )
+    return SolveResult(
+        status="optimal",
+        method="lp",
+        objective=value,
+        metrics=ev.metrics,
+        policy=pol,
+        occupation=x,
+        values=h,
+        converged=True,
+        iterations=int(info.get("solver_iterations") or 0),
+        randomized_states=randomized,
+        boundary_mass=ev.boundary_mass,
+        distribution=ev.distribution,
+        solver_stats=info,
+        model=model,
+        extra={"multipliers": multipliers, "lp_values": sol["h"], "gain": raw},
+    )
+
+
+def _lagrangian_objective(objective: Objective, bounds, mu) -> Objective:
+    w = dict(objective.weights)
+    for (m, sig, _), mu_k in zip(bounds, mu, strict=True):
+        w[m] = w.get(m, 0.0) + sig * float(mu_k)
+    w = {k: v for k, v in w.items() if v != 0.0} or {"transmission_rate": 0.0}
+    return Objective(w)
