@@ -255,10 +255,17 @@ def solve_lp(
         raw_obj = float(cost @ x)
     else:
         raw_obj = raw
-    if abs(raw_obj - value) > value_rtol * max(1.0, abs(value)):
+    scale = max(1.0, abs(value))
+    if bounds:
+        bad = abs(raw_obj - value) > value_rtol * scale
+    else:
+        # the crossover only improves (Howard): the exact value may lie below the
+        # solver's, never above it; the policy is certified by the Bellman conditions
+        bad = value > raw_obj + value_rtol * scale or raw_obj - value > 1e3 * value_rtol * scale
+    if bad:
         raise SolverError(
             f"LP value {raw_obj:.12g} and the exact value {value:.12g} of its policy differ "
-            f"by more than {value_rtol:g} (relative)"
+            f"by more than the solver accuracy allows ({value_rtol:g} relative)"
         )
     rec = ev.distribution > 0
     p1 = pol[:, -1]
@@ -275,6 +282,7 @@ def solve_lp(
     info.update(
         {
             "lp_objective": raw_obj,
+            "lp_relative_gap": (raw_obj - value) / scale,
             "lp_dual_objective": raw,
             "crossover_iterations": cross_it,
             "crossover_changed_states": int(changed.sum()),

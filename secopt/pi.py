@@ -1,8 +1,9 @@
 r"""Average-cost policy iteration (Howard) and the exact bias of a policy.
 
 For a policy :math:`\pi` with gain :math:`g` (from :func:`secopt.evaluate.evaluate_policy`)
-the bias solves the Poisson equation on the *basin* :math:`B` of the start state's
-recurrent class (states from which it is reached with probability one):
+the bias solves the Poisson equation on the *basin* :math:`B` of the recurrent class
+reached from the start (states from which it is reached with probability one), with
+:math:`s_0` the smallest state of that class:
 
 .. math:: h(s) = c_\pi(s) - g + \sum_{s'} P_\pi(s, s')\, h(s'), \qquad h(s_0) = 0.
 
@@ -38,13 +39,21 @@ def bias(model: MDP, policy: np.ndarray, cost: np.ndarray, gain: float, weight: 
     S = model.n_states
     Ppi = model.policy_matrix(policy)
     cpi = model.policy_average(policy, cost)
-    s0 = model.start
-    # basin: states that reach s0 with probability one = states that reach s0, minus
-    # those that can reach a closed class not containing s0
+    # reference: a state of the recurrent class reached from the start; basin: states
+    # that reach that class with probability one (they reach it and no other class)
+    classes = recurrent_classes(Ppi)
+    from_start = recurrent_classes(Ppi, model.start)
+    if len(from_start) != 1:
+        raise SolverError(
+            f"bias: the policy has {len(from_start)} recurrent classes reachable from the "
+            "start state (multichain); average-cost policy iteration needs one"
+        )
+    target = from_start[0]
+    s0 = int(target.min())
     PT = sp.csr_array(Ppi.T)
     in_basin = np.zeros(S, dtype=bool)
     in_basin[csg.breadth_first_order(PT, s0, directed=True, return_predecessors=False)] = True
-    for cls in recurrent_classes(Ppi):
+    for cls in classes:
         if s0 in cls:
             continue
         others = csg.breadth_first_order(PT, int(cls[0]), directed=True, return_predecessors=False)

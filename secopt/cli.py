@@ -1,0 +1,79 @@
+"""``secopt`` command line (SPEC.md §5).
+
+Exit codes: 0 success; 2 bad input (one line on stderr naming the key or argument);
+3 infeasible constraints; 4 solver failure or failed cross-check.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import warnings
+
+from . import __version__
+from .errors import InfeasibleError, SecoptError
+from .formulation import load
+from .report import human_report, jsonable_float, to_json
+
+__all__ = ["main"]
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2 (argparse prints usage + message)
+        sys.stderr.write(f"secopt: error: {message}\n")
+        raise SystemExit(2)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="secopt", description="Secure transmission schedules for remote state estimation.")
+    p.add_argument("--version", action="version", version=f"secopt {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    s = sub.add_parser("solve", help="solve a formulation file")
+    s.add_argument("file", help="formulation TOML file")
+    s.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a key, e.g. model.truncation=40 (repeatable)")
+    s.add_argument("--method", choices=["lp", "rvi", "dp", "all"], help="override solve.method")
+    s.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    return p
+
+
+def _solve(args) -> int:
+    problem = load(args.file, args.overrides)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = problem.solve(args.method)
+    for w in caught:
+        if not any(w.message.args[0] in n for n in res.notes):
+            sys.stderr.write(f"warning: {w.message}\n")
+    if args.json:
+        json.dump(to_json(res), sys.stdout, allow_nan=False)
+        sys.stdout.write("\n")
+    else:
+        title = problem.name + (f" — {problem.description}" if problem.description else "")
+        print(human_report(res, title=title))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``secopt`` console script; returns the exit code."""
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "solve":
+            return _solve(args)
+    except InfeasibleError as exc:
+        if getattr(args, "json", False):
+            ranges = {m: [jsonable_float(lo), jsonable_float(hi)] for m, (lo, hi) in exc.ranges.items()}
+            json.dump({"status": "infeasible", "message": str(exc), "ranges": ranges}, sys.stdout)
+            sys.stdout.write("\n")
+        sys.stderr.write(f"secopt: infeasible: {exc}\n")
+        return exc.exit_code
+    except SecoptError as exc:
+        kind = "error" if exc.exit_code == 2 else "failure"
+        sys.stderr.write(f"secopt: {kind}: {exc}\n")
+        return exc.exit_code
+    return 2  # pragma: no cover
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

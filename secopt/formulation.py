@@ -1,0 +1,220 @@
+"""Formulation files (``formulations/*.toml``, SPEC.md §4): load, validate, override.
+
+Every key is checked: unknown keys are rejected by their dotted name, values by type and
+range, and each error is an :class:`~secopt.errors.InputError` naming the key.
+``--set KEY=VALUE`` overrides use dotted keys (``model.truncation=40``,
+``objective.minimize.information=0.9``, ``constraint.0.at_most=5``); ``VALUE`` is parsed
+as a TOML value, falling back to a plain string.
+"""
+
+from __future__ import annotations
+
+import copy
+import sys
+from pathlib import Path
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from .channel import Channel
+from .errors import InputError
+from .objective import Constraint, Objective
+from .problem import METHODS, Problem
+from .system import System
+
+__all__ = ["load", "parse", "apply_overrides", "to_problem"]
+
+_SCHEMA = {
+    "name": str,
+    "description": str,
+    "system": {"A": list, "C": list, "Q": list, "R": list},
+    "channel": {"reception": float, "eavesdrop": float},
+    "model": {"sends": str, "eavesdropper": str, "horizon": (str, int), "truncation": int},
+    "objective": {"minimize": dict},
+    "constraint": list,
+    "solve": {"method": str},
+}
+_CONSTRAINT_KEYS = {"metric", "at_most", "at_least"}
+
+
+def load(path: str | Path, overrides: list[str] | tuple = ()) -> Problem:
+    """Load a formulation file, apply ``KEY=VALUE`` overrides and build the :class:`Problem`.
+
+    Examples
+    --------
+    >>> p = load("formulations/paper-infinite-information-known.toml")  # doctest: +SKIP
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"cannot read formulation file {str(path)!r}: {exc.strerror}") from None
+    data = parse(text, source=str(path))
+    data = apply_overrides(data, overrides)
+    return to_problem(data)
+
+
+def parse(text: str, source: str = "<string>") -> dict:
+    """Parse TOML text; a syntax error becomes one :class:`InputError` line."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{source}: malformed TOML: {exc}") from None
+
+
+def _parse_value(raw: str):
+    try:
+        return tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        return raw
+
+
+def apply_overrides(data: dict, overrides) -> dict:
+    """Return a copy of ``data`` with dotted ``KEY=VALUE`` overrides applied."""
+    data = copy.deepcopy(data)
+    for item in overrides or ():
+        if "=" not in item:
+            raise InputError(f"--set expects KEY=VALUE, found {item!r}")
+        key, raw = item.split("=", 1)
+        key = key.strip()
+        parts = key.split(".")
+        if not all(parts):
+            raise InputError(f"--set key {key!r} is malformed")
+        node = data
+        for i, part in enumerate(parts[:-1]):
+            where = ".".join(parts[: i + 1])
+            if isinstance(node, list):
+                node = _list_item(node, part, where)
+                continue
+            nxt = node.get(part)
+            if nxt is None:
+                nxt = [] if part == "constraint" else {}
+                node[part] = nxt
+            if not isinstance(nxt, (dict, list)):
+                raise InputError(f"--set {key}: {where} is not a table")
+            node = nxt
+        last = parts[-1]
+        value = _parse_value(raw.strip())
+        if isinstance(node, list):
+            idx = _index(last, key, len(node) + 1)
+            if idx == len(node):
+                node.append(value)
+            else:
+                node[idx] = value
+        else:
+            node[last] = value
+    return data
+
+
+def _index(part: str, where: str, size: int) -> int:
+    try:
+        idx = int(part)
+    except ValueError:
+        raise InputError(f"--set {where}: expected a list index, found {part!r}") from None
+    if not 0 <= idx < size:
+        raise InputError(f"--set {where}: index {idx} out of range (0..{size - 1})")
+    return idx
+
+
+def _list_item(node: list, part: str, where: str):
+    idx = _index(part, where, len(node) + 1)
+    if idx == len(node):
+        node.append({})
+    return node[idx]
+
+
+def _check_keys(table, schema: dict, prefix: str) -> None:
+    if not isinstance(table, dict):
+        raise InputError(f"{prefix} must be a table, found {table!r}")
+    for k in table:
+        if k not in schema:
+            where = f"{prefix}.{k}" if prefix else k
+            raise InputError(f"unknown key {where!r}; expected one of {', '.join(sorted(schema))}")
+
+
+def _get(table: dict, key: str, types, where: str, default=None, required=False):
+    if key not in table:
+        if required:
+            raise InputError(f"missing required key {where!r}")
+        return default
+    v = table[key]
+    types = types if isinstance(types, tuple) else (types,)
+    if float in types and isinstance(v, int) and not isinstance(v, bool):
+        v = float(v)
+    if isinstance(v, bool) or not isinstance(v, types):
+        names = " or ".join(t.__name__ for t in types)
+        raise InputError(f"{where} must be {names}, found {v!r}")
+    return v
+
+
+def to_problem(data: dict) -> Problem:
+    """Validate a parsed formulation dictionary and build the :class:`Problem`."""
+    _check_keys(data, _SCHEMA, "")
+    name = _get(data, "name", str, "name", default="")
+    description = _get(data, "description", str, "description", default="")
+
+    sysd = _get(data, "system", dict, "system", required=True)
+    _check_keys(sysd, _SCHEMA["system"], "system")
+    for k in ("A", "C", "Q", "R"):
+        if k not in sysd:
+            raise InputError(f"missing required key 'system.{k}'")
+    system = System(sysd["A"], sysd["C"], sysd["Q"], sysd["R"])
+
+    ch = _get(data, "channel", dict, "channel", required=True)
+    _check_keys(ch, _SCHEMA["channel"], "channel")
+    channel = Channel(
+        _get(ch, "reception", float, "channel.reception", required=True),
+        _get(ch, "eavesdrop", float, "channel.eavesdrop", required=True),
+    )
+
+    md = _get(data, "model", dict, "model", default={})
+    _check_keys(md, _SCHEMA["model"], "model")
+    horizon = _get(md, "horizon", (str, int), "model.horizon", default="infinite")
+    if isinstance(horizon, str) and horizon != "infinite":
+        raise InputError(f"model.horizon must be 'infinite' or an integer >= 1, found {horizon!r}")
+
+    ob = _get(data, "objective", dict, "objective", required=True)
+    _check_keys(ob, _SCHEMA["objective"], "objective")
+    minimize = _get(ob, "minimize", dict, "objective.minimize", required=True)
+    objective = Objective(minimize)
+
+    cons = []
+    for i, c in enumerate(_get(data, "constraint", list, "constraint", default=[])):
+        where = f"constraint[{i}]"
+        if not isinstance(c, dict):
+            raise InputError(f"{where} must be a table, found {c!r}")
+        for k in c:
+            if k not in _CONSTRAINT_KEYS:
+                raise InputError(
+                    f"unknown key '{where}.{k}'; expected one of {', '.join(sorted(_CONSTRAINT_KEYS))}"
+                )
+        metric = _get(c, "metric", str, f"{where}.metric", required=True)
+        cons.append(
+            Constraint(
+                metric,
+                at_most=_get(c, "at_most", float, f"{where}.at_most"),
+                at_least=_get(c, "at_least", float, f"{where}.at_least"),
+            )
+        )
+
+    sv = _get(data, "solve", dict, "solve", default={})
+    _check_keys(sv, _SCHEMA["solve"], "solve")
+    method = _get(sv, "method", str, "solve.method", default="lp")
+    if method not in METHODS:
+        raise InputError(f"solve.method must be one of {', '.join(METHODS)}, found {method!r}")
+
+    return Problem(
+        system=system,
+        channel=channel,
+        objective=objective,
+        constraints=tuple(cons),
+        sends=_get(md, "sends", str, "model.sends", default="estimate"),
+        eavesdropper=_get(md, "eavesdropper", str, "model.eavesdropper", default="known"),
+        horizon=horizon,
+        truncation=_get(md, "truncation", int, "model.truncation", default=10),
+        method=method,
+        name=name,
+        description=description,
+    )

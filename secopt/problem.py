@@ -1,0 +1,232 @@
+r"""A complete problem (system, channel, model options, objective, constraints) and ``solve``.
+
+:func:`Problem.solve` dispatches to the solvers and adds what no single solver can know:
+
+Divergence (eq. ``stability_condition``)
+    If :math:`A` is unstable and :math:`\lambda \le 1 - 1/\rho(A)^2`, every policy has
+    :math:`E[\mathrm{tr}\,P_{k|k}] = \infty`; an objective that penalises
+    ``estimation_error`` then has no finite value and the status is ``"diverges"``.
+
+Unboundedness (theorem ``infinite_horizon_unbounded_thm``)
+    If :math:`A` is unstable, :math:`\lambda > 1 - 1/\rho(A)^2` and the objective rewards
+    ``eavesdropper_error`` with no constraint, threshold policies keep
+    :math:`E[\mathrm{tr}\,P]` bounded while :math:`E[\mathrm{tr}\,P_e] \to \infty`: the
+    problem is unbounded below and the truncated optimum is only an artefact of N. The
+    status is ``"unbounded"``; the truncated values at N and 2N are reported.
+
+Truncation
+    ``boundary_mass`` (long-run mass on ``n = N`` or ``n_e = N``) above
+    :data:`BOUNDARY_WARN` (1e-6) triggers a :class:`~secopt.errors.TruncationWarning`.
+
+Cross-check (``method = "all"``)
+    LP and RVI must agree to :data:`CROSSCHECK_RTOL` (1e-8 relative) and choose the same
+    action on every state either optimal chain visits, except states where RVI finds the
+    two actions tied (relative Q-gap below 1e-9); otherwise
+    :class:`~secopt.errors.CrosscheckError`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+
+import numpy as np
+
+from .channel import Channel
+from .errors import CrosscheckError, InputError, TruncationWarning
+from .known import known_model
+from .lp import solve_lp
+from .mdp import MDP
+from .objective import Constraint, Objective
+from .result import SolveResult
+from .rvi import solve_rvi
+from .system import System
+
+__all__ = ["Problem", "BOUNDARY_WARN", "CROSSCHECK_RTOL", "METHODS", "crosscheck"]
+
+BOUNDARY_WARN = 1e-6
+CROSSCHECK_RTOL = 1e-8
+METHODS = ("lp", "rvi", "dp", "all")
+
+
+@dataclasses.dataclass(frozen=True)
+class Problem:
+    """One secure-scheduling problem (a formulation file, SPEC.md §4).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> p = Problem(System([[1.2, 0.2], [0.3, 0.8]], [[1, 1]], np.eye(2), [[1]]),
+    ...             Channel(0.6, 0.6), Objective.information_tradeoff(0.7), truncation=30)
+    >>> p.solve().status
+    'optimal'
+    """
+
+    system: System
+    channel: Channel
+    objective: Objective
+    constraints: tuple = ()
+    sends: str = "estimate"
+    eavesdropper: str = "known"
+    horizon: int | str = "infinite"
+    truncation: int = 10
+    method: str = "lp"
+    name: str = ""
+    description: str = ""
+
+    def __post_init__(self):
+        object.__setattr__(self, "constraints", tuple(self.constraints))
+        for c in self.constraints:
+            if not isinstance(c, Constraint):
+                raise InputError(f"constraint must be a Constraint, found {type(c).__name__}")
+        if self.sends not in ("estimate", "measurement"):
+            raise InputError(f"model.sends must be 'estimate' or 'measurement', found {self.sends!r}")
+        if self.eavesdropper not in ("known", "unknown"):
+            raise InputError(
+                f"model.eavesdropper must be 'known' or 'unknown', found {self.eavesdropper!r}"
+            )
+        h = self.horizon
+        if not (h == "infinite" or (isinstance(h, int) and not isinstance(h, bool) and h >= 1)):
+            raise InputError(f"model.horizon must be 'infinite' or an integer >= 1, found {h!r}")
+        if self.sends == "measurement" and h == "infinite":
+            raise InputError(
+                "model.horizon = 'infinite' is not available with model.sends = 'measurement' "
+                "(Section VI is finite horizon only); give an integer horizon"
+            )
+        N = self.truncation
+        if isinstance(N, bool) or not isinstance(N, int) or N < 1:
+            raise InputError(f"model.truncation must be an integer >= 1, found {N!r}")
+        if self.method not in METHODS:
+            raise InputError(f"solve.method must be one of {', '.join(METHODS)}, found {self.method!r}")
+
+    def replace(self, **changes) -> Problem:
+        return dataclasses.replace(self, **changes)
+
+    # ----------------------------------------------------------------- model
+    def _supported(self) -> None:
+        if self.horizon != "infinite" or self.sends != "estimate" or self.eavesdropper != "known":
+            raise InputError(
+                f"model (sends={self.sends!r}, eavesdropper={self.eavesdropper!r}, "
+                f"horizon={self.horizon!r}) is not implemented in this version; implemented: "
+                "sends='estimate', eavesdropper='known', horizon='infinite'"
+            )
+
+    def model(self, truncation: int | None = None) -> MDP:
+        """The truncated MDP (``truncation`` overrides ``self.truncation``)."""
+        self._supported()
+        return known_model(self.system, self.channel, truncation or self.truncation)
+
+    # -------------------------------------------------------------- analysis
+    def diverges(self) -> bool:
+        """Every policy has infinite long-run cost (eq. ``stability_condition`` fails)."""
+        s = self.system
+        unstable_est = s.is_unstable and self.channel.reception <= s.critical_reception()
+        penalises = self.objective.weights.get("estimation_error", 0.0) > 0
+        return bool(unstable_est and penalises)
+
+    def unbounded(self) -> bool:
+        """Theorem ``infinite_horizon_unbounded_thm`` applies: no finite optimum."""
+        s = self.system
+        return bool(
+            s.is_unstable
+            and self.channel.reception > s.critical_reception()
+            and self.objective.rewards("eavesdropper_error")
+            and not self.constraints
+        )
+
+    # ----------------------------------------------------------------- solve
+    def solve(self, method: str | None = None, **options) -> SolveResult:
+        """Solve with ``method`` (default ``self.method``); see module docstring."""
+        method = method or self.method
+        if method not in METHODS:
+            raise InputError(f"--method must be one of {', '.join(METHODS)}, found {method!r}")
+        if method == "dp":
+            raise InputError("method 'dp' applies to finite horizons; use 'lp', 'rvi' or 'all'")
+        self._supported()
+        if self.constraints and method == "rvi":
+            raise InputError("method 'rvi' cannot handle [[constraint]]; use 'lp' or 'all'")
+        model = self.model()
+        notes = []
+        if self.diverges():
+            notes.append(
+                f"stability condition fails: reception {self.channel.reception:g} <= "
+                f"1 - 1/rho(A)^2 = {self.system.critical_reception():.6g}; every policy has "
+                "infinite E[tr P] (eq. stability_condition); truncated values are not the answer"
+            )
+        if method == "all":
+            res = self._solve_all(model)
+        elif method == "lp":
+            res = solve_lp(model, self.objective, self.constraints, **options)
+        else:
+            res = solve_rvi(model, self.objective, **options)
+        status = res.status
+        objective = res.objective
+        extra = dict(res.extra)
+        if self.diverges():
+            status = "diverges"
+            extra["truncated_objective"] = res.objective
+            objective = math.inf
+        elif self.unbounded():
+            status = "unbounded"
+            doubled = (
+                solve_lp(self.model(2 * self.truncation), self.objective).objective
+                if method != "rvi"
+                else solve_rvi(self.model(2 * self.truncation), self.objective).objective
+            )
+            extra["truncated_objective"] = res.objective
+            extra["truncated_objective_2N"] = doubled
+            notes.append(
+                "unbounded below: A is unstable and reception > 1 - 1/rho(A)^2, so threshold "
+                "policies keep E[tr P] bounded while E[tr P_e] -> infinity (theorem "
+                f"infinite_horizon_unbounded_thm). Truncated optimum {res.objective:.6g} at "
+                f"N={self.truncation} and {doubled:.6g} at N={2 * self.truncation} is an "
+                "artefact of N; add a constraint or use the information objective"
+            )
+            objective = -math.inf
+        if res.boundary_mass > BOUNDARY_WARN and status == "optimal":
+            msg = (
+                f"boundary mass {res.boundary_mass:.3g} exceeds {BOUNDARY_WARN:g} at "
+                f"truncation N={self.truncation}: the answer depends on N; increase "
+                "model.truncation"
+            )
+            notes.append(msg)
+            warnings.warn(msg, TruncationWarning, stacklevel=2)
+        return res.replace(status=status, objective=objective, notes=tuple(res.notes) + tuple(notes), extra=extra)
+
+    def _solve_all(self, model: MDP) -> SolveResult:
+        lp = solve_lp(model, self.objective, self.constraints)
+        if self.constraints:
+            return lp.replace(method="all", extra={**lp.extra, "crosscheck": {"lp": lp.objective, "rvi": None, "dp": None, "policy_mismatches": 0, "note": "RVI does not apply to constrained problems"}})
+        rvi = solve_rvi(model, self.objective)
+        cc = crosscheck(lp, rvi)
+        return lp.replace(method="all", extra={**lp.extra, "crosscheck": cc, "rvi": rvi})
+
+
+def crosscheck(lp: SolveResult, rvi: SolveResult, rtol: float = CROSSCHECK_RTOL) -> dict:
+    """Compare an LP and an RVI solution; raise :class:`CrosscheckError` on disagreement.
+
+    Returns ``{lp, rvi, dp, policy_mismatches, ties, relative_difference}``.
+    """
+    visited = (lp.distribution > 0) | (rvi.distribution > 0)
+    tied = np.zeros(lp.policy.shape[0], dtype=bool)
+    tied[rvi.extra.get("tied_states", [])] = True
+    differ = np.any(np.abs(lp.policy - rvi.policy) > 1e-9, axis=1)
+    mismatches = np.flatnonzero(differ & visited & ~tied)
+    ties = np.flatnonzero(differ & visited & tied)
+    rel = abs(lp.objective - rvi.objective) / max(1.0, abs(rvi.objective))
+    out = {
+        "lp": lp.objective,
+        "rvi": rvi.objective,
+        "dp": None,
+        "policy_mismatches": int(mismatches.size),
+        "ties": int(ties.size),
+        "relative_difference": rel,
+    }
+    if rel > rtol or mismatches.size:
+        raise CrosscheckError(
+            f"cross-check failed: LP {lp.objective:.15g} vs RVI {rvi.objective:.15g} "
+            f"(relative {rel:.3g}, tolerance {rtol:g}), {mismatches.size} policy mismatch(es) "
+            f"on visited states {mismatches[:10].tolist()}"
+        )
+    return out

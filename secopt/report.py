@@ -1,0 +1,122 @@
+"""JSON contract (SPEC.md §5) and the short human report of ``secopt solve``."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .objective import METRICS
+from .result import SolveResult
+from .structure import check_thresholds
+
+__all__ = ["to_json", "human_report", "jsonable_float"]
+
+
+def jsonable_float(v):
+    """Finite floats as floats; infinities as ``"inf"`` / ``"-inf"``; NaN as ``None``."""
+    if v is None:
+        return None
+    v = float(v)
+    if math.isnan(v):
+        return None
+    if math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    return v
+
+
+def to_json(res: SolveResult) -> dict:
+    """The contract keys of SPEC.md §5 for a solve result."""
+    model = res.model
+    N = model.info["N"]
+    grid = res.policy[:, -1].reshape(N + 1, N + 1)
+    st = res.solver_stats
+    out = {
+        "status": res.status,
+        "objective": jsonable_float(res.objective),
+        "metrics": {m: jsonable_float(res.metrics[m]) for m in METRICS},
+        "policy": {"transmit_probability": np.round(grid, 15).tolist()},
+        "randomized_states": int(res.randomized_states),
+        "truncation": {"N": int(N), "boundary_mass": float(res.boundary_mass)},
+        "solver": {
+            "name": st.get("name"),
+            "status": st.get("status"),
+            "setup_time_s": float(st.get("setup_time_s", 0.0)),
+            "solve_time_s": float(st.get("solve_time_s", 0.0)),
+        },
+        "method": res.method,
+        "converged": bool(res.converged),
+        "iterations": int(res.iterations),
+        "notes": list(res.notes),
+    }
+    cc = res.extra.get("crosscheck")
+    if cc is not None:
+        out["crosscheck"] = {k: jsonable_float(v) if isinstance(v, float) else v for k, v in cc.items()}
+    if res.extra.get("multipliers"):
+        out["constraints"] = [
+            {k: jsonable_float(v) if isinstance(v, float) else v for k, v in m.items()}
+            for m in res.extra["multipliers"]
+        ]
+    for k in ("truncated_objective", "truncated_objective_2N"):
+        if k in res.extra:
+            out[k] = jsonable_float(res.extra[k])
+    return out
+
+
+def _cell(p: float) -> str:
+    if p <= 1e-9:
+        return "0"
+    if p >= 1 - 1e-9:
+        return "1"
+    return "p"
+
+
+def human_report(res: SolveResult, title: str = "", max_grid: int = 30) -> str:
+    """A short text report: objective, metrics, policy grid, truncation, cross-check."""
+    N = res.model.info["N"]
+    lines = []
+    if title:
+        lines.append(title)
+    lines.append(f"status     {res.status}   (method {res.method})")
+    lines.append(f"objective  {res.objective:.12g}")
+    for m in METRICS:
+        lines.append(f"  {m:<20s} {res.metrics[m]:.12g}")
+    lines.append(
+        f"truncation N={N}, boundary mass {res.boundary_mass:.3g}; "
+        f"randomized states {res.randomized_states}"
+    )
+    grid = res.policy[:, -1].reshape(N + 1, N + 1)
+    visited = (res.distribution > 0).reshape(N + 1, N + 1)
+    rep = check_thresholds(grid, visited)
+    k = min(N, max_grid)
+    lines.append(
+        f"policy (rows n = 0..{k}, columns n_e = 0..{k}; 1 transmit, 0 wait, p randomized):"
+    )
+    for n in range(k + 1):
+        lines.append(f"  {n:>3d} " + "".join(_cell(p) for p in grid[n, : k + 1]))
+    if k < N:
+        lines.append(f"  (grid cut at {k}; --json has all {N + 1}x{N + 1} entries)")
+    lines.append(
+        "threshold structure (theorem infinite_horizon_thm) on visited states: "
+        + ("holds" if rep.ok else f"{len(rep.violations_n) + len(rep.violations_ne)} violation(s)")
+    )
+    cc = res.extra.get("crosscheck")
+    if cc is not None and cc.get("rvi") is not None:
+        lines.append(
+            f"cross-check: LP {cc['lp']:.15g}  RVI {cc['rvi']:.15g}  "
+            f"relative difference {cc['relative_difference']:.2g}; "
+            f"policy mismatches {cc['policy_mismatches']} (ties {cc['ties']})"
+        )
+    for m in res.extra.get("multipliers", []):
+        lines.append(
+            f"constraint {m['metric']} {m['sense']} {m['bound']:g}: value {m['value']:.10g}, "
+            f"multiplier {m['multiplier']:.6g}{' (active)' if m['active'] else ''}"
+        )
+    st = res.solver_stats
+    lines.append(
+        f"solver {st.get('name')} ({st.get('status')}): setup {st.get('setup_time_s', 0):.3f} s, "
+        f"solve {st.get('solve_time_s', 0):.3f} s"
+    )
+    for note in res.notes:
+        lines.append(f"note: {note}")
+    return "\n".join(lines)

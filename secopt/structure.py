@@ -1,0 +1,78 @@
+r"""Threshold structure of known-eavesdropper policies (theorem ``infinite_horizon_thm``).
+
+Theorem ``infinite_horizon_thm`` (and ``structural_thm_full_CSI(_alt)`` for each stage):
+(i) for fixed :math:`n_e` the optimal policy transmits iff :math:`n > T(n_e)`;
+(ii) for fixed :math:`n` it transmits iff :math:`n_e < T_e(n)`.
+On the ``(N+1) x (N+1)`` grid ``transmit[n, n_e]`` this means each column is
+non-decreasing in ``n`` and each row non-increasing in ``n_e``. A randomized entry
+(``0 < p < 1``) may sit on the boundary between the regions.
+
+``T(n_e)`` is reported as the largest ``n`` that does not transmit (``-1``: transmits
+everywhere; ``N``: never transmits), and ``T_e(n)`` as the smallest ``n_e`` that does not
+transmit (``N+1``: transmits everywhere).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+__all__ = ["ThresholdReport", "check_thresholds"]
+
+
+@dataclasses.dataclass(frozen=True)
+class ThresholdReport:
+    """Thresholds and violations of the two monotonicity properties.
+
+    Attributes
+    ----------
+    n_threshold : (N+1,) int array
+        ``T(n_e)``: transmit iff ``n > T(n_e)`` (largest non-transmitting ``n``).
+    ne_threshold : (N+1,) int array
+        ``T_e(n)``: transmit iff ``n_e < T_e(n)`` (smallest non-transmitting ``n_e``).
+    violations_n : list of (n, n_e)
+        Cells where ``transmit[n, n_e] > transmit[n+1, n_e]`` (part (i) fails).
+    violations_ne : list of (n, n_e)
+        Cells where ``transmit[n, n_e] < transmit[n, n_e+1]`` (part (ii) fails).
+    """
+
+    n_threshold: np.ndarray
+    ne_threshold: np.ndarray
+    violations_n: list
+    violations_ne: list
+
+    @property
+    def ok(self) -> bool:
+        return not self.violations_n and not self.violations_ne
+
+
+def check_thresholds(grid, mask=None, tol: float = 1e-9) -> ThresholdReport:
+    """Check a transmit-probability grid ``grid[n, n_e]`` for threshold structure.
+
+    Parameters
+    ----------
+    grid : (N+1, N+1) array_like
+        Transmit probabilities.
+    mask : (N+1, N+1) bool array, optional
+        Only pairs of cells both inside ``mask`` are compared (e.g. visited states).
+
+    Examples
+    --------
+    >>> g = np.array([[0, 0], [1, 0]])
+    >>> r = check_thresholds(g)
+    >>> r.ok, r.n_threshold.tolist(), r.ne_threshold.tolist()
+    (True, [0, 1], [0, 1])
+    """
+    G = np.asarray(grid, dtype=float)
+    M = np.ones_like(G, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+    dn = (G[:-1, :] > G[1:, :] + tol) & M[:-1, :] & M[1:, :]
+    dne = (G[:, :-1] + tol < G[:, 1:]) & M[:, :-1] & M[:, 1:]
+    viol_n = [tuple(int(v) for v in ij) for ij in np.argwhere(dn)]
+    viol_ne = [tuple(int(v) for v in ij) for ij in np.argwhere(dne)]
+    N1 = G.shape[0]
+    wait = G < 0.5
+    idx = np.arange(N1)
+    n_thr = np.where(wait.any(axis=0), np.max(np.where(wait, idx[:, None], -1), axis=0), -1)
+    ne_thr = np.where(wait.any(axis=1), np.min(np.where(wait, idx[None, :], N1), axis=1), N1)
+    return ThresholdReport(n_thr.astype(int), ne_thr.astype(int), viol_n, viol_ne)

@@ -1,0 +1,92 @@
+"""System model: steady state against the paper, DARE residual, f/g, accurate log-dets."""
+
+import mpmath as mp
+import numpy as np
+import pytest
+
+from secopt import InputError, System
+
+from .conftest import PAPER
+
+
+def _mp_chain(n_max, dps=250):
+    """Independent reference: P_bar by iterating the Riccati recursion in 250-digit
+    arithmetic (it converges geometrically), then f^n(P_bar) and det in mpmath."""
+    mp.mp.dps = dps
+    A = mp.matrix([[mp.mpf("1.2"), mp.mpf("0.2")], [mp.mpf("0.3"), mp.mpf("0.8")]])
+    C = mp.matrix([[1, 1]])
+    Q = mp.eye(2)
+    R = mp.matrix([[1]])
+    P = mp.eye(2)
+    for _ in range(1500):
+        S = C * P * C.T + R
+        P = A * P * A.T + Q - A * P * C.T * S**-1 * C * P * A.T
+    S = C * P * C.T + R
+    X = P - P * C.T * S**-1 * C * P
+    out = []
+    for _ in range(n_max + 1):
+        out.append((X[0, 0] + X[1, 1], mp.log(mp.det(X))))
+        X = A * X * A.T + Q
+    return out
+
+
+def test_p_bar_matches_paper(paper_system):
+    # Section VII: P_bar = [[1.3411, -0.8244], [-0.8244, 1.0919]]
+    np.testing.assert_allclose(
+        np.round(paper_system.P_bar, 4), [[1.3411, -0.8244], [-0.8244, 1.0919]], atol=0
+    )
+
+
+def test_dare_residual_and_riccati_fixed_point(paper_system):
+    assert paper_system.dare_residual < 1e-13
+    # P_prior is the fixed point of the Riccati map g (Section VI)
+    np.testing.assert_allclose(paper_system.g(paper_system.P_prior), paper_system.P_prior, rtol=1e-12)
+    # f(P_bar) = A P_bar A' + Q by definition; P_prior = f(P_bar) in steady state
+    np.testing.assert_allclose(paper_system.f(paper_system.P_bar), paper_system.P_prior, rtol=1e-12)
+
+
+def test_logdet_and_trace_against_high_precision(paper_system):
+    ref = _mp_chain(300)
+    chain = paper_system.chain(300)
+    for n, (tr, ld) in enumerate(ref):
+        assert abs(chain.logdet[n] - float(ld)) <= 1e-12 * abs(float(ld)), n
+        assert abs(chain.trace[n] - float(tr)) <= 1e-12 * float(tr), n
+
+
+def test_plain_slogdet_is_not_enough(paper_system):
+    """The reason for the increment recursion: slogdet loses digits by n = 60."""
+    ref = _mp_chain(60)
+    X = paper_system.chain(60).matrices[60]
+    assert abs(np.linalg.slogdet(X)[1] - float(ref[60][1])) > 1e-6
+
+
+def test_spectral_radius_and_stability_condition(paper_system):
+    # eigenvalues of A: 1 +- sqrt(0.1)
+    assert paper_system.spectral_radius == pytest.approx(1 + np.sqrt(0.1), rel=1e-14)
+    assert paper_system.critical_reception() == pytest.approx(1 - 1 / (1 + np.sqrt(0.1)) ** 2)
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (dict(A=[[1.0, 2.0, 3.0]]), "system.A must be square, found shape (1, 3)"),
+        (dict(C=[[1.0, 1.0, 1.0]]), "system.C must have 2 columns"),
+        (dict(Q=[[1.0, 0.5], [0.0, 1.0]]), "system.Q must be symmetric"),
+        (dict(Q=[[1.0, 2.0], [2.0, 1.0]]), "system.Q must be positive definite"),
+        (dict(Q=np.eye(3)), "system.Q must have shape (2, 2)"),
+        (dict(R=[[-1.0]]), "system.R must be positive definite"),
+        (dict(R=np.eye(2)), "system.R must have shape (1, 1)"),
+        (dict(A=[[0.8, 0.0], [0.0, 1.2]], C=[[1.0, 0.0]]), "must be detectable"),
+        (dict(A=[[np.nan, 0], [0, 1]]), "system.A must have finite entries"),
+        (dict(A="abc"), "system.A must be a real matrix"),
+    ],
+)
+def test_bad_matrices_name_the_argument(change, message):
+    with pytest.raises(InputError) as exc:
+        System(**{**PAPER, **change})
+    assert message in str(exc.value)
+    assert isinstance(exc.value, ValueError)
+
+
+def test_stable_unobservable_mode_is_detectable():
+    System(A=[[1.2, 0.0], [0.0, 0.8]], C=[[1.0, 0.0]], Q=np.eye(2), R=[[1.0]])
