@@ -1,0 +1,130 @@
+"""CLI: exit codes, one-line errors, JSON contract keys, overrides."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from secopt.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "formulations" / "paper-infinite-information-known.toml"
+
+
+def run(*args):
+    """Run the CLI in a subprocess (checks the console entry and that no traceback leaks)."""
+    p = subprocess.run([sys.executable, "-m", "secopt.cli", *map(str, args)], capture_output=True, text=True)
+    return p.returncode, p.stdout, p.stderr
+
+
+def test_solve_json_contract():
+    code, out, err = run("solve", PAPER, "--json", "--set", "model.truncation=20")
+    assert code == 0, err
+    d = json.loads(out)
+    for key in ("status", "objective", "metrics", "policy", "randomized_states", "truncation", "crosscheck", "solver"):
+        assert key in d
+    assert set(d["metrics"]) == {"estimation_error", "eavesdropper_error", "information", "transmission_rate"}
+    grid = d["policy"]["transmit_probability"]
+    assert len(grid) == 21 and all(len(r) == 21 for r in grid)
+    assert d["truncation"]["N"] == 20 and 0 <= d["truncation"]["boundary_mass"] <= 1
+    assert set(d["crosscheck"]) >= {"lp", "rvi", "dp", "policy_mismatches"}
+    assert set(d["solver"]) == {"name", "status", "setup_time_s", "solve_time_s"}
+    assert d["status"] == "optimal" and d["crosscheck"]["policy_mismatches"] == 0
+
+
+def test_set_override_changes_the_answer(capsys):
+    assert main(["solve", str(PAPER), "--json", "--set", "model.truncation=30"]) == 0
+    a = json.loads(capsys.readouterr().out)
+    assert main(["solve", str(PAPER), "--json", "--set", "model.truncation=30",
+                 "--set", "objective.minimize.estimation_error=0.05",
+                 "--set", "objective.minimize.information=0.95", "--method", "rvi"]) == 0
+    b = json.loads(capsys.readouterr().out)
+    assert b["objective"] < a["objective"]
+    # beta = 0.05 is a non-trivial schedule: it waits somewhere
+    assert b["metrics"]["transmission_rate"] < 1
+
+
+def test_human_report_has_grid_and_crosscheck(capsys):
+    assert main(["solve", str(PAPER), "--set", "model.truncation=12"]) == 0
+    out = capsys.readouterr().out
+    assert "objective" in out and "cross-check" in out and "threshold structure" in out
+    assert "   12 " in out  # last grid row
+
+
+@pytest.mark.parametrize(
+    "overrides, needle",
+    [
+        (["system.A=[[1,2,3]]"], "system.A must be square"),
+        (["system.C=[[1,1,1]]"], "system.C"),
+        (["system.Q=[[1,0.5],[0,1]]"], "system.Q must be symmetric"),
+        (["system.Q=[[1,2],[2,1]]"], "system.Q must be positive definite"),
+        (["system.R=[[0]]"], "system.R must be positive definite"),
+        (["system.A=[[0.8,0],[0,1.2]]", "system.C=[[1,0]]"], "detectable"),
+        (["channel.reception=1.5"], "channel.reception"),
+        (["channel.eavesdrop=0"], "channel.eavesdrop"),
+        (["channel.reception=\"high\""], "channel.reception"),
+        (["model.truncation=0"], "model.truncation"),
+        (["model.truncation=2.5"], "model.truncation"),
+        (["model.colour=1"], "model.colour"),
+        (["objective.minimize.bogus=1"], "bogus"),
+        (["solve.method=\"simplex\""], "solve.method"),
+        (["constraint.0.metric=\"estimation_error\""], "at_most or at_least"),
+        (["constraint.0.metric=\"nope\"", "constraint.0.at_most=1"], "nope"),
+        (["constraint.0.metric=\"information\"", "constraint.0.at_most=nan"], "finite"),
+        (["model.horizon=\"forever\""], "model.horizon"),
+        (["model.sends=\"measurement\""], "model.horizon"),
+        (["noequals"], "KEY=VALUE"),
+    ],
+)
+def test_bad_input_exit_2_one_line(overrides, needle):
+    args = ["solve", PAPER]
+    for o in overrides:
+        args += ["--set", o]
+    code, out, err = run(*args)
+    assert code == 2, (code, err)
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert needle in err
+
+
+def test_malformed_toml(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text("[system\nA = 1")
+    code, _, err = run("solve", f)
+    assert code == 2 and "malformed TOML" in err and err.count("\n") == 1
+
+
+def test_missing_file_and_bad_method():
+    assert run("solve", "does-not-exist.toml")[0] == 2
+    code, _, err = run("solve", PAPER, "--method", "xx")
+    assert code == 2 and err.count("\n") == 1
+
+
+def test_infeasible_exit_3_with_range():
+    """Always-transmit minimises E[tr P]; its closed form is 4.4389964... at N = 10, so a
+    budget of 2.0 is infeasible and the range starts at that value."""
+    code, out, err = run("solve", PAPER, "--json", "--set", "constraint.0.metric=\"estimation_error\"",
+                         "--set", "constraint.0.at_most=2.0")
+    assert code == 3
+    d = json.loads(out)
+    lo, hi = d["ranges"]["estimation_error"]
+    assert lo == pytest.approx(4.438996498660, rel=1e-8) and hi > lo
+    assert "achievable" in err
+
+
+def test_unbounded_trace_objective_is_reported():
+    code, out, err = run("solve", ROOT / "formulations" / "paper-infinite-trace-known.toml", "--json")
+    assert code == 0
+    d = json.loads(out)
+    assert d["status"] == "unbounded" and d["objective"] == "-inf"
+    # the truncated optimum falls with N: it is an artefact, reported as such
+    assert d["truncated_objective_2N"] < d["truncated_objective"]
+
+
+def test_diverging_problem_is_reported():
+    # critical reception for the paper's A is 1 - 1/rho^2 = 0.4228
+    code, out, _ = run("solve", PAPER, "--json", "--set", "channel.reception=0.3")
+    assert code == 0
+    d = json.loads(out)
+    assert d["status"] == "diverges" and d["objective"] == "inf"
