@@ -26,13 +26,21 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="secopt", description="Secure transmission schedules for remote state estimation.")
+    p = _Parser(
+        prog="secopt", description="Secure transmission schedules for remote state estimation."
+    )
     p.add_argument("--version", action="version", version=f"secopt {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     s = sub.add_parser("solve", help="solve a formulation file")
     s.add_argument("file", help="formulation TOML file")
-    s.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a key, e.g. model.truncation=40 (repeatable)")
+    s.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a key, e.g. model.truncation=40 (repeatable)",
+    )
     s.add_argument("--method", choices=["lp", "rvi", "dp", "all"], help="override solve.method")
     s.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     return p
@@ -63,7 +71,9 @@ def main(argv: list[str] | None = None) -> int:
             return _solve(args)
     except InfeasibleError as exc:
         if getattr(args, "json", False):
-            ranges = {m: [jsonable_float(lo), jsonable_float(hi)] for m, (lo, hi) in exc.ranges.items()}
+            ranges = {
+                m: [jsonable_float(lo), jsonable_float(hi)] for m, (lo, hi) in exc.ranges.items()
+            }
             json.dump({"status": "infeasible", "message": str(exc), "ranges": ranges}, sys.stdout)
             sys.stdout.write("\n")
         sys.stderr.write(f"secopt: infeasible: {exc}\n")

@@ -96,7 +96,9 @@ def recurrent_classes(P: sp.sparray, start: int | None = None) -> list[np.ndarra
     return [order[bounds[k] : bounds[k + 1]] for k in np.flatnonzero(closed)]
 
 
-def stationary_distribution(P: sp.sparray, cls: np.ndarray, weight: np.ndarray | None = None) -> np.ndarray:
+def stationary_distribution(
+    P: sp.sparray, cls: np.ndarray, weight: np.ndarray | None = None
+) -> np.ndarray:
     """Stationary distribution of ``P`` restricted to the closed class ``cls``.
 
     Parameters

@@ -79,9 +79,7 @@ def known_model(system: System, channel: Channel, N: int) -> MDP:
 
     # pair 2s: wait; pair 2s+1: transmit (four outcomes)
     rows = np.concatenate([2 * s, np.repeat(2 * s + 1, 4)])
-    cols = np.concatenate(
-        [up, np.column_stack([np.zeros_like(s), ne1, n1 * (N + 1), up]).ravel()]
-    )
+    cols = np.concatenate([up, np.column_stack([np.zeros_like(s), ne1, n1 * (N + 1), up]).ravel()])
     probs = np.concatenate(
         [
             np.ones(S),

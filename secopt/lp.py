@@ -146,7 +146,9 @@ def metric_range(model: MDP, metric: str, *, solver: str = "CLARABEL") -> tuple[
     for sign in (1.0, -1.0):
         obj = Objective({metric: sign})
         w = model.magnitude(obj)
-        sol, info = _solve_dual(model, sign * model.metrics[metric], [], w, solver, CLARABEL_SETTINGS)
+        sol, info = _solve_dual(
+            model, sign * model.metrics[metric], [], w, solver, CLARABEL_SETTINGS
+        )
         if sol is None:
             raise SolverError(f"range of {metric}: LP status {info['status']}")
         out.append(sign * sol["value"])
@@ -216,7 +218,9 @@ def solve_lp(
         meaning = LP_STATUS.get(info["status"], info["status"])
         if meaning == "infeasible":
             ranges = {m: metric_range(model, m, solver=solver) for m in {b[0] for b in bounds}}
-            txt = "; ".join(f"{m} achievable in [{lo:.10g}, {hi:.10g}]" for m, (lo, hi) in ranges.items())
+            txt = "; ".join(
+                f"{m} achievable in [{lo:.10g}, {hi:.10g}]" for m, (lo, hi) in ranges.items()
+            )
             raise InfeasibleError(f"constraints are infeasible: {txt}", ranges)
         raise SolverError(
             f"LP solver {solver} returned status {info['status']!r} ({meaning}); "
@@ -243,7 +247,11 @@ def solve_lp(
     greedy = np.argmin(Qs, axis=1)
     pol[~resolved] = 0.0
     pol[~resolved, greedy[~resolved]] = 1.0
-    lag_obj = Objective({**objective.weights}) if not bounds else _lagrangian_objective(objective, bounds, sol["mu"])
+    lag_obj = (
+        Objective({**objective.weights})
+        if not bounds
+        else _lagrangian_objective(objective, bounds, sol["mu"])
+    )
     t_cross = time.perf_counter()
     pol, ev, h, cross_it, changed = improve_policy(
         model, pol, lag, lag_obj, frozen=resolved if bounds else None
@@ -276,8 +284,14 @@ def solve_lp(
             val = ev.metrics[m]
             active = abs(val - b) <= 1e-6 * max(1.0, abs(b))
             multipliers.append(
-                {"metric": m, "sense": "<=" if sig > 0 else ">=", "bound": b,
-                 "multiplier": float(mu_k), "active": bool(active), "value": val}
+                {
+                    "metric": m,
+                    "sense": "<=" if sig > 0 else ">=",
+                    "bound": b,
+                    "multiplier": float(mu_k),
+                    "active": bool(active),
+                    "value": val,
+                }
             )
     info.update(
         {

@@ -112,7 +112,9 @@ class MDP:
         weights = policy[self.state_of, self.action_of] * values
         return np.bincount(self.state_of, weights=weights, minlength=self.n_states)
 
-    def magnitude(self, objective: Objective, constraints: tuple[Constraint, ...] = ()) -> np.ndarray:
+    def magnitude(
+        self, objective: Objective, constraints: tuple[Constraint, ...] = ()
+    ) -> np.ndarray:
         """Per-state magnitude of the costs that matter, ``>= 1`` (for scaling).
 
         ``max_a |c(s,a)|`` of the objective plus each constrained metric, each
@@ -126,6 +128,9 @@ class MDP:
             np.maximum.at(per_state, self.state_of, v)
             ref = per_state[self.start]
             if ref <= 0:
-                ref = max(float(np.median(per_state[per_state > 0])) if np.any(per_state > 0) else 1.0, 1e-300)
+                ref = max(
+                    float(np.median(per_state[per_state > 0])) if np.any(per_state > 0) else 1.0,
+                    1e-300,
+                )
             mag = np.maximum(mag, per_state / ref)
         return mag

@@ -34,7 +34,9 @@ from .objective import Objective
 __all__ = ["bias", "improve_policy", "solve_pi"]
 
 
-def bias(model: MDP, policy: np.ndarray, cost: np.ndarray, gain: float, weight: np.ndarray) -> np.ndarray:
+def bias(
+    model: MDP, policy: np.ndarray, cost: np.ndarray, gain: float, weight: np.ndarray
+) -> np.ndarray:
     """Bias ``h`` of ``policy`` (``+inf`` outside the start's basin); see module docstring."""
     S = model.n_states
     Ppi = model.policy_matrix(policy)
@@ -157,7 +159,11 @@ def solve_pi(model: MDP, objective: Objective, *, initial: np.ndarray | None = N
         randomized_states=0,
         boundary_mass=ev.boundary_mass,
         distribution=ev.distribution,
-        solver_stats={"name": "pi", "status": "converged", "setup_time_s": 0.0,
-                      "solve_time_s": time.perf_counter() - t0},
+        solver_stats={
+            "name": "pi",
+            "status": "converged",
+            "setup_time_s": 0.0,
+            "solve_time_s": time.perf_counter() - t0,
+        },
         model=model,
     )

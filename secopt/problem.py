@@ -81,7 +81,9 @@ class Problem:
             if not isinstance(c, Constraint):
                 raise InputError(f"constraint must be a Constraint, found {type(c).__name__}")
         if self.sends not in ("estimate", "measurement"):
-            raise InputError(f"model.sends must be 'estimate' or 'measurement', found {self.sends!r}")
+            raise InputError(
+                f"model.sends must be 'estimate' or 'measurement', found {self.sends!r}"
+            )
         if self.eavesdropper not in ("known", "unknown"):
             raise InputError(
                 f"model.eavesdropper must be 'known' or 'unknown', found {self.eavesdropper!r}"
@@ -98,7 +100,9 @@ class Problem:
         if isinstance(N, bool) or not isinstance(N, int) or N < 1:
             raise InputError(f"model.truncation must be an integer >= 1, found {N!r}")
         if self.method not in METHODS:
-            raise InputError(f"solve.method must be one of {', '.join(METHODS)}, found {self.method!r}")
+            raise InputError(
+                f"solve.method must be one of {', '.join(METHODS)}, found {self.method!r}"
+            )
 
     def replace(self, **changes) -> Problem:
         return dataclasses.replace(self, **changes)
@@ -192,12 +196,26 @@ class Problem:
             )
             notes.append(msg)
             warnings.warn(msg, TruncationWarning, stacklevel=2)
-        return res.replace(status=status, objective=objective, notes=tuple(res.notes) + tuple(notes), extra=extra)
+        return res.replace(
+            status=status, objective=objective, notes=tuple(res.notes) + tuple(notes), extra=extra
+        )
 
     def _solve_all(self, model: MDP) -> SolveResult:
         lp = solve_lp(model, self.objective, self.constraints)
         if self.constraints:
-            return lp.replace(method="all", extra={**lp.extra, "crosscheck": {"lp": lp.objective, "rvi": None, "dp": None, "policy_mismatches": 0, "note": "RVI does not apply to constrained problems"}})
+            return lp.replace(
+                method="all",
+                extra={
+                    **lp.extra,
+                    "crosscheck": {
+                        "lp": lp.objective,
+                        "rvi": None,
+                        "dp": None,
+                        "policy_mismatches": 0,
+                        "note": "RVI does not apply to constrained problems",
+                    },
+                },
+            )
         rvi = solve_rvi(model, self.objective)
         cc = crosscheck(lp, rvi)
         return lp.replace(method="all", extra={**lp.extra, "crosscheck": cc, "rvi": rvi})

@@ -51,7 +51,9 @@ def to_json(res: SolveResult) -> dict:
     }
     cc = res.extra.get("crosscheck")
     if cc is not None:
-        out["crosscheck"] = {k: jsonable_float(v) if isinstance(v, float) else v for k, v in cc.items()}
+        out["crosscheck"] = {
+            k: jsonable_float(v) if isinstance(v, float) else v for k, v in cc.items()
+        }
     if res.extra.get("multipliers"):
         out["constraints"] = [
             {k: jsonable_float(v) if isinstance(v, float) else v for k, v in m.items()}

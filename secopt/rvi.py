@@ -149,7 +149,9 @@ def solve_rvi(
     greedy_pair = _first_argmin(q, starts, model.n_states)
     policy = np.zeros((model.n_states, model.n_actions))
     policy[np.arange(model.n_states), model.action_of[greedy_pair]] = 1.0
-    n_tied_states = np.bincount(model.state_of, weights=tied.astype(float), minlength=model.n_states)
+    n_tied_states = np.bincount(
+        model.state_of, weights=tied.astype(float), minlength=model.n_states
+    )
     ev = evaluate_policy(model, policy, objective)
     value = ev.value(objective)
     width = max(abs(value), 1.0) * 1e-9

@@ -15,7 +15,9 @@ PAPER = ROOT / "formulations" / "paper-infinite-information-known.toml"
 
 def run(*args):
     """Run the CLI in a subprocess (checks the console entry and that no traceback leaks)."""
-    p = subprocess.run([sys.executable, "-m", "secopt.cli", *map(str, args)], capture_output=True, text=True)
+    p = subprocess.run(
+        [sys.executable, "-m", "secopt.cli", *map(str, args)], capture_output=True, text=True
+    )
     return p.returncode, p.stdout, p.stderr
 
 
@@ -23,9 +25,23 @@ def test_solve_json_contract():
     code, out, err = run("solve", PAPER, "--json", "--set", "model.truncation=20")
     assert code == 0, err
     d = json.loads(out)
-    for key in ("status", "objective", "metrics", "policy", "randomized_states", "truncation", "crosscheck", "solver"):
+    for key in (
+        "status",
+        "objective",
+        "metrics",
+        "policy",
+        "randomized_states",
+        "truncation",
+        "crosscheck",
+        "solver",
+    ):
         assert key in d
-    assert set(d["metrics"]) == {"estimation_error", "eavesdropper_error", "information", "transmission_rate"}
+    assert set(d["metrics"]) == {
+        "estimation_error",
+        "eavesdropper_error",
+        "information",
+        "transmission_rate",
+    }
     grid = d["policy"]["transmit_probability"]
     assert len(grid) == 21 and all(len(r) == 21 for r in grid)
     assert d["truncation"]["N"] == 20 and 0 <= d["truncation"]["boundary_mass"] <= 1
@@ -37,9 +53,24 @@ def test_solve_json_contract():
 def test_set_override_changes_the_answer(capsys):
     assert main(["solve", str(PAPER), "--json", "--set", "model.truncation=30"]) == 0
     a = json.loads(capsys.readouterr().out)
-    assert main(["solve", str(PAPER), "--json", "--set", "model.truncation=30",
-                 "--set", "objective.minimize.estimation_error=0.05",
-                 "--set", "objective.minimize.information=0.95", "--method", "rvi"]) == 0
+    assert (
+        main(
+            [
+                "solve",
+                str(PAPER),
+                "--json",
+                "--set",
+                "model.truncation=30",
+                "--set",
+                "objective.minimize.estimation_error=0.05",
+                "--set",
+                "objective.minimize.information=0.95",
+                "--method",
+                "rvi",
+            ]
+        )
+        == 0
+    )
     b = json.loads(capsys.readouterr().out)
     assert b["objective"] < a["objective"]
     # beta = 0.05 is a non-trivial schedule: it waits somewhere
@@ -64,17 +95,17 @@ def test_human_report_has_grid_and_crosscheck(capsys):
         (["system.A=[[0.8,0],[0,1.2]]", "system.C=[[1,0]]"], "detectable"),
         (["channel.reception=1.5"], "channel.reception"),
         (["channel.eavesdrop=0"], "channel.eavesdrop"),
-        (["channel.reception=\"high\""], "channel.reception"),
+        (['channel.reception="high"'], "channel.reception"),
         (["model.truncation=0"], "model.truncation"),
         (["model.truncation=2.5"], "model.truncation"),
         (["model.colour=1"], "model.colour"),
         (["objective.minimize.bogus=1"], "bogus"),
-        (["solve.method=\"simplex\""], "solve.method"),
-        (["constraint.0.metric=\"estimation_error\""], "at_most or at_least"),
-        (["constraint.0.metric=\"nope\"", "constraint.0.at_most=1"], "nope"),
-        (["constraint.0.metric=\"information\"", "constraint.0.at_most=nan"], "finite"),
-        (["model.horizon=\"forever\""], "model.horizon"),
-        (["model.sends=\"measurement\""], "model.horizon"),
+        (['solve.method="simplex"'], "solve.method"),
+        (['constraint.0.metric="estimation_error"'], "at_most or at_least"),
+        (['constraint.0.metric="nope"', "constraint.0.at_most=1"], "nope"),
+        (['constraint.0.metric="information"', "constraint.0.at_most=nan"], "finite"),
+        (['model.horizon="forever"'], "model.horizon"),
+        (['model.sends="measurement"'], "model.horizon"),
         (["noequals"], "KEY=VALUE"),
     ],
 )
@@ -104,8 +135,15 @@ def test_missing_file_and_bad_method():
 def test_infeasible_exit_3_with_range():
     """Always-transmit minimises E[tr P]; its closed form is 4.4389964... at N = 10, so a
     budget of 2.0 is infeasible and the range starts at that value."""
-    code, out, err = run("solve", PAPER, "--json", "--set", "constraint.0.metric=\"estimation_error\"",
-                         "--set", "constraint.0.at_most=2.0")
+    code, out, err = run(
+        "solve",
+        PAPER,
+        "--json",
+        "--set",
+        'constraint.0.metric="estimation_error"',
+        "--set",
+        "constraint.0.at_most=2.0",
+    )
     assert code == 3
     d = json.loads(out)
     lo, hi = d["ranges"]["estimation_error"]
@@ -114,7 +152,9 @@ def test_infeasible_exit_3_with_range():
 
 
 def test_unbounded_trace_objective_is_reported():
-    code, out, err = run("solve", ROOT / "formulations" / "paper-infinite-trace-known.toml", "--json")
+    code, out, err = run(
+        "solve", ROOT / "formulations" / "paper-infinite-trace-known.toml", "--json"
+    )
     assert code == 0
     d = json.loads(out)
     assert d["status"] == "unbounded" and d["objective"] == "-inf"

@@ -18,7 +18,11 @@ def test_formulation_solves(path):
         warnings.simplefilter("ignore", TruncationWarning)
         res = problem.solve()
     assert res.status in ("optimal", "unbounded", "diverges")
-    if res.status == "optimal" and "crosscheck" in res.extra and res.extra["crosscheck"]["rvi"] is not None:
+    if (
+        res.status == "optimal"
+        and "crosscheck" in res.extra
+        and res.extra["crosscheck"]["rvi"] is not None
+    ):
         assert res.extra["crosscheck"]["policy_mismatches"] == 0
 
 

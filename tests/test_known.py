@@ -35,9 +35,9 @@ def test_transitions_follow_bellman_equation(paper_system):
     s = 2 * 8 + 5
     row = m.P[[2 * s + 1]].toarray().ravel()
     expect = np.zeros(64)
-    expect[0] += lam * lam_e                      # (0, 0)
-    expect[0 * 8 + 6] += lam * (1 - lam_e)        # (0, n_e + 1)
-    expect[3 * 8 + 0] += (1 - lam) * lam_e        # (n + 1, 0)
+    expect[0] += lam * lam_e  # (0, 0)
+    expect[0 * 8 + 6] += lam * (1 - lam_e)  # (0, n_e + 1)
+    expect[3 * 8 + 0] += (1 - lam) * lam_e  # (n + 1, 0)
     expect[3 * 8 + 6] += (1 - lam) * (1 - lam_e)  # (n + 1, n_e + 1)
     np.testing.assert_allclose(row, expect, atol=1e-16)
     wait = m.P[[2 * s]].toarray().ravel()
@@ -49,8 +49,12 @@ def test_always_transmit_metrics_closed_form(paper_system):
     m = known_model(paper_system, Channel(lam, lam_e), N=200)
     ev = evaluate_policy(m, np.ones(m.n_states))
     # tail mass (1-lam)^200 times tr f^200 ~ 1e-33: the truncated value is the closed form
-    assert ev.metrics["estimation_error"] == pytest.approx(_geometric_trace(paper_system, lam), rel=1e-12)
-    assert ev.metrics["eavesdropper_error"] == pytest.approx(_geometric_trace(paper_system, lam_e), rel=1e-12)
+    assert ev.metrics["estimation_error"] == pytest.approx(
+        _geometric_trace(paper_system, lam), rel=1e-12
+    )
+    assert ev.metrics["eavesdropper_error"] == pytest.approx(
+        _geometric_trace(paper_system, lam_e), rel=1e-12
+    )
     assert ev.metrics["transmission_rate"] == pytest.approx(1.0, abs=1e-14)
 
 

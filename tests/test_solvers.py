@@ -11,9 +11,11 @@ from secopt.pi import solve_pi
 from secopt.problem import crosscheck
 from secopt.structure import check_thresholds
 
-OBJECTIVES = [Objective.information_tradeoff(b) for b in (0.01, 0.05, 0.3, 0.7)] + [
-    Objective.trace_tradeoff(b) for b in (0.5, 0.9)
-] + [Objective({"estimation_error": 1.0, "transmission_rate": 3.0})]
+OBJECTIVES = (
+    [Objective.information_tradeoff(b) for b in (0.01, 0.05, 0.3, 0.7)]
+    + [Objective.trace_tradeoff(b) for b in (0.5, 0.9)]
+    + [Objective({"estimation_error": 1.0, "transmission_rate": 3.0})]
+)
 
 
 def _brute_force(system, lam, lam_e, N, weights):
@@ -36,8 +38,12 @@ def _brute_force(system, lam, lam_e, N, weights):
         for e in range(N + 1):
             s = idx(n, e)
             P[0, s, idx(c(n), c(e))] = 1
-            for (rn, re), p in (((0, 0), lam * lam_e), ((0, c(e)), lam * (1 - lam_e)),
-                                ((c(n), 0), (1 - lam) * lam_e), ((c(n), c(e)), (1 - lam) * (1 - lam_e))):
+            for (rn, re), p in (
+                ((0, 0), lam * lam_e),
+                ((0, c(e)), lam * (1 - lam_e)),
+                ((c(n), 0), (1 - lam) * lam_e),
+                ((c(n), c(e)), (1 - lam) * (1 - lam_e)),
+            ):
                 P[1, s, idx(rn, re)] += p
             for nu in (0, 1):
                 m = {
@@ -121,7 +127,9 @@ def test_threshold_checker_finds_violations():
 
 def test_nontrivial_policy_at_small_beta(paper_system, paper_channel):
     """At beta = 0.01 waiting is optimal somewhere (else the structure tests are vacuous)."""
-    r = solve_rvi(known_model(paper_system, paper_channel, 30), Objective.information_tradeoff(0.01))
+    r = solve_rvi(
+        known_model(paper_system, paper_channel, 30), Objective.information_tradeoff(0.01)
+    )
     assert 0 < r.transmit_probability.sum() < r.model.n_states
 
 

@@ -40,7 +40,9 @@ def test_p_bar_matches_paper(paper_system):
 def test_dare_residual_and_riccati_fixed_point(paper_system):
     assert paper_system.dare_residual < 1e-13
     # P_prior is the fixed point of the Riccati map g (Section VI)
-    np.testing.assert_allclose(paper_system.g(paper_system.P_prior), paper_system.P_prior, rtol=1e-12)
+    np.testing.assert_allclose(
+        paper_system.g(paper_system.P_prior), paper_system.P_prior, rtol=1e-12
+    )
     # f(P_bar) = A P_bar A' + Q by definition; P_prior = f(P_bar) in steady state
     np.testing.assert_allclose(paper_system.f(paper_system.P_bar), paper_system.P_prior, rtol=1e-12)
 
