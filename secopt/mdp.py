@@ -88,6 +88,19 @@ class MDP:
         idx[self.state_of, self.action_of] = np.arange(self.n_pairs)
         return idx
 
+    @property
+    def state_starts(self) -> np.ndarray:
+        """Index of each state's first pair (pairs are sorted by state)."""
+        return np.flatnonzero(np.r_[True, self.state_of[1:] != self.state_of[:-1]])
+
+    def greedy_pairs(self, q: np.ndarray) -> np.ndarray:
+        """Per state, the pair index of the first minimiser of the pair values ``q``."""
+        starts = self.state_starts
+        best = np.minimum.reduceat(q, starts)
+        L = q.size
+        cand = np.where(q <= best[self.state_of], np.arange(L), L)
+        return np.minimum.reduceat(cand, starts)
+
     def cost(self, objective: Objective) -> np.ndarray:
         """Per-pair cost ``Σ_j w_j m_j`` of ``objective``."""
         c = np.zeros(self.n_pairs)

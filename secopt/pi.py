@@ -98,7 +98,7 @@ def improve_policy(
     pol = np.array(policy, dtype=float)
     S = model.n_states
     weight = model.magnitude(objective)
-    starts = np.flatnonzero(np.r_[True, model.state_of[1:] != model.state_of[:-1]])
+    starts = model.state_starts
     changed = np.zeros(S, dtype=bool)
     for it in range(1, max_iter + 1):
         ev = evaluate_policy(model, pol, objective)
@@ -115,11 +115,7 @@ def improve_policy(
         if not np.any(better):
             return pol, ev, h, it, changed
         idx = np.flatnonzero(better)
-        # first minimiser in each improvable state
-        L = q.size
-        is_min = q <= best[model.state_of]
-        cand = np.where(is_min, np.arange(L), L)
-        first = np.minimum.reduceat(cand, starts)
+        first = model.greedy_pairs(q)
         pol[idx] = 0.0
         pol[idx, model.action_of[first[idx]]] = 1.0
         changed[idx] = True

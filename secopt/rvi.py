@@ -34,7 +34,7 @@ import time
 
 import numpy as np
 
-from .errors import SolverError
+from .errors import InputError, SolverError
 from .evaluate import evaluate_policy
 from .mdp import MDP
 from .objective import Objective
@@ -91,11 +91,11 @@ def solve_rvi(
     from .result import SolveResult
 
     if not 0.0 <= tau < 1.0:
-        raise ValueError(f"tau must be in [0, 1), found {tau!r}")
+        raise InputError(f"tau must be in [0, 1), found {tau!r}")
     t0 = time.perf_counter()
     c = model.cost(objective)
     P = model.P
-    starts = np.flatnonzero(np.r_[True, model.state_of[1:] != model.state_of[:-1]])
+    starts = model.state_starts
     s0 = model.start
     S = model.n_states
     regular = model.n_pairs % S == 0 and np.array_equal(
@@ -146,7 +146,7 @@ def solve_rvi(
     gap = q - best[model.state_of]
     scale = np.maximum.reduceat(np.abs(q), starts)[model.state_of]
     tied = gap <= tie_tol * np.maximum(scale, 1.0)
-    greedy_pair = _first_argmin(q, starts, model.n_states)
+    greedy_pair = model.greedy_pairs(q)
     policy = np.zeros((model.n_states, model.n_actions))
     policy[np.arange(model.n_states), model.action_of[greedy_pair]] = 1.0
     n_tied_states = np.bincount(
@@ -186,13 +186,3 @@ def solve_rvi(
         model=model,
         extra={"tied_states": np.flatnonzero(n_tied_states > 1), "q_values": q},
     )
-
-
-def _first_argmin(q: np.ndarray, starts: np.ndarray, n_states: int) -> np.ndarray:
-    """Pair index of the first minimiser of ``q`` within each state's block."""
-    best = np.minimum.reduceat(q, starts)
-    L = q.size
-    state = np.repeat(np.arange(n_states), np.diff(np.r_[starts, L]))
-    is_min = q <= best[state]
-    cand = np.where(is_min, np.arange(L), L)
-    return np.minimum.reduceat(cand, starts)
