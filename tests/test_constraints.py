@@ -1,0 +1,92 @@
+"""Constrained LP: an independent solver, strong duality through RVI, infeasibility."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from scipy.optimize import linprog
+
+from secopt import Channel, Constraint, InfeasibleError, Objective, known_model, solve_rvi
+from secopt.lp import metric_range, solve_lp
+
+
+def _highs(model, objective, metric, bound):
+    """The same constrained occupation LP, built directly and solved by scipy's HiGHS."""
+    S, L = model.n_states, model.n_pairs
+    E = sp.csr_array((np.ones(L), (model.state_of, np.arange(L))), shape=(S, L))
+    A_eq = sp.vstack([E - model.P.T, sp.csr_array(np.ones((1, L)))]).tocsr()
+    b_eq = np.r_[np.zeros(S), 1.0]
+    r = linprog(
+        model.cost(objective),
+        A_ub=model.metrics[metric][None, :],
+        b_ub=[bound],
+        A_eq=A_eq,
+        b_eq=b_eq,
+        bounds=(0, None),
+        method="highs",
+    )
+    assert r.status == 0
+    return r.fun
+
+
+@pytest.mark.parametrize("bound", [5.0, 6.0, 8.0])
+def test_information_under_error_budget(paper_system, paper_channel, bound):
+    m = known_model(paper_system, paper_channel, 10)
+    obj = Objective({"information": 1.0})
+    con = Constraint("estimation_error", at_most=bound)
+    r = solve_lp(m, obj, [con])
+    ref = _highs(m, obj, "estimation_error", bound)
+    assert r.objective == pytest.approx(ref, rel=1e-6)
+    (mult,) = r.extra["multipliers"]
+    assert mult["active"] and mult["multiplier"] > 0
+    assert r.metrics["estimation_error"] == pytest.approx(bound, rel=1e-6)
+    # strong duality, checked by an unconstrained RVI solve of the Lagrangian
+    lag = Objective({"information": 1.0, "estimation_error": mult["multiplier"]})
+    dual_value = solve_rvi(m, lag).objective - mult["multiplier"] * bound
+    assert dual_value == pytest.approx(r.objective, rel=1e-6)
+
+
+def test_infeasible_budget_reports_range(paper_system, paper_channel):
+    m = known_model(paper_system, paper_channel, 10)
+    lo, hi = metric_range(m, "transmission_rate")
+    assert lo == pytest.approx(0.0, abs=1e-7) and hi == pytest.approx(1.0, abs=1e-7)
+    with pytest.raises(InfeasibleError) as exc:
+        solve_lp(
+            m, Objective({"information": 1.0}), [Constraint("transmission_rate", at_least=1.5)]
+        )
+    assert exc.value.ranges["transmission_rate"][1] == pytest.approx(1.0, abs=1e-7)
+
+
+def test_slack_constraint_is_inactive(paper_system, paper_channel):
+    """At beta = 0.05 the unconstrained optimum waits sometimes (rate < 1, checked), so
+    rate <= 1 is slack: same optimum, zero multiplier (complementary slackness)."""
+    m = known_model(paper_system, paper_channel, 10)
+    obj = Objective.information_tradeoff(0.05)
+    free = solve_lp(m, obj)
+    assert free.metrics["transmission_rate"] < 0.99
+    r = solve_lp(m, obj, [Constraint("transmission_rate", at_most=1.0)])
+    assert r.objective == pytest.approx(free.objective, rel=1e-7)
+    assert r.extra["multipliers"][0]["multiplier"] == pytest.approx(0.0, abs=1e-6)
+
+
+@pytest.mark.parametrize(
+    "kwargs", [{}, {"at_most": float("nan")}, {"at_least": 2.0, "at_most": 1.0}]
+)
+def test_bad_constraints(kwargs):
+    with pytest.raises(ValueError):
+        Constraint("estimation_error", **kwargs)
+    with pytest.raises(ValueError, match="unknown metric"):
+        Constraint("nope", at_most=1.0)
+
+
+def test_rvi_rejects_constraints(paper_system):
+    from secopt.problem import Problem
+
+    p = Problem(
+        paper_system,
+        Channel(0.6, 0.6),
+        Objective({"information": 1.0}),
+        constraints=(Constraint("estimation_error", at_most=6.0),),
+        method="rvi",
+    )
+    with pytest.raises(ValueError, match="cannot handle"):
+        p.solve()
