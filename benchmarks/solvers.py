@@ -53,6 +53,12 @@ def main():
     ap.add_argument("--beta", type=float, default=0.05)
     ap.add_argument("--sizes", type=int, nargs="+", default=[10, 30, 60, 100, 200])
     ap.add_argument("--no-peers", action="store_true")
+    ap.add_argument(
+        "--peer-max-n",
+        type=int,
+        default=100,
+        help="largest N for the peers (pymdptoolbox takes minutes beyond 100)",
+    )
     args = ap.parse_args()
     system = System([[1.2, 0.2], [0.3, 0.8]], [[1, 1]], np.eye(2), [[1]])
     obj = Objective.information_tradeoff(args.beta)
@@ -80,7 +86,7 @@ def main():
             f"{N:>4} {m.n_states:>7} {t_build:>7.3f} {t_lp:>7.3f} {lp.solver_stats['solve_time_s']:>8.3f} "
             f"{t_rvi:>7.4f} {t_rvi_all:>8.4f} {rel:>8.1e} |"
         )
-        if args.no_peers:
+        if args.no_peers or N > args.peer_max_n:
             print(row)
             continue
         c = m.cost(obj)

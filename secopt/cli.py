@@ -12,7 +12,7 @@ import sys
 import warnings
 
 from . import __version__
-from .errors import InfeasibleError, SecoptError
+from .errors import InfeasibleError, InputError, SecoptError
 from .formulation import load
 from .report import human_report, jsonable_float, to_json
 
@@ -43,7 +43,41 @@ def _parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--method", choices=["lp", "rvi", "dp", "all"], help="override solve.method")
     s.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    f = sub.add_parser("frontier", help="exact trade-off boundary between two metrics")
+    f.add_argument("file", help="formulation TOML file (its system, channel and truncation)")
+    f.add_argument("--x", required=True, help="metric on the x axis (minimised)")
+    f.add_argument(
+        "--y", required=True, help="metric on the y axis (minimised; eavesdropper_error maximised)"
+    )
+    f.add_argument("--points", type=int, default=50, help="points along the boundary (default 50)")
+    f.add_argument("--out", help="write PATH.csv, or PATH.png (plot; needs secopt[plot])")
+    f.add_argument("--x-max", type=float, help="right end of the boundary (default 10 x min)")
+    f.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     return p
+
+
+def _frontier(args) -> int:
+    from .design import frontier, plot_frontier
+
+    problem = load(args.file, args.overrides)
+    fr = frontier(problem.model(), args.x, args.y, points=args.points, x_max=args.x_max)
+    if args.out and args.out.lower().endswith(".png"):
+        plot_frontier(fr, args.out, title=f"{problem.name} (N={problem.truncation})")
+        csv_path = args.out[:-4] + ".csv"
+        with open(csv_path, "w", encoding="utf-8") as fh:
+            fh.write(fr.to_csv())
+        print(
+            f"wrote {args.out} and {csv_path}: {len(fr.vertices)} vertices, {len(fr.points)} points"
+        )
+    elif args.out:
+        if not args.out.lower().endswith(".csv"):
+            raise InputError(f"--out must end in .csv or .png, found {args.out!r}")
+        with open(args.out, "w", encoding="utf-8") as fh:
+            fh.write(fr.to_csv())
+        print(f"wrote {args.out}: {len(fr.vertices)} vertices, {len(fr.points)} points")
+    else:
+        sys.stdout.write(fr.to_csv())
+    return 0
 
 
 def _solve(args) -> int:
@@ -69,6 +103,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "solve":
             return _solve(args)
+        if args.command == "frontier":
+            return _frontier(args)
     except InfeasibleError as exc:
         if getattr(args, "json", False):
             ranges = {

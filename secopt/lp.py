@@ -140,19 +140,18 @@ def _solve_dual(model: MDP, cost: np.ndarray, bounds, weight: np.ndarray, solver
     return {"x": x, "h": h, "value": float(prob.value) * cscale, "mu": mult}, info
 
 
-def metric_range(model: MDP, metric: str, *, solver: str = "CLARABEL") -> tuple[float, float]:
-    """Smallest and largest long-run value of ``metric`` over all stationary policies."""
-    out = []
-    for sign in (1.0, -1.0):
-        obj = Objective({metric: sign})
-        w = model.magnitude(obj)
-        sol, info = _solve_dual(
-            model, sign * model.metrics[metric], [], w, solver, CLARABEL_SETTINGS
-        )
-        if sol is None:
-            raise SolverError(f"range of {metric}: LP status {info['status']}")
-        out.append(sign * sol["value"])
-    return out[0], out[1]
+def metric_range(model: MDP, metric: str) -> tuple[float, float]:
+    """Smallest and largest long-run value of ``metric`` over all stationary policies.
+
+    Computed by exact policy iteration (:func:`secopt.pi.solve_pi`): an unconstrained
+    single-metric optimum is deterministic, and PI is robust where an LP maximising a
+    metric that grows like rho(A)^(2N) is not.
+    """
+    from .pi import solve_pi
+
+    lo = solve_pi(model, Objective({metric: 1.0})).metrics[metric]
+    hi = solve_pi(model, Objective({metric: -1.0})).metrics[metric]
+    return lo, hi
 
 
 def solve_lp(
@@ -217,7 +216,7 @@ def solve_lp(
     if sol is None:
         meaning = LP_STATUS.get(info["status"], info["status"])
         if meaning == "infeasible":
-            ranges = {m: metric_range(model, m, solver=solver) for m in {b[0] for b in bounds}}
+            ranges = {m: metric_range(model, m) for m in sorted({b[0] for b in bounds})}
             txt = "; ".join(
                 f"{m} achievable in [{lo:.10g}, {hi:.10g}]" for m, (lo, hi) in ranges.items()
             )
@@ -265,7 +264,9 @@ def solve_lp(
         raw_obj = raw
     scale = max(1.0, abs(value))
     if bounds:
-        bad = abs(raw_obj - value) > value_rtol * scale
+        # interior-point policies meet active bounds only to ~1e-7, which moves the value;
+        # accuracy comes from secopt.design.purify and the duality certificate
+        bad = abs(raw_obj - value) > 1e2 * value_rtol * scale
     else:
         # the crossover only improves (Howard): the exact value may lie below the
         # solver's, never above it; the policy is certified by the Bellman conditions

@@ -34,7 +34,7 @@ import warnings
 import numpy as np
 
 from .channel import Channel
-from .errors import CrosscheckError, InputError, TruncationWarning
+from .errors import CrosscheckError, InputError, SolverError, TruncationWarning
 from .known import known_model
 from .lp import solve_lp
 from .mdp import MDP
@@ -164,6 +164,9 @@ class Problem:
             res = solve_lp(model, self.objective, self.constraints, **options)
         else:
             res = solve_rvi(model, self.objective, **options)
+        unbounded = self.unbounded() or self._unbounded_under_constraints()
+        if self.constraints and not unbounded and not self.diverges():
+            res = self._finish_constrained(model, res)
         status = res.status
         objective = res.objective
         extra = dict(res.extra)
@@ -171,21 +174,40 @@ class Problem:
             status = "diverges"
             extra["truncated_objective"] = res.objective
             objective = math.inf
-        elif self.unbounded():
+        elif unbounded:
             status = "unbounded"
-            doubled = (
-                solve_lp(self.model(2 * self.truncation), self.objective).objective
-                if method != "rvi"
-                else solve_rvi(self.model(2 * self.truncation), self.objective).objective
-            )
+            try:
+                doubled = (
+                    solve_rvi(self.model(2 * self.truncation), self.objective).objective
+                    if method == "rvi"
+                    else solve_lp(
+                        self.model(2 * self.truncation), self.objective, self.constraints
+                    ).objective
+                )
+            except SolverError as exc:
+                doubled = math.nan
+                notes.append(f"re-solve at N={2 * self.truncation} failed: {exc}")
             extra["truncated_objective"] = res.objective
             extra["truncated_objective_2N"] = doubled
+            why = (
+                f"the threshold policy t={min_threshold_unbounded(self.system, self.channel)} meets "
+                "every constraint and has E[tr P_e] = infinity (eq. "
+                "lambda_e_condition_infinite_horizon)"
+                if self.constraints
+                else "threshold policies keep E[tr P] bounded while E[tr P_e] -> infinity"
+            )
             notes.append(
-                "unbounded below: A is unstable and reception > 1 - 1/rho(A)^2, so threshold "
-                "policies keep E[tr P] bounded while E[tr P_e] -> infinity (theorem "
+                "unbounded below: A is unstable and reception > 1 - 1/rho(A)^2, and "
+                + why
+                + " (theorem "
                 f"infinite_horizon_unbounded_thm). Truncated optimum {res.objective:.6g} at "
                 f"N={self.truncation} and {doubled:.6g} at N={2 * self.truncation} is an "
-                "artefact of N; add a constraint or use the information objective"
+                "artefact of N; "
+                + (
+                    "tighten the budgets below that threshold policy's or bound eavesdropper_error"
+                    if self.constraints
+                    else "add a constraint or use the information objective"
+                )
             )
             objective = -math.inf
         if res.boundary_mass > BOUNDARY_WARN and status == "optimal":
@@ -199,6 +221,88 @@ class Problem:
         return res.replace(
             status=status, objective=objective, notes=tuple(res.notes) + tuple(notes), extra=extra
         )
+
+    def _unbounded_under_constraints(self) -> bool:
+        """A threshold policy meets every constraint yet has infinite E[tr P_e].
+
+        Eq. ``lambda_e_condition_infinite_horizon``: "transmit iff n >= t" has unbounded
+        eavesdropper error when lambda_e < 1 - 1/(lambda rho(A)^(2(t+1))); its other metrics
+        are finite and are evaluated on the model at 2N. Only applies when the objective
+        rewards eavesdropper_error and no constraint bounds eavesdropper_error above.
+        """
+        s, ch = self.system, self.channel
+        if not (self.constraints and s.is_unstable and ch.reception > s.critical_reception()):
+            return False
+        if not self.objective.rewards("eavesdropper_error"):
+            return False
+        if any(
+            c.metric == "eavesdropper_error" and c.at_most is not None for c in self.constraints
+        ):
+            return False
+        t = min_threshold_unbounded(s, ch)
+        if t is None or t >= self.truncation:
+            return False
+        from .evaluate import evaluate_policy
+
+        model = self.model(2 * self.truncation)
+        n, _ = model.info["grid"]
+        ev = evaluate_policy(model, (n >= t).astype(float))
+        for c in self.constraints:
+            if c.metric == "eavesdropper_error":
+                continue
+            v = ev.metrics[c.metric]
+            tol = 1e-9 * max(1.0, abs(v))
+            if (c.at_most is not None and v > c.at_most + tol) or (
+                c.at_least is not None and v < c.at_least - tol
+            ):
+                return False
+        return True
+
+    def _finish_constrained(self, model: MDP, res: SolveResult) -> SolveResult:
+        """Basic (purified) policy, exact metrics, multipliers and the duality certificate."""
+        from .design import duality_check, purify
+
+        pol, ev, info = purify(model, self.objective, self.constraints, res)
+        extra = dict(res.extra)
+        extra["basic"] = info
+        if ev is not None:
+            mults = []
+            for m in res.extra["multipliers"]:
+                v = ev.metrics[m["metric"]]
+                mults.append(
+                    {
+                        **m,
+                        "value": v,
+                        "active": abs(v - m["bound"]) <= 1e-9 * max(1.0, abs(m["bound"]))
+                        or m["multiplier"] > 1e-9,
+                    }
+                )
+            extra["multipliers"] = mults
+            rec = ev.distribution > 0
+            p1 = pol[:, -1]
+            res = res.replace(
+                policy=pol,
+                objective=ev.value(self.objective),
+                metrics=ev.metrics,
+                distribution=ev.distribution,
+                boundary_mass=ev.boundary_mass,
+                randomized_states=int(np.sum(rec & (p1 > 1e-12) & (p1 < 1 - 1e-12))),
+            )
+        n_active = sum(1 for m in extra["multipliers"] if m["active"])
+        notes = list(res.notes)
+        if res.randomized_states > max(n_active, 1):
+            notes.append(
+                f"non-basic solution: randomized in {res.randomized_states} recurrent states, "
+                f"more than the {n_active} active constraint(s) (Ross 1989 bound)"
+            )
+        try:
+            extra["duality"] = duality_check(model, self.objective, self.constraints, res)
+        except Exception as exc:  # the certificate is a check: report, never hide
+            extra["duality"] = {"error": str(exc)}
+        gap = extra["duality"].get("gap")
+        if gap is not None and gap > 1e-6:
+            notes.append(f"duality gap {gap:.2g} exceeds 1e-6: multipliers are inaccurate")
+        return res.replace(extra=extra, notes=tuple(notes))
 
     def _solve_all(self, model: MDP) -> SolveResult:
         lp = solve_lp(model, self.objective, self.constraints)
@@ -219,6 +323,20 @@ class Problem:
         rvi = solve_rvi(model, self.objective)
         cc = crosscheck(lp, rvi)
         return lp.replace(method="all", extra={**lp.extra, "crosscheck": cc, "rvi": rvi})
+
+
+def min_threshold_unbounded(system: System, channel: Channel, t_max: int = 10_000) -> int | None:
+    """Smallest t with lambda_e < 1 - 1/(lambda rho^(2(t+1))) (eq. lambda_e_condition_infinite_horizon)."""
+    rho = system.spectral_radius
+    if rho <= 1.0:
+        return None
+    lam, lam_e = channel.reception, channel.eavesdrop
+    # log form avoids overflow: need (t+1) * 2 log rho > -log(lam (1 - lam_e))
+    need = -math.log(lam * (1.0 - lam_e)) / (2.0 * math.log(rho))
+    t = max(0, math.floor(need))  # smallest integer with t + 1 > need
+    while t + 1 <= need:
+        t += 1
+    return t if t <= t_max else None
 
 
 def crosscheck(lp: SolveResult, rvi: SolveResult, rtol: float = CROSSCHECK_RTOL) -> dict:

@@ -59,6 +59,11 @@ def to_json(res: SolveResult) -> dict:
             {k: jsonable_float(v) if isinstance(v, float) else v for k, v in m.items()}
             for m in res.extra["multipliers"]
         ]
+    for k in ("duality", "basic"):
+        if res.extra.get(k) is not None:
+            out[k] = {
+                a: jsonable_float(b) if isinstance(b, float) else b for a, b in res.extra[k].items()
+            }
     for k in ("truncated_objective", "truncated_objective_2N"):
         if k in res.extra:
             out[k] = jsonable_float(res.extra[k])
@@ -113,6 +118,27 @@ def human_report(res: SolveResult, title: str = "", max_grid: int = 30) -> str:
         lines.append(
             f"constraint {m['metric']} {m['sense']} {m['bound']:g}: value {m['value']:.10g}, "
             f"multiplier {m['multiplier']:.6g}{' (active)' if m['active'] else ''}"
+        )
+    if res.extra.get("multipliers"):
+        lines.append(
+            "  (multiplier = shadow price: relaxing a bound by d improves the objective by ~multiplier*d)"
+        )
+    basic = res.extra.get("basic")
+    if basic:
+        where = basic.get("randomized_state")
+        if where is not None:
+            n, ne = divmod(int(where), N + 1)
+            lines.append(
+                f"basic solution: randomizes only at (n, n_e) = ({n}, {ne}), transmit "
+                f"probability {basic['probability']:.12g}"
+            )
+        elif basic.get("basic"):
+            lines.append("basic solution: deterministic")
+    dual = res.extra.get("duality")
+    if dual and "gap" in dual:
+        lines.append(
+            f"duality certificate (RVI on the Lagrangian): dual value {dual['dual_value']:.12g}, "
+            f"gap {dual['gap']:.2g}"
         )
     st = res.solver_stats
     lines.append(

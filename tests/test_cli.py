@@ -168,3 +168,57 @@ def test_diverging_problem_is_reported():
     assert code == 0
     d = json.loads(out)
     assert d["status"] == "diverges" and d["objective"] == "inf"
+
+
+def test_frontier_csv_and_png(tmp_path):
+    code, out, err = run(
+        "frontier",
+        PAPER,
+        "--x",
+        "estimation_error",
+        "--y",
+        "information",
+        "--points",
+        "7",
+        "--set",
+        "model.truncation=15",
+    )
+    assert code == 0, err
+    rows = out.strip().splitlines()
+    assert rows[0].startswith("x,y,multiplier,policy_id") and len(rows) == 8
+    xs = [float(r.split(",")[0]) for r in rows[1:]]
+    ys = [float(r.split(",")[1]) for r in rows[1:]]
+    assert xs == sorted(xs) and ys == sorted(ys, reverse=True)
+    png = tmp_path / "f.png"
+    code, _, err = run(
+        "frontier",
+        PAPER,
+        "--x",
+        "estimation_error",
+        "--y",
+        "information",
+        "--out",
+        png,
+        "--set",
+        "model.truncation=15",
+    )
+    if "matplotlib" in err:
+        pytest.skip("matplotlib not installed")
+    assert code == 0 and png.stat().st_size > 1000 and (tmp_path / "f.csv").exists()
+
+
+def test_frontier_bad_metric_exit_2():
+    code, _, err = run("frontier", PAPER, "--x", "estimation_error", "--y", "bogus")
+    assert code == 2 and "bogus" in err and err.count("\n") == 1
+
+
+def test_constrained_solve_reports_basic_and_duality():
+    code, out, err = run(
+        "solve", ROOT / "formulations" / "design-min-information-error-budget.toml", "--json"
+    )
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["randomized_states"] == 1 and d["basic"]["basic"] is True
+    assert d["duality"]["gap"] < 1e-8
+    (c,) = d["constraints"]
+    assert c["active"] and c["multiplier"] > 0

@@ -1,0 +1,367 @@
+r"""Constrained design: basic randomized optima, duality certificate, exact frontiers.
+
+Constrained problem (CMDP)
+    :math:`\min_\pi f(\pi)` s.t. :math:`m_k(\pi) \le b_k` (``at_least`` flips the sign), all
+    quantities long-run averages. Its LP (:mod:`secopt.lp`) returns multipliers
+    :math:`\mu_k \ge 0`: the *shadow prices* of the bounds, i.e. relaxing bound :math:`k`
+    by :math:`\delta` improves the optimal value by :math:`\mu_k\delta` to first order.
+
+Lagrangian and basic solutions
+    For the optimal :math:`\mu`, every constrained optimum is optimal for the unconstrained
+    Lagrangian cost :math:`c + \sum_k \sigma_k \mu_k m_k` (Altman 1999, Thm. 3.8), and an
+    optimal *basic* solution randomizes in at most K states (Ross 1989). secopt finds one:
+    Howard iterations on the Lagrangian (exact bias) give a deterministic optimum
+    :math:`\pi^*` and the states where both actions are optimal (ties). For one active
+    constraint the ties are flipped one at a time, from all-wait to all-transmit. All these
+    policies are Lagrangian-optimal, so the active bound is crossed between two
+    neighbours that differ in a single state :math:`s^\dagger`, and the transmit
+    probability there is found by Brent's method on the exact evaluation, so the bound
+    holds to about 1e-13. With two or more active constraints the interior-point solution
+    is returned, flagged ``basic = False`` if it randomizes in more than K states.
+
+Duality certificate
+    :math:`D(\mu) = \min_\pi [f + \sum_k \sigma_k\mu_k (m_k - b_k)]` is computed by RVI,
+    independently of the LP; strong duality says :math:`D(\mu^*) = f^*`. The gap is
+    reported in ``extra["duality"]``.
+
+Frontier
+    The lower boundary of the achievable set :math:`\{(x(\pi), y(\pi))\}` is convex and
+    piecewise linear. Its vertices are deterministic policies that minimise
+    :math:`y + t\,x` for some :math:`t \ge 0`, and its edges are mixtures. Starting from
+    the two extreme vertices, each edge with slope :math:`-t` is tested by solving the
+    weighted problem at that :math:`t` (policy iteration, exact). A new vertex below the
+    edge splits it, and no new vertex means the edge is exact (non-inferior set
+    estimation, Cohon 1979). A metric that is *maximised* (``eavesdropper_error`` by
+    default) enters with weight :math:`-1`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from scipy.optimize import brentq
+
+from .errors import InputError, SolverError
+from .evaluate import evaluate_policy
+from .lp import _bound_rows
+from .mdp import MDP
+from .objective import METRICS, Objective
+from .pi import improve_policy
+from .rvi import solve_rvi
+
+__all__ = ["purify", "duality_check", "Frontier", "frontier", "MAXIMIZED"]
+
+#: metrics that a frontier maximises by default (a good for the designer)
+MAXIMIZED = ("eavesdropper_error",)
+
+
+def _lagrangian(objective: Objective, bounds, mu) -> dict:
+    w = dict(objective.weights)
+    for (m, sig, _), mu_k in zip(bounds, mu, strict=True):
+        w[m] = w.get(m, 0.0) + sig * float(mu_k)
+    return w
+
+
+def _objective(weights: dict) -> Objective:
+    w = {k: v for k, v in weights.items() if v != 0.0}
+    return Objective(w or {"transmission_rate": 0.0})
+
+
+def duality_check(model: MDP, objective: Objective, constraints, lp_result) -> dict:
+    """Dual value ``D(mu*)`` by RVI on the Lagrangian, compared with the LP optimum."""
+    bounds = _bound_rows(constraints)
+    mu = [m["multiplier"] for m in lp_result.extra["multipliers"]]
+    lag = _objective(_lagrangian(objective, bounds, mu))
+    rvi = solve_rvi(model, lag)
+    dual = rvi.objective - sum(sig * mu_k * b for (_, sig, b), mu_k in zip(bounds, mu, strict=True))
+    primal = lp_result.objective
+    return {
+        "lagrangian_value": rvi.objective,
+        "dual_value": dual,
+        "primal_value": primal,
+        "gap": abs(dual - primal) / max(1.0, abs(primal)),
+    }
+
+
+def purify(
+    model: MDP, objective: Objective, constraints, lp_result, *, tie_tols=(1e-9, 1e-7, 1e-5)
+):
+    """Basic optimal policy (at most one randomized state) for one active constraint.
+
+    Returns ``(policy, evaluation, info)``; ``info["basic"]`` says whether it succeeded,
+    ``info["randomized_state"]`` names the state and ``info["probability"]`` its
+    transmit probability.
+    """
+    bounds = _bound_rows(constraints)
+    mult = lp_result.extra["multipliers"]
+    active = [i for i, m in enumerate(mult) if m["multiplier"] > 1e-9 or m["active"]]
+    info = {"basic": lp_result.randomized_states <= len(active), "method": "interior point"}
+    if len(active) != 1:
+        return lp_result.policy, None, info
+    k = active[0]
+    metric, sig, b = bounds[k]
+    mu = [m["multiplier"] for m in mult]
+    lag_w = _lagrangian(objective, bounds, mu)
+    lag_obj = _objective(lag_w)
+    cost = model.cost(lag_obj)
+    start = (lp_result.policy >= 0.5).astype(float)
+    start[:, 0] = 1.0 - start[:, 1]
+    pol, ev, h, _, _ = improve_policy(model, start, cost, lag_obj, tie_tol=1e-12)
+    hf = np.where(np.isfinite(h), h, np.finfo(float).max / 4)
+    q = (cost + model.P @ hf).reshape(model.n_states, model.n_actions)
+    gap = np.abs(q[:, 1] - q[:, 0]) / np.maximum(np.abs(q).max(axis=1), 1.0)
+    lp_mass = lp_result.distribution
+
+    def value(p: np.ndarray) -> float:
+        return evaluate_policy(model, p, lag_obj).metrics[metric]
+
+    target = b
+    for tol in tie_tols:
+        ties = np.flatnonzero((gap <= tol) & np.isfinite(h))
+        ties = ties[np.argsort(-lp_mass[ties], kind="stable")]
+        seq = [pol.copy()]
+        seq[0][ties] = [1.0, 0.0]
+        for s in ties:
+            nxt = seq[-1].copy()
+            nxt[s] = [0.0, 1.0]
+            seq.append(nxt)
+        vals = [value(p) for p in seq]
+        for j in range(len(seq) - 1):
+            lo, hi = vals[j] - target, vals[j + 1] - target
+            if lo == 0.0 or hi == 0.0 or (lo < 0) != (hi < 0):
+                s = int(ties[j])
+                base = seq[j]
+
+                def f(p, s=s, base=base):
+                    pp = base.copy()
+                    pp[s] = [1.0 - p, p]
+                    return value(pp) - target
+
+                p = (
+                    0.0
+                    if lo == 0.0
+                    else 1.0
+                    if hi == 0.0
+                    else brentq(f, 0.0, 1.0, xtol=1e-15, rtol=1e-15)
+                )
+                out = base.copy()
+                out[s] = [1.0 - p, p]
+                ev = evaluate_policy(model, out, objective)
+                rel = abs(ev.value(objective) - lp_result.objective) / max(
+                    1.0, abs(lp_result.objective)
+                )
+                if rel > 1e-6:
+                    raise SolverError(
+                        f"purification changed the constrained optimum by {rel:.2g} (relative)"
+                    )
+                randomized = 0 < p < 1
+                return (
+                    out,
+                    ev,
+                    {
+                        "basic": True,
+                        "method": "Lagrangian ties + Brent",
+                        "randomized_state": s if randomized else None,
+                        "probability": float(p),
+                        "tie_tolerance": tol,
+                        "ties": int(ties.size),
+                    },
+                )
+        if not ties.size and abs(vals[0] - target) <= 1e-9 * max(1.0, abs(target)):
+            ev = evaluate_policy(model, pol, objective)
+            return pol, ev, {"basic": True, "method": "deterministic Lagrangian optimum"}
+    info["note"] = "no tie bracket found; interior-point policy kept"
+    return lp_result.policy, None, info
+
+
+# --------------------------------------------------------------------- frontier
+@dataclasses.dataclass(frozen=True)
+class Frontier:
+    """Exact trade-off boundary between two metrics.
+
+    Attributes
+    ----------
+    x_metric, y_metric : str
+    y_sense : str
+        ``"min"`` (lower boundary) or ``"max"`` (upper boundary).
+    vertices : (V, 2) ndarray
+        ``(x, y)`` of the deterministic vertex policies, sorted by ``x``.
+    multipliers : (V,) ndarray
+        For each vertex, a weight ``t`` such that the vertex minimises ``±y + t x``.
+    policies : list of ndarray
+        Vertex policies (transmit probability per state).
+    points : (K, 2) ndarray
+        ``K`` points along the boundary (vertices and mixtures between them).
+    point_policy : list of str
+        For each point: ``"v<i>"`` or ``"mix:v<i>-v<j>"``.
+    sweep : list of (beta, x, y)
+        The beta-sweep points of the paper's weighted objective.
+    """
+
+    x_metric: str
+    y_metric: str
+    y_sense: str
+    vertices: np.ndarray
+    multipliers: np.ndarray
+    policies: list
+    points: np.ndarray
+    point_policy: list
+    point_multiplier: np.ndarray
+    sweep: list
+
+    def to_csv(self) -> str:
+        lines = ["x,y,multiplier,policy_id,x_metric,y_metric"]
+        for (x, y), t, pid in zip(
+            self.points, self.point_multiplier, self.point_policy, strict=True
+        ):
+            lines.append(f"{x:.15g},{y:.15g},{t:.15g},{pid},{self.x_metric},{self.y_metric}")
+        return "\n".join(lines) + "\n"
+
+
+def _solve_weighted(model, x_metric, y_metric, ysign, t, initial=None):
+    from .pi import solve_pi
+
+    w = {y_metric: ysign * 1.0}
+    w[x_metric] = w.get(x_metric, 0.0) + t
+    r = solve_pi(model, _objective(w), initial=initial)
+    return r.metrics[x_metric], r.metrics[y_metric], r.policy
+
+
+def frontier(
+    model: MDP,
+    x_metric: str,
+    y_metric: str,
+    *,
+    points: int = 50,
+    y_sense: str | None = None,
+    betas=None,
+    x_max: float | None = None,
+    max_vertices: int = 500,
+) -> Frontier:
+    """Exact convex trade-off boundary of ``(x_metric, y_metric)`` (module docstring).
+
+    ``x_metric`` is minimised; ``y_metric`` is minimised unless it is in
+    :data:`MAXIMIZED` (or ``y_sense="max"``). The boundary is computed for
+    ``x <= x_max`` (default ``10 * min x``): its far end (schedules that almost never
+    transmit) is set by the truncation, not by the problem (theorem
+    ``infinite_horizon_info_thm``). The last point is the exact mixture at ``x_max``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from secopt import System, Channel, known_model
+    >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
+    >>> fr = frontier(known_model(s, Channel(0.6, 0.6), 20), "estimation_error", "information", points=5)
+    >>> bool(np.all(np.diff(fr.vertices[:, 1]) <= 1e-12))
+    True
+    """
+    for m, where in ((x_metric, "--x"), (y_metric, "--y")):
+        if m not in METRICS:
+            raise InputError(f"{where}: unknown metric {m!r}, expected one of {', '.join(METRICS)}")
+    if x_metric == y_metric:
+        raise InputError(f"--x and --y must differ, found {x_metric!r} twice")
+    if isinstance(points, bool) or not isinstance(points, int) or points < 2:
+        raise InputError(f"--points must be an integer >= 2, found {points!r}")
+    sense = y_sense or ("max" if y_metric in MAXIMIZED else "min")
+    if sense not in ("min", "max"):
+        raise InputError(f"y_sense must be 'min' or 'max', found {y_sense!r}")
+    ys = 1.0 if sense == "min" else -1.0
+    # extremes: t -> infinity (minimise x, then best y) and t -> 0 (best y, then min x)
+    big = 1e6
+    ends = []
+    for t_y, t_x in ((1.0, big), (big, 1.0)):
+        w = {y_metric: ys * t_y}
+        w[x_metric] = w.get(x_metric, 0.0) + t_x
+        from .pi import solve_pi
+
+        r = solve_pi(model, _objective(w))
+        ends.append((r.metrics[x_metric], ys * r.metrics[y_metric], r.policy))
+    (xa, ya, pa), (xb, yb, pb) = ends  # a: small x; b: small (signed) y
+    if x_max is None:
+        x_max = 10.0 * abs(xa) if xa != 0 else xb
+    if not (isinstance(x_max, (int, float)) and math.isfinite(x_max) and x_max > xa):
+        raise InputError(
+            f"x_max must be a number above the smallest {x_metric} {xa:.6g}, found {x_max!r}"
+        )
+    verts = {(xa, ya): pa, (xb, yb): pb}
+    stack = [((xa, ya), (xb, yb))]
+    while stack and len(verts) < max_vertices:
+        (x1, y1), (x2, y2) = stack.pop()
+        if abs(x2 - x1) <= 1e-12 * max(1.0, abs(x1)) or x1 > x_max:
+            continue
+        t = (y1 - y2) / (x2 - x1)  # slope of the edge is -t
+        if t <= 0:
+            continue
+        x, y_raw, pol = _solve_weighted(model, x_metric, y_metric, ys, t, initial=verts[(x1, y1)])
+        y = ys * y_raw
+        edge_val = y1 + t * x1
+        if y + t * x < edge_val - 1e-10 * max(1.0, abs(edge_val)) and (x, y) not in verts:
+            verts[(x, y)] = pol
+            stack.append(((x1, y1), (x, y)))
+            stack.append(((x, y), (x2, y2)))
+    keys = sorted(verts, key=lambda v: (v[0], -v[1]))
+    # keep vertices up to the first one at or beyond x_max
+    cut = next((i for i, k in enumerate(keys) if k[0] >= x_max), len(keys) - 1)
+    keys = keys[: cut + 1]
+    V = np.array([[x, ys * y] for x, y in keys])
+    # weight at which each vertex is optimal: slope of its right edge (left for the last)
+    slopes = [(ys * (V[j, 1] - V[j + 1, 1])) / (V[j + 1, 0] - V[j, 0]) for j in range(len(V) - 1)]
+    T = np.array(slopes + slopes[-1:]) if slopes else np.array([0.0])
+    pols = [verts[k][:, 1].copy() for k in keys]
+    # points: vertices plus evenly spaced mixtures along x, ending at min(x_max, last x)
+    xs = np.linspace(V[0, 0], min(x_max, V[-1, 0]), points)
+    pts, pids, pmult = [], [], []
+    for x in xs:
+        j = int(np.clip(np.searchsorted(V[:, 0], x, side="right") - 1, 0, len(V) - 1))
+        if j == len(V) - 1 or abs(x - V[j, 0]) <= 1e-12 * max(1.0, abs(x)):
+            pts.append(V[j])
+            pids.append(f"v{j}")
+            pmult.append(T[j])
+            continue
+        a = (x - V[j, 0]) / (V[j + 1, 0] - V[j, 0])
+        pts.append((1 - a) * V[j] + a * V[j + 1])
+        pids.append(f"mix:v{j}-v{j + 1}")
+        pmult.append((ys * (V[j, 1] - V[j + 1, 1])) / (V[j + 1, 0] - V[j, 0]))
+    sweep = []
+    default_betas = (0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9)
+    for beta in betas if betas is not None else default_betas:
+        x, y_raw, _ = _solve_weighted(
+            model, x_metric, y_metric, ys, float(beta) / (1 - float(beta))
+        )
+        sweep.append((float(beta), x, y_raw))
+    return Frontier(
+        x_metric, y_metric, sense, V, T, pols, np.array(pts), pids, np.array(pmult), sweep
+    )
+
+
+def plot_frontier(fr: Frontier, path: str, title: str = "") -> None:
+    """Save a PNG of the frontier (needs the ``plot`` extra: matplotlib)."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise InputError("--out PATH.png needs matplotlib: pip install 'secopt[plot]'") from None
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    ax.plot(fr.points[:, 0], fr.points[:, 1], "-", color="C0", lw=1.5, label="exact frontier")
+    shown = fr.vertices[fr.vertices[:, 0] <= fr.points[-1, 0] * (1 + 1e-12)]
+    ax.plot(shown[:, 0], shown[:, 1], "o", color="C0", ms=4, label="vertices (deterministic)")
+    if fr.sweep:
+        sw = np.array([(x, y) for _, x, y in fr.sweep])
+        ax.plot(sw[:, 0], sw[:, 1], "x", color="C3", ms=6, label="β-sweep (paper)")
+    ax.set_xlabel(fr.x_metric)
+    ax.set_ylabel(fr.y_metric)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _finite(v: float) -> bool:
+    return v is not None and math.isfinite(v)
