@@ -176,19 +176,39 @@ class Problem:
             objective = math.inf
         elif unbounded:
             status = "unbounded"
-            try:
-                doubled = (
-                    solve_rvi(self.model(2 * self.truncation), self.objective).objective
-                    if method == "rvi"
-                    else solve_lp(
-                        self.model(2 * self.truncation), self.objective, self.constraints
-                    ).objective
+            if self.constraints:
+                # the LP at 2N rewards E[tr P_e] ~ rho^(4N): show the growth on the witness
+                from .evaluate import evaluate_policy
+
+                t = min_threshold_unbounded(self.system, self.channel)
+                grow = []
+                for n_trunc in (self.truncation, 2 * self.truncation):
+                    mod = self.model(n_trunc)
+                    ev = evaluate_policy(mod, (mod.info["grid"][0] >= t).astype(float))
+                    grow.append(ev.metrics["eavesdropper_error"])
+                extra["witness"] = {
+                    "threshold": t,
+                    "eavesdropper_error_N": grow[0],
+                    "eavesdropper_error_2N": grow[1],
+                }
+                doubled = None
+                notes.append(
+                    f"witness: threshold t={t} has E[tr P_e] = {grow[0]:.4g} at N={self.truncation} "
+                    f"and {grow[1]:.4g} at N={2 * self.truncation}"
                 )
-            except SolverError as exc:
-                doubled = math.nan
-                notes.append(f"re-solve at N={2 * self.truncation} failed: {exc}")
+            else:
+                try:
+                    doubled = (
+                        solve_rvi(self.model(2 * self.truncation), self.objective).objective
+                        if method == "rvi"
+                        else solve_lp(self.model(2 * self.truncation), self.objective).objective
+                    )
+                except SolverError as exc:
+                    doubled = math.nan
+                    notes.append(f"re-solve at N={2 * self.truncation} failed: {exc}")
             extra["truncated_objective"] = res.objective
-            extra["truncated_objective_2N"] = doubled
+            if doubled is not None:
+                extra["truncated_objective_2N"] = doubled
             why = (
                 f"the threshold policy t={min_threshold_unbounded(self.system, self.channel)} meets "
                 "every constraint and has E[tr P_e] = infinity (eq. "
@@ -201,8 +221,9 @@ class Problem:
                 + why
                 + " (theorem "
                 f"infinite_horizon_unbounded_thm). Truncated optimum {res.objective:.6g} at "
-                f"N={self.truncation} and {doubled:.6g} at N={2 * self.truncation} is an "
-                "artefact of N; "
+                f"N={self.truncation}"
+                + (f" and {doubled:.6g} at N={2 * self.truncation}" if doubled is not None else "")
+                + " is an artefact of N; "
                 + (
                     "tighten the budgets below that threshold policy's or bound eavesdropper_error"
                     if self.constraints
