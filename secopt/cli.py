@@ -43,6 +43,11 @@ def _parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--method", choices=["lp", "rvi", "dp", "all"], help="override solve.method")
     s.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    s.add_argument(
+        "--compare-known",
+        action="store_true",
+        help="unknown eavesdropper: also solve the known pattern and report both",
+    )
     f = sub.add_parser("frontier", help="exact trade-off boundary between two metrics")
     f.add_argument("file", help="formulation TOML file (its system, channel and truncation)")
     f.add_argument("--x", required=True, help="metric on the x axis (minimised)")
@@ -84,16 +89,30 @@ def _solve(args) -> int:
     problem = load(args.file, args.overrides)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        res = problem.solve(args.method)
+        cmp = problem.compare_known(args.method) if args.compare_known else None
+        res = cmp["unknown"] if cmp else problem.solve(args.method)
     for w in caught:
         if not any(w.message.args[0] in n for n in res.notes):
             sys.stderr.write(f"warning: {w.message}\n")
     if args.json:
-        json.dump(to_json(res), sys.stdout, allow_nan=False)
+        out = to_json(res)
+        if cmp:
+            out["known"] = {
+                "objective": jsonable_float(cmp["known"].objective),
+                "metrics": {k: jsonable_float(v) for k, v in cmp["known"].metrics.items()},
+            }
+            out["value_of_information"] = jsonable_float(cmp["value_of_information"])
+        json.dump(out, sys.stdout, allow_nan=False)
         sys.stdout.write("\n")
     else:
         title = problem.name + (f" — {problem.description}" if problem.description else "")
         print(human_report(res, title=title))
+        if cmp:
+            k = cmp["known"]
+            print(
+                f"known eavesdropper (benchmark): objective {k.objective:.12g}; "
+                f"unknown - known = {cmp['value_of_information']:.6g} (value of knowing P_e)"
+            )
     return 0
 
 

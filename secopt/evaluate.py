@@ -228,7 +228,7 @@ def evaluate_policy(model: MDP, policy, objective: Objective | None = None) -> E
         metrics=metrics,
         recurrent_classes=classes,
         absorption=absorption,
-        boundary_mass=float(dist[model.boundary].sum()),
+        boundary_mass=float(dist @ np.asarray(model.boundary, dtype=float)),
     )
 
 

@@ -91,16 +91,47 @@ def _bound_rows(constraints) -> list[tuple[str, float, float]]:
     return rows
 
 
+def stationary_support(model: MDP) -> np.ndarray:
+    """States that can carry stationary mass under some policy (bool mask).
+
+    A state that no cycle of the transition graph reaches is visited at most finitely
+    often under every policy (e.g. the unknown model's short-history beliefs, whose start
+    state has no predecessor), so every occupation measure vanishes on it. Such states are
+    peeled off layer by layer (repeatedly removing states without predecessors).
+    """
+    S = model.n_states
+    A = sp.csr_array((np.ones(model.P.nnz), model.P.indices, model.P.indptr), shape=model.P.shape)
+    E = sp.csr_array(
+        (np.ones(model.n_pairs), (model.state_of, np.arange(model.n_pairs))),
+        shape=(S, model.n_pairs),
+    )
+    G = sp.csr_array(E @ A)  # state -> state support graph
+    G.data[:] = 1.0
+    alive = np.ones(S, dtype=bool)
+    indeg = np.asarray(G.sum(axis=0)).ravel()
+    while True:
+        src = alive & (indeg <= 0.5)
+        if not src.any():
+            return alive
+        alive &= ~src
+        indeg = indeg - G.T @ src.astype(float)
+
+
 def _solve_dual(model: MDP, cost: np.ndarray, bounds, weight: np.ndarray, solver: str, settings):
     S, L = model.n_states, model.n_pairs
-    ws = weight[model.state_of]
+    support = stationary_support(model)
+    ref = model.start if support[model.start] else int(np.flatnonzero(support)[0])
+    pair_ok = support[model.state_of]
+    ws_all = weight[model.state_of]
     E = sp.csr_array((np.ones(L), (np.arange(L), model.state_of)), shape=(L, S))
-    G = sp.diags_array(1.0 / ws) @ (E - model.P) @ sp.diags_array(weight)
-    keep = np.arange(S) != model.start
-    G = sp.csc_array(G)[:, keep]
+    G = sp.diags_array(1.0 / ws_all) @ (E - model.P) @ sp.diags_array(weight)
+    keep = support & (np.arange(S) != ref)
+    G = sp.csc_array(sp.csr_array(G)[pair_ok])[:, keep]
+    ws = ws_all[pair_ok]
+    cost = cost[pair_ok]
     cs = cost / ws
     cscale = max(float(np.max(np.abs(cs))), 1e-300)
-    u = cp.Variable(S - 1)
+    u = cp.Variable(int(keep.sum()))
     g = cp.Variable()
     lhs = G @ u + (1.0 / ws) * g
     rhs = cs / cscale
@@ -109,7 +140,7 @@ def _solve_dual(model: MDP, cost: np.ndarray, bounds, weight: np.ndarray, solver
     if bounds:
         K = len(bounds)
         mu = cp.Variable(K, nonneg=True)
-        Mk = np.column_stack([sig * model.metrics[m] / ws for m, sig, _ in bounds])
+        Mk = np.column_stack([sig * model.metrics[m][pair_ok] / ws for m, sig, _ in bounds])
         bvec = np.array([sig * b for _, sig, b in bounds])
         lhs = lhs - Mk @ mu
         obj = g - bvec @ mu
@@ -130,10 +161,12 @@ def _solve_dual(model: MDP, cost: np.ndarray, bounds, weight: np.ndarray, solver
         "solve_time_s": float(st.solve_time) if st.solve_time is not None else wall,
         "setup_time_s": wall - (float(st.solve_time) if st.solve_time is not None else 0.0),
         "solver_iterations": st.num_iters,
+        "lp_states": int(support.sum()),
     }
     if prob.status != "optimal":
         return None, info
-    x = np.clip(np.asarray(con.dual_value, dtype=float), 0.0, None) / ws
+    x = np.zeros(L)
+    x[pair_ok] = np.clip(np.asarray(con.dual_value, dtype=float), 0.0, None) / ws
     h = np.zeros(S)
     h[keep] = weight[keep] * np.asarray(u.value) * cscale
     mult = None if mu is None else np.asarray(mu.value) * cscale

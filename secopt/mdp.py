@@ -42,8 +42,9 @@ class MDP:
         Per-pair expectation of each metric of :data:`secopt.objective.METRICS`.
     start : int
         Initial state (``(0, 0)`` for the counter models).
-    boundary : (S,) bool array
-        States on the truncation boundary (``n = N`` or ``n_e = N``).
+    boundary : (S,) bool or float array
+        Weight of each state on the truncation boundary (``n = N`` or ``n_e = N``; for
+        beliefs, the mass on the last component); ``boundary_mass`` is its average.
     kind : str
         ``"known"`` or ``"unknown"`` (eavesdropper information pattern).
     info : dict

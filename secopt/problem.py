@@ -109,17 +109,22 @@ class Problem:
 
     # ----------------------------------------------------------------- model
     def _supported(self) -> None:
-        if self.horizon != "infinite" or self.sends != "estimate" or self.eavesdropper != "known":
+        if self.horizon != "infinite" or self.sends != "estimate":
             raise InputError(
                 f"model (sends={self.sends!r}, eavesdropper={self.eavesdropper!r}, "
                 f"horizon={self.horizon!r}) is not implemented in this version; implemented: "
-                "sends='estimate', eavesdropper='known', horizon='infinite'"
+                "sends='estimate', horizon='infinite', eavesdropper 'known' or 'unknown'"
             )
 
-    def model(self, truncation: int | None = None) -> MDP:
-        """The truncated MDP (``truncation`` overrides ``self.truncation``)."""
+    def model(self, truncation: int | None = None, eavesdropper: str | None = None) -> MDP:
+        """The truncated MDP (``truncation``/``eavesdropper`` override the problem's)."""
         self._supported()
-        return known_model(self.system, self.channel, truncation or self.truncation)
+        N = truncation or self.truncation
+        if (eavesdropper or self.eavesdropper) == "unknown":
+            from .unknown import unknown_model
+
+            return unknown_model(self.system, self.channel, N)
+        return known_model(self.system, self.channel, N)
 
     # -------------------------------------------------------------- analysis
     def diverges(self) -> bool:
@@ -231,6 +236,8 @@ class Problem:
                 )
             )
             objective = -math.inf
+        if len(getattr(res, "extra", {}).get("classes", [])) > 1:
+            notes.append("the optimal chain has more than one recurrent class")
         if res.boundary_mass > BOUNDARY_WARN and status == "optimal":
             msg = (
                 f"boundary mass {res.boundary_mass:.3g} exceeds {BOUNDARY_WARN:g} at "
@@ -242,6 +249,24 @@ class Problem:
         return res.replace(
             status=status, objective=objective, notes=tuple(res.notes) + tuple(notes), extra=extra
         )
+
+    def compare_known(self, method: str | None = None) -> dict:
+        """Unknown-pattern optimum beside the known-pattern one (value of information).
+
+        The known pattern sees more, so its optimum can never be worse; a violation is a
+        :class:`CrosscheckError`.
+        """
+        if self.eavesdropper != "unknown":
+            raise InputError("--compare-known applies to model.eavesdropper = 'unknown'")
+        unknown = self.solve(method)
+        known = self.replace(eavesdropper="known").solve(method)
+        gap = unknown.objective - known.objective
+        if gap < -1e-9 * max(1.0, abs(known.objective)):
+            raise CrosscheckError(
+                f"unknown-pattern optimum {unknown.objective:.15g} is better than the "
+                f"known-pattern optimum {known.objective:.15g}"
+            )
+        return {"unknown": unknown, "known": known, "value_of_information": gap}
 
     def _unbounded_under_constraints(self) -> bool:
         """A threshold policy meets every constraint yet has infinite E[tr P_e].
@@ -267,7 +292,7 @@ class Problem:
 
         model = self.model(2 * self.truncation)
         n, _ = model.info["grid"]
-        ev = evaluate_policy(model, (n >= t).astype(float))
+        ev = evaluate_policy(model, (np.asarray(n) >= t).astype(float))
         for c in self.constraints:
             if c.metric == "eavesdropper_error":
                 continue

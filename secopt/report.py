@@ -29,13 +29,24 @@ def to_json(res: SolveResult) -> dict:
     """The contract keys of SPEC.md §5 for a solve result."""
     model = res.model
     N = model.info["N"]
-    grid = res.policy[:, -1].reshape(N + 1, N + 1)
     st = res.solver_stats
+    if model.kind == "unknown":
+        bs = model.info["beliefs"]
+        B = bs.vectors.shape[0]
+        grid = res.policy[:, -1].reshape(N + 1, B)
+        policy = {
+            "transmit_probability": np.round(grid, 15).tolist(),  # [n][belief]
+            "beliefs": bs.vectors.tolist(),
+            "histories": [bs.history(b) for b in range(B)],
+        }
+    else:
+        grid = res.policy[:, -1].reshape(N + 1, N + 1)
+        policy = {"transmit_probability": np.round(grid, 15).tolist()}
     out = {
         "status": res.status,
         "objective": jsonable_float(res.objective),
         "metrics": {m: jsonable_float(res.metrics[m]) for m in METRICS},
-        "policy": {"transmit_probability": np.round(grid, 15).tolist()},
+        "policy": policy,
         "randomized_states": int(res.randomized_states),
         "truncation": {"N": int(N), "boundary_mass": float(res.boundary_mass)},
         "solver": {
@@ -92,6 +103,10 @@ def human_report(res: SolveResult, title: str = "", max_grid: int = 30) -> str:
         f"truncation N={N}, boundary mass {res.boundary_mass:.3g}; "
         f"randomized states {res.randomized_states}"
     )
+    if res.model.kind == "unknown":
+        lines.extend(_belief_summary(res))
+        _tail(res, lines)
+        return "\n".join(lines)
     grid = res.policy[:, -1].reshape(N + 1, N + 1)
     visited = (res.distribution > 0).reshape(N + 1, N + 1)
     rep = check_thresholds(grid, visited)
@@ -107,6 +122,48 @@ def human_report(res: SolveResult, title: str = "", max_grid: int = 30) -> str:
         "threshold structure (theorem infinite_horizon_thm) on visited states: "
         + ("holds" if rep.ok else f"{len(rep.violations_n) + len(rep.violations_ne)} violation(s)")
     )
+    _tail(res, lines)
+    return "\n".join(lines)
+
+
+def _belief_summary(res: SolveResult) -> list[str]:
+    """Per-belief thresholds (theorem fixed_Pi_e_thm_partial_CSI_alt's analogue)."""
+    N = res.model.info["N"]
+    bs = res.model.info["beliefs"]
+    B = bs.vectors.shape[0]
+    grid = res.policy[:, -1].reshape(N + 1, B)
+    mass = res.distribution.reshape(N + 1, B)
+    visited_b = mass.sum(axis=0) > 0
+    rep = check_thresholds(grid, mass > 0)
+    thr = np.array(
+        [int(np.argmax(grid[:, b] >= 0.5)) if grid[:, b].max() >= 0.5 else N + 1 for b in range(B)]
+    )
+    lines = [
+        f"policy: {int(visited_b.sum())} of {B} beliefs visited; transmit iff n >= threshold(belief)"
+    ]
+    vals, counts = np.unique(thr[visited_b], return_counts=True)
+    lines.append(
+        "  thresholds over visited beliefs: "
+        + ", ".join(
+            f"n*={v if v <= N else 'never'}: {c}" for v, c in zip(vals, counts, strict=True)
+        )
+    )
+    top = np.argsort(-mass.sum(axis=0))[:8]
+    for b in top:
+        if mass[:, b].sum() <= 0:
+            continue
+        lines.append(
+            f"  belief {bs.history(b):>14s}  mass {mass[:, b].sum():.3g}  threshold n*={thr[b] if thr[b] <= N else 'never'}"
+        )
+    lines.append(
+        "threshold in n for each belief (analogue of theorem fixed_Pi_e_thm_partial_CSI_alt): "
+        + ("holds" if not rep.violations_n else f"{len(rep.violations_n)} violation(s)")
+    )
+    return lines
+
+
+def _tail(res: SolveResult, lines: list) -> None:
+    N = res.model.info["N"]
     cc = res.extra.get("crosscheck")
     if cc is not None and cc.get("rvi") is not None:
         lines.append(
@@ -147,4 +204,3 @@ def human_report(res: SolveResult, title: str = "", max_grid: int = 30) -> str:
     )
     for note in res.notes:
         lines.append(f"note: {note}")
-    return "\n".join(lines)

@@ -70,9 +70,9 @@ def check_thresholds(grid, mask=None, tol: float = 1e-9) -> ThresholdReport:
     dne = (G[:, :-1] + tol < G[:, 1:]) & M[:, :-1] & M[:, 1:]
     viol_n = [tuple(int(v) for v in ij) for ij in np.argwhere(dn)]
     viol_ne = [tuple(int(v) for v in ij) for ij in np.argwhere(dne)]
-    N1 = G.shape[0]
+    rows, cols = G.shape
     wait = G < 0.5
-    idx = np.arange(N1)
-    n_thr = np.where(wait.any(axis=0), np.max(np.where(wait, idx[:, None], -1), axis=0), -1)
-    ne_thr = np.where(wait.any(axis=1), np.min(np.where(wait, idx[None, :], N1), axis=1), N1)
+    ri, ci = np.arange(rows)[:, None], np.arange(cols)[None, :]
+    n_thr = np.where(wait.any(axis=0), np.max(np.where(wait, ri, -1), axis=0), -1)
+    ne_thr = np.where(wait.any(axis=1), np.min(np.where(wait, ci, cols), axis=1), cols)
     return ThresholdReport(n_thr.astype(int), ne_thr.astype(int), viol_n, viol_ne)

@@ -222,3 +222,22 @@ def test_constrained_solve_reports_basic_and_duality():
     assert d["duality"]["gap"] < 1e-8
     (c,) = d["constraints"]
     assert c["active"] and c["multiplier"] > 0
+
+
+def test_unknown_compare_known_json():
+    f = ROOT / "formulations" / "paper-infinite-information-unknown.toml"
+    code, out, err = run("solve", f, "--json", "--compare-known", "--set", "model.truncation=6")
+    assert code == 0, err
+    d = json.loads(out)
+    B = 2**7 - 1
+    assert (
+        len(d["policy"]["transmit_probability"]) == 7
+        and len(d["policy"]["transmit_probability"][0]) == B
+    )
+    assert len(d["policy"]["beliefs"]) == B and len(d["policy"]["histories"]) == B
+    assert d["value_of_information"] >= 0 and d["known"]["objective"] <= d["objective"]
+
+
+def test_compare_known_needs_unknown():
+    code, _, err = run("solve", PAPER, "--compare-known")
+    assert code == 2 and "compare-known" in err

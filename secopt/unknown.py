@@ -1,0 +1,200 @@
+r"""Truncated belief MDP for sends = "estimate", eavesdropper = "unknown" (Sections IV, V-B).
+
+The scheduler does not see :math:`\gamma_{e,k}`; it tracks the belief
+:math:`\pi_e \in \mathbb R^{N+1}` of the eavesdropper's covariance index, updated by the
+truncated map :math:`\Phi^N` of remark ``belief_discret_remark``:
+
+* :math:`\nu = 0`: :math:`[0, \pi^{(0)}, \dots, \pi^{(N-2)}, \pi^{(N-1)} + \pi^{(N)}]`,
+* :math:`\nu = 1`: :math:`[\lambda_e, (1-\lambda_e)\pi^{(0)}, \dots, (1-\lambda_e)(\pi^{(N-1)} + \pi^{(N)})]`,
+
+starting from :math:`\pi_e = e_0`. The last component is :math:`P(P_e \ge f^N(\bar P))`.
+
+Reachable beliefs
+    A belief is fixed by the decision history: for a history of length :math:`L < N`
+    by all its :math:`L` decisions (the initial mass sits at index :math:`L`), and for
+    :math:`L \ge N` by the last :math:`N` decisions only. Different histories give
+    different beliefs (the non-zero components locate the transmissions), so there are
+    exactly :math:`\sum_{L<N} 2^L + 2^N = 2^{N+1} - 1` of them, as the paper counts. They are
+    enumerated by history, with no floating-point deduplication. Histories are written
+    oldest decision first.
+
+MDP
+    State :math:`(n, b)` with index :math:`n B + b`, :math:`B = 2^{N+1}-1`. The belief moves
+    deterministically; only the receiver's counter is random:
+    :math:`\nu = 0 \to (n^+, \Phi^N_0 b)`; :math:`\nu = 1 \to (0, \Phi^N_1 b)` w.p. :math:`\lambda`,
+    :math:`(n^+, \Phi^N_1 b)` w.p. :math:`1-\lambda`. Metrics are belief expectations with
+    the clipped index (eq. ``infinite_horizon_problem_partial_CSI``):
+    ``eavesdropper_error`` :math:`\nu\lambda_e \mathrm{tr}\bar P + (1-\nu\lambda_e)\sum_i \pi^{(i)} \mathrm{tr} f^{\min(i+1,N)}(\bar P)`,
+    ``information`` :math:`\nu\lambda_e \sum_i \pi^{(i)}\tfrac12(\log\det f^{\min(i+1,N)}(\bar P) - \log\det\bar P)`.
+    The boundary weight of a state is 1 if :math:`n = N`, else :math:`\pi^{(N)}`; its
+    long-run average is ``boundary_mass``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import scipy.sparse as sp
+
+from .channel import Channel
+from .errors import InputError
+from .mdp import MDP
+from .system import System
+
+__all__ = ["BeliefSet", "belief_set", "unknown_model", "MAX_UNKNOWN_STATES", "unknown_state_count"]
+
+#: largest state count built (about 1 GiB of model data)
+MAX_UNKNOWN_STATES = 2_500_000
+
+
+def unknown_state_count(N: int) -> int:
+    """``(N + 1) (2^(N+1) - 1)`` states of the unknown-eavesdropper model."""
+    return (N + 1) * (2 ** (N + 1) - 1)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class BeliefSet:
+    """Reachable beliefs under :math:`\\Phi^N` from :math:`e_0`.
+
+    Attributes
+    ----------
+    vectors : (B, N+1) ndarray
+        Belief vectors (rows sum to one).
+    length : (B,) int
+        History length ``L`` (``N`` for all histories of length ``>= N``).
+    bits : (B,) int
+        The last ``min(L, N)`` decisions, most recent in the lowest bit.
+    next : (B, 2) int
+        ``next[b, nu]`` = index of ``Phi^N(b, nu)``.
+    """
+
+    vectors: np.ndarray
+    length: np.ndarray
+    bits: np.ndarray
+    next: np.ndarray
+    lam_e: float
+
+    @property
+    def N(self) -> int:
+        return self.vectors.shape[1] - 1
+
+    def history(self, b: int) -> str:
+        """Decision history of belief ``b``, oldest first (``"..."`` marks older ones)."""
+        L = int(self.length[b])
+        s = format(int(self.bits[b]), f"0{L}b") if L else ""
+        return ("..." if L == self.N else "") + s
+
+
+def belief_set(N: int, lam_e: float) -> BeliefSet:
+    """Enumerate the ``2^(N+1) - 1`` beliefs reachable from ``e_0`` (module docstring).
+
+    Examples
+    --------
+    >>> bs = belief_set(3, 0.6)
+    >>> bs.vectors.shape, bool(np.allclose(bs.vectors.sum(axis=1), 1))
+    ((15, 4), True)
+    """
+    if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
+        raise InputError(f"model.truncation must be an integer >= 1, found {N!r}")
+    N = int(N)
+    # index layout: histories of length L < N occupy offset(L) .. offset(L) + 2^L - 1,
+    # with offset(L) = 2^L - 1; the 2^N windows of length N follow.
+    lengths = np.concatenate([np.full(2**L, L) for L in range(N + 1)])
+    bits = np.concatenate([np.arange(2**L) for L in range(N + 1)])
+    B = lengths.size
+    # next index for nu in {0, 1}
+    L1 = np.minimum(lengths + 1, N)
+    nxt = np.empty((B, 2), dtype=np.int64)
+    for nu in (0, 1):
+        b1 = ((bits << 1) | nu) & ((1 << L1) - 1)
+        nxt[:, nu] = (2**L1 - 1) + b1
+    # vectors by replaying the (up to N) decisions from the start of the window
+    V = np.zeros((B, N + 1))
+    V[:, 0] = 1.0
+    for step in range(N):
+        active = lengths > step
+        nu = (bits >> (lengths - 1 - step)) & 1  # decision number `step` (oldest first)
+        shifted = np.zeros_like(V)
+        shifted[:, 1:] = V[:, :-1]
+        shifted[:, N] += V[:, N]
+        upd = np.where(nu[:, None] == 1, (1 - lam_e) * shifted, shifted)
+        upd[:, 0] += np.where(nu == 1, lam_e, 0.0)
+        V = np.where(active[:, None], upd, V)
+    for a in (V, lengths, bits, nxt):
+        a.setflags(write=False)
+    return BeliefSet(V, lengths, bits, nxt, float(lam_e))
+
+
+def unknown_model(system: System, channel: Channel, N: int) -> MDP:
+    """Build the truncated unknown-eavesdropper MDP on ``{0..N} x beliefs``.
+
+    Raises
+    ------
+    InputError
+        ``N`` below 1, or a model larger than :data:`MAX_UNKNOWN_STATES` (the message
+        gives the predicted size).
+
+    Examples
+    --------
+    >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
+    >>> unknown_model(s, Channel(0.6, 0.6), N=10).n_states
+    22517
+    """
+    if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
+        raise InputError(f"model.truncation must be an integer >= 1, found {N!r}")
+    N = int(N)
+    S = unknown_state_count(N)
+    if S > MAX_UNKNOWN_STATES:
+        raise InputError(
+            f"model.truncation = {N} with eavesdropper = 'unknown' gives (N+1)(2^(N+1)-1) = "
+            f"{S:,} states (about {S * 250 / 2**30:.1f} GiB of model data), more than the "
+            f"limit {MAX_UNKNOWN_STATES:,}; use N <= 16"
+        )
+    lam, lam_e = channel.reception, channel.eavesdrop
+    bs = belief_set(N, lam_e)
+    B = bs.vectors.shape[0]
+    chain = system.chain(N)
+    s = np.arange(S)
+    n, b = np.divmod(s, B)
+    n1 = np.minimum(n + 1, N)
+    rows = np.concatenate([2 * s, 2 * s + 1, 2 * s + 1])
+    cols = np.concatenate([n1 * B + bs.next[b, 0], bs.next[b, 1], n1 * B + bs.next[b, 1]])
+    probs = np.concatenate([np.ones(S), np.full(S, lam), np.full(S, 1 - lam)])
+    P = sp.csr_array((probs, (rows, cols)), shape=(2 * S, S))
+    P.sum_duplicates()
+
+    idx = np.minimum(np.arange(N + 1) + 1, N)  # clipped f^{i+1}
+    tr = chain.trace
+    half_gain = 0.5 * np.concatenate([[0.0], np.cumsum(chain.logdet_increment)])
+    e_tr = bs.vectors @ tr[idx]  # belief expectation of tr f^{i+1}
+    e_info = bs.vectors @ half_gain[idx]
+    nu = np.tile([0.0, 1.0], S)
+    n1p, bp = np.repeat(n1, 2), np.repeat(b, 2)
+    metrics = {
+        "estimation_error": nu * lam * tr[0] + (1 - nu * lam) * tr[n1p],
+        "eavesdropper_error": nu * lam_e * tr[0] + (1 - nu * lam_e) * e_tr[bp],
+        "information": nu * lam_e * e_info[bp],
+        "transmission_rate": nu,
+    }
+    for v in metrics.values():
+        v.setflags(write=False)
+    boundary = np.where(n == N, 1.0, bs.vectors[b, N])
+    return MDP(
+        n_states=S,
+        state_of=np.repeat(s, 2),
+        action_of=np.tile([0, 1], S),
+        P=P,
+        metrics=metrics,
+        start=0,  # n = 0, empty history (belief e_0)
+        boundary=boundary,
+        kind="unknown",
+        info={
+            "N": N,
+            "system": system,
+            "channel": channel,
+            "chain": chain,
+            "beliefs": bs,
+            "grid": (n, b),
+        },
+    )
