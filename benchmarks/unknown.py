@@ -1,0 +1,52 @@
+"""Unknown-eavesdropper belief MDP: enumeration, build, RVI, PI and LP times by N.
+
+    python benchmarks/unknown.py [--sizes 8 10 12] [--beta 0.05] [--lp-max 12]
+"""
+
+import argparse
+import time
+
+import numpy as np
+
+from secopt import Channel, Objective, System, solve_rvi
+from secopt.lp import solve_lp
+from secopt.pi import solve_pi
+from secopt.unknown import belief_set, unknown_model
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sizes", type=int, nargs="+", default=[8, 10, 12])
+    ap.add_argument("--beta", type=float, default=0.05)
+    ap.add_argument("--lp-max", type=int, default=12, help="largest N solved by the LP")
+    args = ap.parse_args()
+    system = System([[1.2, 0.2], [0.3, 0.8]], [[1, 1]], np.eye(2), [[1]])
+    obj = Objective.information_tradeoff(args.beta)
+    print(f"{'N':>3} {'states':>8} {'lp states':>9} {'enum s':>7} {'build s':>7} {'rvi s':>7} "
+          f"{'pi s':>7} {'lp s':>7} {'objective':>18} {'lp-rvi':>8}")
+    for N in args.sizes:
+        t = time.perf_counter()
+        belief_set(N, 0.6)
+        t_enum = time.perf_counter() - t
+        t = time.perf_counter()
+        m = unknown_model(system, Channel(0.6, 0.6), N)
+        t_build = time.perf_counter() - t
+        t = time.perf_counter()
+        rvi = solve_rvi(m, obj)
+        t_rvi = time.perf_counter() - t
+        t = time.perf_counter()
+        solve_pi(m, obj)
+        t_pi = time.perf_counter() - t
+        lp_s, lp_t, diff = "-", "-", "-"
+        if N <= args.lp_max:
+            t = time.perf_counter()
+            lp = solve_lp(m, obj)
+            lp_t = f"{time.perf_counter() - t:.2f}"
+            lp_s = lp.solver_stats["lp_states"]
+            diff = f"{abs(lp.objective - rvi.objective) / abs(rvi.objective):.1e}"
+        print(f"{N:>3} {m.n_states:>8} {lp_s:>9} {t_enum:>7.3f} {t_build:>7.3f} {t_rvi:>7.3f} "
+              f"{t_pi:>7.3f} {lp_t:>7} {rvi.objective:>18.15f} {diff:>8}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
