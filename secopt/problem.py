@@ -236,8 +236,15 @@ class Problem:
                 )
             )
             objective = -math.inf
-        if len(getattr(res, "extra", {}).get("classes", [])) > 1:
-            notes.append("the optimal chain has more than one recurrent class")
+        from .evaluate import recurrent_classes
+
+        n_classes = len(recurrent_classes(model.policy_matrix(res.policy), model.start))
+        extra["recurrent_classes"] = n_classes
+        if n_classes > 1:
+            notes.append(
+                f"the returned policy's chain has {n_classes} recurrent classes reachable from "
+                "the start state; metrics are averages weighted by absorption probabilities"
+            )
         if res.boundary_mass > BOUNDARY_WARN and status == "optimal":
             msg = (
                 f"boundary mass {res.boundary_mass:.3g} exceeds {BOUNDARY_WARN:g} at "
