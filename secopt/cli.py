@@ -43,11 +43,17 @@ def _parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--method", choices=["lp", "rvi", "dp", "all"], help="override solve.method")
     s.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    s.add_argument("--stage", type=int, help="finite horizon: stage whose policy grid is printed")
     s.add_argument(
         "--compare-known",
         action="store_true",
         help="unknown eavesdropper: also solve the known pattern and report both",
     )
+    h = sub.add_parser("heatmap", help="PNG of the optimal decisions over (n, n_e) at one stage")
+    h.add_argument("file")
+    h.add_argument("--stage", type=int, default=1, help="stage k (finite horizon)")
+    h.add_argument("--out", required=True, help="PATH.png")
+    h.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     f = sub.add_parser("frontier", help="exact trade-off boundary between two metrics")
     f.add_argument("file", help="formulation TOML file (its system, channel and truncation)")
     f.add_argument("--x", required=True, help="metric on the x axis (minimised)")
@@ -85,6 +91,22 @@ def _frontier(args) -> int:
     return 0
 
 
+def _heatmap(args) -> int:
+    from .report import plot_stage
+
+    problem = load(args.file, args.overrides)
+    if problem.eavesdropper != "known":
+        raise InputError("heatmap needs model.eavesdropper = 'known' (a grid over (n, n_e))")
+    if not args.out.lower().endswith(".png"):
+        raise InputError(f"--out must end in .png, found {args.out!r}")
+    res = problem.solve("dp" if problem.horizon != "infinite" else None)
+    if problem.horizon != "infinite" and not 1 <= args.stage <= problem.horizon:
+        raise InputError(f"--stage must be in 1..{problem.horizon}, found {args.stage}")
+    plot_stage(res, args.stage, args.out)
+    print(f"wrote {args.out}")
+    return 0
+
+
 def _solve(args) -> int:
     problem = load(args.file, args.overrides)
     with warnings.catch_warnings(record=True) as caught:
@@ -94,6 +116,18 @@ def _solve(args) -> int:
     for w in caught:
         if not any(w.message.args[0] in n for n in res.notes):
             sys.stderr.write(f"warning: {w.message}\n")
+    if problem.horizon != "infinite":
+        from .report import finite_report, finite_to_json
+
+        if args.stage is not None and not 1 <= args.stage <= problem.horizon:
+            raise InputError(f"--stage must be in 1..{problem.horizon}, found {args.stage}")
+        if args.json:
+            json.dump(finite_to_json(res), sys.stdout, allow_nan=False)
+            sys.stdout.write("\n")
+        else:
+            title = problem.name + (f" — {problem.description}" if problem.description else "")
+            print(finite_report(res, title=title, stage=args.stage))
+        return 0
     if args.json:
         out = to_json(res)
         if cmp:
@@ -124,6 +158,8 @@ def main(argv: list[str] | None = None) -> int:
             return _solve(args)
         if args.command == "frontier":
             return _frontier(args)
+        if args.command == "heatmap":
+            return _heatmap(args)
     except InfeasibleError as exc:
         if getattr(args, "json", False):
             ranges = {

@@ -213,7 +213,7 @@ def to_problem(data: dict) -> Problem:
         sends=_get(md, "sends", str, "model.sends", default="estimate"),
         eavesdropper=_get(md, "eavesdropper", str, "model.eavesdropper", default="known"),
         horizon=horizon,
-        truncation=_get(md, "truncation", int, "model.truncation", default=10),
+        truncation=_get(md, "truncation", int, "model.truncation", default=None),
         method=method,
         name=name,
         description=description,

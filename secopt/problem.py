@@ -46,6 +46,8 @@ from .system import System
 __all__ = ["Problem", "BOUNDARY_WARN", "CROSSCHECK_RTOL", "METHODS", "crosscheck"]
 
 BOUNDARY_WARN = 1e-6
+#: truncation of infinite-horizon models when model.truncation is not given (the paper's)
+DEFAULT_TRUNCATION = 10
 CROSSCHECK_RTOL = 1e-8
 METHODS = ("lp", "rvi", "dp", "all")
 
@@ -70,7 +72,7 @@ class Problem:
     sends: str = "estimate"
     eavesdropper: str = "known"
     horizon: int | str = "infinite"
-    truncation: int = 10
+    truncation: int | None = None
     method: str = "lp"
     name: str = ""
     description: str = ""
@@ -97,7 +99,10 @@ class Problem:
                 "(Section VI is finite horizon only); give an integer horizon"
             )
         N = self.truncation
-        if isinstance(N, bool) or not isinstance(N, int) or N < 1:
+        if N is None:
+            if h == "infinite":
+                object.__setattr__(self, "truncation", DEFAULT_TRUNCATION)
+        elif isinstance(N, bool) or not isinstance(N, int) or N < 1:
             raise InputError(f"model.truncation must be an integer >= 1, found {N!r}")
         if self.method not in METHODS:
             raise InputError(
@@ -109,7 +114,7 @@ class Problem:
 
     # ----------------------------------------------------------------- model
     def _supported(self) -> None:
-        if self.horizon != "infinite" or self.sends != "estimate":
+        if self.sends != "estimate":
             raise InputError(
                 f"model (sends={self.sends!r}, eavesdropper={self.eavesdropper!r}, "
                 f"horizon={self.horizon!r}) is not implemented in this version; implemented: "
@@ -119,6 +124,16 @@ class Problem:
     def model(self, truncation: int | None = None, eavesdropper: str | None = None) -> MDP:
         """The truncated MDP (``truncation``/``eavesdropper`` override the problem's)."""
         self._supported()
+        if self.horizon != "infinite":
+            from .finite import finite_model
+
+            return finite_model(
+                self.system,
+                self.channel,
+                self.horizon,
+                eavesdropper or self.eavesdropper,
+                truncation or self.truncation,
+            )
         N = truncation or self.truncation
         if (eavesdropper or self.eavesdropper) == "unknown":
             from .unknown import unknown_model
@@ -150,9 +165,11 @@ class Problem:
         method = method or self.method
         if method not in METHODS:
             raise InputError(f"--method must be one of {', '.join(METHODS)}, found {method!r}")
+        self._supported()
+        if self.horizon != "infinite":
+            return self._solve_finite(method)
         if method == "dp":
             raise InputError("method 'dp' applies to finite horizons; use 'lp', 'rvi' or 'all'")
-        self._supported()
         if self.constraints and method == "rvi":
             raise InputError("method 'rvi' cannot handle [[constraint]]; use 'lp' or 'all'")
         model = self.model()
@@ -256,6 +273,27 @@ class Problem:
         return res.replace(
             status=status, objective=objective, notes=tuple(res.notes) + tuple(notes), extra=extra
         )
+
+    def _solve_finite(self, method: str):
+        from .finite import solve_dp
+
+        if method not in ("dp", "all"):
+            raise InputError(
+                f"method {method!r} applies to infinite horizons; a finite horizon "
+                f"(model.horizon = {self.horizon}) is solved by 'dp'"
+            )
+        if self.constraints:
+            raise InputError(
+                "[[constraint]] is not supported with a finite horizon (use horizon = 'infinite')"
+            )
+        res = solve_dp(self.model(), self.objective, self.horizon)
+        rel = abs(res.extra["forward_objective"] - res.objective) / max(1.0, abs(res.objective))
+        if rel > 1e-10:
+            raise CrosscheckError(
+                f"DP value {res.objective:.15g} and the forward evaluation of its policy "
+                f"{res.extra['forward_objective']:.15g} differ (relative {rel:.2g})"
+            )
+        return res
 
     def compare_known(self, method: str | None = None) -> dict:
         """Unknown-pattern optimum beside the known-pattern one (value of information).

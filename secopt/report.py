@@ -204,3 +204,98 @@ def _tail(res: SolveResult, lines: list) -> None:
     )
     for note in res.notes:
         lines.append(f"note: {note}")
+
+
+def finite_to_json(res) -> dict:
+    """SPEC.md §5 keys for a finite-horizon result; policy is ``[k-1][n][n_e]``."""
+    model, K = res.model, res.horizon
+    S = model.n_states
+    if model.kind == "known":
+        tp = res.policy.reshape(K, K + 1, K + 1)
+        policy = {"transmit_probability": tp.tolist()}
+    else:
+        bs = model.info["beliefs"]
+        B = bs.vectors.shape[0]
+        policy = {
+            "transmit_probability": res.policy.reshape(K, S // B, B).tolist(),  # [k-1][n][belief]
+            "beliefs": bs.vectors.tolist(),
+            "histories": [bs.history(b) for b in range(B)],
+        }
+    st = res.solver_stats
+    return {
+        "status": res.status,
+        "objective": jsonable_float(res.objective),
+        "metrics": {m: jsonable_float(res.metrics[m]) for m in METRICS},
+        "stage_metrics": {m: [float(v) for v in res.stage_metrics[m]] for m in METRICS},
+        "policy": policy,
+        "randomized_states": 0,
+        "horizon": K,
+        "solver": {k: st.get(k) for k in ("name", "status", "setup_time_s", "solve_time_s")},
+        "method": res.method,
+        "notes": list(res.notes),
+    }
+
+
+def finite_report(res, title: str = "", stage: int | None = None) -> str:
+    """Text report of a finite-horizon result with the policy grid of one stage."""
+    from .structure import check_finite_thresholds
+
+    K = res.horizon
+    lines = [title] if title else []
+    lines.append(f"status     {res.status}   (method dp, horizon K={K})")
+    lines.append(f"objective  {res.objective:.12g}   (sum over k = 1..K)")
+    for m in METRICS:
+        lines.append(f"  {m:<20s} {res.metrics[m]:.12g}   (time average)")
+    if res.model.kind == "known":
+        k = stage or max(1, min(K, 4))
+        grid = res.stage_grid(k)
+        lines.append(
+            f"policy at stage k={k} (rows n = 0..{k - 1}, columns n_e = 0..{k - 1}; reachable states):"
+        )
+        for n in range(k):
+            lines.append(f"  {n:>3d} " + "".join(_cell(p) for p in grid[n, :k]))
+        reps = check_finite_thresholds(res)
+        bad = [i + 1 for i, r in enumerate(reps) if not r.ok]
+        lines.append(
+            "threshold structure (theorems structural_thm_full_CSI_alt / structural_thm_full_CSI): "
+            + ("holds at every stage" if not bad else f"violated at stages {bad}")
+        )
+        lines.append("  thresholds T_k(n_e) (largest waiting n) per stage:")
+        for i, r in enumerate(reps[: min(K, 10)]):
+            lines.append(
+                f"    k={i + 1:>2d}: " + " ".join(str(int(t)) for t in r.n_threshold[: i + 1])
+            )
+    st = res.solver_stats
+    lines.append(f"solver dp: {st['solve_time_s']:.4f} s")
+    return "\n".join(lines)
+
+
+def plot_stage(res, k: int, path: str, title: str = "") -> None:
+    """Heat map of nu*_k over (n, n_e) (the paper's Figs. threshold_plot / threshold_plot2)."""
+    from .errors import InputError
+
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise InputError("--out PATH.png needs matplotlib: pip install 'secopt[plot]'") from None
+    if getattr(res, "horizon", None) is not None:
+        grid = res.stage_grid(k)[:k, :k]
+        label = f"k = {k}"
+    else:
+        N = res.model.info["N"]
+        grid = res.policy[:, -1].reshape(N + 1, N + 1)
+        label = "stationary"
+    fig, ax = plt.subplots(figsize=(4.8, 4.2))
+    im = ax.imshow(grid, origin="lower", cmap="Greys", vmin=0, vmax=1, aspect="equal")
+    ax.set_xlabel("$n_e$  ($P_{e,k-1|k-1} = f^{n_e}(\\bar P)$)")
+    ax.set_ylabel("$n$  ($P_{k-1|k-1} = f^{n}(\\bar P)$)")
+    ax.set_title(title or f"$\\nu^*$ ({label}); black = transmit", fontsize=9)
+    ax.set_xticks(range(grid.shape[1]))
+    ax.set_yticks(range(grid.shape[0]))
+    fig.colorbar(im, ax=ax, ticks=[0, 1], fraction=0.046)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -76,3 +76,24 @@ def check_thresholds(grid, mask=None, tol: float = 1e-9) -> ThresholdReport:
     n_thr = np.where(wait.any(axis=0), np.max(np.where(wait, ri, -1), axis=0), -1)
     ne_thr = np.where(wait.any(axis=1), np.min(np.where(wait, ci, cols), axis=1), cols)
     return ThresholdReport(n_thr.astype(int), ne_thr.astype(int), viol_n, viol_ne)
+
+
+def check_finite_thresholds(result, tol: float = 1e-9) -> list[ThresholdReport]:
+    """Per-stage threshold reports of a known-pattern finite-horizon result.
+
+    Stage ``k`` is checked on the states reachable before decision ``k``
+    (``n, n_e <= k - 1``), ignoring cells where the two actions are tied (relative
+    Q-gap below ``tol``). Theorems ``structural_thm_full_CSI_alt`` (trace objective) and
+    ``structural_thm_full_CSI`` (information objective) say every report is ``ok``.
+    """
+    K = result.horizon
+    out = []
+    gap = result.extra.get("qgap")
+    for k in range(1, K + 1):
+        grid = result.stage_grid(k)
+        mask = np.zeros_like(grid, dtype=bool)
+        mask[:k, :k] = True
+        if gap is not None:
+            mask &= gap[k - 1].reshape(K + 1, K + 1) > tol
+        out.append(check_thresholds(grid, mask))
+    return out

@@ -126,8 +126,11 @@ def belief_set(N: int, lam_e: float) -> BeliefSet:
     return BeliefSet(V, lengths, bits, nxt, float(lam_e))
 
 
-def unknown_model(system: System, channel: Channel, N: int) -> MDP:
-    """Build the truncated unknown-eavesdropper MDP on ``{0..N} x beliefs``.
+def unknown_model(system: System, channel: Channel, N: int, counter_max: int | None = None) -> MDP:
+    """Build the truncated unknown-eavesdropper MDP on ``{0..M} x beliefs``.
+
+    ``N`` truncates the beliefs (``Phi^N``); ``counter_max`` (``M``, default ``N``) bounds
+    the receiver's counter ``n``. The finite-horizon DP uses ``M = K``.
 
     Raises
     ------
@@ -144,20 +147,21 @@ def unknown_model(system: System, channel: Channel, N: int) -> MDP:
     if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
         raise InputError(f"model.truncation must be an integer >= 1, found {N!r}")
     N = int(N)
-    S = unknown_state_count(N)
+    M = N if counter_max is None else int(counter_max)
+    S = (M + 1) * (2 ** (N + 1) - 1)
     if S > MAX_UNKNOWN_STATES:
         raise InputError(
-            f"model.truncation = {N} with eavesdropper = 'unknown' gives (N+1)(2^(N+1)-1) = "
+            f"model.truncation = {N} with eavesdropper = 'unknown' gives ({M}+1)(2^(N+1)-1) = "
             f"{S:,} states (about {S * 250 / 2**30:.1f} GiB of model data), more than the "
             f"limit {MAX_UNKNOWN_STATES:,}; use N <= 16"
         )
     lam, lam_e = channel.reception, channel.eavesdrop
     bs = belief_set(N, lam_e)
     B = bs.vectors.shape[0]
-    chain = system.chain(N)
+    chain = system.chain(max(N, M))
     s = np.arange(S)
     n, b = np.divmod(s, B)
-    n1 = np.minimum(n + 1, N)
+    n1 = np.minimum(n + 1, M)
     rows = np.concatenate([2 * s, 2 * s + 1, 2 * s + 1])
     cols = np.concatenate([n1 * B + bs.next[b, 0], bs.next[b, 1], n1 * B + bs.next[b, 1]])
     probs = np.concatenate([np.ones(S), np.full(S, lam), np.full(S, 1 - lam)])
@@ -179,7 +183,7 @@ def unknown_model(system: System, channel: Channel, N: int) -> MDP:
     }
     for v in metrics.values():
         v.setflags(write=False)
-    boundary = np.where(n == N, 1.0, bs.vectors[b, N])
+    boundary = np.where(n == M, 1.0, bs.vectors[b, N])
     return MDP(
         n_states=S,
         state_of=np.repeat(s, 2),
@@ -191,6 +195,7 @@ def unknown_model(system: System, channel: Channel, N: int) -> MDP:
         kind="unknown",
         info={
             "N": N,
+            "M": M,
             "system": system,
             "channel": channel,
             "chain": chain,
