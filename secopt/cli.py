@@ -116,6 +116,16 @@ def _solve(args) -> int:
     for w in caught:
         if not any(w.message.args[0] in n for n in res.notes):
             sys.stderr.write(f"warning: {w.message}\n")
+    if problem.sends == "measurement":
+        from .report import measurement_report, measurement_to_json
+
+        if args.json:
+            json.dump(measurement_to_json(res), sys.stdout, allow_nan=False)
+            sys.stdout.write("\n")
+        else:
+            title = problem.name + (f" — {problem.description}" if problem.description else "")
+            print(measurement_report(res, title=title))
+        return 0
     if problem.horizon != "infinite":
         from .report import finite_report, finite_to_json
 

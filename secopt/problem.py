@@ -116,9 +116,8 @@ class Problem:
     def _supported(self) -> None:
         if self.sends != "estimate":
             raise InputError(
-                f"model (sends={self.sends!r}, eavesdropper={self.eavesdropper!r}, "
-                f"horizon={self.horizon!r}) is not implemented in this version; implemented: "
-                "sends='estimate', horizon='infinite', eavesdropper 'known' or 'unknown'"
+                "model.sends = 'measurement' has no truncated MDP model: its states are "
+                "covariance pairs (solve it with method 'dp' over a finite horizon)"
             )
 
     def model(self, truncation: int | None = None, eavesdropper: str | None = None) -> MDP:
@@ -165,6 +164,8 @@ class Problem:
         method = method or self.method
         if method not in METHODS:
             raise InputError(f"--method must be one of {', '.join(METHODS)}, found {method!r}")
+        if self.sends == "measurement":
+            return self._solve_measurement(method)
         self._supported()
         if self.horizon != "infinite":
             return self._solve_finite(method)
@@ -287,6 +288,24 @@ class Problem:
                 "[[constraint]] is not supported with a finite horizon (use horizon = 'infinite')"
             )
         res = solve_dp(self.model(), self.objective, self.horizon)
+        rel = abs(res.extra["forward_objective"] - res.objective) / max(1.0, abs(res.objective))
+        if rel > 1e-10:
+            raise CrosscheckError(
+                f"DP value {res.objective:.15g} and the forward evaluation of its policy "
+                f"{res.extra['forward_objective']:.15g} differ (relative {rel:.2g})"
+            )
+        return res
+
+    def _solve_measurement(self, method: str):
+        from .measurement import solve_measurement
+
+        if method not in ("dp", "all"):
+            raise InputError(f"method {method!r} does not apply to sends = 'measurement'; use 'dp'")
+        if self.constraints:
+            raise InputError("[[constraint]] is not supported with sends = 'measurement'")
+        res = solve_measurement(
+            self.system, self.channel, self.objective, self.horizon, self.eavesdropper
+        )
         rel = abs(res.extra["forward_objective"] - res.objective) / max(1.0, abs(res.objective))
         if rel > 1e-10:
             raise CrosscheckError(

@@ -299,3 +299,54 @@ def plot_stage(res, k: int, path: str, title: str = "") -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def measurement_to_json(res) -> dict:
+    """JSON for sends = 'measurement': policy[k-1][i][j] over covariance words."""
+    from .measurement import measurement_violations
+
+    st = res.solver_stats
+    return {
+        "status": res.status,
+        "objective": jsonable_float(res.objective),
+        "metrics": {m: jsonable_float(res.metrics[m]) for m in METRICS},
+        "stage_metrics": {m: [float(v) for v in res.stage_metrics[m]] for m in METRICS},
+        "policy": {
+            "transmit_probability": [p.tolist() for p in res.policy],
+            "indexing": "stage k: rows = receiver word i of F_{k-1}^i(P_bar+), columns = "
+            + ("eavesdropper word j" if res.eavesdropper == "known" else "decision history h")
+            + "; bit t = t-th map applied, g -> 0, f -> 1",
+        },
+        "randomized_states": 0,
+        "horizon": res.horizon,
+        "structure_violations": measurement_violations(res),
+        "solver": {k: st.get(k) for k in ("name", "status", "setup_time_s", "solve_time_s")},
+        "method": res.method,
+        "notes": list(res.notes),
+    }
+
+
+def measurement_report(res, title: str = "") -> str:
+    from .measurement import measurement_violations
+
+    lines = [title] if title else []
+    lines.append(
+        f"status     {res.status}   (method dp, sends measurement, {res.eavesdropper} "
+        f"eavesdropper, horizon K={res.horizon})"
+    )
+    lines.append(f"objective  {res.objective:.12g}   (sum over k = 1..K)")
+    for m in METRICS:
+        lines.append(f"  {m:<20s} {res.metrics[m]:.12g}   (time average)")
+    v = measurement_violations(res)
+    lines.append(
+        "threshold structure in the Loewner order (theorem "
+        + (
+            "structural_thm_full_CSI_tx_meas"
+            if res.eavesdropper == "known"
+            else "fixed_Pi_e_thm_partial_CSI_tx_meas"
+        )
+        + f"): part (i) violations per stage {v['i']}"
+        + (f", part (ii) {v['ii']}" if v["ii"] else "")
+    )
+    lines.append(f"solver dp: {res.solver_stats['solve_time_s']:.4f} s")
+    return "\n".join(lines)
