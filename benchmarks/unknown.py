@@ -1,6 +1,6 @@
 """Unknown-eavesdropper belief MDP: enumeration, build, RVI, PI and LP times by N.
 
-    python benchmarks/unknown.py [--sizes 8 10 12] [--beta 0.05] [--lp-max 12]
+python benchmarks/unknown.py [--sizes 8 10 12] [--beta 0.05] [--lp-max 12]
 """
 
 import argparse
@@ -22,8 +22,10 @@ def main():
     args = ap.parse_args()
     system = System([[1.2, 0.2], [0.3, 0.8]], [[1, 1]], np.eye(2), [[1]])
     obj = Objective.information_tradeoff(args.beta)
-    print(f"{'N':>3} {'states':>8} {'lp states':>9} {'enum s':>7} {'build s':>7} {'rvi s':>7} "
-          f"{'pi s':>7} {'lp s':>7} {'objective':>18} {'lp-rvi':>8}")
+    print(
+        f"{'N':>3} {'states':>8} {'lp states':>9} {'enum s':>7} {'build s':>7} {'rvi s':>7} "
+        f"{'pi s':>7} {'lp s':>7} {'objective':>18} {'lp-rvi':>8}"
+    )
     for N in args.sizes:
         t = time.perf_counter()
         belief_set(N, 0.6)
@@ -44,8 +46,11 @@ def main():
             lp_t = f"{time.perf_counter() - t:.2f}"
             lp_s = lp.solver_stats["lp_states"]
             diff = f"{abs(lp.objective - rvi.objective) / abs(rvi.objective):.1e}"
-        print(f"{N:>3} {m.n_states:>8} {lp_s:>9} {t_enum:>7.3f} {t_build:>7.3f} {t_rvi:>7.3f} "
-              f"{t_pi:>7.3f} {lp_t:>7} {rvi.objective:>18.15f} {diff:>8}", flush=True)
+        print(
+            f"{N:>3} {m.n_states:>8} {lp_s:>9} {t_enum:>7.3f} {t_build:>7.3f} {t_rvi:>7.3f} "
+            f"{t_pi:>7.3f} {lp_t:>7} {rvi.objective:>18.15f} {diff:>8}",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

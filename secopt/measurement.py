@@ -288,10 +288,12 @@ def _loewner_leq(X: np.ndarray) -> np.ndarray:
 def measurement_violations(res: MeasurementResult, tol: float = 1e-9) -> dict:
     """Loewner-order violations of the threshold theorems at each stage.
 
-    Returns ``{"i": [...], "ii": [...]}`` with one count per stage; part (ii) only for the
-    known pattern. Cells whose two actions are tied (relative gap ``<= tol``) are skipped.
+    Returns ``{"i": [...], "ii": [...], "pairs": [...]}``: a count per stage (part (ii)
+    only for the known pattern) and the first violations as ``(part, k, smaller word,
+    larger word, other index)``. Cells whose two actions are tied (relative gap
+    ``<= tol``) are skipped.
     """
-    out = {"i": [], "ii": []}
+    out = {"i": [], "ii": [], "pairs": []}
     for k in range(1, res.horizon + 1):
         X = res.covariances[k - 1]
         act = res.policy[k - 1]
@@ -308,9 +310,17 @@ def measurement_violations(res: MeasurementResult, tol: float = 1e-9) -> dict:
             T, W = T * reach, W * reach
         # (i): P1 <= P2, same column, P1 transmits and P2 waits
         out["i"].append(int(np.sum(M * (T @ W.T))))
+        if out["i"][-1] and len(out["pairs"]) < 50:
+            for a, b in np.argwhere(M * (T @ W.T) > 0)[:10]:
+                col = int(np.flatnonzero((T[a] > 0) & (W[b] > 0))[0])
+                out["pairs"].append(("i", k, int(a), int(b), col))
         if res.eavesdropper == "known":
             # (ii): Pe1 <= Pe2, same row, Pe1 waits and Pe2 transmits
             out["ii"].append(int(np.sum(M * (W.T @ T))))
+            if out["ii"][-1] and len(out["pairs"]) < 50:
+                for a, b in np.argwhere(M * (W.T @ T) > 0)[:10]:
+                    row = int(np.flatnonzero((W[:, a] > 0) & (T[:, b] > 0))[0])
+                    out["pairs"].append(("ii", k, int(a), int(b), row))
     return out
 
 

@@ -97,3 +97,28 @@ def check_finite_thresholds(result, tol: float = 1e-9) -> list[ThresholdReport]:
             mask &= gap[k - 1].reshape(K + 1, K + 1) > tol
         out.append(check_thresholds(grid, mask))
     return out
+
+
+def check_finite_belief_thresholds(result, tol: float = 1e-9) -> list[list]:
+    """Unknown pattern: per stage, the violations of "transmit iff n above a threshold"
+    for each fixed belief (theorem ``fixed_Pi_e_thm_partial_CSI_alt``) on reachable
+    states, ignoring ties. Returns one list of ``(n, belief)`` cells per stage.
+    """
+    K = result.horizon
+    B = result.model.info["beliefs"].vectors.shape[0]
+    out = []
+    for k in range(1, K + 1):
+        grid = result.policy[k - 1].reshape(K + 1, B)
+        mask = (result.distribution[k - 1] > 0).reshape(K + 1, B)
+        gap = result.extra.get("qgap")
+        if gap is not None:
+            mask &= gap[k - 1].reshape(K + 1, B) > tol
+        # compare each reachable cell with the next reachable n of the same belief
+        viol = []
+        for b in np.flatnonzero(mask.any(axis=0)):
+            ns = np.flatnonzero(mask[:, b])
+            g = grid[ns, b]
+            bad = np.flatnonzero(g[:-1] > g[1:] + tol)
+            viol += [(int(ns[i]), int(b)) for i in bad]
+        out.append(viol)
+    return out

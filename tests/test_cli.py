@@ -241,3 +241,59 @@ def test_unknown_compare_known_json():
 def test_compare_known_needs_unknown():
     code, _, err = run("solve", PAPER, "--compare-known")
     assert code == 2 and "compare-known" in err
+
+
+def test_finite_json_layout():
+    f = ROOT / "formulations" / "paper-finite-trace-known.toml"
+    code, out, err = run("solve", f, "--json", "--set", "model.horizon=6")
+    assert code == 0, err
+    d = json.loads(out)
+    tp = d["policy"]["transmit_probability"]
+    assert len(tp) == 6 and len(tp[0]) == 7 and len(tp[0][0]) == 7  # [k-1][n][n_e], n, n_e in 0..K
+    assert d["horizon"] == 6 and len(d["stage_metrics"]["estimation_error"]) == 6
+
+
+@pytest.mark.parametrize(
+    "file, overrides, needle",
+    [
+        ("paper-finite-trace-known.toml", ["model.horizon=0"], "model.horizon"),
+        ("paper-finite-trace-unknown.toml", ["model.horizon=17"], "Phi^N"),
+        (
+            "paper-finite-measurement-known.toml",
+            ['model.horizon="infinite"'],
+            "finite horizon only",
+        ),
+        ("paper-finite-measurement-known.toml", ["model.horizon=13"], "limit is K = 12"),
+        ("paper-finite-trace-known.toml", ['solve.method="lp"'], "'dp'"),
+    ],
+)
+def test_finite_bad_inputs_exit_2(file, overrides, needle):
+    args = ["solve", ROOT / "formulations" / file]
+    for o in overrides:
+        args += ["--set", o]
+    code, _, err = run(*args)
+    assert code == 2 and needle in err and err.count("\n") == 1
+
+
+def test_heatmap_png(tmp_path):
+    out = tmp_path / "k4.png"
+    code, _, err = run(
+        "heatmap",
+        ROOT / "formulations" / "paper-finite-trace-known.toml",
+        "--stage",
+        "4",
+        "--out",
+        out,
+    )
+    if "matplotlib" in err:
+        pytest.skip("matplotlib not installed")
+    assert code == 0 and out.stat().st_size > 1000
+
+
+def test_measurement_json():
+    f = ROOT / "formulations" / "paper-finite-measurement-unknown.toml"
+    code, out, err = run("solve", f, "--json", "--set", "model.horizon=5")
+    assert code == 0, err
+    d = json.loads(out)
+    assert [len(p) for p in d["policy"]["transmit_probability"]] == [1, 2, 4, 8, 16]
+    assert sum(d["structure_violations"]["i"]) == 0

@@ -166,3 +166,14 @@ def test_bad_finite_inputs(paper_system, paper_channel):
     p = Problem(paper_system, paper_channel, Objective.trace_tradeoff(0.7), horizon=5)
     with pytest.raises(InputError, match="'dp'"):
         p.solve("lp")
+
+
+@pytest.mark.parametrize("kind", ["trace", "information"])
+def test_unknown_structure_paper_example(paper_system, paper_channel, kind):
+    """Theorem fixed_Pi_e_thm_partial_CSI_alt on the paper's example, K = 10."""
+    from secopt.structure import check_finite_belief_thresholds
+
+    for beta in (0.5, 0.7, 0.9):
+        obj = getattr(Objective, f"{kind}_tradeoff")(beta)
+        r = solve_dp(finite_model(paper_system, paper_channel, 10, "unknown"), obj, 10)
+        assert not any(check_finite_belief_thresholds(r))
