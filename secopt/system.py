@@ -301,10 +301,11 @@ class CovarianceChain:
         nx = system.nx
         X = np.empty((N + 1, nx, nx))
         X[0] = system.P_bar
-        for n in range(N):
-            Xn = A @ X[n] @ A.T + Q
-            X[n + 1] = (Xn + Xn.T) / 2
-        trace = np.einsum("nii->n", X)
+        with np.errstate(over="ignore", invalid="ignore"):  # f^n overflows near n = 1300
+            for n in range(N):
+                Xn = A @ X[n] @ A.T + Q
+                X[n + 1] = (Xn + Xn.T) / 2
+            trace = np.einsum("nii->n", X)
         inc = _logdet_increments(system, X)
         logdet = np.empty(N + 1)
         logdet[0] = np.linalg.slogdet(system.P_bar)[1]
