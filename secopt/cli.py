@@ -68,6 +68,10 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--batches", type=int, default=20)
     m.add_argument("--json", action="store_true")
     m.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    r = sub.add_parser("reproduce", help="regenerate the paper's numerical section")
+    r.add_argument("--out", default="reproduce-out", help="output folder (default reproduce-out)")
+    r.add_argument("--mc-steps", type=int, default=1_000_000, help="Monte Carlo steps per run")
+    r.add_argument("--mc-seeds", type=int, default=8, help="Monte Carlo runs (seeds) per table row")
     h = sub.add_parser("heatmap", help="PNG of the optimal decisions over (n, n_e) at one stage")
     h.add_argument("file")
     h.add_argument("--stage", type=int, default=1, help="stage k (finite horizon)")
@@ -316,6 +320,12 @@ def main(argv: list[str] | None = None) -> int:
             return _evaluate(args)
         if args.command == "simulate":
             return _simulate(args)
+        if args.command == "reproduce":
+            from .reproduce import reproduce
+
+            reproduce(args.out, mc_steps=args.mc_steps, mc_seeds=args.mc_seeds)
+            print(f"wrote {args.out}/report.md and the figures")
+            return 0
     except InfeasibleError as exc:
         if getattr(args, "json", False):
             ranges = {
