@@ -36,7 +36,13 @@ from .errors import InputError, SolverError
 from .mdp import MDP
 from .objective import METRICS, Objective
 
-__all__ = ["Evaluation", "evaluate_policy", "recurrent_classes", "stationary_distribution"]
+__all__ = [
+    "Evaluation",
+    "evaluate_policy",
+    "recurrent_classes",
+    "stationary_distribution",
+    "chain_structure",
+]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -252,3 +258,46 @@ def _absorption(P: sp.sparray, classes: list[np.ndarray], start: int) -> np.ndar
     X = X.reshape(T.size, len(classes))
     row = X[np.searchsorted(T, start)]
     return np.clip(row, 0.0, 1.0) / max(row.sum(), 1e-300)
+
+
+def chain_structure(model: MDP, policy) -> dict:
+    """Graph structure of the chain of ``policy`` from the start state (networkx).
+
+    Returns the number of reachable states, the recurrent (closed) classes with their
+    sizes and periods, and the number of transient states. This is an independent
+    diagnostic beside :func:`recurrent_classes` (scipy's strongly connected components,
+    used on the hot path because it is faster); a period above 1 is why RVI uses the
+    aperiodicity transform.
+    """
+    import networkx as nx
+
+    pol = np.asarray(policy, dtype=float)
+    if pol.ndim == 1 and model.n_actions == 2:
+        pol = np.column_stack([1.0 - pol, pol])
+    Ppi = model.policy_matrix(_check_policy(model, pol))
+    G = nx.from_scipy_sparse_array(Ppi, create_using=nx.DiGraph)
+    reach = nx.descendants(G, model.start) | {model.start}
+    H = G.subgraph(reach)
+    classes = [sorted(c) for c in nx.attracting_components(H)]
+    periods = [1 if nx.is_aperiodic(H.subgraph(c)) else _period(H.subgraph(c)) for c in classes]
+    return {
+        "reachable": len(reach),
+        "recurrent_classes": len(classes),
+        "class_sizes": [len(c) for c in classes],
+        "periods": periods,
+        "transient": len(reach) - sum(len(c) for c in classes),
+    }
+
+
+def _period(G) -> int:
+    """Period of a strongly connected digraph (gcd of level differences along edges)."""
+    import math
+
+    import networkx as nx
+
+    root = next(iter(G.nodes))
+    level = nx.single_source_shortest_path_length(G, root)
+    g = 0
+    for u, v in G.edges:
+        g = math.gcd(g, level[u] + 1 - level[v])
+    return abs(g) or 1

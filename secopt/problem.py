@@ -254,9 +254,13 @@ class Problem:
                 )
             )
             objective = -math.inf
-        from .evaluate import recurrent_classes
+        from .evaluate import chain_structure, recurrent_classes
 
-        n_classes = len(recurrent_classes(model.policy_matrix(res.policy), model.start))
+        if model.n_states <= 50_000:  # networkx structure report (classes, periods, transient)
+            extra["chain"] = chain_structure(model, res.policy)
+            n_classes = extra["chain"]["recurrent_classes"]
+        else:
+            n_classes = len(recurrent_classes(model.policy_matrix(res.policy), model.start))
         extra["recurrent_classes"] = n_classes
         if n_classes > 1:
             notes.append(

@@ -70,6 +70,8 @@ def to_json(res: SolveResult) -> dict:
             {k: jsonable_float(v) if isinstance(v, float) else v for k, v in m.items()}
             for m in res.extra["multipliers"]
         ]
+    if "chain" in res.extra:
+        out["chain"] = res.extra["chain"]
     for k in ("duality", "basic"):
         if res.extra.get(k) is not None:
             out[k] = {
@@ -196,6 +198,13 @@ def _tail(res: SolveResult, lines: list) -> None:
         lines.append(
             f"duality certificate (RVI on the Lagrangian): dual value {dual['dual_value']:.12g}, "
             f"gap {dual['gap']:.2g}"
+        )
+    ch = res.extra.get("chain")
+    if ch:
+        lines.append(
+            f"chain of the policy: {ch['reachable']} reachable states, {ch['recurrent_classes']} "
+            f"recurrent class(es) of size {ch['class_sizes']} and period {ch['periods']}, "
+            f"{ch['transient']} transient"
         )
     st = res.solver_stats
     lines.append(

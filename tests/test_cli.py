@@ -297,3 +297,52 @@ def test_measurement_json():
     d = json.loads(out)
     assert [len(p) for p in d["policy"]["transmit_probability"]] == [1, 2, 4, 8, 16]
     assert sum(d["structure_violations"]["i"]) == 0
+
+
+def test_evaluate_json_and_inf():
+    code, out, err = run("evaluate", PAPER, "--policy", "threshold:2", "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["metrics"]["eavesdropper_error"] == "inf" and d["paper_condition"]["holds"]
+    assert d["metrics"]["transmission_rate"] == pytest.approx(1 / (1 + 0.6 * 2), rel=1e-14)
+
+
+@pytest.mark.parametrize(
+    "cmd, policy",
+    [
+        ("evaluate", "threshold:-1"),
+        ("evaluate", "greedy"),
+        ("evaluate", "threshold:x"),
+        ("simulate", "threshold:-2"),
+        ("simulate", "random"),
+    ],
+)
+def test_bad_policies_exit_2(cmd, policy):
+    extra = ["--steps", "100", "--seed", "1"] if cmd == "simulate" else []
+    code, _, err = run(cmd, PAPER, "--policy", policy, *extra)
+    assert code == 2 and err.count("\n") == 1 and "--policy" in err
+
+
+def test_simulate_json_reproducible():
+    args = (
+        "simulate",
+        PAPER,
+        "--policy",
+        "threshold:0",
+        "--steps",
+        "2000",
+        "--runs",
+        "10",
+        "--seed",
+        "5",
+        "--json",
+    )
+    a, b = run(*args), run(*args)
+    assert a[0] == 0 and a[1] == b[1]
+    d = json.loads(a[1])
+    assert d["mean"]["transmission_rate"] == 1.0 and d["reference_kind"] == "exact"
+
+
+def test_simulate_requires_seed():
+    code, _, err = run("simulate", PAPER, "--policy", "threshold:1", "--steps", "10")
+    assert code == 2 and "--seed" in err

@@ -53,3 +53,30 @@ def test_stiff_birth_death_chain():
     ref = r ** np.arange(n)
     ref /= ref.sum()
     np.testing.assert_allclose(p, ref, rtol=1e-10)
+
+
+def test_chain_structure_networkx(paper_system, paper_channel):
+    from secopt import known_model
+    from secopt.evaluate import chain_structure
+
+    m = known_model(paper_system, paper_channel, 6)
+    # always transmit: one aperiodic class containing (0, 0) (self-loop w.p. lam lam_e)
+    st = chain_structure(m, np.ones(m.n_states))
+    assert st["recurrent_classes"] == 1 and st["periods"] == [1]
+    # never transmit: (0,0) -> (1,1) -> ... -> (6,6) absorbing; 6 transient states
+    st = chain_structure(m, np.zeros(m.n_states))
+    assert st == {
+        "reachable": 7,
+        "recurrent_classes": 1,
+        "class_sizes": [1],
+        "periods": [1],
+        "transient": 6,
+    }
+
+
+def test_period_of_cycle():
+    import networkx as nx
+
+    from secopt.evaluate import _period
+
+    assert _period(nx.cycle_graph(4, create_using=nx.DiGraph)) == 4
