@@ -338,13 +338,9 @@ def frontier(
 
 def plot_frontier(fr: Frontier, path: str, title: str = "") -> None:
     """Save a PNG of the frontier (needs the ``plot`` extra: matplotlib)."""
-    try:
-        import matplotlib
+    from .plotting import pyplot
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        raise InputError("--out PATH.png needs matplotlib: pip install 'secopt[plot]'") from None
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 4.2))
     ax.plot(fr.points[:, 0], fr.points[:, 1], "-", color="C0", lw=1.5, label="exact frontier")
     shown = fr.vertices[fr.vertices[:, 0] <= fr.points[-1, 0] * (1 + 1e-12)]

@@ -292,13 +292,7 @@ class Problem:
                 "[[constraint]] is not supported with a finite horizon (use horizon = 'infinite')"
             )
         res = solve_dp(self.model(), self.objective, self.horizon)
-        rel = abs(res.extra["forward_objective"] - res.objective) / max(1.0, abs(res.objective))
-        if rel > 1e-10:
-            raise CrosscheckError(
-                f"DP value {res.objective:.15g} and the forward evaluation of its policy "
-                f"{res.extra['forward_objective']:.15g} differ (relative {rel:.2g})"
-            )
-        return res
+        return _check_forward(res)
 
     def _solve_measurement(self, method: str):
         from .measurement import solve_measurement
@@ -310,13 +304,7 @@ class Problem:
         res = solve_measurement(
             self.system, self.channel, self.objective, self.horizon, self.eavesdropper
         )
-        rel = abs(res.extra["forward_objective"] - res.objective) / max(1.0, abs(res.objective))
-        if rel > 1e-10:
-            raise CrosscheckError(
-                f"DP value {res.objective:.15g} and the forward evaluation of its policy "
-                f"{res.extra['forward_objective']:.15g} differ (relative {rel:.2g})"
-            )
-        return res
+        return _check_forward(res)
 
     def compare_known(self, method: str | None = None) -> dict:
         """Unknown-pattern optimum beside the known-pattern one (value of information).
@@ -437,6 +425,17 @@ class Problem:
         rvi = solve_rvi(model, self.objective)
         cc = crosscheck(lp, rvi)
         return lp.replace(method="all", extra={**lp.extra, "crosscheck": cc, "rvi": rvi})
+
+
+def _check_forward(res):
+    """A DP value must equal the forward evaluation of its own policy (1e-10)."""
+    rel = abs(res.extra["forward_objective"] - res.objective) / max(1.0, abs(res.objective))
+    if rel > 1e-10:
+        raise CrosscheckError(
+            f"DP value {res.objective:.15g} and the forward evaluation of its policy "
+            f"{res.extra['forward_objective']:.15g} differ (relative {rel:.2g})"
+        )
+    return res
 
 
 def min_threshold_unbounded(system: System, channel: Channel, t_max: int = 10_000) -> int | None:

@@ -281,15 +281,9 @@ def finite_report(res, title: str = "", stage: int | None = None) -> str:
 
 def plot_stage(res, k: int, path: str, title: str = "") -> None:
     """Heat map of nu*_k over (n, n_e) (the paper's Figs. threshold_plot / threshold_plot2)."""
-    from .errors import InputError
+    from .plotting import pyplot
 
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        raise InputError("--out PATH.png needs matplotlib: pip install 'secopt[plot]'") from None
+    plt = pyplot()
     if getattr(res, "horizon", None) is not None:
         grid = res.stage_grid(k)[:k, :k]
         label = f"k = {k}"

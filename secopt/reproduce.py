@@ -28,7 +28,6 @@ import numpy as np
 
 from .channel import Channel
 from .design import frontier
-from .errors import InputError
 from .finite import finite_model, solve_dp
 from .formulation import load
 from .objective import Objective
@@ -60,17 +59,6 @@ PAPER_TABLE = {
 ROOT = Path(__file__).resolve().parents[1] / "formulations"
 
 
-def _plt():
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        raise InputError("reproduce needs matplotlib: pip install 'secopt[plot]'") from None
-    return plt
-
-
 def _say(msg: str, quiet: bool) -> None:
     if not quiet:
         sys.stderr.write(f"[reproduce] {msg}\n")
@@ -87,7 +75,9 @@ def reproduce(
     formulations: Path = ROOT,
 ) -> dict:
     """Regenerate the numerical section into ``out``; returns the table rows."""
-    plt = _plt()
+    from .plotting import pyplot
+
+    plt = pyplot()
     from .report import plot_stage
 
     out = Path(out)
