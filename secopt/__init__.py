@@ -1,7 +1,12 @@
 """secopt: secure transmission scheduling for remote state estimation.
 
-Model (:class:`System`, :class:`Channel`, :func:`known_model`), solvers
-(:func:`solve_lp`, :func:`solve_rvi`) and evaluation (:func:`evaluate_policy`).
+Modules: model (:mod:`~secopt.system`, :mod:`~secopt.channel`, :mod:`~secopt.known`,
+:mod:`~secopt.unknown`, :mod:`~secopt.mdp`), solvers (:mod:`~secopt.lp`, :mod:`~secopt.rvi`,
+:mod:`~secopt.pi`, :mod:`~secopt.finite`, :mod:`~secopt.measurement`), design
+(:mod:`~secopt.design`), evaluation (:mod:`~secopt.evaluate`, :mod:`~secopt.threshold`,
+:mod:`~secopt.simulate`, :mod:`~secopt.bounds`, :mod:`~secopt.structure`), problems and
+files (:mod:`~secopt.problem`, :mod:`~secopt.formulation`), CLI (:mod:`~secopt.cli`,
+:mod:`~secopt.report`, :mod:`~secopt.reproduce`).
 """
 
 from .channel import Channel

@@ -230,6 +230,11 @@ def finite_to_json(res) -> dict:
             "beliefs": bs.vectors.tolist(),
             "histories": [bs.history(b) for b in range(B)],
         }
+    return _finite_common(res, policy)
+
+
+def _finite_common(res, policy: dict) -> dict:
+    """Keys shared by every finite-horizon JSON object (SPEC.md §5)."""
     st = res.solver_stats
     return {
         "status": res.status,
@@ -238,7 +243,7 @@ def finite_to_json(res) -> dict:
         "stage_metrics": {m: [float(v) for v in res.stage_metrics[m]] for m in METRICS},
         "policy": policy,
         "randomized_states": 0,
-        "horizon": K,
+        "horizon": res.horizon,
         "solver": {k: st.get(k) for k in ("name", "status", "setup_time_s", "solve_time_s")},
         "method": res.method,
         "notes": list(res.notes),
@@ -308,25 +313,15 @@ def measurement_to_json(res) -> dict:
     """JSON for sends = 'measurement': policy[k-1][i][j] over covariance words."""
     from .measurement import measurement_violations
 
-    st = res.solver_stats
-    return {
-        "status": res.status,
-        "objective": jsonable_float(res.objective),
-        "metrics": {m: jsonable_float(res.metrics[m]) for m in METRICS},
-        "stage_metrics": {m: [float(v) for v in res.stage_metrics[m]] for m in METRICS},
-        "policy": {
-            "transmit_probability": [p.tolist() for p in res.policy],
-            "indexing": "stage k: rows = receiver word i of F_{k-1}^i(P_bar+), columns = "
-            + ("eavesdropper word j" if res.eavesdropper == "known" else "decision history h")
-            + "; bit t = t-th map applied, g -> 0, f -> 1",
-        },
-        "randomized_states": 0,
-        "horizon": res.horizon,
-        "structure_violations": measurement_violations(res),
-        "solver": {k: st.get(k) for k in ("name", "status", "setup_time_s", "solve_time_s")},
-        "method": res.method,
-        "notes": list(res.notes),
+    policy = {
+        "transmit_probability": [p.tolist() for p in res.policy],
+        "indexing": "stage k: rows = receiver word i of F_{k-1}^i(P_bar+), columns = "
+        + ("eavesdropper word j" if res.eavesdropper == "known" else "decision history h")
+        + "; bit t = t-th map applied, g -> 0, f -> 1",
     }
+    out = _finite_common(res, policy)
+    out["structure_violations"] = measurement_violations(res)
+    return out
 
 
 def measurement_report(res, title: str = "") -> str:
