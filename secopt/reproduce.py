@@ -310,11 +310,12 @@ def _report(rows, sweeps, fronts, mc_steps, mc_seeds, seconds) -> str:
             f"{_fmt(r['mc_trPe'])} | {_fmt(r['paper_trPe'])} | {c} |"
         )
     cover = sum(abs(r["mc_trP"] - r["exact_trP"]) <= r["mc_trP_hw"] for r in rows)
+    dev = max(abs(r["paper_trP"] - r["exact_trP"]) / r["exact_trP"] for r in rows)
     lines += [
         "",
-        f"tr E[P]: the exact value lies in the MC interval in {cover} of {len(rows)} rows. "
-        "The paper's tr E[P] column is within about 3% of the exact values; its differences are "
-        "Monte Carlo error of a quantity with infinite variance.",
+        f"tr E[P]: the exact value lies in the nominal MC interval in {cover} of {len(rows)} rows. "
+        f"The paper's tr E[P] column deviates from the exact values by at most {100 * dev:.1f}%; "
+        "that is Monte Carlo error of a quantity with infinite variance.",
         "",
     ]
     lines += [

@@ -134,3 +134,44 @@ def test_measurement_bad_inputs(paper_system, paper_channel):
         solve_measurement(paper_system, paper_channel, Objective.trace_tradeoff(0.7), 13)
     with pytest.raises(InputError, match="model.horizon"):
         solve_measurement(paper_system, paper_channel, Objective.trace_tradeoff(0.7), 0)
+
+
+def test_reachable_vector_counterexample_confirmed(paper_system, paper_channel):
+    """Beyond the paper's example (which uses an unreachable P2): on the paper's own system,
+    beta = 0.5, K = 8, the final-stage decisions violate theorem
+    structural_thm_full_CSI_tx_meas(i) on reachable covariances. Each reported pair is
+    re-derived from the final-stage costs (no continuation at k = K), computed here with
+    plain numpy: P_a <= P_b (Loewner), P_a transmits and P_b waits for the same P_e."""
+    beta, K, lam = 0.5, 8, 0.6
+    r = solve_measurement(paper_system, paper_channel, Objective.trace_tradeoff(beta), K)
+    pairs = [p for p in measurement_violations(r)["pairs"] if p[0] == "i" and p[1] == K]
+    assert pairs
+    A, C, Q, R = paper_system.A, paper_system.C, paper_system.Q, paper_system.R
+
+    def tr_f(X):
+        return np.trace(A @ X @ A.T + Q)
+
+    def tr_g(X):
+        S = C @ X @ C.T + R
+        return np.trace(A @ (X - X @ C.T @ np.linalg.solve(S, C @ X)) @ A.T + Q)
+
+    def final_cost(P, Pe, nu):
+        return beta * (nu * lam * tr_g(P) + (1 - nu * lam) * tr_f(P)) - (1 - beta) * (
+            nu * lam * tr_g(Pe) + (1 - nu * lam) * tr_f(Pe)
+        )
+
+    X = r.covariances[K - 1]
+    for _, _, a, b, col in pairs:
+        assert np.linalg.eigvalsh(X[b] - X[a]).min() >= -1e-12
+        assert final_cost(X[a], X[col], 1) < final_cost(X[a], X[col], 0)
+        assert final_cost(X[b], X[col], 1) > final_cost(X[b], X[col], 0)
+
+
+@pytest.mark.parametrize("pattern", ["known", "unknown"])
+@pytest.mark.parametrize("beta", [0.7, 0.9])
+def test_paper_example_structure_at_other_betas(paper_system, paper_channel, pattern, beta):
+    """At beta = 0.7 and 0.9 the K = 8 policies of the paper's example happen to respect the
+    threshold structure on every reachable pair (contrast with beta = 0.5 above)."""
+    r = solve_measurement(paper_system, paper_channel, Objective.trace_tradeoff(beta), 8, pattern)
+    v = measurement_violations(r)
+    assert sum(v["i"]) == 0 and sum(v["ii"]) == 0
