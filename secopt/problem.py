@@ -206,7 +206,8 @@ class Problem:
                 t = min_threshold_unbounded(self.system, self.channel)
                 grow = []
                 for n_trunc in (self.truncation, 2 * self.truncation):
-                    mod = self.model(n_trunc)
+                    # threshold metrics do not depend on the information pattern
+                    mod = known_model(self.system, self.channel, n_trunc)
                     ev = evaluate_policy(mod, (mod.info["grid"][0] >= t).astype(float))
                     grow.append(ev.metrics["eavesdropper_error"])
                 extra["witness"] = {
@@ -220,15 +221,12 @@ class Problem:
                     f"and {grow[1]:.4g} at N={2 * self.truncation}"
                 )
             else:
-                try:
-                    doubled = (
-                        solve_rvi(self.model(2 * self.truncation), self.objective).objective
-                        if method == "rvi"
-                        else solve_lp(self.model(2 * self.truncation), self.objective).objective
-                    )
+                N2 = self._larger_truncation()
+                try:  # only shows the value moving with N: the fast exact method suffices
+                    doubled = solve_rvi(self.model(N2), self.objective).objective
                 except SolverError as exc:
                     doubled = math.nan
-                    notes.append(f"re-solve at N={2 * self.truncation} failed: {exc}")
+                    notes.append(f"re-solve at N={N2} failed: {exc}")
             extra["truncated_objective"] = res.objective
             if doubled is not None:
                 extra["truncated_objective_2N"] = doubled
@@ -245,7 +243,11 @@ class Problem:
                 + " (theorem "
                 f"infinite_horizon_unbounded_thm). Truncated optimum {res.objective:.6g} at "
                 f"N={self.truncation}"
-                + (f" and {doubled:.6g} at N={2 * self.truncation}" if doubled is not None else "")
+                + (
+                    f" and {doubled:.6g} at N={self._larger_truncation()}"
+                    if doubled is not None
+                    else ""
+                )
                 + " is an artefact of N; "
                 + (
                     "tighten the budgets below that threshold policy's or bound eavesdropper_error"
@@ -324,12 +326,19 @@ class Problem:
             )
         return {"unknown": unknown, "known": known, "value_of_information": gap}
 
+    def _larger_truncation(self) -> int:
+        """The truncation used to show that a value still moves with N: 2N, or N + 2 for the
+        unknown eavesdropper, whose state count grows like 2^N."""
+        if self.eavesdropper == "unknown":
+            return self.truncation + 2
+        return 2 * self.truncation
+
     def _unbounded_under_constraints(self) -> bool:
         """A threshold policy meets every constraint yet has infinite E[tr P_e].
 
         Eq. ``lambda_e_condition_infinite_horizon``: "transmit iff n >= t" has unbounded
         eavesdropper error when lambda_e < 1 - 1/(lambda rho(A)^(2(t+1))); its other metrics
-        are finite and are evaluated on the model at 2N. Only applies when the objective
+        are finite and are evaluated exactly (:func:`secopt.threshold.evaluate_threshold`). Only applies when the objective
         rewards eavesdropper_error and no constraint bounds eavesdropper_error above.
         """
         s, ch = self.system, self.channel
@@ -344,11 +353,9 @@ class Problem:
         t = min_threshold_unbounded(s, ch)
         if t is None or t >= self.truncation:
             return False
-        from .evaluate import evaluate_policy
+        from .threshold import evaluate_threshold
 
-        model = self.model(2 * self.truncation)
-        n, _ = model.info["grid"]
-        ev = evaluate_policy(model, (np.asarray(n) >= t).astype(float))
+        ev = evaluate_threshold(s, ch, t)  # exact, no truncation
         for c in self.constraints:
             if c.metric == "eavesdropper_error":
                 continue

@@ -151,7 +151,7 @@ def unknown_model(system: System, channel: Channel, N: int, counter_max: int | N
     S = (M + 1) * (2 ** (N + 1) - 1)
     if S > MAX_UNKNOWN_STATES:
         raise InputError(
-            f"model.truncation = {N} with eavesdropper = 'unknown' gives ({M}+1)(2^(N+1)-1) = "
+            f"model.truncation = {N} with eavesdropper = 'unknown' gives ({M}+1)(2^({N}+1)-1) = "
             f"{S:,} states (about {S * 250 / 2**30:.1f} GiB of model data), more than the "
             f"limit {MAX_UNKNOWN_STATES:,}; use N <= 16"
         )

@@ -73,7 +73,7 @@ def test_state_count_n10(paper_system, paper_channel):
 
 
 def test_too_large_truncation_names_the_size(paper_system, paper_channel):
-    predicted = f"{18 * (2**18 - 1):,} states"
+    predicted = f"(17+1)(2^(17+1)-1) = {18 * (2**18 - 1):,} states"
     with pytest.raises(InputError) as exc:
         unknown_model(paper_system, paper_channel, 17)
     assert predicted in str(exc.value) and "model.truncation" in str(exc.value)
@@ -201,3 +201,32 @@ def test_constraints_on_unknown_model(paper_system, paper_channel):
     assert r.metrics["estimation_error"] == pytest.approx(6.0, abs=1e-9)
     assert r.extra["duality"]["gap"] < 1e-7
     assert r.objective >= known.objective - 1e-9
+
+
+def test_unbounded_cases_with_unknown_eavesdropper(paper_system, paper_channel):
+    """Theorem infinite_horizon_unbounded_thm's policy needs no knowledge of P_e, so the
+    unknown pattern is unbounded too; showing it must not build a 2N belief model."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncationWarning)
+        r = Problem(
+            paper_system,
+            paper_channel,
+            Objective.trace_tradeoff(0.7),
+            eavesdropper="unknown",
+            truncation=10,
+        ).solve()
+        assert (
+            r.status == "unbounded"
+            and r.extra["truncated_objective_2N"] < r.extra["truncated_objective"]
+        )
+        r = Problem(
+            paper_system,
+            paper_channel,
+            Objective({"eavesdropper_error": -1.0}),
+            constraints=(Constraint("estimation_error", at_most=8.0),),
+            eavesdropper="unknown",
+            truncation=10,
+        ).solve()
+        assert r.status == "unbounded"
+        w = r.extra["witness"]
+        assert w["threshold"] == 2 and w["eavesdropper_error_2N"] > 5 * w["eavesdropper_error_N"]
