@@ -45,7 +45,7 @@ from scipy.optimize import brentq
 
 from .errors import InputError, SolverError
 from .evaluate import evaluate_policy
-from .lp import _bound_rows
+from .lp import _bound_rows, lagrangian_objective
 from .mdp import MDP
 from .objective import METRICS, Objective
 from .pi import improve_policy
@@ -57,23 +57,11 @@ __all__ = ["purify", "duality_check", "Frontier", "frontier", "MAXIMIZED"]
 MAXIMIZED = ("eavesdropper_error",)
 
 
-def _lagrangian(objective: Objective, bounds, mu) -> dict:
-    w = dict(objective.weights)
-    for (m, sig, _), mu_k in zip(bounds, mu, strict=True):
-        w[m] = w.get(m, 0.0) + sig * float(mu_k)
-    return w
-
-
-def _objective(weights: dict) -> Objective:
-    w = {k: v for k, v in weights.items() if v != 0.0}
-    return Objective(w or {"transmission_rate": 0.0})
-
-
 def duality_check(model: MDP, objective: Objective, constraints, lp_result) -> dict:
     """Dual value ``D(mu*)`` by RVI on the Lagrangian, compared with the LP optimum."""
     bounds = _bound_rows(constraints)
     mu = [m["multiplier"] for m in lp_result.extra["multipliers"]]
-    lag = _objective(_lagrangian(objective, bounds, mu))
+    lag = lagrangian_objective(objective, bounds, mu)
     rvi = solve_rvi(model, lag)
     dual = rvi.objective - sum(sig * mu_k * b for (_, sig, b), mu_k in zip(bounds, mu, strict=True))
     primal = lp_result.objective
@@ -103,8 +91,7 @@ def purify(
     k = active[0]
     metric, sig, b = bounds[k]
     mu = [m["multiplier"] for m in mult]
-    lag_w = _lagrangian(objective, bounds, mu)
-    lag_obj = _objective(lag_w)
+    lag_obj = lagrangian_objective(objective, bounds, mu)
     cost = model.cost(lag_obj)
     start = (lp_result.policy >= 0.5).astype(float)
     start[:, 0] = 1.0 - start[:, 1]
@@ -225,7 +212,7 @@ def _solve_weighted(model, x_metric, y_metric, ysign, t, initial=None):
 
     w = {y_metric: ysign * 1.0}
     w[x_metric] = w.get(x_metric, 0.0) + t
-    r = solve_pi(model, _objective(w), initial=initial)
+    r = solve_pi(model, Objective.from_weights(w), initial=initial)
     return r.metrics[x_metric], r.metrics[y_metric], r.policy
 
 
@@ -276,7 +263,7 @@ def frontier(
         w[x_metric] = w.get(x_metric, 0.0) + t_x
         from .pi import solve_pi
 
-        r = solve_pi(model, _objective(w))
+        r = solve_pi(model, Objective.from_weights(w))
         ends.append((r.metrics[x_metric], ys * r.metrics[y_metric], r.policy))
     (xa, ya, pa), (xb, yb, pb) = ends  # a: small x; b: small (signed) y
     if x_max is None:

@@ -189,7 +189,9 @@ def _check_policy(model: MDP, policy) -> np.ndarray:
     return np.clip(pol, 0.0, None)
 
 
-def evaluate_policy(model: MDP, policy, objective: Objective | None = None) -> Evaluation:
+def evaluate_policy(
+    model: MDP, policy, objective: Objective | None = None, *, weight: np.ndarray | None = None
+) -> Evaluation:
     """Exact long-run metrics of a stationary policy on ``model``.
 
     Parameters
@@ -200,6 +202,8 @@ def evaluate_policy(model: MDP, policy, objective: Objective | None = None) -> E
         of shape ``(S,)`` is accepted too.
     objective : Objective, optional
         Used only to choose the scaling magnitudes (defaults to all metrics).
+    weight : (S,) array, optional
+        Precomputed magnitudes (:meth:`secopt.mdp.MDP.magnitude`), e.g. inside a loop.
 
     Examples
     --------
@@ -217,7 +221,7 @@ def evaluate_policy(model: MDP, policy, objective: Objective | None = None) -> E
     pol = _check_policy(model, pol)
     if objective is None:
         objective = Objective({m: 1.0 for m in METRICS})
-    w = model.magnitude(objective)
+    w = model.magnitude(objective) if weight is None else weight
     Ppi = model.policy_matrix(pol)
     classes = recurrent_classes(Ppi, model.start)
     dist = np.zeros(model.n_states)

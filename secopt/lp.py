@@ -279,11 +279,7 @@ def solve_lp(
     greedy = np.argmin(Qs, axis=1)
     pol[~resolved] = 0.0
     pol[~resolved, greedy[~resolved]] = 1.0
-    lag_obj = (
-        Objective({**objective.weights})
-        if not bounds
-        else _lagrangian_objective(objective, bounds, sol["mu"])
-    )
+    lag_obj = lagrangian_objective(objective, bounds, sol["mu"] if bounds else [])
     t_cross = time.perf_counter()
     pol, ev, h, cross_it, changed = improve_policy(
         model, pol, lag, lag_obj, frozen=resolved if bounds else None
@@ -358,9 +354,9 @@ def solve_lp(
     )
 
 
-def _lagrangian_objective(objective: Objective, bounds, mu) -> Objective:
+def lagrangian_objective(objective: Objective, bounds, mu) -> Objective:
+    """``objective + sum_k sigma_k mu_k metric_k`` for bound rows ``(metric, sigma, b)``."""
     w = dict(objective.weights)
     for (m, sig, _), mu_k in zip(bounds, mu, strict=True):
         w[m] = w.get(m, 0.0) + sig * float(mu_k)
-    w = {k: v for k, v in w.items() if v != 0.0} or {"transmission_rate": 0.0}
-    return Objective(w)
+    return Objective.from_weights(w)

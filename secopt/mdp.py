@@ -137,9 +137,9 @@ class MDP:
         parts = [np.abs(self.cost(objective))]
         parts += [np.abs(self.metrics[c.metric]) for c in constraints]
         mag = np.ones(self.n_states)
+        starts = self.state_starts
         for v in parts:
-            per_state = np.zeros(self.n_states)
-            np.maximum.at(per_state, self.state_of, v)
+            per_state = np.maximum.reduceat(v, starts)  # pairs are sorted by state
             ref = per_state[self.start]
             if ref <= 0:
                 ref = max(

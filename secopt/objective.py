@@ -85,6 +85,12 @@ class Objective:
         b = _beta(beta)
         return cls({"estimation_error": b, "information": 1.0 - b})
 
+    @classmethod
+    def from_weights(cls, weights: Mapping[str, float]) -> Objective:
+        """Objective from weights that may be zero (dropped); all-zero gives a zero objective."""
+        w = {k: v for k, v in weights.items() if v != 0.0}
+        return cls(w or {"transmission_rate": 0.0})
+
     def rewards(self, metric: str) -> bool:
         """``True`` if the objective rewards (negative weight) ``metric``."""
         return self.weights.get(metric, 0.0) < 0.0

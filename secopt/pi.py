@@ -101,7 +101,7 @@ def improve_policy(
     starts = model.state_starts
     changed = np.zeros(S, dtype=bool)
     for it in range(1, max_iter + 1):
-        ev = evaluate_policy(model, pol, objective)
+        ev = evaluate_policy(model, pol, objective, weight=weight)
         g = float(ev.distribution @ model.policy_average(pol, cost))
         h = bias(model, pol, cost, g, weight)
         hf = np.where(np.isfinite(h), h, np.finfo(float).max / 4)

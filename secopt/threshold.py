@@ -173,18 +173,17 @@ def _information(system, Pbar, a, lam_e, T, rho_bar) -> float:
     total = 0.0
     p = a.copy()
     j0 = 0
-    ld0 = None
+    half = np.zeros(0)
     while True:
-        chain = system.chain(j0 + chunk + 1)
-        half = 0.5 * (chain.logdet - chain.logdet[0])
-        if ld0 is None:
-            ld0 = half
+        if half.size < j0 + chunk + 2:  # grow the chain by doubling, not once per chunk
+            chain = system.chain(max(2 * half.size, j0 + chunk + 1))
+            half = 0.5 * (chain.logdet - chain.logdet[0])
         for j in range(j0, j0 + chunk):
             total += p[T] * half[j + 1]
             p = p @ Pbar
         j0 += chunk
         rest = p.sum() / max(1e-300, 1.0 - rho_bar)
-        slope = max(float(np.max(np.diff(half))), 0.0)
+        slope = max(float(np.max(np.diff(half[: j0 + 2]))), 0.0)
         bound = rest * (half[j0] + slope * (1.0 / max(1e-300, 1.0 - rho_bar)))
         if bound <= 1e-16 * max(total, 1e-300) or j0 > 200_000:
             return float(lam_e * total)
