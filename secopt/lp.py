@@ -36,6 +36,20 @@ paper's example) and the multipliers of these rows are the cost-weighted masses
 unknowns, L rows) rather than the primal also halves the KKT system. On the paper's
 information objective the status is ``optimal`` for N up to 300.
 
+Negligible coefficients
+-----------------------
+After scaling, a transmit row of a far-out state couples it to the reset states
+:math:`(0, n_e+1)` with coefficient :math:`P\,w(0, n_e+1)/w(s)`, which is below 1e-40 at
+:math:`n = 200` on the paper's example, and :math:`g` enters with :math:`1/w(s)`. Such
+entries change the row by less than one rounding error of its other terms (the scaled
+unknowns are all of order one), yet they are what ties every row of the grid to every
+column of it and fills the KKT factors. Entries below ``drop_tol`` (machine epsilon)
+times the row's largest entry are therefore dropped, as LP presolvers do (HiGHS treats
+entries below ``small_matrix_value`` = 1e-9 as zero). At N = 200 this removes a quarter
+of the non-zeros and halves the factorization work (about 84 to 45 Mflop per iteration) with
+the same iterations and the same solution; the exact evaluation and the crossover below
+use the model as it is. ``solver_stats["dropped_coefficients"]`` counts them.
+
 Policy extraction and crossover
 -------------------------------
 :math:`\pi(\nu|s) = x(s,\nu)/\sum_\nu x(s,\nu)` is well determined only where the mass
@@ -49,6 +63,23 @@ optimality conditions everywhere. The returned ``objective`` is the exact value 
 returned policy (:func:`secopt.evaluate.evaluate_policy`); the solver's own value is
 ``solver_stats["lp_objective"]`` and the two must agree to ``value_rtol`` or a
 :class:`~secopt.errors.SolverError` is raised.
+
+Solver tolerance
+----------------
+Without metric constraints the crossover, not the interior-point tolerance, is what makes
+the answer exact: the returned policy satisfies the Bellman optimality conditions with the
+exact bias, whatever interior point it started from. The IPM only has to identify the
+optimal actions where the mass is resolvable, and tightening it does not do that better:
+on the paper's information objective at N = 100, the LP policy before crossover is
+3.9e-7 (beta = 0.01) to 1.7e-8 (beta = 0.7) above the optimum at Clarabel's default
+tolerance 1e-8, and 5.9e-7 to 4.9e-8 at 1e-6, with the same number of Howard steps
+(2-4) after it. Unconstrained solves therefore use :data:`CLARABEL_FAST_SETTINGS`
+(tolerances 1e-6, no iterative refinement: 25-30 % fewer iterations and cheaper ones).
+With constraints the interior point's randomization *is* the answer on resolved states,
+so :data:`CLARABEL_SETTINGS` (the defaults, 1e-8) are used. A solve that does not end
+``optimal``, or whose value fails the check above, is repeated once with
+:data:`CLARABEL_SETTINGS` and every coefficient (``drop_tol = 0``) before anything is
+reported; ``solver_stats["first_attempt_error"]`` then says why.
 """
 
 from __future__ import annotations
@@ -65,10 +96,24 @@ from .mdp import MDP
 from .objective import Constraint, Objective
 from .pi import improve_policy
 
-__all__ = ["solve_lp", "metric_range", "CLARABEL_SETTINGS", "LP_STATUS"]
+__all__ = ["solve_lp", "metric_range", "CLARABEL_SETTINGS", "CLARABEL_FAST_SETTINGS", "LP_STATUS"]
 
-#: Clarabel settings used by default (its own defaults; scaling makes them sufficient)
+#: Clarabel settings with metric constraints, and the fallback: Clarabel's own defaults
+#: (gap and feasibility tolerances 1e-8, iterative refinement on)
 CLARABEL_SETTINGS: dict = {"max_iter": 500}
+
+#: Clarabel settings without metric constraints (see "Solver tolerance" above)
+CLARABEL_FAST_SETTINGS: dict = {
+    "max_iter": 500,
+    "tol_gap_abs": 1e-6,
+    "tol_gap_rel": 1e-6,
+    "tol_feas": 1e-6,
+    "iterative_refinement_enable": False,
+}
+
+#: entries of a scaled LP row below this fraction of the row's largest are dropped
+#: (see "Negligible coefficients" above)
+DROP_TOL: float = float(np.finfo(float).eps)
 
 #: cvxpy status of the *dual* LP -> meaning for the original problem
 LP_STATUS = {
@@ -117,7 +162,31 @@ def stationary_support(model: MDP) -> np.ndarray:
         indeg = indeg - G.T @ src.astype(float)
 
 
-def _solve_dual(model: MDP, cost: np.ndarray, bounds, weight: np.ndarray, solver: str, settings):
+def _drop_negligible(A: sp.csr_array, drop_tol: float) -> tuple[sp.csr_array, int]:
+    """Zero the entries of each row below ``drop_tol`` times the row's largest entry."""
+    if drop_tol <= 0.0 or A.nnz == 0:
+        return A, 0
+    absA = abs(A)
+    rowmax = absA.max(axis=1).toarray().ravel()
+    rows = np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
+    small = absA.data < drop_tol * rowmax[rows]
+    n_small = int(small.sum())
+    if n_small:
+        A = A.copy()
+        A.data[small] = 0.0
+        A.eliminate_zeros()
+    return A, n_small
+
+
+def _solve_dual(
+    model: MDP,
+    cost: np.ndarray,
+    bounds,
+    weight: np.ndarray,
+    solver: str,
+    settings,
+    drop_tol: float = DROP_TOL,
+):
     S, L = model.n_states, model.n_pairs
     support = stationary_support(model)
     ref = model.start if support[model.start] else int(np.flatnonzero(support)[0])
@@ -131,21 +200,24 @@ def _solve_dual(model: MDP, cost: np.ndarray, bounds, weight: np.ndarray, solver
     cost = cost[pair_ok]
     cs = cost / ws
     cscale = max(float(np.max(np.abs(cs))), 1e-300)
-    u = cp.Variable(int(keep.sum()))
-    g = cp.Variable()
-    lhs = G @ u + (1.0 / ws) * g
-    rhs = cs / cscale
-    obj = g
-    mu = None
-    if bounds:
-        K = len(bounds)
-        mu = cp.Variable(K, nonneg=True)
+    nu = int(keep.sum())
+    K = len(bounds)
+    # one matrix [G, 1/w, -M] for the unknowns z = (u, g, mu)
+    blocks = [G, sp.csc_array((1.0 / ws)[:, None])]
+    if K:
         Mk = np.column_stack([sig * model.metrics[m][pair_ok] / ws for m, sig, _ in bounds])
+        blocks.append(sp.csc_array(-Mk))
+    Afull, n_dropped = _drop_negligible(sp.csr_array(sp.hstack(blocks)), drop_tol)
+    z = cp.Variable(nu + 1 + K)
+    rhs = cs / cscale
+    cons = [Afull @ z <= rhs]
+    obj = z[nu]
+    if K:
         bvec = np.array([sig * b for _, sig, b in bounds])
-        lhs = lhs - Mk @ mu
-        obj = g - bvec @ mu
-    con = lhs <= rhs
-    prob = cp.Problem(cp.Maximize(obj), [con])
+        cons.append(z[nu + 1 :] >= 0)
+        obj = z[nu] - bvec @ z[nu + 1 :]
+    con = cons[0]
+    prob = cp.Problem(cp.Maximize(obj), cons)
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # cvxpy's "may be inaccurate": we raise
@@ -162,14 +234,16 @@ def _solve_dual(model: MDP, cost: np.ndarray, bounds, weight: np.ndarray, solver
         "setup_time_s": wall - (float(st.solve_time) if st.solve_time is not None else 0.0),
         "solver_iterations": st.num_iters,
         "lp_states": int(support.sum()),
+        "dropped_coefficients": n_dropped,
     }
     if prob.status != "optimal":
         return None, info
     x = np.zeros(L)
     x[pair_ok] = np.clip(np.asarray(con.dual_value, dtype=float), 0.0, None) / ws
     h = np.zeros(S)
-    h[keep] = weight[keep] * np.asarray(u.value) * cscale
-    mult = None if mu is None else np.asarray(mu.value) * cscale
+    zv = np.asarray(z.value, dtype=float)
+    h[keep] = weight[keep] * zv[:nu] * cscale
+    mult = None if not K else zv[nu + 1 :] * cscale
     return {"x": x, "h": h, "value": float(prob.value) * cscale, "mu": mult}, info
 
 
@@ -195,7 +269,8 @@ def solve_lp(
     solver: str = "CLARABEL",
     settings: dict | None = None,
     mass_tol: float = 1e-9,
-    value_rtol: float = 1e-6,
+    value_rtol: float | None = None,
+    drop_tol: float = DROP_TOL,
 ):
     """Solve the (constrained) average-cost problem by the occupation-measure LP.
 
@@ -208,11 +283,18 @@ def solve_lp(
     solver : str
         cvxpy solver name (default ``"CLARABEL"``).
     settings : dict, optional
-        Solver settings (default :data:`CLARABEL_SETTINGS`).
+        Solver settings, used as given. Default for Clarabel:
+        :data:`CLARABEL_FAST_SETTINGS` without constraints (retried with
+        :data:`CLARABEL_SETTINGS` if the status is not ``optimal``), and
+        :data:`CLARABEL_SETTINGS` with constraints.
     mass_tol : float
         State mass below which the occupation measure does not determine the action.
-    value_rtol : float
-        Required agreement between the LP value and the exact value of its policy.
+    value_rtol : float, optional
+        Required agreement between the LP value and the exact value of its policy
+        (default: ten times the solver's relative gap tolerance, at least 1e-6).
+    drop_tol : float
+        Scaled coefficients below ``drop_tol`` times their row's largest are treated as
+        zero (default :data:`DROP_TOL`, machine epsilon; 0 keeps every entry).
 
     Returns
     -------
@@ -236,16 +318,57 @@ def solve_lp(
     >>> abs(solve_lp(m, o).objective - solve_rvi(m, o).objective) < 1e-12
     True
     """
-    from .result import SolveResult
-
     t_start = time.perf_counter()
     constraints = tuple(constraints)
     bounds = _bound_rows(constraints)
     cost = model.cost(objective)
     weight = model.magnitude(objective, constraints)
-    sol, info = _solve_dual(
-        model, cost, bounds, weight, solver, CLARABEL_SETTINGS if settings is None else settings
-    )
+    auto = settings is None and solver.upper() == "CLARABEL"
+    if settings is None:
+        settings = CLARABEL_FAST_SETTINGS if (auto and not bounds) else CLARABEL_SETTINGS
+    attempts = [(settings, drop_tol)]
+    if auto and (settings is not CLARABEL_SETTINGS or drop_tol > 0.0):
+        attempts.append((CLARABEL_SETTINGS, 0.0))  # the plain fallback
+    failed = []
+    for k, (sets, dtol) in enumerate(attempts):
+        try:
+            res = _solve_once(
+                model, objective, bounds, cost, weight, solver, sets, mass_tol, value_rtol, dtol
+            )
+        except SolverError as exc:
+            if k + 1 == len(attempts):
+                if failed:
+                    raise SolverError(f"{exc} (after a first attempt: {failed[0]})") from None
+                raise
+            failed.append(str(exc))
+            continue
+        res.solver_stats["total_time_s"] = time.perf_counter() - t_start
+        if failed:
+            res.solver_stats["first_attempt_error"] = failed[0]
+        return res
+    raise SolverError("no LP attempt was made")  # not reached: attempts is never empty
+
+
+def _solve_once(
+    model: MDP,
+    objective: Objective,
+    bounds,
+    cost: np.ndarray,
+    weight: np.ndarray,
+    solver: str,
+    settings: dict,
+    mass_tol: float,
+    value_rtol: float | None,
+    drop_tol: float,
+):
+    """One LP solve, policy extraction, crossover and value check (see :func:`solve_lp`)."""
+    from .result import SolveResult
+
+    sol, info = _solve_dual(model, cost, bounds, weight, solver, settings, drop_tol)
+    info["settings"] = dict(settings)
+    info["drop_tol"] = drop_tol
+    if value_rtol is None:
+        value_rtol = max(1e-6, 10.0 * float(settings.get("tol_gap_rel", 1e-8)))
     if sol is None:
         meaning = LP_STATUS.get(info["status"], info["status"])
         if meaning == "infeasible":
@@ -332,7 +455,6 @@ def solve_lp(
             "crossover_changed_states": int(changed.sum()),
             "resolved_states": int(resolved.sum()),
             "crossover_time_s": cross_time,
-            "total_time_s": time.perf_counter() - t_start,
         }
     )
     return SolveResult(

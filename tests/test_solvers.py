@@ -143,3 +143,62 @@ def test_lp_randomized_states_zero_unconstrained(paper_system, paper_channel):
     r = solve_lp(known_model(paper_system, paper_channel, 20), Objective.information_tradeoff(0.05))
     assert r.randomized_states == 0
     np.testing.assert_allclose(r.occupation.sum(), 1.0, atol=1e-7)
+
+
+def test_drop_negligible_by_hand():
+    """Row [1, 1e-17, -0.5]: |1e-17| < eps * 1 (eps = 2.2e-16) is dropped, -0.5 is kept.
+    Row [1e-20, 2e-20, 0]: relative to its own largest entry nothing is negligible."""
+    import scipy.sparse as sp
+
+    from secopt.lp import _drop_negligible
+
+    A = sp.csr_array(np.array([[1.0, 1e-17, -0.5], [1e-20, 2e-20, 0.0]]))
+    B, n = _drop_negligible(A, np.finfo(float).eps)
+    assert n == 1
+    np.testing.assert_array_equal(B.toarray(), [[1.0, 0.0, -0.5], [1e-20, 2e-20, 0.0]])
+    assert _drop_negligible(A, 0.0)[1] == 0
+
+
+@pytest.mark.parametrize("beta", [0.01, 0.7])
+def test_fast_lp_path_equals_plain_lp_and_rvi(paper_system, paper_channel, beta):
+    """The default unconstrained path (tolerance 1e-6, negligible coefficients dropped)
+    and the plain one (Clarabel's defaults, every coefficient) both reproduce RVI, an
+    independent algorithm. At N = 100 the reset coefficients w(0, n_e)/w(n, n_e) ~
+    rho(A)^(-2n) fall below machine epsilon for n >~ 65, so some are dropped."""
+    from secopt.lp import CLARABEL_FAST_SETTINGS, CLARABEL_SETTINGS
+
+    m = known_model(paper_system, paper_channel, 100)
+    obj = Objective.information_tradeoff(beta)
+    rvi = solve_rvi(m, obj)
+    fast = solve_lp(m, obj)
+    plain = solve_lp(m, obj, settings=CLARABEL_SETTINGS, drop_tol=0.0)
+    assert fast.solver_stats["settings"] == CLARABEL_FAST_SETTINGS
+    assert fast.solver_stats["dropped_coefficients"] > 0
+    assert plain.solver_stats["dropped_coefficients"] == 0
+    for r in (fast, plain):
+        cc = crosscheck(r, rvi)
+        assert cc["policy_mismatches"] == 0 and cc["relative_difference"] <= 1e-8
+
+
+def test_fast_lp_failure_falls_back_to_plain(paper_system, paper_channel, monkeypatch):
+    """A fast attempt stopped after 3 iterations cannot be 'optimal'; solve_lp repeats it
+    with Clarabel's defaults and every coefficient, and the answer still equals RVI's."""
+    import secopt.lp as lp
+
+    monkeypatch.setattr(lp, "CLARABEL_FAST_SETTINGS", {**lp.CLARABEL_FAST_SETTINGS, "max_iter": 3})
+    m = known_model(paper_system, paper_channel, 30)
+    obj = Objective.information_tradeoff(0.05)
+    r = solve_lp(m, obj)
+    assert "first_attempt_error" in r.solver_stats
+    assert r.solver_stats["settings"] == lp.CLARABEL_SETTINGS and r.solver_stats["drop_tol"] == 0
+    cc = crosscheck(r, solve_rvi(m, obj))
+    assert cc["policy_mismatches"] == 0 and cc["relative_difference"] <= 1e-8
+
+
+def test_constrained_lp_uses_default_tolerances(paper_system, paper_channel):
+    from secopt import Constraint
+    from secopt.lp import CLARABEL_SETTINGS
+
+    m = known_model(paper_system, paper_channel, 10)
+    r = solve_lp(m, Objective({"information": 1.0}), [Constraint("estimation_error", at_most=6.0)])
+    assert r.solver_stats["settings"] == CLARABEL_SETTINGS
