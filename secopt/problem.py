@@ -12,7 +12,11 @@ Unboundedness (theorem ``infinite_horizon_unbounded_thm``)
     ``eavesdropper_error`` with no constraint, threshold policies keep
     :math:`E[\mathrm{tr}\,P]` bounded while :math:`E[\mathrm{tr}\,P_e] \to \infty`: the
     problem is unbounded below and the truncated optimum is only an artefact of N. The
-    status is ``"unbounded"``; the truncated values at N and 2N are reported.
+    status is ``"unbounded"``; the truncated values at N and 2N are reported. That optimum
+    sits on the truncation boundary, where the LP's scaling no longer holds; if the
+    requested method fails on it, the truncated values come from RVI (no constraints) or
+    from the witness threshold policy (constraints), with a note saying so. A problem with
+    a finite answer never falls back: there a failure is an error.
 
 Truncation
     ``boundary_mass`` (long-run mass on ``n = N`` or ``n_e = N``) above
@@ -181,13 +185,20 @@ class Problem:
                 f"1 - 1/rho(A)^2 = {self.system.critical_reception():.6g}; every policy has "
                 "infinite E[tr P] (eq. stability_condition); truncated values are not the answer"
             )
-        if method == "all":
-            res = self._solve_all(model)
-        elif method == "lp":
-            res = solve_lp(model, self.objective, self.constraints, **options)
-        else:
-            res = solve_rvi(model, self.objective, **options)
         unbounded = self.unbounded() or self._unbounded_under_constraints()
+        try:
+            if method == "all":
+                res = self._solve_all(model)
+            elif method == "lp":
+                res = solve_lp(model, self.objective, self.constraints, **options)
+            else:
+                res = solve_rvi(model, self.objective, **options)
+        except (SolverError, CrosscheckError) as exc:
+            # no finite answer exists (a theorem); only the illustration of the artefact failed
+            if not (unbounded or self.diverges()):
+                raise
+            res, note = self._artefact_fallback(model, method, exc, unbounded)
+            notes.append(note)
         if self.constraints and not unbounded and not self.diverges():
             res = self._finish_constrained(model, res)
         status = res.status
@@ -332,6 +343,48 @@ class Problem:
         if self.eavesdropper == "unknown":
             return self.truncation + 2
         return 2 * self.truncation
+
+    def _artefact_fallback(
+        self, model: MDP, method: str, exc: Exception, unbounded: bool
+    ) -> tuple[SolveResult, str]:
+        """Truncated values to show when the problem has no finite optimum and ``method``
+        failed on its truncation (an LP whose optimum sits on the truncation boundary can
+        be too badly scaled for any double-precision interior point).
+
+        Without constraints the truncated optimum comes from RVI. With constraints the
+        witness threshold policy of eq. ``lambda_e_condition_infinite_horizon`` is shown:
+        it meets every budget and its eavesdropper error grows without bound with N.
+        """
+        from .evaluate import evaluate_policy
+
+        why = f"{method} could not solve the truncated problem ({exc})"
+        if not self.constraints and method != "rvi":
+            res = solve_rvi(model, self.objective)
+            return res, why + "; the truncated values shown come from RVI"
+        if self.constraints and unbounded:
+            t = min_threshold_unbounded(self.system, self.channel)
+            pol = np.zeros((model.n_states, model.n_actions))
+            pol[:, 1] = np.asarray(model.info["grid"][0]) >= t
+            pol[:, 0] = 1.0 - pol[:, 1]
+            ev = evaluate_policy(model, pol, self.objective)
+            res = SolveResult(
+                status="optimal",
+                method=method,
+                objective=ev.value(self.objective),
+                metrics=ev.metrics,
+                policy=pol,
+                occupation=None,
+                values=None,
+                converged=False,
+                iterations=0,
+                randomized_states=0,
+                boundary_mass=ev.boundary_mass,
+                distribution=ev.distribution,
+                solver_stats={"name": "witness", "status": "not solved"},
+                model=model,
+            )
+            return res, why + f"; shown instead: the witness threshold policy t={t}"
+        raise exc
 
     def _unbounded_under_constraints(self) -> bool:
         """A threshold policy meets every constraint yet has infinite E[tr P_e].

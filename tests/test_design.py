@@ -193,3 +193,52 @@ def test_duality_check_detects_wrong_multiplier(paper_system, paper_channel):
     }
     bad = duality_check(m, obj, cons, lp.replace(extra=bad_extra))
     assert good["gap"] < 1e-7 < bad["gap"]
+
+
+def test_unbounded_truncations_the_lp_cannot_solve_are_still_reported():
+    """At N = 40 the truncated optimum of the paper's trace trade-off sits on the boundary
+    (E[tr P_e] ~ rho(A)^(2N)). Whether or not the LP copes, the status is 'unbounded' (a
+    theorem) and the truncated value shown is the truncated optimum, checked here by
+    policy iteration, an independent algorithm."""
+    from secopt.pi import solve_pi
+
+    p = load(ROOT / "paper-infinite-trace-known.toml").replace(truncation=40)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncationWarning)
+        r = p.solve("all")
+    assert r.status == "unbounded" and r.objective == -np.inf
+    ref = solve_pi(p.model(), p.objective).objective
+    assert r.extra["truncated_objective"] == pytest.approx(ref, rel=1e-9)
+
+
+def test_failed_artefact_solve_falls_back_with_a_note(monkeypatch):
+    """Forced LP failure. Unconstrained unbounded problem: the truncated values come from
+    RVI and a note says so. Constrained one: the witness threshold t = 2 is shown; it meets
+    the budget E[tr P] <= 8 (7.53 in the paper's table). Its truncated E[tr P] at N = 30
+    differs from the exact untruncated value by the tail, about ((1 - lambda) rho(A)^2)^N =
+    0.69^30 = 1.5e-5 relative. A problem with a finite answer still raises."""
+    import secopt.problem as problem
+    from secopt import SolverError
+    from secopt.threshold import evaluate_threshold
+
+    def broken(*a, **k):
+        raise SolverError("forced failure")
+
+    monkeypatch.setattr(problem, "solve_lp", broken)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncationWarning)
+        p = load(ROOT / "paper-infinite-trace-known.toml")
+        r = p.solve("lp")
+        assert r.status == "unbounded" and r.method == "rvi"
+        assert any("forced failure" in n and "RVI" in n for n in r.notes)
+        assert r.extra["truncated_objective"] == pytest.approx(
+            solve_rvi(p.model(), p.objective).objective, rel=1e-12
+        )
+        d = load(ROOT / "design-max-eavesdropper-error-budget.toml")
+        r = d.solve()
+        assert r.status == "unbounded" and any("witness threshold policy t=2" in n for n in r.notes)
+        exact = evaluate_threshold(d.system, d.channel, 2).metrics["estimation_error"]
+        assert r.metrics["estimation_error"] == pytest.approx(exact, rel=5e-5)
+        assert r.metrics["estimation_error"] <= 8.0
+        with pytest.raises(SolverError, match="forced failure"):
+            load(ROOT / "paper-infinite-information-known.toml").solve("lp")
