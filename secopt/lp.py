@@ -57,9 +57,11 @@ exceeds the solver's resolution (``mass_tol``); states far out carry masses like
 which no double-precision LP can resolve. Those states are completed by Howard policy
 improvement with the exact bias of the current policy (:mod:`secopt.pi`), on the
 Lagrangian cost :math:`c + \sum_k \mu_k m_k`, keeping the resolved states fixed when
-there are constraints (their randomization is the constrained optimum); without
-constraints every state is polished, so the returned policy satisfies the Bellman
-optimality conditions everywhere. The returned ``objective`` is the exact value of the
+there are constraints (their randomization is the constrained optimum). Without
+constraints some deterministic policy is optimal, so each resolved state first takes the
+action carrying its mass (an interior point leaves residual randomization of order its
+tolerance), and then every state is polished: the returned policy is deterministic and
+satisfies the Bellman optimality conditions everywhere. The returned ``objective`` is the exact value of the
 returned policy (:func:`secopt.evaluate.evaluate_policy`); the solver's own value is
 ``solver_stats["lp_objective"]`` and the two must agree to ``value_rtol`` or a
 :class:`~secopt.errors.SolverError` is raised.
@@ -389,8 +391,15 @@ def _solve_once(
     resolved = mass > mass_tol
     pol = np.zeros((S, A))
     pol[resolved] = X[resolved] / mass[resolved, None]
-    pol[pol < 1e-7] = 0.0
-    pol[resolved] /= pol[resolved].sum(axis=1, keepdims=True)
+    if bounds:
+        pol[pol < 1e-7] = 0.0
+        pol[resolved] /= pol[resolved].sum(axis=1, keepdims=True)
+    else:
+        # some deterministic policy is optimal: an interior point's residual randomization
+        # (~1e-7 at the fast tolerance) is rounded to the action carrying the mass
+        top = np.argmax(pol, axis=1)
+        pol[resolved] = 0.0
+        pol[resolved, top[resolved]] = 1.0
     # Lagrangian cost; unresolved states start from its greedy action w.r.t. the LP dual
     lag = cost.copy()
     if bounds:

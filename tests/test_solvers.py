@@ -202,3 +202,24 @@ def test_constrained_lp_uses_default_tolerances(paper_system, paper_channel):
     m = known_model(paper_system, paper_channel, 10)
     r = solve_lp(m, Objective({"information": 1.0}), [Constraint("estimation_error", at_most=6.0)])
     assert r.solver_stats["settings"] == CLARABEL_SETTINGS
+
+
+def test_unconstrained_lp_policy_is_deterministic():
+    """Scalar system found by a random sweep: at the fast tolerance the interior point
+    left 2.3e-7 of transmit probability at a state with mass 0.04, which the cross-check
+    flagged as a mismatch. Some deterministic policy is optimal (no constraints), so the
+    LP's policy must be deterministic and equal RVI's on visited states."""
+    from secopt import System
+
+    s = System(
+        A=[[0.8446186272088745]],
+        C=[[0.34703010205437973]],
+        Q=[[0.24425499343733537]],
+        R=[[1.710424727071007]],
+    )
+    m = known_model(s, Channel(0.4696728774828486, 0.16448262445267736), 20)
+    obj = Objective({"estimation_error": 0.18413101865133566, "information": 0.8158689813486644})
+    lp = solve_lp(m, obj)
+    assert set(np.unique(lp.policy)) <= {0.0, 1.0} and lp.randomized_states == 0
+    cc = crosscheck(lp, solve_rvi(m, obj))
+    assert cc["policy_mismatches"] == 0 and cc["relative_difference"] <= 1e-8
