@@ -16,7 +16,12 @@ Lagrangian and basic solutions
     policies are Lagrangian-optimal, so the active bound is crossed between two
     neighbours that differ in a single state :math:`s^\dagger`, and the transmit
     probability there is found by Brent's method on the exact evaluation, so the bound
-    holds to about 1e-13. With two or more active constraints the interior-point solution
+    holds to about 1e-13. Ties are only as good as the LP's multiplier: when the actions
+    tied to 1e-7 do not bracket the bound (large multipliers on badly truncated problems),
+    the multiplier itself is bisected, with exact policy iteration at each trial value,
+    until the deterministic Lagrangian optima on either side of the bound are optimal at
+    one breakpoint (1e-13 relative); their differing states are then switched one at a
+    time in the same way. With two or more active constraints the interior-point solution
     is returned, flagged ``basic = False`` if it randomizes in more than K states.
 
 Duality certificate
@@ -43,7 +48,7 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
-from .errors import InputError, SolverError
+from .errors import InputError
 from .evaluate import evaluate_policy
 from .lp import _bound_rows, lagrangian_objective
 from .mdp import MDP
@@ -80,7 +85,9 @@ def purify(
 
     Returns ``(policy, evaluation, info)``; ``info["basic"]`` says whether it succeeded,
     ``info["randomized_state"]`` names the state and ``info["probability"]`` its
-    transmit probability.
+    transmit probability. The policy meets the active bound exactly; its optimality is
+    certified by :func:`duality_check` (as :meth:`secopt.problem.Problem.solve` does),
+    not by the LP's own value, which on badly truncated problems can be off by 1e-3.
     """
     bounds = _bound_rows(constraints)
     mult = lp_result.extra["multipliers"]
@@ -105,7 +112,8 @@ def purify(
         return evaluate_policy(model, p, lag_obj).metrics[metric]
 
     target = b
-    for tol in tie_tols:
+
+    def by_ties(tol):
         ties = np.flatnonzero((gap <= tol) & np.isfinite(h))
         ties = ties[np.argsort(-lp_mass[ties], kind="stable")]
         seq = [pol.copy()]
@@ -136,13 +144,6 @@ def purify(
                 out = base.copy()
                 out[s] = [1.0 - p, p]
                 ev = evaluate_policy(model, out, objective)
-                rel = abs(ev.value(objective) - lp_result.objective) / max(
-                    1.0, abs(lp_result.objective)
-                )
-                if rel > 1e-6:
-                    raise SolverError(
-                        f"purification changed the constrained optimum by {rel:.2g} (relative)"
-                    )
                 randomized = 0 < p < 1
                 return (
                     out,
@@ -159,8 +160,140 @@ def purify(
         if not ties.size and abs(vals[0] - target) <= 1e-9 * max(1.0, abs(target)):
             ev = evaluate_policy(model, pol, objective)
             return pol, ev, {"basic": True, "method": "deterministic Lagrangian optimum"}
+        return None
+
+    def by_bisection():
+        found = _bracket_by_multiplier(model, objective, bounds, mu, k, pol, lp_mass)
+        if found is None:
+            return None
+        out, s, p, mu_k, n_diff = found
+        ev = evaluate_policy(model, out, objective)
+        return (
+            out,
+            ev,
+            {
+                "basic": True,
+                "method": "multiplier bisection + Brent",
+                "bound_index": k,
+                "randomized_state": s if 0 < p < 1 else None,
+                "probability": float(p),
+                "multiplier": mu_k,
+                "switched_states": n_diff,
+            },
+        )
+
+    # strict ties first; then bisection on the multiplier, which is exact; loose ties
+    # (whose "tied" actions may differ by 1e-5) only as a last resort
+    for tol in [t for t in tie_tols if t <= 1e-7]:
+        res = by_ties(tol)
+        if res is not None:
+            return res
+    res = by_bisection()
+    if res is not None:
+        return res
+    for tol in [t for t in tie_tols if t > 1e-7]:
+        res = by_ties(tol)
+        if res is not None:
+            return res
     info["note"] = "no tie bracket found; interior-point policy kept"
     return lp_result.policy, None, info
+
+
+def _bracket_by_multiplier(model, objective, bounds, mu, k, start, order_mass, max_iter=200):
+    """Basic policy for active bound ``k`` when the LP's multiplier is too inaccurate for
+    the ties to bracket the bound.
+
+    With the other multipliers fixed, the bound's slack under the deterministic
+    Lagrangian optimum at multiplier t is non-increasing in t (the Lagrangian dual is
+    concave). Bisection on t (policy iteration at each t, warm-started) finds
+    t_lo < t_hi, 1e-13 apart relatively, whose optima lie on either side of the bound; both
+    are optimal at the breakpoint t*. Their differing states are switched one at a time
+    and Brent's method finds the probability at the state where the bound is crossed.
+    Returns ``(policy, state, probability, t*, n_switched)`` or ``None``.
+    """
+    from .pi import solve_pi
+
+    metric, sig, b = bounds[k]
+
+    def optimum(t, init):
+        w = list(mu)
+        w[k] = t
+        r = solve_pi(model, lagrangian_objective(objective, bounds, w), initial=init)
+        return r.policy, sig * (r.metrics[metric] - b)  # > 0: bound violated
+
+    def slack_of(p):
+        return sig * (evaluate_policy(model, p).metrics[metric] - b)
+
+    init = (start >= 0.5).astype(float)
+    init[:, 0] = 1.0 - init[:, 1]
+    t0 = max(float(mu[k]), 0.0)
+    p0, f0 = optimum(t0, init)
+    if f0 > 0:  # violated: raise t until satisfied
+        lo, p_lo, hi = t0, p0, max(2.0 * t0, 1.0)
+        for _ in range(max_iter):
+            p_hi, f_hi = optimum(hi, p_lo)
+            if f_hi <= 0:
+                break
+            lo, p_lo, hi = hi, p_hi, 2.0 * hi
+        else:
+            return None
+    else:
+        if t0 == 0.0:
+            return None  # the bound is slack at t = 0: nothing to randomize
+        hi, p_hi, lo = t0, p0, t0 / 2.0
+        for _ in range(max_iter):
+            p_lo, f_lo = optimum(lo, p_hi)
+            if f_lo > 0:
+                break
+            if lo < 1e-300:
+                return None
+            hi, p_hi, lo = lo, p_lo, lo / 2.0
+        else:
+            return None
+    for _ in range(max_iter):
+        if hi - lo <= 1e-13 * hi:
+            break
+        mid = 0.5 * (lo + hi)
+        pm, fm = optimum(mid, p_lo)
+        if fm > 0:
+            lo, p_lo = mid, pm
+        else:
+            hi, p_hi = mid, pm
+    diff = np.flatnonzero(np.any(p_lo != p_hi, axis=1))
+    diff = diff[np.argsort(-order_mass[diff], kind="stable")]
+    seq = [p_lo.copy()]
+    for s in diff:
+        nxt = seq[-1].copy()
+        nxt[s] = p_hi[s]
+        seq.append(nxt)
+    vals = [slack_of(p) for p in seq]
+    for j in range(len(seq) - 1):
+        a, c = vals[j], vals[j + 1]
+        if a == 0.0 or c == 0.0 or (a > 0) != (c > 0):
+            s = int(diff[j])
+            base = seq[j]
+            act_to = int(np.argmax(p_hi[s]))
+
+            def f(q, s=s, base=base, act_to=act_to):
+                pp = base.copy()
+                pp[s] = 0.0
+                pp[s, act_to] = q
+                pp[s, 1 - act_to] = 1.0 - q
+                return slack_of(pp)
+
+            q = (
+                0.0
+                if a == 0.0
+                else 1.0
+                if c == 0.0
+                else brentq(f, 0.0, 1.0, xtol=1e-15, rtol=1e-15)
+            )
+            out = base.copy()
+            out[s] = 0.0
+            out[s, act_to] = q
+            out[s, 1 - act_to] = 1.0 - q
+            return out, s, (q if act_to == 1 else 1.0 - q), 0.5 * (lo + hi), int(diff.size)
+    return None
 
 
 # --------------------------------------------------------------------- frontier

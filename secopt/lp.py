@@ -79,9 +79,11 @@ tolerance 1e-8, and 5.9e-7 to 4.9e-8 at 1e-6, with the same number of Howard ste
 (tolerances 1e-6, no iterative refinement: 25-30 % fewer iterations and cheaper ones).
 With constraints the interior point's randomization *is* the answer on resolved states,
 so :data:`CLARABEL_SETTINGS` (the defaults, 1e-8) are used. A solve that does not end
-``optimal``, or whose value fails the check above, is repeated once with
-:data:`CLARABEL_SETTINGS` and every coefficient (``drop_tol = 0``) before anything is
-reported; ``solver_stats["first_attempt_error"]`` then says why.
+``optimal``, or whose value fails the check above, is repeated with
+:data:`CLARABEL_SETTINGS` and every coefficient (``drop_tol = 0``), and with constraints
+once more with magnitudes of the objective alone (a loose budget on a fast-growing metric
+can dominate them), before anything is reported; ``solver_stats["first_attempt_error"]``
+then says why.
 """
 
 from __future__ import annotations
@@ -328,19 +330,25 @@ def solve_lp(
     auto = settings is None and solver.upper() == "CLARABEL"
     if settings is None:
         settings = CLARABEL_FAST_SETTINGS if (auto and not bounds) else CLARABEL_SETTINGS
-    attempts = [(settings, drop_tol)]
+    attempts = [(settings, drop_tol, weight)]
     if auto and (settings is not CLARABEL_SETTINGS or drop_tol > 0.0):
-        attempts.append((CLARABEL_SETTINGS, 0.0))  # the plain fallback
+        attempts.append((CLARABEL_SETTINGS, 0.0, weight))  # the plain fallback
+    if auto and bounds:
+        # a constrained metric far larger than the objective (a loose budget on a metric
+        # that grows like rho(A)^(2n)) can dominate the magnitudes and spoil the scaling
+        attempts.append((CLARABEL_SETTINGS, 0.0, model.magnitude(objective)))
     failed = []
-    for k, (sets, dtol) in enumerate(attempts):
+    for k, (sets, dtol, w) in enumerate(attempts):
         try:
             res = _solve_once(
-                model, objective, bounds, cost, weight, solver, sets, mass_tol, value_rtol, dtol
+                model, objective, bounds, cost, w, solver, sets, mass_tol, value_rtol, dtol
             )
         except SolverError as exc:
             if k + 1 == len(attempts):
                 if failed:
-                    raise SolverError(f"{exc} (after a first attempt: {failed[0]})") from None
+                    raise SolverError(
+                        f"{exc} (after {len(failed)} earlier attempt(s); the first: {failed[0]})"
+                    ) from None
                 raise
             failed.append(str(exc))
             continue
@@ -424,10 +432,20 @@ def _solve_once(
     else:
         raw_obj = raw
     scale = max(1.0, abs(value))
+    notes = []
     if bounds:
-        # interior-point policies meet active bounds only to ~1e-7, which moves the value;
-        # accuracy comes from secopt.design.purify and the duality certificate
-        bad = abs(raw_obj - value) > 1e2 * value_rtol * scale
+        # interior-point policies meet active bounds only to ~1e-7, which moves the value
+        # (by that slack times the multiplier); accuracy comes from secopt.design.purify
+        # and the duality certificate (Problem.solve). Only a gross disagreement means the
+        # LP itself failed.
+        off = abs(raw_obj - value) / scale
+        bad = off > 1e4 * value_rtol
+        if off > 1e2 * value_rtol and not bad:
+            notes.append(
+                f"the interior-point policy's exact value {value:.10g} differs from the LP "
+                f"optimum {raw_obj:.10g} by {off:.2g} (relative); secopt.design.purify "
+                "(run by Problem.solve and the CLI) recovers a basic optimum"
+            )
     else:
         # the crossover only improves (Howard): the exact value may lie below the
         # solver's, never above it; the policy is certified by the Bellman conditions
@@ -481,6 +499,7 @@ def _solve_once(
         distribution=ev.distribution,
         solver_stats=info,
         model=model,
+        notes=tuple(notes),
         extra={"multipliers": multipliers, "lp_values": sol["h"], "gain": raw},
     )
 

@@ -190,7 +190,7 @@ class Problem:
             if method == "all":
                 res = self._solve_all(model)
             elif method == "lp":
-                res = solve_lp(model, self.objective, self.constraints, **options)
+                res = self._lp(model, **options)
             else:
                 res = solve_rvi(model, self.objective, **options)
         except (SolverError, CrosscheckError) as exc:
@@ -420,17 +420,33 @@ class Problem:
                 return False
         return True
 
+    def _lp(self, model: MDP, **options) -> SolveResult:
+        """The LP; with constraints its own value is not checked against its policy's here
+        (that policy is only the starting point of purification, whose result is
+        certified by the duality gap in :meth:`_finish_constrained`)."""
+        if self.constraints and "value_rtol" not in options:
+            options["value_rtol"] = math.inf
+        return solve_lp(model, self.objective, self.constraints, **options)
+
     def _finish_constrained(self, model: MDP, res: SolveResult) -> SolveResult:
         """Basic (purified) policy, exact metrics, multipliers and the duality certificate."""
         from .design import duality_check, purify
 
         pol, ev, info = purify(model, self.objective, self.constraints, res)
+        off = abs(res.solver_stats.get("lp_relative_gap", 0.0))
+        if ev is None and off > 1e-4:
+            raise SolverError(
+                f"the LP's value and the exact value of its policy differ by {off:.2g} "
+                "(relative) and no basic policy was found to replace it"
+            )
         extra = dict(res.extra)
         extra["basic"] = info
         if ev is not None:
             mults = []
-            for m in res.extra["multipliers"]:
+            for j, m in enumerate(res.extra["multipliers"]):
                 v = ev.metrics[m["metric"]]
+                if info.get("bound_index") == j:  # refined by multiplier bisection
+                    m = {**m, "lp_multiplier": m["multiplier"], "multiplier": info["multiplier"]}
                 mults.append(
                     {
                         **m,
@@ -458,7 +474,9 @@ class Problem:
                 f"more than the {n_active} active constraint(s) (Ross 1989 bound)"
             )
         try:
-            extra["duality"] = duality_check(model, self.objective, self.constraints, res)
+            extra["duality"] = duality_check(
+                model, self.objective, self.constraints, res.replace(extra=extra)
+            )
         except Exception as exc:  # the certificate is a check: report, never hide
             extra["duality"] = {"error": str(exc)}
         gap = extra["duality"].get("gap")
@@ -467,7 +485,7 @@ class Problem:
         return res.replace(extra=extra, notes=tuple(notes))
 
     def _solve_all(self, model: MDP) -> SolveResult:
-        lp = solve_lp(model, self.objective, self.constraints)
+        lp = self._lp(model)
         if self.constraints:
             return lp.replace(
                 method="all",

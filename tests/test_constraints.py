@@ -1,12 +1,26 @@
 """Constrained LP: an independent solver, strong duality through RVI, infeasibility."""
 
+import warnings
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.optimize import linprog
 
-from secopt import Channel, Constraint, InfeasibleError, Objective, known_model, solve_rvi
+from secopt import (
+    Channel,
+    Constraint,
+    InfeasibleError,
+    Objective,
+    TruncationWarning,
+    known_model,
+    solve_rvi,
+)
 from secopt.lp import metric_range, solve_lp
+from secopt.problem import Problem
+from tests.problems import random_problem
 
 
 def _highs(model, objective, metric, bound):
@@ -79,7 +93,6 @@ def test_bad_constraints(kwargs):
 
 
 def test_rvi_rejects_constraints(paper_system):
-    from secopt.problem import Problem
 
     p = Problem(
         paper_system,
@@ -90,3 +103,70 @@ def test_rvi_rejects_constraints(paper_system):
     )
     with pytest.raises(ValueError, match="cannot handle"):
         p.solve()
+
+
+@pytest.mark.parametrize(
+    "seed, frac", [(879521323, 0.3), (1460115056, 0.3), (4161997890, 0.02), (100000, 0.1)]
+)
+def test_basic_optimum_when_lp_multiplier_is_too_coarse_for_ties(seed, frac):
+    """Random problems (from sweeps) whose bound pushes the chain onto the truncation
+    boundary (boundary mass 0.44-0.68) with multipliers up to 2.7e7. There the interior
+    point's policy misses the bound by up to 5e-4, Clarabel's own value is off by up to
+    1e-3 (seed 4161997890), and the Lagrangian ties do not bracket the bound (or, at 1e-5,
+    give a policy 4e-6 from optimal: seed 100000); bisection on the multiplier does.
+    Checked by the bound held exactly and the RVI duality gap (weak duality makes it a
+    certificate), and against HiGHS on the plain occupation LP where HiGHS is accurate."""
+
+    m, obj = random_problem(seed)
+    metric = next(
+        k for k in ("estimation_error", "transmission_rate", "information") if k not in obj.weights
+    )
+    lo, hi = metric_range(m, metric)
+    b = lo + frac * (hi - lo)
+    p = Problem(
+        system=m.info["system"],
+        channel=m.info["channel"],
+        objective=obj,
+        constraints=(Constraint(metric, at_most=b),),
+        truncation=m.info["N"],
+    )
+    with pytest.warns(TruncationWarning):
+        r = p.solve()
+    assert r.status == "optimal" and r.extra["basic"]["method"] == "multiplier bisection + Brent"
+    if seed != 100000:  # there HiGHS itself is 3.4e-6 below the certified optimum
+        assert r.objective == pytest.approx(_highs(m, obj, metric, b), rel=1e-7)
+    assert r.metrics[metric] == pytest.approx(b, rel=1e-12)
+    assert r.extra["duality"]["gap"] <= 1e-8
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32 - 1), frac=st.sampled_from([0.1, 0.3, 0.7]))
+def test_constrained_optimum_is_certified_on_random_problems(seed, frac):
+    """Property: for a bound at a fraction of a metric's achievable range, the returned
+    policy meets it and its value equals the Lagrangian dual bound D(mu) computed by RVI
+    (weak duality makes that an optimality certificate), to 1e-6."""
+
+    prob = random_problem(seed)
+    if prob is None:
+        return
+    m, obj = prob
+    metric = next(
+        k for k in ("estimation_error", "transmission_rate", "information") if k not in obj.weights
+    )
+    lo, hi = metric_range(m, metric)
+    if not hi - lo > 1e-6:
+        return
+    b = lo + frac * (hi - lo)
+    p = Problem(
+        system=m.info["system"],
+        channel=m.info["channel"],
+        objective=obj,
+        constraints=(Constraint(metric, at_most=b),),
+        truncation=m.info["N"],
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncationWarning)
+        r = p.solve()
+    assert r.status == "optimal"
+    assert r.metrics[metric] <= b + 1e-9 * max(1.0, abs(b))
+    assert r.extra["duality"]["gap"] <= 1e-6

@@ -12,6 +12,7 @@ from secopt.lp import solve_lp
 from secopt.pi import solve_pi
 from secopt.problem import crosscheck
 from secopt.structure import check_thresholds
+from tests.problems import random_problem
 
 OBJECTIVES = (
     [Objective.information_tradeoff(b) for b in (0.01, 0.05, 0.3, 0.7)]
@@ -227,42 +228,12 @@ def test_unconstrained_lp_policy_is_deterministic():
     assert cc["policy_mismatches"] == 0 and cc["relative_difference"] <= 1e-8
 
 
-def _random_problem(seed: int):
-    """A random 1-D or 2-D system with rho(A) in [0.8, 1.3], a reception above the
-    critical one, and one of three objectives (none rewards an unbounded metric)."""
-    from secopt import InputError, System
-
-    rng = np.random.default_rng(seed)
-    d = int(rng.integers(1, 3))
-    A = rng.normal(size=(d, d))
-    A *= rng.uniform(0.8, 1.3) / max(abs(np.linalg.eigvals(A)))
-    try:
-        s = System(
-            A=A,
-            C=rng.normal(size=(1, d)),
-            Q=np.eye(d) * rng.uniform(0.2, 2),
-            R=[[rng.uniform(0.2, 2)]],
-        )
-    except InputError:
-        return None
-    lo = max(0.05, s.critical_reception() + 0.05) if s.is_unstable else 0.05
-    if lo >= 0.95:
-        return None
-    ch = Channel(rng.uniform(lo, 0.95), rng.uniform(0.05, 0.95))
-    obj = [
-        Objective.information_tradeoff(rng.uniform(0.01, 0.9)),
-        Objective({"estimation_error": 1.0, "transmission_rate": rng.uniform(0.1, 5)}),
-        Objective({"information": 1.0, "transmission_rate": rng.uniform(0.01, 1)}),
-    ][int(rng.integers(0, 3))]
-    return known_model(s, ch, int(rng.choice([10, 20, 30]))), obj
-
-
 @settings(max_examples=60, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_lp_equals_rvi_on_random_problems(seed):
     """Property: on random bounded problems the LP (fast path) and RVI, two independent
     algorithms, agree to 1e-8 with the same actions on visited states (cross-check)."""
-    prob = _random_problem(seed)
+    prob = random_problem(seed)
     if prob is None:
         return
     m, obj = prob
