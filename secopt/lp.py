@@ -287,10 +287,9 @@ def solve_lp(
     solver : str
         cvxpy solver name (default ``"CLARABEL"``).
     settings : dict, optional
-        Solver settings, used as given. Default for Clarabel:
-        :data:`CLARABEL_FAST_SETTINGS` without constraints (retried with
-        :data:`CLARABEL_SETTINGS` if the status is not ``optimal``), and
-        :data:`CLARABEL_SETTINGS` with constraints.
+        Solver settings, used as given (one attempt). Default for Clarabel:
+        :data:`CLARABEL_FAST_SETTINGS` without constraints and :data:`CLARABEL_SETTINGS`
+        with them, retried as the module docstring ("Solver tolerance") describes.
     mass_tol : float
         State mass below which the occupation measure does not determine the action.
     value_rtol : float, optional
