@@ -96,6 +96,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import InfeasibleError, InputError, SolverError
+from .evaluate import recurrent_classes
 from .mdp import MDP
 from .objective import Constraint, Objective
 from .pi import improve_policy
@@ -418,6 +419,12 @@ def _solve_once(
     greedy = np.argmin(Qs, axis=1)
     pol[~resolved] = 0.0
     pol[~resolved, greedy[~resolved]] = 1.0
+    if len(recurrent_classes(model.policy_matrix(pol), model.start)) > 1:
+        # the LP's values are meaningless where it has no mass: waiting there can reach a
+        # closed set of its own (e.g. the truncation corner, where waiting stays put).
+        # Transmitting (the last action) resets the counters with positive probability.
+        pol[~resolved] = 0.0
+        pol[~resolved, -1] = 1.0
     lag_obj = lagrangian_objective(objective, bounds, sol["mu"] if bounds else [])
     t_cross = time.perf_counter()
     pol, ev, h, cross_it, changed = improve_policy(

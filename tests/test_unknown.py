@@ -6,6 +6,8 @@ import warnings
 import networkx as nx
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from secopt import (
     Channel,
@@ -22,6 +24,7 @@ from secopt.pi import solve_pi
 from secopt.problem import Problem, crosscheck
 from secopt.structure import check_thresholds
 from secopt.unknown import belief_set, unknown_model
+from tests.problems import random_problem
 
 
 def _phi(p, nu, lam_e):
@@ -230,3 +233,27 @@ def test_unbounded_cases_with_unknown_eavesdropper(paper_system, paper_channel):
         assert r.status == "unbounded"
         w = r.extra["witness"]
         assert w["threshold"] == 2 and w["eavesdropper_error_2N"] > 5 * w["eavesdropper_error_N"]
+
+
+def test_lp_crossover_start_is_unichain():
+    """Random problem from a sweep (rho(A) = 0.99, lambda = 0.3, N = 8): the LP's greedy
+    completion of massless states waited into a closed set of its own, and the crossover
+    refused the multichain start. Completing them by transmitting instead, the LP and RVI
+    (independent) agree."""
+    m, obj = random_problem(2045921456)
+    um = unknown_model(m.info["system"], m.info["channel"], 8)
+    cc = crosscheck(solve_lp(um, obj), solve_rvi(um, obj))
+    assert cc["policy_mismatches"] == 0 and cc["relative_difference"] <= 1e-8
+
+
+@settings(max_examples=25, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32 - 1), N=st.sampled_from([4, 6, 8]))
+def test_unknown_lp_equals_rvi_on_random_problems(seed, N):
+    """Property: on the belief MDP of random bounded problems the LP and RVI agree."""
+    prob = random_problem(seed)
+    if prob is None:
+        return
+    m, obj = prob
+    um = unknown_model(m.info["system"], m.info["channel"], N)
+    cc = crosscheck(solve_lp(um, obj), solve_rvi(um, obj))
+    assert cc["policy_mismatches"] == 0 and cc["relative_difference"] <= 1e-8
