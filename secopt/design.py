@@ -123,40 +123,23 @@ def purify(
             nxt[s] = [0.0, 1.0]
             seq.append(nxt)
         vals = [value(p) for p in seq]
-        for j in range(len(seq) - 1):
-            lo, hi = vals[j] - target, vals[j + 1] - target
-            if lo == 0.0 or hi == 0.0 or (lo < 0) != (hi < 0):
-                s = int(ties[j])
-                base = seq[j]
-
-                def f(p, s=s, base=base):
-                    pp = base.copy()
-                    pp[s] = [1.0 - p, p]
-                    return value(pp) - target
-
-                p = (
-                    0.0
-                    if lo == 0.0
-                    else 1.0
-                    if hi == 0.0
-                    else brentq(f, 0.0, 1.0, xtol=1e-15, rtol=1e-15)
-                )
-                out = base.copy()
-                out[s] = [1.0 - p, p]
-                ev = evaluate_policy(model, out, objective)
-                randomized = 0 < p < 1
-                return (
-                    out,
-                    ev,
-                    {
-                        "basic": True,
-                        "method": "Lagrangian ties + Brent",
-                        "randomized_state": s if randomized else None,
-                        "probability": float(p),
-                        "tie_tolerance": tol,
-                        "ties": int(ties.size),
-                    },
-                )
+        found = _cross_bound(seq, [v - target for v in vals], ties, lambda p: value(p) - target)
+        if found is not None:
+            out, s = found
+            ev = evaluate_policy(model, out, objective)
+            p = float(out[s, 1])
+            return (
+                out,
+                ev,
+                {
+                    "basic": True,
+                    "method": "Lagrangian ties + Brent",
+                    "randomized_state": s if 0 < p < 1 else None,
+                    "probability": p,
+                    "tie_tolerance": tol,
+                    "ties": int(ties.size),
+                },
+            )
         if not ties.size and abs(vals[0] - target) <= 1e-9 * max(1.0, abs(target)):
             ev = evaluate_policy(model, pol, objective)
             return pol, ev, {"basic": True, "method": "deterministic Lagrangian optimum"}
@@ -266,33 +249,35 @@ def _bracket_by_multiplier(model, objective, bounds, mu, k, start, order_mass, m
         nxt = seq[-1].copy()
         nxt[s] = p_hi[s]
         seq.append(nxt)
-    vals = [slack_of(p) for p in seq]
+    found = _cross_bound(seq, [slack_of(p) for p in seq], diff, slack_of)
+    if found is None:
+        return None
+    out, s = found
+    return out, s, float(out[s, 1]), 0.5 * (lo + hi), int(diff.size)
+
+
+def _cross_bound(seq, residuals, states, residual):
+    """First neighbours ``seq[j]``, ``seq[j+1]`` (equal but in state ``states[j]``) whose
+    bound residuals bracket zero, and the mixture in that state with residual zero
+    (Brent's method on the exact evaluation). Returns ``(policy, state)`` or ``None``."""
     for j in range(len(seq) - 1):
-        a, c = vals[j], vals[j + 1]
+        a, c = residuals[j], residuals[j + 1]
         if a == 0.0 or c == 0.0 or (a > 0) != (c > 0):
-            s = int(diff[j])
-            base = seq[j]
-            act_to = int(np.argmax(p_hi[s]))
+            s = int(states[j])
+            lo_p, hi_p = seq[j], seq[j + 1]
 
-            def f(q, s=s, base=base, act_to=act_to):
-                pp = base.copy()
-                pp[s] = 0.0
-                pp[s, act_to] = q
-                pp[s, 1 - act_to] = 1.0 - q
-                return slack_of(pp)
+            def mix(q, s=s, lo_p=lo_p, hi_p=hi_p):
+                pp = lo_p.copy()
+                pp[s] = (1.0 - q) * lo_p[s] + q * hi_p[s]
+                return pp
 
-            q = (
-                0.0
-                if a == 0.0
-                else 1.0
-                if c == 0.0
-                else brentq(f, 0.0, 1.0, xtol=1e-15, rtol=1e-15)
-            )
-            out = base.copy()
-            out[s] = 0.0
-            out[s, act_to] = q
-            out[s, 1 - act_to] = 1.0 - q
-            return out, s, (q if act_to == 1 else 1.0 - q), 0.5 * (lo + hi), int(diff.size)
+            if a == 0.0:
+                q = 0.0
+            elif c == 0.0:
+                q = 1.0
+            else:
+                q = brentq(lambda q: residual(mix(q)), 0.0, 1.0, xtol=1e-15, rtol=1e-15)
+            return mix(q), s
     return None
 
 

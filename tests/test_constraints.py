@@ -105,6 +105,26 @@ def test_rvi_rejects_constraints(paper_system):
         p.solve()
 
 
+def _budget_problem(m, obj, frac):
+    """Problem with an at_most bound at ``frac`` of the achievable range of the first
+    metric the objective does not weigh; ``(None, metric, None)`` if that range is empty."""
+    metric = next(
+        k for k in ("estimation_error", "transmission_rate", "information") if k not in obj.weights
+    )
+    lo, hi = metric_range(m, metric)
+    if not hi - lo > 1e-6:
+        return None, metric, None
+    b = lo + frac * (hi - lo)
+    p = Problem(
+        system=m.info["system"],
+        channel=m.info["channel"],
+        objective=obj,
+        constraints=(Constraint(metric, at_most=b),),
+        truncation=m.info["N"],
+    )
+    return p, metric, b
+
+
 @pytest.mark.parametrize(
     "seed, frac", [(879521323, 0.3), (1460115056, 0.3), (4161997890, 0.02), (100000, 0.1)]
 )
@@ -116,20 +136,8 @@ def test_basic_optimum_when_lp_multiplier_is_too_coarse_for_ties(seed, frac):
     give a policy 4e-6 from optimal: seed 100000); bisection on the multiplier does.
     Checked by the bound held exactly and the RVI duality gap (weak duality makes it a
     certificate), and against HiGHS on the plain occupation LP where HiGHS is accurate."""
-
     m, obj = random_problem(seed)
-    metric = next(
-        k for k in ("estimation_error", "transmission_rate", "information") if k not in obj.weights
-    )
-    lo, hi = metric_range(m, metric)
-    b = lo + frac * (hi - lo)
-    p = Problem(
-        system=m.info["system"],
-        channel=m.info["channel"],
-        objective=obj,
-        constraints=(Constraint(metric, at_most=b),),
-        truncation=m.info["N"],
-    )
+    p, metric, b = _budget_problem(m, obj, frac)
     with pytest.warns(TruncationWarning):
         r = p.solve()
     assert r.status == "optimal" and r.extra["basic"]["method"] == "multiplier bisection + Brent"
@@ -145,25 +153,12 @@ def test_constrained_optimum_is_certified_on_random_problems(seed, frac):
     """Property: for a bound at a fraction of a metric's achievable range, the returned
     policy meets it and its value equals the Lagrangian dual bound D(mu) computed by RVI
     (weak duality makes that an optimality certificate), to 1e-6."""
-
     prob = random_problem(seed)
     if prob is None:
         return
-    m, obj = prob
-    metric = next(
-        k for k in ("estimation_error", "transmission_rate", "information") if k not in obj.weights
-    )
-    lo, hi = metric_range(m, metric)
-    if not hi - lo > 1e-6:
+    p, metric, b = _budget_problem(*prob, frac)
+    if p is None:
         return
-    b = lo + frac * (hi - lo)
-    p = Problem(
-        system=m.info["system"],
-        channel=m.info["channel"],
-        objective=obj,
-        constraints=(Constraint(metric, at_most=b),),
-        truncation=m.info["N"],
-    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncationWarning)
         r = p.solve()
