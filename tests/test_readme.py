@@ -1,0 +1,24 @@
+"""README examples stay true: its Python blocks run, and CI runs its test command."""
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
+
+
+def test_readme_python_blocks_run():
+    blocks = re.findall(r"```python\n(.*?)```", README, re.S)
+    assert blocks
+    for code in blocks:
+        exec(compile(code, "README.md", "exec"), {})
+
+
+def test_ci_runs_the_quick_start_test_command():
+    quick = README.split("## Quick start", 1)[1].split("##", 1)[0]
+    commands = re.findall(r"^python3 .*$", quick, re.M)
+    assert len(commands) == 2  # the brief: exactly two commands
+    install, test = commands[1].split(" && ")
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert install.replace("python3 -m pip install", "python3 -m pip install -q") in ci
+    assert re.search(r"^python3 -m pytest( -q)?$", ci, re.M) and test == "python3 -m pytest"
