@@ -63,8 +63,12 @@ action carrying its mass (an interior point leaves residual randomization of ord
 tolerance), and then every state is polished: the returned policy is deterministic and
 satisfies the Bellman optimality conditions everywhere. The returned ``objective`` is the exact value of the
 returned policy (:func:`secopt.evaluate.evaluate_policy`); the solver's own value is
-``solver_stats["lp_objective"]`` and the two must agree to ``value_rtol`` or a
-:class:`~secopt.errors.SolverError` is raised.
+``solver_stats["lp_objective"]``. Without constraints the two must agree to
+``value_rtol`` or a :class:`~secopt.errors.SolverError` is raised. With constraints the
+interior point's slack times the multiplier moves the value, so only a disagreement above
+``1e4 * value_rtol`` is an error (above ``1e2 * value_rtol`` a note says so); the
+constrained answer is made basic and certified by :mod:`secopt.design` (purification and
+the duality gap), which :meth:`secopt.problem.Problem.solve` runs.
 
 Solver tolerance
 ----------------
