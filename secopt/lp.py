@@ -80,7 +80,7 @@ on the paper's information objective at N = 100, the LP policy before crossover 
 1.7e-7 (beta = 0.01) to 1.9e-8 (beta = 0.7) above the optimum at Clarabel's default
 tolerance 1e-8, and 5.4e-7 to 3.9e-8 at 1e-6, with the same number of Howard steps
 (4 and 2) after it. Unconstrained solves therefore use :data:`CLARABEL_FAST_SETTINGS`
-(tolerances 1e-6, no iterative refinement: 25-30 % fewer iterations and cheaper ones).
+(tolerances 1e-6, no iterative refinement: 20-27 % fewer iterations, and cheaper ones).
 With constraints the interior point's randomization *is* the answer on resolved states,
 so :data:`CLARABEL_SETTINGS` (the defaults, 1e-8) are used. A solve that does not end
 ``optimal``, or whose value fails the check above, is repeated with
