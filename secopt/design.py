@@ -187,8 +187,8 @@ def _bracket_by_multiplier(model, objective, bounds, mu, k, start, order_mass, m
     the ties to bracket the bound.
 
     With the other multipliers fixed, the violation sigma (m - b) of the bound under the
-    deterministic Lagrangian optimum at multiplier t is non-increasing in t (it is minus
-    a supergradient of the concave Lagrangian dual). Bisection on t (policy iteration at each t, warm-started) finds
+    deterministic Lagrangian optimum at multiplier t is non-increasing in t: it is a
+    supergradient of the concave Lagrangian dual D(t). Bisection on t (policy iteration at each t, warm-started) finds
     t_lo < t_hi, 1e-13 apart relatively, whose optima lie on either side of the bound; both
     are optimal at the breakpoint t*. Their differing states are switched one at a time
     and Brent's method finds the probability at the state where the bound is crossed.
