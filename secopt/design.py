@@ -91,7 +91,14 @@ def purify(
     """
     bounds = _bound_rows(constraints)
     mult = lp_result.extra["multipliers"]
-    active = [i for i, m in enumerate(mult) if m["multiplier"] > 1e-9 or m["active"]]
+    # active: at the bound, or with a multiplier whose share of the Lagrangian is not
+    # interior-point noise (an inactive bound's multiplier comes back as ~1e-8)
+    scale = max(1.0, abs(lp_result.objective))
+    active = [
+        i
+        for i, m in enumerate(mult)
+        if m["active"] or m["multiplier"] * max(1.0, abs(m["bound"])) > 1e-6 * scale
+    ]
     info = {"basic": lp_result.randomized_states <= len(active), "method": "interior point"}
     if len(active) != 1:
         return lp_result.policy, None, info

@@ -165,3 +165,24 @@ def test_constrained_optimum_is_certified_on_random_problems(seed, frac):
     assert r.status == "optimal"
     assert r.metrics[metric] <= b + 1e-9 * max(1.0, abs(b))
     assert r.extra["duality"]["gap"] <= 1e-6
+
+
+def test_inactive_bound_with_noise_multiplier_does_not_block_purification(paper_system):
+    """E[I_e] <= 0.6 is slack (0.535 at the optimum) but the interior point returns its
+    multiplier as 1.9e-8; counting it as active made the design look like a two-constraint
+    one and left a policy randomized in 22 states. One active bound: one randomized state,
+    the value of HiGHS on the plain LP (accurate at N = 10), and a zero duality gap."""
+    obj = Objective({"eavesdropper_error": -1.0, "transmission_rate": 1e-4})
+    cons = (
+        Constraint("estimation_error", at_most=6.0),
+        Constraint("information", at_most=0.6),
+    )
+    p = Problem(paper_system, Channel(0.6, 0.6), obj, constraints=cons, truncation=10)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncationWarning)
+        r = p.solve()
+    assert r.status == "optimal" and r.randomized_states == 1
+    assert r.metrics["estimation_error"] == pytest.approx(6.0, rel=1e-12)
+    assert r.metrics["information"] < 0.6
+    assert r.objective == pytest.approx(_highs(p.model(), obj, "estimation_error", 6.0), rel=1e-8)
+    assert r.extra["duality"]["gap"] <= 1e-8
