@@ -104,7 +104,8 @@ def purify(
         return lp_result.policy, None, info
     k = active[0]
     metric, sig, b = bounds[k]
-    mu = [m["multiplier"] for m in mult]
+    # complementary slackness: the inactive bounds' multipliers are zero, not their noise
+    mu = [m["multiplier"] if i == k else 0.0 for i, m in enumerate(mult)]
     lag_obj = lagrangian_objective(objective, bounds, mu)
     cost = model.cost(lag_obj)
     start = (lp_result.policy >= 0.5).astype(float)
@@ -145,11 +146,20 @@ def purify(
                     "probability": p,
                     "tie_tolerance": tol,
                     "ties": int(ties.size),
+                    "multipliers": list(mu),
                 },
             )
         if not ties.size and abs(vals[0] - target) <= 1e-9 * max(1.0, abs(target)):
             ev = evaluate_policy(model, pol, objective)
-            return pol, ev, {"basic": True, "method": "deterministic Lagrangian optimum"}
+            return (
+                pol,
+                ev,
+                {
+                    "basic": True,
+                    "method": "deterministic Lagrangian optimum",
+                    "multipliers": list(mu),
+                },
+            )
         return None
 
     def by_bisection():
@@ -168,6 +178,7 @@ def purify(
                 "randomized_state": s if 0 < p < 1 else None,
                 "probability": float(p),
                 "multiplier": mu_k,
+                "multipliers": [mu_k if i == k else m for i, m in enumerate(mu)],
                 "switched_states": n_diff,
             },
         )

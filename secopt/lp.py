@@ -252,7 +252,7 @@ def _solve_dual(
     h = np.zeros(S)
     zv = np.asarray(z.value, dtype=float)
     h[keep] = weight[keep] * zv[:nu] * cscale
-    mult = None if not K else zv[nu + 1 :] * cscale
+    mult = None if not K else np.maximum(zv[nu + 1 :], 0.0) * cscale  # mu >= 0 up to noise
     return {"x": x, "h": h, "value": float(prob.value) * cscale, "mu": mult}, info
 
 

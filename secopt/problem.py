@@ -443,10 +443,11 @@ class Problem:
         extra["basic"] = info
         if ev is not None:
             mults = []
+            used = info.get("multipliers")  # zero for inactive bounds; refined by bisection
             for j, m in enumerate(res.extra["multipliers"]):
                 v = ev.metrics[m["metric"]]
-                if info.get("bound_index") == j:  # refined by multiplier bisection
-                    m = {**m, "lp_multiplier": m["multiplier"], "multiplier": info["multiplier"]}
+                if used is not None and used[j] != m["multiplier"]:
+                    m = {**m, "lp_multiplier": m["multiplier"], "multiplier": float(used[j])}
                 mults.append(
                     {
                         **m,

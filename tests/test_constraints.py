@@ -186,3 +186,49 @@ def test_inactive_bound_with_noise_multiplier_does_not_block_purification(paper_
     assert r.metrics["information"] < 0.6
     assert r.objective == pytest.approx(_highs(p.model(), obj, "estimation_error", 6.0), rel=1e-8)
     assert r.extra["duality"]["gap"] <= 1e-8
+
+
+@settings(max_examples=20, deadline=None, derandomize=True)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    f1=st.sampled_from([0.3, 0.6, 0.9]),
+    f2=st.sampled_from([0.05, 0.2, 0.5]),
+)
+def test_two_bounds_are_met_and_certified_on_random_problems(seed, f1, f2):
+    """Property: with an upper bound on a free metric and a lower bound on E[tr P_e], the
+    returned policy meets both and its value equals the Lagrangian dual bound (RVI) to
+    1e-6, whether one bound is active (basic solution) or both (interior point)."""
+    prob = random_problem(seed)
+    if prob is None:
+        return
+    m, obj = prob
+    k1 = next(
+        k for k in ("estimation_error", "transmission_rate", "information") if k not in obj.weights
+    )
+    lo1, hi1 = metric_range(m, k1)
+    lo2, hi2 = metric_range(m, "eavesdropper_error")
+    cons = (
+        Constraint(k1, at_most=lo1 + f1 * (hi1 - lo1)),
+        Constraint("eavesdropper_error", at_least=lo2 + f2 * (hi2 - lo2)),
+    )
+    p = Problem(
+        system=m.info["system"],
+        channel=m.info["channel"],
+        objective=obj,
+        constraints=cons,
+        truncation=m.info["N"],
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncationWarning)
+        try:
+            r = p.solve()
+        except InfeasibleError:
+            return
+    assert r.status == "optimal"
+    for c in cons:
+        v = r.metrics[c.metric]
+        tol = 1e-7 * max(1.0, abs(v))
+        assert (c.at_most is None or v <= c.at_most + tol) and (
+            c.at_least is None or v >= c.at_least - tol
+        )
+    assert r.extra["duality"]["gap"] <= 1e-6
