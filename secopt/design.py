@@ -174,7 +174,6 @@ def purify(
             {
                 "basic": True,
                 "method": "multiplier bisection + Brent",
-                "bound_index": k,
                 "randomized_state": s if 0 < p < 1 else None,
                 "probability": float(p),
                 "multiplier": mu_k,
