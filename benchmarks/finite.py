@@ -8,8 +8,8 @@ import time
 import numpy as np
 
 from secopt import Channel, Objective, System
-from secopt.finite import finite_model, solve_dp
-from secopt.measurement import solve_measurement
+from secopt.models.finite import finite_model, solve_dp
+from secopt.models.measurement import solve_measurement
 
 
 def main():

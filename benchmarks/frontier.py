@@ -9,7 +9,7 @@ import time
 import numpy as np
 
 from secopt import Channel, System, known_model
-from secopt.design import frontier
+from secopt.solvers.design import frontier
 
 
 def main():

@@ -9,7 +9,7 @@ import warnings
 import numpy as np
 
 from secopt import Channel, System
-from secopt.simulate import HeavyTailWarning, simulate
+from secopt.analysis.simulate import HeavyTailWarning, simulate
 
 
 def main():

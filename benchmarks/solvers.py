@@ -19,7 +19,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from secopt import Channel, Objective, System, known_model, solve_rvi
-from secopt.lp import solve_lp
+from secopt.solvers.lp import solve_lp
 
 
 def plain_highs(model, cost):

@@ -9,9 +9,9 @@ import time
 import numpy as np
 
 from secopt import Channel, Objective, System, solve_rvi
-from secopt.lp import solve_lp
-from secopt.pi import solve_pi
-from secopt.unknown import belief_set, unknown_model
+from secopt.solvers.lp import solve_lp
+from secopt.solvers.pi import solve_pi
+from secopt.models.unknown import belief_set, unknown_model
 
 
 def main():

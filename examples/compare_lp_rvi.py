@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from secopt import Channel, Objective, System, known_model, solve_rvi
-from secopt.lp import solve_lp
+from secopt.solvers.lp import solve_lp
 from secopt.problem import crosscheck
 
 

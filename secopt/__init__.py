@@ -1,16 +1,16 @@
 """secopt: secure transmission scheduling for remote state estimation.
 
-Modules: model (:mod:`~secopt.system`, :mod:`~secopt.channel`, :mod:`~secopt.known`,
-:mod:`~secopt.unknown`, :mod:`~secopt.mdp`), solvers (:mod:`~secopt.lp`, :mod:`~secopt.rvi`,
-:mod:`~secopt.pi`, :mod:`~secopt.finite`, :mod:`~secopt.measurement`), design
-(:mod:`~secopt.design`), evaluation (:mod:`~secopt.evaluate`, :mod:`~secopt.threshold`,
-:mod:`~secopt.simulate`, :mod:`~secopt.bounds`, :mod:`~secopt.structure`), problems and
-files (:mod:`~secopt.problem`, :mod:`~secopt.formulation`), CLI (:mod:`~secopt.cli`,
-:mod:`~secopt.report`, :mod:`~secopt.reproduce`).
+Modules: model (:mod:`~secopt.plant.system`, :mod:`~secopt.plant.channel`, :mod:`~secopt.models.known`,
+:mod:`~secopt.models.unknown`, :mod:`~secopt.mdp.core`), solvers (:mod:`~secopt.solvers.lp`, :mod:`~secopt.solvers.rvi`,
+:mod:`~secopt.solvers.pi`, :mod:`~secopt.models.finite`, :mod:`~secopt.models.measurement`), design
+(:mod:`~secopt.solvers.design`), evaluation (:mod:`~secopt.mdp.evaluate`, :mod:`~secopt.plant.threshold`,
+:mod:`~secopt.analysis.simulate`, :mod:`~secopt.plant.bounds`, :mod:`~secopt.analysis.structure`), problems and
+files (:mod:`~secopt.problem`, :mod:`~secopt.io.formulation`), CLI (:mod:`~secopt.apps.cli`,
+:mod:`~secopt.io.report`, :mod:`~secopt.apps.reproduce`).
 """
 
-from .channel import Channel
-from .errors import (
+from secopt.plant.channel import Channel
+from secopt.base.errors import (
     CrosscheckError,
     InfeasibleError,
     InputError,
@@ -18,11 +18,11 @@ from .errors import (
     SolverError,
     TruncationWarning,
 )
-from .evaluate import evaluate_policy
-from .known import known_model
-from .objective import METRICS, Constraint, Objective
-from .rvi import solve_rvi
-from .system import System
+from secopt.mdp.evaluate import evaluate_policy
+from secopt.models.known import known_model
+from secopt.plant.objective import METRICS, Constraint, Objective
+from secopt.solvers.rvi import solve_rvi
+from secopt.plant.system import System
 
 __version__ = "0.1.0"
 

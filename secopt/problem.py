@@ -20,13 +20,13 @@ Unboundedness (theorem ``infinite_horizon_unbounded_thm``)
 
 Truncation
     ``boundary_mass`` (long-run mass on ``n = N`` or ``n_e = N``) above
-    :data:`BOUNDARY_WARN` (1e-6) triggers a :class:`~secopt.errors.TruncationWarning`.
+    :data:`BOUNDARY_WARN` (1e-6) triggers a :class:`~secopt.base.errors.TruncationWarning`.
 
 Cross-check (``method = "all"``)
     LP and RVI must agree to :data:`CROSSCHECK_RTOL` (1e-8 relative) and choose the same
     action on every state either optimal chain visits, except states where RVI finds the
     two actions tied (relative Q-gap below 1e-9); otherwise
-    :class:`~secopt.errors.CrosscheckError`.
+    :class:`~secopt.base.errors.CrosscheckError`.
 """
 
 from __future__ import annotations
@@ -37,15 +37,15 @@ import warnings
 
 import numpy as np
 
-from .channel import Channel
-from .errors import CrosscheckError, InputError, SolverError, TruncationWarning
-from .known import known_model
-from .lp import solve_lp
-from .mdp import MDP
-from .objective import Constraint, Objective
-from .result import SolveResult
-from .rvi import solve_rvi
-from .system import System
+from secopt.plant.channel import Channel
+from secopt.base.errors import CrosscheckError, InputError, SolverError, TruncationWarning
+from secopt.models.known import known_model
+from secopt.solvers.lp import solve_lp
+from secopt.mdp.core import MDP
+from secopt.plant.objective import Constraint, Objective
+from secopt.solvers.result import SolveResult
+from secopt.solvers.rvi import solve_rvi
+from secopt.plant.system import System
 
 __all__ = ["Problem", "BOUNDARY_WARN", "CROSSCHECK_RTOL", "METHODS", "crosscheck"]
 
@@ -128,7 +128,7 @@ class Problem:
         """The truncated MDP (``truncation``/``eavesdropper`` override the problem's)."""
         self._supported()
         if self.horizon != "infinite":
-            from .finite import finite_model
+            from secopt.models.finite import finite_model
 
             return finite_model(
                 self.system,
@@ -139,7 +139,7 @@ class Problem:
             )
         N = truncation or self.truncation
         if (eavesdropper or self.eavesdropper) == "unknown":
-            from .unknown import unknown_model
+            from secopt.models.unknown import unknown_model
 
             return unknown_model(self.system, self.channel, N)
         return known_model(self.system, self.channel, N)
@@ -212,7 +212,7 @@ class Problem:
             status = "unbounded"
             if self.constraints:
                 # the LP at 2N rewards E[tr P_e] ~ rho^(4N): show the growth on the witness
-                from .evaluate import evaluate_policy
+                from secopt.mdp.evaluate import evaluate_policy
 
                 t = min_threshold_unbounded(self.system, self.channel)
                 grow = []
@@ -267,7 +267,7 @@ class Problem:
                 )
             )
             objective = -math.inf
-        from .evaluate import chain_structure, recurrent_classes
+        from secopt.mdp.evaluate import chain_structure, recurrent_classes
 
         if model.n_states <= 50_000:  # networkx structure report (classes, periods, transient)
             extra["chain"] = chain_structure(model, res.policy)
@@ -293,7 +293,7 @@ class Problem:
         )
 
     def _solve_finite(self, method: str):
-        from .finite import solve_dp
+        from secopt.models.finite import solve_dp
 
         if method not in ("dp", "all"):
             raise InputError(
@@ -308,7 +308,7 @@ class Problem:
         return _check_forward(res)
 
     def _solve_measurement(self, method: str):
-        from .measurement import solve_measurement
+        from secopt.models.measurement import solve_measurement
 
         if method not in ("dp", "all"):
             raise InputError(f"method {method!r} does not apply to sends = 'measurement'; use 'dp'")
@@ -355,7 +355,7 @@ class Problem:
         witness threshold policy of eq. ``lambda_e_condition_infinite_horizon`` is shown:
         it meets every budget and its eavesdropper error grows without bound with N.
         """
-        from .evaluate import evaluate_policy
+        from secopt.mdp.evaluate import evaluate_policy
 
         why = f"{method} could not solve the truncated problem ({exc})"
         if not self.constraints and method != "rvi":
@@ -391,7 +391,7 @@ class Problem:
 
         Eq. ``lambda_e_condition_infinite_horizon``: "transmit iff n >= t" has unbounded
         eavesdropper error when lambda_e < 1 - 1/(lambda rho(A)^(2(t+1))); its other metrics
-        are finite and are evaluated exactly (:func:`secopt.threshold.evaluate_threshold`). Only applies when the objective
+        are finite and are evaluated exactly (:func:`secopt.plant.threshold.evaluate_threshold`). Only applies when the objective
         rewards eavesdropper_error and no constraint bounds eavesdropper_error above.
         """
         s, ch = self.system, self.channel
@@ -406,7 +406,7 @@ class Problem:
         t = min_threshold_unbounded(s, ch)
         if t is None or t >= self.truncation:
             return False
-        from .threshold import evaluate_threshold
+        from secopt.plant.threshold import evaluate_threshold
 
         ev = evaluate_threshold(s, ch, t)  # exact, no truncation
         for c in self.constraints:
@@ -430,7 +430,7 @@ class Problem:
 
     def _finish_constrained(self, model: MDP, res: SolveResult) -> SolveResult:
         """Basic (purified) policy, exact metrics, multipliers and the duality certificate."""
-        from .design import duality_check, purify
+        from secopt.solvers.design import duality_check, purify
 
         pol, ev, info = purify(model, self.objective, self.constraints, res)
         off = abs(res.solver_stats.get("lp_relative_gap", 0.0))

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from secopt.cli import main
+from secopt.apps.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "formulations" / "paper-infinite-information-known.toml"
@@ -16,7 +16,7 @@ PAPER = ROOT / "formulations" / "paper-infinite-information-known.toml"
 def run(*args):
     """Run the CLI in a subprocess (checks the console entry and that no traceback leaks)."""
     p = subprocess.run(
-        [sys.executable, "-m", "secopt.cli", *map(str, args)], capture_output=True, text=True
+        [sys.executable, "-m", "secopt.apps.cli", *map(str, args)], capture_output=True, text=True
     )
     return p.returncode, p.stdout, p.stderr
 

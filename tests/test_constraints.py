@@ -18,7 +18,7 @@ from secopt import (
     known_model,
     solve_rvi,
 )
-from secopt.lp import metric_range, solve_lp
+from secopt.solvers.lp import metric_range, solve_lp
 from secopt.problem import Problem
 from tests.problems import random_problem
 

@@ -9,11 +9,11 @@ import scipy.sparse as sp
 from scipy.optimize import linprog
 
 from secopt import Channel, Constraint, Objective, TruncationWarning, known_model, solve_rvi
-from secopt.design import duality_check, frontier, purify
-from secopt.formulation import load
-from secopt.lp import solve_lp
-from secopt.mdp import MDP
-from secopt.objective import METRICS
+from secopt.solvers.design import duality_check, frontier, purify
+from secopt.io.formulation import load
+from secopt.solvers.lp import solve_lp
+from secopt.mdp.core import MDP
+from secopt.plant.objective import METRICS
 from secopt.problem import Problem, min_threshold_unbounded
 
 ROOT = Path(__file__).resolve().parents[1] / "formulations"
@@ -200,7 +200,7 @@ def test_unbounded_truncations_the_lp_cannot_solve_are_still_reported():
     (E[tr P_e] ~ rho(A)^(2N)). Whether or not the LP copes, the status is 'unbounded' (a
     theorem) and the truncated value shown is the truncated optimum, checked here by
     policy iteration, an independent algorithm."""
-    from secopt.pi import solve_pi
+    from secopt.solvers.pi import solve_pi
 
     p = load(ROOT / "paper-infinite-trace-known.toml").replace(truncation=40)
     with warnings.catch_warnings():
@@ -219,7 +219,7 @@ def test_failed_artefact_solve_falls_back_with_a_note(monkeypatch):
     0.69^30 = 1.5e-5 relative. A problem with a finite answer still raises."""
     import secopt.problem as problem
     from secopt import SolverError
-    from secopt.threshold import evaluate_threshold
+    from secopt.plant.threshold import evaluate_threshold
 
     def broken(*a, **k):
         raise SolverError("forced failure")

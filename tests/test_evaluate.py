@@ -4,7 +4,7 @@ import networkx as nx
 import numpy as np
 import scipy.sparse as sp
 
-from secopt.evaluate import recurrent_classes, stationary_distribution
+from secopt.mdp.evaluate import recurrent_classes, stationary_distribution
 
 
 def test_stationary_matches_dense_solve():
@@ -57,7 +57,7 @@ def test_stiff_birth_death_chain():
 
 def test_chain_structure_networkx(paper_system, paper_channel):
     from secopt import known_model
-    from secopt.evaluate import chain_structure
+    from secopt.mdp.evaluate import chain_structure
 
     m = known_model(paper_system, paper_channel, 6)
     # always transmit: one aperiodic class containing (0, 0) (self-loop w.p. lam lam_e)
@@ -77,6 +77,6 @@ def test_chain_structure_networkx(paper_system, paper_channel):
 def test_period_of_cycle():
     import networkx as nx
 
-    from secopt.evaluate import _period
+    from secopt.mdp.evaluate import _period
 
     assert _period(nx.cycle_graph(4, create_using=nx.DiGraph)) == 4

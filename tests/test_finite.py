@@ -8,9 +8,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from secopt import Channel, InputError, Objective, System
-from secopt.finite import finite_model, solve_dp
+from secopt.models.finite import finite_model, solve_dp
 from secopt.problem import Problem
-from secopt.structure import check_finite_thresholds, check_thresholds
+from secopt.analysis.structure import check_finite_thresholds, check_thresholds
 
 
 def _brute_force_known(system, lam, lam_e, K, weights):
@@ -171,7 +171,7 @@ def test_bad_finite_inputs(paper_system, paper_channel):
 @pytest.mark.parametrize("kind", ["trace", "information"])
 def test_unknown_structure_paper_example(paper_system, paper_channel, kind):
     """Theorem fixed_Pi_e_thm_partial_CSI_alt on the paper's example, K = 10."""
-    from secopt.structure import check_finite_belief_thresholds
+    from secopt.analysis.structure import check_finite_belief_thresholds
 
     for beta in (0.5, 0.7, 0.9):
         obj = getattr(Objective, f"{kind}_tradeoff")(beta)

@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from secopt import TruncationWarning
-from secopt.formulation import load
+from secopt.io.formulation import load
 
 FILES = sorted((Path(__file__).resolve().parents[1] / "formulations").glob("*.toml"))
 

@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from secopt import Channel, InputError, Objective, System
-from secopt.formulation import load
-from secopt.measurement import final_stage_check, measurement_violations, solve_measurement
+from secopt.io.formulation import load
+from secopt.models.measurement import final_stage_check, measurement_violations, solve_measurement
 
 ROOT = Path(__file__).resolve().parents[1] / "formulations"
 
@@ -112,7 +112,7 @@ def test_violation_counter_detects_a_planted_violation(paper_system, paper_chann
     X = r.covariances[3]
     act = r.policy[3].copy()
     # find a Loewner-comparable pair (a <= b) in one column where a transmits and b transmits
-    from secopt.measurement import _loewner_leq
+    from secopt.models.measurement import _loewner_leq
 
     M = _loewner_leq(X)
     a, b = np.argwhere(M)[0]

@@ -6,7 +6,7 @@ import pytest
 
 pytest.importorskip("matplotlib")
 
-from secopt.reproduce import PAPER_TABLE, reproduce  # noqa: E402
+from secopt.apps.reproduce import PAPER_TABLE, reproduce  # noqa: E402
 
 
 def test_reproduce_small(tmp_path):

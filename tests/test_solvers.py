@@ -8,10 +8,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from secopt import Channel, Objective, SolverError, known_model, solve_rvi
-from secopt.lp import solve_lp
-from secopt.pi import solve_pi
+from secopt.solvers.lp import solve_lp
+from secopt.solvers.pi import solve_pi
 from secopt.problem import crosscheck
-from secopt.structure import check_thresholds
+from secopt.analysis.structure import check_thresholds
 from tests.problems import random_problem
 
 OBJECTIVES = (
@@ -153,7 +153,7 @@ def test_drop_negligible_by_hand():
     Row [1e-20, 2e-20, 0]: relative to its own largest entry nothing is negligible."""
     import scipy.sparse as sp
 
-    from secopt.lp import _drop_negligible
+    from secopt.solvers.lp import _drop_negligible
 
     A = sp.csr_array(np.array([[1.0, 1e-17, -0.5], [1e-20, 2e-20, 0.0]]))
     B, n = _drop_negligible(A, np.finfo(float).eps)
@@ -168,7 +168,7 @@ def test_fast_lp_path_equals_plain_lp_and_rvi(paper_system, paper_channel, beta)
     and the plain one (Clarabel's defaults, every coefficient) both reproduce RVI, an
     independent algorithm. At N = 100 the reset coefficients w(0, n_e)/w(n, n_e) ~
     rho(A)^(-2n) fall below machine epsilon for n >~ 65, so some are dropped."""
-    from secopt.lp import CLARABEL_FAST_SETTINGS, CLARABEL_SETTINGS
+    from secopt.solvers.lp import CLARABEL_FAST_SETTINGS, CLARABEL_SETTINGS
 
     m = known_model(paper_system, paper_channel, 100)
     obj = Objective.information_tradeoff(beta)
@@ -186,7 +186,7 @@ def test_fast_lp_path_equals_plain_lp_and_rvi(paper_system, paper_channel, beta)
 def test_fast_lp_failure_falls_back_to_plain(paper_system, paper_channel, monkeypatch):
     """A fast attempt stopped after 3 iterations cannot be 'optimal'; solve_lp repeats it
     with Clarabel's defaults and every coefficient, and the answer still equals RVI's."""
-    import secopt.lp as lp
+    import secopt.solvers.lp as lp
 
     monkeypatch.setattr(lp, "CLARABEL_FAST_SETTINGS", {**lp.CLARABEL_FAST_SETTINGS, "max_iter": 3})
     m = known_model(paper_system, paper_channel, 30)
@@ -200,7 +200,7 @@ def test_fast_lp_failure_falls_back_to_plain(paper_system, paper_channel, monkey
 
 def test_constrained_lp_uses_default_tolerances(paper_system, paper_channel):
     from secopt import Constraint
-    from secopt.lp import CLARABEL_SETTINGS
+    from secopt.solvers.lp import CLARABEL_SETTINGS
 
     m = known_model(paper_system, paper_channel, 10)
     r = solve_lp(m, Objective({"information": 1.0}), [Constraint("estimation_error", at_most=6.0)])

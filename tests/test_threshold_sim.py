@@ -8,12 +8,12 @@ import pytest
 import scipy.sparse as sp
 
 from secopt import Channel, Objective, System, evaluate_policy, known_model
-from secopt.bounds import information_bounds
-from secopt.evaluate import stationary_distribution
-from secopt.lp import solve_lp
-from secopt.simulate import HeavyTailWarning, simulate
-from secopt.threshold import evaluate_threshold
-from secopt.unknown import unknown_model
+from secopt.plant.bounds import information_bounds
+from secopt.mdp.evaluate import stationary_distribution
+from secopt.solvers.lp import solve_lp
+from secopt.analysis.simulate import HeavyTailWarning, simulate
+from secopt.plant.threshold import evaluate_threshold
+from secopt.models.unknown import unknown_model
 
 
 def test_always_transmit_closed_form(paper_system):

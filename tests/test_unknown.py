@@ -18,12 +18,12 @@ from secopt import (
     known_model,
     solve_rvi,
 )
-from secopt.evaluate import evaluate_policy
-from secopt.lp import solve_lp
-from secopt.pi import solve_pi
+from secopt.mdp.evaluate import evaluate_policy
+from secopt.solvers.lp import solve_lp
+from secopt.solvers.pi import solve_pi
 from secopt.problem import Problem, crosscheck
-from secopt.structure import check_thresholds
-from secopt.unknown import belief_set, unknown_model
+from secopt.analysis.structure import check_thresholds
+from secopt.models.unknown import belief_set, unknown_model
 from tests.problems import random_problem
 
 

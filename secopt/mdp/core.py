@@ -21,8 +21,8 @@ from collections.abc import Mapping
 import numpy as np
 import scipy.sparse as sp
 
-from .errors import InputError
-from .objective import METRICS, Constraint, Objective
+from secopt.base.errors import InputError
+from secopt.plant.objective import METRICS, Constraint, Objective
 
 __all__ = ["MDP"]
 
@@ -39,7 +39,7 @@ class MDP:
     P : (L, S) scipy.sparse.csr_array
         Row-stochastic transition matrix.
     metrics : dict of str to (L,) float arrays
-        Per-pair expectation of each metric of :data:`secopt.objective.METRICS`.
+        Per-pair expectation of each metric of :data:`secopt.plant.objective.METRICS`.
     start : int
         Initial state (``(0, 0)`` for the counter models).
     boundary : (S,) bool or float array

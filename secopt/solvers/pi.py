@@ -1,6 +1,6 @@
 r"""Average-cost policy iteration (Howard) and the exact bias of a policy.
 
-For a policy :math:`\pi` with gain :math:`g` (from :func:`secopt.evaluate.evaluate_policy`)
+For a policy :math:`\pi` with gain :math:`g` (from :func:`secopt.mdp.evaluate.evaluate_policy`)
 the bias solves the Poisson equation on the *basin* :math:`B` of the recurrent class
 reached from the start (states from which it is reached with probability one), with
 :math:`s_0` the smallest state of that class:
@@ -14,7 +14,7 @@ As for the stationary equations it is solved in scaled unknowns :math:`h = w v`,
 Improvement picks :math:`\arg\min_\nu c(s,\nu) + \sum_{s'} P(s'|s,\nu) h(s')` and keeps
 the current action unless another is better by more than ``tie_tol`` (relative), which
 guarantees termination. :func:`improve_policy` is also the LP's crossover step
-(:mod:`secopt.lp`): it completes the policy on states whose mass is below the LP's
+(:mod:`secopt.solvers.lp`): it completes the policy on states whose mass is below the LP's
 resolution.
 """
 
@@ -26,10 +26,10 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csg
 
-from .errors import SolverError
-from .evaluate import _solve_hub_last, evaluate_policy, recurrent_classes
-from .mdp import MDP
-from .objective import Objective
+from secopt.base.errors import SolverError
+from secopt.mdp.evaluate import _solve_hub_last, evaluate_policy, recurrent_classes
+from secopt.mdp.core import MDP
+from secopt.plant.objective import Objective
 
 __all__ = ["bias", "improve_policy", "solve_pi"]
 
@@ -134,7 +134,7 @@ def solve_pi(model: MDP, objective: Objective, *, initial: np.ndarray | None = N
     >>> r.status
     'optimal'
     """
-    from .result import SolveResult
+    from secopt.solvers.result import SolveResult
 
     t0 = time.perf_counter()
     if initial is None:

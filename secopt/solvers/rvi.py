@@ -21,7 +21,7 @@ Stopping rule (span)
     roundoff); each state's deviation is therefore allowed its own rounding error
     :math:`\kappa u (|T h_l(s)| + |h_l(s)|)`, ``kappa = 64``. Such states carry a
     long-run mass far below :math:`u`, so they cannot move the gain. The reported
-    ``objective`` is the exact value (:func:`secopt.evaluate.evaluate_policy`) of the
+    ``objective`` is the exact value (:func:`secopt.mdp.evaluate.evaluate_policy`) of the
     greedy policy; it must lie within the final bracket (else :class:`SolverError`).
 
 An iteration budget exhausted without meeting the rule raises :class:`SolverError`
@@ -34,10 +34,10 @@ import time
 
 import numpy as np
 
-from .errors import InputError, SolverError
-from .evaluate import evaluate_policy
-from .mdp import MDP
-from .objective import Objective
+from secopt.base.errors import InputError, SolverError
+from secopt.mdp.evaluate import evaluate_policy
+from secopt.mdp.core import MDP
+from secopt.plant.objective import Objective
 
 __all__ = ["solve_rvi", "bellman_q"]
 
@@ -88,7 +88,7 @@ def solve_rvi(
     >>> r.converged
     True
     """
-    from .result import SolveResult
+    from secopt.solvers.result import SolveResult
 
     if not 0.0 <= tau < 1.0:
         raise InputError(f"tau must be in [0, 1), found {tau!r}")

@@ -26,13 +26,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .channel import Channel
-from .design import frontier
-from .finite import finite_model, solve_dp
-from .formulation import load
-from .objective import Objective
-from .simulate import HeavyTailWarning, simulate
-from .threshold import evaluate_threshold
+from secopt.plant.channel import Channel
+from secopt.solvers.design import frontier
+from secopt.models.finite import finite_model, solve_dp
+from secopt.io.formulation import load
+from secopt.plant.objective import Objective
+from secopt.analysis.simulate import HeavyTailWarning, simulate
+from secopt.plant.threshold import evaluate_threshold
 
 __all__ = ["reproduce", "PAPER_TABLE"]
 
@@ -56,7 +56,7 @@ PAPER_TABLE = {
     },
 }
 
-ROOT = Path(__file__).resolve().parents[1] / "formulations"
+ROOT = Path(__file__).resolve().parents[2] / "formulations"
 
 
 def _say(msg: str, quiet: bool) -> None:
@@ -75,10 +75,10 @@ def reproduce(
     formulations: Path = ROOT,
 ) -> dict:
     """Regenerate the numerical section into ``out``; returns the table rows."""
-    from .plotting import pyplot
+    from secopt.io.plotting import pyplot
 
     plt = pyplot()
-    from .report import plot_stage
+    from secopt.io.report import plot_stage
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -243,7 +243,7 @@ def _fmt(v: float) -> str:
 
 
 def _report(rows, sweeps, fronts, mc_steps, mc_seeds, seconds) -> str:
-    from .bounds import information_bounds
+    from secopt.plant.bounds import information_bounds
 
     lines = [
         "# secopt reproduction of the paper's numerical section",

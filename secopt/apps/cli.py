@@ -13,10 +13,10 @@ import warnings
 
 import numpy as np
 
-from . import __version__
-from .errors import InfeasibleError, InputError, SecoptError
-from .formulation import load
-from .report import human_report, jsonable_float, to_json
+from secopt import __version__
+from secopt.base.errors import InfeasibleError, InputError, SecoptError
+from secopt.io.formulation import load
+from secopt.io.report import human_report, jsonable_float, to_json
 
 __all__ = ["main"]
 
@@ -91,7 +91,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _frontier(args) -> int:
-    from .design import frontier, plot_frontier
+    from secopt.solvers.design import frontier, plot_frontier
 
     problem = load(args.file, args.overrides)
     fr = frontier(problem.model(), args.x, args.y, points=args.points, x_max=args.x_max)
@@ -131,8 +131,8 @@ def _parse_policy(text: str, allow_optimal: bool = False):
 
 
 def _evaluate(args) -> int:
-    from .evaluate import evaluate_policy
-    from .threshold import evaluate_threshold
+    from secopt.mdp.evaluate import evaluate_policy
+    from secopt.plant.threshold import evaluate_threshold
 
     problem = load(args.file, args.overrides)
     T = _parse_policy(args.policy)
@@ -174,8 +174,8 @@ def _evaluate(args) -> int:
 
 
 def _simulate(args) -> int:
-    from .simulate import simulate
-    from .threshold import evaluate_threshold
+    from secopt.analysis.simulate import simulate
+    from secopt.plant.threshold import evaluate_threshold
 
     problem = load(args.file, args.overrides)
     if problem.sends != "estimate" or problem.horizon != "infinite":
@@ -238,7 +238,7 @@ def _simulate(args) -> int:
 
 
 def _heatmap(args) -> int:
-    from .report import plot_stage
+    from secopt.io.report import plot_stage
 
     problem = load(args.file, args.overrides)
     if problem.eavesdropper != "known":
@@ -263,7 +263,7 @@ def _solve(args) -> int:
         if not any(w.message.args[0] in n for n in res.notes):
             sys.stderr.write(f"warning: {w.message}\n")
     if problem.sends == "measurement":
-        from .report import measurement_report, measurement_to_json
+        from secopt.io.report import measurement_report, measurement_to_json
 
         if args.json:
             json.dump(measurement_to_json(res), sys.stdout, allow_nan=False)
@@ -273,7 +273,7 @@ def _solve(args) -> int:
             print(measurement_report(res, title=title))
         return 0
     if problem.horizon != "infinite":
-        from .report import finite_report, finite_to_json
+        from secopt.io.report import finite_report, finite_to_json
 
         if args.stage is not None and not 1 <= args.stage <= problem.horizon:
             raise InputError(f"--stage must be in 1..{problem.horizon}, found {args.stage}")
@@ -321,7 +321,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "simulate":
             return _simulate(args)
         if args.command == "reproduce":
-            from .reproduce import reproduce
+            from secopt.apps.reproduce import reproduce
 
             reproduce(args.out, mc_steps=args.mc_steps, mc_seeds=args.mc_seeds)
             print(f"wrote {args.out}/report.md and the figures")

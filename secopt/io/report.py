@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 
-from .objective import METRICS
-from .result import SolveResult
-from .structure import check_thresholds
+from secopt.plant.objective import METRICS
+from secopt.solvers.result import SolveResult
+from secopt.analysis.structure import check_thresholds
 
 __all__ = ["to_json", "human_report", "jsonable_float"]
 
@@ -252,7 +252,7 @@ def _finite_common(res, policy: dict) -> dict:
 
 def finite_report(res, title: str = "", stage: int | None = None) -> str:
     """Text report of a finite-horizon result with the policy grid of one stage."""
-    from .structure import check_finite_thresholds
+    from secopt.analysis.structure import check_finite_thresholds
 
     K = res.horizon
     lines = [title] if title else []
@@ -286,7 +286,7 @@ def finite_report(res, title: str = "", stage: int | None = None) -> str:
 
 def plot_stage(res, k: int, path: str, title: str = "") -> None:
     """Heat map of nu*_k over (n, n_e) (the paper's Figs. threshold_plot / threshold_plot2)."""
-    from .plotting import pyplot
+    from secopt.io.plotting import pyplot
 
     plt = pyplot()
     if getattr(res, "horizon", None) is not None:
@@ -311,7 +311,7 @@ def plot_stage(res, k: int, path: str, title: str = "") -> None:
 
 def measurement_to_json(res) -> dict:
     """JSON for sends = 'measurement': policy[k-1][i][j] over covariance words."""
-    from .measurement import measurement_violations
+    from secopt.models.measurement import measurement_violations
 
     policy = {
         "transmit_probability": [p.tolist() for p in res.policy],
@@ -325,7 +325,7 @@ def measurement_to_json(res) -> dict:
 
 
 def measurement_report(res, title: str = "") -> str:
-    from .measurement import measurement_violations
+    from secopt.models.measurement import measurement_violations
 
     lines = [title] if title else []
     lines.append(

@@ -45,11 +45,11 @@ import math
 
 import numpy as np
 
-from .channel import Channel
-from .errors import InputError
-from .objective import METRICS
-from .problem import min_threshold_unbounded
-from .system import System
+from secopt.plant.channel import Channel
+from secopt.base.errors import InputError
+from secopt.plant.objective import METRICS
+from secopt.problem import min_threshold_unbounded
+from secopt.plant.system import System
 
 __all__ = ["ThresholdEvaluation", "evaluate_threshold"]
 

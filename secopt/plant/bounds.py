@@ -23,9 +23,9 @@ import math
 
 import numpy as np
 
-from .channel import Channel
-from .errors import InputError
-from .system import System
+from secopt.plant.channel import Channel
+from secopt.base.errors import InputError
+from secopt.plant.system import System
 
 __all__ = ["information_bounds"]
 

@@ -1,7 +1,7 @@
 """Formulation files (``formulations/*.toml``, SPEC.md §4): load, validate, override.
 
 Every key is checked: unknown keys are rejected by their dotted name, values by type and
-range, and each error is an :class:`~secopt.errors.InputError` naming the key.
+range, and each error is an :class:`~secopt.base.errors.InputError` naming the key.
 ``--set KEY=VALUE`` overrides use dotted keys (``model.truncation=40``,
 ``objective.minimize.information=0.9``, ``constraint.0.at_most=5``); ``VALUE`` is parsed
 as a TOML value, falling back to a plain string.
@@ -18,11 +18,11 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from .channel import Channel
-from .errors import InputError
-from .objective import Constraint, Objective
-from .problem import METHODS, Problem
-from .system import System
+from secopt.plant.channel import Channel
+from secopt.base.errors import InputError
+from secopt.plant.objective import Constraint, Objective
+from secopt.problem import METHODS, Problem
+from secopt.plant.system import System
 
 __all__ = ["load", "parse", "apply_overrides", "to_problem"]
 

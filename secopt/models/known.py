@@ -27,10 +27,10 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .channel import Channel
-from .errors import InputError
-from .mdp import MDP
-from .system import System
+from secopt.plant.channel import Channel
+from secopt.base.errors import InputError
+from secopt.mdp.core import MDP
+from secopt.plant.system import System
 
 __all__ = ["known_model", "MAX_KNOWN_STATES"]
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .errors import InputError
+from secopt.base.errors import InputError
 
 __all__ = ["pyplot"]
 

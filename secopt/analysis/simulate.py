@@ -28,7 +28,7 @@ Confidence intervals (batch means)
     batch means, and the interval is :math:`\pm 1.96\,s/\sqrt{R B}` (R runs, B batches).
     If one batch holds more than 10% of a metric's total, the tail dominates and the
     interval is meaningless (e.g. :math:`E[\mathrm{tr} P_e] = \infty`). This raises a
-    :class:`~secopt.errors.HeavyTailWarning` and flags the metric.
+    :class:`~secopt.base.errors.HeavyTailWarning` and flags the metric.
 """
 
 from __future__ import annotations
@@ -39,10 +39,10 @@ import warnings
 
 import numpy as np
 
-from .channel import Channel
-from .errors import InputError
-from .objective import METRICS
-from .system import System
+from secopt.plant.channel import Channel
+from secopt.base.errors import InputError
+from secopt.plant.objective import METRICS
+from secopt.plant.system import System
 
 __all__ = ["SimulationResult", "simulate", "HeavyTailWarning"]
 

@@ -47,7 +47,7 @@ from functools import cached_property
 import numpy as np
 import scipy.linalg as sla
 
-from .errors import InputError
+from secopt.base.errors import InputError
 
 __all__ = ["System", "CovarianceChain", "as_matrix"]
 
@@ -216,7 +216,7 @@ class System:
         res = A @ P @ A.T + Q - A @ P @ C.T @ np.linalg.solve(S, C @ P @ A.T) - P
         rel = np.linalg.norm(res) / max(np.linalg.norm(P), 1.0)
         if not rel <= DARE_RTOL:
-            from .errors import SolverError
+            from secopt.base.errors import SolverError
 
             raise SolverError(f"DARE solution has relative residual {rel:.3g} > {DARE_RTOL}")
         P.setflags(write=False)

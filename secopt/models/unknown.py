@@ -37,10 +37,10 @@ import dataclasses
 import numpy as np
 import scipy.sparse as sp
 
-from .channel import Channel
-from .errors import InputError
-from .mdp import MDP
-from .system import System
+from secopt.plant.channel import Channel
+from secopt.base.errors import InputError
+from secopt.mdp.core import MDP
+from secopt.plant.system import System
 
 __all__ = ["BeliefSet", "belief_set", "unknown_model", "MAX_UNKNOWN_STATES", "unknown_state_count"]
 

@@ -15,7 +15,7 @@ import dataclasses
 import math
 from collections.abc import Mapping
 
-from .errors import InputError
+from secopt.base.errors import InputError
 
 __all__ = ["METRICS", "Objective", "Constraint", "check_metric"]
 

@@ -2,7 +2,7 @@ r"""Constrained design: basic randomized optima, duality certificate, exact fron
 
 Constrained problem (CMDP)
     :math:`\min_\pi f(\pi)` s.t. :math:`m_k(\pi) \le b_k` (``at_least`` flips the sign), all
-    quantities long-run averages. Its LP (:mod:`secopt.lp`) returns multipliers
+    quantities long-run averages. Its LP (:mod:`secopt.solvers.lp`) returns multipliers
     :math:`\mu_k \ge 0`: the *shadow prices* of the bounds, i.e. relaxing bound :math:`k`
     by :math:`\delta` improves the optimal value by :math:`\mu_k\delta` to first order.
 
@@ -48,13 +48,13 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
-from .errors import InputError
-from .evaluate import evaluate_policy
-from .lp import _bound_rows, lagrangian_objective
-from .mdp import MDP
-from .objective import METRICS, Objective
-from .pi import improve_policy
-from .rvi import solve_rvi
+from secopt.base.errors import InputError
+from secopt.mdp.evaluate import evaluate_policy
+from secopt.solvers.lp import _bound_rows, lagrangian_objective
+from secopt.mdp.core import MDP
+from secopt.plant.objective import METRICS, Objective
+from secopt.solvers.pi import improve_policy
+from secopt.solvers.rvi import solve_rvi
 
 __all__ = ["purify", "duality_check", "Frontier", "frontier", "MAXIMIZED"]
 
@@ -211,7 +211,7 @@ def _bracket_by_multiplier(model, objective, bounds, mu, k, start, order_mass, m
     and Brent's method finds the probability at the state where the bound is crossed.
     Returns ``(policy, state, probability, t*, n_switched)`` or ``None``.
     """
-    from .pi import solve_pi
+    from secopt.solvers.pi import solve_pi
 
     metric, sig, b = bounds[k]
 
@@ -343,7 +343,7 @@ class Frontier:
 
 
 def _solve_weighted(model, x_metric, y_metric, ysign, t, initial=None):
-    from .pi import solve_pi
+    from secopt.solvers.pi import solve_pi
 
     w = {y_metric: ysign * 1.0}
     w[x_metric] = w.get(x_metric, 0.0) + t
@@ -396,7 +396,7 @@ def frontier(
     for t_y, t_x in ((1.0, big), (big, 1.0)):
         w = {y_metric: ys * t_y}
         w[x_metric] = w.get(x_metric, 0.0) + t_x
-        from .pi import solve_pi
+        from secopt.solvers.pi import solve_pi
 
         r = solve_pi(model, Objective.from_weights(w))
         ends.append((r.metrics[x_metric], ys * r.metrics[y_metric], r.policy))
@@ -460,7 +460,7 @@ def frontier(
 
 def plot_frontier(fr: Frontier, path: str, title: str = "") -> None:
     """Save a PNG of the frontier (needs the ``plot`` extra: matplotlib)."""
-    from .plotting import pyplot
+    from secopt.io.plotting import pyplot
 
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 4.2))

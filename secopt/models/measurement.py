@@ -39,10 +39,10 @@ import time
 
 import numpy as np
 
-from .channel import Channel
-from .errors import InputError
-from .objective import METRICS, Objective
-from .system import System
+from secopt.plant.channel import Channel
+from secopt.base.errors import InputError
+from secopt.plant.objective import METRICS, Objective
+from secopt.plant.system import System
 
 __all__ = [
     "MeasurementResult",

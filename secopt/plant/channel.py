@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from .errors import InputError
+from secopt.base.errors import InputError
 
 __all__ = ["Channel"]
 

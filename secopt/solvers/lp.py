@@ -23,7 +23,7 @@ Costs reach :math:`\rho(A)^{2N}` (1e47 at N = 200) while occupation masses fall 
 :math:`(1-\lambda)^n`. The plain LP is therefore badly scaled in both spaces: cvxpy +
 Clarabel returns ``optimal_inaccurate`` at N = 10 and fails at N >= 60. secopt solves
 the dual in scaled variables. With the per-state magnitude :math:`w(s) \ge 1` of the
-costs that matter (:meth:`secopt.mdp.MDP.magnitude`):
+costs that matter (:meth:`secopt.mdp.core.MDP.magnitude`):
 
 * unknowns :math:`h(s) = w(s)\,u(s)` (relative values grow like the costs), and
 * each pair row is divided by :math:`w(s)\,\bar c` (:math:`\bar c` the largest scaled cost),
@@ -55,19 +55,19 @@ Policy extraction and crossover
 :math:`\pi(\nu|s) = x(s,\nu)/\sum_\nu x(s,\nu)` is well determined only where the mass
 exceeds the solver's resolution (``mass_tol``); states far out carry masses like 1e-80,
 which no double-precision LP can resolve. Those states are completed by Howard policy
-improvement with the exact bias of the current policy (:mod:`secopt.pi`), on the
+improvement with the exact bias of the current policy (:mod:`secopt.solvers.pi`), on the
 Lagrangian cost :math:`c + \sum_k \mu_k m_k`, keeping the resolved states fixed when
 there are constraints (their randomization is the constrained optimum). Without
 constraints some deterministic policy is optimal, so each resolved state first takes the
 action carrying its mass (an interior point leaves residual randomization of order its
 tolerance), and then every state is polished: the returned policy is deterministic and
 satisfies the Bellman optimality conditions everywhere. The returned ``objective`` is the exact value of the
-returned policy (:func:`secopt.evaluate.evaluate_policy`); the solver's own value is
+returned policy (:func:`secopt.mdp.evaluate.evaluate_policy`); the solver's own value is
 ``solver_stats["lp_objective"]``. Without constraints the two must agree to
-``value_rtol`` or a :class:`~secopt.errors.SolverError` is raised. With constraints the
+``value_rtol`` or a :class:`~secopt.base.errors.SolverError` is raised. With constraints the
 interior point's slack times the multiplier moves the value, so only a disagreement above
 ``1e4 * value_rtol`` is an error (above ``1e2 * value_rtol`` a note says so); the
-constrained answer is made basic and certified by :mod:`secopt.design` (purification and
+constrained answer is made basic and certified by :mod:`secopt.solvers.design` (purification and
 the duality gap), which :meth:`secopt.problem.Problem.solve` runs.
 
 Solver tolerance
@@ -99,11 +99,11 @@ import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
-from .errors import InfeasibleError, InputError, SolverError
-from .evaluate import recurrent_classes
-from .mdp import MDP
-from .objective import Constraint, Objective
-from .pi import improve_policy
+from secopt.base.errors import InfeasibleError, InputError, SolverError
+from secopt.mdp.evaluate import recurrent_classes
+from secopt.mdp.core import MDP
+from secopt.plant.objective import Constraint, Objective
+from secopt.solvers.pi import improve_policy
 
 __all__ = ["solve_lp", "metric_range", "CLARABEL_SETTINGS", "CLARABEL_FAST_SETTINGS", "LP_STATUS"]
 
@@ -259,11 +259,11 @@ def _solve_dual(
 def metric_range(model: MDP, metric: str) -> tuple[float, float]:
     """Smallest and largest long-run value of ``metric`` over all stationary policies.
 
-    Computed by exact policy iteration (:func:`secopt.pi.solve_pi`): an unconstrained
+    Computed by exact policy iteration (:func:`secopt.solvers.pi.solve_pi`): an unconstrained
     single-metric optimum is deterministic, and PI is robust where an LP maximising a
     metric that grows like rho(A)^(2N) is not.
     """
-    from .pi import solve_pi
+    from secopt.solvers.pi import solve_pi
 
     lo = solve_pi(model, Objective({metric: 1.0})).metrics[metric]
     hi = solve_pi(model, Objective({metric: -1.0})).metrics[metric]
@@ -376,7 +376,7 @@ def _solve_once(
     drop_tol: float,
 ):
     """One LP solve, policy extraction, crossover and value check (see :func:`solve_lp`)."""
-    from .result import SolveResult
+    from secopt.solvers.result import SolveResult
 
     sol, info = _solve_dual(model, cost, bounds, weight, solver, settings, drop_tol)
     info["settings"] = dict(settings)
@@ -445,7 +445,7 @@ def _solve_once(
     notes = []
     if bounds:
         # interior-point policies meet active bounds only to ~1e-7, which moves the value
-        # (by that slack times the multiplier); accuracy comes from secopt.design.purify
+        # (by that slack times the multiplier); accuracy comes from secopt.solvers.design.purify
         # and the duality certificate (Problem.solve). Only a gross disagreement means the
         # LP itself failed.
         off = abs(raw_obj - value) / scale
@@ -453,7 +453,7 @@ def _solve_once(
         if off > 1e2 * value_rtol and not bad:
             notes.append(
                 f"the interior-point policy's exact value {value:.10g} differs from the LP "
-                f"optimum {raw_obj:.10g} by {off:.2g} (relative); secopt.design.purify "
+                f"optimum {raw_obj:.10g} by {off:.2g} (relative); secopt.solvers.design.purify "
                 "(run by Problem.solve and the CLI) recovers a basic optimum"
             )
     else:

@@ -14,7 +14,7 @@ Scaled stationary equations
 Costs grow like :math:`\rho(A)^{2n}` while masses fall like :math:`(1-\lambda)^n`, so an
 unscaled solve of :math:`p = p P_\pi` loses the tail (absolute errors of 1e-16 in a mass
 multiply costs of 1e40). With the per-state magnitude :math:`w(s) \ge 1` of
-:meth:`secopt.mdp.MDP.magnitude` we solve for the cost-weighted masses
+:meth:`secopt.mdp.core.MDP.magnitude` we solve for the cost-weighted masses
 :math:`y(s) = w(s)\,p(s)`:
 
 .. math:: y(s') - \sum_s \frac{w(s')}{w(s)}\,P_\pi(s, s')\, y(s) = 0, \qquad \sum_s y(s)/w(s) = 1,
@@ -32,9 +32,9 @@ import scipy.sparse as sp
 import scipy.sparse.csgraph as csg
 import scipy.sparse.linalg as spla
 
-from .errors import InputError, SolverError
-from .mdp import MDP
-from .objective import METRICS, Objective
+from secopt.base.errors import InputError, SolverError
+from secopt.mdp.core import MDP
+from secopt.plant.objective import METRICS, Objective
 
 __all__ = [
     "Evaluation",
@@ -203,7 +203,7 @@ def evaluate_policy(
     objective : Objective, optional
         Used only to choose the scaling magnitudes (defaults to all metrics).
     weight : (S,) array, optional
-        Precomputed magnitudes (:meth:`secopt.mdp.MDP.magnitude`), e.g. inside a loop.
+        Precomputed magnitudes (:meth:`secopt.mdp.core.MDP.magnitude`), e.g. inside a loop.
 
     Examples
     --------

@@ -12,10 +12,10 @@ computed by pushing the start distribution forward under the optimal Markov poli
 
 Exactness of the state spaces
     At decision :math:`k` the counters satisfy :math:`n, n_e \le k-1 \le K-1`. So the
-    known-eavesdropper model with truncation :math:`N = K` (:func:`secopt.known.known_model`)
+    known-eavesdropper model with truncation :math:`N = K` (:func:`secopt.models.known.known_model`)
     never clips a reachable state, and the DP over it is exact. For the unknown
     eavesdropper the belief after :math:`k-1` decisions is one of the :math:`2^{k-1}`
-    beliefs of histories of length :math:`k-1`. :func:`secopt.unknown.unknown_model` with
+    beliefs of histories of length :math:`k-1`. :func:`secopt.models.unknown.unknown_model` with
     :math:`N = K` holds all of them and never merges mass before stage :math:`K+1`, so it
     is the exact update :math:`\Phi`. With ``truncation = N < K`` the beliefs use
     :math:`\Phi^N` of remark ``belief_discret_remark``; the receiver's counter still runs to
@@ -24,7 +24,7 @@ Exactness of the state spaces
 Size limit
     The exact unknown pattern has :math:`(K+1)(2^{K+1}-1)` states: K = 14 is 491,505
     states (DP in well under a second), and K = 16 is the largest under the memory guard
-    :data:`secopt.unknown.MAX_UNKNOWN_STATES`. Beyond that, give ``model.truncation = N``.
+    :data:`secopt.models.unknown.MAX_UNKNOWN_STATES`. Beyond that, give ``model.truncation = N``.
 """
 
 from __future__ import annotations
@@ -34,11 +34,11 @@ import time
 
 import numpy as np
 
-from .errors import InputError
-from .known import known_model
-from .mdp import MDP
-from .objective import METRICS, Objective
-from .unknown import MAX_UNKNOWN_STATES, unknown_model
+from secopt.base.errors import InputError
+from secopt.models.known import known_model
+from secopt.mdp.core import MDP
+from secopt.plant.objective import METRICS, Objective
+from secopt.models.unknown import MAX_UNKNOWN_STATES, unknown_model
 
 __all__ = ["FiniteResult", "solve_dp", "finite_model"]
 
