@@ -16,7 +16,7 @@ from secopt.mdp.core import MDP
 from secopt.plant.objective import METRICS
 from secopt.problem import Problem, min_threshold_unbounded
 
-ROOT = Path(__file__).resolve().parents[1] / "formulations"
+ROOT = Path(__file__).resolve().parents[2] / "formulations"
 
 
 def _one_state_cmdp():

@@ -11,7 +11,7 @@ from secopt import Channel, InputError, Objective, System
 from secopt.io.formulation import load
 from secopt.models.measurement import final_stage_check, measurement_violations, solve_measurement
 
-ROOT = Path(__file__).resolve().parents[1] / "formulations"
+ROOT = Path(__file__).resolve().parents[2] / "formulations"
 
 
 def test_counterexample_reproduced():

@@ -19,7 +19,7 @@ from secopt.models.unknown import unknown_model
 def test_always_transmit_closed_form(paper_system):
     """T = 0: both counters geometric; E[tr f^j], j ~ Geom(p), by the Kronecker resolvent
     (test_known's hand derivation); rate 1; information by the truncated chain at N = 200."""
-    from .test_known import _geometric_trace
+    from tests.models.test_known import _geometric_trace
 
     ev = evaluate_threshold(paper_system, Channel(0.6, 0.7), 0)
     assert ev.metrics["estimation_error"] == pytest.approx(

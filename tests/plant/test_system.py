@@ -6,7 +6,7 @@ import pytest
 
 from secopt import InputError, System
 
-from .conftest import PAPER
+from tests.conftest import PAPER
 
 
 def _mp_chain(n_max, dps=250):

@@ -12,7 +12,7 @@ from secopt.solvers.lp import solve_lp
 from secopt.solvers.pi import solve_pi
 from secopt.problem import crosscheck
 from secopt.analysis.structure import check_thresholds
-from tests.problems import random_problem
+from tests.helpers import random_problem
 
 OBJECTIVES = (
     [Objective.information_tradeoff(b) for b in (0.01, 0.05, 0.3, 0.7)]

@@ -24,7 +24,7 @@ from secopt.solvers.pi import solve_pi
 from secopt.problem import Problem, crosscheck
 from secopt.analysis.structure import check_thresholds
 from secopt.models.unknown import belief_set, unknown_model
-from tests.problems import random_problem
+from tests.helpers import random_problem
 
 
 def _phi(p, nu, lam_e):

@@ -9,7 +9,7 @@ import pytest
 
 from secopt.apps.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "formulations" / "paper-infinite-information-known.toml"
 
 

@@ -20,7 +20,7 @@ from secopt import (
 )
 from secopt.solvers.lp import metric_range, solve_lp
 from secopt.problem import Problem
-from tests.problems import random_problem
+from tests.helpers import random_problem
 
 
 def _highs(model, objective, metric, bound):

@@ -8,7 +8,7 @@ import pytest
 from secopt import TruncationWarning
 from secopt.io.formulation import load
 
-FILES = sorted((Path(__file__).resolve().parents[1] / "formulations").glob("*.toml"))
+FILES = sorted((Path(__file__).resolve().parents[2] / "formulations").glob("*.toml"))
 
 
 @pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])
