@@ -1,15 +1,29 @@
 """secopt: secure transmission scheduling for remote state estimation.
 
-Modules: model (:mod:`~secopt.plant.system`, :mod:`~secopt.plant.channel`, :mod:`~secopt.models.known`,
-:mod:`~secopt.models.unknown`, :mod:`~secopt.mdp.core`), solvers (:mod:`~secopt.solvers.lp`, :mod:`~secopt.solvers.rvi`,
-:mod:`~secopt.solvers.pi`, :mod:`~secopt.models.finite`, :mod:`~secopt.models.measurement`), design
-(:mod:`~secopt.solvers.design`), evaluation (:mod:`~secopt.mdp.evaluate`, :mod:`~secopt.plant.threshold`,
-:mod:`~secopt.analysis.simulate`, :mod:`~secopt.plant.bounds`, :mod:`~secopt.analysis.structure`), problems and
-files (:mod:`~secopt.problem`, :mod:`~secopt.io.formulation`), CLI (:mod:`~secopt.apps.cli`,
-:mod:`~secopt.io.report`, :mod:`~secopt.apps.reproduce`).
+The package is layered; each layer imports only from the ones below it (checked by
+import-linter, see ``[tool.importlinter]`` in pyproject.toml):
+
+=================  ==========================================================================
+layer              what it holds
+=================  ==========================================================================
+``apps``           the command line and ``secopt reproduce``
+``io``             formulation files, the JSON contract and human reports, figures
+``problem``        :class:`Problem`: specification, classification, dispatch, annotation
+``analysis``       frontiers, structure checks, Monte Carlo
+``solvers``        result types, LP (cvxpy adapter + crossover), RVI, PI, DP, constrained
+                   designs, cross-checks, the method registry
+``models``         known and unknown eavesdropper, finite horizons, measurement words
+``mdp``            the generic state-action core (:class:`MDP`, :class:`StateLayout`),
+                   exact policy evaluation, biases, chain structure
+``plant``          system, channel, objectives, the paper's theory, closed forms
+``base``           errors, input validation, tolerances, citations
+=================  ==========================================================================
+
+Everything a user needs is importable from ``secopt`` itself.
 """
 
-from secopt.plant.channel import Channel
+from secopt.analysis.frontier import Frontier, frontier
+from secopt.analysis.simulate import simulate
 from secopt.base.errors import (
     CrosscheckError,
     InfeasibleError,
@@ -18,27 +32,63 @@ from secopt.base.errors import (
     SolverError,
     TruncationWarning,
 )
+from secopt.io import report as _report  # noqa: F401  (registers summary()/to_dict() renderers)
+from secopt.io.formulation import load
+from secopt.mdp.core import MDP, StateLayout
 from secopt.mdp.evaluate import evaluate_policy
+from secopt.models.finite import finite_model
 from secopt.models.known import known_model
+from secopt.models.unknown import unknown_model
+from secopt.plant.channel import Channel
 from secopt.plant.objective import METRICS, Constraint, Objective
-from secopt.solvers.rvi import solve_rvi
 from secopt.plant.system import System
+from secopt.plant.threshold import evaluate_threshold
+from secopt.problem import Problem
+from secopt.solvers.dp import solve_dp
+from secopt.solvers.lp import solve_lp
+from secopt.solvers.pi import solve_pi
+from secopt.solvers.result import (
+    STATUSES,
+    FiniteResult,
+    MeasurementResult,
+    Result,
+    StationaryResult,
+)
+from secopt.solvers.rvi import solve_rvi
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "Channel",
     "Constraint",
     "CrosscheckError",
+    "FiniteResult",
+    "Frontier",
     "InfeasibleError",
     "InputError",
+    "MDP",
     "METRICS",
+    "MeasurementResult",
     "Objective",
+    "Problem",
+    "Result",
+    "STATUSES",
     "SecoptError",
     "SolverError",
+    "StateLayout",
+    "StationaryResult",
     "System",
     "TruncationWarning",
     "evaluate_policy",
+    "evaluate_threshold",
+    "finite_model",
+    "frontier",
     "known_model",
+    "load",
+    "simulate",
+    "solve_dp",
+    "solve_lp",
+    "solve_pi",
     "solve_rvi",
+    "unknown_model",
 ]

@@ -1,3 +1,9 @@
+"""Shared fixtures: the paper's example system and two channels.
+
+``paper_channel`` is the paper's λ = λ_e = 0.6, used where the paper is the reference.
+``channel`` has λ ≠ λ_e, used wherever swapping the two would change the answer.
+"""
+
 import numpy as np
 import pytest
 
@@ -14,3 +20,8 @@ def paper_system():
 @pytest.fixture(scope="session")
 def paper_channel():
     return Channel(0.6, 0.6)
+
+
+@pytest.fixture(scope="session")
+def channel():
+    return Channel(0.65, 0.45)

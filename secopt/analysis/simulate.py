@@ -7,7 +7,7 @@ Counter level (default)
     post-decision counters are :math:`0` on a received (overheard) transmission and
     :math:`n+1` (:math:`n_e+1`) otherwise. The per-step metrics are
     :math:`\mathrm{tr} f^{n}(\bar P)`, :math:`\mathrm{tr} f^{n_e}(\bar P)`, the realised
-    :math:`I_{e,k}` of eq. ``directed_mutual_info``
+    :math:`I_{e,k}` of eq. (19) (directed_mutual_info)
     (:math:`\tfrac12(\log\det f^{n_e^-+1} - \log\det\bar P)` when overheard, else 0) and
     :math:`\nu`.
 
@@ -39,8 +39,8 @@ import warnings
 
 import numpy as np
 
-from secopt.plant.channel import Channel
 from secopt.base.errors import InputError
+from secopt.plant.channel import Channel
 from secopt.plant.objective import METRICS
 from secopt.plant.system import System
 
@@ -111,7 +111,7 @@ def simulate(
         raise InputError(f"steps ({steps}) must be at least batches ({batches})")
     if mode not in ("counters", "full"):
         raise InputError(f"mode must be 'counters' or 'full', found {mode!r}")
-    unknown = model is not None and model.kind == "unknown"
+    unknown = model is not None and model.family == "unknown"
     rng = np.random.default_rng(int(seed))
     lam, lam_e = channel.reception, channel.eavesdrop
     with np.errstate(over="ignore", invalid="ignore"):
@@ -125,7 +125,7 @@ def simulate(
         grid = np.asarray(policy, dtype=float)
         T = None
         if unknown:
-            nxt = model.info["beliefs"].next
+            nxt = model.params.beliefs.next
     R = int(runs)
     n = np.zeros(R, dtype=np.int64)
     e = np.zeros(R, dtype=np.int64)

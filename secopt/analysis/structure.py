@@ -1,6 +1,9 @@
-r"""Threshold structure of known-eavesdropper policies (theorem ``infinite_horizon_thm``).
+r"""Structure checks of optimal policies: thresholds in the counters, Loewner order.
 
-Theorem ``infinite_horizon_thm`` (and ``structural_thm_full_CSI(_alt)`` for each stage):
+Counter models
+--------------
+Theorem 5.7 (infinite_horizon_thm), and Theorems 3.3 (structural_thm_full_CSI_alt) and
+5.1 (structural_thm_full_CSI) for each stage of a finite horizon:
 (i) for fixed :math:`n_e` the optimal policy transmits iff :math:`n > T(n_e)`;
 (ii) for fixed :math:`n` it transmits iff :math:`n_e < T_e(n)`.
 On the ``(N+1) x (N+1)`` grid ``transmit[n, n_e]`` this means each column is
@@ -9,7 +12,17 @@ non-decreasing in ``n`` and each row non-increasing in ``n_e``. A randomized ent
 
 ``T(n_e)`` is reported as the largest ``n`` that does not transmit (``-1``: transmits
 everywhere; ``N``: never transmits), and ``T_e(n)`` as the smallest ``n_e`` that does not
-transmit (``N+1``: transmits everywhere).
+transmit (``N+1``: transmits everywhere). For the unknown eavesdropper, Theorem 4.2
+(fixed_Pi_e_thm_partial_CSI_alt) says that for each fixed belief the policy transmits iff
+``n`` exceeds a threshold (:func:`check_finite_belief_thresholds`, :func:`belief_violations`).
+
+Measurements (Section VI)
+-------------------------
+:func:`measurement_violations` compares the reachable covariances in the Loewner order: a
+violation of Theorem 6.1 (structural_thm_full_CSI_tx_meas) part (i) is a pair
+:math:`P_1 \le P_2` with the same :math:`P_e` where :math:`P_1` transmits and :math:`P_2`
+does not; (ii) is the mirror image in :math:`P_e`. Tied cells (relative Q-gap at most
+``tol``) are skipped everywhere.
 """
 
 from __future__ import annotations
@@ -18,7 +31,21 @@ import dataclasses
 
 import numpy as np
 
-__all__ = ["ThresholdReport", "check_thresholds"]
+from secopt.base.tolerances import TIE_RTOL
+from secopt.models.measurement import stage_costs
+from secopt.plant.channel import Channel
+from secopt.plant.system import System
+from secopt.solvers.result import FiniteResult, MeasurementResult
+
+__all__ = [
+    "ThresholdReport",
+    "check_thresholds",
+    "check_finite_thresholds",
+    "belief_violations",
+    "check_finite_belief_thresholds",
+    "measurement_violations",
+    "final_stage_check",
+]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,7 +74,7 @@ class ThresholdReport:
         return not self.violations_n and not self.violations_ne
 
 
-def check_thresholds(grid, mask=None, tol: float = 1e-9) -> ThresholdReport:
+def check_thresholds(grid, mask=None, tol: float = TIE_RTOL) -> ThresholdReport:
     """Check a transmit-probability grid ``grid[n, n_e]`` for threshold structure.
 
     Parameters
@@ -78,47 +105,131 @@ def check_thresholds(grid, mask=None, tol: float = 1e-9) -> ThresholdReport:
     return ThresholdReport(n_thr.astype(int), ne_thr.astype(int), viol_n, viol_ne)
 
 
-def check_finite_thresholds(result, tol: float = 1e-9) -> list[ThresholdReport]:
+def check_finite_thresholds(result: FiniteResult, tol: float = TIE_RTOL) -> list[ThresholdReport]:
     """Per-stage threshold reports of a known-pattern finite-horizon result.
 
     Stage ``k`` is checked on the states reachable before decision ``k``
-    (``n, n_e <= k - 1``), ignoring cells where the two actions are tied (relative
-    Q-gap below ``tol``). Theorems ``structural_thm_full_CSI_alt`` (trace objective) and
-    ``structural_thm_full_CSI`` (information objective) say every report is ``ok``.
+    (``n, n_e <= k - 1``), ignoring cells where the two actions are tied (relative Q-gap
+    at most ``tol``). Theorems 3.3 (structural_thm_full_CSI_alt, trace objective) and 5.1
+    (structural_thm_full_CSI, information objective) say every report is ``ok``.
     """
     K = result.horizon
+    lay = result.model.layout
     out = []
-    gap = result.extra.get("qgap")
     for k in range(1, K + 1):
         grid = result.stage_grid(k)
         mask = np.zeros_like(grid, dtype=bool)
         mask[:k, :k] = True
-        if gap is not None:
-            mask &= gap[k - 1].reshape(K + 1, K + 1) > tol
+        mask &= lay.grid(result.qgap[k - 1]) > tol
         out.append(check_thresholds(grid, mask))
     return out
 
 
-def check_finite_belief_thresholds(result, tol: float = 1e-9) -> list[list]:
-    """Unknown pattern: per stage, the violations of "transmit iff n above a threshold"
-    for each fixed belief (theorem ``fixed_Pi_e_thm_partial_CSI_alt``) on reachable
-    states, ignoring ties. Returns one list of ``(n, belief)`` cells per stage.
+def belief_violations(
+    grid: np.ndarray, mask: np.ndarray, tol: float = TIE_RTOL
+) -> list[tuple[int, int]]:
+    """Cells ``(n, b)`` after which the next cell of column ``b`` inside ``mask`` transmits
+    less: violations of "transmit iff ``n`` exceeds a threshold" for each belief ``b``.
+
+    Examples
+    --------
+    >>> g = np.array([[0, 1], [1, 0], [1, 1]])
+    >>> belief_violations(g, np.ones_like(g, dtype=bool))
+    [(0, 1)]
     """
-    K = result.horizon
-    B = result.model.info["beliefs"].vectors.shape[0]
+    G = np.asarray(grid, dtype=float)
+    M = np.asarray(mask, dtype=bool)
+    rows = np.arange(G.shape[0])[:, None]
+    idx = np.where(M, rows, -1)
+    # previous cell inside the mask, per column (forward fill of the row index)
+    prev = np.full_like(idx, -1)
+    prev[1:] = np.maximum.accumulate(idx, axis=0)[:-1]
+    cols = np.broadcast_to(np.arange(G.shape[1])[None, :], G.shape)
+    has = M & (prev >= 0)
+    pv = np.where(has, G[np.maximum(prev, 0), cols], 0.0)
+    bad = has & (pv > G + tol)
+    return sorted((int(prev[i, j]), int(j)) for i, j in np.argwhere(bad))
+
+
+def check_finite_belief_thresholds(result: FiniteResult, tol: float = TIE_RTOL) -> list[list]:
+    """Unknown pattern: per stage, the :func:`belief_violations` on reachable, untied states
+    (Theorem 4.2, fixed_Pi_e_thm_partial_CSI_alt says there are none)."""
+    lay = result.model.layout
     out = []
-    for k in range(1, K + 1):
-        grid = result.policy[k - 1].reshape(K + 1, B)
-        mask = (result.distribution[k - 1] > 0).reshape(K + 1, B)
-        gap = result.extra.get("qgap")
-        if gap is not None:
-            mask &= gap[k - 1].reshape(K + 1, B) > tol
-        # compare each reachable cell with the next reachable n of the same belief
-        viol = []
-        for b in np.flatnonzero(mask.any(axis=0)):
-            ns = np.flatnonzero(mask[:, b])
-            g = grid[ns, b]
-            bad = np.flatnonzero(g[:-1] > g[1:] + tol)
-            viol += [(int(ns[i]), int(b)) for i in bad]
-        out.append(viol)
+    for k in range(1, result.horizon + 1):
+        grid = result.stage_grid(k)
+        mask = (lay.grid(result.distribution[k - 1]) > 0) & (lay.grid(result.qgap[k - 1]) > tol)
+        out.append(belief_violations(grid, mask, tol))
     return out
+
+
+def loewner_leq(X: np.ndarray) -> np.ndarray:
+    """``M[a, b] = X[a] <= X[b]`` in the Loewner order (``X[b] - X[a]`` PSD), ``a != b``."""
+    D = X[None, :, :, :] - X[:, None, :, :]
+    ev = np.linalg.eigvalsh(D)
+    scale = 1e-12 * max(1.0, float(np.abs(X).max()))
+    M = ev.min(axis=-1) >= -scale
+    np.fill_diagonal(M, False)
+    return M
+
+
+def measurement_violations(res: MeasurementResult, tol: float = TIE_RTOL) -> dict:
+    """Loewner-order violations of the threshold theorems at each stage (module docstring).
+
+    Returns ``{"i": [...], "ii": [...], "pairs": [...]}``: a count per stage (part (ii)
+    only for the known pattern) and the first violations as ``(part, k, smaller word,
+    larger word, other index)``.
+    """
+    out = {"i": [], "ii": [], "pairs": []}
+    for k in range(1, res.horizon + 1):
+        X = res.covariances[k - 1]
+        act = res.decisions[k - 1].astype(float)
+        firm = res.qgap[k - 1] > tol
+        T = act * firm  # surely transmit
+        W = (1 - act) * firm  # surely wait
+        M = loewner_leq(X).astype(float)
+        if res.eavesdropper == "unknown":
+            # reachable (receiver word, history): positions with nu = 0 must carry f
+            n = X.shape[0]
+            i = np.arange(n)[:, None]
+            h = np.arange(n)[None, :]
+            reach = ((~h) & (n - 1) & ~i) == 0
+            T, W = T * reach, W * reach
+        # (i): P1 <= P2, same column, P1 transmits and P2 waits
+        out["i"].append(int(np.sum(M * (T @ W.T))))
+        if out["i"][-1] and len(out["pairs"]) < 50:
+            for a, b in np.argwhere(M * (T @ W.T) > 0)[:10]:
+                col = int(np.flatnonzero((T[a] > 0) & (W[b] > 0))[0])
+                out["pairs"].append(("i", k, int(a), int(b), col))
+        if res.eavesdropper == "known":
+            # (ii): Pe1 <= Pe2, same row, Pe1 waits and Pe2 transmits
+            out["ii"].append(int(np.sum(M * (W.T @ T))))
+            if out["ii"][-1] and len(out["pairs"]) < 50:
+                for a, b in np.argwhere(M * (W.T @ T) > 0)[:10]:
+                    row = int(np.flatnonzero((W[:, a] > 0) & (T[:, b] > 0))[0])
+                    out["pairs"].append(("ii", k, int(a), int(b), row))
+    return out
+
+
+def final_stage_check(system: System, channel: Channel, beta: float, P1, P2, Pe) -> dict:
+    """Final-stage trace costs (the example after Theorem 6.1, structural_thm_full_CSI_tx_meas).
+
+    Returns the costs ``beta tr P+ - (1 - beta) tr Pe+`` for ``nu = 0, 1`` at ``(P1, Pe)`` and
+    ``(P2, Pe)``, whether ``P1 <= P2`` in the Loewner order, and whether the pair violates
+    part (i) (``P1`` transmits, the larger ``P2`` waits).
+    """
+    X = np.stack([np.asarray(P1, float), np.asarray(P2, float)])
+    Xe = np.stack([np.asarray(Pe, float)] * 2)
+    pr, pe = stage_costs(system, channel, X), stage_costs(system, channel, Xe)
+    cost = np.array(
+        [
+            [
+                beta * pr["estimation_error"][a][i] - (1 - beta) * pe["eavesdropper_error"][a][i]
+                for a in (0, 1)
+            ]
+            for i in (0, 1)
+        ]
+    )
+    leq = bool(np.linalg.eigvalsh(X[1] - X[0]).min() >= 0)
+    t1, t2 = cost[0, 1] < cost[0, 0], cost[1, 1] < cost[1, 0]
+    return {"costs": cost, "P1_leq_P2": leq, "violates_i": bool(leq and t1 and not t2)}

@@ -1,4 +1,4 @@
-"""``secopt`` command line (SPEC.md §5).
+"""``secopt`` command line (docs/output.md).
 
 Exit codes: 0 success; 2 bad input (one line on stderr naming the key or argument);
 3 infeasible constraints; 4 solver failure or failed cross-check.
@@ -11,12 +11,11 @@ import json
 import sys
 import warnings
 
-import numpy as np
-
 from secopt import __version__
 from secopt.base.errors import InfeasibleError, InputError, SecoptError
 from secopt.io.formulation import load
-from secopt.io.report import human_report, jsonable_float, to_json
+from secopt.io.report import jsonable_float
+from secopt.solvers.registry import METHODS
 
 __all__ = ["main"]
 
@@ -43,7 +42,7 @@ def _parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override a key, e.g. model.truncation=40 (repeatable)",
     )
-    s.add_argument("--method", choices=["lp", "rvi", "dp", "all"], help="override solve.method")
+    s.add_argument("--method", choices=list(METHODS), help="override solve.method")
     s.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     s.add_argument("--stage", type=int, help="finite horizon: stage whose policy grid is printed")
     s.add_argument(
@@ -91,7 +90,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _frontier(args) -> int:
-    from secopt.solvers.design import frontier, plot_frontier
+    from secopt.analysis.frontier import frontier
+    from secopt.io.plots import plot_frontier
 
     problem = load(args.file, args.overrides)
     fr = frontier(problem.model(), args.x, args.y, points=args.points, x_max=args.x_max)
@@ -140,7 +140,7 @@ def _evaluate(args) -> int:
         raise InputError("evaluate applies to sends = 'estimate' with horizon = 'infinite'")
     ex = evaluate_threshold(problem.system, problem.channel, T)
     model = problem.model()
-    n = np.asarray(model.info["grid"][0])
+    n = model.layout.coordinate("n")
     tr = evaluate_policy(model, (n >= T).astype(float))
     out = {
         "policy": f"threshold:{T}",
@@ -167,7 +167,7 @@ def _evaluate(args) -> int:
         )
     pc = ex.paper_condition
     print(
-        f"paper's sufficient condition for E[tr P_e] = inf (eq. lambda_e_condition_infinite_horizon): "
+        f"paper's sufficient condition for E[tr P_e] = inf (eq. (14) (lambda_e_condition_infinite_horizon)): "
         f"{'holds' if pc['holds'] else 'does not hold'} at T={T}; it holds for T >= {pc['min_T']}"
     )
     return 0
@@ -187,9 +187,8 @@ def _simulate(args) -> int:
         if res.status != "optimal":
             raise InputError(f"--policy optimal: the problem's status is {res.status!r}")
         model = res.model
-        N = model.info["N"]
-        grid = res.policy[:, -1].reshape(N + 1, -1)
-        ref, ref_name = res.metrics, f"truncated model N={N}"
+        grid = res.grid()
+        ref, ref_name = res.metrics, f"truncated model N={res.truncation.N}"
     else:
         grid = pol
         ref, ref_name = evaluate_threshold(problem.system, problem.channel, pol).metrics, "exact"
@@ -238,71 +237,56 @@ def _simulate(args) -> int:
 
 
 def _heatmap(args) -> int:
-    from secopt.io.report import plot_stage
+    from secopt.io.plots import plot_stage
 
     problem = load(args.file, args.overrides)
     if problem.eavesdropper != "known":
         raise InputError("heatmap needs model.eavesdropper = 'known' (a grid over (n, n_e))")
     if not args.out.lower().endswith(".png"):
         raise InputError(f"--out must end in .png, found {args.out!r}")
-    res = problem.solve("dp" if problem.horizon != "infinite" else None)
     if problem.horizon != "infinite" and not 1 <= args.stage <= problem.horizon:
         raise InputError(f"--stage must be in 1..{problem.horizon}, found {args.stage}")
-    plot_stage(res, args.stage, args.out)
+    res = problem.solve()
+    plot_stage(res, args.stage if problem.horizon != "infinite" else None, args.out)
     print(f"wrote {args.out}")
     return 0
 
 
 def _solve(args) -> int:
     problem = load(args.file, args.overrides)
+    if (
+        args.stage is not None
+        and problem.horizon != "infinite"
+        and not 1 <= args.stage <= problem.horizon
+    ):
+        raise InputError(f"--stage must be in 1..{problem.horizon}, found {args.stage}")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         cmp = problem.compare_known(args.method) if args.compare_known else None
-        res = cmp["unknown"] if cmp else problem.solve(args.method)
+        res = cmp.unknown if cmp else problem.solve(args.method)
     for w in caught:
-        if not any(w.message.args[0] in n for n in res.notes):
+        if not any(str(w.message) in n for n in res.notes):
             sys.stderr.write(f"warning: {w.message}\n")
-    if problem.sends == "measurement":
-        from secopt.io.report import measurement_report, measurement_to_json
-
-        if args.json:
-            json.dump(measurement_to_json(res), sys.stdout, allow_nan=False)
-            sys.stdout.write("\n")
-        else:
-            title = problem.name + (f" — {problem.description}" if problem.description else "")
-            print(measurement_report(res, title=title))
-        return 0
-    if problem.horizon != "infinite":
-        from secopt.io.report import finite_report, finite_to_json
-
-        if args.stage is not None and not 1 <= args.stage <= problem.horizon:
-            raise InputError(f"--stage must be in 1..{problem.horizon}, found {args.stage}")
-        if args.json:
-            json.dump(finite_to_json(res), sys.stdout, allow_nan=False)
-            sys.stdout.write("\n")
-        else:
-            title = problem.name + (f" — {problem.description}" if problem.description else "")
-            print(finite_report(res, title=title, stage=args.stage))
-        return 0
     if args.json:
-        out = to_json(res)
+        out = res.to_dict()
         if cmp:
             out["known"] = {
-                "objective": jsonable_float(cmp["known"].objective),
-                "metrics": {k: jsonable_float(v) for k, v in cmp["known"].metrics.items()},
+                "objective": jsonable_float(cmp.known.objective),
+                "metrics": {k: jsonable_float(v) for k, v in cmp.known.metrics.items()},
             }
-            out["value_of_information"] = jsonable_float(cmp["value_of_information"])
+            out["value_of_information"] = jsonable_float(cmp.value_of_information)
         json.dump(out, sys.stdout, allow_nan=False)
         sys.stdout.write("\n")
-    else:
-        title = problem.name + (f" — {problem.description}" if problem.description else "")
-        print(human_report(res, title=title))
-        if cmp:
-            k = cmp["known"]
-            print(
-                f"known eavesdropper (benchmark): objective {k.objective:.12g}; "
-                f"unknown - known = {cmp['value_of_information']:.6g} (value of knowing P_e)"
-            )
+        return 0
+    title = problem.name + (f" — {problem.description}" if problem.description else "")
+    options = {"stage": args.stage} if problem.horizon != "infinite" else {}
+    print(res.summary(title=title, **options))
+    if cmp:
+        k = cmp.known
+        print(
+            f"known eavesdropper (benchmark): objective {k.objective:.12g}; "
+            f"unknown - known = {cmp.value_of_information:.6g} (value of knowing P_e)"
+        )
     return 0
 
 

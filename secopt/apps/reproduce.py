@@ -26,13 +26,16 @@ from pathlib import Path
 
 import numpy as np
 
-from secopt.plant.channel import Channel
-from secopt.solvers.design import frontier
-from secopt.models.finite import finite_model, solve_dp
-from secopt.io.formulation import load
-from secopt.plant.objective import Objective
+from secopt.analysis.frontier import frontier
 from secopt.analysis.simulate import HeavyTailWarning, simulate
+from secopt.io.formulation import load
+from secopt.io.plots import plot_stage, pyplot
+from secopt.models.finite import finite_model
+from secopt.plant.bounds import information_bounds
+from secopt.plant.channel import Channel
+from secopt.plant.objective import Objective
 from secopt.plant.threshold import evaluate_threshold
+from secopt.solvers.dp import solve_dp
 
 __all__ = ["reproduce", "PAPER_TABLE"]
 
@@ -75,10 +78,7 @@ def reproduce(
     formulations: Path = ROOT,
 ) -> dict:
     """Regenerate the numerical section into ``out``; returns the table rows."""
-    from secopt.io.plotting import pyplot
-
     plt = pyplot()
-    from secopt.io.report import plot_stage
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -243,8 +243,6 @@ def _fmt(v: float) -> str:
 
 
 def _report(rows, sweeps, fronts, mc_steps, mc_seeds, seconds) -> str:
-    from secopt.plant.bounds import information_bounds
-
     lines = [
         "# secopt reproduction of the paper's numerical section",
         "",
@@ -259,7 +257,7 @@ def _report(rows, sweeps, fronts, mc_steps, mc_seeds, seconds) -> str:
         "`threshold_plot.png` (k = 4) and `threshold_plot2.png` (k = 6): the optimal decisions of the "
         "finite-horizon problem (K = 10, lambda = lambda_e = 0.6, beta = 0.7, trace objective, known "
         "eavesdropper) over (n, n_e). Threshold in n for each n_e and in n_e for each n, with thresholds "
-        "that depend on k, as theorem structural_thm_full_CSI_alt says. The paper's figures are computed "
+        "that depend on k, as Theorem 3.3 (structural_thm_full_CSI_alt) says. The paper's figures are computed "
         "the same way, so no difference is expected.",
         "",
     ]
@@ -337,7 +335,7 @@ def _report(rows, sweeps, fronts, mc_steps, mc_seeds, seconds) -> str:
     b = information_bounds(sysm.system, sysm.channel)
     lines += [
         "",
-        f"Theorem infinite_horizon_info_thm: the information stays above "
+        f"Theorem 5.5 (infinite_horizon_info_thm): the information stays above "
         f"epsilon = lambda_e Delta_L = {b['paper']['epsilon']:.4f} (Delta_L = {b['paper']['Delta_L']:.4f}; "
         f"the tight inf over N is {b['tight']['inf']:.4f}). As in the paper, E[I] stays bounded away "
         "from zero.",

@@ -1,4 +1,4 @@
-"""Formulation files (``formulations/*.toml``, SPEC.md §4): load, validate, override.
+"""Formulation files (``formulations/*.toml``, docs/formulations.md): load, validate, override.
 
 Every key is checked: unknown keys are rejected by their dotted name, values by type and
 range, and each error is an :class:`~secopt.base.errors.InputError` naming the key.
@@ -18,11 +18,12 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from secopt.plant.channel import Channel
 from secopt.base.errors import InputError
+from secopt.plant.channel import Channel
 from secopt.plant.objective import Constraint, Objective
-from secopt.problem import METHODS, Problem
 from secopt.plant.system import System
+from secopt.problem import Problem
+from secopt.solvers.registry import METHODS
 
 __all__ = ["load", "parse", "apply_overrides", "to_problem"]
 
@@ -201,8 +202,8 @@ def to_problem(data: dict) -> Problem:
 
     sv = _get(data, "solve", dict, "solve", default={})
     _check_keys(sv, _SCHEMA["solve"], "solve")
-    method = _get(sv, "method", str, "solve.method", default="lp")
-    if method not in METHODS:
+    method = _get(sv, "method", str, "solve.method", default=None)
+    if method is not None and method not in METHODS:
         raise InputError(f"solve.method must be one of {', '.join(METHODS)}, found {method!r}")
 
     return Problem(

@@ -1,4 +1,12 @@
-"""JSON contract (SPEC.md §5) and the short human report of ``secopt solve``."""
+"""Rendering of results: the JSON contract (docs/output.md) and the human report.
+
+Both dispatch on the result type: this module registers implementations of
+:func:`secopt.solvers.result.render_dict` and :func:`~secopt.solvers.result.render_text`
+for :class:`~secopt.solvers.result.StationaryResult`, :class:`~secopt.solvers.result.FiniteResult`
+and :class:`~secopt.solvers.result.MeasurementResult` (``result.to_dict()`` and
+``result.summary()`` call them). Every state is named through the model's
+:class:`~secopt.mdp.core.StateLayout`; nothing here re-derives state indices.
+"""
 
 from __future__ import annotations
 
@@ -6,11 +14,24 @@ import math
 
 import numpy as np
 
-from secopt.plant.objective import METRICS
-from secopt.solvers.result import SolveResult
-from secopt.analysis.structure import check_thresholds
+from secopt.analysis.structure import (
+    belief_violations,
+    check_finite_belief_thresholds,
+    check_finite_thresholds,
+    check_thresholds,
+    measurement_violations,
+)
+from secopt.base.tolerances import RANDOMIZED_TOL
+from secopt.mdp.structure import MAX_CHAIN_STATES, chain_structure
+from secopt.solvers.result import (
+    FiniteResult,
+    MeasurementResult,
+    StationaryResult,
+    render_dict,
+    render_text,
+)
 
-__all__ = ["to_json", "human_report", "jsonable_float"]
+__all__ = ["jsonable", "jsonable_float", "state_entry"]
 
 
 def jsonable_float(v):
@@ -25,244 +46,318 @@ def jsonable_float(v):
     return v
 
 
-def to_json(res: SolveResult) -> dict:
-    """The contract keys of SPEC.md §5 for a solve result."""
-    model = res.model
-    N = model.info["N"]
-    st = res.solver_stats
-    if model.kind == "unknown":
-        bs = model.info["beliefs"]
-        B = bs.vectors.shape[0]
-        grid = res.policy[:, -1].reshape(N + 1, B)
-        policy = {
-            "transmit_probability": np.round(grid, 15).tolist(),  # [n][belief]
-            "beliefs": bs.vectors.tolist(),
-            "histories": [bs.history(b) for b in range(B)],
-        }
-    else:
-        grid = res.policy[:, -1].reshape(N + 1, N + 1)
-        policy = {"transmit_probability": np.round(grid, 15).tolist()}
+def jsonable(obj):
+    """Recursively convert numpy scalars/arrays, tuples and floats for strict JSON."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return jsonable_float(obj)
+    return obj
+
+
+def state_entry(model, s: int, policy=None) -> dict:
+    """A state for JSON: index, named coordinates, label (and its action probabilities)."""
     out = {
+        "state": int(s),
+        "coordinates": model.layout.coordinates(s),
+        "label": model.layout.label(s),
+    }
+    if policy is not None:
+        out["action_probabilities"] = {
+            a: float(p) for a, p in zip(model.actions, policy[s], strict=True)
+        }
+    return out
+
+
+def _layout_json(model) -> dict:
+    out = {"coordinates": list(model.layout.names), "shape": list(model.layout.shape)}
+    out["actions"] = list(model.actions)
+    beliefs = getattr(model.params, "beliefs", None)
+    if beliefs is not None:
+        out["beliefs"] = beliefs.vectors.tolist()
+        out["histories"] = [beliefs.history(b) for b in range(beliefs.vectors.shape[0])]
+    return out
+
+
+def _solver_json(res) -> dict:
+    st = res.solver
+    return {
+        "name": st.name,
+        "status": st.status,
+        "setup_time_s": float(st.setup_time_s),
+        "solve_time_s": float(st.solve_time_s),
+    }
+
+
+def _head(res) -> dict:
+    return {
         "status": res.status,
+        "success": res.success,
+        "message": res.message,
         "objective": jsonable_float(res.objective),
-        "metrics": {m: jsonable_float(res.metrics[m]) for m in METRICS},
+        "metrics": {m: jsonable_float(v) for m, v in res.metrics.items()},
+    }
+
+
+def _chain(res: StationaryResult):
+    if res.model.n_states > MAX_CHAIN_STATES:
+        return None
+    return chain_structure(res.model, res.policy)
+
+
+@render_dict.register
+def _stationary_dict(res: StationaryResult) -> dict:
+    model = res.model
+    policy = {"transmit_probability": np.round(res.grid(), 15).tolist(), **_layout_json(model)}
+    if model.n_actions > 2:
+        policy["action_probabilities"] = np.round(model.layout.grid(res.policy), 15).tolist()
+    out = _head(res) | {
         "policy": policy,
         "randomized_states": int(res.randomized_states),
-        "truncation": {"N": int(N), "boundary_mass": float(res.boundary_mass)},
-        "solver": {
-            "name": st.get("name"),
-            "status": st.get("status"),
-            "setup_time_s": float(st.get("setup_time_s", 0.0)),
-            "solve_time_s": float(st.get("solve_time_s", 0.0)),
-        },
+        "truncation": {"N": res.truncation.N, "boundary_mass": float(res.truncation.boundary_mass)},
+        "solver": _solver_json(res),
         "method": res.method,
         "converged": bool(res.converged),
         "iterations": int(res.iterations),
         "notes": list(res.notes),
     }
-    cc = res.extra.get("crosscheck")
+    cc = res.crosscheck
     if cc is not None:
-        out["crosscheck"] = {
-            k: jsonable_float(v) if isinstance(v, float) else v for k, v in cc.items()
-        }
-    if res.extra.get("multipliers"):
-        out["constraints"] = [
-            {k: jsonable_float(v) if isinstance(v, float) else v for k, v in m.items()}
-            for m in res.extra["multipliers"]
-        ]
-    if "chain" in res.extra:
-        out["chain"] = res.extra["chain"]
-    for k in ("duality", "basic"):
-        if res.extra.get(k) is not None:
-            out[k] = {
-                a: jsonable_float(b) if isinstance(b, float) else b for a, b in res.extra[k].items()
+        out["crosscheck"] = (
+            {"lp": None, "rvi": None, "pi": None, "dp": None}
+            | {k: jsonable_float(v) for k, v in cc.objectives.items()}
+            | {
+                "policy_mismatches": cc.policy_mismatches,
+                "ties": cc.ties,
+                "relative_difference": jsonable_float(cc.relative_difference),
             }
-    for k in ("truncated_objective", "truncated_objective_2N"):
-        if k in res.extra:
-            out[k] = jsonable_float(res.extra[k])
+        )
+    if res.bounds:
+        out["constraints"] = [jsonable(vars(b)) for b in res.bounds]
+    if res.basis is not None:
+        out["basic"] = {
+            "basic": res.basis.basic,
+            "method": res.basis.method,
+            "randomized": [state_entry(model, s, res.policy) for s in res.basis.randomized],
+            "note": res.basis.note,
+        }
+    if res.certificate is not None:
+        out["duality"] = jsonable(vars(res.certificate))
+    chain = _chain(res)
+    if chain is not None:
+        out["chain"] = jsonable(vars(chain))
+    out["recurrent_classes"] = int(res.recurrent_classes)
+    if res.artefact is not None:
+        a = res.artefact
+        out["truncated_objective"] = jsonable_float(a.truncated_objective)
+        if a.larger:
+            out["truncated_objective_larger_N"] = {
+                str(n): jsonable_float(v) for n, v in a.larger.items()
+            }
+        if a.witness:
+            out["witness"] = {
+                "threshold": a.witness_threshold,
+                "eavesdropper_error": {str(n): jsonable_float(v) for n, v in a.witness.items()},
+            }
     return out
 
 
 def _cell(p: float) -> str:
-    if p <= 1e-9:
+    if p <= RANDOMIZED_TOL:
         return "0"
-    if p >= 1 - 1e-9:
+    if p >= 1 - RANDOMIZED_TOL:
         return "1"
     return "p"
 
 
-def human_report(res: SolveResult, title: str = "", max_grid: int = 30) -> str:
-    """A short text report: objective, metrics, policy grid, truncation, cross-check."""
-    N = res.model.info["N"]
-    lines = []
-    if title:
-        lines.append(title)
-    lines.append(f"status     {res.status}   (method {res.method})")
-    lines.append(f"objective  {res.objective:.12g}")
-    for m in METRICS:
-        lines.append(f"  {m:<20s} {res.metrics[m]:.12g}")
-    lines.append(
-        f"truncation N={N}, boundary mass {res.boundary_mass:.3g}; "
-        f"randomized states {res.randomized_states}"
-    )
-    if res.model.kind == "unknown":
-        lines.extend(_belief_summary(res))
-        _tail(res, lines)
-        return "\n".join(lines)
-    grid = res.policy[:, -1].reshape(N + 1, N + 1)
-    visited = (res.distribution > 0).reshape(N + 1, N + 1)
-    rep = check_thresholds(grid, visited)
-    k = min(N, max_grid)
-    lines.append(
-        f"policy (rows n = 0..{k}, columns n_e = 0..{k}; 1 transmit, 0 wait, p randomized):"
-    )
+def _grid_lines(grid: np.ndarray, names: tuple[str, str], k: int) -> list[str]:
+    lines = [
+        f"policy (rows {names[0]} = 0..{k}, columns {names[1]} = 0..{k}; 1 transmit, 0 wait, "
+        "p randomized):"
+    ]
     for n in range(k + 1):
         lines.append(f"  {n:>3d} " + "".join(_cell(p) for p in grid[n, : k + 1]))
-    if k < N:
-        lines.append(f"  (grid cut at {k}; --json has all {N + 1}x{N + 1} entries)")
-    lines.append(
-        "threshold structure (theorem infinite_horizon_thm) on visited states: "
-        + ("holds" if rep.ok else f"{len(rep.violations_n) + len(rep.violations_ne)} violation(s)")
-    )
-    _tail(res, lines)
-    return "\n".join(lines)
+    return lines
 
 
-def _belief_summary(res: SolveResult) -> list[str]:
-    """Per-belief thresholds (theorem fixed_Pi_e_thm_partial_CSI_alt's analogue)."""
-    N = res.model.info["N"]
-    bs = res.model.info["beliefs"]
-    B = bs.vectors.shape[0]
-    grid = res.policy[:, -1].reshape(N + 1, B)
-    mass = res.distribution.reshape(N + 1, B)
+def _belief_lines(res: StationaryResult) -> list[str]:
+    """Per-belief thresholds (Theorem 4.2, fixed_Pi_e_thm_partial_CSI_alt's analogue)."""
+    lay = res.model.layout
+    grid = res.grid()
+    mass = lay.grid(res.distribution)
+    M = grid.shape[0] - 1
     visited_b = mass.sum(axis=0) > 0
-    rep = check_thresholds(grid, mass > 0)
-    thr = np.array(
-        [int(np.argmax(grid[:, b] >= 0.5)) if grid[:, b].max() >= 0.5 else N + 1 for b in range(B)]
-    )
+    transmits = grid >= 0.5
+    thr = np.where(transmits.any(axis=0), np.argmax(transmits, axis=0), M + 1)
     lines = [
-        f"policy: {int(visited_b.sum())} of {B} beliefs visited; transmit iff n >= threshold(belief)"
+        f"policy: {int(visited_b.sum())} of {grid.shape[1]} beliefs visited; transmit iff "
+        "n >= threshold(belief)"
     ]
     vals, counts = np.unique(thr[visited_b], return_counts=True)
     lines.append(
         "  thresholds over visited beliefs: "
         + ", ".join(
-            f"n*={v if v <= N else 'never'}: {c}" for v, c in zip(vals, counts, strict=True)
+            f"n*={v if v <= M else 'never'}: {c}" for v, c in zip(vals, counts, strict=True)
         )
     )
-    top = np.argsort(-mass.sum(axis=0))[:8]
-    for b in top:
+    for b in np.argsort(-mass.sum(axis=0))[:8]:
         if mass[:, b].sum() <= 0:
             continue
         lines.append(
-            f"  belief {bs.history(b):>14s}  mass {mass[:, b].sum():.3g}  threshold n*={thr[b] if thr[b] <= N else 'never'}"
+            f"  belief {lay.value_label('belief', b):>32s}  mass {mass[:, b].sum():.3g}  "
+            f"threshold n*={thr[b] if thr[b] <= M else 'never'}"
         )
+    viol = belief_violations(grid, mass > 0)
     lines.append(
-        "threshold in n for each belief (analogue of theorem fixed_Pi_e_thm_partial_CSI_alt): "
-        + ("holds" if not rep.violations_n else f"{len(rep.violations_n)} violation(s)")
+        "threshold in n for each belief (analogue of Theorem 4.2, fixed_Pi_e_thm_partial_CSI_alt): "
+        + ("holds" if not viol else f"{len(viol)} violation(s)")
     )
     return lines
 
 
-def _tail(res: SolveResult, lines: list) -> None:
-    N = res.model.info["N"]
-    cc = res.extra.get("crosscheck")
-    if cc is not None and cc.get("rvi") is not None:
-        lines.append(
-            f"cross-check: LP {cc['lp']:.15g}  RVI {cc['rvi']:.15g}  "
-            f"relative difference {cc['relative_difference']:.2g}; "
-            f"policy mismatches {cc['policy_mismatches']} (ties {cc['ties']})"
-        )
-    for m in res.extra.get("multipliers", []):
-        lines.append(
-            f"constraint {m['metric']} {m['sense']} {m['bound']:g}: value {m['value']:.10g}, "
-            f"multiplier {m['multiplier']:.6g}{' (active)' if m['active'] else ''}"
-        )
-    if res.extra.get("multipliers"):
-        lines.append(
-            "  (multiplier = shadow price: relaxing a bound by d improves the objective by ~multiplier*d)"
-        )
-    basic = res.extra.get("basic")
-    if basic:
-        where = basic.get("randomized_state")
-        if where is not None:
-            n, ne = divmod(int(where), N + 1)
-            lines.append(
-                f"basic solution: randomizes only at (n, n_e) = ({n}, {ne}), transmit "
-                f"probability {basic['probability']:.12g}"
-            )
-        elif basic.get("basic"):
-            lines.append("basic solution: deterministic")
-    dual = res.extra.get("duality")
-    if dual and "gap" in dual:
-        lines.append(
-            f"duality certificate (RVI on the Lagrangian): dual value {dual['dual_value']:.12g}, "
-            f"gap {dual['gap']:.2g}"
-        )
-    ch = res.extra.get("chain")
-    if ch:
-        lines.append(
-            f"chain of the policy: {ch['reachable']} reachable states, {ch['recurrent_classes']} "
-            f"recurrent class(es) of size {ch['class_sizes']} and period {ch['periods']}, "
-            f"{ch['transient']} transient"
-        )
-    st = res.solver_stats
+def _policy_lines(res: StationaryResult, max_grid: int) -> list[str]:
+    lay = res.model.layout
+    if "belief" in lay.names:
+        return _belief_lines(res)
+    grid, visited = res.grid(), lay.grid(res.distribution) > 0
+    N = grid.shape[0] - 1
+    k = min(N, max_grid)
+    lines = _grid_lines(grid, lay.names[:2], k)
+    if k < N:
+        lines.append(f"  (grid cut at {k}; --json has all {N + 1}x{N + 1} entries)")
+    rep = check_thresholds(grid, visited)
     lines.append(
-        f"solver {st.get('name')} ({st.get('status')}): setup {st.get('setup_time_s', 0):.3f} s, "
-        f"solve {st.get('solve_time_s', 0):.3f} s"
+        "threshold structure (Theorem 5.7, infinite_horizon_thm) on visited states: "
+        + ("holds" if rep.ok else f"{len(rep.violations_n) + len(rep.violations_ne)} violation(s)")
     )
-    for note in res.notes:
-        lines.append(f"note: {note}")
+    return lines
 
 
-def finite_to_json(res) -> dict:
-    """SPEC.md §5 keys for a finite-horizon result; policy is ``[k-1][n][n_e]``."""
-    model, K = res.model, res.horizon
-    S = model.n_states
-    if model.kind == "known":
-        tp = res.policy.reshape(K, K + 1, K + 1)
-        policy = {"transmit_probability": tp.tolist()}
-    else:
-        bs = model.info["beliefs"]
-        B = bs.vectors.shape[0]
-        policy = {
-            "transmit_probability": res.policy.reshape(K, S // B, B).tolist(),  # [k-1][n][belief]
-            "beliefs": bs.vectors.tolist(),
-            "histories": [bs.history(b) for b in range(B)],
-        }
-    return _finite_common(res, policy)
+@render_text.register
+def _stationary_text(res: StationaryResult, title: str = "", max_grid: int = 30) -> str:
+    lines = [title] if title else []
+    lines.append(f"status     {res.status}   (method {res.method})")
+    lines.append(f"objective  {res.objective:.12g}")
+    for m, v in res.metrics.items():
+        lines.append(f"  {m:<20s} {v:.12g}")
+    lines.append(
+        f"truncation N={res.truncation.N}, boundary mass {res.boundary_mass:.3g}; "
+        f"randomized states {res.randomized_states}"
+    )
+    lines += _policy_lines(res, max_grid)
+    cc = res.crosscheck
+    if cc is not None:
+        lines.append(
+            "cross-check: "
+            + "  ".join(f"{k.upper()} {v:.15g}" for k, v in cc.objectives.items())
+            + f"  relative difference {cc.relative_difference:.2g}; "
+            f"policy mismatches {cc.policy_mismatches} (ties {cc.ties})"
+        )
+    for b in res.bounds:
+        lines.append(
+            f"constraint {b.metric} {b.sense} {b.bound:g}: value {b.value:.10g}, "
+            f"multiplier {b.multiplier:.6g}{' (active)' if b.active else ''}"
+        )
+    if res.bounds:
+        lines.append(
+            "  (multiplier = shadow price: relaxing a bound by d improves the objective by "
+            "~multiplier*d)"
+        )
+    if res.basis is not None:
+        lay = res.model.layout
+        if res.basis.randomized:
+            where = "; ".join(
+                f"{lay.label(s)}, transmit probability {res.transmit_probability[s]:.12g}"
+                for s in res.basis.randomized
+            )
+            lines.append(f"basic solution: randomizes only at {where}")
+        elif res.basis.basic:
+            lines.append("basic solution: deterministic")
+        else:
+            lines.append(f"not basic: {res.basis.note or res.basis.method}")
+    cert = res.certificate
+    if cert is not None and not cert.error:
+        lines.append(
+            f"duality certificate (RVI on the Lagrangian): dual value {cert.dual_value:.12g}, "
+            f"gap {cert.gap:.2g}"
+        )
+    elif cert is not None:
+        lines.append(f"duality certificate failed: {cert.error}")
+    ch = _chain(res)
+    if ch is not None:
+        lines.append(
+            f"chain of the policy: {ch.reachable} reachable states, {ch.recurrent_classes} "
+            f"recurrent class(es) of size {list(ch.class_sizes)} and period {list(ch.periods)}, "
+            f"{ch.transient} transient"
+        )
+    st = res.solver
+    lines.append(
+        f"solver {st.name} ({st.status}): setup {st.setup_time_s:.3f} s, solve {st.solve_time_s:.3f} s"
+    )
+    lines += [f"note: {n}" for n in res.notes]
+    return "\n".join(lines)
 
 
-def _finite_common(res, policy: dict) -> dict:
-    """Keys shared by every finite-horizon JSON object (SPEC.md §5)."""
-    st = res.solver_stats
-    return {
-        "status": res.status,
-        "objective": jsonable_float(res.objective),
-        "metrics": {m: jsonable_float(res.metrics[m]) for m in METRICS},
-        "stage_metrics": {m: [float(v) for v in res.stage_metrics[m]] for m in METRICS},
-        "policy": policy,
+def _finite_head(res) -> dict:
+    return _head(res) | {
+        "stage_metrics": {m: [float(v) for v in s] for m, s in res.stage_metrics.items()},
         "randomized_states": 0,
         "horizon": res.horizon,
-        "solver": {k: st.get(k) for k in ("name", "status", "setup_time_s", "solve_time_s")},
+        "solver": _solver_json(res),
         "method": res.method,
+        "converged": bool(res.converged),
+        "iterations": int(res.iterations),
         "notes": list(res.notes),
     }
 
 
-def finite_report(res, title: str = "", stage: int | None = None) -> str:
-    """Text report of a finite-horizon result with the policy grid of one stage."""
-    from secopt.analysis.structure import check_finite_thresholds
+@render_dict.register
+def _finite_dict(res: FiniteResult) -> dict:
+    lay = res.model.layout
+    tp = np.stack([lay.grid(d) for d in res.transmit_decisions()])
+    return _finite_head(res) | {
+        "policy": {"transmit_probability": tp.tolist(), **_layout_json(res.model)}
+    }
 
+
+@render_text.register
+def _finite_text(res: FiniteResult, title: str = "", stage: int | None = None) -> str:
     K = res.horizon
     lines = [title] if title else []
-    lines.append(f"status     {res.status}   (method dp, horizon K={K})")
+    lines.append(f"status     {res.status}   (method {res.method}, horizon K={K})")
     lines.append(f"objective  {res.objective:.12g}   (sum over k = 1..K)")
-    for m in METRICS:
-        lines.append(f"  {m:<20s} {res.metrics[m]:.12g}   (time average)")
-    if res.model.kind == "known":
-        k = stage or max(1, min(K, 4))
-        grid = res.stage_grid(k)
+    for m, v in res.metrics.items():
+        lines.append(f"  {m:<20s} {v:.12g}   (time average)")
+    k = stage or max(1, min(K, 4))
+    grid = res.stage_grid(k)
+    lay = res.model.layout
+    if "belief" in lay.names:
+        mass = lay.grid(res.distribution[k - 1])
+        visited = np.flatnonzero(mass.sum(axis=0) > 0)
+        lines.append(f"policy at stage k={k}: transmit iff n >= threshold, per reachable belief:")
+        for b in visited[:16]:
+            col = grid[:, b]
+            t = int(np.argmax(col >= 0.5)) if col.max() >= 0.5 else None
+            lines.append(
+                f"  belief {lay.value_label('belief', b):>32s}  mass {mass[:, b].sum():.3g}  "
+                f"n* = {t if t is not None else 'never'}"
+            )
+        if visited.size > 16:
+            lines.append(f"  ({visited.size - 16} more beliefs; --json has the full policy)")
+        bad = [i + 1 for i, v in enumerate(check_finite_belief_thresholds(res)) if v]
+        lines.append(
+            "threshold in n per belief (Theorem 4.2, fixed_Pi_e_thm_partial_CSI_alt): "
+            + ("holds at every stage" if not bad else f"violated at stages {bad}")
+        )
+    else:
         lines.append(
             f"policy at stage k={k} (rows n = 0..{k - 1}, columns n_e = 0..{k - 1}; reachable states):"
         )
@@ -271,80 +366,54 @@ def finite_report(res, title: str = "", stage: int | None = None) -> str:
         reps = check_finite_thresholds(res)
         bad = [i + 1 for i, r in enumerate(reps) if not r.ok]
         lines.append(
-            "threshold structure (theorems structural_thm_full_CSI_alt / structural_thm_full_CSI): "
+            "threshold structure (Theorems 3.3 structural_thm_full_CSI_alt / 5.1 "
+            "structural_thm_full_CSI): "
             + ("holds at every stage" if not bad else f"violated at stages {bad}")
         )
         lines.append("  thresholds T_k(n_e) (largest waiting n) per stage:")
-        for i, r in enumerate(reps[: min(K, 10)]):
+        for i, r in enumerate(reps):
             lines.append(
                 f"    k={i + 1:>2d}: " + " ".join(str(int(t)) for t in r.n_threshold[: i + 1])
             )
-    st = res.solver_stats
-    lines.append(f"solver dp: {st['solve_time_s']:.4f} s")
+    lines.append(f"solver dp: {res.solver.solve_time_s:.4f} s")
+    lines += [f"note: {n}" for n in res.notes]
     return "\n".join(lines)
 
 
-def plot_stage(res, k: int, path: str, title: str = "") -> None:
-    """Heat map of nu*_k over (n, n_e) (the paper's Figs. threshold_plot / threshold_plot2)."""
-    from secopt.io.plotting import pyplot
-
-    plt = pyplot()
-    if getattr(res, "horizon", None) is not None:
-        grid = res.stage_grid(k)[:k, :k]
-        label = f"k = {k}"
-    else:
-        N = res.model.info["N"]
-        grid = res.policy[:, -1].reshape(N + 1, N + 1)
-        label = "stationary"
-    fig, ax = plt.subplots(figsize=(4.8, 4.2))
-    im = ax.imshow(grid, origin="lower", cmap="Greys", vmin=0, vmax=1, aspect="equal")
-    ax.set_xlabel("$n_e$  ($P_{e,k-1|k-1} = f^{n_e}(\\bar P)$)")
-    ax.set_ylabel("$n$  ($P_{k-1|k-1} = f^{n}(\\bar P)$)")
-    ax.set_title(title or f"$\\nu^*$ ({label}); black = transmit", fontsize=9)
-    ax.set_xticks(range(grid.shape[1]))
-    ax.set_yticks(range(grid.shape[0]))
-    fig.colorbar(im, ax=ax, ticks=[0, 1], fraction=0.046)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-def measurement_to_json(res) -> dict:
-    """JSON for sends = 'measurement': policy[k-1][i][j] over covariance words."""
-    from secopt.models.measurement import measurement_violations
-
+@render_dict.register
+def _measurement_dict(res: MeasurementResult) -> dict:
     policy = {
-        "transmit_probability": [p.tolist() for p in res.policy],
+        "transmit_probability": [p.tolist() for p in res.decisions],
         "indexing": "stage k: rows = receiver word i of F_{k-1}^i(P_bar+), columns = "
         + ("eavesdropper word j" if res.eavesdropper == "known" else "decision history h")
         + "; bit t = t-th map applied, g -> 0, f -> 1",
     }
-    out = _finite_common(res, policy)
-    out["structure_violations"] = measurement_violations(res)
-    return out
+    return _finite_head(res) | {
+        "policy": policy,
+        "structure_violations": measurement_violations(res),
+    }
 
 
-def measurement_report(res, title: str = "") -> str:
-    from secopt.models.measurement import measurement_violations
-
+@render_text.register
+def _measurement_text(res: MeasurementResult, title: str = "", stage: int | None = None) -> str:
     lines = [title] if title else []
     lines.append(
-        f"status     {res.status}   (method dp, sends measurement, {res.eavesdropper} "
+        f"status     {res.status}   (method {res.method}, sends measurement, {res.eavesdropper} "
         f"eavesdropper, horizon K={res.horizon})"
     )
     lines.append(f"objective  {res.objective:.12g}   (sum over k = 1..K)")
-    for m in METRICS:
-        lines.append(f"  {m:<20s} {res.metrics[m]:.12g}   (time average)")
+    for m, v in res.metrics.items():
+        lines.append(f"  {m:<20s} {v:.12g}   (time average)")
     v = measurement_violations(res)
+    thm = (
+        "Theorem 6.1, structural_thm_full_CSI_tx_meas"
+        if res.eavesdropper == "known"
+        else "Theorem 6.3, fixed_Pi_e_thm_partial_CSI_tx_meas"
+    )
     lines.append(
-        "threshold structure in the Loewner order (theorem "
-        + (
-            "structural_thm_full_CSI_tx_meas"
-            if res.eavesdropper == "known"
-            else "fixed_Pi_e_thm_partial_CSI_tx_meas"
-        )
-        + f"): part (i) violations per stage {v['i']}"
+        f"threshold structure in the Loewner order ({thm}): part (i) violations per stage {v['i']}"
         + (f", part (ii) {v['ii']}" if v["ii"] else "")
     )
-    lines.append(f"solver dp: {res.solver_stats['solve_time_s']:.4f} s")
+    lines.append(f"solver dp: {res.solver.solve_time_s:.4f} s")
+    lines += [f"note: {n}" for n in res.notes]
     return "\n".join(lines)

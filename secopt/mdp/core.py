@@ -1,54 +1,168 @@
-r"""Finite MDP in state-action form (after QuantEcon's ``DiscreteDP`` with ``s_indices``).
+r"""Finite MDP in state-action form, and the layout of its states.
 
-A model has ``S`` states and ``L`` admissible state-action pairs; pair ``l`` is action
-``action_of[l]`` in state ``state_of[l]``. Transitions are a sparse row-stochastic
-``(L, S)`` matrix ``P`` with ``P[l, s'] = Pr(s' | state_of[l], action_of[l])``. Each metric
-of SPEC.md §3 is a vector over pairs: the conditional expectation of the per-stage
-quantity given the state before the decision and the decision. A weighted objective
-is the linear combination of these vectors, so every average-cost solver sees the MDP
+After QuantEcon's ``DiscreteDP`` with ``s_indices``: a model has ``S`` states and ``L``
+admissible state-action pairs; pair ``l`` is action ``action_of[l]`` in state
+``state_of[l]``, with the pairs sorted by state and, within a state, by action (the
+vectorised solvers reduce over each state's pairs with ``numpy.ufunc.reduceat``, which
+needs that order; it is checked). Actions have names (``"wait"``, ``"transmit"``, power
+levels ...), any number per state. Transitions are a sparse row-stochastic ``(L, S)``
+matrix ``P`` with ``P[l, s'] = Pr(s' | state_of[l], action_of[l])``. Each metric is a
+vector over pairs: the conditional expectation of the per-stage quantity given the state
+before the decision and the decision. A weighted objective is the linear combination of
+these vectors, so every average-cost solver sees the MDP
 
 .. math:: \min_\pi \lim_K \frac1K \sum_{k=1}^K E^\pi[c(s_k, \nu_k)].
 
-The model also records which states lie on the truncation boundary (``boundary``) and a
-positive per-state magnitude used to scale solvers (see :mod:`secopt.scaling`).
+:class:`StateLayout` owns the state coordinates: every state index is a point of a
+rectangular grid of named coordinates (``(n, n_e)``, ``(n, belief)``, ...) in C order,
+and every report, JSON field and plot goes through it.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
 
+from secopt.base import validate
 from secopt.base.errors import InputError
-from secopt.plant.objective import METRICS, Constraint, Objective
+from secopt.base.tolerances import ROW_SUM_ATOL
+from secopt.plant.objective import Constraint, Objective
 
-__all__ = ["MDP"]
+__all__ = ["MDP", "StateLayout"]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class StateLayout:
+    """Named coordinates of the states: state ``s`` is ``np.unravel_index(s, shape)``.
+
+    Parameters
+    ----------
+    names : tuple of str
+        Coordinate names, e.g. ``("n", "n_e")``.
+    shape : tuple of int
+        Extent of each coordinate; ``prod(shape)`` is the number of states.
+    value_labels : mapping, optional
+        Coordinate name -> function rendering a value (e.g. a belief index as its
+        decision history); other coordinates render as integers.
+
+    Examples
+    --------
+    >>> lay = StateLayout(("n", "n_e"), (3, 3))
+    >>> lay.index(n=1, n_e=2), lay.label(5)
+    (5, '(n, n_e) = (1, 2)')
+    """
+
+    names: tuple[str, ...]
+    shape: tuple[int, ...]
+    value_labels: Mapping[str, Callable[[int], str]] = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self):
+        object.__setattr__(self, "names", tuple(self.names))
+        object.__setattr__(self, "shape", tuple(int(e) for e in self.shape))
+        if len(self.names) != len(self.shape) or not self.names:
+            raise InputError(
+                f"StateLayout needs one extent per coordinate, found names {self.names} "
+                f"and shape {self.shape}"
+            )
+        if min(self.shape) < 1:
+            raise InputError(f"StateLayout extents must be >= 1, found {self.shape}")
+        unknown = set(self.value_labels) - set(self.names)
+        if unknown:
+            raise InputError(
+                f"StateLayout.value_labels names unknown coordinates {sorted(unknown)}"
+            )
+
+    @property
+    def n_states(self) -> int:
+        return int(np.prod(self.shape))
+
+    @cached_property
+    def _coords(self) -> dict[str, np.ndarray]:
+        grids = np.unravel_index(np.arange(self.n_states), self.shape)
+        out = {}
+        for name, g in zip(self.names, grids, strict=True):
+            g.setflags(write=False)
+            out[name] = g
+        return out
+
+    def coordinate(self, name: str) -> np.ndarray:
+        """Value of coordinate ``name`` at every state, shape ``(S,)``."""
+        if name not in self._coords:
+            raise InputError(f"coordinate must be one of {', '.join(self.names)}, found {name!r}")
+        return self._coords[name]
+
+    def coordinates(self, s: int) -> dict[str, int]:
+        """``{name: value}`` of state ``s``."""
+        s = validate.integer(s, "state", minimum=0, maximum=self.n_states - 1)
+        return {n: int(v) for n, v in zip(self.names, np.unravel_index(s, self.shape), strict=True)}
+
+    def index(self, **coords: int) -> int:
+        """State index of the given coordinates (all must be given)."""
+        if set(coords) != set(self.names):
+            raise InputError(
+                f"index needs coordinates {', '.join(self.names)}, found {sorted(coords)}"
+            )
+        return int(np.ravel_multi_index(tuple(coords[n] for n in self.names), self.shape))
+
+    def value_label(self, name: str, value: int) -> str:
+        """Rendering of one coordinate value (``value_labels`` or the integer)."""
+        f = self.value_labels.get(name)
+        return f(int(value)) if f is not None else str(int(value))
+
+    def label(self, s: int) -> str:
+        """``"(n, n_e) = (1, 2)"``: the state's coordinates, rendered."""
+        c = self.coordinates(s)
+        vals = ", ".join(self.value_label(n, v) for n, v in c.items())
+        return f"({', '.join(self.names)}) = ({vals})"
+
+    def grid(self, values: np.ndarray) -> np.ndarray:
+        """Per-state ``values`` (first axis ``S``) reshaped to ``shape`` (+ trailing axes)."""
+        values = np.asarray(values)
+        if values.shape[:1] != (self.n_states,):
+            raise InputError(
+                f"values must have {self.n_states} rows (one per state), found shape {values.shape}"
+            )
+        return values.reshape(self.shape + values.shape[1:])
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class MDP:
-    """Finite average-cost MDP in state-action form.
+    """Finite average-cost MDP in state-action form (module docstring).
 
     Attributes
     ----------
     n_states : int
     state_of, action_of : (L,) int arrays
-        State and action of each state-action pair, sorted by state.
+        State and action of each state-action pair, sorted by state, then action.
     P : (L, S) scipy.sparse.csr_array
         Row-stochastic transition matrix.
-    metrics : dict of str to (L,) float arrays
-        Per-pair expectation of each metric of :data:`secopt.plant.objective.METRICS`.
+    metrics : mapping of str to (L,) float arrays
+        Per-pair expectation of each metric (finite).
     start : int
-        Initial state (``(0, 0)`` for the counter models).
-    boundary : (S,) bool or float array
+        Initial state.
+    boundary : (S,) float array
         Weight of each state on the truncation boundary (``n = N`` or ``n_e = N``; for
         beliefs, the mass on the last component); ``boundary_mass`` is its average.
-    kind : str
-        ``"known"`` or ``"unknown"`` (eavesdropper information pattern).
-    info : dict
-        Model-specific data (``N``, the system, the channel, the state grid).
+    layout : StateLayout
+        Coordinates of the states.
+    actions : tuple of str
+        Action names; ``action_of`` indexes into it.
+    transmitting : tuple of bool
+        Whether each action transmits (for the transmit probability of a policy).
+    reset_action : (S,) int array
+        In each state, an action that resets the counters with positive probability: a
+        policy taking it wherever a solver knows nothing is unichain.
+    family : str
+        Model family (``"known"``, ``"unknown"``, ...).
+    truncation : int or None
+        Truncation level ``N`` of the counters (``None`` for an untruncated model).
+    params : object
+        The builder's parameters (system, channel, covariance chain, ...), a frozen
+        dataclass documented by the builder.
     """
 
     n_states: int
@@ -58,30 +172,71 @@ class MDP:
     metrics: Mapping[str, np.ndarray]
     start: int
     boundary: np.ndarray
-    kind: str
-    info: Mapping
+    layout: StateLayout
+    actions: tuple[str, ...]
+    transmitting: tuple[bool, ...]
+    reset_action: np.ndarray
+    family: str
+    truncation: int | None
+    params: object = None
 
     def __post_init__(self):
-        L = self.state_of.shape[0]
-        if self.P.shape != (L, self.n_states):
-            raise InputError(f"MDP.P must have shape ({L}, {self.n_states}), found {self.P.shape}")
+        S = validate.integer(self.n_states, "MDP.n_states", minimum=1)
+        state_of = np.asarray(self.state_of)
+        action_of = np.asarray(self.action_of)
+        L = state_of.shape[0]
+        if state_of.shape != (L,) or action_of.shape != (L,) or L == 0:
+            raise InputError(
+                f"MDP.state_of and MDP.action_of must be equal non-empty 1-D arrays, found "
+                f"shapes {state_of.shape} and {action_of.shape}"
+            )
+        A = len(self.actions)
+        if len(self.transmitting) != A:
+            raise InputError(
+                f"MDP.transmitting must have {A} entries, found {len(self.transmitting)}"
+            )
+        if state_of.min() < 0 or state_of.max() >= S or action_of.min() < 0 or action_of.max() >= A:
+            raise InputError(f"MDP pairs must have states in 0..{S - 1} and actions in 0..{A - 1}")
+        step = np.diff(state_of)
+        if np.any(step < 0) or np.any((step == 0) & (np.diff(action_of) <= 0)):
+            raise InputError("MDP pairs must be sorted by state, then strictly by action")
+        if np.unique(state_of).size != S:
+            raise InputError("MDP: every state needs at least one admissible action")
+        if self.P.shape != (L, S):
+            raise InputError(f"MDP.P must have shape ({L}, {S}), found {self.P.shape}")
         rows = np.asarray(self.P.sum(axis=1)).ravel()
-        if np.max(np.abs(rows - 1.0)) > 1e-12:
+        if np.max(np.abs(rows - 1.0)) > ROW_SUM_ATOL:
             l = int(np.argmax(np.abs(rows - 1.0)))
             raise InputError(f"MDP.P row {l} sums to {rows[l]!r}, expected 1")
         if self.P.nnz and self.P.data.min() < 0:
             raise InputError("MDP.P must have non-negative entries")
-        for m in METRICS:
-            if m not in self.metrics or self.metrics[m].shape != (L,):
-                raise InputError(f"MDP.metrics[{m!r}] must be an array of shape ({L},)")
+        for name, v in self.metrics.items():
+            if np.shape(v) != (L,) or not np.all(np.isfinite(v)):
+                raise InputError(f"MDP.metrics[{name!r}] must be a finite array of shape ({L},)")
+        if self.layout.n_states != S:
+            raise InputError(f"MDP.layout covers {self.layout.n_states} states, the model has {S}")
+        if np.shape(self.boundary) != (S,) or np.shape(self.reset_action) != (S,):
+            raise InputError(f"MDP.boundary and MDP.reset_action must have shape ({S},)")
+        validate.integer(self.start, "MDP.start", minimum=0, maximum=S - 1)
 
+    # ---------------------------------------------------------------- sizes
     @property
     def n_pairs(self) -> int:
         return self.state_of.shape[0]
 
     @property
     def n_actions(self) -> int:
-        return int(self.action_of.max()) + 1
+        return len(self.actions)
+
+    @cached_property
+    def state_starts(self) -> np.ndarray:
+        """Index of each state's first pair (pairs are sorted by state)."""
+        return np.flatnonzero(np.r_[True, self.state_of[1:] != self.state_of[:-1]])
+
+    @cached_property
+    def regular(self) -> bool:
+        """Every state admits every action (pairs form an ``(S, A)`` grid)."""
+        return self.n_pairs == self.n_states * self.n_actions
 
     def pair_index(self) -> np.ndarray:
         """``(S, n_actions)`` table of pair indices, ``-1`` where not admissible."""
@@ -89,11 +244,7 @@ class MDP:
         idx[self.state_of, self.action_of] = np.arange(self.n_pairs)
         return idx
 
-    @property
-    def state_starts(self) -> np.ndarray:
-        """Index of each state's first pair (pairs are sorted by state)."""
-        return np.flatnonzero(np.r_[True, self.state_of[1:] != self.state_of[:-1]])
-
+    # ------------------------------------------------------- pair reductions
     def greedy_pairs(self, q: np.ndarray) -> np.ndarray:
         """Per state, the pair index of the first minimiser of the pair values ``q``."""
         starts = self.state_starts
@@ -102,18 +253,39 @@ class MDP:
         cand = np.where(q <= best[self.state_of], np.arange(L), L)
         return np.minimum.reduceat(cand, starts)
 
+    def state_min(self, q: np.ndarray) -> np.ndarray:
+        """Per state, ``min`` over its pairs of ``q``."""
+        return np.minimum.reduceat(q, self.state_starts)
+
+    def state_max(self, q: np.ndarray) -> np.ndarray:
+        """Per state, ``max`` over its pairs of ``q``."""
+        return np.maximum.reduceat(q, self.state_starts)
+
     def cost(self, objective: Objective) -> np.ndarray:
         """Per-pair cost ``Σ_j w_j m_j`` of ``objective``."""
         c = np.zeros(self.n_pairs)
         for name, w in objective.weights.items():
+            if name not in self.metrics:
+                raise InputError(
+                    f"this model has no metric {name!r} (it has {', '.join(self.metrics)})"
+                )
             c += w * self.metrics[name]
         return c
 
-    def policy_matrix(self, policy: np.ndarray) -> sp.csr_array:
-        """Transition matrix ``(S, S)`` of a stationary policy.
+    # -------------------------------------------------------------- policies
+    def deterministic(self, actions: np.ndarray) -> np.ndarray:
+        """``(S, A)`` policy taking ``actions[s]`` in state ``s``."""
+        pol = np.zeros((self.n_states, self.n_actions))
+        pol[np.arange(self.n_states), np.asarray(actions, dtype=np.int64)] = 1.0
+        return pol
 
-        ``policy`` is ``(S, n_actions)`` action probabilities (rows sum to one).
-        """
+    def transmit_probability(self, policy: np.ndarray) -> np.ndarray:
+        """Per state (and leading axes), the probability of a transmitting action."""
+        mask = np.asarray(self.transmitting, dtype=float)
+        return np.asarray(policy, dtype=float) @ mask
+
+    def policy_matrix(self, policy: np.ndarray) -> sp.csr_array:
+        """Transition matrix ``(S, S)`` of a stationary ``(S, n_actions)`` policy."""
         weights = policy[self.state_of, self.action_of]
         W = sp.csr_array(
             (weights, (self.state_of, np.arange(self.n_pairs))),
@@ -137,9 +309,8 @@ class MDP:
         parts = [np.abs(self.cost(objective))]
         parts += [np.abs(self.metrics[c.metric]) for c in constraints]
         mag = np.ones(self.n_states)
-        starts = self.state_starts
         for v in parts:
-            per_state = np.maximum.reduceat(v, starts)  # pairs are sorted by state
+            per_state = self.state_max(v)
             ref = per_state[self.start]
             if ref <= 0:
                 ref = max(

@@ -32,16 +32,20 @@ import scipy.sparse as sp
 import scipy.sparse.csgraph as csg
 import scipy.sparse.linalg as spla
 
+from secopt.base import validate
 from secopt.base.errors import InputError, SolverError
+from secopt.base.tolerances import POLICY_ATOL
 from secopt.mdp.core import MDP
-from secopt.plant.objective import METRICS, Objective
+from secopt.mdp.linalg import solve_m_matrix
+from secopt.plant.objective import Objective
 
 __all__ = [
     "Evaluation",
     "evaluate_policy",
+    "check_policy",
+    "check_weight",
     "recurrent_classes",
     "stationary_distribution",
-    "chain_structure",
 ]
 
 
@@ -71,7 +75,7 @@ class Evaluation:
 
     def value(self, objective: Objective) -> float:
         """Long-run average of ``objective``."""
-        return float(sum(w * self.metrics[m] for m, w in objective.weights.items()))
+        return objective.value(self.metrics)
 
     @property
     def unichain(self) -> bool:
@@ -141,7 +145,9 @@ def stationary_distribution(
     keep[r] = 0.0
     K = sp.diags_array(keep)
     M = sp.eye_array(m) - K @ sp.diags_array(w) @ Pc.T @ sp.diags_array(1.0 / w)
-    y = _solve_hub_last(sp.csr_array(M), r)
+    rhs = np.zeros(m)
+    rhs[r] = 1.0
+    y = solve_m_matrix(M, rhs)
     if not np.all(np.isfinite(y)):
         raise SolverError("stationary distribution: singular system (class not closed?)")
     p = y / w
@@ -152,41 +158,50 @@ def stationary_distribution(
     return p / p.sum()
 
 
-def _solve_hub_last(M: sp.csr_array, r: int, rhs: np.ndarray | None = None) -> np.ndarray:
-    """Solve ``M y = rhs`` (default ``e_r``) by sparse LU with "hub" states (many predecessors) last.
+def check_policy(model: MDP, policy, name: str = "policy") -> np.ndarray:
+    """A valid ``(S, n_actions)`` stationary policy for ``model`` (a clean copy).
 
-    Reset targets such as ``(0, n_e)`` have a predecessor in every row of the grid;
-    eliminating them first fills the factors (COLAMD: 7.5e7 non-zeros at N = 200).
-    Ordering them last, with the rest in index order, leaves an almost triangular
-    factor (4e5 non-zeros). ``M`` is a diagonally scaled non-singular M-matrix, for
-    which elimination without pivoting is stable, so pivoting is switched off.
+    For a two-action model a vector of transmit probabilities (shape ``(S,)``) is
+    accepted too. Rows must be probability vectors over admissible actions.
     """
-    m = M.shape[0]
-    degree = np.diff(M.indptr) + np.diff(sp.csc_array(M).indptr)
-    order = np.lexsort((np.arange(m), degree > 16))
-    Mp = sp.csc_array(M[order][:, order])
-    lu = spla.splu(Mp, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
-    if rhs is None:
-        rhs = np.zeros(m)
-        rhs[r] = 1.0
-    y = np.empty(m)
-    y[order] = lu.solve(rhs[order])
-    return y
-
-
-def _check_policy(model: MDP, policy) -> np.ndarray:
-    pol = np.asarray(policy, dtype=float)
-    shape = (model.n_states, model.n_actions)
-    if pol.shape != shape:
-        raise InputError(f"policy must have shape {shape}, found {pol.shape}")
-    if not np.all(np.isfinite(pol)) or pol.min() < -1e-12:
-        raise InputError("policy must have finite non-negative probabilities")
+    try:
+        pol = np.array(policy, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(
+            f"{name} must be an array of action probabilities, found {validate.describe(policy)}"
+        ) from None
+    S, A = model.n_states, model.n_actions
+    if pol.ndim == 1 and A == 2 and pol.shape == (S,):
+        pol = np.column_stack([1.0 - pol, pol])
+    if pol.shape != (S, A):
+        extra = f" or ({S},) transmit probabilities" if A == 2 else ""
+        raise InputError(f"{name} must have shape ({S}, {A}){extra}, found {pol.shape}")
+    if not np.all(np.isfinite(pol)) or pol.min() < -POLICY_ATOL or pol.max() > 1 + POLICY_ATOL:
+        raise InputError(f"{name} must hold probabilities in [0, 1]")
     pidx = model.pair_index()
     if np.any(pol[pidx < 0] > 0):
-        raise InputError("policy puts probability on an inadmissible action")
-    if np.max(np.abs(pol.sum(axis=1) - 1.0)) > 1e-9:
-        raise InputError("policy rows must sum to 1")
-    return np.clip(pol, 0.0, None)
+        raise InputError(f"{name} puts probability on an inadmissible action")
+    dev = np.abs(pol.sum(axis=1) - 1.0)
+    if dev.max() > POLICY_ATOL:
+        s = int(np.argmax(dev))
+        raise InputError(f"{name} rows must sum to 1, found {pol[s].sum()!r} in state {s}")
+    return np.clip(pol, 0.0, 1.0)
+
+
+def check_weight(model: MDP, weight, name: str = "weight") -> np.ndarray:
+    """Per-state scaling magnitudes: finite, positive, shape ``(S,)``."""
+    try:
+        w = np.asarray(weight, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(
+            f"{name} must be an array of numbers, found {validate.describe(weight)}"
+        ) from None
+    if w.shape != (model.n_states,) or not np.all(np.isfinite(w)) or not np.all(w > 0):
+        raise InputError(
+            f"{name} must be a finite positive array of shape ({model.n_states},), found "
+            f"shape {w.shape}"
+        )
+    return w
 
 
 def evaluate_policy(
@@ -215,13 +230,12 @@ def evaluate_policy(
     >>> round(ev.metrics["transmission_rate"], 12)
     1.0
     """
-    pol = np.asarray(policy, dtype=float)
-    if pol.ndim == 1 and model.n_actions == 2:
-        pol = np.column_stack([1.0 - pol, pol])
-    pol = _check_policy(model, pol)
+    validate.instance(model, "model", MDP)
+    pol = check_policy(model, policy)
     if objective is None:
-        objective = Objective({m: 1.0 for m in METRICS})
-    w = model.magnitude(objective) if weight is None else weight
+        objective = Objective({m: 1.0 for m in model.metrics})
+    validate.instance(objective, "objective", Objective)
+    w = model.magnitude(objective) if weight is None else check_weight(model, weight)
     Ppi = model.policy_matrix(pol)
     classes = recurrent_classes(Ppi, model.start)
     dist = np.zeros(model.n_states)
@@ -232,7 +246,7 @@ def evaluate_policy(
     for a_k, cls in zip(absorption, classes, strict=True):
         if a_k > 0:
             dist[cls] += a_k * stationary_distribution(Ppi, cls, w)
-    metrics = {m: float(dist @ model.policy_average(pol, model.metrics[m])) for m in METRICS}
+    metrics = {m: float(dist @ model.policy_average(pol, v)) for m, v in model.metrics.items()}
     return Evaluation(
         distribution=dist,
         metrics=metrics,
@@ -262,46 +276,3 @@ def _absorption(P: sp.sparray, classes: list[np.ndarray], start: int) -> np.ndar
     X = X.reshape(T.size, len(classes))
     row = X[np.searchsorted(T, start)]
     return np.clip(row, 0.0, 1.0) / max(row.sum(), 1e-300)
-
-
-def chain_structure(model: MDP, policy) -> dict:
-    """Graph structure of the chain of ``policy`` from the start state (networkx).
-
-    Returns the number of reachable states, the recurrent (closed) classes with their
-    sizes and periods, and the number of transient states. This is an independent
-    diagnostic beside :func:`recurrent_classes` (scipy's strongly connected components,
-    used on the hot path because it is faster); a period above 1 is why RVI uses the
-    aperiodicity transform.
-    """
-    import networkx as nx
-
-    pol = np.asarray(policy, dtype=float)
-    if pol.ndim == 1 and model.n_actions == 2:
-        pol = np.column_stack([1.0 - pol, pol])
-    Ppi = model.policy_matrix(_check_policy(model, pol))
-    G = nx.from_scipy_sparse_array(Ppi, create_using=nx.DiGraph)
-    reach = nx.descendants(G, model.start) | {model.start}
-    H = G.subgraph(reach)
-    classes = [sorted(c) for c in nx.attracting_components(H)]
-    periods = [1 if nx.is_aperiodic(H.subgraph(c)) else _period(H.subgraph(c)) for c in classes]
-    return {
-        "reachable": len(reach),
-        "recurrent_classes": len(classes),
-        "class_sizes": [len(c) for c in classes],
-        "periods": periods,
-        "transient": len(reach) - sum(len(c) for c in classes),
-    }
-
-
-def _period(G) -> int:
-    """Period of a strongly connected digraph (gcd of level differences along edges)."""
-    import math
-
-    import networkx as nx
-
-    root = next(iter(G.nodes))
-    level = nx.single_source_shortest_path_length(G, root)
-    g = 0
-    for u, v in G.edges:
-        g = math.gcd(g, level[u] + 1 - level[v])
-    return abs(g) or 1

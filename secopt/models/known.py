@@ -2,40 +2,57 @@ r"""Truncated MDP for sends = "estimate", eavesdropper = "known" (Sections III, 
 
 State before the decision :math:`\nu_k` is the counter pair :math:`(n, n_e)` with
 :math:`P_{k-1|k-1} = f^n(\bar P)` and :math:`P_{e,k-1|k-1} = f^{n_e}(\bar P)`, on the
-truncated set :math:`S^N \times S^N` of remark ``SN_remark``. Write
-:math:`n^+ = \min(n+1, N)` (SPEC.md §2: :math:`f^{N+1}` is merged into :math:`f^N`). Then
+truncated set :math:`S^N \times S^N` of Remark 5.6 (SN_remark). Write
+:math:`n^+ = \min(n+1, N)` (docs/conventions.md, "Truncation": :math:`f^{N+1}` is merged into :math:`f^N`). Then
 
 * :math:`\nu = 0`: :math:`(n, n_e) \to (n^+, n_e^+)` with probability 1;
 * :math:`\nu = 1`: to :math:`(0, 0)` w.p. :math:`\lambda\lambda_e`, to :math:`(0, n_e^+)` w.p.
   :math:`\lambda(1-\lambda_e)`, to :math:`(n^+, 0)` w.p. :math:`(1-\lambda)\lambda_e` and to
   :math:`(n^+, n_e^+)` w.p. :math:`(1-\lambda)(1-\lambda_e)`,
 
-as in the Bellman equation ``Bellman_eqn``. The per-stage metrics, expectations of the
-state after the decision, are (eqs. ``finite_horizon_problem_full_CSI_alt``,
-``finite_horizon_problem_full_CSI``):
+as in the Bellman equation, eq. (24) (Bellman_eqn). The per-stage metrics, expectations of
+the state after the decision, are (eqs. (7), finite_horizon_problem_full_CSI_alt, and
+(20), finite_horizon_problem_full_CSI):
 
 * ``estimation_error``  :math:`\nu\lambda\,\mathrm{tr}\bar P + (1-\nu\lambda)\,\mathrm{tr} f^{n^+}(\bar P)`
 * ``eavesdropper_error`` :math:`\nu\lambda_e\,\mathrm{tr}\bar P + (1-\nu\lambda_e)\,\mathrm{tr} f^{n_e^+}(\bar P)`
 * ``information``  :math:`\nu\lambda_e\,\tfrac12\,(\log\det f^{n_e^+}(\bar P) - \log\det\bar P)` (nats)
 * ``transmission_rate`` :math:`\nu`.
 
-State :math:`(n, n_e)` has index :math:`n (N+1) + n_e`; pair ``2 s + ν``.
+State :math:`(n, n_e)` has index :math:`n (N+1) + n_e` (layout ``("n", "n_e")``); pair
+``2 s + ν`` with actions ``("wait", "transmit")``.
 """
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import scipy.sparse as sp
 
-from secopt.plant.channel import Channel
+from secopt.base import validate
 from secopt.base.errors import InputError
-from secopt.mdp.core import MDP
-from secopt.plant.system import System
+from secopt.mdp.core import MDP, StateLayout
+from secopt.plant.channel import Channel
+from secopt.plant.system import CovarianceChain, System
 
-__all__ = ["known_model", "MAX_KNOWN_STATES"]
+__all__ = ["known_model", "KnownParams", "MAX_KNOWN_STATES", "TWO_ACTIONS"]
 
-#: largest state count built without an explicit override (memory guard)
+#: largest state count built (memory guard)
 MAX_KNOWN_STATES = 4_000_000
+
+#: the paper's actions: nu = 0 waits, nu = 1 transmits
+TWO_ACTIONS = ("wait", "transmit")
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class KnownParams:
+    """Parameters of a known-eavesdropper model (``MDP.params``)."""
+
+    system: System
+    channel: Channel
+    N: int
+    chain: CovarianceChain
 
 
 def known_model(system: System, channel: Channel, N: int) -> MDP:
@@ -61,9 +78,9 @@ def known_model(system: System, channel: Channel, N: int) -> MDP:
     >>> m.n_states, m.n_pairs
     (121, 242)
     """
-    if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
-        raise InputError(f"model.truncation must be an integer >= 1, found {N!r}")
-    N = int(N)
+    validate.instance(system, "system", System)
+    validate.instance(channel, "channel", Channel)
+    N = validate.integer(N, "model.truncation", minimum=1)
     S = (N + 1) ** 2
     if S > MAX_KNOWN_STATES:
         raise InputError(
@@ -110,7 +127,12 @@ def known_model(system: System, channel: Channel, N: int) -> MDP:
         P=P,
         metrics=metrics,
         start=0,
-        boundary=(n == N) | (ne == N),
-        kind="known",
-        info={"N": N, "system": system, "channel": channel, "chain": chain, "grid": (n, ne)},
+        boundary=((n == N) | (ne == N)).astype(float),
+        layout=StateLayout(("n", "n_e"), (N + 1, N + 1)),
+        actions=TWO_ACTIONS,
+        transmitting=(False, True),
+        reset_action=np.ones(S, dtype=np.int64),
+        family="known",
+        truncation=N,
+        params=KnownParams(system, channel, N, chain),
     )

@@ -2,7 +2,7 @@ r"""Truncated belief MDP for sends = "estimate", eavesdropper = "unknown" (Secti
 
 The scheduler does not see :math:`\gamma_{e,k}`; it tracks the belief
 :math:`\pi_e \in \mathbb R^{N+1}` of the eavesdropper's covariance index, updated by the
-truncated map :math:`\Phi^N` of remark ``belief_discret_remark``:
+truncated map :math:`\Phi^N` of Remark 4.1 (belief_discret_remark):
 
 * :math:`\nu = 0`: :math:`[0, \pi^{(0)}, \dots, \pi^{(N-2)}, \pi^{(N-1)} + \pi^{(N)}]`,
 * :math:`\nu = 1`: :math:`[\lambda_e, (1-\lambda_e)\pi^{(0)}, \dots, (1-\lambda_e)(\pi^{(N-1)} + \pi^{(N)})]`,
@@ -19,11 +19,12 @@ Reachable beliefs
     oldest decision first.
 
 MDP
-    State :math:`(n, b)` with index :math:`n B + b`, :math:`B = 2^{N+1}-1`. The belief moves
+    State :math:`(n, b)` with index :math:`n B + b`, :math:`B = 2^{N+1}-1` (layout
+    ``("n", "belief")``; a belief renders as its index and decision history). The belief moves
     deterministically; only the receiver's counter is random:
     :math:`\nu = 0 \to (n^+, \Phi^N_0 b)`; :math:`\nu = 1 \to (0, \Phi^N_1 b)` w.p. :math:`\lambda`,
     :math:`(n^+, \Phi^N_1 b)` w.p. :math:`1-\lambda`. Metrics are belief expectations with
-    the clipped index (eq. ``infinite_horizon_problem_partial_CSI``):
+    the clipped index (eq. (26) (infinite_horizon_problem_partial_CSI)):
     ``eavesdropper_error`` :math:`\nu\lambda_e \mathrm{tr}\bar P + (1-\nu\lambda_e)\sum_i \pi^{(i)} \mathrm{tr} f^{\min(i+1,N)}(\bar P)`,
     ``information`` :math:`\nu\lambda_e \sum_i \pi^{(i)}\tfrac12(\log\det f^{\min(i+1,N)}(\bar P) - \log\det\bar P)`.
     The boundary weight of a state is 1 if :math:`n = N`, else :math:`\pi^{(N)}`; its
@@ -37,12 +38,21 @@ import dataclasses
 import numpy as np
 import scipy.sparse as sp
 
-from secopt.plant.channel import Channel
+from secopt.base import validate
 from secopt.base.errors import InputError
-from secopt.mdp.core import MDP
-from secopt.plant.system import System
+from secopt.mdp.core import MDP, StateLayout
+from secopt.models.known import TWO_ACTIONS
+from secopt.plant.channel import Channel
+from secopt.plant.system import CovarianceChain, System
 
-__all__ = ["BeliefSet", "belief_set", "unknown_model", "MAX_UNKNOWN_STATES", "unknown_state_count"]
+__all__ = [
+    "BeliefSet",
+    "belief_set",
+    "unknown_model",
+    "UnknownParams",
+    "MAX_UNKNOWN_STATES",
+    "unknown_state_count",
+]
 
 #: largest state count built (about 1 GiB of model data)
 MAX_UNKNOWN_STATES = 2_500_000
@@ -85,6 +95,22 @@ class BeliefSet:
         s = format(int(self.bits[b]), f"0{L}b") if L else ""
         return ("..." if L == self.N else "") + s
 
+    def label(self, b: int) -> str:
+        """``"1177 [history ...0110]"``: the belief's index and decision history."""
+        return f"{int(b)} [history {self.history(b) or 'empty'}]"
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class UnknownParams:
+    """Parameters of an unknown-eavesdropper model (``MDP.params``)."""
+
+    system: System
+    channel: Channel
+    N: int
+    M: int
+    chain: CovarianceChain
+    beliefs: BeliefSet
+
 
 def belief_set(N: int, lam_e: float) -> BeliefSet:
     """Enumerate the ``2^(N+1) - 1`` beliefs reachable from ``e_0`` (module docstring).
@@ -95,9 +121,8 @@ def belief_set(N: int, lam_e: float) -> BeliefSet:
     >>> bs.vectors.shape, bool(np.allclose(bs.vectors.sum(axis=1), 1))
     ((15, 4), True)
     """
-    if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
-        raise InputError(f"model.truncation must be an integer >= 1, found {N!r}")
-    N = int(N)
+    N = validate.integer(N, "model.truncation", minimum=1)
+    lam_e = validate.probability(lam_e, "lam_e")
     # index layout: histories of length L < N occupy offset(L) .. offset(L) + 2^L - 1,
     # with offset(L) = 2^L - 1; the 2^N windows of length N follow.
     lengths = np.concatenate([np.full(2**L, L) for L in range(N + 1)])
@@ -144,10 +169,15 @@ def unknown_model(system: System, channel: Channel, N: int, counter_max: int | N
     >>> unknown_model(s, Channel(0.6, 0.6), N=10).n_states
     22517
     """
-    if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
-        raise InputError(f"model.truncation must be an integer >= 1, found {N!r}")
-    N = int(N)
-    M = N if counter_max is None else int(counter_max)
+    validate.instance(system, "system", System)
+    validate.instance(channel, "channel", Channel)
+    N = validate.integer(N, "model.truncation", minimum=1)
+    M = N if counter_max is None else validate.integer(counter_max, "counter_max", minimum=1)
+    if N > 40:  # (M + 1)(2^(N+1) - 1) would not even fit an index
+        raise InputError(
+            f"model.truncation = {N} with eavesdropper = 'unknown' needs 2^{N + 1} beliefs; "
+            f"the limit is {MAX_UNKNOWN_STATES:,} states (N <= 16)"
+        )
     S = (M + 1) * (2 ** (N + 1) - 1)
     if S > MAX_UNKNOWN_STATES:
         raise InputError(
@@ -192,14 +222,11 @@ def unknown_model(system: System, channel: Channel, N: int, counter_max: int | N
         metrics=metrics,
         start=0,  # n = 0, empty history (belief e_0)
         boundary=boundary,
-        kind="unknown",
-        info={
-            "N": N,
-            "M": M,
-            "system": system,
-            "channel": channel,
-            "chain": chain,
-            "beliefs": bs,
-            "grid": (n, b),
-        },
+        layout=StateLayout(("n", "belief"), (M + 1, B), {"belief": bs.label}),
+        actions=TWO_ACTIONS,
+        transmitting=(False, True),
+        reset_action=np.ones(S, dtype=np.int64),
+        family="unknown",
+        truncation=N,
+        params=UnknownParams(system, channel, N, M, chain, bs),
     )

@@ -1,5 +1,5 @@
-r"""Information bounds of lemmas ``infinite_horizon_upper_bound_lemma``,
-``infinite_horizon_lower_bound_lemma`` and theorem ``infinite_horizon_info_thm``.
+r"""Information bounds of Lemmas 5.3 (infinite_horizon_upper_bound_lemma),
+5.4 (infinite_horizon_lower_bound_lemma) and Theorem 5.5 (infinite_horizon_info_thm).
 
 With :math:`a_N = \frac1N(\tfrac12\log\det f^N(\bar P) - \tfrac12\log\det\bar P)`, the lemmas
 give constants :math:`\Delta_L < a_N < \Delta_U` for all :math:`N \ge 1` (A unstable).
@@ -13,7 +13,7 @@ give constants :math:`\Delta_L < a_N < \Delta_U` for all :math:`N \ge 1` (A unst
 * The tight values: :math:`\sup_N a_N` and :math:`\inf_N a_N` over :math:`N \le 10^4`
   (:math:`a_N \to \sum_{|\mu_i|>1}\log|\mu_i|`, also reported).
 
-Theorem ``infinite_horizon_info_thm``: every policy with bounded :math:`E[\mathrm{tr}P]`
+Theorem 5.5 (infinite_horizon_info_thm): every policy with bounded :math:`E[\mathrm{tr}P]`
 leaks at least :math:`\epsilon = \lambda_e\Delta_L` per step.
 """
 
@@ -23,8 +23,8 @@ import math
 
 import numpy as np
 
-from secopt.plant.channel import Channel
 from secopt.base.errors import InputError
+from secopt.plant.channel import Channel
 from secopt.plant.system import System
 
 __all__ = ["information_bounds"]

@@ -7,20 +7,10 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 
-from secopt.base.errors import InputError
+from secopt.base import validate
 
 __all__ = ["Channel"]
-
-
-def _probability(name: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputError(f"{name} must be a number in (0, 1), found {value!r}")
-    v = float(value)
-    if not (math.isfinite(v) and 0.0 < v < 1.0):
-        raise InputError(f"{name} must be in (0, 1), found {value!r}")
-    return v
 
 
 @dataclasses.dataclass(frozen=True)
@@ -29,13 +19,17 @@ class Channel:
 
     Examples
     --------
-    >>> Channel(reception=0.6, eavesdrop=0.6)
-    Channel(reception=0.6, eavesdrop=0.6)
+    >>> Channel(reception=0.6, eavesdrop=0.5)
+    Channel(reception=0.6, eavesdrop=0.5)
     """
 
     reception: float
     eavesdrop: float
 
     def __post_init__(self):
-        object.__setattr__(self, "reception", _probability("channel.reception", self.reception))
-        object.__setattr__(self, "eavesdrop", _probability("channel.eavesdrop", self.eavesdrop))
+        object.__setattr__(
+            self, "reception", validate.probability(self.reception, "channel.reception")
+        )
+        object.__setattr__(
+            self, "eavesdrop", validate.probability(self.eavesdrop, "channel.eavesdrop")
+        )

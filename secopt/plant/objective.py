@@ -1,23 +1,32 @@
-"""Metric names, weighted objectives and metric constraints (SPEC.md §3).
+"""Metric names, weighted objectives and metric constraints (docs/conventions.md, "Metrics").
 
 A problem minimises :math:`\\sum_j w_j\\, m_j` over the long-run averages of the
 metrics :math:`m_j` (``estimation_error``, ``eavesdropper_error``, ``information``,
 ``transmission_rate``), subject to zero or more linear bounds
 :math:`m_j \\le c` (``at_most``) or :math:`m_j \\ge c` (``at_least``). A negative weight
-rewards a metric. The paper's trace trade-off is
-``{estimation_error: β, eavesdropper_error: -(1-β)}`` and its information trade-off
-``{estimation_error: β, information: 1-β}``.
+rewards a metric. The paper's trace trade-off, eq. (7) (finite_horizon_problem_full_CSI_alt),
+is ``{estimation_error: β, eavesdropper_error: -(1-β)}`` and its information trade-off,
+eq. (21) (infinite_horizon_problem_full_CSI), ``{estimation_error: β, information: 1-β}``.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping, Sequence
+from typing import NamedTuple
 
+from secopt.base import validate
 from secopt.base.errors import InputError
 
-__all__ = ["METRICS", "Objective", "Constraint", "check_metric"]
+__all__ = [
+    "METRICS",
+    "Objective",
+    "Constraint",
+    "BoundRow",
+    "bound_rows",
+    "lagrangian",
+    "check_metric",
+]
 
 #: metric names, in report order (public contract)
 METRICS: tuple[str, ...] = (
@@ -28,20 +37,9 @@ METRICS: tuple[str, ...] = (
 )
 
 
-def check_metric(name: str, where: str) -> str:
+def check_metric(name, where: str) -> str:
     """Return ``name`` if it is a metric, else raise :class:`InputError` naming ``where``."""
-    if name not in METRICS:
-        raise InputError(f"{where}: unknown metric {name!r}, expected one of {', '.join(METRICS)}")
-    return name
-
-
-def _finite(value, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputError(f"{where} must be a number, found {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise InputError(f"{where} must be finite, found {value!r}")
-    return v
+    return validate.choice(name, where, METRICS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,24 +62,24 @@ class Objective:
     def __post_init__(self):
         if not isinstance(self.weights, Mapping) or not self.weights:
             raise InputError(
-                f"objective.minimize must be a non-empty table of metric weights, "
-                f"found {self.weights!r}"
+                "objective.minimize must be a non-empty table of metric weights, "
+                f"found {validate.describe(self.weights)}"
             )
         clean = {}
         for k, v in self.weights.items():
             check_metric(k, "objective.minimize")
-            clean[k] = _finite(v, f"objective.minimize.{k}")
+            clean[k] = validate.real(v, f"objective.minimize.{k}")
         object.__setattr__(self, "weights", clean)
 
     @classmethod
     def trace_tradeoff(cls, beta: float) -> Objective:
-        """``β·estimation_error − (1−β)·eavesdropper_error`` (eq. ``finite_horizon_problem_full_CSI_alt``)."""
+        """``β·estimation_error − (1−β)·eavesdropper_error`` (eq. (7), finite_horizon_problem_full_CSI_alt)."""
         b = _beta(beta)
         return cls({"estimation_error": b, "eavesdropper_error": -(1.0 - b)})
 
     @classmethod
     def information_tradeoff(cls, beta: float) -> Objective:
-        """``β·estimation_error + (1−β)·information`` (eq. ``infinite_horizon_problem_full_CSI``)."""
+        """``β·estimation_error + (1−β)·information`` (eq. (21), infinite_horizon_problem_full_CSI)."""
         b = _beta(beta)
         return cls({"estimation_error": b, "information": 1.0 - b})
 
@@ -91,21 +89,30 @@ class Objective:
         w = {k: v for k, v in weights.items() if v != 0.0}
         return cls(w or {"transmission_rate": 0.0})
 
+    def weight(self, metric: str) -> float:
+        """The weight of ``metric`` (0 if absent)."""
+        return self.weights.get(metric, 0.0)
+
     def rewards(self, metric: str) -> bool:
         """``True`` if the objective rewards (negative weight) ``metric``."""
-        return self.weights.get(metric, 0.0) < 0.0
+        return self.weight(metric) < 0.0
+
+    def penalises(self, metric: str) -> bool:
+        """``True`` if the objective penalises (positive weight) ``metric``."""
+        return self.weight(metric) > 0.0
+
+    def value(self, metrics: Mapping[str, float]) -> float:
+        """``Σ_j w_j m_j`` for metric values ``metrics``."""
+        return float(sum(w * metrics[m] for m, w in self.weights.items()))
 
 
 def _beta(beta) -> float:
-    b = _finite(beta, "beta")
-    if not 0.0 < b < 1.0:
-        raise InputError(f"beta must be in (0, 1), found {beta!r}")
-    return b
+    return validate.real(beta, "beta", minimum=0.0, maximum=1.0, strict_min=True, strict_max=True)
 
 
 @dataclasses.dataclass(frozen=True)
 class Constraint:
-    """Bound on a long-run metric: ``at_most`` and/or ``at_least``.
+    """Bound on a long-run metric: ``at_most`` and/or ``at_least`` (equal for an equality).
 
     Examples
     --------
@@ -124,9 +131,11 @@ class Constraint:
                 f"constraint on {self.metric!r} needs at_most or at_least, found neither"
             )
         if self.at_most is not None:
-            object.__setattr__(self, "at_most", _finite(self.at_most, "constraint.at_most"))
+            object.__setattr__(self, "at_most", validate.real(self.at_most, "constraint.at_most"))
         if self.at_least is not None:
-            object.__setattr__(self, "at_least", _finite(self.at_least, "constraint.at_least"))
+            object.__setattr__(
+                self, "at_least", validate.real(self.at_least, "constraint.at_least")
+            )
         if self.at_most is not None and self.at_least is not None and self.at_least > self.at_most:
             raise InputError(
                 f"constraint on {self.metric!r}: at_least {self.at_least} exceeds "
@@ -141,3 +150,53 @@ class Constraint:
         if self.at_least is not None:
             out.append((">=", self.at_least))
         return out
+
+    def holds(self, value: float, rtol: float = 0.0) -> bool:
+        """Whether ``value`` meets every bound, allowing ``rtol`` (relative to ``max(1, |b|)``)."""
+        for sense, b in self.bounds():
+            slack = rtol * max(1.0, abs(b))
+            if (sense == "<=" and value > b + slack) or (sense == ">=" and value < b - slack):
+                return False
+        return True
+
+
+class BoundRow(NamedTuple):
+    """One bound in LP form: ``sign * metric <= sign * bound`` (``sign = -1`` for at_least)."""
+
+    metric: str
+    sign: float
+    bound: float
+
+    @property
+    def sense(self) -> str:
+        return "<=" if self.sign > 0 else ">="
+
+
+def bound_rows(constraints: Iterable[Constraint] | Constraint) -> list[BoundRow]:
+    """The bound rows of ``constraints`` (a single :class:`Constraint` is accepted).
+
+    Examples
+    --------
+    >>> bound_rows(Constraint("estimation_error", at_most=6.0, at_least=5.0))
+    [BoundRow(metric='estimation_error', sign=1.0, bound=6.0), BoundRow(metric='estimation_error', sign=-1.0, bound=5.0)]
+    """
+    if isinstance(constraints, Constraint):
+        constraints = (constraints,)
+    if isinstance(constraints, (str, bytes, Mapping)) or not isinstance(constraints, Iterable):
+        raise InputError(
+            f"constraints must be a Constraint or a sequence of them, found {validate.describe(constraints)}"
+        )
+    rows = []
+    for i, c in enumerate(constraints):
+        validate.instance(c, f"constraints[{i}]", Constraint)
+        for sense, b in c.bounds():
+            rows.append(BoundRow(c.metric, 1.0 if sense == "<=" else -1.0, b))
+    return rows
+
+
+def lagrangian(objective: Objective, rows: Sequence[BoundRow], mu: Sequence[float]) -> Objective:
+    """``objective + Σ_k sign_k mu_k metric_k``: the Lagrangian cost at multipliers ``mu``."""
+    w = dict(objective.weights)
+    for row, mu_k in zip(rows, mu, strict=True):
+        w[row.metric] = w.get(row.metric, 0.0) + row.sign * float(mu_k)
+    return Objective.from_weights(w)

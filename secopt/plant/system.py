@@ -1,6 +1,6 @@
 r"""Linear Gaussian plant, the sensor's steady-state Kalman filter and the maps f, g.
 
-The plant and sensor are (paper, eqs. ``state_eqn`` and ``measurement_eqn``)
+The plant and sensor are (paper, eqs. (1) (state_eqn) and (2) (measurement_eqn))
 
 .. math::  x_{k+1} = A x_k + w_k, \qquad y_k = C x_k + v_k,
 
@@ -12,7 +12,7 @@ covariance :math:`\bar P^+` solves the filtering DARE
 
 and the filtered steady state is
 :math:`\bar P = \bar P^+ - \bar P^+ C^T (C \bar P^+ C^T + R)^{-1} C \bar P^+`.
-Without a received packet the remote covariance evolves by eq. ``f_defn``,
+Without a received packet the remote covariance evolves by eq. (5) (f_defn),
 :math:`f(X) = A X A^T + Q`; Section VI also uses the Riccati map
 :math:`g(X) = f(X) - A X C^T (C X C^T + R)^{-1} C X A^T`.
 
@@ -47,39 +47,13 @@ from functools import cached_property
 import numpy as np
 import scipy.linalg as sla
 
-from secopt.base.errors import InputError
+from secopt.base import validate
+from secopt.base.errors import InputError, SolverError
 
-__all__ = ["System", "CovarianceChain", "as_matrix"]
+__all__ = ["System", "CovarianceChain"]
 
 #: relative residual accepted for the DARE solution
 DARE_RTOL = 1e-9
-
-
-def as_matrix(name: str, value, *, square: bool = False) -> np.ndarray:
-    """Convert ``value`` to a finite 2-D float array, naming ``name`` on failure.
-
-    Scalars become 1x1 matrices and 1-D sequences become row vectors.
-
-    Examples
-    --------
-    >>> as_matrix("system.C", [1.0, 1.0]).shape
-    (1, 2)
-    """
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a real matrix, found {value!r}") from None
-    if arr.ndim == 0:
-        arr = arr.reshape(1, 1)
-    elif arr.ndim == 1:
-        arr = arr.reshape(1, -1)
-    if arr.ndim != 2 or arr.size == 0:
-        raise InputError(f"{name} must be a non-empty 2-D matrix, found shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise InputError(f"{name} must have finite entries, found {arr.tolist()}")
-    if square and arr.shape[0] != arr.shape[1]:
-        raise InputError(f"{name} must be square, found shape {arr.shape}")
-    return arr
 
 
 def _check_spd(name: str, M: np.ndarray) -> None:
@@ -142,18 +116,18 @@ class System:
     R: np.ndarray
 
     def __post_init__(self):
-        A = as_matrix("system.A", self.A, square=True)
+        A = validate.matrix(self.A, "system.A", square=True)
         nx = A.shape[0]
-        C = as_matrix("system.C", self.C)
+        C = validate.matrix(self.C, "system.C")
         if C.shape[1] != nx:
             raise InputError(
                 f"system.C must have {nx} columns to match system.A, found shape {C.shape}"
             )
         ny = C.shape[0]
-        Q = as_matrix("system.Q", self.Q, square=True)
+        Q = validate.matrix(self.Q, "system.Q", square=True)
         if Q.shape != (nx, nx):
             raise InputError(f"system.Q must have shape ({nx}, {nx}), found shape {Q.shape}")
-        R = as_matrix("system.R", self.R, square=True)
+        R = validate.matrix(self.R, "system.R", square=True)
         if R.shape != (ny, ny):
             raise InputError(f"system.R must have shape ({ny}, {ny}), found shape {R.shape}")
         _check_spd("system.Q", Q)
@@ -197,7 +171,7 @@ class System:
         return self.spectral_radius >= 1.0
 
     def critical_reception(self) -> float:
-        """Smallest reception probability of eq. ``stability_condition``.
+        """Smallest reception probability of eq. (13) (stability_condition).
 
         ``E[P_{k|k}]`` under "always transmit" is bounded iff
         ``reception > 1 - 1/rho(A)**2``; returns ``1 - 1/rho(A)**2`` (``<= 0``
@@ -216,8 +190,6 @@ class System:
         res = A @ P @ A.T + Q - A @ P @ C.T @ np.linalg.solve(S, C @ P @ A.T) - P
         rel = np.linalg.norm(res) / max(np.linalg.norm(P), 1.0)
         if not rel <= DARE_RTOL:
-            from secopt.base.errors import SolverError
-
             raise SolverError(f"DARE solution has relative residual {rel:.3g} > {DARE_RTOL}")
         P.setflags(write=False)
         return P
@@ -242,7 +214,7 @@ class System:
 
     # ------------------------------------------------------------------ maps
     def f(self, X) -> np.ndarray:
-        """Open-loop prediction, eq. ``f_defn``: :math:`f(X) = A X A^T + Q`."""
+        """Open-loop prediction, eq. (5) (f_defn): :math:`f(X) = A X A^T + Q`."""
         X = np.asarray(X, dtype=float)
         return self.A @ X @ self.A.T + self.Q
 
@@ -269,9 +241,7 @@ class System:
         >>> bool(np.all(np.diff(c.trace) > 0))
         True
         """
-        if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 0:
-            raise InputError(f"N must be an integer >= 0, found {N!r}")
-        return CovarianceChain.build(self, int(N))
+        return CovarianceChain.build(self, validate.integer(N, "N", minimum=0))
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -1,7 +1,6 @@
 r"""Exact long-run metrics of threshold policies, without truncation.
 
-The policy "transmit iff :math:`n \ge T`" (proof of theorem
-``infinite_horizon_unbounded_thm``; :math:`T = 0` is "always transmit") ignores the
+The policy "transmit iff :math:`n \ge T`" (proof of Theorem 3.4 (infinite_horizon_unbounded_thm); :math:`T = 0` is "always transmit") ignores the
 eavesdropper, so its metrics are the same for the known and the unknown eavesdropper.
 
 Receiver
@@ -25,15 +24,14 @@ Eavesdropper
     function of the receiver's counter gives ``estimation_error``, a check against the
     closed form above. The series converges iff :math:`\rho(\bar P)\,\rho(A)^2 < 1`;
     otherwise the expectation is infinite and is reported as ``inf`` with that reason.
-    The paper's sufficient condition for divergence, eq.
-    ``lambda_e_condition_infinite_horizon``
+    The paper's sufficient condition for divergence, eq. (14) (lambda_e_condition_infinite_horizon)
     :math:`\lambda_e < 1 - 1/(\lambda \rho(A)^{2(T+1)})`, is reported beside it.
 
 Information
     :math:`E[I] = \lambda_e \sum_j P(m_e^- = j, Z = {\ge}T)\, \tfrac12(\log\det f^{j+1}(\bar P) -
     \log\det\bar P)` with the pre-decision eavesdropper counter :math:`m_e^-`. The
     probabilities decay like :math:`\rho(\bar P)^j` and the log-det grows linearly
-    (lemma ``infinite_horizon_upper_bound_lemma``), so the series always converges. It is
+    (Lemma 5.3 (infinite_horizon_upper_bound_lemma)), so the series always converges. It is
     summed until the remaining mass times the largest possible term is below 1e-16 of
     the sum.
 """
@@ -45,13 +43,12 @@ import math
 
 import numpy as np
 
+from secopt.base import validate
 from secopt.plant.channel import Channel
-from secopt.base.errors import InputError
 from secopt.plant.objective import METRICS
-from secopt.problem import min_threshold_unbounded
 from secopt.plant.system import System
 
-__all__ = ["ThresholdEvaluation", "evaluate_threshold"]
+__all__ = ["ThresholdEvaluation", "evaluate_threshold", "min_threshold_unbounded"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,7 +61,7 @@ class ThresholdEvaluation:
     reasons : dict
         For each infinite metric, the condition that fails.
     paper_condition : dict
-        Eq. ``lambda_e_condition_infinite_horizon`` at this T: whether it holds (it is
+        Eq. (14) (lambda_e_condition_infinite_horizon) at this T: whether it holds (it is
         sufficient for ``eavesdropper_error = inf``) and the smallest T for which it does.
     """
 
@@ -72,6 +69,31 @@ class ThresholdEvaluation:
     metrics: dict
     reasons: dict
     paper_condition: dict
+
+
+def min_threshold_unbounded(system: System, channel: Channel, t_max: int = 10_000) -> int | None:
+    """Smallest ``t`` with ``lambda_e < 1 - 1/(lambda rho(A)^(2(t+1)))``, eq. (14)
+    (lambda_e_condition_infinite_horizon): from that ``t`` on, "transmit iff n >= t" has
+    ``E[tr P_e] = inf`` (proof of Theorem 3.4, infinite_horizon_unbounded_thm). ``None`` for
+    a stable ``A`` or beyond ``t_max``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> s = System([[1.2, 0.2], [0.3, 0.8]], [[1, 1]], np.eye(2), [[1]])
+    >>> min_threshold_unbounded(s, Channel(0.6, 0.6))
+    2
+    """
+    rho = system.spectral_radius
+    if rho <= 1.0:
+        return None
+    lam, lam_e = channel.reception, channel.eavesdrop
+    # log form avoids overflow: need (t+1) * 2 log rho > -log(lam (1 - lam_e))
+    need = -math.log(lam * (1.0 - lam_e)) / (2.0 * math.log(rho))
+    t = max(0, math.floor(need))  # smallest integer with t + 1 > need
+    while t + 1 <= need:
+        t += 1
+    return t if t <= t_max else None
 
 
 def _aug(system: System) -> tuple[np.ndarray, np.ndarray]:
@@ -101,9 +123,7 @@ def evaluate_threshold(system: System, channel: Channel, T: int) -> ThresholdEva
     >>> round(ev.metrics["transmission_rate"], 6)
     0.625
     """
-    if isinstance(T, bool) or not isinstance(T, (int, np.integer)) or T < 0:
-        raise InputError(f"threshold T must be an integer >= 0, found {T!r}")
-    T = int(T)
+    T = validate.integer(T, "threshold T", minimum=0)
     lam, lam_e = channel.reception, channel.eavesdrop
     rho2 = system.spectral_radius**2
     X, v = _aug(system)
@@ -116,7 +136,7 @@ def evaluate_threshold(system: System, channel: Channel, T: int) -> ThresholdEva
     if q * rho2 >= 1.0:
         metrics["estimation_error"] = math.inf
         reasons["estimation_error"] = (
-            f"(1 - reception) rho(A)^2 = {q * rho2:.6g} >= 1 (eq. stability_condition fails)"
+            f"(1 - reception) rho(A)^2 = {q * rho2:.6g} >= 1 (eq. (13) (stability_condition) fails)"
         )
     else:
         Xp = [v]

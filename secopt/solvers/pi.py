@@ -1,21 +1,15 @@
-r"""Average-cost policy iteration (Howard) and the exact bias of a policy.
+r"""Average-cost policy iteration (Howard), exact at every step.
 
-For a policy :math:`\pi` with gain :math:`g` (from :func:`secopt.mdp.evaluate.evaluate_policy`)
-the bias solves the Poisson equation on the *basin* :math:`B` of the recurrent class
-reached from the start (states from which it is reached with probability one), with
-:math:`s_0` the smallest state of that class:
+Each step evaluates the current policy exactly (:func:`secopt.mdp.evaluate.evaluate_policy`
+for the gain, :func:`secopt.mdp.bias.bias` for the bias :math:`h`), then improves
 
-.. math:: h(s) = c_\pi(s) - g + \sum_{s'} P_\pi(s, s')\, h(s'), \qquad h(s_0) = 0.
+.. math:: \pi'(s) \in \arg\min_\nu\; c(s,\nu) + \sum_{s'} P(s'|s,\nu)\, h(s'),
 
-As for the stationary equations it is solved in scaled unknowns :math:`h = w v`, i.e.
-:math:`v - D^{-1} P_\pi D\, v = (c_\pi - g)/w` with the start row replaced by
-:math:`v(s_0) = 0`. States outside :math:`B` get :math:`h = +\infty`.
-
-Improvement picks :math:`\arg\min_\nu c(s,\nu) + \sum_{s'} P(s'|s,\nu) h(s')` and keeps
-the current action unless another is better by more than ``tie_tol`` (relative), which
-guarantees termination. :func:`improve_policy` is also the LP's crossover step
-(:mod:`secopt.solvers.lp`): it completes the policy on states whose mass is below the LP's
-resolution.
+keeping the current action unless another is better by more than ``tie_tol``
+(:data:`~secopt.base.tolerances.IMPROVE_RTOL`, relative), which guarantees termination.
+It stops when no state improves: the policy then satisfies the average-cost optimality
+conditions (eq. (24), Bellman_eqn) on the basin of its recurrent class.
+:func:`improve_policy` is also the LP's crossover step (:mod:`secopt.solvers.crossover`).
 """
 
 from __future__ import annotations
@@ -23,55 +17,23 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.csgraph as csg
 
+from secopt.base import validate
 from secopt.base.errors import SolverError
-from secopt.mdp.evaluate import _solve_hub_last, evaluate_policy, recurrent_classes
+from secopt.base.tolerances import IMPROVE_RTOL
+from secopt.mdp.bias import bias
 from secopt.mdp.core import MDP
+from secopt.mdp.evaluate import Evaluation, check_policy, evaluate_policy
 from secopt.plant.objective import Objective
+from secopt.solvers.result import SolverInfo, StationaryResult, Truncation, randomized_states
 
-__all__ = ["bias", "improve_policy", "solve_pi"]
+__all__ = ["improve_policy", "solve_pi", "q_values"]
 
 
-def bias(
-    model: MDP, policy: np.ndarray, cost: np.ndarray, gain: float, weight: np.ndarray
-) -> np.ndarray:
-    """Bias ``h`` of ``policy`` (``+inf`` outside the start's basin); see module docstring."""
-    S = model.n_states
-    Ppi = model.policy_matrix(policy)
-    cpi = model.policy_average(policy, cost)
-    # reference: a state of the recurrent class reached from the start; basin: states
-    # that reach that class with probability one (they reach it and no other class)
-    classes = recurrent_classes(Ppi)
-    from_start = recurrent_classes(Ppi, model.start)
-    if len(from_start) != 1:
-        raise SolverError(
-            f"bias: the policy has {len(from_start)} recurrent classes reachable from the "
-            "start state (multichain); average-cost policy iteration needs one"
-        )
-    target = from_start[0]
-    s0 = int(target.min())
-    PT = sp.csr_array(Ppi.T)
-    in_basin = np.zeros(S, dtype=bool)
-    in_basin[csg.breadth_first_order(PT, s0, directed=True, return_predecessors=False)] = True
-    for cls in classes:
-        if s0 in cls:
-            continue
-        others = csg.breadth_first_order(PT, int(cls[0]), directed=True, return_predecessors=False)
-        in_basin[others] = False
-    B = np.flatnonzero(in_basin)
-    h = np.full(S, np.inf)
-    PB = Ppi[B][:, B]
-    w = weight[B]
-    r = int(np.searchsorted(B, s0))
-    keep = np.ones(B.size)
-    keep[r] = 0.0
-    M = sp.eye_array(B.size) - sp.diags_array(keep / w) @ PB @ sp.diags_array(w)
-    rhs = keep * (cpi[B] - gain) / w
-    v = _solve_hub_last(sp.csr_array(M), r, rhs)
-    h[B] = w * v
-    return h
+def q_values(model: MDP, cost: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """Pair values ``c + P h``, with ``h = +inf`` outside the basin replaced by a huge number."""
+    hf = np.where(np.isfinite(h), h, np.finfo(float).max / 4)
+    return cost + model.P @ hf
 
 
 def improve_policy(
@@ -81,13 +43,15 @@ def improve_policy(
     objective: Objective,
     *,
     frozen: np.ndarray | None = None,
-    tie_tol: float = 1e-10,
+    tie_tol: float = IMPROVE_RTOL,
     max_iter: int = 200,
-):
+) -> tuple[np.ndarray, Evaluation, np.ndarray, int, np.ndarray]:
     """Howard iterations from ``policy`` until no state improves.
 
     Parameters
     ----------
+    cost : (L,) ndarray
+        Pair costs to minimise (e.g. a Lagrangian); ``objective`` only scales the solves.
     frozen : (S,) bool array, optional
         States whose action distribution must not change.
 
@@ -96,18 +60,15 @@ def improve_policy(
     policy, evaluation, h, iterations, changed_states
     """
     pol = np.array(policy, dtype=float)
-    S = model.n_states
     weight = model.magnitude(objective)
-    starts = model.state_starts
-    changed = np.zeros(S, dtype=bool)
+    changed = np.zeros(model.n_states, dtype=bool)
     for it in range(1, max_iter + 1):
         ev = evaluate_policy(model, pol, objective, weight=weight)
         g = float(ev.distribution @ model.policy_average(pol, cost))
         h = bias(model, pol, cost, g, weight)
-        hf = np.where(np.isfinite(h), h, np.finfo(float).max / 4)
-        q = cost + model.P @ hf
+        q = q_values(model, cost, h)
         cur = model.policy_average(pol, q)
-        best = np.minimum.reduceat(q, starts)
+        best = model.state_min(q)
         scale = np.maximum(np.abs(cur), np.maximum(np.abs(best), 1.0))
         better = best < cur - tie_tol * scale
         if frozen is not None:
@@ -122,44 +83,52 @@ def improve_policy(
     raise SolverError(f"policy iteration did not terminate within {max_iter} iterations")
 
 
-def solve_pi(model: MDP, objective: Objective, *, initial: np.ndarray | None = None):
-    """Solve the average-cost problem by policy iteration (default start: always transmit).
+def solve_pi(
+    model: MDP, objective: Objective, *, initial: np.ndarray | None = None, max_iter: int = 200
+) -> StationaryResult:
+    """Solve the average-cost problem by policy iteration.
+
+    Parameters
+    ----------
+    initial : (S, n_actions) array, optional
+        Starting policy (default: the model's ``reset_action`` everywhere, i.e. always
+        transmit, which is unichain).
+    max_iter : int
+        Howard-step budget; exceeding it raises :class:`SolverError`.
 
     Examples
     --------
     >>> import numpy as np
     >>> from secopt import System, Channel, known_model, Objective
     >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
-    >>> r = solve_pi(known_model(s, Channel(0.6, 0.6), N=10), Objective.information_tradeoff(0.7))
-    >>> r.status
-    'optimal'
+    >>> r = solve_pi(known_model(s, Channel(0.6, 0.5), N=10), Objective.information_tradeoff(0.7))
+    >>> r.status, r.converged
+    ('optimal', True)
     """
-    from secopt.solvers.result import SolveResult
-
+    validate.instance(model, "model", MDP)
+    validate.instance(objective, "objective", Objective)
+    max_iter = validate.integer(max_iter, "max_iter", minimum=1)
     t0 = time.perf_counter()
-    if initial is None:
-        initial = np.zeros((model.n_states, model.n_actions))
-        initial[:, -1] = 1.0
+    start = (
+        model.deterministic(model.reset_action)
+        if initial is None
+        else check_policy(model, initial, "initial")
+    )
     cost = model.cost(objective)
-    pol, ev, h, it, _ = improve_policy(model, initial, cost, objective)
-    return SolveResult(
+    pol, ev, h, it, _ = improve_policy(model, start, cost, objective, max_iter=max_iter)
+    return StationaryResult(
         status="optimal",
         method="pi",
         objective=ev.value(objective),
         metrics=ev.metrics,
-        policy=pol,
-        occupation=None,
-        values=h,
+        solver=SolverInfo("pi", "converged", 0.0, time.perf_counter() - t0),
         converged=True,
         iterations=it,
-        randomized_states=0,
-        boundary_mass=ev.boundary_mass,
-        distribution=ev.distribution,
-        solver_stats={
-            "name": "pi",
-            "status": "converged",
-            "setup_time_s": 0.0,
-            "solve_time_s": time.perf_counter() - t0,
-        },
         model=model,
+        policy=pol,
+        distribution=ev.distribution,
+        truncation=Truncation(model.truncation, ev.boundary_mass),
+        randomized_states=int(randomized_states(pol, ev.distribution).size),
+        values=h,
+        recurrent_classes=len(ev.recurrent_classes),
     )

@@ -1,88 +1,356 @@
-"""Frozen result objects returned by every solver (never printed by the solver)."""
+"""Result types: one frozen family returned by every solver, never printed by a solver.
+
+:class:`Result` holds what every answer has: ``status`` (one of :data:`STATUSES`),
+``success``, ``message``, ``objective``, ``metrics``, the :class:`SolverInfo`, honest
+``converged``/``iterations`` and ``notes``. Its three kinds add the policy in the shape
+of their problem:
+
+* :class:`StationaryResult` (infinite horizon): ``policy[s, a]`` action probabilities on
+  the truncated model, with typed parts for constraints (:class:`Bound`), the basic
+  solution (:class:`BasicSolution`), the duality certificate
+  (:class:`DualityCertificate`), the cross-check (:class:`Crosscheck`) and the
+  truncation (:class:`Truncation`);
+* :class:`FiniteResult` (finite horizon on an MDP): ``decisions[k-1, s]``, the action at
+  decision ``k``; ``policy`` gives the same as probabilities ``[k-1, s, a]``;
+* :class:`MeasurementResult` (Section VI): per-stage 0/1 arrays over covariance words.
+
+``summary()`` is the human report and ``to_dict()``/``to_json()`` the JSON contract of
+docs/output.md. Both dispatch on the result type through :func:`render_text` and
+:func:`render_dict` (``functools.singledispatch``), whose implementations live in the io
+layer (:mod:`secopt.io.report`, registered when :mod:`secopt` is imported): a result
+never depends on how it is shown.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import functools
+import json
 from collections.abc import Mapping
 
 import numpy as np
 
-__all__ = ["SolveResult", "STATUSES"]
+from secopt.base import validate
+from secopt.base.tolerances import RANDOMIZED_TOL
+from secopt.mdp.core import MDP
+
+__all__ = [
+    "STATUSES",
+    "SolverInfo",
+    "Bound",
+    "BasicSolution",
+    "DualityCertificate",
+    "Crosscheck",
+    "Truncation",
+    "Artefact",
+    "Result",
+    "StationaryResult",
+    "FiniteResult",
+    "MeasurementResult",
+    "render_text",
+    "render_dict",
+    "randomized_states",
+]
 
 #: status values and their meaning (cvxpy-style status table)
 STATUSES: Mapping[str, str] = {
     "optimal": "solved to the stated tolerance; objective is the exact value of the policy",
     "infeasible": "no policy meets the constraints",
-    "unbounded": "the objective has no finite optimum as the truncation grows (a theorem)",
-    "diverges": "every policy has an infinite long-run estimation error",
+    "unbounded": "the objective has no finite optimum (objective = -inf); a theorem says so",
+    "diverges": "every policy has an infinite long-run cost (objective = inf)",
 }
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
-class SolveResult:
-    """Solution of an average-cost problem on a truncated model.
+@dataclasses.dataclass(frozen=True)
+class SolverInfo:
+    """Which numerical method ran, how it ended and how long it took.
 
-    Attributes
-    ----------
-    status : str
-        One of :data:`STATUSES`.
-    method : str
-        ``"lp"``, ``"rvi"``, ``"dp"`` or ``"all"``.
-    objective : float
-        Exact long-run average of the objective under ``policy`` (for ``"unbounded"``
-        the truncated value, which is not the answer).
-    metrics : dict
-        Long-run averages of every metric under ``policy``.
-    policy : (S, n_actions) ndarray
-        Stationary action probabilities; ``policy[s, 1]`` is the transmit probability.
-    occupation : ndarray or None
-        LP occupation measure ``x(s, ν)`` over state-action pairs.
-    values : ndarray or None
-        RVI relative values ``h(s)`` (``h(start) = 0``).
-    converged : bool
-    iterations : int
-    randomized_states : int
-        Recurrent states with ``0 < transmit probability < 1``.
-    boundary_mass : float
-        Long-run mass of the truncation boundary (SPEC.md §2).
-    distribution : ndarray
-        Long-run state distribution under ``policy``.
-    solver_stats : dict
-        Solver name, status, timings and raw numbers (LP value, gain bounds, ...).
-    model : MDP
-        The model solved.
-    notes : tuple of str
-        Human-readable diagnostics (truncation, unboundedness, ties).
-    extra : dict
-        Method-specific data (multipliers, crosscheck, ...).
+    ``stats`` holds the solver's own raw numbers (the LP's objective, RVI's gain bracket,
+    dropped coefficients, crossover steps, fallback reasons ...).
     """
+
+    name: str
+    status: str
+    setup_time_s: float = 0.0
+    solve_time_s: float = 0.0
+    stats: Mapping[str, object] = dataclasses.field(default_factory=dict)
+
+
+@dataclasses.dataclass(frozen=True)
+class Bound:
+    """One bound row of a constraint: ``metric sense bound`` with its multiplier.
+
+    ``multiplier`` is the shadow price (relaxing the bound by ``d`` improves the optimum
+    by about ``multiplier * d``); zero for a slack bound. ``lp_multiplier`` is the
+    interior point's value where it was refined.
+    """
+
+    metric: str
+    sense: str
+    bound: float
+    value: float
+    multiplier: float
+    active: bool
+    lp_multiplier: float | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class BasicSolution:
+    """Whether the constrained optimum is basic, and how it was found.
+
+    ``basic`` is true when the policy randomizes in at most as many recurrent states as
+    there are active bounds; ``randomized`` lists those states.
+    """
+
+    basic: bool
+    method: str
+    randomized: tuple[int, ...] = ()
+    note: str = ""
+
+
+@dataclasses.dataclass(frozen=True)
+class DualityCertificate:
+    """``D(mu) = min_pi L(pi, mu)`` by RVI on the Lagrangian, against the primal value."""
+
+    lagrangian_value: float
+    dual_value: float
+    primal_value: float
+    gap: float
+    error: str = ""
+
+
+@dataclasses.dataclass(frozen=True)
+class Crosscheck:
+    """Independent methods on the same model: objectives and policy agreement."""
+
+    objectives: Mapping[str, float]
+    policy_mismatches: int
+    ties: int
+    relative_difference: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Truncation:
+    """Truncation level and the long-run mass on its boundary (docs/conventions.md)."""
+
+    N: int
+    boundary_mass: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Artefact:
+    """For problems with no finite optimum: the truncated values, which move with N.
+
+    ``larger`` maps a larger truncation to its truncated optimum; ``witness`` maps
+    truncations to the witness threshold policy's ``E[tr P_e]``.
+    """
+
+    truncated_objective: float
+    larger: Mapping[int, float] = dataclasses.field(default_factory=dict)
+    witness_threshold: int | None = None
+    witness: Mapping[int, float] = dataclasses.field(default_factory=dict)
+
+
+def randomized_states(policy: np.ndarray, distribution: np.ndarray) -> np.ndarray:
+    """Recurrent states (positive long-run mass) whose likeliest action has probability
+    below ``1 - RANDOMIZED_TOL``."""
+    top = np.max(policy, axis=1)
+    return np.flatnonzero((distribution > 0) & (top < 1.0 - RANDOMIZED_TOL))
+
+
+@functools.singledispatch
+def render_text(result) -> str:
+    """Human report of ``result`` (implemented per type in :mod:`secopt.io.report`)."""
+    raise TypeError(f"no text renderer for {type(result).__name__}; import secopt.io.report")
+
+
+@functools.singledispatch
+def render_dict(result) -> dict:
+    """JSON contract of ``result`` (implemented per type in :mod:`secopt.io.report`)."""
+    raise TypeError(f"no JSON renderer for {type(result).__name__}; import secopt.io.report")
+
+
+@dataclasses.dataclass(frozen=True, eq=False, kw_only=True, repr=False)
+class Result:
+    """Fields every answer has (module docstring)."""
 
     status: str
     method: str
     objective: float
-    metrics: dict
+    metrics: Mapping[str, float]
+    solver: SolverInfo
+    converged: bool = True
+    iterations: int = 0
+    message: str = ""
+    notes: tuple[str, ...] = ()
+
+    @property
+    def success(self) -> bool:
+        """``True`` if ``status == "optimal"``."""
+        return self.status == "optimal"
+
+    def summary(self, **options) -> str:
+        """The human report (what ``secopt solve`` prints); ``options`` such as ``title``
+        or ``stage`` go to the renderer."""
+        return render_text(self, **options)
+
+    def to_dict(self) -> dict:
+        """The JSON contract (docs/output.md) as plain Python objects."""
+        return render_dict(self)
+
+    def to_json(self, **kwargs) -> str:
+        """:meth:`to_dict` as strict JSON (infinities as the string ``"inf"``)."""
+        return json.dumps(self.to_dict(), allow_nan=False, **kwargs)
+
+    def replace(self, **changes) -> Result:
+        """A copy with ``changes`` (results are frozen)."""
+        return dataclasses.replace(self, **changes)
+
+    def _repr_fields(self) -> str:
+        return ""
+
+    def __repr__(self) -> str:
+        return (
+            f"{type(self).__name__}(status={self.status!r}, method={self.method!r}, "
+            f"objective={self.objective:.12g}{self._repr_fields()})"
+        )
+
+
+@dataclasses.dataclass(frozen=True, eq=False, kw_only=True, repr=False)
+class StationaryResult(Result):
+    """Average-cost answer on a truncated model (infinite horizon).
+
+    Attributes
+    ----------
+    model : MDP
+    policy : (S, n_actions) ndarray
+        Stationary action probabilities.
+    distribution : (S,) ndarray
+        Long-run state distribution under ``policy`` from the start.
+    truncation : Truncation
+    randomized_states : int
+        Recurrent states where the policy randomizes.
+    values : (S,) ndarray or None
+        Relative values (RVI) or bias (LP crossover, PI), ``values[start] = 0``.
+    occupation : (L,) ndarray or None
+        The LP's occupation measure over state-action pairs.
+    bounds : tuple of Bound
+        One per constraint bound row (empty without constraints).
+    basis, certificate, crosscheck : typed parts or None
+    tied_states : ndarray or None
+        RVI: states whose two best actions are tied (relative gap below TIE_RTOL).
+    recurrent_classes : int
+        Recurrent classes of the policy's chain reachable from the start.
+    artefact : Artefact or None
+        For ``unbounded``/``diverges``: the truncated values, which are not the answer.
+    """
+
+    model: MDP = dataclasses.field(repr=False)
     policy: np.ndarray
-    occupation: np.ndarray | None
-    values: np.ndarray | None
-    converged: bool
-    iterations: int
-    randomized_states: int
-    boundary_mass: float
     distribution: np.ndarray
-    solver_stats: dict
-    model: object = dataclasses.field(repr=False)
-    notes: tuple = ()
-    extra: dict = dataclasses.field(default_factory=dict)
+    truncation: Truncation
+    randomized_states: int = 0
+    values: np.ndarray | None = None
+    occupation: np.ndarray | None = None
+    bounds: tuple[Bound, ...] = ()
+    basis: BasicSolution | None = None
+    certificate: DualityCertificate | None = None
+    crosscheck: Crosscheck | None = None
+    tied_states: np.ndarray | None = None
+    recurrent_classes: int = 1
+    artefact: Artefact | None = None
+
+    @property
+    def boundary_mass(self) -> float:
+        """Long-run mass of the truncation boundary."""
+        return self.truncation.boundary_mass
 
     @property
     def transmit_probability(self) -> np.ndarray:
-        """Transmit probability per state (``policy[:, 1]``)."""
-        return self.policy[:, 1]
+        """Probability of a transmitting action in each state, shape ``(S,)``."""
+        return self.model.transmit_probability(self.policy)
 
     def grid(self) -> np.ndarray:
-        """Known model: transmit probabilities as an ``(N+1, N+1)`` array ``[n, n_e]``."""
-        N = self.model.info["N"]
-        return self.transmit_probability.reshape(N + 1, N + 1)
+        """Transmit probabilities on the model's state layout (e.g. ``[n, n_e]``)."""
+        return self.model.layout.grid(self.transmit_probability)
 
-    def replace(self, **changes) -> SolveResult:
-        return dataclasses.replace(self, **changes)
+    def randomized(self) -> np.ndarray:
+        """Indices of the recurrent states where the policy randomizes."""
+        return randomized_states(self.policy, self.distribution)
+
+    def _repr_fields(self) -> str:
+        return f", N={self.truncation.N}, randomized_states={self.randomized_states}"
+
+
+@dataclasses.dataclass(frozen=True, eq=False, kw_only=True, repr=False)
+class FiniteResult(Result):
+    """Finite-horizon answer by dynamic programming on an MDP.
+
+    Attributes
+    ----------
+    model : MDP
+    horizon : int
+    decisions : (K, S) int8 ndarray
+        Optimal action at decision ``k`` (row ``k-1``) in each state; ties go to the first
+        action (waiting).
+    values : (K+1, S) ndarray
+        :math:`J_k`, row ``k-1``; the last row is :math:`J_{K+1} = 0`.
+    distribution : (K, S) ndarray
+        State distribution before decision ``k``.
+    stage_metrics : mapping of str to (K,) arrays
+        :math:`E[m_k]` for each stage; ``metrics`` are their time averages.
+    qgap : (K, S) ndarray
+        Relative gap between the best and second-best action (0 where tied).
+    forward_objective : float
+        The objective recomputed by forward evaluation of ``decisions``.
+    """
+
+    model: MDP = dataclasses.field(repr=False)
+    horizon: int
+    decisions: np.ndarray
+    values: np.ndarray
+    distribution: np.ndarray
+    stage_metrics: Mapping[str, np.ndarray]
+    qgap: np.ndarray
+    forward_objective: float
+
+    @property
+    def policy(self) -> np.ndarray:
+        """Action probabilities ``[k-1, s, a]`` (0/1) of the optimal Markov policy."""
+        out = np.zeros(self.decisions.shape + (self.model.n_actions,))
+        np.put_along_axis(out, self.decisions[..., None].astype(np.int64), 1.0, axis=-1)
+        return out
+
+    def transmit_decisions(self) -> np.ndarray:
+        """``(K, S)`` 0/1: whether the action at decision ``k`` transmits."""
+        return np.asarray(self.model.transmitting, dtype=np.int8)[self.decisions]
+
+    def stage_grid(self, k: int) -> np.ndarray:
+        """Transmit decisions at stage ``k`` on the state layout (e.g. ``[n, n_e]``)."""
+        k = validate.integer(k, "stage", minimum=1, maximum=self.horizon)
+        return self.model.layout.grid(self.transmit_decisions()[k - 1])
+
+    def _repr_fields(self) -> str:
+        return f", horizon={self.horizon}"
+
+
+@dataclasses.dataclass(frozen=True, eq=False, kw_only=True, repr=False)
+class MeasurementResult(Result):
+    """Finite-horizon answer for sends = "measurement" (Section VI).
+
+    ``decisions[k-1]`` is a ``(2^(k-1), 2^(k-1))`` 0/1 array over (receiver word,
+    eavesdropper word) for the known pattern and over (receiver word, decision history)
+    for the unknown pattern; ``covariances[k-1]`` are the words' matrices.
+    """
+
+    horizon: int
+    eavesdropper: str
+    decisions: list
+    values: list
+    qgap: list
+    covariances: list
+    stage_metrics: Mapping[str, np.ndarray]
+    forward_objective: float
+
+    def _repr_fields(self) -> str:
+        return f", horizon={self.horizon}"

@@ -1,4 +1,4 @@
-r"""Relative value iteration for the average-cost Bellman equation ``Bellman_eqn``.
+r"""Relative value iteration for the average-cost Bellman equation, eq. (24) (Bellman_eqn).
 
 On a finite model the Bellman equation is
 :math:`\rho + h(s) = \min_\nu \{ c(s,\nu) + \sum_{s'} P(s'|s,\nu)\, h(s') \}`.
@@ -23,6 +23,7 @@ Stopping rule (span)
     long-run mass far below :math:`u`, so they cannot move the gain. The reported
     ``objective`` is the exact value (:func:`secopt.mdp.evaluate.evaluate_policy`) of the
     greedy policy; it must lie within the final bracket (else :class:`SolverError`).
+    The default ``tol`` is :data:`~secopt.base.tolerances.RVI_TOL`.
 
 An iteration budget exhausted without meeting the rule raises :class:`SolverError`
 (never a silent max-iteration result).
@@ -34,12 +35,23 @@ import time
 
 import numpy as np
 
-from secopt.base.errors import InputError, SolverError
-from secopt.mdp.evaluate import evaluate_policy
+from secopt.base import validate
+from secopt.base.errors import SolverError
+from secopt.base.tolerances import RVI_TOL, TIE_RTOL
 from secopt.mdp.core import MDP
+from secopt.mdp.evaluate import evaluate_policy
 from secopt.plant.objective import Objective
+from secopt.solvers.result import SolverInfo, StationaryResult, Truncation
 
-__all__ = ["solve_rvi", "bellman_q"]
+__all__ = ["solve_rvi", "bellman_q", "RVI_OPTIONS"]
+
+#: the keyword options of :func:`solve_rvi` and their checks (also used by the registry)
+RVI_OPTIONS = {
+    "tol": lambda v, n: validate.real(v, n, minimum=0.0, strict_min=True),
+    "tau": lambda v, n: validate.real(v, n, minimum=0.0, maximum=1.0, strict_max=True),
+    "max_iter": lambda v, n: validate.integer(v, n, minimum=1),
+    "tie_tol": lambda v, n: validate.real(v, n, minimum=0.0),
+}
 
 KAPPA = 64.0
 UNIT_ROUNDOFF = np.finfo(float).eps / 2
@@ -54,11 +66,11 @@ def solve_rvi(
     model: MDP,
     objective: Objective,
     *,
-    tol: float = 1e-11,
+    tol: float = RVI_TOL,
     tau: float = 0.1,
     max_iter: int = 100_000,
-    tie_tol: float = 1e-9,
-):
+    tie_tol: float = TIE_RTOL,
+) -> StationaryResult:
     """Solve the average-cost problem by relative value iteration.
 
     Parameters
@@ -76,7 +88,9 @@ def solve_rvi(
 
     Returns
     -------
-    SolveResult
+    StationaryResult
+        ``values`` are the relative values ``h`` (``h(start) = 0``) and ``tied_states``
+        the states whose best actions are tied.
 
     Examples
     --------
@@ -88,20 +102,20 @@ def solve_rvi(
     >>> r.converged
     True
     """
-    from secopt.solvers.result import SolveResult
-
-    if not 0.0 <= tau < 1.0:
-        raise InputError(f"tau must be in [0, 1), found {tau!r}")
+    validate.instance(model, "model", MDP)
+    validate.instance(objective, "objective", Objective)
+    opts = validate.options(
+        {"tol": tol, "tau": tau, "max_iter": max_iter, "tie_tol": tie_tol}, RVI_OPTIONS, "solve_rvi"
+    )
+    tol, tau, max_iter, tie_tol = opts["tol"], opts["tau"], opts["max_iter"], opts["tie_tol"]
     t0 = time.perf_counter()
     c = model.cost(objective)
     P = model.P
     starts = model.state_starts
     s0 = model.start
     S = model.n_states
-    regular = model.n_pairs % S == 0 and np.array_equal(
-        model.state_of, np.repeat(np.arange(S), model.n_pairs // S)
-    )
-    n_act = model.n_pairs // S
+    regular = model.regular
+    n_act = model.n_actions
     Pa = (1.0 - tau) * P  # transformed transitions, scaled once
     h = np.zeros(S)
     lo = hi = np.nan
@@ -147,8 +161,7 @@ def solve_rvi(
     scale = np.maximum.reduceat(np.abs(q), starts)[model.state_of]
     tied = gap <= tie_tol * np.maximum(scale, 1.0)
     greedy_pair = model.greedy_pairs(q)
-    policy = np.zeros((model.n_states, model.n_actions))
-    policy[np.arange(model.n_states), model.action_of[greedy_pair]] = 1.0
+    policy = model.deterministic(model.action_of[greedy_pair])
     n_tied_states = np.bincount(
         model.state_of, weights=tied.astype(float), minlength=model.n_states
     )
@@ -160,29 +173,20 @@ def solve_rvi(
             f"RVI: exact value {value:.15g} of the greedy policy lies outside the gain "
             f"bracket [{lo:.15g}, {hi:.15g}]"
         )
-    stats = {
-        "name": "rvi",
-        "status": "converged",
-        "setup_time_s": 0.0,
-        "solve_time_s": solve_time,
-        "gain_bracket": [min(lo, hi), max(lo, hi)],
-        "tol": tol,
-        "tau": tau,
-    }
-    return SolveResult(
+    stats = {"gain_bracket": [min(lo, hi), max(lo, hi)], "tol": tol, "tau": tau}
+    return StationaryResult(
         status="optimal",
         method="rvi",
         objective=value,
         metrics=ev.metrics,
-        policy=policy,
-        occupation=None,
-        values=hq,
+        solver=SolverInfo("rvi", "converged", 0.0, solve_time, stats),
         converged=True,
         iterations=it,
-        randomized_states=0,
-        boundary_mass=ev.boundary_mass,
-        distribution=ev.distribution,
-        solver_stats=stats,
         model=model,
-        extra={"tied_states": np.flatnonzero(n_tied_states > 1), "q_values": q},
+        policy=policy,
+        distribution=ev.distribution,
+        truncation=Truncation(model.truncation, ev.boundary_mass),
+        values=hq,
+        tied_states=np.flatnonzero(n_tied_states > 1),
+        recurrent_classes=len(ev.recurrent_classes),
     )

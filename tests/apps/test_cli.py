@@ -45,9 +45,10 @@ def test_solve_json_contract():
     grid = d["policy"]["transmit_probability"]
     assert len(grid) == 21 and all(len(r) == 21 for r in grid)
     assert d["truncation"]["N"] == 20 and 0 <= d["truncation"]["boundary_mass"] <= 1
-    assert set(d["crosscheck"]) >= {"lp", "rvi", "dp", "policy_mismatches"}
+    assert set(d["crosscheck"]) >= {"lp", "rvi", "pi", "dp", "policy_mismatches"}
+    assert d["crosscheck"]["lp"] == pytest.approx(d["crosscheck"]["rvi"], rel=1e-8)
     assert set(d["solver"]) == {"name", "status", "setup_time_s", "solve_time_s"}
-    assert d["status"] == "optimal" and d["crosscheck"]["policy_mismatches"] == 0
+    assert d["status"] == "optimal" and d["success"] is True
 
 
 def test_set_override_changes_the_answer(capsys):
@@ -159,7 +160,7 @@ def test_unbounded_trace_objective_is_reported():
     d = json.loads(out)
     assert d["status"] == "unbounded" and d["objective"] == "-inf"
     # the truncated optimum falls with N: it is an artefact, reported as such
-    assert d["truncated_objective_2N"] < d["truncated_objective"]
+    assert d["truncated_objective_larger_N"]["20"] < d["truncated_objective"]
 
 
 def test_diverging_problem_is_reported():
@@ -219,6 +220,8 @@ def test_constrained_solve_reports_basic_and_duality():
     assert code == 0, err
     d = json.loads(out)
     assert d["randomized_states"] == 1 and d["basic"]["basic"] is True
+    # the pinned answer (tests/regression) randomizes at state 65 = 1 * 61 + 4, i.e. (1, 4)
+    assert d["basic"]["randomized"][0]["coordinates"] == {"n": 1, "n_e": 4}
     assert d["duality"]["gap"] < 1e-8
     (c,) = d["constraints"]
     assert c["active"] and c["multiplier"] > 0
@@ -240,7 +243,7 @@ def test_unknown_compare_known_json():
 
 def test_compare_known_needs_unknown():
     code, _, err = run("solve", PAPER, "--compare-known")
-    assert code == 2 and "compare-known" in err
+    assert code == 2 and "compare_known" in err
 
 
 def test_finite_json_layout():
@@ -265,6 +268,11 @@ def test_finite_json_layout():
         ),
         ("paper-finite-measurement-known.toml", ["model.horizon=13"], "limit is K = 12"),
         ("paper-finite-trace-known.toml", ['solve.method="lp"'], "'dp'"),
+        (
+            "paper-finite-trace-known.toml",
+            ['constraint.0.metric="information"', "constraint.0.at_most=1"],
+            "infinite horizon only",
+        ),
     ],
 )
 def test_finite_bad_inputs_exit_2(file, overrides, needle):

@@ -1,10 +1,12 @@
-"""Stationary distributions and recurrent classes."""
+"""Exact policy evaluation: stationary laws, recurrent classes, policy checks."""
 
 import networkx as nx
 import numpy as np
+import pytest
 import scipy.sparse as sp
 
-from secopt.mdp.evaluate import recurrent_classes, stationary_distribution
+from secopt import InputError, evaluate_policy, known_model
+from secopt.mdp.evaluate import check_policy, recurrent_classes, stationary_distribution
 
 
 def test_stationary_matches_dense_solve():
@@ -14,25 +16,21 @@ def test_stationary_matches_dense_solve():
     cls = recurrent_classes(sp.csr_array(P))
     assert len(cls) == 1
     p = stationary_distribution(sp.csr_array(P), cls[0])
-    # dense reference: left eigenvector of eigenvalue 1
-    vals, vecs = np.linalg.eig(P.T)
+    vals, vecs = np.linalg.eig(P.T)  # dense reference: left eigenvector of eigenvalue 1
     v = np.real(vecs[:, np.argmin(np.abs(vals - 1))])
-    v = v / v.sum()
-    np.testing.assert_allclose(p, v[cls[0]], rtol=1e-10, atol=1e-14)
+    np.testing.assert_allclose(p, (v / v.sum())[cls[0]], rtol=1e-10, atol=1e-14)
 
 
 def test_recurrent_classes_match_networkx():
     P = np.zeros((6, 6))
     P[0, 1] = P[0, 3] = 0.5
-    P[1, 2] = 1
-    P[2, 1] = 1
-    P[3, 4] = 1
-    P[4, 3] = 0.5
-    P[4, 4] = 0.5
+    P[1, 2] = P[2, 1] = P[3, 4] = 1
+    P[4, 3] = P[4, 4] = 0.5
     P[5, 0] = 1
     ours = sorted(sorted(c.tolist()) for c in recurrent_classes(sp.csr_array(P)))
-    G = nx.from_numpy_array(P, create_using=nx.DiGraph)
-    ref = sorted(sorted(c) for c in nx.attracting_components(G))
+    ref = sorted(
+        sorted(c) for c in nx.attracting_components(nx.from_numpy_array(P, create_using=nx.DiGraph))
+    )
     assert ours == ref == [[1, 2], [3, 4]]
 
 
@@ -51,32 +49,78 @@ def test_stiff_birth_death_chain():
         P[k, k] = 1 - up - down
     p = stationary_distribution(sp.csr_array(P), np.arange(n))
     ref = r ** np.arange(n)
-    ref /= ref.sum()
-    np.testing.assert_allclose(p, ref, rtol=1e-10)
+    np.testing.assert_allclose(p, ref / ref.sum(), rtol=1e-10)
 
 
-def test_chain_structure_networkx(paper_system, paper_channel):
-    from secopt import known_model
-    from secopt.mdp.evaluate import chain_structure
+def test_stationary_vs_gth_on_stiff_chain():
+    """GTH (Grassmann-Taksar-Heyman) reference, written here, on a chain whose masses span
+    1e-30: the scaled sparse solve agrees componentwise."""
+    n = 16
+    rng = np.random.default_rng(0)
+    P = np.zeros((n, n))
+    for k in range(n):
+        P[k, 0] = 0.9
+        if k + 1 < n:
+            P[k, k + 1] = 1e-2 * rng.uniform(0.5, 1)
+        P[k, k] = 1 - P[k].sum()
 
-    m = known_model(paper_system, paper_channel, 6)
-    # always transmit: one aperiodic class containing (0, 0) (self-loop w.p. lam lam_e)
-    st = chain_structure(m, np.ones(m.n_states))
-    assert st["recurrent_classes"] == 1 and st["periods"] == [1]
-    # never transmit: (0,0) -> (1,1) -> ... -> (6,6) absorbing; 6 transient states
-    st = chain_structure(m, np.zeros(m.n_states))
-    assert st == {
-        "reachable": 7,
-        "recurrent_classes": 1,
-        "class_sizes": [1],
-        "periods": [1],
-        "transient": 6,
-    }
+    def gth(P):
+        A = P.copy()
+        m = A.shape[0]
+        for k in range(m - 1, 0, -1):
+            s = A[k, :k].sum()
+            A[:k, k] /= s
+            A[:k, :k] += np.outer(A[:k, k], A[k, :k])
+        x = np.zeros(m)
+        x[0] = 1.0
+        for k in range(1, m):
+            x[k] = x[:k] @ A[:k, k]
+        return x / x.sum()
+
+    ref = gth(P)
+    assert ref.min() < 1e-28
+    np.testing.assert_allclose(
+        stationary_distribution(sp.csr_array(P), np.arange(n)), ref, rtol=1e-9
+    )
 
 
-def test_period_of_cycle():
-    import networkx as nx
+def test_multichain_policy_averages_by_absorption(paper_system, channel):
+    """Never transmit in states n >= 1 ... except at the start: from (0, 0) the chain
+    transmits once, then waits forever, ending in the truncation corner (N, N) whatever the
+    outcome; a single closed class {(N, N)} absorbs with probability 1."""
+    m = known_model(paper_system, channel, 5)
+    pol = np.zeros(m.n_states)
+    pol[m.start] = 1.0
+    ev = evaluate_policy(m, pol)
+    corner = m.layout.index(n=5, n_e=5)
+    assert ev.unichain and ev.distribution[corner] == pytest.approx(1.0)
+    assert ev.metrics["transmission_rate"] == 0.0
 
-    from secopt.mdp.evaluate import _period
 
-    assert _period(nx.cycle_graph(4, create_using=nx.DiGraph)) == 4
+@pytest.mark.parametrize(
+    "policy, message",
+    [
+        (np.ones((3, 2)), "shape"),
+        (["a", "b"], "array of action probabilities"),
+        (np.full((36, 2), 0.7), "sum to 1"),
+        (np.full(36, 1.5), r"\[0, 1\]"),
+        (np.full(36, np.nan), r"\[0, 1\]"),
+    ],
+)
+def test_bad_policies_are_input_errors(paper_system, channel, policy, message):
+    m = known_model(paper_system, channel, 5)
+    with pytest.raises(InputError, match=message):
+        check_policy(m, policy)
+
+
+@pytest.mark.parametrize("weight", [np.zeros(36), np.ones(5), np.full(36, np.nan)])
+def test_bad_weights_are_input_errors(paper_system, channel, weight):
+    m = known_model(paper_system, channel, 5)
+    with pytest.raises(InputError, match="weight"):
+        evaluate_policy(m, np.ones(36), weight=weight)
+
+
+def test_evaluate_policy_rejects_a_dict_objective(paper_system, channel):
+    m = known_model(paper_system, channel, 5)
+    with pytest.raises(InputError, match="objective must be a Objective"):
+        evaluate_policy(m, np.ones(36), {"information": 1.0})

@@ -5,27 +5,17 @@ import numpy as np
 import pytest
 
 from secopt import Channel, InputError, evaluate_policy, known_model
+from tests.helpers import geometric_trace
 
 
-def _geometric_trace(system, lam):
-    """Closed form of E[tr f^j(P_bar)] for j ~ Geometric: P(j) = lam (1-lam)^j, j >= 0.
-
-    With q = 1 - lam and vec(A X A') = (A kron A) vec X,
-    sum_j lam q^j A^j P A^j' = lam (I - q A kron A)^-1 vec P and
-    sum_j lam q^j sum_{m<j} A^m Q A^m' = sum_m q^(m+1) A^m Q A^m' = q (I - q A kron A)^-1 vec Q.
-    """
-    A, Q, P = system.A, system.Q, system.P_bar
-    q = 1 - lam
-    K = np.eye(A.size) - q * np.kron(A, A)
-    v = np.linalg.solve(K, lam * P.reshape(-1) + q * Q.reshape(-1))
-    return float(np.trace(v.reshape(A.shape)))
-
-
-def test_rows_stochastic_and_shapes(paper_system, paper_channel):
-    m = known_model(paper_system, paper_channel, N=7)
+def test_rows_stochastic_and_shapes(paper_system, channel):
+    m = known_model(paper_system, channel, N=7)
     assert m.n_states == 64 and m.n_pairs == 128
     np.testing.assert_allclose(m.P.sum(axis=1), 1.0, atol=1e-15)
     assert m.boundary.sum() == 2 * 8 - 1
+    assert m.layout.names == ("n", "n_e") and m.layout.shape == (8, 8)
+    assert m.actions == ("wait", "transmit") and m.truncation == 7
+    assert m.layout.coordinates(2 * 8 + 5) == {"n": 2, "n_e": 5}
 
 
 def test_transitions_follow_bellman_equation(paper_system):
@@ -50,10 +40,10 @@ def test_always_transmit_metrics_closed_form(paper_system):
     ev = evaluate_policy(m, np.ones(m.n_states))
     # tail mass (1-lam)^200 times tr f^200 ~ 1e-33: the truncated value is the closed form
     assert ev.metrics["estimation_error"] == pytest.approx(
-        _geometric_trace(paper_system, lam), rel=1e-12
+        geometric_trace(paper_system, lam), rel=1e-12
     )
     assert ev.metrics["eavesdropper_error"] == pytest.approx(
-        _geometric_trace(paper_system, lam_e), rel=1e-12
+        geometric_trace(paper_system, lam_e), rel=1e-12
     )
     assert ev.metrics["transmission_rate"] == pytest.approx(1.0, abs=1e-14)
 
@@ -61,7 +51,7 @@ def test_always_transmit_metrics_closed_form(paper_system):
 def test_always_transmit_information_by_hand(paper_system):
     """Under always-transmit the pre-decision n_e is geometric, P(n_e = j) = lam_e (1-lam_e)^j
     (truncated at N, mass (1-lam_e)^N at N), and E[I] = lam_e sum_j P(j) (ld f^{j+1} - ld P)/2
-    with the clipped index (SPEC.md §2). Log-dets from 60-digit mpmath."""
+    with the clipped index (docs/conventions.md). Log-dets from 60-digit mpmath."""
     lam_e, N = 0.6, 25
     m = known_model(paper_system, Channel(0.6, lam_e), N=N)
     ev = evaluate_policy(m, np.ones(m.n_states))
@@ -77,12 +67,19 @@ def test_always_transmit_information_by_hand(paper_system):
     assert ev.metrics["information"] == pytest.approx(float(expect), rel=1e-13)
 
 
-def test_large_model_builds(paper_system, paper_channel):
-    m = known_model(paper_system, paper_channel, N=300)
-    assert m.n_states == 90_601
+def test_large_model_builds(paper_system, channel):
+    assert known_model(paper_system, channel, N=300).n_states == 90_601
 
 
 @pytest.mark.parametrize("N", [0, -3, 2.5, True, "10"])
-def test_bad_truncation(paper_system, paper_channel, N):
+def test_bad_truncation(paper_system, channel, N):
     with pytest.raises(InputError, match="model.truncation"):
-        known_model(paper_system, paper_channel, N)
+        known_model(paper_system, channel, N)
+
+
+def test_numpy_integer_truncation_and_bad_arguments(paper_system, channel):
+    assert known_model(paper_system, channel, np.int64(4)).n_states == 25
+    with pytest.raises(InputError, match="system must be a System"):
+        known_model("sys", channel, 5)
+    with pytest.raises(InputError, match="channel must be a Channel"):
+        known_model(paper_system, (0.6, 0.6), 5)

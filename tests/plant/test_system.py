@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 from secopt import InputError, System
-
 from tests.conftest import PAPER
 
 

@@ -1,34 +1,81 @@
-"""Regression over formulations/: every shipped file loads and solves as documented."""
+"""Every shipped formulation gives the same answer as before the layered redesign.
 
+The pinned values (``pinned_formulations.json``) were computed by commit f87c64f, where
+they were cross-checked as the suite then did (LP against RVI, DP against its forward
+evaluation, the duality certificate of constrained designs). A change of any of them is
+a change of behaviour and must be deliberate.
+"""
+
+import json
+import math
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from secopt import TruncationWarning
-from secopt.io.formulation import load
+from secopt import FiniteResult, MeasurementResult, TruncationWarning, load
 
-FILES = sorted((Path(__file__).resolve().parents[2] / "formulations").glob("*.toml"))
+ROOT = Path(__file__).resolve().parents[2]
+PINS = json.loads((Path(__file__).with_name("pinned_formulations.json")).read_text())[
+    "formulations"
+]
+FILES = sorted((ROOT / "formulations").glob("*.toml"))
+
+
+def _cells(p) -> tuple[str, dict]:
+    p = np.asarray(p, float).ravel()
+    ch = np.where(p <= 1e-12, "0", np.where(p >= 1 - 1e-12, "1", "p"))
+    runs, prev, k = [], None, 0
+    for c in ch.tolist():
+        if c == prev:
+            k += 1
+        else:
+            if prev is not None:
+                runs.append(f"{prev}{k}")
+            prev, k = c, 1
+    runs.append(f"{prev}{k}")
+    return ",".join(runs), {str(i): float(p[i]) for i in np.flatnonzero(ch == "p")}
+
+
+def _stages(res):
+    if isinstance(res, MeasurementResult):
+        return res.decisions
+    if isinstance(res, FiniteResult):
+        return list(res.transmit_decisions())
+    return [res.transmit_probability]
+
+
+def test_every_shipped_formulation_is_pinned():
+    assert sorted(PINS) == sorted(p.stem for p in FILES)
 
 
 @pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])
-def test_formulation_solves(path):
-    problem = load(path)
+def test_same_answer_as_before_the_redesign(path):
+    pin = PINS[path.stem]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncationWarning)
-        res = problem.solve()
-    assert res.status in ("optimal", "unbounded", "diverges")
-    if (
-        res.status == "optimal"
-        and "crosscheck" in res.extra
-        and res.extra["crosscheck"]["rvi"] is not None
-    ):
-        assert res.extra["crosscheck"]["policy_mismatches"] == 0
+        res = load(path).solve()
+    assert res.status == pin["status"]
+    if math.isinf(pin["objective"]):
+        assert res.objective == pin["objective"]
+    else:
+        assert res.objective == pytest.approx(pin["objective"], rel=1e-12, abs=1e-14)
+    for m, v in pin["metrics"].items():
+        assert res.metrics[m] == pytest.approx(v, rel=1e-10, abs=1e-14), m
+    stages = _stages(res)
+    assert len(stages) == len(pin["policy"])
+    for got, want in zip(stages, pin["policy"], strict=True):
+        cells, randomized = _cells(got)
+        assert cells == want["cells"]
+        assert randomized.keys() == want["randomized"].keys()
+        for s, p in want["randomized"].items():
+            assert randomized[s] == pytest.approx(p, abs=1e-9)
 
 
 def test_converged_truncation_is_converged():
     """The '-converged' file's N gives the same optimum as twice that N (to 1e-12)."""
-    p = load(Path(FILES[0]).parent / "paper-infinite-information-known-converged.toml")
+    p = load(ROOT / "formulations" / "paper-infinite-information-known-converged.toml")
     a = p.solve("rvi")
     b = p.replace(truncation=2 * p.truncation).solve("rvi")
     assert a.objective == pytest.approx(b.objective, rel=1e-12)
@@ -36,6 +83,5 @@ def test_converged_truncation_is_converged():
 
 
 def test_paper_truncation_warns():
-    p = load(Path(FILES[0]).parent / "paper-infinite-information-known.toml")
     with pytest.warns(TruncationWarning, match="boundary mass"):
-        p.solve("rvi")
+        load(ROOT / "formulations" / "paper-infinite-information-known.toml").solve("rvi")

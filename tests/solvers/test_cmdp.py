@@ -1,4 +1,4 @@
-"""Constrained LP: an independent solver, strong duality through RVI, infeasibility."""
+"""Constrained designs: basic optima, multipliers, the duality certificate, infeasibility."""
 
 import warnings
 
@@ -7,60 +7,124 @@ import pytest
 import scipy.sparse as sp
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.optimize import linprog
 
 from secopt import (
-    Channel,
+    MDP,
     Constraint,
     InfeasibleError,
     Objective,
+    Problem,
+    StateLayout,
     TruncationWarning,
     known_model,
+    load,
+    solve_lp,
     solve_rvi,
 )
-from secopt.solvers.lp import metric_range, solve_lp
-from secopt.problem import Problem
-from tests.helpers import random_problem
+from secopt.solvers.cmdp import duality_check, metric_range
+from tests.helpers import FORMULATIONS, dense_metrics, highs_occupation_lp, random_problem
 
 
-def _highs(model, objective, metric, bound):
-    """The same constrained occupation LP, built directly and solved by scipy's HiGHS."""
-    S, L = model.n_states, model.n_pairs
-    E = sp.csr_array((np.ones(L), (model.state_of, np.arange(L))), shape=(S, L))
-    A_eq = sp.vstack([E - model.P.T, sp.csr_array(np.ones((1, L)))]).tocsr()
-    b_eq = np.r_[np.zeros(S), 1.0]
-    r = linprog(
-        model.cost(objective),
-        A_ub=model.metrics[metric][None, :],
-        b_ub=[bound],
-        A_eq=A_eq,
-        b_eq=b_eq,
-        bounds=(0, None),
-        method="highs",
+def _one_state_cmdp():
+    """One state, two actions. Action 1 costs 1 and has metric 0; action 0 costs 0 and has
+    metric 1. Transmit probability p gives cost p and metric 1 - p, so minimising the
+    cost s.t. metric <= 0.3 gives p = 0.7 (randomized), value 0.7, and multiplier 1:
+    relaxing the bound by d lowers p, and the value, by d."""
+    metrics = {
+        "estimation_error": np.array([0.0, 1.0]),
+        "eavesdropper_error": np.zeros(2),
+        "information": np.zeros(2),
+        "transmission_rate": np.array([1.0, 0.0]),
+    }
+    return MDP(
+        n_states=1,
+        state_of=np.array([0, 0]),
+        action_of=np.array([0, 1]),
+        P=sp.csr_array(np.ones((2, 1))),
+        metrics=metrics,
+        start=0,
+        boundary=np.zeros(1),
+        layout=StateLayout(("s",), (1,)),
+        actions=("wait", "transmit"),
+        transmitting=(False, True),
+        reset_action=np.ones(1, dtype=int),
+        family="test",
+        truncation=None,
     )
-    assert r.status == 0
-    return r.fun
+
+
+def test_hand_solved_cmdp():
+    m = _one_state_cmdp()
+    r = solve_lp(
+        m, Objective({"estimation_error": 1.0}), Constraint("transmission_rate", at_most=0.3)
+    )
+    assert r.basis.basic and r.basis.randomized == (0,)
+    assert r.policy[0, 1] == pytest.approx(0.7, abs=1e-12)
+    assert r.objective == pytest.approx(0.7, abs=1e-12)
+    (b,) = r.bounds
+    assert b.active and b.multiplier == pytest.approx(1.0, rel=1e-6)
 
 
 @pytest.mark.parametrize("bound", [5.0, 6.0, 8.0])
-def test_information_under_error_budget(paper_system, paper_channel, bound):
-    m = known_model(paper_system, paper_channel, 10)
+def test_information_under_error_budget(paper_system, channel, bound):
+    """Against HiGHS on the plain occupation LP (accurate at N = 10) and strong duality by
+    an unconstrained RVI solve of the Lagrangian."""
+    m = known_model(paper_system, channel, 10)
     obj = Objective({"information": 1.0})
-    con = Constraint("estimation_error", at_most=bound)
-    r = solve_lp(m, obj, [con])
-    ref = _highs(m, obj, "estimation_error", bound)
-    assert r.objective == pytest.approx(ref, rel=1e-6)
-    (mult,) = r.extra["multipliers"]
-    assert mult["active"] and mult["multiplier"] > 0
-    assert r.metrics["estimation_error"] == pytest.approx(bound, rel=1e-6)
-    # strong duality, checked by an unconstrained RVI solve of the Lagrangian
-    lag = Objective({"information": 1.0, "estimation_error": mult["multiplier"]})
-    dual_value = solve_rvi(m, lag).objective - mult["multiplier"] * bound
-    assert dual_value == pytest.approx(r.objective, rel=1e-6)
+    r = solve_lp(m, obj, [Constraint("estimation_error", at_most=bound)])
+    assert r.objective == pytest.approx(
+        highs_occupation_lp(m, obj, [("estimation_error", "<=", bound)]), rel=1e-8
+    )
+    (b,) = r.bounds
+    assert b.active and b.multiplier > 0 and r.randomized_states <= 1
+    assert r.metrics["estimation_error"] == pytest.approx(bound, rel=1e-12)
+    lag = Objective({"information": 1.0, "estimation_error": b.multiplier})
+    assert solve_rvi(m, lag).objective - b.multiplier * bound == pytest.approx(
+        r.objective, rel=1e-8
+    )
 
 
-def test_infeasible_budget_reports_range(paper_system, paper_channel):
-    m = known_model(paper_system, paper_channel, 10)
+def test_solve_lp_and_problem_return_the_same_certified_answer(paper_system, channel):
+    """One call certifies: the LP alone (public API) and Problem.solve give the same basic
+    policy, multipliers and certificate."""
+    obj = Objective({"information": 1.0})
+    cons = (Constraint("estimation_error", at_most=6.0),)
+    direct = solve_lp(known_model(paper_system, channel, 40), obj, cons)
+    with pytest.warns(TruncationWarning):  # boundary mass 7e-5: the bound makes the chain wait
+        via = Problem(paper_system, channel, obj, cons, truncation=40).solve()
+    assert direct.basis.basic and direct.randomized_states == via.randomized_states == 1
+    np.testing.assert_array_equal(direct.policy, via.policy)
+    assert direct.objective == via.objective
+    assert direct.bounds == via.bounds and direct.certificate.gap <= 1e-8
+
+
+@pytest.mark.parametrize(
+    "objective, metric, bound",
+    [
+        ({"information": 1.0}, "estimation_error", 5.0),
+        ({"estimation_error": 1.0}, "transmission_rate", 0.5),
+        ({"estimation_error": 1.0}, "information", 0.5),
+    ],
+)
+def test_constrained_designs_against_highs_and_dense_evaluation(
+    paper_system, channel, objective, metric, bound
+):
+    """HiGHS on the plain (unscaled) LP is accurate at N = 10; at N = 12 it is already
+    1.2e-7 below the certified optimum (duality gap 1.3e-12) on the first case."""
+    m = known_model(paper_system, channel, 10)
+    obj = Objective(objective)
+    r = solve_lp(m, obj, Constraint(metric, at_most=bound))
+    assert r.objective == pytest.approx(
+        highs_occupation_lp(m, obj, [(metric, "<=", bound)]), rel=1e-7
+    )
+    assert r.randomized_states <= 1 and r.basis.basic
+    dense = dense_metrics(m, r.transmit_probability)
+    assert dense[metric] == pytest.approx(bound, abs=1e-8 * max(1.0, bound))
+    assert r.certificate.gap < 1e-7
+
+
+def test_infeasible_budget_reports_range(paper_system, channel):
+    m = known_model(paper_system, channel, 10)
     lo, hi = metric_range(m, "transmission_rate")
     assert lo == pytest.approx(0.0, abs=1e-7) and hi == pytest.approx(1.0, abs=1e-7)
     with pytest.raises(InfeasibleError) as exc:
@@ -70,39 +134,55 @@ def test_infeasible_budget_reports_range(paper_system, paper_channel):
     assert exc.value.ranges["transmission_rate"][1] == pytest.approx(1.0, abs=1e-7)
 
 
-def test_slack_constraint_is_inactive(paper_system, paper_channel):
+def test_slack_constraint_has_zero_multiplier(paper_system, channel):
     """At beta = 0.05 the unconstrained optimum waits sometimes (rate < 1, checked), so
     rate <= 1 is slack: same optimum, zero multiplier (complementary slackness)."""
-    m = known_model(paper_system, paper_channel, 10)
+    m = known_model(paper_system, channel, 10)
     obj = Objective.information_tradeoff(0.05)
     free = solve_lp(m, obj)
     assert free.metrics["transmission_rate"] < 0.99
     r = solve_lp(m, obj, [Constraint("transmission_rate", at_most=1.0)])
     assert r.objective == pytest.approx(free.objective, rel=1e-7)
-    assert r.extra["multipliers"][0]["multiplier"] == pytest.approx(0.0, abs=1e-6)
+    assert r.bounds[0].multiplier == pytest.approx(0.0, abs=1e-6) and not r.bounds[0].active
 
 
-@pytest.mark.parametrize(
-    "kwargs", [{}, {"at_most": float("nan")}, {"at_least": 2.0, "at_most": 1.0}]
-)
-def test_bad_constraints(kwargs):
-    with pytest.raises(ValueError):
-        Constraint("estimation_error", **kwargs)
-    with pytest.raises(ValueError, match="unknown metric"):
-        Constraint("nope", at_most=1.0)
+def test_duality_check_detects_wrong_multiplier(paper_system, channel):
+    m = known_model(paper_system, channel, 12)
+    obj = Objective({"information": 1.0})
+    cons = [Constraint("estimation_error", at_most=6.0)]
+    r = solve_lp(m, obj, cons)
+    mu = r.bounds[0].multiplier
+    assert duality_check(m, obj, cons, r.objective, [mu]).gap < 1e-7
+    assert duality_check(m, obj, cons, r.objective, [0.5 * mu]).gap > 1e-4
 
 
-def test_rvi_rejects_constraints(paper_system):
+def test_design_formulation_multiplier_is_the_shadow_price():
+    """The multiplier is the slope of the optimum in the bound (central difference)."""
+    path = FORMULATIONS / "design-min-information-error-budget.toml"
+    r = load(path).solve()
+    assert r.status == "optimal" and r.randomized_states == 1
+    assert r.metrics["estimation_error"] == pytest.approx(6.0, abs=1e-10)
+    vals = [load(path, [f"constraint.0.at_most={b}"]).solve().objective for b in (5.99, 6.01)]
+    assert -(vals[1] - vals[0]) / 0.02 == pytest.approx(r.bounds[0].multiplier, rel=1e-3)
 
-    p = Problem(
-        paper_system,
-        Channel(0.6, 0.6),
-        Objective({"information": 1.0}),
-        constraints=(Constraint("estimation_error", at_most=6.0),),
-        method="rvi",
-    )
-    with pytest.raises(ValueError, match="cannot handle"):
-        p.solve()
+
+def test_inactive_bound_with_noise_multiplier_does_not_block_purification(
+    paper_system, paper_channel
+):
+    """E[I_e] <= 0.6 is slack (0.535 at the optimum) but the interior point returns its
+    multiplier as 1.9e-8; counting it as active made the design look like a two-constraint
+    one and left a policy randomized in 22 states. One active bound: one randomized state,
+    the value of HiGHS on the plain LP (accurate at N = 10), and a zero duality gap."""
+    obj = Objective({"eavesdropper_error": -1.0, "transmission_rate": 1e-4})
+    cons = (Constraint("estimation_error", at_most=6.0), Constraint("information", at_most=0.6))
+    m = known_model(paper_system, paper_channel, 10)
+    r = solve_lp(m, obj, cons)
+    assert r.randomized_states == 1
+    assert r.metrics["estimation_error"] == pytest.approx(6.0, rel=1e-12)
+    assert r.metrics["information"] < 0.6 and r.bounds[1].multiplier == 0.0
+    ref = highs_occupation_lp(m, obj, [("estimation_error", "<=", 6.0), ("information", "<=", 0.6)])
+    assert r.objective == pytest.approx(ref, rel=1e-8)
+    assert r.certificate.gap <= 1e-8
 
 
 def _budget_problem(m, obj, frac):
@@ -116,11 +196,11 @@ def _budget_problem(m, obj, frac):
         return None, metric, None
     b = lo + frac * (hi - lo)
     p = Problem(
-        system=m.info["system"],
-        channel=m.info["channel"],
-        objective=obj,
-        constraints=(Constraint(metric, at_most=b),),
-        truncation=m.info["N"],
+        m.params.system,
+        m.params.channel,
+        obj,
+        (Constraint(metric, at_most=b),),
+        truncation=m.truncation,
     )
     return p, metric, b
 
@@ -140,11 +220,13 @@ def test_basic_optimum_when_lp_multiplier_is_too_coarse_for_ties(seed, frac):
     p, metric, b = _budget_problem(m, obj, frac)
     with pytest.warns(TruncationWarning):
         r = p.solve()
-    assert r.status == "optimal" and r.extra["basic"]["method"] == "multiplier bisection + Brent"
+    assert r.status == "optimal" and r.basis.method == "multiplier bisection + Brent"
     if seed != 100000:  # there HiGHS itself is 3.4e-6 below the certified optimum
-        assert r.objective == pytest.approx(_highs(m, obj, metric, b), rel=1e-7)
+        assert r.objective == pytest.approx(
+            highs_occupation_lp(m, obj, [(metric, "<=", b)]), rel=1e-7
+        )
     assert r.metrics[metric] == pytest.approx(b, rel=1e-12)
-    assert r.extra["duality"]["gap"] <= 1e-8
+    assert r.certificate.gap <= 1e-8
 
 
 @settings(max_examples=40, deadline=None, derandomize=True)
@@ -164,28 +246,7 @@ def test_constrained_optimum_is_certified_on_random_problems(seed, frac):
         r = p.solve()
     assert r.status == "optimal"
     assert r.metrics[metric] <= b + 1e-9 * max(1.0, abs(b))
-    assert r.extra["duality"]["gap"] <= 1e-6
-
-
-def test_inactive_bound_with_noise_multiplier_does_not_block_purification(paper_system):
-    """E[I_e] <= 0.6 is slack (0.535 at the optimum) but the interior point returns its
-    multiplier as 1.9e-8; counting it as active made the design look like a two-constraint
-    one and left a policy randomized in 22 states. One active bound: one randomized state,
-    the value of HiGHS on the plain LP (accurate at N = 10), and a zero duality gap."""
-    obj = Objective({"eavesdropper_error": -1.0, "transmission_rate": 1e-4})
-    cons = (
-        Constraint("estimation_error", at_most=6.0),
-        Constraint("information", at_most=0.6),
-    )
-    p = Problem(paper_system, Channel(0.6, 0.6), obj, constraints=cons, truncation=10)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", TruncationWarning)
-        r = p.solve()
-    assert r.status == "optimal" and r.randomized_states == 1
-    assert r.metrics["estimation_error"] == pytest.approx(6.0, rel=1e-12)
-    assert r.metrics["information"] < 0.6
-    assert r.objective == pytest.approx(_highs(p.model(), obj, "estimation_error", 6.0), rel=1e-8)
-    assert r.extra["duality"]["gap"] <= 1e-8
+    assert r.certificate.gap <= 1e-6
 
 
 @settings(max_examples=20, deadline=None, derandomize=True)
@@ -211,13 +272,7 @@ def test_two_bounds_are_met_and_certified_on_random_problems(seed, f1, f2):
         Constraint(k1, at_most=lo1 + f1 * (hi1 - lo1)),
         Constraint("eavesdropper_error", at_least=lo2 + f2 * (hi2 - lo2)),
     )
-    p = Problem(
-        system=m.info["system"],
-        channel=m.info["channel"],
-        objective=obj,
-        constraints=cons,
-        truncation=m.info["N"],
-    )
+    p = Problem(m.params.system, m.params.channel, obj, cons, truncation=m.truncation)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncationWarning)
         try:
@@ -226,9 +281,24 @@ def test_two_bounds_are_met_and_certified_on_random_problems(seed, f1, f2):
             return
     assert r.status == "optimal"
     for c in cons:
-        v = r.metrics[c.metric]
-        tol = 1e-7 * max(1.0, abs(v))
-        assert (c.at_most is None or v <= c.at_most + tol) and (
-            c.at_least is None or v >= c.at_least - tol
-        )
-    assert r.extra["duality"]["gap"] <= 1e-6
+        assert c.holds(r.metrics[c.metric], rtol=1e-7)
+    assert r.certificate.gap <= 1e-6
+
+
+def test_constraints_on_unknown_model(paper_system, channel):
+    p = Problem(
+        paper_system,
+        channel,
+        Objective({"information": 1.0}),
+        constraints=Constraint("estimation_error", at_most=6.0),
+        eavesdropper="unknown",
+        truncation=8,
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncationWarning)
+        r = p.solve()
+        known = p.replace(eavesdropper="known").solve()
+    assert r.status == "optimal" and r.randomized_states <= 1
+    assert r.metrics["estimation_error"] == pytest.approx(6.0, abs=1e-9)
+    assert r.certificate.gap < 1e-7
+    assert r.objective >= known.objective - 1e-9

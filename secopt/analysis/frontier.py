@@ -1,0 +1,190 @@
+r"""Exact trade-off frontiers between two metrics (non-inferior set estimation).
+
+The lower boundary of the achievable set :math:`\{(x(\pi), y(\pi))\}` over stationary
+policies is convex and piecewise linear. Its vertices are deterministic policies that
+minimise :math:`y + t\,x` for some :math:`t \ge 0`, and its edges are mixtures (randomized
+policies). Starting from the two extreme vertices, each edge with slope :math:`-t` is
+tested by solving the weighted problem at that :math:`t` (policy iteration, exact). A new
+vertex below the edge splits it, and no new vertex means the edge is exact (Cohon 1979).
+A metric that is *maximised* (``eavesdropper_error`` by default) enters with weight
+:math:`-1`. The paper's beta sweep (eq. (21), infinite_horizon_problem_full_CSI) is
+reported beside the frontier: its points are vertices.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from secopt.base import validate
+from secopt.base.errors import InputError
+from secopt.mdp.core import MDP
+from secopt.plant.objective import Objective, check_metric
+from secopt.solvers.pi import solve_pi
+
+__all__ = ["Frontier", "frontier", "MAXIMIZED"]
+
+#: metrics that a frontier maximises by default (a good for the designer)
+MAXIMIZED = ("eavesdropper_error",)
+
+
+@dataclasses.dataclass(frozen=True)
+class Frontier:
+    """Exact trade-off boundary between two metrics.
+
+    Attributes
+    ----------
+    x_metric, y_metric : str
+    y_sense : str
+        ``"min"`` (lower boundary) or ``"max"`` (upper boundary).
+    vertices : (V, 2) ndarray
+        ``(x, y)`` of the deterministic vertex policies, sorted by ``x``.
+    multipliers : (V,) ndarray
+        For each vertex, a weight ``t`` such that the vertex minimises ``±y + t x``.
+    policies : list of ndarray
+        Vertex policies (transmit probability per state).
+    points : (K, 2) ndarray
+        ``K`` points along the boundary (vertices and mixtures between them).
+    point_policy : list of str
+        For each point: ``"v<i>"`` or ``"mix:v<i>-v<j>"``.
+    sweep : list of (beta, x, y)
+        The beta-sweep points of the paper's weighted objective.
+    """
+
+    x_metric: str
+    y_metric: str
+    y_sense: str
+    vertices: np.ndarray
+    multipliers: np.ndarray
+    policies: list
+    points: np.ndarray
+    point_policy: list
+    point_multiplier: np.ndarray
+    sweep: list
+
+    def to_csv(self) -> str:
+        lines = ["x,y,multiplier,policy_id,x_metric,y_metric"]
+        for (x, y), t, pid in zip(
+            self.points, self.point_multiplier, self.point_policy, strict=True
+        ):
+            lines.append(f"{x:.15g},{y:.15g},{t:.15g},{pid},{self.x_metric},{self.y_metric}")
+        return "\n".join(lines) + "\n"
+
+
+def _solve_weighted(model, x_metric, y_metric, ysign, t, initial=None):
+    w = {y_metric: ysign * 1.0}
+    w[x_metric] = w.get(x_metric, 0.0) + t
+    r = solve_pi(model, Objective.from_weights(w), initial=initial)
+    return r.metrics[x_metric], r.metrics[y_metric], r.policy
+
+
+def frontier(
+    model: MDP,
+    x_metric: str,
+    y_metric: str,
+    *,
+    points: int = 50,
+    y_sense: str | None = None,
+    betas=None,
+    x_max: float | None = None,
+    max_vertices: int = 500,
+) -> Frontier:
+    """Exact convex trade-off boundary of ``(x_metric, y_metric)`` (module docstring).
+
+    ``x_metric`` is minimised; ``y_metric`` is minimised unless it is in
+    :data:`MAXIMIZED` (or ``y_sense="max"``). The boundary is computed for
+    ``x <= x_max`` (default ``10 * min x``): its far end (schedules that almost never
+    transmit) is set by the truncation, not by the problem (Theorem 5.5 (infinite_horizon_info_thm)). The last point is the exact mixture at ``x_max``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from secopt import System, Channel, known_model
+    >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
+    >>> fr = frontier(known_model(s, Channel(0.6, 0.6), 20), "estimation_error", "information", points=5)
+    >>> bool(np.all(np.diff(fr.vertices[:, 1]) <= 1e-12))
+    True
+    """
+    validate.instance(model, "model", MDP)
+    check_metric(x_metric, "x_metric")
+    check_metric(y_metric, "y_metric")
+    if x_metric == y_metric:
+        raise InputError(f"x_metric and y_metric must differ, found {x_metric!r} twice")
+    points = validate.integer(points, "points", minimum=2)
+    max_vertices = validate.integer(max_vertices, "max_vertices", minimum=2)
+    sense = y_sense or ("max" if y_metric in MAXIMIZED else "min")
+    validate.choice(sense, "y_sense", ("min", "max"))
+    if x_max is not None:
+        x_max = validate.real(x_max, "x_max")
+    if betas is not None:
+        betas = [
+            validate.real(b, "betas", minimum=0.0, maximum=1.0, strict_min=True, strict_max=True)
+            for b in betas
+        ]
+    ys = 1.0 if sense == "min" else -1.0
+    # extremes: t -> infinity (minimise x, then best y) and t -> 0 (best y, then min x)
+    big = 1e6
+    ends = []
+    for t_y, t_x in ((1.0, big), (big, 1.0)):
+        w = {y_metric: ys * t_y}
+        w[x_metric] = w.get(x_metric, 0.0) + t_x
+        r = solve_pi(model, Objective.from_weights(w))
+        ends.append((r.metrics[x_metric], ys * r.metrics[y_metric], r.policy))
+    (xa, ya, pa), (xb, yb, pb) = ends  # a: small x; b: small (signed) y
+    if x_max is None:
+        x_max = 10.0 * abs(xa) if xa != 0 else xb
+    if not (math.isfinite(x_max) and x_max > xa):
+        raise InputError(
+            f"x_max must be a number above the smallest {x_metric} {xa:.6g}, found {x_max!r}"
+        )
+    verts = {(xa, ya): pa, (xb, yb): pb}
+    stack = [((xa, ya), (xb, yb))]
+    while stack and len(verts) < max_vertices:
+        (x1, y1), (x2, y2) = stack.pop()
+        if abs(x2 - x1) <= 1e-12 * max(1.0, abs(x1)) or x1 > x_max:
+            continue
+        t = (y1 - y2) / (x2 - x1)  # slope of the edge is -t
+        if t <= 0:
+            continue
+        x, y_raw, pol = _solve_weighted(model, x_metric, y_metric, ys, t, initial=verts[(x1, y1)])
+        y = ys * y_raw
+        edge_val = y1 + t * x1
+        if y + t * x < edge_val - 1e-10 * max(1.0, abs(edge_val)) and (x, y) not in verts:
+            verts[(x, y)] = pol
+            stack.append(((x1, y1), (x, y)))
+            stack.append(((x, y), (x2, y2)))
+    keys = sorted(verts, key=lambda v: (v[0], -v[1]))
+    # keep vertices up to the first one at or beyond x_max
+    cut = next((i for i, k in enumerate(keys) if k[0] >= x_max), len(keys) - 1)
+    keys = keys[: cut + 1]
+    V = np.array([[x, ys * y] for x, y in keys])
+    # weight at which each vertex is optimal: slope of its right edge (left for the last)
+    slopes = [(ys * (V[j, 1] - V[j + 1, 1])) / (V[j + 1, 0] - V[j, 0]) for j in range(len(V) - 1)]
+    T = np.array(slopes + slopes[-1:]) if slopes else np.array([0.0])
+    pols = [model.transmit_probability(verts[k]) for k in keys]
+    # points: vertices plus evenly spaced mixtures along x, ending at min(x_max, last x)
+    xs = np.linspace(V[0, 0], min(x_max, V[-1, 0]), points)
+    pts, pids, pmult = [], [], []
+    for x in xs:
+        j = int(np.clip(np.searchsorted(V[:, 0], x, side="right") - 1, 0, len(V) - 1))
+        if j == len(V) - 1 or abs(x - V[j, 0]) <= 1e-12 * max(1.0, abs(x)):
+            pts.append(V[j])
+            pids.append(f"v{j}")
+            pmult.append(T[j])
+            continue
+        a = (x - V[j, 0]) / (V[j + 1, 0] - V[j, 0])
+        pts.append((1 - a) * V[j] + a * V[j + 1])
+        pids.append(f"mix:v{j}-v{j + 1}")
+        pmult.append((ys * (V[j, 1] - V[j + 1, 1])) / (V[j + 1, 0] - V[j, 0]))
+    sweep = []
+    default_betas = (0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9)
+    for beta in betas if betas is not None else default_betas:
+        x, y_raw, _ = _solve_weighted(
+            model, x_metric, y_metric, ys, float(beta) / (1 - float(beta))
+        )
+        sweep.append((float(beta), x, y_raw))
+    return Frontier(
+        x_metric, y_metric, sense, V, T, pols, np.array(pts), pids, np.array(pmult), sweep
+    )

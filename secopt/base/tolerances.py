@@ -1,0 +1,64 @@
+"""Every numerical tolerance of secopt, defined once.
+
+Each constant is what the code uses; the docstring of the module that applies it says why
+the value is right there. Tests refer to these names rather than repeating the numbers.
+
+================================  =======  =====================================================
+name                              value    meaning
+================================  =======  =====================================================
+``ROW_SUM_ATOL``                  1e-12    a transition row sums to one within this
+``POLICY_ATOL``                   1e-9     a policy row sums to one within this (user input)
+``RANDOMIZED_TOL``                1e-9     a state randomizes iff its likeliest action has
+                                           probability below ``1 - RANDOMIZED_TOL``
+``TIE_RTOL``                      1e-9     two actions are tied iff their Q-values differ by at
+                                           most this, relative to ``max(1, |Q|)``
+``ACTIVE_RTOL``                   1e-9     a bound is met with equality iff ``|m - b|`` is at
+                                           most this, relative to ``max(1, |b|)``
+``MULTIPLIER_NOISE``              1e-6     a multiplier whose share ``mu max(1, |b|)`` of the
+                                           Lagrangian is below this, relative to
+                                           ``max(1, |objective|)``, is interior-point noise
+``MASS_TOL``                      1e-9     the LP determines the action only at states whose
+                                           occupation exceeds this
+``IMPROVE_RTOL``                  1e-10    Howard improvement switches an action only if it is
+                                           better by more than this (relative): termination
+``RVI_TOL``                       1e-11    relative span of the RVI stopping rule
+``CROSSCHECK_RTOL``               1e-8     independent methods must agree to this (relative)
+``FORWARD_RTOL``                  1e-10    a DP value must equal the forward evaluation of its
+                                           own policy to this (relative)
+``DUALITY_GAP_TOL``               1e-6     largest accepted relative duality gap of a
+                                           constrained optimum
+``BOUNDARY_WARN``                 1e-6     boundary mass above which a TruncationWarning fires
+================================  =======  =====================================================
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "ROW_SUM_ATOL",
+    "POLICY_ATOL",
+    "RANDOMIZED_TOL",
+    "TIE_RTOL",
+    "ACTIVE_RTOL",
+    "MULTIPLIER_NOISE",
+    "MASS_TOL",
+    "IMPROVE_RTOL",
+    "RVI_TOL",
+    "CROSSCHECK_RTOL",
+    "FORWARD_RTOL",
+    "DUALITY_GAP_TOL",
+    "BOUNDARY_WARN",
+]
+
+ROW_SUM_ATOL: float = 1e-12
+POLICY_ATOL: float = 1e-9
+RANDOMIZED_TOL: float = 1e-9
+TIE_RTOL: float = 1e-9
+ACTIVE_RTOL: float = 1e-9
+MULTIPLIER_NOISE: float = 1e-6
+MASS_TOL: float = 1e-9
+IMPROVE_RTOL: float = 1e-10
+RVI_TOL: float = 1e-11
+CROSSCHECK_RTOL: float = 1e-8
+FORWARD_RTOL: float = 1e-10
+DUALITY_GAP_TOL: float = 1e-6
+BOUNDARY_WARN: float = 1e-6

@@ -1,0 +1,207 @@
+"""Input checks shared by every layer (the one place that owns them).
+
+Each checker returns the cleaned value or raises :class:`~secopt.base.errors.InputError`
+whose message names the argument or TOML key (``name``), what was expected and what was
+found, after python-control's ``_check_shape``. numpy scalars are accepted wherever Python
+numbers are (``np.int64(5)`` is an integer, ``np.float32(0.5)`` a probability); ``bool`` is
+never a number. Messages name Python arguments or formulation keys, never CLI flags: the
+command line translates where its flags differ.
+
+Examples
+--------
+>>> integer(np.int64(5), "model.truncation", minimum=1)
+5
+>>> probability(0.6, "channel.reception")
+0.6
+>>> integer(0, "model.truncation", minimum=1)
+Traceback (most recent call last):
+...
+secopt.base.errors.InputError: model.truncation must be an integer >= 1, found 0
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Callable, Iterable, Mapping
+
+import numpy as np
+
+from secopt.base.errors import InputError
+
+__all__ = [
+    "integer",
+    "real",
+    "probability",
+    "choice",
+    "boolean",
+    "matrix",
+    "mapping",
+    "instance",
+    "options",
+    "describe",
+]
+
+
+def describe(value) -> str:
+    """Short ``repr`` of ``value`` for a message (long values are cut)."""
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _is_integer(value) -> bool:
+    return isinstance(value, (numbers.Integral, np.integer)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+
+
+def _is_real(value) -> bool:
+    return isinstance(value, (numbers.Real, np.floating, np.integer)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+
+
+def _range_text(minimum, maximum, strict_min=False, strict_max=False) -> str:
+    parts = []
+    if minimum is not None:
+        parts.append(f"{'>' if strict_min else '>='} {minimum:g}")
+    if maximum is not None:
+        parts.append(f"{'<' if strict_max else '<='} {maximum:g}")
+    return " and ".join(parts)
+
+
+def integer(value, name: str, *, minimum: int | None = None, maximum: int | None = None) -> int:
+    """An integer (Python or numpy) in ``[minimum, maximum]``."""
+    rng = _range_text(minimum, maximum)
+    expected = "an integer" + (f" {rng}" if rng else "")
+    if not _is_integer(value):
+        raise InputError(f"{name} must be {expected}, found {describe(value)}")
+    v = int(value)
+    if (minimum is not None and v < minimum) or (maximum is not None and v > maximum):
+        raise InputError(f"{name} must be {expected}, found {v}")
+    return v
+
+
+def real(
+    value,
+    name: str,
+    *,
+    minimum: float | None = None,
+    maximum: float | None = None,
+    strict_min: bool = False,
+    strict_max: bool = False,
+    finite: bool = True,
+) -> float:
+    """A real number (Python or numpy), finite unless ``finite=False``, within the bounds."""
+    rng = _range_text(minimum, maximum, strict_min, strict_max)
+    expected = ("a finite number" if finite else "a number") + (f" {rng}" if rng else "")
+    if not _is_real(value):
+        raise InputError(f"{name} must be {expected}, found {describe(value)}")
+    v = float(value)
+    if math.isnan(v) or (finite and math.isinf(v)):
+        raise InputError(f"{name} must be {expected}, found {v!r}")
+    low_bad = minimum is not None and (v <= minimum if strict_min else v < minimum)
+    high_bad = maximum is not None and (v >= maximum if strict_max else v > maximum)
+    if low_bad or high_bad:
+        raise InputError(f"{name} must be {expected}, found {v!r}")
+    return v
+
+
+def probability(value, name: str, *, open_interval: bool = True) -> float:
+    """A probability: in ``(0, 1)`` (default) or in ``[0, 1]`` (``open_interval=False``)."""
+    where = "(0, 1)" if open_interval else "[0, 1]"
+    if not _is_real(value):
+        raise InputError(f"{name} must be a probability in {where}, found {describe(value)}")
+    v = float(value)
+    ok = (0.0 < v < 1.0) if open_interval else (0.0 <= v <= 1.0)
+    if not ok:  # NaN fails both comparisons
+        raise InputError(f"{name} must be a probability in {where}, found {v!r}")
+    return v
+
+
+def choice(value, name: str, choices: Iterable[str]) -> str:
+    """One of ``choices`` (strings)."""
+    options_ = tuple(choices)
+    if not isinstance(value, str) or value not in options_:
+        raise InputError(
+            f"{name} must be one of {', '.join(repr(c) for c in options_)}, found {describe(value)}"
+        )
+    return value
+
+
+def boolean(value, name: str) -> bool:
+    """``True`` or ``False`` (Python or numpy bool)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise InputError(f"{name} must be true or false, found {describe(value)}")
+    return bool(value)
+
+
+def matrix(value, name: str, *, square: bool = False, shape: tuple | None = None) -> np.ndarray:
+    """A finite 2-D float array; scalars become 1x1 and 1-D sequences row vectors.
+
+    ``shape`` entries that are ``None`` are free.
+
+    Examples
+    --------
+    >>> matrix([1.0, 1.0], "system.C").shape
+    (1, 2)
+    """
+    if isinstance(value, (str, bytes, Mapping)) or value is None:
+        raise InputError(f"{name} must be a real matrix, found {describe(value)}")
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"{name} must be a real matrix, found {describe(value)}") from None
+    if arr.ndim == 0:
+        arr = arr.reshape(1, 1)
+    elif arr.ndim == 1:
+        arr = arr.reshape(1, -1)
+    if arr.ndim != 2 or arr.size == 0:
+        raise InputError(f"{name} must be a non-empty 2-D matrix, found shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} must have finite entries, found {describe(arr.tolist())}")
+    if square and arr.shape[0] != arr.shape[1]:
+        raise InputError(f"{name} must be square, found shape {arr.shape}")
+    if shape is not None and any(
+        e is not None and e != f for e, f in zip(shape, arr.shape, strict=True)
+    ):
+        want = "x".join("?" if e is None else str(e) for e in shape)
+        raise InputError(f"{name} must be {want}, found {arr.shape[0]}x{arr.shape[1]}")
+    return arr
+
+
+def mapping(value, name: str) -> Mapping:
+    """A mapping (a TOML table or a dict)."""
+    if not isinstance(value, Mapping):
+        raise InputError(f"{name} must be a table of key = value pairs, found {describe(value)}")
+    return value
+
+
+def instance(value, name: str, cls: type | tuple[type, ...]):
+    """``value`` if it is an instance of ``cls``, else an error naming the expected type."""
+    if not isinstance(value, cls):
+        types = cls if isinstance(cls, tuple) else (cls,)
+        expected = " or ".join(t.__name__ for t in types)
+        raise InputError(
+            f"{name} must be a {expected}, found {type(value).__name__} {describe(value)}"
+        )
+    return value
+
+
+def options(given: Mapping, spec: Mapping[str, Callable], where: str) -> dict:
+    """Validate keyword options against ``spec`` (option name -> checker taking ``(value, name)``).
+
+    An unknown option is an error naming it and listing the known ones.
+
+    Examples
+    --------
+    >>> options({"tol": 1e-9}, {"tol": lambda v, n: real(v, n, minimum=0, strict_min=True)}, "rvi")
+    {'tol': 1e-09}
+    """
+    out = {}
+    for key, value in given.items():
+        if key not in spec:
+            known = ", ".join(sorted(spec)) or "none"
+            raise InputError(f"{where}: unknown option {key!r}; its options are: {known}")
+        out[key] = spec[key](value, f"{where} option {key}")
+    return out

@@ -1,0 +1,66 @@
+"""Independent methods must agree: the cross-checks behind ``method = "all"``.
+
+:func:`crosscheck` compares stationary results of different methods on one model: their
+objectives must agree to :data:`~secopt.base.tolerances.CROSSCHECK_RTOL` (relative), and
+they must choose the same action on every state either optimal chain visits, except
+states where RVI finds the best actions tied (relative Q-gap below
+:data:`~secopt.base.tolerances.TIE_RTOL`). :func:`check_forward` requires a DP value to equal
+the forward evaluation of its own policy (:data:`~secopt.base.tolerances.FORWARD_RTOL`).
+Any disagreement is a :class:`~secopt.base.errors.CrosscheckError`, never a silent number.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from secopt.base.errors import CrosscheckError
+from secopt.base.tolerances import CROSSCHECK_RTOL, FORWARD_RTOL, POLICY_ATOL
+from secopt.solvers.result import Crosscheck, FiniteResult, MeasurementResult, StationaryResult
+
+__all__ = ["crosscheck", "check_forward"]
+
+
+def crosscheck(
+    reference: StationaryResult, *others: StationaryResult, rtol: float = CROSSCHECK_RTOL
+) -> Crosscheck:
+    """Compare ``reference`` (e.g. the LP) with each of ``others`` (RVI, PI) on one model.
+
+    Raises
+    ------
+    CrosscheckError
+        Objectives differ by more than ``rtol`` or policies differ on a visited, untied state.
+    """
+    objectives = {reference.method: reference.objective}
+    worst_rel, mismatches, ties = 0.0, 0, 0
+    for other in others:
+        objectives[other.method] = other.objective
+        visited = (reference.distribution > 0) | (other.distribution > 0)
+        tied = np.zeros(reference.policy.shape[0], dtype=bool)
+        for r in (reference, other):
+            if r.tied_states is not None:
+                tied[r.tied_states] = True
+        differ = np.any(np.abs(reference.policy - other.policy) > POLICY_ATOL, axis=1)
+        bad = np.flatnonzero(differ & visited & ~tied)
+        rel = abs(reference.objective - other.objective) / max(1.0, abs(other.objective))
+        if rel > rtol or bad.size:
+            raise CrosscheckError(
+                f"cross-check failed: {reference.method} {reference.objective:.15g} vs "
+                f"{other.method} {other.objective:.15g} (relative {rel:.3g}, tolerance "
+                f"{rtol:g}), {bad.size} policy mismatch(es) on visited states "
+                f"{[reference.model.layout.label(s) for s in bad[:5]]}"
+            )
+        worst_rel = max(worst_rel, rel)
+        mismatches += int(bad.size)
+        ties += int(np.sum(differ & visited & tied))
+    return Crosscheck(objectives, mismatches, ties, worst_rel)
+
+
+def check_forward(res: FiniteResult | MeasurementResult) -> FiniteResult | MeasurementResult:
+    """A DP value must equal the forward evaluation of its own policy (``FORWARD_RTOL``)."""
+    rel = abs(res.forward_objective - res.objective) / max(1.0, abs(res.objective))
+    if rel > FORWARD_RTOL:
+        raise CrosscheckError(
+            f"DP value {res.objective:.15g} and the forward evaluation of its policy "
+            f"{res.forward_objective:.15g} differ (relative {rel:.2g})"
+        )
+    return res

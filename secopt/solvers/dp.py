@@ -1,0 +1,107 @@
+r"""Finite-horizon problems by exact dynamic programming (Sections III-A, IV-B, V).
+
+Backward induction, eqs. (8) (J_fn_defn) and (17) (Jhat_fn_defn):
+
+.. math:: J_{K+1} \equiv 0, \qquad
+          J_k(s) = \min_\nu \Big\{ c(s,\nu) + \sum_{s'} P(s'|s,\nu)\, J_{k+1}(s') \Big\},
+          \quad k = K, \dots, 1,
+
+and the optimal value is :math:`J_1` at the start state, the paper's sum over
+:math:`k = 1..K`. Ties go to the first action (waiting). ``metrics`` are time averages
+:math:`\frac1K\sum_{k=1}^K E[m_k]`, computed by pushing the start distribution forward
+under the optimal Markov policy; the forward objective must equal :math:`J_1(s_0)` to
+:data:`~secopt.base.tolerances.FORWARD_RTOL` (checked by the registry's ``dp`` method).
+The exact state spaces are built by :func:`secopt.models.finite.finite_model`.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from secopt.base import validate
+from secopt.base.errors import InputError
+from secopt.mdp.core import MDP
+from secopt.plant.objective import Objective
+from secopt.solvers.result import FiniteResult, SolverInfo
+
+__all__ = ["solve_dp"]
+
+
+def solve_dp(model: MDP, objective: Objective, K: int) -> FiniteResult:
+    """Backward induction over ``K`` stages on ``model`` (module docstring).
+
+    ``K`` may not exceed the model's truncation when the model is a truncated counter
+    model: beyond it the state space is no longer exact.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from secopt import System, Channel, Objective
+    >>> from secopt.models.finite import finite_model
+    >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
+    >>> r = solve_dp(finite_model(s, Channel(0.6, 0.5), 10), Objective.trace_tradeoff(0.7), 10)
+    >>> r.decisions.shape
+    (10, 121)
+    """
+    validate.instance(model, "model", MDP)
+    validate.instance(objective, "objective", Objective)
+    K = validate.integer(K, "K", minimum=1)
+    limit = getattr(model.params, "M", model.truncation)
+    if limit is not None and K > limit:
+        raise InputError(
+            f"K = {K} exceeds the model's counter range {limit}: build the model with "
+            f"finite_model(..., K={K}) so that no reachable state is clipped"
+        )
+    if not model.regular:
+        raise InputError("solve_dp needs every action admissible in every state")
+    t0 = time.perf_counter()
+    S, A = model.n_states, model.n_actions
+    c = model.cost(objective)
+    J = np.zeros((K + 1, S))
+    act = np.zeros((K, S), dtype=np.int8)
+    qgap = np.zeros((K, S))
+    rows = np.arange(S)
+    for k in range(K, 0, -1):
+        q = (c + model.P @ J[k]).reshape(S, A)
+        a = np.argmin(q, axis=1)  # ties -> first action (wait)
+        J[k - 1] = q[rows, a]
+        act[k - 1] = a
+        if A > 1:
+            q2 = np.partition(q, 1, axis=1)[:, 1]
+            qgap[k - 1] = (q2 - J[k - 1]) / np.maximum(np.abs(q).max(axis=1), 1.0)
+    dp_time = time.perf_counter() - t0
+    # forward pass: distributions and per-stage metrics
+    d = np.zeros(S)
+    d[model.start] = 1.0
+    dist = np.zeros((K, S))
+    stage = {m: np.zeros(K) for m in model.metrics}
+    for k in range(K):
+        dist[k] = d
+        pol = model.deterministic(act[k])
+        for m, v in model.metrics.items():
+            stage[m][k] = d @ model.policy_average(pol, v)
+        d = model.policy_matrix(pol).T @ d
+    metrics = {m: float(stage[m].mean()) for m in stage}
+    value = float(J[0, model.start])
+    forward = float(sum(w * stage[m].sum() for m, w in objective.weights.items()))
+    return FiniteResult(
+        status="optimal",
+        method="dp",
+        objective=value,
+        metrics=metrics,
+        solver=SolverInfo(
+            "dp", "optimal", 0.0, dp_time, {"total_time_s": time.perf_counter() - t0}
+        ),
+        converged=True,
+        iterations=K,
+        model=model,
+        horizon=K,
+        decisions=act,
+        values=J,
+        distribution=dist,
+        stage_metrics=stage,
+        qgap=qgap,
+        forward_objective=forward,
+    )

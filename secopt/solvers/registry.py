@@ -1,0 +1,201 @@
+"""The solution methods, in one table: what each applies to, its options, how it runs.
+
+============  =====================================  ===========  ==========================
+method        applies to                             constraints  options
+============  =====================================  ===========  ==========================
+``lp``        infinite horizon (default)             yes          :data:`~secopt.solvers.lp.LP_OPTIONS`
+``rvi``       infinite horizon                       no           :data:`~secopt.solvers.rvi.RVI_OPTIONS`
+``pi``        infinite horizon                       no           ``max_iter``
+``dp``        finite horizon, measurements (default) no           none
+``all``       every problem: all methods that apply, cross-checked  none
+============  =====================================  ===========  ==========================
+
+``all`` on an unconstrained infinite-horizon problem runs LP, RVI and PI and requires
+them to agree (:func:`~secopt.solvers.crosscheck.crosscheck`); with constraints it runs
+the certified LP (the duality certificate, RVI on the Lagrangian, is the independent
+check); on a finite horizon it runs DP with its forward check. Options are validated per
+method: an unknown or ill-typed option is an :class:`~secopt.base.errors.InputError` naming
+it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+
+from secopt.base import validate
+from secopt.base.errors import InputError
+from secopt.mdp.core import MDP
+from secopt.models.measurement import MeasurementModel
+from secopt.plant.objective import Constraint, Objective
+from secopt.solvers.crosscheck import check_forward, crosscheck
+from secopt.solvers.dp import solve_dp
+from secopt.solvers.lp import LP_OPTIONS, solve_lp
+from secopt.solvers.measurement import solve_measurement
+from secopt.solvers.pi import solve_pi
+from secopt.solvers.result import Result
+from secopt.solvers.rvi import RVI_OPTIONS, solve_rvi
+
+__all__ = ["Task", "Method", "METHODS", "select", "run"]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Task:
+    """What a method solves: a model, an objective, constraints and the horizon.
+
+    ``horizon`` is ``None`` for an infinite horizon; ``model`` is an :class:`MDP` or, for
+    sends = "measurement", a :class:`MeasurementModel`.
+    """
+
+    model: MDP | MeasurementModel
+    objective: Objective
+    constraints: tuple[Constraint, ...] = ()
+    horizon: int | None = None
+
+    @property
+    def kind(self) -> str:
+        if isinstance(self.model, MeasurementModel):
+            return "measurement"
+        return "infinite" if self.horizon is None else "finite"
+
+
+@dataclasses.dataclass(frozen=True)
+class Method:
+    """One solution method: where it applies, its option checks, and how it runs."""
+
+    name: str
+    description: str
+    kinds: frozenset[str]
+    constraints: bool
+    options: Mapping[str, Callable]
+    run: Callable[..., Result]
+
+
+def _lp(task: Task, **opts) -> Result:
+    return solve_lp(task.model, task.objective, task.constraints, **opts)
+
+
+def _rvi(task: Task, **opts) -> Result:
+    return solve_rvi(task.model, task.objective, **opts)
+
+
+def _pi(task: Task, **opts) -> Result:
+    return solve_pi(task.model, task.objective, **opts)
+
+
+def _dp(task: Task) -> Result:
+    if task.kind == "measurement":
+        return check_forward(solve_measurement(task.model, task.objective))
+    return check_forward(solve_dp(task.model, task.objective, task.horizon))
+
+
+def _all(task: Task) -> Result:
+    if task.kind != "infinite":
+        return _dp(task).replace(method="all")
+    lp = solve_lp(task.model, task.objective, task.constraints)
+    if task.constraints:
+        return lp.replace(
+            method="all",
+            notes=lp.notes
+            + ("RVI and PI do not apply to constraints; the duality certificate is the check",),
+        )
+    others = (solve_rvi(task.model, task.objective), solve_pi(task.model, task.objective))
+    return lp.replace(method="all", crosscheck=crosscheck(lp, *others))
+
+
+#: every method, by name (the one list of methods)
+METHODS: dict[str, Method] = {
+    m.name: m
+    for m in (
+        Method(
+            "lp",
+            "occupation-measure LP (cvxpy + Clarabel) with Howard crossover",
+            frozenset({"infinite"}),
+            True,
+            LP_OPTIONS,
+            _lp,
+        ),
+        Method(
+            "rvi",
+            "relative value iteration (span stopping rule)",
+            frozenset({"infinite"}),
+            False,
+            RVI_OPTIONS,
+            _rvi,
+        ),
+        Method(
+            "pi",
+            "Howard policy iteration with exact evaluation",
+            frozenset({"infinite"}),
+            False,
+            {"max_iter": lambda v, n: validate.integer(v, n, minimum=1)},
+            _pi,
+        ),
+        Method(
+            "dp",
+            "backward induction over the exact finite-horizon state space",
+            frozenset({"finite", "measurement"}),
+            False,
+            {},
+            _dp,
+        ),
+        Method(
+            "all",
+            "every method that applies, cross-checked",
+            frozenset({"infinite", "finite", "measurement"}),
+            True,
+            {},
+            _all,
+        ),
+    )
+}
+
+
+def select(
+    kind: str,
+    horizon: int | None = None,
+    constrained: bool = False,
+    name: str | None = None,
+    options: Mapping | None = None,
+) -> tuple[Method, dict]:
+    """The method ``name`` (default: the exact method for ``kind``) with validated ``options``.
+
+    ``kind`` is ``"infinite"``, ``"finite"`` or ``"measurement"`` (:attr:`Task.kind`); this
+    needs no model, so a problem is checked before anything large is built.
+    """
+    validate.choice(kind, "kind", ("infinite", "finite", "measurement"))
+    if name is None:
+        name = "lp" if kind == "infinite" else "dp"
+    validate.choice(name, "solve.method", METHODS)
+    method = METHODS[name]
+    if kind not in method.kinds:
+        fits = ", ".join(repr(m.name) for m in METHODS.values() if kind in m.kinds)
+        what = {
+            "infinite": "an infinite horizon (model.horizon = 'infinite')",
+            "finite": f"a finite horizon (model.horizon = {horizon})",
+            "measurement": "sends = 'measurement' (a finite horizon)",
+        }[kind]
+        raise InputError(f"solve.method {name!r} does not apply to {what}; use {fits}")
+    if constrained and kind != "infinite":
+        raise InputError(
+            "[[constraint]] is supported with an infinite horizon only "
+            f"(model.horizon = 'infinite'), found a {kind} problem"
+        )
+    if constrained and not method.constraints:
+        raise InputError(f"solve.method {name!r} cannot handle [[constraint]]; use 'lp' or 'all'")
+    return method, validate.options(dict(options or {}), method.options, f"solve.method {name!r}")
+
+
+def run(task: Task, name: str | None = None, **options) -> Result:
+    """Run method ``name`` on ``task`` (see :func:`select`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from secopt import System, Channel, Objective, known_model
+    >>> m = known_model(System([[1.2]], [[1.0]], [[1.0]], [[1.0]]), Channel(0.6, 0.5), 20)
+    >>> sorted(run(Task(m, Objective.information_tradeoff(0.3)), "all").crosscheck.objectives)
+    ['lp', 'pi', 'rvi']
+    """
+    method, opts = select(task.kind, task.horizon, bool(task.constraints), name, options)
+    return method.run(task, **opts)

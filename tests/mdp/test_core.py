@@ -1,0 +1,90 @@
+"""The generic state-action core: invariants the vectorised code relies on, and StateLayout."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from secopt import MDP, InputError, Objective, StateLayout
+
+
+def _mdp(**change):
+    """Two states; state 0 has actions a, b, c; state 1 has only a (L = 4 pairs)."""
+    base = dict(
+        n_states=2,
+        state_of=np.array([0, 0, 0, 1]),
+        action_of=np.array([0, 1, 2, 0]),
+        P=sp.csr_array(np.array([[1.0, 0.0], [0.0, 1.0], [0.5, 0.5], [1.0, 0.0]])),
+        metrics={"cost": np.array([1.0, 2.0, 3.0, 4.0])},
+        start=0,
+        boundary=np.zeros(2),
+        layout=StateLayout(("n",), (2,)),
+        actions=("a", "b", "c"),
+        transmitting=(False, True, True),
+        reset_action=np.zeros(2, dtype=int),
+        family="test",
+        truncation=None,
+    )
+    return MDP(**(base | change))
+
+
+def test_general_state_action_form():
+    m = _mdp()
+    assert m.n_actions == 3 and not m.regular
+    np.testing.assert_array_equal(m.pair_index(), [[0, 1, 2], [3, -1, -1]])
+    np.testing.assert_array_equal(m.state_min(np.array([5.0, 1.0, 3.0, 2.0])), [1.0, 2.0])
+    np.testing.assert_array_equal(m.greedy_pairs(np.array([5.0, 1.0, 1.0, 2.0])), [1, 3])
+    pol = np.array([[0.5, 0.25, 0.25], [1.0, 0.0, 0.0]])
+    np.testing.assert_allclose(m.transmit_probability(pol), [0.5, 0.0])
+    np.testing.assert_allclose(m.policy_matrix(pol).toarray(), [[0.625, 0.375], [1.0, 0.0]])
+    np.testing.assert_allclose(m.policy_average(pol, m.metrics["cost"]), [1.75, 4.0])
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (dict(state_of=np.array([0, 1, 0, 1])), "sorted by state"),
+        (dict(action_of=np.array([0, 0, 2, 0])), "strictly by action"),
+        (
+            dict(
+                n_states=3,
+                state_of=np.array([0, 0, 0, 2]),
+                P=sp.csr_array(np.eye(3)[[0, 1, 2, 0]]),
+                layout=StateLayout(("n",), (3,)),
+                boundary=np.zeros(3),
+                reset_action=np.zeros(3, dtype=int),
+            ),
+            "at least one admissible action",
+        ),
+        (dict(P=sp.csr_array(np.ones((4, 2)))), "sums to"),
+        (dict(P=sp.csr_array(np.ones((3, 2)) / 2)), "shape"),
+        (dict(metrics={"cost": np.array([1.0, np.inf, 0.0, 0.0])}), "finite"),
+        (dict(layout=StateLayout(("n",), (3,))), "layout covers 3 states"),
+        (dict(transmitting=(True,)), "transmitting"),
+        (dict(start=2), "MDP.start"),
+    ],
+)
+def test_invariants_are_checked(change, message):
+    with pytest.raises(InputError, match=message):
+        _mdp(**change)
+
+
+def test_cost_names_a_missing_metric():
+    with pytest.raises(InputError, match="no metric 'information'"):
+        _mdp().cost(Objective({"information": 1.0}))
+
+
+def test_state_layout_coordinates_labels_and_grids():
+    lay = StateLayout(("n", "belief"), (3, 4), {"belief": lambda b: f"b{b}"})
+    assert lay.n_states == 12
+    assert lay.coordinates(7) == {"n": 1, "belief": 3}
+    assert lay.index(n=2, belief=1) == 9
+    assert lay.label(7) == "(n, belief) = (1, b3)"
+    np.testing.assert_array_equal(lay.coordinate("n"), np.repeat([0, 1, 2], 4))
+    assert lay.grid(np.arange(12)).shape == (3, 4)
+    assert lay.grid(np.zeros((12, 2))).shape == (3, 4, 2)
+    with pytest.raises(InputError, match="12 rows"):
+        lay.grid(np.zeros(5))
+    with pytest.raises(InputError, match="coordinate must be one of n, belief"):
+        lay.coordinate("n_e")
+    with pytest.raises(InputError, match="state"):
+        lay.coordinates(12)

@@ -1,0 +1,84 @@
+"""Objectives, constraints, bound rows and Lagrangians."""
+
+import math
+
+import numpy as np
+import pytest
+
+from secopt import Constraint, InputError, Objective
+from secopt.plant.objective import BoundRow, bound_rows, lagrangian
+
+
+def test_tradeoffs_follow_the_paper():
+    """Eq. (7): beta tr P - (1 - beta) tr P_e; eq. (21): beta tr P + (1 - beta) I_e."""
+    assert Objective.trace_tradeoff(0.25).weights == {
+        "estimation_error": 0.25,
+        "eavesdropper_error": -0.75,
+    }
+    assert Objective.information_tradeoff(0.25).weights == {
+        "estimation_error": 0.25,
+        "information": 0.75,
+    }
+
+
+@pytest.mark.parametrize("beta", [0.0, 1.0, -0.5, math.nan, "0.5"])
+def test_beta_out_of_range(beta):
+    with pytest.raises(InputError, match="beta"):
+        Objective.trace_tradeoff(beta)
+
+
+@pytest.mark.parametrize(
+    "weights, message",
+    [
+        ({}, "non-empty"),
+        ({"nope": 1.0}, "nope"),
+        ({"information": math.inf}, "finite"),
+        (3, "table"),
+    ],
+)
+def test_bad_objectives(weights, message):
+    with pytest.raises(InputError, match=message):
+        Objective(weights)
+
+
+def test_numpy_weights_and_helpers():
+    o = Objective({"estimation_error": np.float32(2.0), "eavesdropper_error": np.int64(-1)})
+    assert o.weights == {"estimation_error": 2.0, "eavesdropper_error": -1.0}
+    assert o.penalises("estimation_error") and o.rewards("eavesdropper_error")
+    assert o.value({"estimation_error": 3.0, "eavesdropper_error": 4.0}) == 2.0
+    assert Objective.from_weights({"information": 0.0}).weights == {"transmission_rate": 0.0}
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"at_most": math.nan}, {"at_least": 2.0, "at_most": 1.0}])
+def test_bad_constraints(kwargs):
+    with pytest.raises(InputError):
+        Constraint("estimation_error", **kwargs)
+
+
+def test_unknown_metric_is_named():
+    with pytest.raises(InputError, match="'nope'"):
+        Constraint("nope", at_most=1.0)
+
+
+def test_bound_rows_and_holds():
+    c = Constraint("information", at_most=0.6, at_least=0.5)
+    assert bound_rows(c) == [BoundRow("information", 1.0, 0.6), BoundRow("information", -1.0, 0.5)]
+    assert [r.sense for r in bound_rows([c])] == ["<=", ">="]
+    assert c.holds(0.55) and not c.holds(0.61) and not c.holds(0.49)
+    assert c.holds(0.6 + 1e-12, rtol=1e-9)
+    with pytest.raises(InputError, match=r"constraints\[0\] must be a Constraint"):
+        bound_rows([{"metric": "information"}])
+    with pytest.raises(InputError, match="constraints must be"):
+        bound_rows("information")
+
+
+def test_lagrangian_adds_signed_multipliers():
+    """L = f + mu_1 (m_1) - mu_2 (m_2) for an at_most on m_1 and an at_least on m_2."""
+    rows = bound_rows(
+        [
+            Constraint("estimation_error", at_most=6.0),
+            Constraint("eavesdropper_error", at_least=9.0),
+        ]
+    )
+    lag = lagrangian(Objective({"information": 1.0}), rows, [0.5, 2.0])
+    assert lag.weights == {"information": 1.0, "estimation_error": 0.5, "eavesdropper_error": -2.0}

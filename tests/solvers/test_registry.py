@@ -1,0 +1,61 @@
+"""The method registry: applicability, defaults, per-method option checks."""
+
+import pytest
+
+from secopt import Constraint, InputError, Objective, known_model
+from secopt.solvers.registry import METHODS, Task, run, select
+
+
+def test_one_list_of_methods():
+    assert list(METHODS) == ["lp", "rvi", "pi", "dp", "all"]
+
+
+def test_defaults_are_the_exact_method_that_applies():
+    assert select("infinite")[0].name == "lp"
+    assert select("finite", 10)[0].name == "dp"
+    assert select("measurement", 10)[0].name == "dp"
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (
+            ("finite", 10, False, "lp"),
+            "does not apply to a finite horizon \\(model.horizon = 10\\); use 'dp', 'all'",
+        ),
+        (("infinite", None, False, "dp"), "does not apply to an infinite horizon"),
+        (("infinite", None, True, "rvi"), "cannot handle \\[\\[constraint\\]\\]"),
+        (("finite", 5, True, "dp"), "infinite horizon only"),
+        (("infinite", None, False, "simplex"), "solve.method must be one of"),
+    ],
+)
+def test_inapplicable_methods_are_named(args, message):
+    with pytest.raises(InputError, match=message):
+        select(*args)
+
+
+@pytest.mark.parametrize(
+    "name, options, message",
+    [
+        ("lp", {"tolerance": 1}, "unknown option 'tolerance'"),
+        ("rvi", {"max_iter": 2.5}, "max_iter"),
+        ("dp", {"tol": 1e-9}, "unknown option 'tol'; its options are: none"),
+        ("all", {"tau": 0.5}, "unknown option 'tau'"),
+        ("pi", {"max_iter": 0}, "max_iter"),
+    ],
+)
+def test_options_are_validated_per_method(name, options, message):
+    kind = "finite" if name == "dp" else "infinite"
+    with pytest.raises(InputError, match=message):
+        select(kind, 5 if kind == "finite" else None, False, name, options)
+
+
+def test_all_runs_three_methods_and_cross_checks(paper_system, channel):
+    m = known_model(paper_system, channel, 20)
+    r = run(Task(m, Objective.information_tradeoff(0.05)), "all")
+    assert r.method == "all" and set(r.crosscheck.objectives) == {"lp", "rvi", "pi"}
+    c = run(
+        Task(m, Objective({"information": 1.0}), (Constraint("estimation_error", at_most=6.0),)),
+        "all",
+    )
+    assert c.crosscheck is None and c.certificate.gap < 1e-8
