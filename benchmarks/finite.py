@@ -7,9 +7,9 @@ import time
 
 import numpy as np
 
-from secopt import Channel, Objective, System
-from secopt.models.finite import finite_model, solve_dp
-from secopt.models.measurement import solve_measurement
+from secopt import Channel, Objective, System, finite_model, solve_dp
+from secopt.models.measurement import measurement_model
+from secopt.solvers.measurement import solve_measurement
 
 
 def main():
@@ -27,7 +27,7 @@ def main():
     for pat in ("known", "unknown"):
         for K in (10, 12):
             t = time.perf_counter()
-            r = solve_measurement(s, ch, obj, K, pat)
+            r = solve_measurement(measurement_model(s, ch, K, pat), obj)
             dt = time.perf_counter() - t
             print(
                 f"{'measurement, ' + pat:<34} {K:>3} {4 ** (K - 1):>9} {dt:>10.3f} {r.objective:>16.8f}"

@@ -8,8 +8,7 @@ import time
 
 import numpy as np
 
-from secopt import Channel, System, known_model
-from secopt.solvers.design import frontier
+from secopt import Channel, System, frontier, known_model
 
 
 def main():

@@ -18,8 +18,7 @@ import warnings
 import numpy as np
 import scipy.sparse as sp
 
-from secopt import Channel, Objective, System, known_model, solve_rvi
-from secopt.solvers.lp import solve_lp
+from secopt import Channel, Objective, System, known_model, solve_lp, solve_rvi
 
 
 def plain_highs(model, cost):
@@ -79,11 +78,11 @@ def main():
         t = time.perf_counter()
         rvi = solve_rvi(m, obj)
         t_rvi_all = time.perf_counter() - t
-        t_rvi = rvi.solver_stats["solve_time_s"]
+        t_rvi = rvi.solver.solve_time_s
         exact = rvi.objective
         rel = abs(lp.objective - exact) / abs(exact)
         row = (
-            f"{N:>4} {m.n_states:>7} {t_build:>7.3f} {t_lp:>7.3f} {lp.solver_stats['solve_time_s']:>8.3f} "
+            f"{N:>4} {m.n_states:>7} {t_build:>7.3f} {t_lp:>7.3f} {lp.solver.solve_time_s:>8.3f} "
             f"{t_rvi:>7.4f} {t_rvi_all:>8.4f} {rel:>8.1e} |"
         )
         if args.no_peers or N > args.peer_max_n:

@@ -8,9 +8,7 @@ import time
 
 import numpy as np
 
-from secopt import Channel, Objective, System, solve_rvi
-from secopt.solvers.lp import solve_lp
-from secopt.solvers.pi import solve_pi
+from secopt import Channel, Objective, System, solve_lp, solve_pi, solve_rvi
 from secopt.models.unknown import belief_set, unknown_model
 
 
@@ -44,7 +42,7 @@ def main():
             t = time.perf_counter()
             lp = solve_lp(m, obj)
             lp_t = f"{time.perf_counter() - t:.2f}"
-            lp_s = lp.solver_stats["lp_states"]
+            lp_s = lp.solver.stats["lp_states"]
             diff = f"{abs(lp.objective - rvi.objective) / abs(rvi.objective):.1e}"
         print(
             f"{N:>3} {m.n_states:>8} {lp_s:>9} {t_enum:>7.3f} {t_build:>7.3f} {t_rvi:>7.3f} "

@@ -2,7 +2,7 @@
 
 For N in {10, 30, 60, 100, 200} and a few beta, prints the LP and RVI objectives (exact
 values of their policies), the LP solver's own value, the relative difference, policy
-mismatches on visited states (ties excluded) and the times.
+mismatches on visited states (ties excluded; the cross-check raises on any) and the times.
 
     python examples/compare_lp_rvi.py [--sizes 10 30 60 100 200] [--betas 0.01 0.05 0.3 0.7]
 """
@@ -12,9 +12,8 @@ import time
 
 import numpy as np
 
-from secopt import Channel, Objective, System, known_model, solve_rvi
-from secopt.solvers.lp import solve_lp
-from secopt.problem import crosscheck
+from secopt import Channel, Objective, System, known_model, solve_lp, solve_rvi
+from secopt.solvers.crosscheck import crosscheck
 
 
 def main():
@@ -40,8 +39,8 @@ def main():
             cc = crosscheck(lp, rvi)
             print(
                 f"{N:>4} {beta:>5} {lp.objective:>19.15f} {rvi.objective:>19.15f} "
-                f"{lp.solver_stats['lp_objective']:>17.12f} {cc['relative_difference']:>8.1e} "
-                f"{cc['policy_mismatches']:>4} {cc['ties']:>4} {t_lp:>6.2f} {t_rvi:>6.3f}",
+                f"{lp.solver.stats['lp_objective']:>17.12f} {cc.relative_difference:>8.1e} "
+                f"{cc.policy_mismatches:>4} {cc.ties:>4} {t_lp:>6.2f} {t_rvi:>6.3f}",
                 flush=True,
             )
 

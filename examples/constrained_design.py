@@ -13,8 +13,7 @@ import warnings
 
 import numpy as np
 
-from secopt import Channel, Constraint, Objective, System, TruncationWarning
-from secopt.problem import Problem
+from secopt import Channel, Constraint, Objective, Problem, System, TruncationWarning
 
 
 def main():
@@ -28,28 +27,27 @@ def main():
     )
     print(
         f"{'E[tr P] <=':>10} {'E[I_e]':>12} {'E[tr P]':>12} {'E[nu]':>8} {'multiplier':>11} "
-        f"{'randomized at (n, n_e), p':>28} {'wait states':>11} {'duality gap':>11}"
+        f"{'randomized at, transmit probability':>40} {'wait states':>11} {'duality gap':>11}"
     )
     for b in args.budgets:
         p = base.replace(constraints=(Constraint("estimation_error", at_most=b),))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", TruncationWarning)
             r = p.solve()
-        N = p.truncation
-        basic = r.extra["basic"]
-        where = basic.get("randomized_state")
+        lay = r.model.layout
         rnd = (
-            f"({where // (N + 1)}, {where % (N + 1)}), {basic['probability']:.6f}"
-            if where is not None
-            else "deterministic"
+            "; ".join(
+                f"{lay.label(s)}, {r.transmit_probability[s]:.6f}" for s in r.basis.randomized
+            )
+            or "deterministic"
         )
         visited = r.distribution > 0
         waits = int(np.sum(visited & (r.transmit_probability < 0.5)))
-        mu = r.extra["multipliers"][0]["multiplier"]
+        mu = r.bounds[0].multiplier
         print(
             f"{b:>10g} {r.metrics['information']:>12.8f} {r.metrics['estimation_error']:>12.8f} "
-            f"{r.metrics['transmission_rate']:>8.5f} {mu:>11.6f} {rnd:>28} {waits:>11d} "
-            f"{r.extra['duality']['gap']:>11.1e}"
+            f"{r.metrics['transmission_rate']:>8.5f} {mu:>11.6f} {rnd:>40} {waits:>11d} "
+            f"{r.certificate.gap:>11.1e}"
         )
 
 

@@ -22,3 +22,15 @@ def test_ci_runs_the_quick_start_test_command():
     ci = (ROOT / ".ci" / "run").read_text()
     assert install.replace("python3 -m pip install", "python3 -m pip install -q") in ci
     assert re.search(r"^python3 -m pytest( -q)?$", ci, re.M) and test == "python3 -m pytest"
+
+
+def test_ci_checks_the_layer_contracts():
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert re.search(r"^lint-imports$", ci, re.M)
+
+
+def test_readme_python_section_imports_only_from_secopt():
+    for code in re.findall(r"```python\n(.*?)```", README, re.S):
+        for line in code.splitlines():
+            if line.startswith(("from secopt", "import secopt")):
+                assert line.startswith("from secopt import "), line
