@@ -18,6 +18,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.plant.channel import Channel
 from secopt.plant.objective import Constraint, Objective
@@ -74,15 +75,20 @@ def _parse_value(raw: str):
 
 def apply_overrides(data: dict, overrides) -> dict:
     """Return a copy of ``data`` with dotted ``KEY=VALUE`` overrides applied."""
-    data = copy.deepcopy(data)
-    for item in overrides or ():
-        if "=" not in item:
-            raise InputError(f"--set expects KEY=VALUE, found {item!r}")
+    validate.mapping(data, "formulation")
+    if isinstance(overrides, str) or not isinstance(overrides, (list, tuple)):
+        raise InputError(
+            f"overrides must be a list of 'KEY=VALUE' strings, found {validate.describe(overrides)}"
+        )
+    data = copy.deepcopy(dict(data))
+    for item in overrides:
+        if not isinstance(item, str) or "=" not in item:
+            raise InputError(f"override must be KEY=VALUE, found {validate.describe(item)}")
         key, raw = item.split("=", 1)
         key = key.strip()
         parts = key.split(".")
         if not all(parts):
-            raise InputError(f"--set key {key!r} is malformed")
+            raise InputError(f"override key {key!r} is malformed")
         node = data
         for i, part in enumerate(parts[:-1]):
             where = ".".join(parts[: i + 1])
@@ -94,7 +100,7 @@ def apply_overrides(data: dict, overrides) -> dict:
                 nxt = [] if part == "constraint" else {}
                 node[part] = nxt
             if not isinstance(nxt, (dict, list)):
-                raise InputError(f"--set {key}: {where} is not a table")
+                raise InputError(f"override {key}: {where} is not a table")
             node = nxt
         last = parts[-1]
         value = _parse_value(raw.strip())
@@ -113,9 +119,9 @@ def _index(part: str, where: str, size: int) -> int:
     try:
         idx = int(part)
     except ValueError:
-        raise InputError(f"--set {where}: expected a list index, found {part!r}") from None
+        raise InputError(f"override {where}: expected a list index, found {part!r}") from None
     if not 0 <= idx < size:
-        raise InputError(f"--set {where}: index {idx} out of range (0..{size - 1})")
+        raise InputError(f"override {where}: index {idx} out of range (0..{size - 1})")
     return idx
 
 

@@ -232,7 +232,7 @@ def _policy_lines(res: StationaryResult, max_grid: int) -> list[str]:
     k = min(N, max_grid)
     lines = _grid_lines(grid, lay.names[:2], k)
     if k < N:
-        lines.append(f"  (grid cut at {k}; --json has all {N + 1}x{N + 1} entries)")
+        lines.append(f"  (grid cut at {k}; the JSON output has all {N + 1}x{N + 1} entries)")
     rep = check_thresholds(grid, visited)
     lines.append(
         "threshold structure (Theorem 5.7, infinite_horizon_thm) on visited states: "
@@ -351,7 +351,7 @@ def _finite_text(res: FiniteResult, title: str = "", stage: int | None = None) -
                 f"n* = {t if t is not None else 'never'}"
             )
         if visited.size > 16:
-            lines.append(f"  ({visited.size - 16} more beliefs; --json has the full policy)")
+            lines.append(f"  ({visited.size - 16} more beliefs; the JSON output has the full policy)")
         bad = [i + 1 for i, v in enumerate(check_finite_belief_thresholds(res)) if v]
         lines.append(
             "threshold in n per belief (Theorem 4.2, fixed_Pi_e_thm_partial_CSI_alt): "
