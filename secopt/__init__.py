@@ -32,7 +32,8 @@ from secopt.base.errors import (
     SolverError,
     TruncationWarning,
 )
-from secopt.io import report as _report  # noqa: F401  (registers summary()/to_dict() renderers)
+from secopt.io import contract as _contract  # noqa: F401  (registers to_dict())
+from secopt.io import report as _report  # noqa: F401  (registers summary())
 from secopt.io.formulation import load
 from secopt.mdp.core import MDP, StateLayout
 from secopt.mdp.evaluate import evaluate_policy

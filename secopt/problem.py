@@ -11,8 +11,11 @@ r"""A complete problem (system, channel, model options, objective, constraints) 
    horizons and measurement transmission);
 3. **annotate** the result: for a problem with no finite optimum the status becomes
    ``diverges`` (objective ``inf``) or ``unbounded`` (objective ``-inf``), and the
-   truncated values, which move with N, are kept in ``artefact``; a boundary mass above
-   :data:`~secopt.base.tolerances.BOUNDARY_WARN` raises a
+   truncated values, which move with N, are kept in ``artefact``. The returned policy is
+   also a witness: if, extended beyond N, its objective is ``-inf`` while it meets every
+   constraint, the problem is ``unbounded`` whatever the theory could show. A bound met on
+   the truncated model but not by the untruncated value gets a note with both slacks, and
+   a boundary mass above :data:`~secopt.base.tolerances.BOUNDARY_WARN` raises a
    :class:`~secopt.base.errors.TruncationWarning`.
 
 A problem with no finite optimum may have a truncated optimum that sits on the truncation
@@ -42,7 +45,7 @@ from secopt.plant.objective import Constraint, Objective, bound_rows
 from secopt.plant.system import System
 from secopt.plant.theory import Classification, classify
 from secopt.solvers.registry import Task, run, select
-from secopt.solvers.result import Artefact, Result, SolverInfo, StationaryResult, Truncation
+from secopt.solvers.result import Artefact, Result, SolverInfo, StationaryResult, stationary_result
 from secopt.solvers.rvi import solve_rvi
 
 __all__ = ["Problem", "Comparison", "DEFAULT_TRUNCATION"]
@@ -163,10 +166,8 @@ class Problem:
         select(self.kind, self.finite_horizon, bool(self.constraints), method, options)
         verdict = self.classify()
         if not verdict.ordinary and self.constraints and method in (None, "lp", "all"):
-            method, options = (
-                "lp",
-                {**options, "certify": False},
-            )  # an artefact: shown, not certified
+            # no finite optimum: the truncated LP optimum is shown as an artefact, not certified
+            method, options = "lp", {**options, "certify": False}
         task = Task(self.model(), self.objective, self.constraints, self.finite_horizon)
         notes = []
         try:
@@ -183,28 +184,58 @@ class Problem:
     def _annotate(
         self, res: StationaryResult, verdict: Classification, notes: list
     ) -> StationaryResult:
+        rewarded_inf = [
+            m for m, w in self.objective.weights.items() if w < 0 and math.isinf(res.metrics[m])
+        ]
+        if (
+            verdict.ordinary
+            and res.objective == -math.inf
+            and all(c.holds(res.metrics[c.metric], rtol=1e-9) for c in self.constraints)
+        ):
+            why = res.metric_reasons.get(rewarded_inf[0], "") if rewarded_inf else ""
+            verdict = Classification(
+                "unbounded",
+                "unbounded below: the returned policy, extended beyond N, meets every constraint "
+                f"and has objective -inf ({rewarded_inf[0]}: {why})",
+            )
         status, objective, artefact, message = res.status, res.objective, None, "optimal"
         if verdict.status == "diverges":
             status, objective, message = "diverges", math.inf, verdict.reason
-            artefact = Artefact(res.objective)
+            artefact = Artefact(res.truncated.objective)
             notes.append(verdict.reason + "; the truncated values shown are not the answer")
         elif verdict.status == "unbounded":
             status, objective, message = "unbounded", -math.inf, verdict.reason
             artefact = self._growth(res, verdict)
             moves = ", ".join(f"{v:.6g} at N={n}" for n, v in artefact.larger.items())
             notes.append(
-                f"{verdict.reason}. Truncated optimum {res.objective:.6g} at N={self.truncation}"
+                f"{verdict.reason}. Truncated optimum {res.truncated.objective:.6g} at "
+                f"N={self.truncation}"
                 + (f" and {moves}" if moves else "")
                 + " is an artefact of N; "
                 + (
-                    "tighten the budgets below that threshold policy's or bound eavesdropper_error"
+                    "tighten the budgets or bound the rewarded metric"
                     if self.constraints
                     else "add a constraint or use the information objective"
                 )
             )
             for n, v in artefact.witness.items():
                 notes.append(
-                    f"witness: threshold t={artefact.witness_threshold} has E[tr P_e] = {v:.4g} at N={n}"
+                    f"witness: threshold t={artefact.witness_threshold} has E[tr P_e] = {v:.4g} "
+                    f"on the model truncated at N={n} (untruncated: inf)"
+                )
+        elif not math.isfinite(res.objective):
+            notes.append(
+                f"the returned policy, extended beyond N = {self.truncation}, has objective "
+                f"{res.objective}: the truncated optimum is set by the truncation; increase "
+                "model.truncation"
+            )
+        for b in res.bounds:
+            met = b.slack(b.truncated_value) >= -1e-9 * max(1.0, abs(b.bound))
+            if met and not b.slack() >= -1e-9 * max(1.0, abs(b.bound)):
+                notes.append(
+                    f"constraint {b.metric} {b.sense} {b.bound:g} holds on the truncated model "
+                    f"(slack {b.slack(b.truncated_value):.6g}) but not by the untruncated value "
+                    f"{b.value:.10g} (slack {b.slack():.6g}); increase model.truncation"
                 )
         if res.recurrent_classes > 1:
             notes.append(
@@ -238,13 +269,13 @@ class Problem:
                 mod = known_model(self.system, self.channel, n_trunc)
                 pol = (mod.layout.coordinate("n") >= t).astype(float)
                 witness[n_trunc] = evaluate_policy(mod, pol).metrics["eavesdropper_error"]
-            return Artefact(res.objective, {}, t, witness)
+            return Artefact(res.truncated.objective, {}, t, witness)
         N2 = self.truncation + 2 if self.eavesdropper == "unknown" else 2 * self.truncation
         try:  # only shows the value moving with N: the fast exact method suffices
-            larger = {N2: solve_rvi(self.model(N2), self.objective).objective}
+            larger = {N2: solve_rvi(self.model(N2), self.objective).truncated.objective}
         except SolverError:
             larger = {N2: math.nan}
-        return Artefact(res.objective, larger, t, {})
+        return Artefact(res.truncated.objective, larger, t, {})
 
     def _artefact_fallback(self, model: MDP, method: str, exc: Exception, verdict: Classification):
         """Truncated values to show when the problem has no finite optimum and ``method``
@@ -258,18 +289,14 @@ class Problem:
         t = verdict.witness_threshold
         if self.constraints and verdict.status == "unbounded" and t is not None:
             pol = model.deterministic(model.layout.coordinate("n") >= t)
-            ev = evaluate_policy(model, pol, self.objective)
-            res = StationaryResult(
-                status="optimal",
-                method=method,
-                objective=ev.value(self.objective),
-                metrics=ev.metrics,
-                solver=SolverInfo("witness", "not solved"),
-                converged=False,
+            res = stationary_result(
                 model=model,
                 policy=pol,
-                distribution=ev.distribution,
-                truncation=Truncation(model.truncation, ev.boundary_mass),
+                evaluation=evaluate_policy(model, pol, self.objective),
+                objective=self.objective,
+                method=method,
+                solver=SolverInfo("witness", "not solved"),
+                converged=False,
             )
             return res, why + f"; shown instead: the witness threshold policy t={t}"
         raise exc
@@ -284,18 +311,24 @@ class Problem:
             raise InputError("compare_known applies to model.eavesdropper = 'unknown'")
         unknown = self.solve(method)
         known = self.replace(eavesdropper="known").solve(method)
-        gap = unknown.objective - known.objective
-        if gap < -TIE_RTOL * max(1.0, abs(known.objective)):
+        u, k = _optimum(unknown), _optimum(known)
+        gap = u - k
+        if gap < -TIE_RTOL * max(1.0, abs(k)):
             raise CrosscheckError(
-                f"unknown-pattern optimum {unknown.objective:.15g} is better than the "
-                f"known-pattern optimum {known.objective:.15g}"
+                f"unknown-pattern optimum {u:.15g} is better than the known-pattern optimum {k:.15g}"
             )
         return Comparison(unknown, known, gap)
 
 
+def _optimum(res: Result) -> float:
+    """The optimum a solver certified: the truncated model's for stationary results."""
+    return res.truncated.objective if isinstance(res, StationaryResult) else res.objective
+
+
 @dataclasses.dataclass(frozen=True)
 class Comparison:
-    """:meth:`Problem.compare_known`: both optima and ``unknown - known`` (>= 0)."""
+    """:meth:`Problem.compare_known`: both optima and ``unknown - known`` (>= 0), computed
+    on the models solved (the truncated models' optima for infinite horizons)."""
 
     unknown: Result
     known: Result

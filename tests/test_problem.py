@@ -21,6 +21,7 @@ from secopt import (
     solve_rvi,
 )
 from secopt.plant.threshold import evaluate_threshold
+from secopt.solvers.result import TruncatedValues
 from tests.helpers import FORMULATIONS
 
 
@@ -87,7 +88,7 @@ def test_diverging_problem(paper_system):
         solve_pi(
             _p(paper_system, Channel(0.3, 0.6), truncation=20).model(),
             Objective.information_tradeoff(0.7),
-        ).objective,
+        ).truncated.objective,
         rel=1e-12,
     )
 
@@ -114,7 +115,7 @@ def test_unbounded_truncations_the_lp_cannot_solve_are_still_reported():
         r = p.solve("all")
     assert r.status == "unbounded" and r.objective == -np.inf
     assert r.artefact.truncated_objective == pytest.approx(
-        solve_pi(p.model(), p.objective).objective, rel=1e-9
+        solve_pi(p.model(), p.objective).truncated.objective, rel=1e-9
     )
 
 
@@ -145,9 +146,10 @@ def test_unbounded_cases_with_unknown_eavesdropper(paper_system, paper_channel):
 def test_failed_artefact_solve_falls_back_with_a_note(monkeypatch):
     """Forced LP failure. Unconstrained unbounded problem: the truncated values come from
     RVI and a note says so. Constrained one: the witness threshold t = 2 is shown; it meets
-    the budget E[tr P] <= 8 (7.53 in the paper's table). Its truncated E[tr P] at N = 30
-    differs from the exact untruncated value by the tail, about ((1 - lambda) rho(A)^2)^N =
-    0.69^30 = 1.5e-5 relative. A problem with a finite answer still raises."""
+    the budget E[tr P] <= 8 (7.53 in the paper's table). Its untruncated metrics are the
+    closed-form threshold values; its truncated E[tr P] at N = 30 differs from them by the
+    tail, about ((1 - lambda) rho(A)^2)^N = 0.69^30 = 1.5e-5 relative. A problem with a
+    finite answer still raises."""
     import secopt.solvers.registry as registry
 
     def broken(*a, **k):
@@ -161,13 +163,17 @@ def test_failed_artefact_solve_falls_back_with_a_note(monkeypatch):
         assert r.status == "unbounded" and r.method == "rvi"
         assert any("forced failure" in n and "RVI" in n for n in r.notes)
         assert r.artefact.truncated_objective == pytest.approx(
-            solve_rvi(p.model(), p.objective).objective, rel=1e-12
+            solve_rvi(p.model(), p.objective).truncated.objective, rel=1e-12
         )
         d = load(FORMULATIONS / "design-max-eavesdropper-error-budget.toml")
         r = d.solve()
         assert r.status == "unbounded" and any("witness threshold policy t=2" in n for n in r.notes)
-        exact = evaluate_threshold(d.system, d.channel, 2).metrics["estimation_error"]
-        assert r.metrics["estimation_error"] == pytest.approx(exact, rel=5e-5)
+        exact = evaluate_threshold(d.system, d.channel, 2).metrics
+        assert r.metrics["estimation_error"] == pytest.approx(exact["estimation_error"], rel=1e-12)
+        assert r.truncated.metrics["estimation_error"] == pytest.approx(
+            exact["estimation_error"], rel=5e-5
+        )
+        assert r.metrics["eavesdropper_error"] == exact["eavesdropper_error"] == math.inf
         assert r.metrics["estimation_error"] <= 8.0 and not r.converged
         with pytest.raises(SolverError, match="forced failure"):
             load(FORMULATIONS / "paper-infinite-information-known.toml").solve("lp")
@@ -190,7 +196,8 @@ def test_compare_known(paper_system, channel):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncationWarning)
         c = p.compare_known()
-    assert c.value_of_information > 1e-6 and c.unknown.objective > c.known.objective
+    assert c.value_of_information > 1e-6
+    assert c.value_of_information == c.unknown.truncated.objective - c.known.truncated.objective
     with pytest.raises(InputError, match="compare_known"):
         _p(paper_system, channel).compare_known()
 
@@ -201,7 +208,10 @@ def test_compare_known_raises_when_unknown_looks_better(paper_system, channel, m
 
     def fake(self, method=None, **kw):
         r = real(self, method, **kw)
-        return r.replace(objective=r.objective - (1.0 if self.eavesdropper == "unknown" else 0.0))
+        shift = 1.0 if self.eavesdropper == "unknown" else 0.0
+        return r.replace(
+            truncated=TruncatedValues(r.truncated.objective - shift, r.truncated.metrics)
+        )
 
     monkeypatch.setattr(Problem, "solve", fake)
     with warnings.catch_warnings():

@@ -20,9 +20,12 @@ import numpy as np
 
 from secopt.base import validate
 from secopt.base.errors import InputError
+from secopt.base.tolerances import TRUNCATION_RTOL
 from secopt.mdp.core import MDP
+from secopt.mdp.evaluate import evaluate_policy
+from secopt.mdp.tails import untruncated
 from secopt.plant.objective import Objective, check_metric
-from secopt.solvers.pi import solve_pi
+from secopt.solvers.pi import policy_iteration
 
 __all__ = ["Frontier", "frontier", "MAXIMIZED"]
 
@@ -51,6 +54,11 @@ class Frontier:
         For each point: ``"v<i>"`` or ``"mix:v<i>-v<j>"``.
     sweep : list of (beta, x, y)
         The beta-sweep points of the paper's weighted objective.
+    untruncated : list of Untruncated
+        For each vertex, its policy's metrics on the untruncated model (extended beyond N,
+        :mod:`secopt.mdp.tails`) with a status per metric. The frontier itself is the
+        truncated model's; where a vertex's untruncated value differs, the truncation
+        drives that part of the curve.
     """
 
     x_metric: str
@@ -63,21 +71,47 @@ class Frontier:
     point_policy: list
     point_multiplier: np.ndarray
     sweep: list
+    untruncated: list = dataclasses.field(default_factory=list)
+
+    def vertex_status(self, j: int) -> str:
+        """``exact`` if vertex ``j``'s untruncated x and y equal the truncated ones (to
+        :data:`~secopt.base.tolerances.TRUNCATION_RTOL`), else the worse status (``inf``,
+        ``truncation-driven``, ``differs``)."""
+        u = self.untruncated[j]
+        worst = "exact"
+        for m, val in ((self.x_metric, self.vertices[j, 0]), (self.y_metric, self.vertices[j, 1])):
+            st = u.status[m]
+            if st in ("inf", "truncation-driven"):
+                return st
+            if abs(u.metrics[m] - val) > TRUNCATION_RTOL * max(1.0, abs(val)):
+                worst = "differs"
+        return worst
+
+    def driven_by_truncation(self) -> list[int]:
+        """Vertices whose untruncated values are not the frontier's (see :meth:`vertex_status`)."""
+        return [j for j in range(len(self.untruncated)) if self.vertex_status(j) != "exact"]
 
     def to_csv(self) -> str:
-        lines = ["x,y,multiplier,policy_id,x_metric,y_metric"]
+        lines = ["x,y,multiplier,policy_id,x_metric,y_metric,x_untruncated,y_untruncated,status"]
         for (x, y), t, pid in zip(
             self.points, self.point_multiplier, self.point_policy, strict=True
         ):
-            lines.append(f"{x:.15g},{y:.15g},{t:.15g},{pid},{self.x_metric},{self.y_metric}")
+            row = f"{x:.15g},{y:.15g},{t:.15g},{pid},{self.x_metric},{self.y_metric}"
+            if pid.startswith("v") and self.untruncated:
+                j = int(pid[1:])
+                u = self.untruncated[j].metrics
+                row += f",{u[self.x_metric]:.15g},{u[self.y_metric]:.15g},{self.vertex_status(j)}"
+            else:
+                row += ",,,mixture"
+            lines.append(row)
         return "\n".join(lines) + "\n"
 
 
 def _solve_weighted(model, x_metric, y_metric, ysign, t, initial=None):
     w = {y_metric: ysign * 1.0}
     w[x_metric] = w.get(x_metric, 0.0) + t
-    r = solve_pi(model, Objective.from_weights(w), initial=initial)
-    return r.metrics[x_metric], r.metrics[y_metric], r.policy
+    pol, ev, _, _ = policy_iteration(model, Objective.from_weights(w), initial=initial)
+    return ev.metrics[x_metric], ev.metrics[y_metric], pol
 
 
 def frontier(
@@ -130,8 +164,8 @@ def frontier(
     for t_y, t_x in ((1.0, big), (big, 1.0)):
         w = {y_metric: ys * t_y}
         w[x_metric] = w.get(x_metric, 0.0) + t_x
-        r = solve_pi(model, Objective.from_weights(w))
-        ends.append((r.metrics[x_metric], ys * r.metrics[y_metric], r.policy))
+        pol, ev, _, _ = policy_iteration(model, Objective.from_weights(w))
+        ends.append((ev.metrics[x_metric], ys * ev.metrics[y_metric], pol))
     (xa, ya, pa), (xb, yb, pb) = ends  # a: small x; b: small (signed) y
     if x_max is None:
         x_max = 10.0 * abs(xa) if xa != 0 else xb
@@ -185,6 +219,7 @@ def frontier(
             model, x_metric, y_metric, ys, float(beta) / (1 - float(beta))
         )
         sweep.append((float(beta), x, y_raw))
+    unt = [untruncated(model, verts[k], evaluate_policy(model, verts[k])) for k in keys]
     return Frontier(
-        x_metric, y_metric, sense, V, T, pols, np.array(pts), pids, np.array(pmult), sweep
+        x_metric, y_metric, sense, V, T, pols, np.array(pts), pids, np.array(pmult), sweep, unt
     )

@@ -13,8 +13,8 @@ import warnings
 
 from secopt import __version__
 from secopt.base.errors import InfeasibleError, InputError, SecoptError
+from secopt.io.contract import jsonable_float
 from secopt.io.formulation import load
-from secopt.io.report import jsonable_float
 from secopt.solvers.registry import METHODS
 
 __all__ = ["main"]
@@ -95,6 +95,16 @@ def _frontier(args) -> int:
 
     problem = load(args.file, args.overrides)
     fr = frontier(problem.model(), args.x, args.y, points=args.points, x_max=args.x_max)
+    driven = fr.driven_by_truncation()
+    if driven:
+        worst = {fr.vertex_status(j) for j in driven}
+        sys.stderr.write(
+            f"secopt: warning (truncation): the frontier is the truncated model's (N = "
+            f"{problem.truncation}); at {len(driven)} of its {len(fr.vertices)} vertices the "
+            f"policy's untruncated {fr.x_metric} or {fr.y_metric} is not the curve's "
+            f"({', '.join(sorted(worst))}; see the CSV's status column); increase "
+            "model.truncation\n"
+        )
     if args.out and args.out.lower().endswith(".png"):
         plot_frontier(fr, args.out, title=f"{problem.name} (N={problem.truncation})")
         csv_path = args.out[:-4] + ".csv"
@@ -270,9 +280,11 @@ def _solve(args) -> int:
     if args.json:
         out = res.to_dict()
         if cmp:
+            known = cmp.known.to_dict()
             out["known"] = {
-                "objective": jsonable_float(cmp.known.objective),
-                "metrics": {k: jsonable_float(v) for k, v in cmp.known.metrics.items()},
+                k: known[k]
+                for k in ("status", "objective", "metrics", "metric_status", "truncated")
+                if k in known
             }
             out["value_of_information"] = jsonable_float(cmp.value_of_information)
         json.dump(out, sys.stdout, allow_nan=False)
@@ -284,7 +296,7 @@ def _solve(args) -> int:
     if cmp:
         k = cmp.known
         print(
-            f"known eavesdropper (benchmark): objective {k.objective:.12g}; "
+            f"known eavesdropper (benchmark): objective {k.objective:.12g}; truncated optima: "
             f"unknown - known = {cmp.value_of_information:.6g} (value of knowing P_e)"
         )
     return 0

@@ -28,6 +28,9 @@ name                              value    meaning
 ``DUALITY_GAP_TOL``               1e-6     largest accepted relative duality gap of a
                                            constrained optimum
 ``BOUNDARY_WARN``                 1e-6     boundary mass above which a TruncationWarning fires
+``TRUNCATION_RTOL``               1e-6     a frontier vertex whose untruncated value differs from
+                                           the truncated one by more than this (relative) is
+                                           flagged as driven by the truncation
 ================================  =======  =====================================================
 """
 
@@ -47,6 +50,7 @@ __all__ = [
     "FORWARD_RTOL",
     "DUALITY_GAP_TOL",
     "BOUNDARY_WARN",
+    "TRUNCATION_RTOL",
 ]
 
 ROW_SUM_ATOL: float = 1e-12
@@ -62,3 +66,4 @@ CROSSCHECK_RTOL: float = 1e-8
 FORWARD_RTOL: float = 1e-10
 DUALITY_GAP_TOL: float = 1e-6
 BOUNDARY_WARN: float = 1e-6
+TRUNCATION_RTOL: float = 1e-6

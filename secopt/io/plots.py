@@ -34,9 +34,24 @@ def plot_frontier(fr: Frontier, path: str, title: str = "") -> None:
     ax.plot(fr.points[:, 0], fr.points[:, 1], "-", color="C0", lw=1.5, label="exact frontier")
     shown = fr.vertices[fr.vertices[:, 0] <= fr.points[-1, 0] * (1 + 1e-12)]
     ax.plot(shown[:, 0], shown[:, 1], "o", color="C0", ms=4, label="vertices (deterministic)")
+    driven = [j for j in fr.driven_by_truncation() if j < len(shown)]
+    if driven:
+        ax.plot(
+            shown[driven, 0],
+            shown[driven, 1],
+            "o",
+            mfc="none",
+            mec="C1",
+            ms=8,
+            label="untruncated value differs (truncation-driven)",
+        )
     if fr.sweep:
         sw = np.array([(x, y) for _, x, y in fr.sweep])
-        ax.plot(sw[:, 0], sw[:, 1], "x", color="C3", ms=6, label="β-sweep (paper)")
+        inside = sw[:, 0] <= fr.points[-1, 0] * (1 + 1e-12)
+        label = "β-sweep (paper)"
+        if not inside.all():
+            label += f"; {int((~inside).sum())} beyond the x range not shown"
+        ax.plot(sw[inside, 0], sw[inside, 1], "x", color="C3", ms=6, label=label)
     ax.set_xlabel(fr.x_metric)
     ax.set_ylabel(fr.y_metric)
     ax.grid(alpha=0.3)

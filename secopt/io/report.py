@@ -1,16 +1,12 @@
-"""Rendering of results: the JSON contract (docs/output.md) and the human report.
+"""The human report of every result: ``result.summary()`` (what ``secopt solve`` prints).
 
-Both dispatch on the result type: this module registers implementations of
-:func:`secopt.solvers.result.render_dict` and :func:`~secopt.solvers.result.render_text`
-for :class:`~secopt.solvers.result.StationaryResult`, :class:`~secopt.solvers.result.FiniteResult`
-and :class:`~secopt.solvers.result.MeasurementResult` (``result.to_dict()`` and
-``result.summary()`` call them). Every state is named through the model's
-:class:`~secopt.mdp.core.StateLayout`; nothing here re-derives state indices.
+This module registers :func:`secopt.solvers.result.render_text` for each result type. It
+shows the untruncated values of the returned policy and marks every metric whose value is
+not ``exact`` or ``converged``, with the truncated model's number labelled as such. Every
+state is named through the model's :class:`~secopt.mdp.core.StateLayout`.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
@@ -22,152 +18,15 @@ from secopt.analysis.structure import (
     measurement_violations,
 )
 from secopt.base.tolerances import RANDOMIZED_TOL
-from secopt.mdp.structure import MAX_CHAIN_STATES, chain_structure
+from secopt.io.contract import chain_of
 from secopt.solvers.result import (
     FiniteResult,
     MeasurementResult,
     StationaryResult,
-    render_dict,
     render_text,
 )
 
-__all__ = ["jsonable", "jsonable_float", "state_entry"]
-
-
-def jsonable_float(v):
-    """Finite floats as floats; infinities as ``"inf"`` / ``"-inf"``; NaN as ``None``."""
-    if v is None:
-        return None
-    v = float(v)
-    if math.isnan(v):
-        return None
-    if math.isinf(v):
-        return "inf" if v > 0 else "-inf"
-    return v
-
-
-def jsonable(obj):
-    """Recursively convert numpy scalars/arrays, tuples and floats for strict JSON."""
-    if isinstance(obj, dict):
-        return {str(k): jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return jsonable(obj.tolist())
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return jsonable_float(obj)
-    return obj
-
-
-def state_entry(model, s: int, policy=None) -> dict:
-    """A state for JSON: index, named coordinates, label (and its action probabilities)."""
-    out = {
-        "state": int(s),
-        "coordinates": model.layout.coordinates(s),
-        "label": model.layout.label(s),
-    }
-    if policy is not None:
-        out["action_probabilities"] = {
-            a: float(p) for a, p in zip(model.actions, policy[s], strict=True)
-        }
-    return out
-
-
-def _layout_json(model) -> dict:
-    out = {"coordinates": list(model.layout.names), "shape": list(model.layout.shape)}
-    out["actions"] = list(model.actions)
-    beliefs = getattr(model.params, "beliefs", None)
-    if beliefs is not None:
-        out["beliefs"] = beliefs.vectors.tolist()
-        out["histories"] = [beliefs.history(b) for b in range(beliefs.vectors.shape[0])]
-    return out
-
-
-def _solver_json(res) -> dict:
-    st = res.solver
-    return {
-        "name": st.name,
-        "status": st.status,
-        "setup_time_s": float(st.setup_time_s),
-        "solve_time_s": float(st.solve_time_s),
-    }
-
-
-def _head(res) -> dict:
-    return {
-        "status": res.status,
-        "success": res.success,
-        "message": res.message,
-        "objective": jsonable_float(res.objective),
-        "metrics": {m: jsonable_float(v) for m, v in res.metrics.items()},
-    }
-
-
-def _chain(res: StationaryResult):
-    if res.model.n_states > MAX_CHAIN_STATES:
-        return None
-    return chain_structure(res.model, res.policy)
-
-
-@render_dict.register
-def _stationary_dict(res: StationaryResult) -> dict:
-    model = res.model
-    policy = {"transmit_probability": np.round(res.grid(), 15).tolist(), **_layout_json(model)}
-    if model.n_actions > 2:
-        policy["action_probabilities"] = np.round(model.layout.grid(res.policy), 15).tolist()
-    out = _head(res) | {
-        "policy": policy,
-        "randomized_states": int(res.randomized_states),
-        "truncation": {"N": res.truncation.N, "boundary_mass": float(res.truncation.boundary_mass)},
-        "solver": _solver_json(res),
-        "method": res.method,
-        "converged": bool(res.converged),
-        "iterations": int(res.iterations),
-        "notes": list(res.notes),
-    }
-    cc = res.crosscheck
-    if cc is not None:
-        out["crosscheck"] = (
-            {"lp": None, "rvi": None, "pi": None, "dp": None}
-            | {k: jsonable_float(v) for k, v in cc.objectives.items()}
-            | {
-                "policy_mismatches": cc.policy_mismatches,
-                "ties": cc.ties,
-                "relative_difference": jsonable_float(cc.relative_difference),
-            }
-        )
-    if res.bounds:
-        out["constraints"] = [jsonable(vars(b)) for b in res.bounds]
-    if res.basis is not None:
-        out["basic"] = {
-            "basic": res.basis.basic,
-            "method": res.basis.method,
-            "randomized": [state_entry(model, s, res.policy) for s in res.basis.randomized],
-            "note": res.basis.note,
-        }
-    if res.certificate is not None:
-        out["duality"] = jsonable(vars(res.certificate))
-    chain = _chain(res)
-    if chain is not None:
-        out["chain"] = jsonable(vars(chain))
-    out["recurrent_classes"] = int(res.recurrent_classes)
-    if res.artefact is not None:
-        a = res.artefact
-        out["truncated_objective"] = jsonable_float(a.truncated_objective)
-        if a.larger:
-            out["truncated_objective_larger_N"] = {
-                str(n): jsonable_float(v) for n, v in a.larger.items()
-            }
-        if a.witness:
-            out["witness"] = {
-                "threshold": a.witness_threshold,
-                "eavesdropper_error": {str(n): jsonable_float(v) for n, v in a.witness.items()},
-            }
-    return out
+__all__: list[str] = []
 
 
 def _cell(p: float) -> str:
@@ -245,9 +104,28 @@ def _policy_lines(res: StationaryResult, max_grid: int) -> list[str]:
 def _stationary_text(res: StationaryResult, title: str = "", max_grid: int = 30) -> str:
     lines = [title] if title else []
     lines.append(f"status     {res.status}   (method {res.method})")
-    lines.append(f"objective  {res.objective:.12g}")
+    N = res.truncation.N
+    lines.append(
+        f"objective  {res.objective:.12g}"
+        + (
+            ""
+            if res.objective == res.truncated.objective
+            else f"   [truncated model N={N}: {res.truncated.objective:.12g}]"
+        )
+    )
     for m, v in res.metrics.items():
-        lines.append(f"  {m:<20s} {v:.12g}")
+        st = res.metric_status.get(m, "exact")
+        mark = ""
+        if st not in ("exact", "converged"):
+            why = res.metric_reasons.get(m, "")
+            mark = f"   [{st}{': ' + why if why else ''}; truncated model N={N}: {res.truncated.metrics[m]:.12g}]"
+        elif st == "converged":
+            mark = "   (converged)"
+        lines.append(f"  {m:<20s} {v:.12g}{mark}")
+    lines.append(
+        "(objective and metrics: the policy extended beyond N by its boundary action, evaluated "
+        "without truncation)"
+    )
     lines.append(
         f"truncation N={res.truncation.N}, boundary mass {res.boundary_mass:.3g}; "
         f"randomized states {res.randomized_states}"
@@ -262,8 +140,14 @@ def _stationary_text(res: StationaryResult, title: str = "", max_grid: int = 30)
             f"policy mismatches {cc.policy_mismatches} (ties {cc.ties})"
         )
     for b in res.bounds:
+        untr = (
+            ""
+            if b.truncated_value is None or b.value == b.truncated_value
+            else (f" (untruncated {b.value:.10g}, slack {b.slack():.6g})")
+        )
+        shown = b.value if b.truncated_value is None else b.truncated_value
         lines.append(
-            f"constraint {b.metric} {b.sense} {b.bound:g}: value {b.value:.10g}, "
+            f"constraint {b.metric} {b.sense} {b.bound:g}: value {shown:.10g}{untr}, "
             f"multiplier {b.multiplier:.6g}{' (active)' if b.active else ''}"
         )
     if res.bounds:
@@ -291,7 +175,7 @@ def _stationary_text(res: StationaryResult, title: str = "", max_grid: int = 30)
         )
     elif cert is not None:
         lines.append(f"duality certificate failed: {cert.error}")
-    ch = _chain(res)
+    ch = chain_of(res)
     if ch is not None:
         lines.append(
             f"chain of the policy: {ch.reachable} reachable states, {ch.recurrent_classes} "
@@ -304,28 +188,6 @@ def _stationary_text(res: StationaryResult, title: str = "", max_grid: int = 30)
     )
     lines += [f"note: {n}" for n in res.notes]
     return "\n".join(lines)
-
-
-def _finite_head(res) -> dict:
-    return _head(res) | {
-        "stage_metrics": {m: [float(v) for v in s] for m, s in res.stage_metrics.items()},
-        "randomized_states": 0,
-        "horizon": res.horizon,
-        "solver": _solver_json(res),
-        "method": res.method,
-        "converged": bool(res.converged),
-        "iterations": int(res.iterations),
-        "notes": list(res.notes),
-    }
-
-
-@render_dict.register
-def _finite_dict(res: FiniteResult) -> dict:
-    lay = res.model.layout
-    tp = np.stack([lay.grid(d) for d in res.transmit_decisions()])
-    return _finite_head(res) | {
-        "policy": {"transmit_probability": tp.tolist(), **_layout_json(res.model)}
-    }
 
 
 @render_text.register
@@ -351,7 +213,9 @@ def _finite_text(res: FiniteResult, title: str = "", stage: int | None = None) -
                 f"n* = {t if t is not None else 'never'}"
             )
         if visited.size > 16:
-            lines.append(f"  ({visited.size - 16} more beliefs; the JSON output has the full policy)")
+            lines.append(
+                f"  ({visited.size - 16} more beliefs; the JSON output has the full policy)"
+            )
         bad = [i + 1 for i, v in enumerate(check_finite_belief_thresholds(res)) if v]
         lines.append(
             "threshold in n per belief (Theorem 4.2, fixed_Pi_e_thm_partial_CSI_alt): "
@@ -378,20 +242,6 @@ def _finite_text(res: FiniteResult, title: str = "", stage: int | None = None) -
     lines.append(f"solver dp: {res.solver.solve_time_s:.4f} s")
     lines += [f"note: {n}" for n in res.notes]
     return "\n".join(lines)
-
-
-@render_dict.register
-def _measurement_dict(res: MeasurementResult) -> dict:
-    policy = {
-        "transmit_probability": [p.tolist() for p in res.decisions],
-        "indexing": "stage k: rows = receiver word i of F_{k-1}^i(P_bar+), columns = "
-        + ("eavesdropper word j" if res.eavesdropper == "known" else "decision history h")
-        + "; bit t = t-th map applied, g -> 0, f -> 1",
-    }
-    return _finite_head(res) | {
-        "policy": policy,
-        "structure_violations": measurement_violations(res),
-    }
 
 
 @render_text.register

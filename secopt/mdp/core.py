@@ -32,7 +32,7 @@ from secopt.base.errors import InputError
 from secopt.base.tolerances import ROW_SUM_ATOL
 from secopt.plant.objective import Constraint, Objective
 
-__all__ = ["MDP", "StateLayout"]
+__all__ = ["MDP", "StateLayout", "CounterTail"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -130,6 +130,37 @@ class StateLayout:
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
+class CounterTail:
+    """How a truncated counter continues beyond its truncation level ``N``.
+
+    Used by :func:`secopt.mdp.tails.untruncated` to evaluate a policy on the untruncated
+    model (docs/conventions.md, "Untruncated metrics").
+
+    Attributes
+    ----------
+    counter : str
+        Name of the counter (``"n"``, ``"n_e"``).
+    N : int
+        Its truncation level: the model's states hold ``min(counter, N)``.
+    entry : (S,) float array
+        Probability that the counter equals ``N - 1`` exactly, given the state.
+    survive : (L, S) sparse array
+        ``survive[l, s']``: probability of moving to ``s'`` from pair ``l`` with the counter
+        incremented (no reset), restricted to the moves that leave it ``>= N``.
+    costs : mapping of metric name to ``(kappa, sequence)``
+        The metric's cost at a state whose counter is ``c`` is ``kappa[l] * phi(c + 1)`` plus
+        a part that does not depend on ``c``; the model charges ``phi(min(c + 1, N))``.
+        ``sequence`` gives ``phi`` (:mod:`secopt.plant.sequences`).
+    """
+
+    counter: str
+    N: int
+    entry: np.ndarray
+    survive: sp.csr_array
+    costs: Mapping[str, tuple]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
 class MDP:
     """Finite average-cost MDP in state-action form (module docstring).
 
@@ -163,6 +194,8 @@ class MDP:
     params : object
         The builder's parameters (system, channel, covariance chain, ...), a frozen
         dataclass documented by the builder.
+    tails : tuple of CounterTail
+        How each truncated counter continues beyond ``N`` (empty: the model is exact).
     """
 
     n_states: int
@@ -179,6 +212,7 @@ class MDP:
     family: str
     truncation: int | None
     params: object = None
+    tails: tuple = ()
 
     def __post_init__(self):
         S = validate.integer(self.n_states, "MDP.n_states", minimum=1)
@@ -218,6 +252,16 @@ class MDP:
         if np.shape(self.boundary) != (S,) or np.shape(self.reset_action) != (S,):
             raise InputError(f"MDP.boundary and MDP.reset_action must have shape ({S},)")
         validate.integer(self.start, "MDP.start", minimum=0, maximum=S - 1)
+        for tail in self.tails:
+            if tail.entry.shape != (S,) or tail.survive.shape != (L, S):
+                raise InputError(
+                    f"MDP tail {tail.counter!r} must have entry ({S},) and survive ({L}, {S})"
+                )
+            for name, (kappa, _) in tail.costs.items():
+                if name not in self.metrics or np.shape(kappa) != (L,):
+                    raise InputError(
+                        f"MDP tail {tail.counter!r}: cost {name!r} needs a metric and ({L},) weights"
+                    )
 
     # ---------------------------------------------------------------- sizes
     @property

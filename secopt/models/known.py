@@ -20,7 +20,11 @@ the state after the decision, are (eqs. (7), finite_horizon_problem_full_CSI_alt
 * ``transmission_rate`` :math:`\nu`.
 
 State :math:`(n, n_e)` has index :math:`n (N+1) + n_e` (layout ``("n", "n_e")``); pair
-``2 s + ν`` with actions ``("wait", "transmit")``.
+``2 s + ν`` with actions ``("wait", "transmit")``. Both counters carry a
+:class:`~secopt.mdp.core.CounterTail` for the exact evaluation beyond N
+(:mod:`secopt.mdp.tails`): ``n`` with ``estimation_error`` (weight :math:`1-\nu\lambda` on
+:math:`\mathrm{tr} f^{n+1}`), ``n_e`` with ``eavesdropper_error`` (:math:`1-\nu\lambda_e`) and
+``information`` (:math:`\nu\lambda_e` on :math:`\tfrac12(\log\det f^{n_e+1} - \log\det\bar P)`).
 """
 
 from __future__ import annotations
@@ -32,11 +36,12 @@ import scipy.sparse as sp
 
 from secopt.base import validate
 from secopt.base.errors import InputError
-from secopt.mdp.core import MDP, StateLayout
+from secopt.mdp.core import MDP, CounterTail, StateLayout
 from secopt.plant.channel import Channel
+from secopt.plant.sequences import InformationSequence, TraceSequence
 from secopt.plant.system import CovarianceChain, System
 
-__all__ = ["known_model", "KnownParams", "MAX_KNOWN_STATES", "TWO_ACTIONS"]
+__all__ = ["known_model", "counter_tail", "KnownParams", "MAX_KNOWN_STATES", "TWO_ACTIONS"]
 
 #: largest state count built (memory guard)
 MAX_KNOWN_STATES = 4_000_000
@@ -120,6 +125,17 @@ def known_model(system: System, channel: Channel, N: int) -> MDP:
     }
     for v in metrics.values():
         v.setflags(write=False)
+    trace, info = TraceSequence(system, chain), InformationSequence(system, chain)
+    tails = (
+        counter_tail("n", N, n, P, {"estimation_error": (1 - nu * lam, trace)}),
+        counter_tail(
+            "n_e",
+            N,
+            ne,
+            P,
+            {"eavesdropper_error": (1 - nu * lam_e, trace), "information": (nu * lam_e, info)},
+        ),
+    )
     return MDP(
         n_states=S,
         state_of=np.repeat(s, 2),
@@ -135,4 +151,16 @@ def known_model(system: System, channel: Channel, N: int) -> MDP:
         family="known",
         truncation=N,
         params=KnownParams(system, channel, N, chain),
+        tails=tails,
+    )
+
+
+def counter_tail(
+    name: str, N: int, counter: np.ndarray, P: sp.csr_array, costs: dict
+) -> CounterTail:
+    """The tail of a counter held as a state coordinate (clipped at ``N``): it enters the
+    boundary from ``counter = N - 1`` and survives on the moves that land at ``counter = N``."""
+    at_boundary = sp.diags_array((counter == N).astype(float))
+    return CounterTail(
+        name, N, (counter == N - 1).astype(float), sp.csr_array(P @ at_boundary), costs
     )

@@ -40,9 +40,10 @@ import scipy.sparse as sp
 
 from secopt.base import validate
 from secopt.base.errors import InputError
-from secopt.mdp.core import MDP, StateLayout
-from secopt.models.known import TWO_ACTIONS
+from secopt.mdp.core import MDP, CounterTail, StateLayout
+from secopt.models.known import TWO_ACTIONS, counter_tail
 from secopt.plant.channel import Channel
+from secopt.plant.sequences import InformationSequence, TraceSequence
 from secopt.plant.system import CovarianceChain, System
 
 __all__ = [
@@ -214,6 +215,17 @@ def unknown_model(system: System, channel: Channel, N: int, counter_max: int | N
     for v in metrics.values():
         v.setflags(write=False)
     boundary = np.where(n == M, 1.0, bs.vectors[b, N])
+    trace, info = TraceSequence(system, chain), InformationSequence(system, chain)
+    # the eavesdropper's counter lives in the belief: P(n_e = N - 1) = b(N - 1), and it
+    # survives a step unless a transmission is overheard (probability 1 - nu lam_e)
+    hidden = CounterTail(
+        "n_e",
+        N,
+        bs.vectors[b, N - 1].copy(),
+        sp.csr_array(sp.diags_array(1.0 - nu * lam_e) @ P),
+        {"eavesdropper_error": (1 - nu * lam_e, trace), "information": (nu * lam_e, info)},
+    )
+    tails = (counter_tail("n", M, n, P, {"estimation_error": (1 - nu * lam, trace)}), hidden)
     return MDP(
         n_states=S,
         state_of=np.repeat(s, 2),
@@ -229,4 +241,5 @@ def unknown_model(system: System, channel: Channel, N: int, counter_max: int | N
         family="unknown",
         truncation=N,
         params=UnknownParams(system, channel, N, M, chain, bs),
+        tails=tails,
     )

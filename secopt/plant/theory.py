@@ -17,8 +17,22 @@ Unboundedness, Theorem 3.4 (infinite_horizon_unbounded_thm)
     exactly, :func:`secopt.plant.threshold.evaluate_threshold`) and none bounds
     ``eavesdropper_error`` from above. Status ``"unbounded"``.
 
-Otherwise the status is ``"optimal"`` (a finite optimum exists; whether a truncated
-model approximates it is the solvers' and the truncation report's business).
+Unboundedness by rewarding the estimation error (the mirror of Theorem 3.4)
+    If :math:`A` is unstable and the objective rewards ``estimation_error`` without
+    constraints: never transmitting makes :math:`E[\mathrm{tr}\,P] = \infty` while
+    ``information`` and ``transmission_rate`` are 0, so unless ``eavesdropper_error`` is
+    penalised the problem is unbounded below. If it is penalised and
+    :math:`\lambda_e > 1 - 1/\rho(A)^2`, the mirror witness "transmit iff
+    :math:`n_e \ge t`" keeps :math:`E[\mathrm{tr}\,P_e]` finite (the eavesdropper's counter
+    is reset at rate :math:`\lambda_e` once it reaches :math:`t`) while
+    :math:`E[\mathrm{tr}\,P] = \infty` as soon as
+    :math:`\lambda < 1 - 1/(\lambda_e \rho(A)^{2(t+1)})`, eq. (14) with the roles of the
+    receiver and the eavesdropper exchanged.
+
+Otherwise the status is ``"optimal"``: whether a truncated model approximates the optimum
+is for the untruncated evaluation of the returned policy to say (:mod:`secopt.mdp.tails`);
+:class:`secopt.problem.Problem` also reports ``unbounded`` when the returned policy itself,
+extended beyond N, has objective ``-inf`` and meets every constraint.
 """
 
 from __future__ import annotations
@@ -31,7 +45,13 @@ from secopt.plant.objective import Constraint, Objective
 from secopt.plant.system import System
 from secopt.plant.threshold import evaluate_threshold, min_threshold_unbounded
 
-__all__ = ["Classification", "classify", "diverges", "unbounded_witness"]
+__all__ = [
+    "Classification",
+    "classify",
+    "diverges",
+    "unbounded_witness",
+    "estimation_reward_witness",
+]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,10 +79,42 @@ class Classification:
         return self.status == "optimal"
 
 
-def diverges(system: System, channel: Channel, objective: Objective) -> bool:
-    """Every policy has infinite long-run cost: eq. (13) fails and ``estimation_error`` is penalised."""
-    unstable_est = system.is_unstable and channel.reception <= system.critical_reception()
-    return bool(unstable_est and objective.penalises("estimation_error"))
+def diverges(system: System, channel: Channel, objective: Objective) -> str:
+    """The metric that is infinite under every policy and penalised by ``objective`` (``""``
+    if none): ``estimation_error`` when eq. (13) fails, ``eavesdropper_error`` when its
+    mirror (``eavesdrop <= 1 - 1/rho(A)^2``) does."""
+    crit = system.critical_reception()
+    if system.is_unstable and channel.reception <= crit and objective.penalises("estimation_error"):
+        return "estimation_error"
+    if (
+        system.is_unstable
+        and channel.eavesdrop <= crit
+        and objective.penalises("eavesdropper_error")
+    ):
+        return "eavesdropper_error"
+    return ""
+
+
+def estimation_reward_witness(system: System, channel: Channel, objective: Objective) -> str:
+    """Why rewarding ``estimation_error`` is unbounded below (``""`` if it is not shown)."""
+    if not (system.is_unstable and objective.rewards("estimation_error")):
+        return ""
+    if not objective.penalises("eavesdropper_error"):
+        return (
+            "the objective rewards estimation_error and A is unstable: never transmitting "
+            "makes E[tr P] infinite while information and transmission_rate are 0"
+        )
+    if channel.eavesdrop <= system.critical_reception():
+        return ""
+    t = min_threshold_unbounded(system, Channel(channel.eavesdrop, channel.reception))
+    if t is None:
+        return ""
+    return (
+        f"the objective rewards estimation_error and A is unstable: the policy 'transmit iff "
+        f"n_e >= {t}' keeps E[tr P_e] finite (eavesdrop > 1 - 1/rho(A)^2) while E[tr P] is "
+        f"infinite ({cite('lambda_e_condition_infinite_horizon')} with receiver and "
+        "eavesdropper exchanged)"
+    )
 
 
 def unbounded_witness(
@@ -104,13 +156,23 @@ def classify(
     >>> classify(s, Channel(0.6, 0.6), Objective.information_tradeoff(0.7)).status
     'optimal'
     """
-    if diverges(system, channel, objective):
+    metric = diverges(system, channel, objective)
+    if metric == "estimation_error":
         return Classification(
             "diverges",
             f"the stability condition {cite('stability_condition')} fails: reception "
             f"{channel.reception:g} <= 1 - 1/rho(A)^2 = {system.critical_reception():.6g}, so "
             "every policy has infinite E[tr P]",
         )
+    if metric:
+        return Classification(
+            "diverges",
+            f"eavesdrop {channel.eavesdrop:g} <= 1 - 1/rho(A)^2 = {system.critical_reception():.6g}: "
+            "every policy has infinite E[tr P_e], which the objective penalises",
+        )
+    why = "" if constraints else estimation_reward_witness(system, channel, objective)
+    if why:
+        return Classification("unbounded", f"unbounded below: {why}")
     yes, t = unbounded_witness(system, channel, objective, constraints)
     if yes:
         if constraints:

@@ -43,18 +43,25 @@ from secopt.base.tolerances import ACTIVE_RTOL, DUALITY_GAP_TOL, MULTIPLIER_NOIS
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.plant.objective import Constraint, Objective, bound_rows, lagrangian
-from secopt.solvers.pi import improve_policy, q_values, solve_pi
+from secopt.solvers.pi import improve_policy, policy_iteration, q_values
 from secopt.solvers.result import (
     BasicSolution,
     Bound,
     DualityCertificate,
     StationaryResult,
-    Truncation,
-    randomized_states,
+    stationary_result,
 )
 from secopt.solvers.rvi import solve_rvi
 
-__all__ = ["certify", "purify", "duality_check", "metric_range", "is_active", "TIE_LADDER"]
+__all__ = [
+    "certify",
+    "purify",
+    "duality_check",
+    "metric_range",
+    "is_active",
+    "bounds_of",
+    "TIE_LADDER",
+]
 
 #: relative Q-gaps at which Lagrangian ties are tried, strict first (the LP's multiplier is
 #: accurate to ~1e-7; looser ties are a last resort after the exact multiplier bisection)
@@ -75,25 +82,47 @@ def is_active(value: float, bound: float, multiplier: float, objective: float) -
 def metric_range(model: MDP, metric: str) -> tuple[float, float]:
     """Smallest and largest long-run value of ``metric`` over all stationary policies.
 
-    Computed by exact policy iteration (:func:`secopt.solvers.pi.solve_pi`): an
-    unconstrained single-metric optimum is deterministic, and PI is robust where an LP
-    maximising a metric that grows like rho(A)^(2N) is not.
+    Computed on the truncated model by exact policy iteration
+    (:func:`secopt.solvers.pi.policy_iteration`): an unconstrained single-metric optimum is
+    deterministic, and PI is robust where an LP maximising a metric that grows like
+    rho(A)^(2N) is not.
     """
-    lo = solve_pi(model, Objective({metric: 1.0})).metrics[metric]
-    hi = solve_pi(model, Objective({metric: -1.0})).metrics[metric]
+    lo = policy_iteration(model, Objective({metric: 1.0}))[1].metrics[metric]
+    hi = policy_iteration(model, Objective({metric: -1.0}))[1].metrics[metric]
     return lo, hi
+
+
+def bounds_of(
+    rows, mu, truncated: dict, untruncated: dict, objective: float, lp_mu=None
+) -> tuple[Bound, ...]:
+    """One :class:`Bound` per row: activity and multipliers refer to the truncated model."""
+    out = []
+    for j, (r, mu_k) in enumerate(zip(rows, mu, strict=True)):
+        v = truncated[r.metric]
+        lp = None if lp_mu is None or lp_mu[j] == mu_k else float(lp_mu[j])
+        out.append(
+            Bound(
+                metric=r.metric,
+                sense=r.sense,
+                bound=r.bound,
+                value=untruncated[r.metric],
+                multiplier=float(mu_k),
+                active=is_active(v, r.bound, float(mu_k), objective),
+                lp_multiplier=lp,
+                truncated_value=v,
+            )
+        )
+    return tuple(out)
 
 
 def duality_check(
     model: MDP, objective: Objective, constraints: Sequence[Constraint], primal: float, mu
 ) -> DualityCertificate:
-    """Dual value ``D(mu)`` by RVI on the Lagrangian, compared with the primal value."""
+    """Dual value ``D(mu)`` by RVI on the Lagrangian (truncated model), against ``primal``."""
     rows = bound_rows(constraints)
-    rvi = solve_rvi(model, lagrangian(objective, rows, mu))
-    dual = rvi.objective - sum(r.sign * m * r.bound for r, m in zip(rows, mu, strict=True))
-    return DualityCertificate(
-        rvi.objective, dual, primal, abs(dual - primal) / max(1.0, abs(primal))
-    )
+    lag = solve_rvi(model, lagrangian(objective, rows, mu)).truncated.objective
+    dual = lag - sum(r.sign * m * r.bound for r, m in zip(rows, mu, strict=True))
+    return DualityCertificate(lag, dual, primal, abs(dual - primal) / max(1.0, abs(primal)))
 
 
 def certify(
@@ -111,27 +140,33 @@ def certify(
             f"the LP's value and the exact value of its policy differ by {off:.2g} "
             "(relative) and no basic policy was found to replace it"
         )
+    rows = bound_rows(constraints)
     res = raw
     if ev is not None:
         used = info.get("multipliers")  # zero for inactive bounds; refined by bisection
-        value = ev.value(objective)
-        bounds = []
-        for j, b in enumerate(raw.bounds):
-            mu, lp_mu = b.multiplier, None
-            if used is not None and used[j] != b.multiplier:
-                mu, lp_mu = float(used[j]), b.multiplier
-            v = ev.metrics[b.metric]
-            bounds.append(
-                Bound(b.metric, b.sense, b.bound, v, mu, is_active(v, b.bound, mu, value), lp_mu)
-            )
-        res = raw.replace(
+        mu = [b.multiplier for b in raw.bounds] if used is None else used
+        res = stationary_result(
+            model=model,
             policy=pol,
-            objective=value,
-            metrics=ev.metrics,
-            distribution=ev.distribution,
-            truncation=Truncation(model.truncation, ev.boundary_mass),
-            randomized_states=int(randomized_states(pol, ev.distribution).size),
-            bounds=tuple(bounds),
+            evaluation=ev,
+            objective=objective,
+            method=raw.method,
+            solver=raw.solver,
+            converged=raw.converged,
+            iterations=raw.iterations,
+            values=raw.values,
+            occupation=raw.occupation,
+            notes=raw.notes,
+        )
+        res = res.replace(
+            bounds=bounds_of(
+                rows,
+                mu,
+                ev.metrics,
+                res.metrics,
+                res.truncated.objective,
+                lp_mu=[b.multiplier for b in raw.bounds],
+            )
         )
     n_active = sum(1 for b in res.bounds if b.active)
     notes = list(res.notes)
@@ -140,12 +175,13 @@ def certify(
             f"non-basic solution: randomized in {res.randomized_states} recurrent states, "
             f"more than the {n_active} active constraint(s) (Ross 1989 bound)"
         )
+    primal = res.truncated.objective
     try:
         cert = duality_check(
-            model, objective, constraints, res.objective, [b.multiplier for b in res.bounds]
+            model, objective, constraints, primal, [b.multiplier for b in res.bounds]
         )
     except SolverError as exc:  # the certificate is a check: report, never hide
-        cert = DualityCertificate(np.nan, np.nan, res.objective, np.nan, str(exc))
+        cert = DualityCertificate(np.nan, np.nan, primal, np.nan, str(exc))
     if not cert.gap <= DUALITY_GAP_TOL:
         notes.append(
             f"duality gap {cert.gap:.2g} exceeds {DUALITY_GAP_TOL:g}: multipliers are inaccurate"
@@ -178,7 +214,7 @@ def purify(
     active = [
         i
         for i, b in enumerate(lp_result.bounds)
-        if is_active(b.value, b.bound, b.multiplier, lp_result.objective)
+        if is_active(b.truncated_value, b.bound, b.multiplier, lp_result.truncated.objective)
     ]
     info = {"basic": lp_result.randomized_states <= len(active), "method": "interior point"}
     if len(active) != 1 or model.n_actions != 2 or not model.regular:
@@ -268,8 +304,8 @@ def _bracket_by_multiplier(model, objective, rows, mu, k, start, order_mass, max
     def optimum(t, init):
         w = list(mu)
         w[k] = t
-        r = solve_pi(model, lagrangian(objective, rows, w), initial=init)
-        return r.policy, row.sign * (r.metrics[row.metric] - row.bound)  # > 0: violated
+        pol, ev, _, _ = policy_iteration(model, lagrangian(objective, rows, w), initial=init)
+        return pol, row.sign * (ev.metrics[row.metric] - row.bound)  # > 0: violated
 
     def slack_of(p):
         return row.sign * (evaluate_policy(model, p).metrics[row.metric] - row.bound)

@@ -1,7 +1,8 @@
 """Independent methods must agree: the cross-checks behind ``method = "all"``.
 
 :func:`crosscheck` compares stationary results of different methods on one model: their
-objectives must agree to :data:`~secopt.base.tolerances.CROSSCHECK_RTOL` (relative), and
+truncated-model objectives (``result.truncated.objective``, what each method optimises)
+must agree to :data:`~secopt.base.tolerances.CROSSCHECK_RTOL` (relative), and
 they must choose the same action on every state either optimal chain visits, except
 states where RVI finds the best actions tied (relative Q-gap below
 :data:`~secopt.base.tolerances.TIE_RTOL`). :func:`check_forward` requires a DP value to equal
@@ -30,10 +31,12 @@ def crosscheck(
     CrosscheckError
         Objectives differ by more than ``rtol`` or policies differ on a visited, untied state.
     """
-    objectives = {reference.method: reference.objective}
+    ref = reference.truncated.objective
+    objectives = {reference.method: ref}
     worst_rel, mismatches, ties = 0.0, 0, 0
     for other in others:
-        objectives[other.method] = other.objective
+        val = other.truncated.objective
+        objectives[other.method] = val
         visited = (reference.distribution > 0) | (other.distribution > 0)
         tied = np.zeros(reference.policy.shape[0], dtype=bool)
         for r in (reference, other):
@@ -41,11 +44,11 @@ def crosscheck(
                 tied[r.tied_states] = True
         differ = np.any(np.abs(reference.policy - other.policy) > POLICY_ATOL, axis=1)
         bad = np.flatnonzero(differ & visited & ~tied)
-        rel = abs(reference.objective - other.objective) / max(1.0, abs(other.objective))
+        rel = abs(ref - val) / max(1.0, abs(val))
         if rel > rtol or bad.size:
             raise CrosscheckError(
-                f"cross-check failed: {reference.method} {reference.objective:.15g} vs "
-                f"{other.method} {other.objective:.15g} (relative {rel:.3g}, tolerance "
+                f"cross-check failed: {reference.method} {ref:.15g} vs "
+                f"{other.method} {val:.15g} (relative {rel:.3g}, tolerance "
                 f"{rtol:g}), {bad.size} policy mismatch(es) on visited states "
                 f"{[reference.model.layout.label(s) for s in bad[:5]]}"
             )

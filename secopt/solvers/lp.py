@@ -47,7 +47,7 @@ from secopt.plant.objective import BoundRow, Constraint, Objective, bound_rows
 from secopt.solvers import cmdp
 from secopt.solvers.crossover import crossover
 from secopt.solvers.cvxpy_lp import DROP_TOL, LP_STATUS, solve_scaled_dual
-from secopt.solvers.result import Bound, SolverInfo, StationaryResult, Truncation, randomized_states
+from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
 
 __all__ = ["solve_lp", "LP_OPTIONS", "CLARABEL_SETTINGS", "CLARABEL_FAST_SETTINGS"]
 
@@ -255,17 +255,6 @@ def _solve_once(
             f"LP value {raw_obj:.12g} and the exact value {value:.12g} of its policy differ "
             f"by more than the solver accuracy allows ({value_rtol:g} relative)"
         )
-    bounds = tuple(
-        Bound(
-            metric=r.metric,
-            sense=r.sense,
-            bound=r.bound,
-            value=ev.metrics[r.metric],
-            multiplier=float(mu_k),
-            active=cmdp.is_active(ev.metrics[r.metric], r.bound, float(mu_k), value),
-        )
-        for r, mu_k in zip(rows, sol.mu, strict=True)
-    )
     stats.update(
         lp_objective=raw_obj,
         lp_relative_gap=(raw_obj - value) / scale,
@@ -275,21 +264,16 @@ def _solve_once(
         resolved_states=int(cx.resolved.sum()),
         crossover_time_s=cx.time_s,
     )
-    return StationaryResult(
-        status="optimal",
+    res = stationary_result(
+        model=model,
+        policy=cx.policy,
+        evaluation=ev,
+        objective=objective,
         method="lp",
-        objective=value,
-        metrics=ev.metrics,
         solver=SolverInfo(solver, sol.status, stats["setup_time_s"], stats["solve_time_s"], stats),
         converged=True,
         iterations=stats["solver_iterations"],
-        model=model,
-        policy=cx.policy,
-        distribution=ev.distribution,
-        truncation=Truncation(model.truncation, ev.boundary_mass),
-        randomized_states=int(randomized_states(cx.policy, ev.distribution).size),
         values=cx.bias,
         occupation=sol.x,
-        bounds=bounds,
-        recurrent_classes=len(ev.recurrent_classes),
     )
+    return res.replace(bounds=cmdp.bounds_of(rows, sol.mu, ev.metrics, res.metrics, value))

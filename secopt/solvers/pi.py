@@ -25,9 +25,9 @@ from secopt.mdp.bias import bias
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import Evaluation, check_policy, evaluate_policy
 from secopt.plant.objective import Objective
-from secopt.solvers.result import SolverInfo, StationaryResult, Truncation, randomized_states
+from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
 
-__all__ = ["improve_policy", "solve_pi", "q_values"]
+__all__ = ["improve_policy", "policy_iteration", "solve_pi", "q_values"]
 
 
 def q_values(model: MDP, cost: np.ndarray, h: np.ndarray) -> np.ndarray:
@@ -83,16 +83,35 @@ def improve_policy(
     raise SolverError(f"policy iteration did not terminate within {max_iter} iterations")
 
 
+def policy_iteration(
+    model: MDP, objective: Objective, *, initial: np.ndarray | None = None, max_iter: int = 200
+) -> tuple[np.ndarray, Evaluation, np.ndarray, int]:
+    """Howard policy iteration on the truncated model: ``(policy, evaluation, bias, steps)``.
+
+    The building block of :func:`solve_pi` and of the loops that need many optima
+    (frontiers, multiplier searches); it does not evaluate the untruncated model.
+    ``initial`` defaults to the model's ``reset_action`` everywhere (always transmit,
+    which is unichain).
+    """
+    if initial is None:
+        start = model.deterministic(model.reset_action)
+    else:
+        start = check_policy(model, initial, "initial")
+    pol, ev, h, it, _ = improve_policy(
+        model, start, model.cost(objective), objective, max_iter=max_iter
+    )
+    return pol, ev, h, it
+
+
 def solve_pi(
     model: MDP, objective: Objective, *, initial: np.ndarray | None = None, max_iter: int = 200
 ) -> StationaryResult:
-    """Solve the average-cost problem by policy iteration.
+    """Solve the average-cost problem by policy iteration (:func:`policy_iteration`).
 
     Parameters
     ----------
     initial : (S, n_actions) array, optional
-        Starting policy (default: the model's ``reset_action`` everywhere, i.e. always
-        transmit, which is unichain).
+        Starting policy (default: always transmit).
     max_iter : int
         Howard-step budget; exceeding it raises :class:`SolverError`.
 
@@ -109,26 +128,15 @@ def solve_pi(
     validate.instance(objective, "objective", Objective)
     max_iter = validate.integer(max_iter, "max_iter", minimum=1)
     t0 = time.perf_counter()
-    start = (
-        model.deterministic(model.reset_action)
-        if initial is None
-        else check_policy(model, initial, "initial")
-    )
-    cost = model.cost(objective)
-    pol, ev, h, it, _ = improve_policy(model, start, cost, objective, max_iter=max_iter)
-    return StationaryResult(
-        status="optimal",
+    pol, ev, h, it = policy_iteration(model, objective, initial=initial, max_iter=max_iter)
+    return stationary_result(
+        model=model,
+        policy=pol,
+        evaluation=ev,
+        objective=objective,
         method="pi",
-        objective=ev.value(objective),
-        metrics=ev.metrics,
         solver=SolverInfo("pi", "converged", 0.0, time.perf_counter() - t0),
         converged=True,
         iterations=it,
-        model=model,
-        policy=pol,
-        distribution=ev.distribution,
-        truncation=Truncation(model.truncation, ev.boundary_mass),
-        randomized_states=int(randomized_states(pol, ev.distribution).size),
         values=h,
-        recurrent_classes=len(ev.recurrent_classes),
     )

@@ -6,10 +6,13 @@
 of their problem:
 
 * :class:`StationaryResult` (infinite horizon): ``policy[s, a]`` action probabilities on
-  the truncated model, with typed parts for constraints (:class:`Bound`), the basic
-  solution (:class:`BasicSolution`), the duality certificate
-  (:class:`DualityCertificate`), the cross-check (:class:`Crosscheck`) and the
-  truncation (:class:`Truncation`);
+  the truncated model. Its ``objective`` and ``metrics`` are the values of that policy on
+  the *untruncated* model (extended beyond N by keeping the boundary action,
+  :mod:`secopt.mdp.tails`), with a ``metric_status`` per metric; ``truncated`` holds the
+  truncated model's own values, which the solvers certify and cross-check. Typed parts
+  hold constraints (:class:`Bound`), the basic solution (:class:`BasicSolution`), the
+  duality certificate (:class:`DualityCertificate`), the cross-check
+  (:class:`Crosscheck`) and the truncation (:class:`Truncation`);
 * :class:`FiniteResult` (finite horizon on an MDP): ``decisions[k-1, s]``, the action at
   decision ``k``; ``policy`` gives the same as probabilities ``[k-1, s, a]``;
 * :class:`MeasurementResult` (Section VI): per-stage 0/1 arrays over covariance words.
@@ -26,6 +29,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+import math
 from collections.abc import Mapping
 
 import numpy as np
@@ -33,6 +37,19 @@ import numpy as np
 from secopt.base import validate
 from secopt.base.tolerances import RANDOMIZED_TOL
 from secopt.mdp.core import MDP
+from secopt.mdp.evaluate import Evaluation
+from secopt.mdp.tails import untruncated
+from secopt.plant.objective import Objective
+from secopt.solvers.parts import (
+    Artefact,
+    BasicSolution,
+    Bound,
+    Crosscheck,
+    DualityCertificate,
+    SolverInfo,
+    TruncatedValues,
+    Truncation,
+)
 
 __all__ = [
     "STATUSES",
@@ -43,6 +60,7 @@ __all__ = [
     "Crosscheck",
     "Truncation",
     "Artefact",
+    "TruncatedValues",
     "Result",
     "StationaryResult",
     "FiniteResult",
@@ -50,6 +68,8 @@ __all__ = [
     "render_text",
     "render_dict",
     "randomized_states",
+    "objective_value",
+    "stationary_result",
 ]
 
 #: status values and their meaning (cvxpy-style status table)
@@ -61,94 +81,18 @@ STATUSES: Mapping[str, str] = {
 }
 
 
-@dataclasses.dataclass(frozen=True)
-class SolverInfo:
-    """Which numerical method ran, how it ended and how long it took.
-
-    ``stats`` holds the solver's own raw numbers (the LP's objective, RVI's gain bracket,
-    dropped coefficients, crossover steps, fallback reasons ...).
-    """
-
-    name: str
-    status: str
-    setup_time_s: float = 0.0
-    solve_time_s: float = 0.0
-    stats: Mapping[str, object] = dataclasses.field(default_factory=dict)
-
-
-@dataclasses.dataclass(frozen=True)
-class Bound:
-    """One bound row of a constraint: ``metric sense bound`` with its multiplier.
-
-    ``multiplier`` is the shadow price (relaxing the bound by ``d`` improves the optimum
-    by about ``multiplier * d``); zero for a slack bound. ``lp_multiplier`` is the
-    interior point's value where it was refined.
-    """
-
-    metric: str
-    sense: str
-    bound: float
-    value: float
-    multiplier: float
-    active: bool
-    lp_multiplier: float | None = None
-
-
-@dataclasses.dataclass(frozen=True)
-class BasicSolution:
-    """Whether the constrained optimum is basic, and how it was found.
-
-    ``basic`` is true when the policy randomizes in at most as many recurrent states as
-    there are active bounds; ``randomized`` lists those states.
-    """
-
-    basic: bool
-    method: str
-    randomized: tuple[int, ...] = ()
-    note: str = ""
-
-
-@dataclasses.dataclass(frozen=True)
-class DualityCertificate:
-    """``D(mu) = min_pi L(pi, mu)`` by RVI on the Lagrangian, against the primal value."""
-
-    lagrangian_value: float
-    dual_value: float
-    primal_value: float
-    gap: float
-    error: str = ""
-
-
-@dataclasses.dataclass(frozen=True)
-class Crosscheck:
-    """Independent methods on the same model: objectives and policy agreement."""
-
-    objectives: Mapping[str, float]
-    policy_mismatches: int
-    ties: int
-    relative_difference: float
-
-
-@dataclasses.dataclass(frozen=True)
-class Truncation:
-    """Truncation level and the long-run mass on its boundary (docs/conventions.md)."""
-
-    N: int
-    boundary_mass: float
-
-
-@dataclasses.dataclass(frozen=True)
-class Artefact:
-    """For problems with no finite optimum: the truncated values, which move with N.
-
-    ``larger`` maps a larger truncation to its truncated optimum; ``witness`` maps
-    truncations to the witness threshold policy's ``E[tr P_e]``.
-    """
-
-    truncated_objective: float
-    larger: Mapping[int, float] = dataclasses.field(default_factory=dict)
-    witness_threshold: int | None = None
-    witness: Mapping[int, float] = dataclasses.field(default_factory=dict)
+def objective_value(objective: Objective, metrics: Mapping[str, float]) -> float:
+    """``Σ_j w_j m_j`` where metrics may be infinite: ``inf`` if a penalised metric is
+    infinite, ``-inf`` if a rewarded one is, NaN (undefined) if both."""
+    pos = any(w > 0 and math.isinf(metrics[m]) for m, w in objective.weights.items())
+    neg = any(w < 0 and math.isinf(metrics[m]) for m, w in objective.weights.items())
+    if pos and neg:
+        return math.nan
+    if pos:
+        return math.inf
+    if neg:
+        return -math.inf
+    return objective.value(metrics)
 
 
 def randomized_states(policy: np.ndarray, distribution: np.ndarray) -> np.ndarray:
@@ -222,11 +166,20 @@ class StationaryResult(Result):
 
     Attributes
     ----------
+    objective, metrics
+        The values of ``policy`` on the untruncated model (``inf`` where infinite); for
+        ``unbounded``/``diverges`` the objective is ``-inf``/``inf``.
+    metric_status : mapping
+        ``exact``, ``converged``, ``inf`` or ``truncation-driven`` per metric
+        (:data:`secopt.mdp.tails.METRIC_STATUSES`); ``metric_reasons`` explains the last
+        two.
+    truncated : TruncatedValues
+        The truncated model's own objective and metrics.
     model : MDP
     policy : (S, n_actions) ndarray
         Stationary action probabilities.
     distribution : (S,) ndarray
-        Long-run state distribution under ``policy`` from the start.
+        Long-run state distribution under ``policy`` from the start (truncated model).
     truncation : Truncation
     randomized_states : int
         Recurrent states where the policy randomizes.
@@ -249,6 +202,9 @@ class StationaryResult(Result):
     policy: np.ndarray
     distribution: np.ndarray
     truncation: Truncation
+    truncated: TruncatedValues
+    metric_status: Mapping[str, str]
+    metric_reasons: Mapping[str, str] = dataclasses.field(default_factory=dict)
     randomized_states: int = 0
     values: np.ndarray | None = None
     occupation: np.ndarray | None = None
@@ -354,3 +310,35 @@ class MeasurementResult(Result):
 
     def _repr_fields(self) -> str:
         return f", horizon={self.horizon}"
+
+
+def stationary_result(
+    *,
+    model: MDP,
+    policy: np.ndarray,
+    evaluation: Evaluation,
+    objective: Objective,
+    method: str,
+    solver: SolverInfo,
+    **fields,
+) -> StationaryResult:
+    """A :class:`StationaryResult` of ``policy``: truncated values from ``evaluation``, and
+    the untruncated ones of the extended policy (:func:`secopt.mdp.tails.untruncated`)."""
+    unt = untruncated(model, policy, evaluation)
+    return StationaryResult(
+        status=fields.pop("status", "optimal"),
+        method=method,
+        objective=objective_value(objective, unt.metrics),
+        metrics=unt.metrics,
+        metric_status=unt.status,
+        metric_reasons=unt.reasons,
+        truncated=TruncatedValues(evaluation.value(objective), dict(evaluation.metrics)),
+        solver=solver,
+        model=model,
+        policy=policy,
+        distribution=evaluation.distribution,
+        truncation=Truncation(model.truncation, evaluation.boundary_mass),
+        randomized_states=int(randomized_states(policy, evaluation.distribution).size),
+        recurrent_classes=len(evaluation.recurrent_classes),
+        **fields,
+    )

@@ -41,7 +41,7 @@ from secopt.base.tolerances import RVI_TOL, TIE_RTOL
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.plant.objective import Objective
-from secopt.solvers.result import SolverInfo, StationaryResult, Truncation
+from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
 
 __all__ = ["solve_rvi", "bellman_q", "RVI_OPTIONS"]
 
@@ -174,19 +174,15 @@ def solve_rvi(
             f"bracket [{lo:.15g}, {hi:.15g}]"
         )
     stats = {"gain_bracket": [min(lo, hi), max(lo, hi)], "tol": tol, "tau": tau}
-    return StationaryResult(
-        status="optimal",
+    return stationary_result(
+        model=model,
+        policy=policy,
+        evaluation=ev,
+        objective=objective,
         method="rvi",
-        objective=value,
-        metrics=ev.metrics,
         solver=SolverInfo("rvi", "converged", 0.0, solve_time, stats),
         converged=True,
         iterations=it,
-        model=model,
-        policy=policy,
-        distribution=ev.distribution,
-        truncation=Truncation(model.truncation, ev.boundary_mass),
         values=hq,
         tied_states=np.flatnonzero(n_tied_states > 1),
-        recurrent_classes=len(ev.recurrent_classes),
     )

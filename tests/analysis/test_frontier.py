@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from secopt import InputError, Objective, frontier, known_model, solve_rvi
+from secopt import InputError, Objective, evaluate_policy, frontier, known_model, solve_rvi
 
 
 def test_frontier_convex_monotone_and_vertices_are_weighted_optima(paper_system, channel):
@@ -18,14 +18,14 @@ def test_frontier_convex_monotone_and_vertices_are_weighted_optima(paper_system,
     for j in (0, len(V) // 2, len(V) - 2):
         t = fr.multipliers[j]
         r = solve_rvi(m, Objective({"information": 1.0, "estimation_error": t}))
-        assert r.objective == pytest.approx(V[j, 1] + t * V[j, 0], rel=1e-9)
+        assert r.truncated.objective == pytest.approx(V[j, 1] + t * V[j, 0], rel=1e-9)
     # beta-sweep points of the paper lie on the frontier (never below it)
     for _, x, y in fr.sweep:
         k = np.searchsorted(V[:, 0], x)
         if 0 < k < len(V):
             a = (x - V[k - 1, 0]) / (V[k, 0] - V[k - 1, 0])
             assert y >= (1 - a) * V[k - 1, 1] + a * V[k, 1] - 1e-9
-    assert fr.to_csv().splitlines()[0] == "x,y,multiplier,policy_id,x_metric,y_metric"
+    assert fr.to_csv().splitlines()[0].startswith("x,y,multiplier,policy_id,x_metric,y_metric,")
 
 
 @pytest.mark.parametrize(
@@ -40,3 +40,39 @@ def test_frontier_convex_monotone_and_vertices_are_weighted_optima(paper_system,
 def test_frontier_bad_inputs_name_the_argument(paper_system, channel, kwargs, message):
     with pytest.raises(InputError, match=message):
         frontier(known_model(paper_system, channel, 5), **kwargs)
+
+
+def test_frontier_vertices_carry_their_untruncated_values(paper_system, channel):
+    """N = 40, information frontier: the left vertices' untruncated values are the curve's
+    (within 1e-6), the right ones (schedules that wait a lot, boundary mass up to 1e-3) are
+    flagged. A flagged vertex's untruncated information is confirmed independently: its
+    policy, extended by the rule, evaluated on a model truncated at N2 = 120 gives that
+    value to 1e-4, while the curve is 1% below it. The eavesdropper-error frontier's first
+    vertex waits at the n_e boundary: its untruncated E[tr P_e] is inf."""
+    N = 40
+    m = known_model(paper_system, channel, N)
+    fr = frontier(m, "estimation_error", "information", points=5)
+    driven = fr.driven_by_truncation()
+    assert fr.vertex_status(0) == "exact" and driven and driven[0] > 10
+    row = fr.to_csv().splitlines()[1].split(",")
+    assert row[3] == "v0" and row[8] == "exact"
+    j = driven[-1]
+    grid = m.layout.grid(fr.policies[j])
+    idx = np.minimum(np.arange(121), N)
+    far = evaluate_policy(known_model(paper_system, channel, 120), grid[np.ix_(idx, idx)].ravel())
+    u = fr.untruncated[j].metrics["information"]
+    assert far.metrics["information"] == pytest.approx(u, rel=1e-4)
+    assert abs(fr.vertices[j, 1] - u) > 1e-3 * u
+
+
+def test_maximised_eavesdropper_error_frontier_is_flagged(paper_system, paper_channel):
+    """The first vertex (least E[tr P], then most E[tr P_e]) waits at the n_e boundary:
+    its untruncated E[tr P_e] is inf (the paper's channel, N = 30)."""
+    fe = frontier(
+        known_model(paper_system, paper_channel, 30),
+        "estimation_error",
+        "eavesdropper_error",
+        points=3,
+    )
+    assert fe.vertex_status(0) == "inf" and 0 in fe.driven_by_truncation()
+    assert fe.untruncated[0].metrics["eavesdropper_error"] == np.inf

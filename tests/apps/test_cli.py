@@ -238,7 +238,8 @@ def test_unknown_compare_known_json():
         and len(d["policy"]["transmit_probability"][0]) == B
     )
     assert len(d["policy"]["beliefs"]) == B and len(d["policy"]["histories"]) == B
-    assert d["value_of_information"] >= 0 and d["known"]["objective"] <= d["objective"]
+    assert d["value_of_information"] >= 0
+    assert d["known"]["truncated"]["objective"] <= d["truncated"]["objective"]
 
 
 def test_compare_known_needs_unknown():

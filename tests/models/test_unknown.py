@@ -130,7 +130,7 @@ def test_brute_force_n1(paper_system, weights):
     m = unknown_model(paper_system, Channel(0.6, 0.35), 1)
     bf = _brute_force_n1(paper_system, 0.6, 0.35, weights)
     for solver in (solve_lp, solve_rvi, solve_pi):
-        assert solver(m, Objective(weights)).objective == pytest.approx(bf, rel=1e-11), (
+        assert solver(m, Objective(weights)).truncated.objective == pytest.approx(bf, rel=1e-11), (
             solver.__name__
         )
 

@@ -57,12 +57,14 @@ def test_same_answer_as_before_the_redesign(path):
         warnings.simplefilter("ignore", TruncationWarning)
         res = load(path).solve()
     assert res.status == pin["status"]
+    # the pins are the truncated model's values (infinite horizons) or exact (finite)
+    values = res.truncated if hasattr(res, "truncated") else res
     if math.isinf(pin["objective"]):
         assert res.objective == pin["objective"]
     else:
-        assert res.objective == pytest.approx(pin["objective"], rel=1e-12, abs=1e-14)
+        assert values.objective == pytest.approx(pin["objective"], rel=1e-12, abs=1e-14)
     for m, v in pin["metrics"].items():
-        assert res.metrics[m] == pytest.approx(v, rel=1e-10, abs=1e-14), m
+        assert values.metrics[m] == pytest.approx(v, rel=1e-10, abs=1e-14), m
     stages = _stages(res)
     assert len(stages) == len(pin["policy"])
     for got, want in zip(stages, pin["policy"], strict=True):
@@ -78,7 +80,9 @@ def test_converged_truncation_is_converged():
     p = load(ROOT / "formulations" / "paper-infinite-information-known-converged.toml")
     a = p.solve("rvi")
     b = p.replace(truncation=2 * p.truncation).solve("rvi")
+    assert a.truncated.objective == pytest.approx(b.truncated.objective, rel=1e-12)
     assert a.objective == pytest.approx(b.objective, rel=1e-12)
+    assert set(a.metric_status.values()) == {"exact"}
     assert a.boundary_mass < 1e-12
 
 

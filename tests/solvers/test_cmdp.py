@@ -72,15 +72,15 @@ def test_information_under_error_budget(paper_system, channel, bound):
     m = known_model(paper_system, channel, 10)
     obj = Objective({"information": 1.0})
     r = solve_lp(m, obj, [Constraint("estimation_error", at_most=bound)])
-    assert r.objective == pytest.approx(
+    assert r.truncated.objective == pytest.approx(
         highs_occupation_lp(m, obj, [("estimation_error", "<=", bound)]), rel=1e-8
     )
     (b,) = r.bounds
     assert b.active and b.multiplier > 0 and r.randomized_states <= 1
-    assert r.metrics["estimation_error"] == pytest.approx(bound, rel=1e-12)
+    assert r.truncated.metrics["estimation_error"] == pytest.approx(bound, rel=1e-12)
     lag = Objective({"information": 1.0, "estimation_error": b.multiplier})
-    assert solve_rvi(m, lag).objective - b.multiplier * bound == pytest.approx(
-        r.objective, rel=1e-8
+    assert solve_rvi(m, lag).truncated.objective - b.multiplier * bound == pytest.approx(
+        r.truncated.objective, rel=1e-8
     )
 
 
@@ -114,7 +114,7 @@ def test_constrained_designs_against_highs_and_dense_evaluation(
     m = known_model(paper_system, channel, 10)
     obj = Objective(objective)
     r = solve_lp(m, obj, Constraint(metric, at_most=bound))
-    assert r.objective == pytest.approx(
+    assert r.truncated.objective == pytest.approx(
         highs_occupation_lp(m, obj, [(metric, "<=", bound)]), rel=1e-7
     )
     assert r.randomized_states <= 1 and r.basis.basic
@@ -140,9 +140,9 @@ def test_slack_constraint_has_zero_multiplier(paper_system, channel):
     m = known_model(paper_system, channel, 10)
     obj = Objective.information_tradeoff(0.05)
     free = solve_lp(m, obj)
-    assert free.metrics["transmission_rate"] < 0.99
+    assert free.truncated.metrics["transmission_rate"] < 0.99
     r = solve_lp(m, obj, [Constraint("transmission_rate", at_most=1.0)])
-    assert r.objective == pytest.approx(free.objective, rel=1e-7)
+    assert r.truncated.objective == pytest.approx(free.truncated.objective, rel=1e-7)
     assert r.bounds[0].multiplier == pytest.approx(0.0, abs=1e-6) and not r.bounds[0].active
 
 
@@ -152,8 +152,8 @@ def test_duality_check_detects_wrong_multiplier(paper_system, channel):
     cons = [Constraint("estimation_error", at_most=6.0)]
     r = solve_lp(m, obj, cons)
     mu = r.bounds[0].multiplier
-    assert duality_check(m, obj, cons, r.objective, [mu]).gap < 1e-7
-    assert duality_check(m, obj, cons, r.objective, [0.5 * mu]).gap > 1e-4
+    assert duality_check(m, obj, cons, r.truncated.objective, [mu]).gap < 1e-7
+    assert duality_check(m, obj, cons, r.truncated.objective, [0.5 * mu]).gap > 1e-4
 
 
 def test_design_formulation_multiplier_is_the_shadow_price():
@@ -161,8 +161,10 @@ def test_design_formulation_multiplier_is_the_shadow_price():
     path = FORMULATIONS / "design-min-information-error-budget.toml"
     r = load(path).solve()
     assert r.status == "optimal" and r.randomized_states == 1
-    assert r.metrics["estimation_error"] == pytest.approx(6.0, abs=1e-10)
-    vals = [load(path, [f"constraint.0.at_most={b}"]).solve().objective for b in (5.99, 6.01)]
+    assert r.truncated.metrics["estimation_error"] == pytest.approx(6.0, abs=1e-10)
+    vals = [
+        load(path, [f"constraint.0.at_most={b}"]).solve().truncated.objective for b in (5.99, 6.01)
+    ]
     assert -(vals[1] - vals[0]) / 0.02 == pytest.approx(r.bounds[0].multiplier, rel=1e-3)
 
 
@@ -178,10 +180,10 @@ def test_inactive_bound_with_noise_multiplier_does_not_block_purification(
     m = known_model(paper_system, paper_channel, 10)
     r = solve_lp(m, obj, cons)
     assert r.randomized_states == 1
-    assert r.metrics["estimation_error"] == pytest.approx(6.0, rel=1e-12)
-    assert r.metrics["information"] < 0.6 and r.bounds[1].multiplier == 0.0
+    assert r.truncated.metrics["estimation_error"] == pytest.approx(6.0, rel=1e-12)
+    assert r.truncated.metrics["information"] < 0.6 and r.bounds[1].multiplier == 0.0
     ref = highs_occupation_lp(m, obj, [("estimation_error", "<=", 6.0), ("information", "<=", 0.6)])
-    assert r.objective == pytest.approx(ref, rel=1e-8)
+    assert r.truncated.objective == pytest.approx(ref, rel=1e-8)
     assert r.certificate.gap <= 1e-8
 
 
@@ -222,10 +224,10 @@ def test_basic_optimum_when_lp_multiplier_is_too_coarse_for_ties(seed, frac):
         r = p.solve()
     assert r.status == "optimal" and r.basis.method == "multiplier bisection + Brent"
     if seed != 100000:  # there HiGHS itself is 3.4e-6 below the certified optimum
-        assert r.objective == pytest.approx(
+        assert r.truncated.objective == pytest.approx(
             highs_occupation_lp(m, obj, [(metric, "<=", b)]), rel=1e-7
         )
-    assert r.metrics[metric] == pytest.approx(b, rel=1e-12)
+    assert r.truncated.metrics[metric] == pytest.approx(b, rel=1e-12)
     assert r.certificate.gap <= 1e-8
 
 
@@ -245,7 +247,7 @@ def test_constrained_optimum_is_certified_on_random_problems(seed, frac):
         warnings.simplefilter("ignore", TruncationWarning)
         r = p.solve()
     assert r.status == "optimal"
-    assert r.metrics[metric] <= b + 1e-9 * max(1.0, abs(b))
+    assert r.truncated.metrics[metric] <= b + 1e-9 * max(1.0, abs(b))
     assert r.certificate.gap <= 1e-6
 
 
@@ -281,7 +283,7 @@ def test_two_bounds_are_met_and_certified_on_random_problems(seed, f1, f2):
             return
     assert r.status == "optimal"
     for c in cons:
-        assert c.holds(r.metrics[c.metric], rtol=1e-7)
+        assert c.holds(r.truncated.metrics[c.metric], rtol=1e-7)
     assert r.certificate.gap <= 1e-6
 
 
@@ -299,6 +301,6 @@ def test_constraints_on_unknown_model(paper_system, channel):
         r = p.solve()
         known = p.replace(eavesdropper="known").solve()
     assert r.status == "optimal" and r.randomized_states <= 1
-    assert r.metrics["estimation_error"] == pytest.approx(6.0, abs=1e-9)
+    assert r.truncated.metrics["estimation_error"] == pytest.approx(6.0, abs=1e-9)
     assert r.certificate.gap < 1e-7
-    assert r.objective >= known.objective - 1e-9
+    assert r.truncated.objective >= known.truncated.objective - 1e-9

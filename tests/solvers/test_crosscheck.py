@@ -13,6 +13,7 @@ from secopt import (
     solve_rvi,
 )
 from secopt.solvers.crosscheck import check_forward, crosscheck
+from secopt.solvers.result import TruncatedValues
 
 
 def test_crosscheck_reports_agreement_and_raises_on_a_planted_mismatch(paper_system, channel):
@@ -27,7 +28,8 @@ def test_crosscheck_reports_agreement_and_raises_on_a_planted_mismatch(paper_sys
     with pytest.raises(CrosscheckError, match="policy mismatch"):
         crosscheck(lp, rvi.replace(policy=flipped, tied_states=np.array([], dtype=int)))
     with pytest.raises(CrosscheckError, match="relative"):
-        crosscheck(lp, rvi.replace(objective=rvi.objective * (1 + 1e-6)))
+        off = TruncatedValues(rvi.truncated.objective * (1 + 1e-6), rvi.truncated.metrics)
+        crosscheck(lp, rvi.replace(truncated=off))
 
 
 def test_forward_check_raises_on_a_wrong_value(paper_system, channel):

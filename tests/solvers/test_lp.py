@@ -34,7 +34,7 @@ def test_lp_rvi_pi_equal_brute_force_tiny(paper_system, obj):
     bf = brute_force_known(paper_system, lam, lam_e, N, obj.weights)
     for solver in (solve_lp, solve_rvi, solve_pi):
         r = solver(m, obj)
-        assert r.objective == pytest.approx(bf, rel=1e-11, abs=1e-12), solver.__name__
+        assert r.truncated.objective == pytest.approx(bf, rel=1e-11, abs=1e-12), solver.__name__
 
 
 @pytest.mark.parametrize("N", [10, 30, 60, 100])
@@ -46,7 +46,8 @@ def test_lp_matches_rvi_on_paper_information_objective(paper_system, paper_chann
     assert lp.solver.status == "optimal" and lp.status == "optimal" and lp.success
     crosscheck(lp, rvi)  # raises on disagreement
     # the solver's own value is close to the exact value of its policy
-    assert abs(lp.solver.stats["lp_objective"] - rvi.objective) <= 1e-6 * abs(rvi.objective)
+    v = rvi.truncated.objective
+    assert abs(lp.solver.stats["lp_objective"] - v) <= 1e-6 * abs(v)
 
 
 @pytest.mark.slow

@@ -12,7 +12,8 @@ def test_exact_value_lies_in_the_gain_bracket(paper_system, channel):
     the value is the exact evaluation of the greedy policy)."""
     r = solve_rvi(known_model(paper_system, channel, 30), Objective.information_tradeoff(0.05))
     lo, hi = r.solver.stats["gain_bracket"]
-    assert lo - 1e-9 <= r.objective <= hi + 1e-9 and hi - lo <= 1e-9 * abs(r.objective)
+    v = r.truncated.objective
+    assert lo - 1e-9 <= v <= hi + 1e-9 and hi - lo <= 1e-9 * abs(v)
     assert r.values[r.model.start] == 0.0 and r.converged and r.iterations > 1
 
 

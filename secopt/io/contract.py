@@ -1,0 +1,201 @@
+"""The JSON contract of every result (docs/output.md): ``result.to_dict()`` / ``to_json()``.
+
+This module registers :func:`secopt.solvers.result.render_dict` for each result type.
+Infinite values become the strings ``"inf"`` / ``"-inf"``; every state is named through the
+model's :class:`~secopt.mdp.core.StateLayout`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from secopt.analysis.structure import measurement_violations
+from secopt.mdp.structure import MAX_CHAIN_STATES, chain_structure
+from secopt.solvers.result import (
+    FiniteResult,
+    MeasurementResult,
+    StationaryResult,
+    render_dict,
+)
+
+__all__ = ["jsonable", "jsonable_float", "state_entry", "chain_of"]
+
+
+def jsonable_float(v):
+    """Finite floats as floats; infinities as ``"inf"`` / ``"-inf"``; NaN as ``None``."""
+    if v is None:
+        return None
+    v = float(v)
+    if math.isnan(v):
+        return None
+    if math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    return v
+
+
+def jsonable(obj):
+    """Recursively convert numpy scalars/arrays, tuples and floats for strict JSON."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return jsonable_float(obj)
+    return obj
+
+
+def state_entry(model, s: int, policy=None) -> dict:
+    """A state for JSON: index, named coordinates, label (and its action probabilities)."""
+    out = {
+        "state": int(s),
+        "coordinates": model.layout.coordinates(s),
+        "label": model.layout.label(s),
+    }
+    if policy is not None:
+        out["action_probabilities"] = {
+            a: float(p) for a, p in zip(model.actions, policy[s], strict=True)
+        }
+    return out
+
+
+def _layout_json(model) -> dict:
+    out = {"coordinates": list(model.layout.names), "shape": list(model.layout.shape)}
+    out["actions"] = list(model.actions)
+    beliefs = getattr(model.params, "beliefs", None)
+    if beliefs is not None:
+        out["beliefs"] = beliefs.vectors.tolist()
+        out["histories"] = [beliefs.history(b) for b in range(beliefs.vectors.shape[0])]
+    return out
+
+
+def _solver_json(res) -> dict:
+    st = res.solver
+    return {
+        "name": st.name,
+        "status": st.status,
+        "setup_time_s": float(st.setup_time_s),
+        "solve_time_s": float(st.solve_time_s),
+    }
+
+
+def _head(res) -> dict:
+    return {
+        "status": res.status,
+        "success": res.success,
+        "message": res.message,
+        "objective": jsonable_float(res.objective),
+        "metrics": {m: jsonable_float(v) for m, v in res.metrics.items()},
+    }
+
+
+def chain_of(res: StationaryResult):
+    if res.model.n_states > MAX_CHAIN_STATES:
+        return None
+    return chain_structure(res.model, res.policy)
+
+
+@render_dict.register
+def _stationary_dict(res: StationaryResult) -> dict:
+    model = res.model
+    policy = {"transmit_probability": np.round(res.grid(), 15).tolist(), **_layout_json(model)}
+    if model.n_actions > 2:
+        policy["action_probabilities"] = np.round(model.layout.grid(res.policy), 15).tolist()
+    out = _head(res) | {
+        "metric_status": dict(res.metric_status),
+        "metric_reasons": dict(res.metric_reasons),
+        "truncated": {
+            "objective": jsonable_float(res.truncated.objective),
+            "metrics": {m: jsonable_float(v) for m, v in res.truncated.metrics.items()},
+        },
+        "policy": policy,
+        "randomized_states": int(res.randomized_states),
+        "truncation": {"N": res.truncation.N, "boundary_mass": float(res.truncation.boundary_mass)},
+        "solver": _solver_json(res),
+        "method": res.method,
+        "converged": bool(res.converged),
+        "iterations": int(res.iterations),
+        "notes": list(res.notes),
+    }
+    cc = res.crosscheck
+    if cc is not None:
+        out["crosscheck"] = (
+            {"lp": None, "rvi": None, "pi": None, "dp": None}
+            | {k: jsonable_float(v) for k, v in cc.objectives.items()}
+            | {
+                "policy_mismatches": cc.policy_mismatches,
+                "ties": cc.ties,
+                "relative_difference": jsonable_float(cc.relative_difference),
+            }
+        )
+    if res.bounds:
+        out["constraints"] = [jsonable(vars(b)) for b in res.bounds]
+    if res.basis is not None:
+        out["basic"] = {
+            "basic": res.basis.basic,
+            "method": res.basis.method,
+            "randomized": [state_entry(model, s, res.policy) for s in res.basis.randomized],
+            "note": res.basis.note,
+        }
+    if res.certificate is not None:
+        out["duality"] = jsonable(vars(res.certificate))
+    chain = chain_of(res)
+    if chain is not None:
+        out["chain"] = jsonable(vars(chain))
+    out["recurrent_classes"] = int(res.recurrent_classes)
+    if res.artefact is not None:
+        a = res.artefact
+        out["truncated_objective"] = jsonable_float(a.truncated_objective)
+        if a.larger:
+            out["truncated_objective_larger_N"] = {
+                str(n): jsonable_float(v) for n, v in a.larger.items()
+            }
+        if a.witness:
+            out["witness"] = {
+                "threshold": a.witness_threshold,
+                "eavesdropper_error": {str(n): jsonable_float(v) for n, v in a.witness.items()},
+            }
+    return out
+
+
+def _finite_head(res) -> dict:
+    return _head(res) | {
+        "stage_metrics": {m: [float(v) for v in s] for m, s in res.stage_metrics.items()},
+        "randomized_states": 0,
+        "horizon": res.horizon,
+        "solver": _solver_json(res),
+        "method": res.method,
+        "converged": bool(res.converged),
+        "iterations": int(res.iterations),
+        "notes": list(res.notes),
+    }
+
+
+@render_dict.register
+def _finite_dict(res: FiniteResult) -> dict:
+    lay = res.model.layout
+    tp = np.stack([lay.grid(d) for d in res.transmit_decisions()])
+    return _finite_head(res) | {
+        "policy": {"transmit_probability": tp.tolist(), **_layout_json(res.model)}
+    }
+
+
+@render_dict.register
+def _measurement_dict(res: MeasurementResult) -> dict:
+    policy = {
+        "transmit_probability": [p.tolist() for p in res.decisions],
+        "indexing": "stage k: rows = receiver word i of F_{k-1}^i(P_bar+), columns = "
+        + ("eavesdropper word j" if res.eavesdropper == "known" else "decision history h")
+        + "; bit t = t-th map applied, g -> 0, f -> 1",
+    }
+    return _finite_head(res) | {
+        "policy": policy,
+        "structure_violations": measurement_violations(res),
+    }

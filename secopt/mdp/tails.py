@@ -1,0 +1,269 @@
+r"""Exact metrics of a truncated model's policy on the untruncated model.
+
+Extension rule
+    A stationary policy :math:`\pi` of the model truncated at :math:`N` acts on the
+    untruncated model by keeping its boundary action for every larger counter: a state whose
+    counter :math:`c` exceeds :math:`N` takes the action of the state with :math:`c = N`
+    (for beliefs, of the belief whose last component holds :math:`c \ge N`).
+
+Exact lumping
+    Under the extended policy, the process of clipped counters :math:`\min(c, N)` is a
+    Markov chain, and it is the truncated model itself: the action and the next clipped
+    value depend on the clipped value only. So the truncated chain's long-run law
+    :math:`p` is the exact law of the clipped states, and only the *costs* beyond
+    :math:`N` differ: the model charges :math:`\kappa\,\varphi(N)` where the untruncated
+    chain pays :math:`\kappa\,\varphi(c + 1)` (:class:`~secopt.mdp.core.CounterTail`).
+
+Level process
+    Let :math:`q_\ell(s)` be the long-run probability of the truncated state :math:`s` with
+    the counter at :math:`N + \ell`. Mass enters level 0 from the states where the counter
+    is :math:`N - 1` and moves up a level at each step without a reset:
+
+    .. math:: q_0 = (p \circ e)\, T_\pi, \qquad q_{\ell+1} = q_\ell\, T_\pi,
+
+    with :math:`e` the entry weights and :math:`T_\pi` the policy's ``survive`` matrix. The
+    correction of a metric is
+    :math:`\Delta = \sum_{\ell \ge 0} a_\ell\,(\varphi(N+\ell+1) - \varphi(N))`,
+    :math:`a_\ell = q_\ell\,\kappa_\pi`. It is computed per recurrent class :math:`K` of the
+    truncated chain (weighted by its absorption probability):
+
+    * *trace sequences* (linear, :math:`\varphi(m) = r^T X^m v`): the vectors
+      :math:`y_s = \sum_\ell q_\ell(s) X^\ell v_{N+1}` solve
+      :math:`(I - T_\pi^T \otimes X)\,y = q_0 \otimes v_{N+1}`, one sparse solve; the series
+      converges iff :math:`\rho(T_\pi)\,\max(1, \rho(A)^2) < 1` on the part reachable from
+      :math:`q_0`, and otherwise the metric is ``inf`` with that product as its certificate;
+    * *information* (increments :math:`d_m = \varphi(m+1) - \varphi(m)` non-increasing to
+      :math:`d_\infty`): :math:`\Delta = \sum_i d_{N+i} A_i` with
+      :math:`A_i = q_i (I - T_\pi)^{-1}\kappa_\pi`; after :math:`I` terms the rest lies in
+      :math:`[d_\infty S_I, d_{N+I} S_I]`, :math:`S_I = q_I (I - T_\pi)^{-2}\kappa_\pi`, and
+      the sum stops when that bracket is below :data:`EXACT_RTOL` of the value;
+    * a class in which the counter never resets (no survive row leaks) has the counter
+      growing without bound: the metric is :math:`\kappa_\pi\,\varphi(\infty)` there, ``inf``
+      unless :math:`A` is stable.
+
+Each metric gets a status: ``exact`` (computed as above to rounding), ``converged`` (the
+information bracket stopped above rounding but below :data:`CONVERGED_RTOL`), ``inf`` (with
+the failing condition as the reason) or ``truncation-driven`` (no exact evaluation was
+possible; the value shown is the truncated model's).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.csgraph as csg
+import scipy.sparse.linalg as spla
+
+from secopt.mdp.core import MDP, CounterTail
+from secopt.mdp.evaluate import Evaluation
+from secopt.mdp.linalg import solve_m_matrix
+
+__all__ = ["Untruncated", "untruncated", "METRIC_STATUSES", "EXACT_RTOL", "CONVERGED_RTOL"]
+
+#: the per-metric statuses of an untruncated value
+METRIC_STATUSES = ("exact", "converged", "inf", "truncation-driven")
+
+#: an information bracket this narrow (relative) is exact to rounding
+EXACT_RTOL = 1e-15
+#: ... and this narrow, converged
+CONVERGED_RTOL = 1e-9
+#: largest Kronecker system (unknowns) solved for a trace correction
+MAX_KRONECKER_UNKNOWNS = 2_000_000
+#: information terms summed at most
+MAX_INFORMATION_TERMS = 100_000
+#: a class whose survive rows all sum to 1 within this never resets the counter
+STUCK_ATOL = 1e-12
+
+
+@dataclasses.dataclass(frozen=True)
+class Untruncated:
+    """Metrics of the extended policy on the untruncated model, with a status per metric."""
+
+    metrics: dict
+    status: dict
+    reasons: dict
+
+
+def _spectral_radius(T: sp.sparray) -> float:
+    n = T.shape[0]
+    if n <= 2000:
+        return float(np.max(np.abs(np.linalg.eigvals(T.toarray())))) if n else 0.0
+    try:
+        val = spla.eigs(
+            sp.csr_array(T, dtype=float), k=1, which="LM", return_eigenvectors=False, maxiter=5000
+        )
+        return float(np.abs(val[0]))
+    except spla.ArpackNoConvergence:  # pragma: no cover - power iteration as a fallback
+        x = np.ones(n)
+        for _ in range(20000):
+            y = T.T @ x
+            r = np.abs(y).sum()
+            x = y / r
+        return float(r)
+
+
+def _solve(T: sp.sparray, b: np.ndarray) -> np.ndarray:
+    """``(I - T) x = b`` for a substochastic ``T`` with ``rho(T) < 1`` (an M-matrix)."""
+    n = T.shape[0]
+    return solve_m_matrix(sp.eye_array(n) - sp.csr_array(T), b)
+
+
+def _trace_sum(T, q0, k, seq, N) -> float:
+    """``sum_l (q0 T^l k) phi(N + l + 1)`` by one Kronecker solve (module docstring)."""
+    w = seq.state(N + 1)
+    ws, qs = float(np.max(np.abs(w))), float(np.sum(q0))
+    X = seq.X
+    M = sp.eye_array(T.shape[0] * X.shape[0]) - sp.kron(sp.csr_array(T).T, sp.csr_array(X))
+    rhs = np.kron(q0 / qs, w / ws)
+    Y = spla.spsolve(sp.csc_array(M), rhs).reshape(T.shape[0], X.shape[0])
+    return float((k @ Y) @ seq.readout) * ws * qs
+
+
+def _information_sum(T, q0, k, seq, N) -> tuple[float, float]:
+    """``sum_i d_{N+i} A_i`` and the width of its final bracket (module docstring)."""
+    h = _solve(T, k)
+    h2 = _solve(T, h)
+    TT = sp.csr_array(T).T
+    q = q0.copy()
+    acc = 0.0
+    d_inf = seq.increment_limit
+    for i in range(MAX_INFORMATION_TERMS):
+        acc += seq.increment(N + i) * float(q @ h)
+        q = TT @ q
+        rest = float(q @ h2)
+        lo, hi = acc + d_inf * rest, acc + seq.increment(N + i + 1) * rest
+        if hi - lo <= EXACT_RTOL * max(abs(hi), 1e-300):
+            return 0.5 * (lo + hi), hi - lo
+    return 0.5 * (lo + hi), hi - lo
+
+
+def _class_correction(tail: CounterTail, name: str, kappa_pi: np.ndarray, cls, p, Tpi):
+    """Correction of metric ``name`` on the recurrent class ``cls``: ``(value, status, reason)``."""
+    _, seq = tail.costs[name]
+    N = tail.N
+    TK = sp.csr_array(Tpi[cls][:, cls])
+    k = kappa_pi[cls]
+    rows = np.asarray(TK.sum(axis=1)).ravel()
+    if np.all(rows >= 1.0 - STUCK_ATOL):
+        weight = float(p @ k)
+        if weight <= 0.0:
+            return 0.0, "exact", ""
+        lim = seq.limit
+        if math.isinf(lim):
+            return (
+                math.inf,
+                "inf",
+                (
+                    f"the counter {tail.counter} never resets on a recurrent class of the extended "
+                    f"policy (it waits forever there), so it grows without bound"
+                ),
+            )
+        return weight * (lim - seq.value(N)), "exact", ""
+    q0 = (p * tail.entry[cls]) @ TK
+    if not np.any(q0 > 0):
+        return 0.0, "exact", ""
+    seen = csg.breadth_first_order(
+        TK, int(np.flatnonzero(q0 > 0)[0]), directed=True, return_predecessors=False
+    )
+    reach = np.zeros(len(cls), dtype=bool)
+    reach[seen] = True
+    for s in np.flatnonzero(q0 > 0):
+        if not reach[s]:
+            reach[csg.breadth_first_order(TK, int(s), directed=True, return_predecessors=False)] = (
+                True
+            )
+    TR, qR, kR = TK[reach][:, reach], q0[reach], k[reach]
+    rho = _spectral_radius(TR)
+    if seq.linear:
+        if rho * seq.growth >= 1.0:
+            return (
+                math.inf,
+                "inf",
+                (
+                    f"beyond N = {N} the counter {tail.counter} survives with spectral radius "
+                    f"rho(T) = {rho:.6g} per step and rho(T) max(1, rho(A)^2) = {rho * seq.growth:.6g} >= 1"
+                ),
+            )
+        if TR.shape[0] * seq.X.shape[0] > MAX_KRONECKER_UNKNOWNS:
+            return (
+                0.0,
+                "truncation-driven",
+                (
+                    f"the exact tail of {tail.counter} needs {TR.shape[0] * seq.X.shape[0]:,} unknowns "
+                    f"(limit {MAX_KRONECKER_UNKNOWNS:,})"
+                ),
+            )
+        total = _trace_sum(TR, qR, kR, seq, N)
+        corr = total - seq.value(N) * float(qR @ _solve(TR, kR))
+        return max(corr, 0.0), "exact", ""
+    if rho >= 1.0 - 1e-12:
+        return (
+            math.inf,
+            "inf",
+            f"the counter {tail.counter} almost never resets (rho(T) = {rho:.12g})",
+        )
+    corr, width = _information_sum(TR, qR, kR, seq, N)
+    if width <= EXACT_RTOL * max(abs(corr), 1e-300):
+        return corr, "exact", ""
+    status = (
+        "converged" if width <= CONVERGED_RTOL * max(abs(corr), 1e-300) else "truncation-driven"
+    )
+    return (
+        corr,
+        status,
+        f"the tail sum of {name} stopped with relative bracket {width / max(abs(corr), 1e-300):.2g}",
+    )
+
+
+def untruncated(model: MDP, policy: np.ndarray, evaluation: Evaluation) -> Untruncated:
+    """Metrics of ``policy`` extended beyond the truncation (module docstring).
+
+    ``evaluation`` is the policy's exact evaluation on ``model``
+    (:func:`secopt.mdp.evaluate.evaluate_policy`). A model without tails is exact.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from secopt import System, Channel, known_model, evaluate_policy, evaluate_threshold
+    >>> s = System([[1.2, 0.2], [0.3, 0.8]], [[1, 1]], np.eye(2), [[1]])
+    >>> m = known_model(s, Channel(0.6, 0.8), N=8)
+    >>> pol = m.layout.coordinate("n") >= 2        # transmit iff n >= 2
+    >>> u = untruncated(m, m.deterministic(pol), evaluate_policy(m, pol))
+    >>> exact = evaluate_threshold(s, Channel(0.6, 0.8), 2).metrics
+    >>> bool(abs(u.metrics["eavesdropper_error"] / exact["eavesdropper_error"] - 1) < 1e-12)
+    True
+    """
+    metrics = dict(evaluation.metrics)
+    status = {m: "exact" for m in metrics}
+    reasons: dict[str, str] = {}
+    if not model.tails:
+        return Untruncated(metrics, status, reasons)
+    weights = policy[model.state_of, model.action_of]
+    W = sp.csr_array(
+        (weights, (model.state_of, np.arange(model.n_pairs))), shape=(model.n_states, model.n_pairs)
+    )
+    rank = {"exact": 0, "converged": 1, "truncation-driven": 2, "inf": 3}
+    for tail in model.tails:
+        Tpi = sp.csr_array(W @ tail.survive)
+        for name, (kappa, _) in tail.costs.items():
+            kappa_pi = model.policy_average(policy, kappa)
+            for cls, alpha in zip(evaluation.recurrent_classes, evaluation.absorption, strict=True):
+                if alpha <= 0:
+                    continue
+                p = evaluation.distribution[cls] / alpha
+                corr, st, why = _class_correction(tail, name, kappa_pi, cls, p, Tpi)
+                if st != "truncation-driven":
+                    metrics[name] = metrics[name] + alpha * corr
+                if rank[st] > rank[status[name]]:
+                    status[name] = st
+                    if why:
+                        reasons[name] = why
+    for name, st in status.items():
+        if st == "truncation-driven":
+            metrics[name] = evaluation.metrics[name]
+        elif st == "inf":
+            metrics[name] = math.inf
+    return Untruncated(metrics, status, reasons)
