@@ -198,7 +198,16 @@ def _simulate(args) -> int:
             raise InputError(f"--policy optimal: the problem's status is {res.status!r}")
         model = res.model
         grid = res.grid()
-        ref, ref_name = res.metrics, f"truncated model N={res.truncation.N}"
+        ref = res.metrics
+        ref_name = (
+            "exact, untruncated"
+            if set(res.metric_status.values()) <= {"exact", "converged"}
+            else (
+                "untruncated ("
+                + ", ".join(f"{m} {s}" for m, s in res.metric_status.items() if s != "exact")
+                + ")"
+            )
+        )
     else:
         grid = pol
         ref, ref_name = evaluate_threshold(problem.system, problem.channel, pol).metrics, "exact"

@@ -329,7 +329,10 @@ def _report(rows, sweeps, fronts, mc_steps, mc_seeds, seconds) -> str:
     for pat, fr in fronts.items():
         lines.append(
             f"- {pat}: {len(fr.vertices)} vertices; E[I] falls from {fr.points[0, 1]:.4f} at "
-            f"tr E[P] = {fr.points[0, 0]:.3f} to {fr.points[-1, 1]:.4f} at {fr.points[-1, 0]:.1f}"
+            f"tr E[P] = {fr.points[0, 0]:.3f} to {fr.points[-1, 1]:.4f} at {fr.points[-1, 0]:.1f}; "
+            f"{len(fr.driven_by_truncation())} vertices have untruncated values that differ from "
+            "the N = 10 curve (the truncation drives them: their extended policies, evaluated "
+            "without truncation, are in the CSV)"
         )
     sysm = load(ROOT / "paper-infinite-information-known.toml")
     b = information_bounds(sysm.system, sysm.channel)

@@ -140,7 +140,7 @@ def test_unknown_model_extension_converges(paper_system):
         errs.append(u.metrics["eavesdropper_error"] - t["eavesdropper_error"])
     rate = ((1 - ch.eavesdrop) * paper_system.spectral_radius**2) ** 2
     assert all(e > 0 for e in errs)
-    for a, b in zip(errs[1:], errs[2:]):
+    for a, b in zip(errs[:-1], errs[1:], strict=True):
         assert b / a == pytest.approx(rate, rel=0.05)
 
 
@@ -168,7 +168,7 @@ def test_high_precision_reference(paper_system):
     for _ in range(400):
         tr.append(X[0, 0] + X[1, 1])
         X = A * X * A.T + mp.eye(2)
-    n, ne = m.layout.coordinate("n"), m.layout.coordinate("n_e")
+    ne = m.layout.coordinate("n_e")
     cost = [
         lam_e * tr[0] + (1 - lam_e) * tr[min(ne[s] + 1, N)] if act[s] else tr[min(ne[s] + 1, N)]
         for s in range(S)

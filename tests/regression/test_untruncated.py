@@ -9,7 +9,7 @@ import warnings
 import numpy as np
 import pytest
 
-from secopt import Channel, Objective, TruncationWarning, evaluate_threshold, load
+from secopt import TruncationWarning, evaluate_threshold, load
 from tests.helpers import FORMULATIONS
 
 PAPER = FORMULATIONS / "paper-infinite-information-known.toml"
