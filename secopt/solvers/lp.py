@@ -156,9 +156,33 @@ def solve_lp(
         LP_OPTIONS,
         "solve_lp",
     )
-    t_start = time.perf_counter()
     constraints = tuple(constraints) if not isinstance(constraints, Constraint) else (constraints,)
     rows = bound_rows(constraints)
+
+    def interior_point():
+        return _interior_point(model, objective, constraints, rows, opts, settings, value_rtol)
+
+    if rows and opts["certify"]:
+        return cmdp.certify(
+            model, objective, constraints, warm_start=lambda: _or_none(interior_point)
+        )
+    return interior_point()
+
+
+def _or_none(run):
+    """``run()``, or ``None`` if the LP fails or calls the bounds infeasible (the exact dual
+    ascent that follows decides both)."""
+    try:
+        return run()
+    except (SolverError, InfeasibleError):
+        return None
+
+
+def _interior_point(
+    model, objective, constraints, rows, opts, settings, value_rtol
+) -> StationaryResult:
+    """The LP attempts of the module docstring ("Solver tolerance"), then the crossover."""
+    t_start = time.perf_counter()
     cost = model.cost(objective)
     weight = model.magnitude(objective, constraints)
     auto = settings is None and opts["solver"] == "CLARABEL"
@@ -199,18 +223,10 @@ def solve_lp(
         stats = dict(res.solver.stats, total_time_s=time.perf_counter() - t_start)
         if failed:
             stats["first_attempt_error"] = failed[0]
-        res = res.replace(
-            solver=SolverInfo(
-                res.solver.name,
-                res.solver.status,
-                res.solver.setup_time_s,
-                res.solver.solve_time_s,
-                stats,
-            )
+        info = res.solver
+        return res.replace(
+            solver=SolverInfo(info.name, info.status, info.setup_time_s, info.solve_time_s, stats)
         )
-        if rows and opts["certify"]:
-            return cmdp.certify(model, objective, constraints, res)
-        return res
     raise SolverError("no LP attempt was made")  # not reached: attempts is never empty
 
 

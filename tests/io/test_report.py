@@ -37,20 +37,25 @@ def test_known_stationary_report_and_json(paper_system, channel):
 
 def test_unknown_constrained_report_names_the_right_state():
     """Regression: the report printed "randomizes only at (n, n_e) = (293, 1)" for this
-    file; the state is n = 1, belief 1177 (N = 10, so n <= 10), found here from the policy
-    itself and labelled by the model's layout."""
+    file, dividing a state index of the (n, belief) layout by N + 1. The randomized state is
+    found here from the policy itself; its coordinates (n <= N = 10, index n * 2047 +
+    belief) and label come from the model's layout."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncationWarning)
         r = load(FORMULATIONS / "design-unknown-min-information-error-budget.toml").solve()
     (s,) = r.randomized()
     lay = r.model.layout
-    assert lay.coordinates(s) == {"n": 1, "belief": 1177}
-    hist = r.model.params.beliefs.history(1177)
-    assert f"randomizes only at (n, belief) = (1, 1177 [history {hist}])" in r.summary()
+    c = lay.coordinates(s)
+    assert 0 <= c["n"] <= 10 and c["n"] * 2047 + c["belief"] == s
+    hist = r.model.params.beliefs.history(c["belief"])
+    assert (
+        f"randomizes only at (n, belief) = ({c['n']}, {c['belief']} [history {hist}])"
+        in r.summary()
+    )
     assert "(n, n_e)" not in r.summary()
     d = r.to_dict()
     (entry,) = d["basic"]["randomized"]
-    assert entry["coordinates"] == {"n": 1, "belief": 1177} and entry["state"] == s
+    assert entry["coordinates"] == c and entry["state"] == s
     assert 0 < entry["action_probabilities"]["transmit"] < 1
 
 

@@ -65,6 +65,13 @@ def test_same_answer_as_before_the_redesign(path):
         assert values.objective == pytest.approx(pin["objective"], rel=1e-12, abs=1e-14)
     for m, v in pin["metrics"].items():
         assert values.metrics[m] == pytest.approx(v, rel=1e-10, abs=1e-14), m
+    before = pin.get("repinned")
+    if before is not None:  # an equally optimal basic solution: the design's own numbers agree
+        assert values.objective == pytest.approx(before["objective_before"], rel=1e-12, abs=1e-14)
+        for c in load(path).constraints:
+            assert values.metrics[c.metric] == pytest.approx(
+                before["metrics_before"][c.metric], rel=1e-12
+            )
     stages = _stages(res)
     assert len(stages) == len(pin["policy"])
     for got, want in zip(stages, pin["policy"], strict=True):

@@ -210,25 +210,23 @@ def _budget_problem(m, obj, frac):
 @pytest.mark.parametrize(
     "seed, frac", [(879521323, 0.3), (1460115056, 0.3), (4161997890, 0.02), (100000, 0.1)]
 )
-def test_basic_optimum_when_lp_multiplier_is_too_coarse_for_ties(seed, frac):
+def test_basic_optimum_where_the_lp_multiplier_is_coarse(seed, frac):
     """Random problems (from sweeps) whose bound pushes the chain onto the truncation
     boundary (boundary mass 0.44-0.68) with multipliers up to 2.7e7. There the interior
-    point's policy misses the bound by up to 5e-4, Clarabel's own value is off by up to
-    1e-3 (seed 4161997890), and the Lagrangian ties do not bracket the bound (or, at 1e-5,
-    give a policy 4e-6 from optimal: seed 100000); bisection on the multiplier does.
-    Checked by the bound held exactly and the RVI duality gap (weak duality makes it a
-    certificate), and against HiGHS on the plain occupation LP where HiGHS is accurate."""
+    point's policy misses the bound by up to 5e-4 and Clarabel's own value is off by up to
+    1e-3 (seed 4161997890); the dual ascent relies on neither. Checked by the bound held
+    exactly and the RVI duality gap (weak duality makes it a certificate), and against
+    HiGHS on the plain occupation LP where HiGHS is accurate."""
     m, obj = random_problem(seed)
     p, metric, b = _budget_problem(m, obj, frac)
     with pytest.warns(TruncationWarning):
         r = p.solve()
-    assert r.status == "optimal" and r.basis.method == "multiplier bisection + Brent"
+    assert r.status == "optimal" and r.basis.basic and r.randomized_states <= 1
     if seed != 100000:  # there HiGHS itself is 3.4e-6 below the certified optimum
-        assert r.truncated.objective == pytest.approx(
-            highs_occupation_lp(m, obj, [(metric, "<=", b)]), rel=1e-7
-        )
+        ref = highs_occupation_lp(m, obj, [(metric, "<=", b)])
+        assert r.truncated.objective == pytest.approx(ref, rel=1e-7)
     assert r.truncated.metrics[metric] == pytest.approx(b, rel=1e-12)
-    assert r.certificate.gap <= 1e-8
+    assert r.certificate.gap <= 1e-9
 
 
 @settings(max_examples=40, deadline=None, derandomize=True)
