@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -24,7 +25,8 @@ from secopt.base.tolerances import TRUNCATION_RTOL
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.mdp.tails import untruncated
-from secopt.plant.objective import Objective, check_metric
+from secopt.plant.objective import Constraint, Objective, bound_rows, check_metric
+from secopt.solvers.cmdp import certify
 from secopt.solvers.pi import policy_iteration
 
 __all__ = ["Frontier", "frontier", "MAXIMIZED"]
@@ -107,11 +109,22 @@ class Frontier:
         return "\n".join(lines) + "\n"
 
 
-def _solve_weighted(model, x_metric, y_metric, ysign, t, initial=None):
+def _optimum(model, weights, constraints, initial=None):
+    """The optimum of a weighted objective: policy iteration, or the certified basic
+    optimum when there are budgets (:func:`secopt.solvers.cmdp.certify`)."""
+    obj = Objective.from_weights(weights)
+    if not constraints:
+        pol, ev, _, _ = policy_iteration(model, obj, initial=initial)
+        return pol, ev.metrics
+    r = certify(model, obj, constraints)
+    return r.policy, r.truncated.metrics
+
+
+def _solve_weighted(model, x_metric, y_metric, ysign, t, constraints, initial=None):
     w = {y_metric: ysign * 1.0}
     w[x_metric] = w.get(x_metric, 0.0) + t
-    pol, ev, _, _ = policy_iteration(model, Objective.from_weights(w), initial=initial)
-    return ev.metrics[x_metric], ev.metrics[y_metric], pol
+    pol, metrics = _optimum(model, w, constraints, initial)
+    return metrics[x_metric], metrics[y_metric], pol
 
 
 def frontier(
@@ -124,13 +137,19 @@ def frontier(
     betas=None,
     x_max: float | None = None,
     max_vertices: int = 500,
+    constraints: Sequence[Constraint] | Constraint = (),
 ) -> Frontier:
     """Exact convex trade-off boundary of ``(x_metric, y_metric)`` (module docstring).
 
     ``x_metric`` is minimised; ``y_metric`` is minimised unless it is in
     :data:`MAXIMIZED` (or ``y_sense="max"``). The boundary is computed for
     ``x <= x_max`` (default ``10 * min x``): its far end (schedules that almost never
-    transmit) is set by the truncation, not by the problem (Theorem 5.5 (infinite_horizon_info_thm)). The last point is the exact mixture at ``x_max``.
+    transmit) is set by the truncation, not by the problem (Theorem 5.5,
+    infinite_horizon_info_thm). The last point is the exact mixture at ``x_max``.
+
+    With ``constraints`` (budgets on other metrics) the boundary is that of the achievable
+    set under the budgets, still convex; each weighted problem is then a constrained
+    design, solved to its certified basic optimum, so vertices may randomize.
 
     Examples
     --------
@@ -152,6 +171,8 @@ def frontier(
     validate.choice(sense, "y_sense", ("min", "max"))
     if x_max is not None:
         x_max = validate.real(x_max, "x_max")
+    constraints = (constraints,) if isinstance(constraints, Constraint) else tuple(constraints)
+    bound_rows(constraints)  # every entry is a Constraint
     if betas is not None:
         betas = [
             validate.real(b, "betas", minimum=0.0, maximum=1.0, strict_min=True, strict_max=True)
@@ -164,8 +185,8 @@ def frontier(
     for t_y, t_x in ((1.0, big), (big, 1.0)):
         w = {y_metric: ys * t_y}
         w[x_metric] = w.get(x_metric, 0.0) + t_x
-        pol, ev, _, _ = policy_iteration(model, Objective.from_weights(w))
-        ends.append((ev.metrics[x_metric], ys * ev.metrics[y_metric], pol))
+        pol, metrics = _optimum(model, w, constraints)
+        ends.append((metrics[x_metric], ys * metrics[y_metric], pol))
     (xa, ya, pa), (xb, yb, pb) = ends  # a: small x; b: small (signed) y
     if x_max is None:
         x_max = 10.0 * abs(xa) if xa != 0 else xb
@@ -182,7 +203,9 @@ def frontier(
         t = (y1 - y2) / (x2 - x1)  # slope of the edge is -t
         if t <= 0:
             continue
-        x, y_raw, pol = _solve_weighted(model, x_metric, y_metric, ys, t, initial=verts[(x1, y1)])
+        x, y_raw, pol = _solve_weighted(
+            model, x_metric, y_metric, ys, t, constraints, initial=verts[(x1, y1)]
+        )
         y = ys * y_raw
         edge_val = y1 + t * x1
         if y + t * x < edge_val - 1e-10 * max(1.0, abs(edge_val)) and (x, y) not in verts:
@@ -215,9 +238,8 @@ def frontier(
     sweep = []
     default_betas = (0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9)
     for beta in betas if betas is not None else default_betas:
-        x, y_raw, _ = _solve_weighted(
-            model, x_metric, y_metric, ys, float(beta) / (1 - float(beta))
-        )
+        t_beta = float(beta) / (1 - float(beta))
+        x, y_raw, _ = _solve_weighted(model, x_metric, y_metric, ys, t_beta, constraints)
         sweep.append((float(beta), x, y_raw))
     unt = [untruncated(model, verts[k], evaluate_policy(model, verts[k])) for k in keys]
     return Frontier(

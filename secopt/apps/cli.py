@@ -94,7 +94,14 @@ def _frontier(args) -> int:
     from secopt.io.plots import plot_frontier
 
     problem = load(args.file, args.overrides)
-    fr = frontier(problem.model(), args.x, args.y, points=args.points, x_max=args.x_max)
+    fr = frontier(
+        problem.model(),
+        args.x,
+        args.y,
+        points=args.points,
+        x_max=args.x_max,
+        constraints=problem.constraints,
+    )
     driven = fr.driven_by_truncation()
     if driven:
         worst = {fr.vertex_status(j) for j in driven}
@@ -336,7 +343,10 @@ def main(argv: list[str] | None = None) -> int:
             ranges = {
                 m: [jsonable_float(lo), jsonable_float(hi)] for m, (lo, hi) in exc.ranges.items()
             }
-            json.dump({"status": "infeasible", "message": str(exc), "ranges": ranges}, sys.stdout)
+            out = {"status": "infeasible", "message": str(exc), "ranges": ranges}
+            out["conflict"] = getattr(exc, "conflict", None)
+            out["least"] = jsonable_float(getattr(exc, "least", None))
+            json.dump(out, sys.stdout)
             sys.stdout.write("\n")
         sys.stderr.write(f"secopt: infeasible: {exc}\n")
         return exc.exit_code

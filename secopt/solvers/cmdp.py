@@ -58,6 +58,9 @@ from secopt.solvers.smdp import polish, restricted_optimum
 
 __all__ = ["certify", "duality_check", "metric_range", "is_active", "bounds_of", "describe_row"]
 
+#: a cut whose value at mu* is within this (relative) of the dual value is Lagrangian-optimal
+FACE_RTOL = 1e-9
+
 
 def is_active(value: float, bound: float, multiplier: float, objective: float) -> bool:
     """A bound is active if it is met with equality (``ACTIVE_RTOL``) or its multiplier's
@@ -283,22 +286,32 @@ def certify(
     dual = dual_ascent(model, objective, live, mu0, initial=free)
     if not dual.bounded:
         raise _infeasible(model, live, ranges, objective)
-    active = [c for c, w in zip(dual.cuts, dual.weights, strict=True) if w > 1e-12]
+    # the Lagrangian-optimal policies at mu*: cuts that touch the dual there (the master's
+    # weights pick a mixture of them, but with a dominant objective they can be lopsided)
+    mu_s = dual.mu * np.array([max(1.0, abs(r.bound)) for r in live])
+    touch = np.array([c.f + float(mu_s @ c.g) for c in dual.cuts]) - dual.value
+    near = touch <= FACE_RTOL * max(1.0, abs(dual.value))
+    order = np.argsort(-(dual.weights + near))
+    active = [dual.cuts[j] for j in order if near[j] or dual.weights[j] > 1e-12]
     if len(active) == 1:
         pol = active[0].policy
         ev = evaluate_policy(model, pol)
         method = "dual ascent: a deterministic Lagrangian optimum meets the bounds"
     else:
-        base = active[int(np.argmax([w for w in dual.weights if w > 1e-12]))].policy
+        base = active[0].policy
         acts = np.stack([c.policy.argmax(axis=1) for c in active])
         seen = np.zeros(model.n_states, dtype=bool)
         for c in active:
             seen |= evaluate_policy(model, c.policy).distribution > 0
         T = np.flatnonzero(np.any(acts != acts[0], axis=0) & seen)
         candidates = {int(s): set(acts[:, s].tolist()) for s in T}
-        rs = restricted_optimum(model, objective, live, base.argmax(axis=1), T, candidates)
-        pol, ev = polish(model, rs.policy, rs.randomized, live, rs.tight)
-        method = f"dual ascent + restricted simplex on {T.size} states"
+        if T.size:
+            rs = restricted_optimum(model, objective, live, base.argmax(axis=1), T, candidates)
+            pol, ev = polish(model, rs.policy, rs.randomized, live, rs.tight)
+            method = f"dual ascent + restricted simplex on {T.size} states"
+        else:  # the Lagrangian-optimal policies agree wherever the chain goes
+            pol, ev = base, evaluate_policy(model, base)
+            method = "dual ascent: a deterministic Lagrangian optimum meets the bounds"
     bad = [r for r in live if not _holds(r, ev.metrics[r.metric], rtol=1e-9)]
     if bad:
         raise SolverError(

@@ -52,6 +52,12 @@ DUAL_RTOL = 1e-12
 MAX_BOX = 1e12
 #: oracle calls at most
 MAX_CUTS = 400
+#: the master LP: HiGHS's dual simplex at tight tolerances, then its defaults
+MASTER_ATTEMPTS = (
+    ("highs-ds", {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}),
+    ("highs", {}),
+    ("highs-ipm", {}),
+)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -95,8 +101,7 @@ def _master(cuts, lo, hi, simplex):
 
     A cut that lies above another one everywhere in the box cannot bind there and is left
     out (a cut found at a tiny multiplier, e.g. "never transmit" with a metric of 1e23,
-    would otherwise spoil the LP); each remaining row is divided by its largest
-    coefficient, and the weights are scaled back.
+    would otherwise spoil the LP).
     """
     K = lo.size
     F = np.array([c.f for c in cuts])
@@ -105,67 +110,58 @@ def _master(cuts, lo, hi, simplex):
     vals = F[:, None] + G @ corners.T
     keep = vals.min(axis=1) <= vals.max(axis=1).min() * (1 + 1e-12) + 1e-300
     idx = np.flatnonzero(keep)
-    scale = np.maximum(1.0, np.max(np.abs(np.column_stack([F[idx], G[idx]])), axis=1))
+    scale = np.ones(idx.size)
     A_ub = np.hstack([np.ones((idx.size, 1)), -G[idx]]) / scale[:, None]
     bounds = [(None, None)] + [(float(a), float(b)) for a, b in zip(lo, hi, strict=True)]
     A_eq = b_eq = None
     if simplex:
         A_eq, b_eq = np.r_[0.0, np.ones(K)][None, :], [1.0]
-    res = linprog(
-        np.r_[-1.0, np.zeros(K)],
-        A_ub=A_ub,
-        b_ub=F[idx] / scale,
-        A_eq=A_eq,
-        b_eq=b_eq,
-        bounds=bounds,
-        method="highs-ds",
-        options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10},
-    )
+    for method, options in MASTER_ATTEMPTS:
+        res = linprog(
+            np.r_[-1.0, np.zeros(K)],
+            A_ub=A_ub,
+            b_ub=F[idx] / scale,
+            A_eq=A_eq,
+            b_eq=b_eq,
+            bounds=bounds,
+            method=method,
+            options=options,
+        )
+        if res.status == 0:
+            break
     if res.status != 0:
-        raise SolverError(f"dual ascent: the master LP failed ({res.message})")
+        raise SolverError(
+            f"dual ascent: the master LP failed ({res.message}; {idx.size} cuts, largest "
+            f"coefficient {float(np.max(np.abs(G[idx]), initial=0.0)):.3g})"
+        )
     weights = np.zeros(len(cuts))
     weights[idx] = np.maximum(-np.asarray(res.ineqlin.marginals), 0.0) / scale
     return float(res.x[0]), np.asarray(res.x[1:]), weights
-
-
-def _start(model, objective, rows, scales, mu0, initial, f_weight):
-    """A starting centre: the given multipliers, else the smallest ``t 10^k`` (all rows
-    alike) whose Lagrangian optimum meets every bound. Starting away from 0 keeps the
-    cuts of policies that are optimal only at tiny multipliers (never transmitting, with
-    a metric of 1e23 on a long truncation) out of the trust region."""
-    if np.max(mu0, initial=0.0) > 0:
-        return mu0, _oracle(model, objective, rows, scales, mu0, initial, f_weight)
-    t = 1e-3
-    while True:
-        mu = np.full(len(rows), t)
-        cut = _oracle(model, objective, rows, scales, mu, initial, f_weight)
-        if np.all(cut.g <= 0) or t >= MAX_BOX:
-            return mu, cut
-        initial, t = cut.policy, 10.0 * t
 
 
 def _ascend(model, objective, rows, mu0_scaled, initial, f_weight, simplex):
     """Kelley's method in a trust region around the best multipliers found (a stabilised
     cutting-plane method). The region reaches down to a tenth of the centre (0 for a zero
     component) and up by a radius that grows fourfold whenever an improving step ends on
-    its edge, so the centre can walk anywhere and a dual that keeps growing is detected."""
+    its edge, so the centre can walk anywhere and a dual that keeps growing is detected.
+    Starting away from 0 (at the LP's multipliers, or at 1 in scaled units) keeps the cuts
+    of policies that are optimal only at tiny multipliers (never transmitting, with a
+    metric of 1e23 on a long truncation) out of the region. On the simplex (phase one) the
+    region is clipped to it."""
     K = len(rows)
     scales = _scales(rows)
-    if simplex:
-        center = np.asarray(mu0_scaled, dtype=float)
-        cut = _oracle(model, objective, rows, scales, center, initial, f_weight)
-        lo_box, hi_box = np.zeros(K), np.ones(K)
-    else:
-        center, cut = _start(
-            model, objective, rows, scales, np.asarray(mu0_scaled, float), initial, f_weight
-        )
+    center = np.asarray(mu0_scaled, dtype=float)
+    if np.max(center, initial=0.0) <= 0:
+        center = np.ones(K)
+    cut = _oracle(model, objective, rows, scales, center, initial, f_weight)
     cuts = [cut]
     best = cut.f + float(center @ cut.g)
-    radius = 0.5 * np.maximum(center, 1e-3 * max(float(np.max(center)), 1e-300))
+    radius = 0.5 * np.maximum(center, 1e-3 * float(np.max(center)))
     for it in range(1, MAX_CUTS + 1):
-        if not simplex:
-            lo_box = np.where(center > 0, np.maximum(center - radius, 0.1 * center), 0.0)
-            hi_box = center + radius
+        lo_box = np.where(center > 0, np.maximum(center - radius, 0.1 * center), 0.0)
+        hi_box = center + radius
+        if simplex:
+            lo_box, hi_box = np.maximum(center - radius, 0.0), np.minimum(center + radius, 1.0)
         theta, mu, weights = _master(cuts, lo_box, hi_box, simplex)
         if theta - best <= DUAL_RTOL * max(1.0, abs(best)):
             return DualSolution(center / scales, best, cuts, weights, it, True)

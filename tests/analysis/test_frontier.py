@@ -76,3 +76,27 @@ def test_maximised_eavesdropper_error_frontier_is_flagged(paper_system, paper_ch
     )
     assert fe.vertex_status(0) == "inf" and 0 in fe.driven_by_truncation()
     assert fe.untruncated[0].metrics["eavesdropper_error"] == np.inf
+
+
+def test_frontier_under_a_budget_on_a_third_metric(paper_system, channel):
+    """E[nu] <= 0.6 on the information frontier (N = 10): every vertex meets the budget;
+    a vertex is the optimum of its weighted design, checked against HiGHS on the plain
+    occupation LP with the budget; once the budget is slack (x large) the vertices are
+    the unconstrained frontier's."""
+    from secopt import Constraint
+    from tests.helpers import highs_occupation_lp
+
+    m = known_model(paper_system, channel, 10)
+    budget = Constraint("transmission_rate", at_most=0.6)
+    fr = frontier(m, "estimation_error", "information", points=5, constraints=budget, x_max=30.0)
+    free = frontier(m, "estimation_error", "information", points=5, x_max=30.0)
+    assert fr.vertices[0, 0] > free.vertices[0, 0] + 0.5  # the budget binds at the left end
+    for j in (0, len(fr.vertices) // 3):
+        ev = evaluate_policy(m, np.column_stack([1 - fr.policies[j], fr.policies[j]]))
+        assert ev.metrics["transmission_rate"] <= 0.6 + 1e-12
+        t = fr.multipliers[j]
+        obj = Objective({"information": 1.0, "estimation_error": t})
+        ref = highs_occupation_lp(m, obj, [("transmission_rate", "<=", 0.6)])
+        assert fr.vertices[j, 1] + t * fr.vertices[j, 0] == pytest.approx(ref, rel=1e-7)
+    right = fr.vertices[-2]  # the last vertex below x_max: the budget is slack there
+    assert any(np.allclose(right, v, rtol=1e-10) for v in free.vertices)
