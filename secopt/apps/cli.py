@@ -12,6 +12,7 @@ import sys
 import warnings
 
 from secopt import __version__
+from secopt.apps.policies import evaluate, simulate
 from secopt.base.errors import InfeasibleError, InputError, SecoptError
 from secopt.io.contract import jsonable_float
 from secopt.io.formulation import load
@@ -131,137 +132,6 @@ def _frontier(args) -> int:
     return 0
 
 
-def _parse_policy(text: str, allow_optimal: bool = False):
-    if allow_optimal and text == "optimal":
-        return "optimal"
-    kind, _, arg = text.partition(":")
-    if kind != "threshold" or not arg:
-        expected = "threshold:T" + (" or optimal" if allow_optimal else "")
-        raise InputError(f"--policy must be {expected}, found {text!r}")
-    try:
-        T = int(arg)
-    except ValueError:
-        raise InputError(f"--policy threshold:T needs an integer T, found {arg!r}") from None
-    if T < 0:
-        raise InputError(f"--policy threshold:T needs T >= 0, found {T}")
-    return T
-
-
-def _evaluate(args) -> int:
-    from secopt.mdp.evaluate import evaluate_policy
-    from secopt.plant.threshold import evaluate_threshold
-
-    problem = load(args.file, args.overrides)
-    T = _parse_policy(args.policy)
-    if problem.sends != "estimate" or problem.horizon != "infinite":
-        raise InputError("evaluate applies to sends = 'estimate' with horizon = 'infinite'")
-    ex = evaluate_threshold(problem.system, problem.channel, T)
-    model = problem.model()
-    n = model.layout.coordinate("n")
-    tr = evaluate_policy(model, (n >= T).astype(float))
-    out = {
-        "policy": f"threshold:{T}",
-        "metrics": {m: jsonable_float(v) for m, v in ex.metrics.items()},
-        "infinite": ex.reasons,
-        "paper_condition": ex.paper_condition,
-        "truncated": {
-            "N": problem.truncation,
-            "metrics": tr.metrics,
-            "boundary_mass": tr.boundary_mass,
-        },
-    }
-    if args.json:
-        json.dump(out, sys.stdout, allow_nan=False)
-        sys.stdout.write("\n")
-        return 0
-    print(
-        f"policy: transmit iff n >= {T} (exact, no truncation; known and unknown eavesdropper alike)"
-    )
-    for m, v in ex.metrics.items():
-        why = f"   ({ex.reasons[m]})" if m in ex.reasons else ""
-        print(
-            f"  {m:<20s} {v:.12g}{why}   [truncated N={problem.truncation}: {tr.metrics[m]:.12g}]"
-        )
-    pc = ex.paper_condition
-    print(
-        f"paper's sufficient condition for E[tr P_e] = inf (eq. (14) (lambda_e_condition_infinite_horizon)): "
-        f"{'holds' if pc['holds'] else 'does not hold'} at T={T}; it holds for T >= {pc['min_T']}"
-    )
-    return 0
-
-
-def _simulate(args) -> int:
-    from secopt.analysis.simulate import simulate
-    from secopt.plant.threshold import evaluate_threshold
-
-    problem = load(args.file, args.overrides)
-    if problem.sends != "estimate" or problem.horizon != "infinite":
-        raise InputError("simulate applies to sends = 'estimate' with horizon = 'infinite'")
-    pol = _parse_policy(args.policy, allow_optimal=True)
-    model = None
-    if pol == "optimal":
-        res = problem.solve()
-        if res.status != "optimal":
-            raise InputError(f"--policy optimal: the problem's status is {res.status!r}")
-        model = res.model
-        grid = res.grid()
-        ref = res.metrics
-        ref_name = (
-            "exact, untruncated"
-            if set(res.metric_status.values()) <= {"exact", "converged"}
-            else (
-                "untruncated ("
-                + ", ".join(f"{m} {s}" for m, s in res.metric_status.items() if s != "exact")
-                + ")"
-            )
-        )
-    else:
-        grid = pol
-        ref, ref_name = evaluate_threshold(problem.system, problem.channel, pol).metrics, "exact"
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        sim = simulate(
-            problem.system,
-            problem.channel,
-            grid,
-            steps=args.steps,
-            runs=args.runs,
-            seed=args.seed,
-            mode=args.mode,
-            batches=args.batches,
-            model=model,
-            progress=sys.stderr.isatty() and args.steps * args.runs >= 10**7,
-        )
-    for w in caught:
-        sys.stderr.write(f"warning: {w.message}\n")
-    if args.json:
-        out = {
-            "policy": args.policy,
-            "mode": args.mode,
-            "steps": sim.steps,
-            "runs": sim.runs,
-            "seed": sim.seed,
-            "mean": sim.mean,
-            "half_width_95": sim.half_width,
-            "heavy_tail": sim.heavy_tail,
-            "reference": {k: jsonable_float(v) for k, v in ref.items()},
-            "reference_kind": ref_name,
-        }
-        json.dump(out, sys.stdout, allow_nan=False)
-        sys.stdout.write("\n")
-        return 0
-    print(
-        f"Monte Carlo ({args.mode}): {sim.runs} run(s) x {sim.steps} steps, seed {sim.seed}, "
-        f"95% batch-means intervals"
-    )
-    for k in sim.mean:
-        flag = "  (heavy tail: interval not reliable)" if sim.heavy_tail[k] else ""
-        print(
-            f"  {k:<20s} {sim.mean[k]:.8g} +- {sim.half_width[k]:.2g}   [{ref_name}: {ref[k]:.8g}]{flag}"
-        )
-    return 0
-
-
 def _heatmap(args) -> int:
     from secopt.io.plots import plot_stage
 
@@ -329,9 +199,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "heatmap":
             return _heatmap(args)
         if args.command == "evaluate":
-            return _evaluate(args)
+            return evaluate(args)
         if args.command == "simulate":
-            return _simulate(args)
+            return simulate(args)
         if args.command == "reproduce":
             from secopt.apps.reproduce import reproduce
 
