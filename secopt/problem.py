@@ -38,9 +38,11 @@ from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.models.finite import finite_model
 from secopt.models.known import known_model
+from secopt.models.link_theory import classify_link, threshold_policy, witness_levels
 from secopt.models.measurement import MeasurementModel, measurement_model
 from secopt.models.unknown import unknown_model
 from secopt.plant.channel import Channel
+from secopt.plant.link import MarkovChannel
 from secopt.plant.objective import Constraint, Objective, bound_rows
 from secopt.plant.system import System
 from secopt.plant.theory import Classification, classify
@@ -61,7 +63,9 @@ class Problem:
     Parameters
     ----------
     system : System
-    channel : Channel
+    channel : Channel or MarkovChannel
+        An i.i.d. link, or a Markov-modulated one with optional power levels (known
+        eavesdropper, sends = "estimate").
     objective : Objective
     constraints : Constraint or sequence of Constraint
     sends : ``"estimate"`` or ``"measurement"``
@@ -82,7 +86,7 @@ class Problem:
     """
 
     system: System
-    channel: Channel
+    channel: Channel | MarkovChannel
     objective: Objective
     constraints: tuple = ()
     sends: str = "estimate"
@@ -95,13 +99,14 @@ class Problem:
 
     def __post_init__(self):
         validate.instance(self.system, "system", System)
-        validate.instance(self.channel, "channel", Channel)
+        validate.instance(self.channel, "channel", (Channel, MarkovChannel))
         validate.instance(self.objective, "objective", Objective)
         cons = (self.constraints,) if isinstance(self.constraints, Constraint) else self.constraints
         bound_rows(cons)  # checks every entry is a Constraint
         object.__setattr__(self, "constraints", tuple(cons))
         validate.choice(self.sends, "model.sends", ("estimate", "measurement"))
         validate.choice(self.eavesdropper, "model.eavesdropper", ("known", "unknown"))
+        self._check_link()
         h = self.horizon
         if h != "infinite":
             if isinstance(h, str):
@@ -123,6 +128,31 @@ class Problem:
         validate.instance(self.name, "name", str)
         validate.instance(self.description, "description", str)
         select(self.kind, self.finite_horizon, bool(self.constraints), self.method)
+
+    def _check_link(self) -> None:
+        """What a Markov link or power levels admit (docs/conventions.md, "Markov channels")."""
+        markov = isinstance(self.channel, MarkovChannel)
+        if markov and self.sends != "estimate":
+            raise InputError(
+                "model.sends = 'measurement' is not available on a Markov channel or with "
+                "power levels (Section VI's model has an i.i.d. link); use sends = 'estimate'"
+            )
+        if markov and self.eavesdropper != "known":
+            raise InputError(
+                "model.eavesdropper = 'unknown' is not available on a Markov channel or with "
+                "power levels; use eavesdropper = 'known'"
+            )
+        used = set(self.objective.weights) | {c.metric for c in self.constraints}
+        if "energy" in used and not (markov and self.channel.has_energy):
+            raise InputError(
+                "metric 'energy' needs power levels: add a [power] table with levels "
+                "(MarkovChannel(..., powers=...) in Python)"
+            )
+
+    @property
+    def markov(self) -> bool:
+        """Whether the link is a :class:`MarkovChannel` (Markov states or power levels)."""
+        return isinstance(self.channel, MarkovChannel)
 
     @property
     def kind(self) -> str:
@@ -157,6 +187,8 @@ class Problem:
         """What the theory says (:func:`secopt.plant.theory.classify`); finite horizons are ordinary."""
         if self.kind != "infinite":
             return Classification("optimal")
+        if self.markov:
+            return classify_link(self.system, self.channel, self.objective, self.constraints)
         return classify(self.system, self.channel, self.objective, self.constraints)
 
     def solve(self, method: str | None = None, **options) -> Result:
@@ -267,7 +299,7 @@ class Problem:
             for n_trunc in (self.truncation, 2 * self.truncation):
                 # threshold metrics do not depend on the information pattern
                 mod = known_model(self.system, self.channel, n_trunc)
-                pol = (mod.layout.coordinate("n") >= t).astype(float)
+                pol = threshold_policy(mod, t, self._witness_levels())
                 witness[n_trunc] = evaluate_policy(mod, pol).metrics["eavesdropper_error"]
             return Artefact(res.truncated.objective, {}, t, witness)
         N2 = self.truncation + 2 if self.eavesdropper == "unknown" else 2 * self.truncation
@@ -288,7 +320,10 @@ class Problem:
             ), why + "; the truncated values shown come from RVI"
         t = verdict.witness_threshold
         if self.constraints and verdict.status == "unbounded" and t is not None:
-            pol = model.deterministic(model.layout.coordinate("n") >= t)
+            if self.eavesdropper == "known":
+                pol = threshold_policy(model, t, self._witness_levels())
+            else:
+                pol = model.deterministic(model.layout.coordinate("n") >= t)
             res = stationary_result(
                 model=model,
                 policy=pol,
@@ -300,6 +335,10 @@ class Problem:
             )
             return res, why + f"; shown instead: the witness threshold policy t={t}"
         raise exc
+
+    def _witness_levels(self):
+        """Levels of the witness threshold policy: the receiver-stabilising rule."""
+        return witness_levels(self.channel) if self.markov else None
 
     def compare_known(self, method: str | None = None) -> Comparison:
         """Unknown-pattern optimum beside the known-pattern one (value of information).

@@ -104,9 +104,10 @@ def brute_force_known(system, lam, lam_e, N, weights):
     return best
 
 
-def highs_occupation_lp(model, objective, bounds=()):
+def highs_occupation_lp(model, objective, bounds=(), tight=False):
     """The constrained occupation-measure LP built directly from the model and solved by
-    scipy's HiGHS (plain, unscaled: accurate on small truncations only).
+    scipy's HiGHS (plain, unscaled: accurate on small truncations only; ``tight`` sets the
+    feasibility tolerances to 1e-10, which large costs such as tr f^20 need).
 
     ``bounds`` are ``(metric, "<=" or ">=", value)``. Returns the optimal value, or
     ``None`` if HiGHS reports infeasibility."""
@@ -127,6 +128,9 @@ def highs_occupation_lp(model, objective, bounds=()):
         b_eq=b_eq,
         bounds=(0, None),
         method="highs",
+        options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
+        if tight
+        else {},
     )
     if r.status == 2:
         return None
@@ -146,3 +150,111 @@ def dense_metrics(model, transmit):
         k: float(pi @ ((1 - transmit) * v[0::2] + transmit * v[1::2]))
         for k, v in model.metrics.items()
     }
+
+
+def reference_markov(system, T, rec, eav, N, observed="current", powers=None, initial=0):
+    """The known-eavesdropper model on a Markov link, built state by state from the model's
+    description (docs/conventions.md, "Markov channels"), independently of secopt's builder.
+
+    ``rec``/``eav`` are ``[level][channel state]``. In slot k with observed state o the
+    slot's channel c is o ("current") or drawn from T[o] ("previous"); waiting sends
+    nothing; level l reaches the receiver w.p. rec[l][c] and the eavesdropper w.p.
+    eav[l][c], independently; the next observed state is drawn from T[c] ("current") or
+    is c ("previous"). Counters are clipped at N; costs are the post-decision
+    covariances' traces, f^n by direct recursion and log-dets by numpy slogdet (fine for
+    N <= 8). Returns ``(P, metrics, start)`` with P[a] an (S, S) array, metrics[name] an
+    (A, S) array and states indexed (n, n_e, o) in C order."""
+    T, rec, eav = np.asarray(T, float), np.atleast_2d(rec), np.atleast_2d(eav)
+    M, L = T.shape[0], rec.shape[0]
+    X = [system.P_bar]
+    for _ in range(N + 1):
+        X.append(system.A @ X[-1] @ system.A.T + system.Q)
+    tr = [float(np.trace(x)) for x in X]
+    ld = [np.linalg.slogdet(x)[1] for x in X]
+    clip = lambda k: min(k + 1, N)  # noqa: E731
+    idx = lambda n, e, o: (n * (N + 1) + e) * M + o  # noqa: E731
+    S = (N + 1) ** 2 * M
+    P = np.zeros((L + 1, S, S))
+    names = ["estimation_error", "eavesdropper_error", "information", "transmission_rate"]
+    if powers is not None:
+        names.append("energy")
+    met = {k: np.zeros((L + 1, S)) for k in names}
+    for n, e, o in itertools.product(range(N + 1), range(N + 1), range(M)):
+        s = idx(n, e, o)
+        slot = [(o, 1.0)] if observed == "current" else [(c, T[o, c]) for c in range(M)]
+        for a in range(L + 1):
+            for c, pc in slot:
+                if pc == 0:
+                    continue
+                lam = 0.0 if a == 0 else rec[a - 1, c]
+                lam_e = 0.0 if a == 0 else eav[a - 1, c]
+                for r, er in itertools.product((0, 1), (0, 1)):
+                    p = pc * (lam if r else 1 - lam) * (lam_e if er else 1 - lam_e)
+                    if p == 0:
+                        continue
+                    n2 = 0 if r else clip(n)
+                    e2 = 0 if er else clip(e)
+                    nxt = (
+                        [(c2, T[c, c2]) for c2 in range(M)] if observed == "current" else [(c, 1.0)]
+                    )
+                    for o2, po in nxt:
+                        P[a, s, idx(n2, e2, o2)] += p * po
+                    met["estimation_error"][a, s] += p * (tr[0] if r else tr[clip(n)])
+                    met["eavesdropper_error"][a, s] += p * (tr[0] if er else tr[clip(e)])
+                    met["information"][a, s] += p * er * 0.5 * (ld[clip(e)] - ld[0])
+            met["transmission_rate"][a, s] = float(a > 0)
+            if powers is not None:
+                met["energy"][a, s] = 0.0 if a == 0 else powers[a - 1]
+    return P, met, idx(0, 0, initial)
+
+
+def dense_policy_iteration(P, cost, start):
+    """Howard's policy iteration on a dense unichain model (P[a] (S, S), cost (A, S)):
+    evaluation g + h = c + P h with h[start] = 0 by a dense solve, improvement keeping the
+    current action unless another is better by 1e-12 (relative). Returns (g, actions)."""
+    A, S, _ = P.shape
+    act = np.ones(S, dtype=int) if A > 1 else np.zeros(S, dtype=int)
+    rows = np.arange(S)
+    for _ in range(200):
+        Pp, cp = P[act, rows], cost[act, rows]
+        # unknowns (g, h) with h[start] = 0: [1, I - P] [g; h] = c
+        K = np.hstack([np.ones((S, 1)), np.eye(S) - Pp])
+        K = np.delete(K, 1 + start, axis=1)
+        sol = np.linalg.lstsq(K, cp, rcond=None)[0]
+        g = sol[0]
+        h = np.insert(sol[1:], start, 0.0)
+        q = cost + P @ h  # (A, S)
+        best = q.min(axis=0)
+        keep = q[act, rows] <= best + 1e-12 * np.maximum(1.0, np.abs(best))
+        new = np.where(keep, act, q.argmin(axis=0))
+        if np.array_equal(new, act):
+            return float(g), act
+        act = new
+    raise AssertionError("dense policy iteration did not converge")
+
+
+def dense_occupation_lp(P, cost, bounds=()):
+    """min sum x c over occupation measures x(a, s) >= 0 of a dense model (balance,
+    sum x = 1, and ``bounds`` = (values (A, S), "<=" or ">=", b)), by scipy's HiGHS."""
+    A, S, _ = P.shape
+    # balance: sum_a x(a, s') - sum_{a, s} P[a, s, s'] x(a, s) = 0
+    E = np.tile(np.eye(S), (1, A))
+    Pt = np.hstack([P[a].T for a in range(A)])
+    A_eq = np.vstack([E - Pt, np.ones((1, A * S))])
+    b_eq = np.r_[np.zeros(S), 1.0]
+    ub, rhs = [], []
+    for vals, sense, b in bounds:
+        sign = 1.0 if sense == "<=" else -1.0
+        ub.append(sign * np.asarray(vals).ravel())
+        rhs.append(sign * b)
+    r = linprog(
+        np.asarray(cost).ravel(),
+        A_ub=np.array(ub) if ub else None,
+        b_ub=np.array(rhs) if rhs else None,
+        A_eq=A_eq,
+        b_eq=b_eq,
+        bounds=(0, None),
+        method="highs",
+    )
+    assert r.status == 0, r.message
+    return r.fun

@@ -41,7 +41,7 @@ import numpy as np
 
 from secopt.base.errors import InputError
 from secopt.plant.channel import Channel
-from secopt.plant.objective import METRICS
+from secopt.plant.objective import PAPER_METRICS
 from secopt.plant.system import System
 
 __all__ = ["SimulationResult", "simulate", "HeavyTailWarning"]
@@ -144,8 +144,8 @@ def simulate(
     per = steps // batches
     if chunk is None:
         chunk = max(1, (1 << 21) // (3 * R))  # ~50 MB of uniforms per chunk
-    sums = {m: np.zeros((R, batches)) for m in METRICS}
-    acc = {m: np.zeros(R) for m in METRICS}  # contiguous per-run sums of the current batch
+    sums = {m: np.zeros((R, batches)) for m in PAPER_METRICS}
+    acc = {m: np.zeros(R) for m in PAPER_METRICS}  # contiguous per-run sums of the current batch
     bar = None
     if progress:
         try:
@@ -204,7 +204,7 @@ def simulate(
             acc["transmission_rate"] += nu
             if (step + 1) % per == 0:
                 j = step // per
-                for m in METRICS:
+                for m in PAPER_METRICS:
                     sums[m][:, j] = acc[m]
                     acc[m][:] = 0.0
         k += m_
@@ -220,7 +220,7 @@ def simulate(
         "estimation_error": (1 - lam) * rho4 >= 1,
         "eavesdropper_error": (1 - lam_e) * rho4 >= 1,
     }
-    for m in METRICS:
+    for m in PAPER_METRICS:
         bm = sums[m] / per
         tot = float(np.sum(sums[m]))
         mean[m] = float(np.mean(bm))

@@ -31,6 +31,7 @@ import dataclasses
 
 import numpy as np
 
+from secopt.base.errors import InputError
 from secopt.base.tolerances import TIE_RTOL
 from secopt.models.measurement import stage_costs
 from secopt.plant.channel import Channel
@@ -105,22 +106,33 @@ def check_thresholds(grid, mask=None, tol: float = TIE_RTOL) -> ThresholdReport:
     return ThresholdReport(n_thr.astype(int), ne_thr.astype(int), viol_n, viol_ne)
 
 
-def check_finite_thresholds(result: FiniteResult, tol: float = TIE_RTOL) -> list[ThresholdReport]:
+def check_finite_thresholds(
+    result: FiniteResult, tol: float = TIE_RTOL, channel_state: int | None = None
+) -> list[ThresholdReport]:
     """Per-stage threshold reports of a known-pattern finite-horizon result.
 
     Stage ``k`` is checked on the states reachable before decision ``k``
     (``n, n_e <= k - 1``), ignoring cells where the two actions are tied (relative Q-gap
     at most ``tol``). Theorems 3.3 (structural_thm_full_CSI_alt, trace objective) and 5.1
-    (structural_thm_full_CSI, information objective) say every report is ``ok``.
+    (structural_thm_full_CSI, information objective) say every report is ``ok``. On a
+    Markov link (layout ``(n, n_e, c)``) give the ``channel_state`` whose grid is checked.
     """
     K = result.horizon
     lay = result.model.layout
+    if ("c" in lay.names) != (channel_state is not None):
+        raise InputError(
+            "check_finite_thresholds: channel_state must be given exactly when the layout has "
+            f"a channel coordinate (layout {lay.names}, found channel_state={channel_state!r})"
+        )
     out = []
     for k in range(1, K + 1):
         grid = result.stage_grid(k)
+        gap = lay.grid(result.qgap[k - 1])
+        if channel_state is not None:
+            grid, gap = grid[..., channel_state], gap[..., channel_state]
         mask = np.zeros_like(grid, dtype=bool)
         mask[:k, :k] = True
-        mask &= lay.grid(result.qgap[k - 1]) > tol
+        mask &= gap > tol
         out.append(check_thresholds(grid, mask))
     return out
 

@@ -54,7 +54,15 @@ def _parser() -> argparse.ArgumentParser:
     e = sub.add_parser("evaluate", help="exact metrics of a threshold policy (no truncation)")
     e.add_argument("file")
     e.add_argument(
-        "--policy", required=True, help="threshold:T (transmit iff n >= T; T = 0 always)"
+        "--policy",
+        required=True,
+        help="threshold:T (transmit iff n >= T; T = 0 always); on a Markov channel "
+        "threshold:T1,T2,... gives one T per channel state",
+    )
+    e.add_argument(
+        "--levels",
+        help="power levels: the level used in each channel state, e.g. 2,1 (default: the "
+        "level with the best reception in each state)",
     )
     e.add_argument("--json", action="store_true")
     e.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")

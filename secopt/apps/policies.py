@@ -15,20 +15,38 @@ from secopt.io.formulation import load
 __all__ = ["evaluate", "simulate", "parse_policy"]
 
 
-def parse_policy(text: str, allow_optimal: bool = False):
+def parse_policy(text: str, allow_optimal: bool = False, per_state: int = 0):
+    """``threshold:T`` (an int), ``threshold:T1,...`` (a tuple of ``per_state`` ints, when
+    ``per_state > 1``) or ``optimal``."""
     if allow_optimal and text == "optimal":
         return "optimal"
     kind, _, arg = text.partition(":")
     if kind != "threshold" or not arg:
         expected = "threshold:T" + (" or optimal" if allow_optimal else "")
         raise InputError(f"--policy must be {expected}, found {text!r}")
-    try:
-        T = int(arg)
-    except ValueError:
-        raise InputError(f"--policy threshold:T needs an integer T, found {arg!r}") from None
-    if T < 0:
-        raise InputError(f"--policy threshold:T needs T >= 0, found {T}")
-    return T
+    values = _int_list(arg, "--policy threshold:T", minimum=0)
+    if len(values) == 1:
+        return values[0]
+    if per_state <= 1 or len(values) != per_state:
+        want = f"1 or {per_state}" if per_state > 1 else "1"
+        raise InputError(
+            f"--policy threshold: needs {want} value(s) (one per channel state), found "
+            f"{len(values)} in {arg!r}"
+        )
+    return tuple(values)
+
+
+def _int_list(text: str, name: str, minimum: int) -> list[int]:
+    out = []
+    for part in text.split(","):
+        try:
+            v = int(part)
+        except ValueError:
+            raise InputError(f"{name} needs integers, found {part!r}") from None
+        if v < minimum:
+            raise InputError(f"{name} needs values >= {minimum}, found {v}")
+        out.append(v)
+    return out
 
 
 def evaluate(args) -> int:
@@ -37,9 +55,13 @@ def evaluate(args) -> int:
     from secopt.plant.threshold import evaluate_threshold
 
     problem = load(args.file, args.overrides)
-    T = parse_policy(args.policy)
     if problem.sends != "estimate" or problem.horizon != "infinite":
         raise InputError("evaluate applies to sends = 'estimate' with horizon = 'infinite'")
+    if problem.markov:
+        return _evaluate_link(args, problem)
+    if args.levels is not None:
+        raise InputError("--levels applies to a link with power levels (a [power] table)")
+    T = parse_policy(args.policy)
     ex = evaluate_threshold(problem.system, problem.channel, T)
     model = problem.model()
     n = model.layout.coordinate("n")
@@ -75,6 +97,55 @@ def evaluate(args) -> int:
     return 0
 
 
+def _evaluate_link(args, problem) -> int:
+    """``evaluate`` on a Markov link or with power levels: exact via the model's tails."""
+    from secopt.mdp.evaluate import evaluate_policy
+    from secopt.models.link_theory import evaluate_link_threshold, threshold_policy
+
+    link = problem.channel
+    T = parse_policy(args.policy, per_state=link.n_states)
+    levels = None
+    if args.levels is not None:
+        levels = _int_list(args.levels, "--levels", minimum=1)
+        if len(levels) == 1:
+            levels = levels[0]
+    ex = evaluate_link_threshold(problem.system, link, T, levels)
+    model = problem.model()
+    tr = evaluate_policy(model, threshold_policy(model, ex.thresholds, ex.levels))
+    names = link.states
+    out = {
+        "policy": "threshold:" + ",".join(str(t) for t in ex.thresholds),
+        "thresholds": dict(zip(names, ex.thresholds, strict=True)),
+        "levels": dict(zip(names, ex.levels, strict=True)),
+        "metrics": {m: jsonable_float(v) for m, v in ex.metrics.items()},
+        "metric_status": ex.status,
+        "infinite": ex.reasons,
+        "truncated": {
+            "N": problem.truncation,
+            "metrics": tr.metrics,
+            "boundary_mass": tr.boundary_mass,
+        },
+    }
+    if args.json:
+        json.dump(out, sys.stdout, allow_nan=False)
+        sys.stdout.write("\n")
+        return 0
+    rule = "; ".join(
+        f"{c}: n >= {t}" + (f" at level {lv}" if link.n_levels > 1 else "")
+        for c, t, lv in zip(names, ex.thresholds, ex.levels, strict=True)
+    )
+    print(f"policy: transmit iff ({rule}) (exact, no truncation)")
+    for m, v in ex.metrics.items():
+        st = ex.status[m]
+        why = f"   ({ex.reasons[m]})" if m in ex.reasons else ""
+        mark = "" if st in ("exact", "inf") else f" ({st})"
+        print(
+            f"  {m:<20s} {v:.12g}{mark}{why}   [truncated N={problem.truncation}: "
+            f"{tr.metrics[m]:.12g}]"
+        )
+    return 0
+
+
 def simulate(args) -> int:
     """``secopt simulate``: Monte Carlo of a threshold or the optimal policy."""
     from secopt.analysis.simulate import simulate
@@ -83,6 +154,10 @@ def simulate(args) -> int:
     problem = load(args.file, args.overrides)
     if problem.sends != "estimate" or problem.horizon != "infinite":
         raise InputError("simulate applies to sends = 'estimate' with horizon = 'infinite'")
+    if problem.markov:
+        raise InputError(
+            "simulate does not cover Markov channels or power levels; use evaluate (exact)"
+        )
     pol = parse_policy(args.policy, allow_optimal=True)
     model = None
     if pol == "optimal":

@@ -36,6 +36,8 @@ __all__ = [
     "choice",
     "boolean",
     "matrix",
+    "stochastic",
+    "probabilities",
     "mapping",
     "instance",
     "options",
@@ -168,6 +170,73 @@ def matrix(value, name: str, *, square: bool = False, shape: tuple | None = None
         want = "x".join("?" if e is None else str(e) for e in shape)
         raise InputError(f"{name} must be {want}, found {arr.shape[0]}x{arr.shape[1]}")
     return arr
+
+
+#: a user-given stochastic row sums to one within this many ulps per entry
+STOCHASTIC_ULPS = 64
+
+
+def stochastic(value, name: str, size: int | None = None) -> np.ndarray:
+    """A row-stochastic ``size x size`` matrix (any square size if ``size`` is None).
+
+    Entries must lie in [0, 1] and each row sum to one within
+    :data:`STOCHASTIC_ULPS` ulps per entry (a scale-aware tolerance that accepts decimal
+    input such as ``0.1 + 0.2 + 0.7``); the rows are then normalised exactly.
+
+    Examples
+    --------
+    >>> stochastic([[0.9, 0.1], [0.3, 0.7]], "channel.transition").sum(axis=1).tolist()
+    [1.0, 1.0]
+    """
+    T = matrix(value, name)
+    M = T.shape[0] if size is None else size
+    if T.shape != (M, M):
+        raise InputError(f"{name} must be {M}x{M}, found {T.shape[0]}x{T.shape[1]}")
+    if np.any(T < 0) or np.any(T > 1):
+        i, j = np.argwhere((T < 0) | (T > 1))[0]
+        raise InputError(
+            f"{name}[{i}][{j}] must be a probability in [0, 1], found {float(T[i, j])!r}"
+        )
+    sums = T.sum(axis=1)
+    tol = STOCHASTIC_ULPS * T.shape[1] * np.finfo(float).eps
+    bad = np.flatnonzero(np.abs(sums - 1.0) > tol)
+    if bad.size:
+        i = int(bad[0])
+        raise InputError(
+            f"{name} must be row-stochastic: row {i} sums to {float(sums[i])!r}, expected 1 "
+            f"(within {tol:.1g})"
+        )
+    return T / sums[:, None]
+
+
+def probabilities(value, name: str, shape: tuple[int, int], layout: str) -> np.ndarray:
+    """A ``shape`` array of probabilities in [0, 1]; a scalar fills it and, for one row, a
+    vector is that row. ``layout`` names the axes in messages (``"[level][channel state]"``).
+
+    Examples
+    --------
+    >>> probabilities(0.5, "channel.eavesdrop", (1, 2), "per channel state").tolist()
+    [[0.5, 0.5]]
+    """
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(
+            f"{name} must be {layout} probabilities, found {describe(value)}"
+        ) from None
+    if arr.ndim == 0 or (arr.ndim == 1 and shape[0] == 1 and arr.shape[0] == shape[1]):
+        arr = np.broadcast_to(arr, shape)
+    if arr.shape != shape:
+        want = "x".join(str(e) for e in shape) if shape[0] > 1 else str(shape[1])
+        found = "x".join(str(e) for e in arr.shape) or "a scalar"
+        raise InputError(f"{name} must be {want} ({layout}), found {found}")
+    if not np.all((arr >= 0) & (arr <= 1)):  # NaN fails too
+        idx = tuple(np.argwhere(~((arr >= 0) & (arr <= 1)))[0])
+        where = "".join(f"[{i}]" for i, e in zip(idx, shape, strict=True) if e > 1)
+        raise InputError(
+            f"{name}{where} must be a probability in [0, 1], found {float(arr[idx])!r}"
+        )
+    return np.array(arr, dtype=float)
 
 
 def mapping(value, name: str) -> Mapping:

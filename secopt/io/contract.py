@@ -69,6 +69,13 @@ def state_entry(model, s: int, policy=None) -> dict:
 def _layout_json(model) -> dict:
     out = {"coordinates": list(model.layout.names), "shape": list(model.layout.shape)}
     out["actions"] = list(model.actions)
+    if "c" in model.layout.names:
+        out["channel_states"] = [
+            model.layout.value_label("c", c) for c in range(model.layout.shape[-1])
+        ]
+    link = getattr(model.params, "link", None)
+    if link is not None and link.has_energy:
+        out["powers"] = list(link.power)
     beliefs = getattr(model.params, "beliefs", None)
     if beliefs is not None:
         out["beliefs"] = beliefs.vectors.tolist()

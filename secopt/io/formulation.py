@@ -21,6 +21,7 @@ else:  # pragma: no cover
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.plant.channel import Channel
+from secopt.plant.link import MarkovChannel
 from secopt.plant.objective import Constraint, Objective
 from secopt.plant.system import System
 from secopt.problem import Problem
@@ -32,7 +33,17 @@ _SCHEMA = {
     "name": str,
     "description": str,
     "system": {"A": list, "C": list, "Q": list, "R": list},
-    "channel": {"reception": float, "eavesdrop": float},
+    "channel": {
+        "reception": (float, list),
+        "eavesdrop": (float, list),
+        "states": list,
+        "transition": list,
+        "observed": str,
+        "initial": str,
+        "receiver": dict,
+        "eavesdropper": dict,
+    },
+    "power": {"levels": list, "reception": list, "eavesdrop": list},
     "model": {"sends": str, "eavesdropper": str, "horizon": (str, int), "truncation": int},
     "objective": {"minimize": dict},
     "constraint": list,
@@ -169,12 +180,7 @@ def to_problem(data: dict) -> Problem:
             raise InputError(f"missing required key 'system.{k}'")
     system = System(sysd["A"], sysd["C"], sysd["Q"], sysd["R"])
 
-    ch = _get(data, "channel", dict, "channel", required=True)
-    _check_keys(ch, _SCHEMA["channel"], "channel")
-    channel = Channel(
-        _get(ch, "reception", float, "channel.reception", required=True),
-        _get(ch, "eavesdrop", float, "channel.eavesdrop", required=True),
-    )
+    channel = _channel(data)
 
     md = _get(data, "model", dict, "model", default={})
     _check_keys(md, _SCHEMA["model"], "model")
@@ -224,4 +230,95 @@ def to_problem(data: dict) -> Problem:
         method=method,
         name=name,
         description=description,
+    )
+
+
+_SUBLINK = {
+    "receiver": {"states": list, "transition": list, "reception": (float, list)},
+    "eavesdropper": {"states": list, "transition": list, "eavesdrop": (float, list)},
+}
+
+
+def _channel(data: dict) -> Channel | MarkovChannel:
+    """The link of a formulation: ``[channel]`` (i.i.d., Markov joint or product form) and
+    ``[power]`` (docs/formulations.md, "Markov channels and power levels")."""
+    pw = _get(data, "power", dict, "power", default=None)
+    ch = _get(data, "channel", dict, "channel", required=pw is None, default={})
+    _check_keys(ch, _SCHEMA["channel"], "channel")
+    product = "receiver" in ch or "eavesdropper" in ch
+    joint = "transition" in ch or "states" in ch
+    lists = [k for k in ("reception", "eavesdrop") if isinstance(ch.get(k), list)]
+    if product and (joint or "reception" in ch or "eavesdrop" in ch):
+        clash = next(k for k in ("transition", "states", "reception", "eavesdrop") if k in ch)
+        raise InputError(
+            f"channel.{clash} (joint form) cannot be combined with channel.receiver / "
+            "channel.eavesdropper (product form); give the link one way"
+        )
+    if lists and not joint:
+        raise InputError(
+            f"channel.{lists[0]} is a list (one value per channel state) but channel.transition "
+            "is missing: a Markov channel needs channel.transition"
+        )
+    if pw is not None:
+        _check_keys(pw, _SCHEMA["power"], "power")
+        for key in ("reception", "eavesdrop"):
+            if key in ch:
+                raise InputError(
+                    f"channel.{key} and power.{key} both give {key} probabilities; with a "
+                    f"[power] table give them in power.{key} only ([level][channel state])"
+                )
+        levels = _get(pw, "levels", list, "power.levels", required=True)
+        rec = _get(pw, "reception", list, "power.reception", required=True)
+        eav = _get(pw, "eavesdrop", list, "power.eavesdrop", required=True)
+    else:
+        levels = None
+    observed = _get(ch, "observed", str, "channel.observed", default="current")
+    initial = _get(ch, "initial", str, "channel.initial", default=None)
+    if product:
+        parts = []
+        for name in ("receiver", "eavesdropper"):
+            sub = _get(ch, name, dict, f"channel.{name}", required=True)
+            _check_keys(sub, _SUBLINK[name], f"channel.{name}")
+            key = "reception" if name == "receiver" else "eavesdrop"
+            if pw is not None and key in sub:
+                raise InputError(
+                    f"channel.{name}.{key} and power.{key} both give {key} probabilities; give "
+                    f"them in power.{key} only ([level][{name} state])"
+                )
+            probs = (rec if name == "receiver" else eav) if pw is not None else None
+            if probs is None:
+                probs = _get(sub, key, (float, list), f"channel.{name}.{key}", required=True)
+            parts.append(
+                (
+                    _get(sub, "states", list, f"channel.{name}.states", default=None),
+                    _get(sub, "transition", list, f"channel.{name}.transition", required=True),
+                    probs,
+                )
+            )
+        return MarkovChannel.product(*parts, observed=observed, powers=levels, initial=initial)
+    if joint:
+        transition = _get(ch, "transition", list, "channel.transition", required=True)
+        if pw is None:
+            rec = _get(ch, "reception", (float, list), "channel.reception", required=True)
+            eav = _get(ch, "eavesdrop", (float, list), "channel.eavesdrop", required=True)
+        return MarkovChannel(
+            transition,
+            rec,
+            eav,
+            states=_get(ch, "states", list, "channel.states", default=None),
+            observed=observed,
+            powers=levels,
+            initial=initial,
+        )
+    for key in ("observed", "initial"):
+        if key in ch:
+            raise InputError(
+                f"channel.{key} applies to a Markov channel (channel.transition), found it on "
+                "an i.i.d. link"
+            )
+    if pw is not None:
+        return MarkovChannel.iid(rec, eav, powers=levels)
+    return Channel(
+        _get(ch, "reception", float, "channel.reception", required=True),
+        _get(ch, "eavesdrop", float, "channel.eavesdrop", required=True),
     )

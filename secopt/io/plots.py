@@ -68,26 +68,47 @@ def plot_stage(
 ) -> None:
     """Heat map of the decisions over ``(n, n_e)`` (the paper's Figs. threshold_plot and
     threshold_plot2): stage ``k`` of a finite horizon (reachable states ``n, n_e < k``) or
-    the stationary policy."""
+    the stationary policy. On a Markov link, one panel per channel state; with power
+    levels the colour is the expected level ``sum_a a pi(a|s)`` (0 waits)."""
     plt = pyplot()
+    model = res.model
+    lay = model.layout
     if isinstance(res, FiniteResult):
-        grid = res.stage_grid(k)[:k, :k]
+        policy = res.policy[k - 1]
         label = f"k = {k}"
     else:
-        grid = res.grid()
+        policy = res.policy
         label = "stationary"
-    if grid.ndim != 2:
-        raise InputError(
-            f"a heat map needs a two-coordinate layout, found {res.model.layout.names}"
-        )
-    fig, ax = plt.subplots(figsize=(4.8, 4.2))
-    im = ax.imshow(grid, origin="lower", cmap="Greys", vmin=0, vmax=1, aspect="equal")
-    ax.set_xlabel("$n_e$  ($P_{e,k-1|k-1} = f^{n_e}(\\bar P)$)")
-    ax.set_ylabel("$n$  ($P_{k-1|k-1} = f^{n}(\\bar P)$)")
-    ax.set_title(title or f"$\\nu^*$ ({label}); black = transmit", fontsize=9)
-    ax.set_xticks(range(grid.shape[1]))
-    ax.set_yticks(range(grid.shape[0]))
-    fig.colorbar(im, ax=ax, ticks=[0, 1], fraction=0.046)
-    fig.tight_layout()
+    names = lay.names
+    if names[:2] != ("n", "n_e") or len(names) > 3 or (len(names) == 3 and names[2] != "c"):
+        raise InputError(f"a heat map needs the layout (n, n_e[, c]), found {names}")
+    levels = model.n_actions - 1
+    value = lay.grid(np.asarray(policy, dtype=float) @ np.arange(model.n_actions))
+    if value.ndim == 2:
+        value = value[..., None]
+    if isinstance(res, FiniteResult):
+        value = value[:k, :k]
+    panels = value.shape[-1]
+    fig, axes = plt.subplots(
+        1, panels, figsize=(4.4 * panels + 0.6, 4.2), squeeze=False, constrained_layout=True
+    )
+    if levels > 1:  # one shade per action, centred on its integer
+        cmap, lo, hi = plt.get_cmap("Greys", levels + 1), -0.5, levels + 0.5
+    else:  # a randomized state is grey by its transmit probability
+        cmap, lo, hi = plt.get_cmap("Greys"), 0.0, 1.0
+    for c, ax in enumerate(axes[0]):
+        im = ax.imshow(value[..., c], origin="lower", cmap=cmap, vmin=lo, vmax=hi, aspect="equal")
+        ax.set_xlabel("$n_e$  ($P_{e,k-1|k-1} = f^{n_e}(\\bar P)$)")
+        if c == 0:
+            ax.set_ylabel("$n$  ($P_{k-1|k-1} = f^{n}(\\bar P)$)")
+        if panels > 1:
+            ax.set_title(f"channel state {lay.value_label('c', c)}", fontsize=9)
+        step = max(1, value.shape[1] // 15)
+        ax.set_xticks(range(0, value.shape[1], step))
+        ax.set_yticks(range(0, value.shape[0], step))
+    what = "black = transmit" if levels == 1 else "shade = power level (white waits)"
+    fig.suptitle(title or f"$\\nu^*$ ({label}); {what}", fontsize=9)
+    bar = fig.colorbar(im, ax=axes[0].tolist(), ticks=range(levels + 1), fraction=0.046)
+    bar.ax.set_yticklabels(list(model.actions))
     fig.savefig(path, dpi=120)
     plt.close(fig)

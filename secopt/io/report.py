@@ -37,13 +37,41 @@ def _cell(p: float) -> str:
     return "p"
 
 
-def _grid_lines(grid: np.ndarray, names: tuple[str, str], k: int) -> list[str]:
-    lines = [
-        f"policy (rows {names[0]} = 0..{k}, columns {names[1]} = 0..{k}; 1 transmit, 0 wait, "
-        "p randomized):"
-    ]
+def _legend(model) -> str:
+    if model.n_actions > 2:
+        return f"0 wait, 1..{model.n_actions - 1} power level, p randomized"
+    return "1 transmit, 0 wait, p randomized"
+
+
+def _cells(model, policy: np.ndarray) -> np.ndarray:
+    """Per state, the character shown: ``0``/``1`` (wait/transmit), the level, or ``p``."""
+    policy = np.asarray(policy, dtype=float)
+    if model.n_actions == 2:
+        return np.array([_cell(p) for p in model.transmit_probability(policy)])
+    best = np.argmax(policy, axis=1)
+    out = best.astype(str)
+    out[policy.max(axis=1) < 1 - RANDOMIZED_TOL] = "p"
+    return out
+
+
+def _mix(model, row: np.ndarray, transmit: float) -> str:
+    """How a randomized state mixes: its transmit probability, or each level's."""
+    if model.n_actions == 2:
+        return f"transmit probability {transmit:.12g}"
+    return ", ".join(f"{a} {p:.12g}" for a, p in zip(model.actions, row, strict=True) if p > 0)
+
+
+def _slices(layout) -> list[tuple[str, int | None]]:
+    """``(label, index)`` of each channel state (one unnamed slice without one)."""
+    if "c" not in layout.names:
+        return [("", None)]
+    return [(layout.value_label("c", c), c) for c in range(layout.shape[-1])]
+
+
+def _grid_lines(cells: np.ndarray, names: tuple[str, str], k: int, legend: str) -> list[str]:
+    lines = [f"policy (rows {names[0]} = 0..{k}, columns {names[1]} = 0..{k}; {legend}):"]
     for n in range(k + 1):
-        lines.append(f"  {n:>3d} " + "".join(_cell(p) for p in grid[n, : k + 1]))
+        lines.append(f"  {n:>3d} " + "".join(cells[n, : k + 1]))
     return lines
 
 
@@ -86,16 +114,31 @@ def _policy_lines(res: StationaryResult, max_grid: int) -> list[str]:
     lay = res.model.layout
     if "belief" in lay.names:
         return _belief_lines(res)
-    grid, visited = res.grid(), lay.grid(res.distribution) > 0
+    grid, mass = res.grid(), lay.grid(res.distribution)
+    cells = lay.grid(_cells(res.model, res.policy))
     N = grid.shape[0] - 1
-    k = min(N, max_grid)
-    lines = _grid_lines(grid, lay.names[:2], k)
+    slices = _slices(lay)
+    k = min(N, max_grid if len(slices) == 1 else min(max_grid, 15))
+    lines, verdicts = [], []
+    for label, c in slices:
+        g, m, ce = (grid, mass, cells) if c is None else (grid[..., c], mass[..., c], cells[..., c])
+        if c is not None:
+            lines.append(f"channel state {label} (long-run share {m.sum():.4g}):")
+        lines += _grid_lines(ce, lay.names[:2], k, _legend(res.model))
+        rep = check_thresholds(g, m > 0)
+        bad = len(rep.violations_n) + len(rep.violations_ne)
+        verdicts.append((label, "holds" if rep.ok else f"{bad} violation(s)"))
+        if c is not None:
+            lines.append(
+                f"  thresholds T(n_e), n_e = 0..{k} (transmit iff n > T): "
+                + " ".join(str(int(t)) for t in rep.n_threshold[: k + 1])
+            )
     if k < N:
         lines.append(f"  (grid cut at {k}; the JSON output has all {N + 1}x{N + 1} entries)")
-    rep = check_thresholds(grid, visited)
+    where = "on visited states" + (" per channel state" if len(verdicts) > 1 else "")
     lines.append(
-        "threshold structure (Theorem 5.7, infinite_horizon_thm) on visited states: "
-        + ("holds" if rep.ok else f"{len(rep.violations_n) + len(rep.violations_ne)} violation(s)")
+        f"threshold structure (Theorem 5.7, infinite_horizon_thm) {where}: "
+        + "; ".join(f"{lab + ': ' if lab else ''}{v}" for lab, v in verdicts)
     )
     return lines
 
@@ -159,7 +202,7 @@ def _stationary_text(res: StationaryResult, title: str = "", max_grid: int = 30)
         lay = res.model.layout
         if res.basis.randomized:
             where = "; ".join(
-                f"{lay.label(s)}, transmit probability {res.transmit_probability[s]:.12g}"
+                f"{lay.label(s)}, {_mix(res.model, res.policy[s], res.transmit_probability[s])}"
                 for s in res.basis.randomized
             )
             lines.append(f"basic solution: randomizes only at {where}")
@@ -222,23 +265,31 @@ def _finite_text(res: FiniteResult, title: str = "", stage: int | None = None) -
             + ("holds at every stage" if not bad else f"violated at stages {bad}")
         )
     else:
-        lines.append(
-            f"policy at stage k={k} (rows n = 0..{k - 1}, columns n_e = 0..{k - 1}; reachable states):"
-        )
-        for n in range(k):
-            lines.append(f"  {n:>3d} " + "".join(_cell(p) for p in grid[n, :k]))
-        reps = check_finite_thresholds(res)
-        bad = [i + 1 for i, r in enumerate(reps) if not r.ok]
-        lines.append(
-            "threshold structure (Theorems 3.3 structural_thm_full_CSI_alt / 5.1 "
-            "structural_thm_full_CSI): "
-            + ("holds at every stage" if not bad else f"violated at stages {bad}")
-        )
-        lines.append("  thresholds T_k(n_e) (largest waiting n) per stage:")
-        for i, r in enumerate(reps):
+        cells = lay.grid(_cells(res.model, res.policy[k - 1]))
+        for label, c in _slices(lay):
+            ce = cells if c is None else cells[..., c]
             lines.append(
-                f"    k={i + 1:>2d}: " + " ".join(str(int(t)) for t in r.n_threshold[: i + 1])
+                f"policy at stage k={k}"
+                + (f", channel state {label}" if c is not None else "")
+                + f" (rows n = 0..{k - 1}, columns n_e = 0..{k - 1}; reachable states; "
+                f"{_legend(res.model)}):"
             )
+            for n in range(k):
+                lines.append(f"  {n:>3d} " + "".join(ce[n, :k]))
+            reps = check_finite_thresholds(res, channel_state=c)
+            bad = [i + 1 for i, r in enumerate(reps) if not r.ok]
+            lines.append(
+                "threshold structure (Theorems 3.3 structural_thm_full_CSI_alt / 5.1 "
+                "structural_thm_full_CSI)"
+                + (f" in channel state {label}" if c is not None else "")
+                + ": "
+                + ("holds at every stage" if not bad else f"violated at stages {bad}")
+            )
+            lines.append("  thresholds T_k(n_e) (largest waiting n) per stage:")
+            for i, r in enumerate(reps):
+                lines.append(
+                    f"    k={i + 1:>2d}: " + " ".join(str(int(t)) for t in r.n_threshold[: i + 1])
+                )
     lines.append(f"solver dp: {res.solver.solve_time_s:.4f} s")
     lines += [f"note: {n}" for n in res.notes]
     return "\n".join(lines)

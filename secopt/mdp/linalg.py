@@ -14,10 +14,13 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-__all__ = ["solve_m_matrix"]
+__all__ = ["solve_m_matrix", "spectral_radius"]
 
-#: a state with more than this many non-zeros in its row and column is a hub
+#: a state with more non-zeros in its row and column than this, and than HUB_FACTOR times
+#: the median state's, is a hub (a Markov channel multiplies every state's degree by its
+#: number of channel states, so the threshold scales with the median)
 HUB_DEGREE = 16
+HUB_FACTOR = 4
 
 
 def solve_m_matrix(M: sp.sparray, rhs: np.ndarray) -> np.ndarray:
@@ -34,10 +37,38 @@ def solve_m_matrix(M: sp.sparray, rhs: np.ndarray) -> np.ndarray:
     M = sp.csr_array(M)
     m = M.shape[0]
     degree = np.diff(M.indptr) + np.diff(sp.csc_array(M).indptr)
-    order = np.lexsort((np.arange(m), degree > HUB_DEGREE))
+    hub = degree > max(HUB_DEGREE, HUB_FACTOR * float(np.median(degree)))
+    order = np.lexsort((np.arange(m), hub))
     Mp = sp.csc_array(M[order][:, order])
     lu = spla.splu(Mp, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
     rhs = np.asarray(rhs)
     y = np.empty(rhs.shape, dtype=np.result_type(rhs.dtype, float))
     y[order] = lu.solve(rhs[order])
     return y
+
+
+def spectral_radius(T) -> float:
+    """Largest eigenvalue magnitude of a square (sparse or dense) non-negative matrix: dense
+    eigenvalues up to 2000 rows, ARPACK beyond (power iteration if it does not converge).
+
+    Examples
+    --------
+    >>> spectral_radius(np.array([[0.5, 0.5], [0.0, 0.9]]))
+    0.9
+    """
+    n = T.shape[0]
+    if n <= 2000:
+        dense = T.toarray() if sp.issparse(T) else np.asarray(T, dtype=float)
+        return float(np.max(np.abs(np.linalg.eigvals(dense)))) if n else 0.0
+    try:
+        val = spla.eigs(
+            sp.csr_array(T, dtype=float), k=1, which="LM", return_eigenvectors=False, maxiter=5000
+        )
+        return float(np.abs(val[0]))
+    except spla.ArpackNoConvergence:  # pragma: no cover - power iteration as a fallback
+        x = np.ones(n)
+        for _ in range(20000):
+            y = T.T @ x
+            r = np.abs(y).sum()
+            x = y / r
+        return float(r)

@@ -59,7 +59,7 @@ import scipy.sparse.linalg as spla
 
 from secopt.mdp.core import MDP, CounterTail
 from secopt.mdp.evaluate import Evaluation
-from secopt.mdp.linalg import solve_m_matrix
+from secopt.mdp.linalg import solve_m_matrix, spectral_radius
 
 __all__ = ["Untruncated", "untruncated", "METRIC_STATUSES", "EXACT_RTOL", "CONVERGED_RTOL"]
 
@@ -85,24 +85,6 @@ class Untruncated:
     metrics: dict
     status: dict
     reasons: dict
-
-
-def _spectral_radius(T: sp.sparray) -> float:
-    n = T.shape[0]
-    if n <= 2000:
-        return float(np.max(np.abs(np.linalg.eigvals(T.toarray())))) if n else 0.0
-    try:
-        val = spla.eigs(
-            sp.csr_array(T, dtype=float), k=1, which="LM", return_eigenvectors=False, maxiter=5000
-        )
-        return float(np.abs(val[0]))
-    except spla.ArpackNoConvergence:  # pragma: no cover - power iteration as a fallback
-        x = np.ones(n)
-        for _ in range(20000):
-            y = T.T @ x
-            r = np.abs(y).sum()
-            x = y / r
-        return float(r)
 
 
 def _solve(T: sp.sparray, b: np.ndarray) -> np.ndarray:
@@ -176,7 +158,7 @@ def _class_correction(tail: CounterTail, name: str, kappa_pi: np.ndarray, cls, p
                 True
             )
     TR, qR, kR = TK[reach][:, reach], q0[reach], k[reach]
-    rho = _spectral_radius(TR)
+    rho = spectral_radius(TR)
     if seq.linear:
         if rho * seq.growth >= 1.0:
             return (

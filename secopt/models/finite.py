@@ -24,12 +24,19 @@ from secopt.base.errors import InputError
 from secopt.mdp.core import MDP
 from secopt.models.known import known_model
 from secopt.models.unknown import MAX_UNKNOWN_STATES, unknown_model
+from secopt.plant.channel import Channel
+from secopt.plant.link import MarkovChannel
+from secopt.plant.system import System
 
 __all__ = ["finite_model"]
 
 
 def finite_model(
-    system, channel, K: int, eavesdropper: str = "known", truncation: int | None = None
+    system: System,
+    channel: Channel | MarkovChannel,
+    K: int,
+    eavesdropper: str = "known",
+    truncation: int | None = None,
 ) -> MDP:
     """The exact state space for horizon ``K`` (module docstring).
 
@@ -41,8 +48,10 @@ def finite_model(
     >>> finite_model(s, Channel(0.6, 0.5), 10).n_states
     121
     """
+    validate.instance(system, "system", System)
     K = validate.integer(K, "model.horizon", minimum=1)
     validate.choice(eavesdropper, "model.eavesdropper", ("known", "unknown"))
+    system.check_counter(K, "model.horizon")
     if eavesdropper == "known":
         return known_model(system, channel, K)
     if truncation is not None:

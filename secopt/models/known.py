@@ -1,30 +1,42 @@
-r"""Truncated MDP for sends = "estimate", eavesdropper = "known" (Sections III, V-A).
+r"""Truncated MDP for sends = "estimate", eavesdropper = "known" (Sections III, V-A), on an
+i.i.d. link or a Markov-modulated link with power levels (docs/conventions.md, "Markov
+channels"; :mod:`secopt.plant.link`).
 
 State before the decision :math:`\nu_k` is the counter pair :math:`(n, n_e)` with
 :math:`P_{k-1|k-1} = f^n(\bar P)` and :math:`P_{e,k-1|k-1} = f^{n_e}(\bar P)`, on the
-truncated set :math:`S^N \times S^N` of Remark 5.6 (SN_remark). Write
-:math:`n^+ = \min(n+1, N)` (docs/conventions.md, "Truncation": :math:`f^{N+1}` is merged into :math:`f^N`). Then
+truncated set :math:`S^N \times S^N` of Remark 5.6 (SN_remark), and, on a Markov link with
+:math:`M > 1` states, the observed channel state :math:`o`. Write :math:`n^+ = \min(n+1, N)`
+(docs/conventions.md, "Truncation": :math:`f^{N+1}` is merged into :math:`f^N`). Then
 
-* :math:`\nu = 0`: :math:`(n, n_e) \to (n^+, n_e^+)` with probability 1;
-* :math:`\nu = 1`: to :math:`(0, 0)` w.p. :math:`\lambda\lambda_e`, to :math:`(0, n_e^+)` w.p.
-  :math:`\lambda(1-\lambda_e)`, to :math:`(n^+, 0)` w.p. :math:`(1-\lambda)\lambda_e` and to
-  :math:`(n^+, n_e^+)` w.p. :math:`(1-\lambda)(1-\lambda_e)`,
+* :math:`\nu = 0` (wait): :math:`(n, n_e, o) \to (n^+, n_e^+, o')` with probability
+  :math:`T_{oo'}`;
+* :math:`\nu = \ell \ge 1` (transmit at level :math:`\ell`): to :math:`(0, 0, o')`,
+  :math:`(0, n_e^+, o')`, :math:`(n^+, 0, o')`, :math:`(n^+, n_e^+, o')` with the outcome
+  kernels :math:`(D\,\mathrm{diag}(p_{re}(\ell,\cdot))\,E)_{oo'}` of
+  :meth:`~secopt.plant.link.MarkovChannel.outcome_kernels`; on the i.i.d. link
+  (:math:`M = 1`) these are :math:`\lambda\lambda_e`, :math:`\lambda(1-\lambda_e)`,
+  :math:`(1-\lambda)\lambda_e`, :math:`(1-\lambda)(1-\lambda_e)`,
 
-as in the Bellman equation, eq. (24) (Bellman_eqn). The per-stage metrics, expectations of
-the state after the decision, are (eqs. (7), finite_horizon_problem_full_CSI_alt, and
-(20), finite_horizon_problem_full_CSI):
+as in the Bellman equation, eq. (24) (Bellman_eqn). With the effective probabilities
+:math:`\bar\lambda = \bar\lambda(\nu, o)`, :math:`\bar\lambda_e = \bar\lambda_e(\nu, o)`
+(:meth:`~secopt.plant.link.MarkovChannel.effective`; :math:`\nu\lambda` and
+:math:`\nu\lambda_e` on the i.i.d. link), the per-stage metrics, expectations of the
+state after the decision, are (eqs. (7), finite_horizon_problem_full_CSI_alt, and (20),
+finite_horizon_problem_full_CSI):
 
-* ``estimation_error``  :math:`\nu\lambda\,\mathrm{tr}\bar P + (1-\nu\lambda)\,\mathrm{tr} f^{n^+}(\bar P)`
-* ``eavesdropper_error`` :math:`\nu\lambda_e\,\mathrm{tr}\bar P + (1-\nu\lambda_e)\,\mathrm{tr} f^{n_e^+}(\bar P)`
-* ``information``  :math:`\nu\lambda_e\,\tfrac12\,(\log\det f^{n_e^+}(\bar P) - \log\det\bar P)` (nats)
-* ``transmission_rate`` :math:`\nu`.
+* ``estimation_error``  :math:`\bar\lambda\,\mathrm{tr}\bar P + (1-\bar\lambda)\,\mathrm{tr} f^{n^+}(\bar P)`
+* ``eavesdropper_error`` :math:`\bar\lambda_e\,\mathrm{tr}\bar P + (1-\bar\lambda_e)\,\mathrm{tr} f^{n_e^+}(\bar P)`
+* ``information``  :math:`\bar\lambda_e\,\tfrac12\,(\log\det f^{n_e^+}(\bar P) - \log\det\bar P)` (nats)
+* ``transmission_rate`` :math:`1\{\nu \ge 1\}`; ``energy`` :math:`p_\nu` (links with powers).
 
-State :math:`(n, n_e)` has index :math:`n (N+1) + n_e` (layout ``("n", "n_e")``); pair
-``2 s + ν`` with actions ``("wait", "transmit")``. Both counters carry a
+State :math:`(n, n_e, o)` has index :math:`(n (N_e+1) + n_e) M + o` (:math:`N_e = N` unless
+given; layout ``("n", "n_e")``
+for :math:`M = 1`, ``("n", "n_e", "c")`` otherwise); pair ``(L+1) s + ν`` with actions
+``("wait", "transmit")`` or ``("wait", "level 1", ..., "level L")``. Both counters carry a
 :class:`~secopt.mdp.core.CounterTail` for the exact evaluation beyond N
-(:mod:`secopt.mdp.tails`): ``n`` with ``estimation_error`` (weight :math:`1-\nu\lambda` on
-:math:`\mathrm{tr} f^{n+1}`), ``n_e`` with ``eavesdropper_error`` (:math:`1-\nu\lambda_e`) and
-``information`` (:math:`\nu\lambda_e` on :math:`\tfrac12(\log\det f^{n_e+1} - \log\det\bar P)`).
+(:mod:`secopt.mdp.tails`): ``n`` with ``estimation_error`` (weight :math:`1-\bar\lambda` on
+:math:`\mathrm{tr} f^{n+1}`), ``n_e`` with ``eavesdropper_error`` (:math:`1-\bar\lambda_e`)
+and ``information`` (:math:`\bar\lambda_e` on :math:`\tfrac12(\log\det f^{n_e+1} - \log\det\bar P)`).
 """
 
 from __future__ import annotations
@@ -38,6 +50,7 @@ from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.mdp.core import MDP, CounterTail, StateLayout
 from secopt.plant.channel import Channel
+from secopt.plant.link import MarkovChannel
 from secopt.plant.sequences import InformationSequence, TraceSequence
 from secopt.plant.system import CovarianceChain, System
 
@@ -45,6 +58,8 @@ __all__ = ["known_model", "counter_tail", "KnownParams", "MAX_KNOWN_STATES", "TW
 
 #: largest state count built (memory guard)
 MAX_KNOWN_STATES = 4_000_000
+#: largest number of transition entries built (memory guard: 16 bytes each)
+MAX_KNOWN_ENTRIES = 60_000_000
 
 #: the paper's actions: nu = 0 waits, nu = 1 transmits
 TWO_ACTIONS = ("wait", "transmit")
@@ -52,28 +67,39 @@ TWO_ACTIONS = ("wait", "transmit")
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class KnownParams:
-    """Parameters of a known-eavesdropper model (``MDP.params``)."""
+    """Parameters of a known-eavesdropper model (``MDP.params``).
+
+    ``channel`` is what the model was built from (a :class:`Channel` or a
+    :class:`MarkovChannel`); ``link`` is it as a Markov channel (one state for i.i.d.).
+    """
 
     system: System
-    channel: Channel
+    channel: Channel | MarkovChannel
     N: int
     chain: CovarianceChain
+    link: MarkovChannel
 
 
-def known_model(system: System, channel: Channel, N: int) -> MDP:
-    """Build the truncated known-eavesdropper MDP on ``{0..N}^2``.
+def known_model(
+    system: System, channel: Channel | MarkovChannel, N: int, N_e: int | None = None
+) -> MDP:
+    """Build the truncated known-eavesdropper MDP on ``{0..N} x {0..N_e}`` (x channel states).
 
     Parameters
     ----------
     system : System
-    channel : Channel
+    channel : Channel or MarkovChannel
+        An i.i.d. link, or a Markov-modulated one with optional power levels.
     N : int
         Truncation level, ``N >= 1``.
+    N_e : int, optional
+        Truncation of the eavesdropper's counter (default ``N``); a policy that ignores
+        ``n_e`` is evaluated exactly with ``N_e = 1`` (its tail is exact).
 
     Returns
     -------
     MDP
-        ``(N+1)^2`` states, two actions each (``ν = 0`` wait, ``ν = 1`` transmit).
+        ``(N+1)(N_e+1) M`` states, ``L + 1`` actions each (wait, then one per level).
 
     Examples
     --------
@@ -82,75 +108,105 @@ def known_model(system: System, channel: Channel, N: int) -> MDP:
     >>> m = known_model(s, Channel(0.6, 0.6), N=10)
     >>> m.n_states, m.n_pairs
     (121, 242)
+    >>> ge = MarkovChannel([[0.9, 0.1], [0.3, 0.7]], [0.95, 0.2], 0.5, states=["good", "bad"])
+    >>> known_model(s, ge, N=10).layout.names
+    ('n', 'n_e', 'c')
     """
     validate.instance(system, "system", System)
-    validate.instance(channel, "channel", Channel)
+    validate.instance(channel, "channel", (Channel, MarkovChannel))
     N = validate.integer(N, "model.truncation", minimum=1)
-    S = (N + 1) ** 2
+    Ne = N if N_e is None else validate.integer(N_e, "N_e", minimum=1)
+    system.check_counter(max(N, Ne), "model.truncation")
+    link = MarkovChannel.iid(channel) if isinstance(channel, Channel) else channel
+    M, A = link.n_states, link.n_levels + 1
+    S = (N + 1) * (Ne + 1) * M
     if S > MAX_KNOWN_STATES:
         raise InputError(
-            f"model.truncation = {N} gives {S} states, more than the limit {MAX_KNOWN_STATES}"
+            f"model.truncation = {N} gives {S:,} states, more than the limit {MAX_KNOWN_STATES:,}"
         )
-    lam, lam_e = channel.reception, channel.eavesdrop
-    chain = system.chain(N)
+    entries = S * M * (1 + 4 * link.n_levels)
+    if entries > MAX_KNOWN_ENTRIES:
+        raise InputError(
+            f"model.truncation = {N} with {M} channel states and {link.n_levels} level(s) needs "
+            f"{entries:,} transition entries (limit {MAX_KNOWN_ENTRIES:,}, about "
+            f"{MAX_KNOWN_ENTRIES * 16 / 2**30:.0f} GiB); lower model.truncation"
+        )
+    chain = system.chain(max(N, Ne))
     s = np.arange(S)
-    n, ne = np.divmod(s, N + 1)
-    n1 = np.minimum(n + 1, N)
-    ne1 = np.minimum(ne + 1, N)
-    up = n1 * (N + 1) + ne1
-
-    # pair 2s: wait; pair 2s+1: transmit (four outcomes)
-    rows = np.concatenate([2 * s, np.repeat(2 * s + 1, 4)])
-    cols = np.concatenate([up, np.column_stack([np.zeros_like(s), ne1, n1 * (N + 1), up]).ravel()])
-    probs = np.concatenate(
-        [
-            np.ones(S),
-            np.tile(
-                [lam * lam_e, lam * (1 - lam_e), (1 - lam) * lam_e, (1 - lam) * (1 - lam_e)], S
-            ),
-        ]
-    )
-    P = sp.csr_array((probs, (rows, cols)), shape=(2 * S, S))
+    counters, o = np.divmod(s, M)
+    n, ne = np.divmod(counters, Ne + 1)
+    n1, ne1 = np.minimum(n + 1, N), np.minimum(ne + 1, Ne)
+    # counter part of the next state per outcome (r, e) = (1,1), (1,0), (0,1), (0,0); wait = (0,0)
+    nxt = np.stack([np.zeros_like(s), ne1, n1 * (Ne + 1), n1 * (Ne + 1) + ne1]) * M
+    rows, cols, probs = [], [], []
+    o_next = np.arange(M)
+    T = link.transition
+    # wait: pair A s, the channel moves by T whatever is observed (D E = T)
+    rows.append(np.repeat(A * s, M))
+    cols.append((nxt[3][:, None] + o_next).ravel())
+    probs.append(T[o].ravel())
+    for level in range(1, link.n_levels + 1):
+        K = link.outcome_kernels(level)  # (4, M, M)
+        for i in range(4):
+            rows.append(np.repeat(A * s + level, M))
+            cols.append((nxt[i][:, None] + o_next).ravel())
+            probs.append(K[i][o].ravel())
+    rows, cols, probs = np.concatenate(rows), np.concatenate(cols), np.concatenate(probs)
+    keep = probs > 0
+    P = sp.csr_array((probs[keep], (rows[keep], cols[keep])), shape=(A * S, S))
     P.sum_duplicates()
 
     tr, tr0 = chain.trace, chain.trace[0]
     half_gain = 0.5 * np.concatenate([[0.0], np.cumsum(chain.logdet_increment)])  # ½(ld f^k - ld P̄)
-    nu = np.tile([0.0, 1.0], S)
-    n1p, ne1p = np.repeat(n1, 2), np.repeat(ne1, 2)
+    lam = link.effective("reception")[:, o].T.ravel()  # per pair (s, ν)
+    lam_e = link.effective("eavesdrop")[:, o].T.ravel()
+    n1p, ne1p = np.repeat(n1, A), np.repeat(ne1, A)
+    action = np.tile(np.arange(A), S)
     metrics = {
-        "estimation_error": nu * lam * tr0 + (1 - nu * lam) * tr[n1p],
-        "eavesdropper_error": nu * lam_e * tr0 + (1 - nu * lam_e) * tr[ne1p],
-        "information": nu * lam_e * half_gain[ne1p],
-        "transmission_rate": nu,
+        "estimation_error": lam * tr0 + (1 - lam) * tr[n1p],
+        "eavesdropper_error": lam_e * tr0 + (1 - lam_e) * tr[ne1p],
+        "information": lam_e * half_gain[ne1p],
+        "transmission_rate": (action > 0).astype(float),
     }
+    if link.has_energy:
+        metrics["energy"] = link.power[action]
     for v in metrics.values():
         v.setflags(write=False)
     trace, info = TraceSequence(system, chain), InformationSequence(system, chain)
     tails = (
-        counter_tail("n", N, n, P, {"estimation_error": (1 - nu * lam, trace)}),
+        counter_tail("n", N, n, P, {"estimation_error": (1 - lam, trace)}),
         counter_tail(
             "n_e",
-            N,
+            Ne,
             ne,
             P,
-            {"eavesdropper_error": (1 - nu * lam_e, trace), "information": (nu * lam_e, info)},
+            {"eavesdropper_error": (1 - lam_e, trace), "information": (lam_e, info)},
         ),
     )
+    if M == 1:
+        layout = StateLayout(("n", "n_e"), (N + 1, Ne + 1))
+    else:
+        names = link.states
+        layout = StateLayout(
+            ("n", "n_e", "c"), (N + 1, Ne + 1, M), {"c": lambda v, names=names: names[v]}
+        )
+    # a transmitting action with the largest reception probability resets the counters
+    best = link.best_levels("reception")
     return MDP(
         n_states=S,
-        state_of=np.repeat(s, 2),
-        action_of=np.tile([0, 1], S),
+        state_of=np.repeat(s, A),
+        action_of=action,
         P=P,
         metrics=metrics,
-        start=0,
-        boundary=((n == N) | (ne == N)).astype(float),
-        layout=StateLayout(("n", "n_e"), (N + 1, N + 1)),
-        actions=TWO_ACTIONS,
-        transmitting=(False, True),
-        reset_action=np.ones(S, dtype=np.int64),
+        start=link.initial_index,
+        boundary=((n == N) | (ne == Ne)).astype(float),
+        layout=layout,
+        actions=link.action_names,
+        transmitting=(False,) + (True,) * link.n_levels,
+        reset_action=best[o].astype(np.int64),
         family="known",
         truncation=N,
-        params=KnownParams(system, channel, N, chain),
+        params=KnownParams(system, channel, N, chain, link),
         tails=tails,
     )
 

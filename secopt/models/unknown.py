@@ -174,6 +174,7 @@ def unknown_model(system: System, channel: Channel, N: int, counter_max: int | N
     validate.instance(channel, "channel", Channel)
     N = validate.integer(N, "model.truncation", minimum=1)
     M = N if counter_max is None else validate.integer(counter_max, "counter_max", minimum=1)
+    system.check_counter(max(N, M), "model.truncation" if M <= N else "model.horizon")
     if N > 40:  # (M + 1)(2^(N+1) - 1) would not even fit an index
         raise InputError(
             f"model.truncation = {N} with eavesdropper = 'unknown' needs 2^{N + 1} beliefs; "

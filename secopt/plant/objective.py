@@ -2,7 +2,7 @@
 
 A problem minimises :math:`\\sum_j w_j\\, m_j` over the long-run averages of the
 metrics :math:`m_j` (``estimation_error``, ``eavesdropper_error``, ``information``,
-``transmission_rate``), subject to zero or more linear bounds
+``transmission_rate``, and ``energy`` on links with power levels, :mod:`secopt.plant.link`), subject to zero or more linear bounds
 :math:`m_j \\le c` (``at_most``) or :math:`m_j \\ge c` (``at_least``). A negative weight
 rewards a metric. The paper's trace trade-off, eq. (7) (finite_horizon_problem_full_CSI_alt),
 is ``{estimation_error: β, eavesdropper_error: -(1-β)}`` and its information trade-off,
@@ -20,6 +20,7 @@ from secopt.base.errors import InputError
 
 __all__ = [
     "METRICS",
+    "PAPER_METRICS",
     "Objective",
     "Constraint",
     "BoundRow",
@@ -28,13 +29,16 @@ __all__ = [
     "check_metric",
 ]
 
-#: metric names, in report order (public contract)
-METRICS: tuple[str, ...] = (
+#: the paper's metrics, which every model has, in report order (public contract)
+PAPER_METRICS: tuple[str, ...] = (
     "estimation_error",
     "eavesdropper_error",
     "information",
     "transmission_rate",
 )
+#: every metric name: the paper's and ``energy`` (expected power per step; models with power
+#: levels only)
+METRICS: tuple[str, ...] = (*PAPER_METRICS, "energy")
 
 
 def check_metric(name, where: str) -> str:

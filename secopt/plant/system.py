@@ -54,6 +54,8 @@ __all__ = ["System", "CovarianceChain"]
 
 #: relative residual accepted for the DARE solution
 DARE_RTOL = 1e-9
+#: largest trace of f^n(P_bar) a model may hold (sums of a few such costs stay finite)
+TRACE_CEILING = 1e300
 
 
 def _check_spd(name: str, M: np.ndarray) -> None:
@@ -225,6 +227,43 @@ class System:
         S = C @ X @ C.T + self.R
         out = self.f(X) - A @ X @ C.T @ np.linalg.solve(S, C @ X @ A.T)
         return (out + out.T) / 2
+
+    @cached_property
+    def largest_counter(self) -> int | None:
+        """Largest ``n`` with :math:`f^n(\bar P)` finite and its trace at most
+        :data:`TRACE_CEILING` in double precision (``None``: no limit, :math:`\rho(A) \\le 1`).
+
+        :math:`\\mathrm{tr} f^n` grows like :math:`\rho(A)^{2n}`; beyond this ``n`` the
+        model's costs overflow, so the model builders refuse larger truncations.
+
+        Examples
+        --------
+        >>> System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]]).largest_counter
+        1255
+        """
+        if self.spectral_radius <= 1.0:
+            return None
+        A, Q = self.A, self.Q
+        X = np.array(self.P_bar)
+        n = 0
+        with np.errstate(over="ignore", invalid="ignore"):
+            while True:
+                Xn = A @ X @ A.T + Q
+                if not (np.all(np.isfinite(Xn)) and np.trace(Xn) <= TRACE_CEILING):
+                    return n
+                X, n = (Xn + Xn.T) / 2, n + 1
+
+    def check_counter(self, N: int, name: str) -> int:
+        """``N`` if :math:`f^N(\bar P)` is representable (:attr:`largest_counter`), else an
+        :class:`InputError` naming ``name`` and the largest usable value."""
+        top = self.largest_counter
+        if top is not None and N > top:
+            raise InputError(
+                f"{name} = {N:,} exceeds {top:,}, the largest n for which tr f^n(P_bar) stays "
+                f"below {TRACE_CEILING:g} in double precision for this system (it grows like "
+                f"rho(A)^(2n), rho(A)^2 = {self.spectral_radius**2:.6g}); use {name} <= {top:,}"
+            )
+        return N
 
     def chain(self, N: int) -> CovarianceChain:
         """The set :math:`S^N = \\{f^n(\\bar P)\\}_{n=0}^{N}` with traces and log-dets.

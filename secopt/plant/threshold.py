@@ -45,7 +45,7 @@ import numpy as np
 
 from secopt.base import validate
 from secopt.plant.channel import Channel
-from secopt.plant.objective import METRICS
+from secopt.plant.objective import PAPER_METRICS
 from secopt.plant.system import System
 
 __all__ = ["ThresholdEvaluation", "evaluate_threshold", "min_threshold_unbounded"]
@@ -183,7 +183,7 @@ def evaluate_threshold(system: System, channel: Channel, T: int) -> ThresholdEva
         "min_T": t_star,
         "statement": "lambda_e < 1 - 1/(lambda rho(A)^(2(T+1))) implies E[tr P_e] = inf",
     }
-    return ThresholdEvaluation(T, {m: metrics[m] for m in METRICS}, reasons, paper)
+    return ThresholdEvaluation(T, {m: metrics[m] for m in PAPER_METRICS}, reasons, paper)
 
 
 def _information(system, Pbar, a, lam_e, T, rho_bar) -> float:

@@ -52,12 +52,15 @@ from secopt.solvers.result import SolverInfo, StationaryResult, stationary_resul
 __all__ = ["solve_lp", "LP_OPTIONS", "CLARABEL_SETTINGS", "CLARABEL_FAST_SETTINGS"]
 
 #: Clarabel settings with metric constraints, and the fallback: Clarabel's own defaults
-#: (gap and feasibility tolerances 1e-8, iterative refinement on)
-CLARABEL_SETTINGS: dict = {"max_iter": 500}
+#: (gap and feasibility tolerances 1e-8, iterative refinement on) with the QDLDL
+#: factorisation (Clarabel 0.11's default, faer, pivots on the values: on a two-state Markov
+#: channel at N = 100 and beta = 0.01 it took 0.63 s per iteration against 0.09 s for QDLDL)
+CLARABEL_SETTINGS: dict = {"max_iter": 500, "direct_solve_method": "qdldl"}
 
 #: Clarabel settings without metric constraints (see "Solver tolerance" above)
 CLARABEL_FAST_SETTINGS: dict = {
     "max_iter": 500,
+    "direct_solve_method": "qdldl",
     "tol_gap_abs": 1e-6,
     "tol_gap_rel": 1e-6,
     "tol_feas": 1e-6,

@@ -18,7 +18,7 @@ import numpy as np
 
 from secopt.base import validate
 from secopt.models.measurement import MeasurementModel
-from secopt.plant.objective import METRICS, Objective
+from secopt.plant.objective import PAPER_METRICS, Objective
 from secopt.solvers.result import MeasurementResult, SolverInfo
 
 __all__ = ["solve_measurement"]
@@ -88,7 +88,7 @@ def solve_measurement(model: MeasurementModel, objective: Objective) -> Measurem
         gaps[k - 1] = np.abs(q1 - q0) / np.maximum(np.maximum(np.abs(q0), np.abs(q1)), 1.0)
         J = Jk
     dp_time = time.perf_counter() - t0
-    stage = {m: np.zeros(K) for m in METRICS}
+    stage = {m: np.zeros(K) for m in PAPER_METRICS}
     d = np.ones((1, 1))
     for k in range(1, K + 1):
         h = 2 ** (k - 1)
@@ -116,7 +116,7 @@ def solve_measurement(model: MeasurementModel, objective: Objective) -> Measurem
             nd[:h, h:] += d * act * lam
             nd[h:, h:] += d * act * (1 - lam)
         d = nd
-    metrics = {m: float(stage[m].mean()) for m in METRICS}
+    metrics = {m: float(stage[m].mean()) for m in PAPER_METRICS}
     forward = float(sum(wt * stage[m].sum() for m, wt in w.items()))
     return MeasurementResult(
         status="optimal",

@@ -20,7 +20,15 @@ ROOT = Path(__file__).resolve().parents[2]
 PINS = json.loads((Path(__file__).with_name("pinned_formulations.json")).read_text())[
     "formulations"
 ]
-FILES = sorted((ROOT / "formulations").glob("*.toml"))
+ALL_FILES = sorted((ROOT / "formulations").glob("*.toml"))
+#: formulations added after the redesign, checked by independent references instead of pins
+#: (test_link_formulations.py)
+NEWER = {
+    "markov-gilbert-elliott",
+    "markov-correlated-blocked",
+    "power-two-levels-energy-budget",
+}
+FILES = [p for p in ALL_FILES if p.stem not in NEWER]
 
 
 def _cells(p) -> tuple[str, dict]:
@@ -46,8 +54,9 @@ def _stages(res):
     return [res.transmit_probability]
 
 
-def test_every_shipped_formulation_is_pinned():
+def test_every_shipped_formulation_is_pinned_or_newer():
     assert sorted(PINS) == sorted(p.stem for p in FILES)
+    assert NEWER <= {p.stem for p in ALL_FILES}
 
 
 @pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])

@@ -1,0 +1,97 @@
+"""CLI on Markov links and power levels: solve (report and JSON), evaluate, heat maps."""
+
+import json
+
+import pytest
+
+from secopt import load
+from secopt.models.link_theory import evaluate_link_threshold
+from tests.apps.test_cli import run
+from tests.helpers import FORMULATIONS
+
+GE = FORMULATIONS / "markov-gilbert-elliott.toml"
+POWER = FORMULATIONS / "power-two-levels-energy-budget.toml"
+BLOCKED = FORMULATIONS / "markov-correlated-blocked.toml"
+
+
+def test_solve_json_names_channel_states_and_levels():
+    code, out, err = run("solve", POWER, "--json", "--set", "model.truncation=30")
+    assert code == 0, err
+    d = json.loads(out)
+    pol = d["policy"]
+    assert pol["coordinates"] == ["n", "n_e", "c"] and pol["shape"] == [31, 31, 2]
+    assert pol["channel_states"] == ["good", "bad"]
+    assert pol["actions"] == ["wait", "level 1", "level 2"]
+    assert pol["powers"] == [0.0, 1.0, 3.0]
+    assert len(pol["action_probabilities"][0][0][0]) == 3
+    assert "energy" in d["metrics"] and "energy" in d["metric_status"]
+    for r in d["basic"]["randomized"]:
+        assert r["label"].startswith("(n, n_e, c) = (") and r["coordinates"]["c"] in (0, 1)
+
+
+def test_report_shows_a_grid_and_thresholds_per_channel_state():
+    code, out, err = run("solve", GE, "--set", "model.truncation=30")
+    assert code == 0, err
+    assert "channel state good (long-run share 0.75" in out  # pi = (0.3, 0.1)/0.4
+    assert "channel state bad (long-run share 0.25" in out
+    assert out.count("thresholds T(n_e), n_e = 0..15") == 2
+    assert "per channel state: good: holds; bad: holds" in out
+    assert "cross-check: LP" in out
+
+
+def test_evaluate_channel_thresholds_json():
+    code, out, err = run("evaluate", BLOCKED, "--policy", "threshold:2,0,5", "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    p = load(BLOCKED)
+    ref = evaluate_link_threshold(p.system, p.channel, (2, 0, 5))
+    assert d["thresholds"] == {"clear": 2, "fading": 0, "blocked": 5}
+    assert d["metric_status"] == ref.status
+    assert d["metrics"]["eavesdropper_error"] == "inf" and d["infinite"]["eavesdropper_error"]
+    # the truncated model (N = 60) approaches the exact finite values from below
+    for m in ("estimation_error", "information"):
+        assert d["truncated"]["metrics"][m] <= d["metrics"][m] * (1 + 1e-12)
+        assert d["truncated"]["metrics"][m] == pytest.approx(d["metrics"][m], rel=1e-6)
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (("evaluate", GE, "--policy", "threshold:1,2,3"), "needs 1 or 2 value(s)"),
+        (
+            ("evaluate", GE, "--policy", "threshold:1", "--levels", "2"),
+            "levels[0] must be an integer >= 1 and <= 1",
+        ),
+        (
+            (
+                "evaluate",
+                FORMULATIONS / "paper-infinite-trace-known.toml",
+                "--policy",
+                "threshold:1",
+                "--levels",
+                "1",
+            ),
+            "--levels applies to a link with power levels",
+        ),
+        (
+            ("simulate", GE, "--policy", "threshold:1", "--steps", "10", "--seed", "1"),
+            "simulate does not cover Markov channels",
+        ),
+        (
+            ("solve", GE, "--set", "channel.transition=[[0.9, 0.2], [0.3, 0.7]]"),
+            "channel.transition must be row-stochastic",
+        ),
+    ],
+)
+def test_bad_link_input_exit_2_one_line(args, needle):
+    code, out, err = run(*args)
+    assert code == 2
+    assert needle in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_heatmap_per_channel_state(tmp_path):
+    pytest.importorskip("matplotlib")
+    out = tmp_path / "h.png"
+    code, _, err = run("heatmap", POWER, "--out", out, "--set", "model.truncation=20")
+    assert code == 0, err
+    assert out.stat().st_size > 10_000

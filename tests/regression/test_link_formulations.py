@@ -1,0 +1,67 @@
+"""The Markov-channel and power-level formulations (added after the redesign, so not pinned):
+each answer is checked against a second method solved here."""
+
+import warnings
+
+import pytest
+
+from secopt import TruncationWarning, load
+from secopt.analysis.structure import check_thresholds
+from secopt.base.tolerances import DUALITY_GAP_TOL
+from secopt.solvers.pi import solve_pi
+from secopt.solvers.rvi import solve_rvi
+from tests.helpers import FORMULATIONS, highs_occupation_lp
+from tests.regression.test_formulations import NEWER
+
+
+def _solve(name, overrides=()):
+    p = load(FORMULATIONS / f"{name}.toml", list(overrides))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncationWarning)
+        return p, p.solve()
+
+
+@pytest.mark.parametrize("name", ["markov-gilbert-elliott", "markov-correlated-blocked"])
+def test_unconstrained_optimum_agrees_with_rvi_and_pi(name):
+    p, res = _solve(name)
+    assert res.status == "optimal"
+    model = p.model()
+    for other in (solve_rvi(model, p.objective), solve_pi(model, p.objective)):
+        assert res.truncated.objective == pytest.approx(other.truncated.objective, rel=1e-10)
+    grid, mass = res.grid(), model.layout.grid(res.distribution)
+    for c in range(grid.shape[-1]):  # Theorem 5.7's structure in every channel state
+        assert check_thresholds(grid[..., c], mass[..., c] > 0).ok
+
+
+def test_blocked_state_waits_and_thresholds_move_between_states():
+    """Nothing gets through in the blocked state, so the optimum never transmits there; the
+    eavesdropper hears little while fading, so the sensor transmits earlier then than
+    when the link is clear (the README's worked example)."""
+    p, res = _solve("markov-correlated-blocked")
+    grid, mass = res.grid(), p.model().layout.grid(res.distribution)
+    blocked, clear, fading = 2, 0, 1
+    assert grid[..., blocked][mass[..., blocked] > 0].max() == 0.0
+    t_clear = check_thresholds(grid[..., clear], mass[..., clear] > 0).n_threshold
+    t_fading = check_thresholds(grid[..., fading], mass[..., fading] > 0).n_threshold
+    assert (t_fading[:8] <= t_clear[:8]).all() and (t_fading[:8] < t_clear[:8]).any()
+
+
+def test_two_level_energy_budget_against_highs():
+    """The certified basic optimum (N = 20) equals HiGHS on the occupation-measure LP,
+    both budgets bind, and the optimum randomizes in at most two states."""
+    p, res = _solve("power-two-levels-energy-budget", ["model.truncation=20"])
+    assert res.status == "optimal"
+    bounds = [(c.metric, "<=", c.at_most) for c in p.constraints]
+    ref = highs_occupation_lp(p.model(), p.objective, bounds, tight=True)
+    assert res.truncated.objective == pytest.approx(ref, rel=1e-8)
+    assert res.certificate.gap <= DUALITY_GAP_TOL
+    assert all(b.active for b in res.bounds)
+    assert res.randomized_states <= 2
+
+
+def test_every_newer_formulation_is_checked_here():
+    assert NEWER == {
+        "markov-gilbert-elliott",
+        "markov-correlated-blocked",
+        "power-two-levels-energy-budget",
+    }
