@@ -39,8 +39,10 @@ from secopt.mdp.core import MDP, StateLayout
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.models.finite import finite_model
 from secopt.models.known import known_model
+from secopt.models.link_theory import evaluate_link_threshold
 from secopt.models.unknown import unknown_model
 from secopt.plant.channel import Channel
+from secopt.plant.link import MarkovChannel
 from secopt.plant.objective import METRICS, Constraint, Objective
 from secopt.plant.system import System
 from secopt.plant.threshold import evaluate_threshold
@@ -69,6 +71,7 @@ __all__ = [
     "InputError",
     "MDP",
     "METRICS",
+    "MarkovChannel",
     "MeasurementResult",
     "Objective",
     "Problem",
@@ -80,6 +83,7 @@ __all__ = [
     "StationaryResult",
     "System",
     "TruncationWarning",
+    "evaluate_link_threshold",
     "evaluate_policy",
     "evaluate_threshold",
     "finite_model",
