@@ -136,7 +136,12 @@ def _master(cuts, lo, hi, simplex):
         )
     weights = np.zeros(len(cuts))
     weights[idx] = np.maximum(-np.asarray(res.ineqlin.marginals), 0.0) / scale
-    return float(res.x[0]), np.asarray(res.x[1:]), weights
+    mu = np.asarray(res.x[1:])
+    # HiGHS meets the rows to its feasibility tolerance, so its theta can sit above the
+    # envelope at its own mu (by 1.6e-11 on one N = 60 design, which then never closed
+    # the gap); the envelope at mu, evaluated here, is the exact upper model value there.
+    envelope = float(np.min(F[idx] + G[idx] @ mu))
+    return min(float(res.x[0]), envelope), mu, weights
 
 
 def _ascend(model, objective, rows, mu0_scaled, initial, f_weight, simplex):
