@@ -347,11 +347,19 @@ class MDP:
     ) -> np.ndarray:
         """Per-state magnitude of the costs that matter, ``>= 1`` (for scaling).
 
-        ``max_a |c(s,a)|`` of the objective plus each constrained metric, each
-        normalised by its value at the start state; floored at 1.
+        ``max_a |m(s,a)|`` of each metric the objective weighs and each constrained metric,
+        each normalised by its value at the start state; floored at 1. It depends on which
+        metrics matter, not on the weights, so the objectives of a trade-off (a beta sweep)
+        share one scaling and one compiled LP (:mod:`secopt.solvers.cvxpy_lp`).
         """
-        parts = [np.abs(self.cost(objective))]
-        parts += [np.abs(self.metrics[c.metric]) for c in constraints]
+        names = [m for m, w in objective.weights.items() if w != 0]
+        names += [c.metric for c in constraints if c.metric not in names]
+        for m in names:
+            if m not in self.metrics:
+                raise InputError(
+                    f"this model has no metric {m!r} (it has {', '.join(self.metrics)})"
+                )
+        parts = [np.abs(self.metrics[m]) for m in names]
         mag = np.ones(self.n_states)
         for v in parts:
             per_state = self.state_max(v)

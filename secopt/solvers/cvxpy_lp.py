@@ -62,6 +62,7 @@ from __future__ import annotations
 import dataclasses
 import time
 import warnings
+import weakref
 from collections.abc import Sequence
 
 import numpy as np
@@ -173,6 +174,76 @@ def drop_negligible(A: sp.csr_array, drop_tol: float) -> tuple[sp.csr_array, int
     return A, n_small
 
 
+@dataclasses.dataclass(eq=False)
+class _CompiledLP:
+    """The scaled dual of one model, weight and metric rows as a parametrised cvxpy problem:
+    the costs (right-hand side) and the bounds (objective) are parameters, so a new
+    objective or budget on the same model reuses cvxpy's canonicalisation."""
+
+    problem: object
+    z: object
+    cons: list
+    rhs: object
+    bvec: object
+    support: np.ndarray
+    pair_ok: np.ndarray
+    ws: np.ndarray
+    keep: np.ndarray
+    nu: int
+    n_dropped: int
+
+
+#: compiled LPs per model (dropped with the model), at most :data:`COMPILED_PER_MODEL` each
+_COMPILED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+COMPILED_PER_MODEL = 4
+
+
+def _compiled(model: MDP, rows: Sequence[BoundRow], weight: np.ndarray, drop_tol: float):
+    import cvxpy as cp
+
+    key = (
+        tuple((r.metric, r.sign) for r in rows),
+        weight.tobytes(),
+        float(drop_tol),
+    )
+    per_model = _COMPILED.setdefault(model, {})
+    if key in per_model:
+        return per_model[key]
+    S, L = model.n_states, model.n_pairs
+    support = stationary_support(model)
+    ref = model.start if support[model.start] else int(np.flatnonzero(support)[0])
+    pair_ok = support[model.state_of]
+    ws_all = weight[model.state_of]
+    E = sp.csr_array((np.ones(L), (np.arange(L), model.state_of)), shape=(L, S))
+    G = sp.diags_array(1.0 / ws_all) @ (E - model.P) @ sp.diags_array(weight)
+    keep = support & (np.arange(S) != ref)
+    G = sp.csc_array(sp.csr_array(G)[pair_ok])[:, keep]
+    ws = ws_all[pair_ok]
+    nu = int(keep.sum())
+    K = len(rows)
+    # one matrix [G, 1/w, -M] for the unknowns z = (u, g, mu)
+    blocks = [G, sp.csc_array((1.0 / ws)[:, None])]
+    if K:
+        Mk = np.column_stack([r.sign * model.metrics[r.metric][pair_ok] / ws for r in rows])
+        blocks.append(sp.csc_array(-Mk))
+    Afull, n_dropped = drop_negligible(sp.csr_array(sp.hstack(blocks)), drop_tol)
+    z = cp.Variable(nu + 1 + K)
+    rhs = cp.Parameter(int(pair_ok.sum()))
+    cons = [Afull @ z <= rhs]
+    obj = z[nu]
+    bvec = None
+    if K:
+        bvec = cp.Parameter(K)
+        cons.append(z[nu + 1 :] >= 0)
+        obj = z[nu] - bvec @ z[nu + 1 :]
+    prob = cp.Problem(cp.Maximize(obj), cons)
+    lp = _CompiledLP(prob, z, cons, rhs, bvec, support, pair_ok, ws, keep, nu, n_dropped)
+    if len(per_model) >= COMPILED_PER_MODEL:
+        per_model.pop(next(iter(per_model)))
+    per_model[key] = lp
+    return lp
+
+
 def solve_scaled_dual(
     model: MDP,
     cost: np.ndarray,
@@ -192,33 +263,14 @@ def solve_scaled_dual(
     import cvxpy as cp  # heavy: imported when an LP is actually solved
 
     S, L = model.n_states, model.n_pairs
-    support = stationary_support(model)
-    ref = model.start if support[model.start] else int(np.flatnonzero(support)[0])
-    pair_ok = support[model.state_of]
-    ws_all = weight[model.state_of]
-    E = sp.csr_array((np.ones(L), (np.arange(L), model.state_of)), shape=(L, S))
-    G = sp.diags_array(1.0 / ws_all) @ (E - model.P) @ sp.diags_array(weight)
-    keep = support & (np.arange(S) != ref)
-    G = sp.csc_array(sp.csr_array(G)[pair_ok])[:, keep]
-    ws = ws_all[pair_ok]
+    lp = _compiled(model, rows, weight, drop_tol)
+    pair_ok, ws, keep, nu, K = lp.pair_ok, lp.ws, lp.keep, lp.nu, len(rows)
     cs = cost[pair_ok] / ws
     cscale = max(float(np.max(np.abs(cs))), 1e-300)
-    nu = int(keep.sum())
-    K = len(rows)
-    # one matrix [G, 1/w, -M] for the unknowns z = (u, g, mu)
-    blocks = [G, sp.csc_array((1.0 / ws)[:, None])]
+    lp.rhs.value = cs / cscale
     if K:
-        Mk = np.column_stack([r.sign * model.metrics[r.metric][pair_ok] / ws for r in rows])
-        blocks.append(sp.csc_array(-Mk))
-    Afull, n_dropped = drop_negligible(sp.csr_array(sp.hstack(blocks)), drop_tol)
-    z = cp.Variable(nu + 1 + K)
-    cons = [Afull @ z <= cs / cscale]
-    obj = z[nu]
-    if K:
-        bvec = np.array([r.sign * r.bound for r in rows])
-        cons.append(z[nu + 1 :] >= 0)
-        obj = z[nu] - bvec @ z[nu + 1 :]
-    prob = cp.Problem(cp.Maximize(obj), cons)
+        lp.bvec.value = np.array([r.sign * r.bound for r in rows])
+    prob, z, cons, support, n_dropped = lp.problem, lp.z, lp.cons, lp.support, lp.n_dropped
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # cvxpy's "may be inaccurate": we raise
