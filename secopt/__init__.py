@@ -6,7 +6,7 @@ import-linter, see ``[tool.importlinter]`` in pyproject.toml):
 =================  ==========================================================================
 layer              what it holds
 =================  ==========================================================================
-``apps``           the command line and ``secopt reproduce``
+``apps``           the command line, ``secopt reproduce``, sweeps on Dask
 ``io``             formulation files, the JSON contract and human reports, figures
 ``problem``        :class:`Problem`: specification, classification, dispatch, annotation
 ``analysis``       frontiers, structure checks, Monte Carlo
@@ -61,6 +61,16 @@ from secopt.solvers.rvi import solve_rvi
 
 __version__ = "0.2.0"
 
+
+def __getattr__(name: str):
+    """``secopt.sweep`` loads on first use (it needs pandas and, to run in parallel, dask)."""
+    if name == "sweep":
+        from secopt.apps.sweep import sweep
+
+        return sweep
+    raise AttributeError(f"module 'secopt' has no attribute {name!r}")
+
+
 __all__ = [
     "Channel",
     "Constraint",
@@ -78,6 +88,7 @@ __all__ = [
     "Result",
     "STATUSES",
     "SecoptError",
+    "sweep",
     "SolverError",
     "StateLayout",
     "StationaryResult",

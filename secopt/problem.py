@@ -191,16 +191,24 @@ class Problem:
             return classify_link(self.system, self.channel, self.objective, self.constraints)
         return classify(self.system, self.channel, self.objective, self.constraints)
 
-    def solve(self, method: str | None = None, **options) -> Result:
+    def solve(self, method: str | None = None, *, model=None, **options) -> Result:
         """Classify, dispatch to ``method`` (default: ``self.method``, then the exact method
-        that applies) with validated ``options``, and annotate (module docstring)."""
+        that applies) with validated ``options``, and annotate (module docstring).
+
+        ``model`` is this problem's :meth:`model`, built once and reused (a sweep solves
+        many problems that differ only in the objective or the budgets); it must be the
+        model of this problem (its size and truncation are checked)."""
         method = method or self.method
         select(self.kind, self.finite_horizon, bool(self.constraints), method, options)
+        if model is None:
+            model = self.model()
+        else:
+            self._check_model(model)
         verdict = self.classify()
         if not verdict.ordinary and self.constraints and method in (None, "lp", "all"):
             # no finite optimum: the truncated LP optimum is shown as an artefact, not certified
             method, options = "lp", {**options, "certify": False}
-        task = Task(self.model(), self.objective, self.constraints, self.finite_horizon)
+        task = Task(model, self.objective, self.constraints, self.finite_horizon)
         notes = []
         try:
             res = run(task, method, **options)
@@ -212,6 +220,18 @@ class Problem:
         if isinstance(res, StationaryResult):
             res = self._annotate(res, verdict, notes)
         return res
+
+    def _check_model(self, model) -> None:
+        """A reused model must be this problem's: same kind, system and truncation."""
+        measurement = self.kind == "measurement"
+        validate.instance(model, "model", MeasurementModel if measurement else MDP)
+        system = model.system if measurement else getattr(model.params, "system", None)
+        truncation_ok = self.kind != "infinite" or model.truncation == self.truncation
+        if system is not self.system or not truncation_ok:
+            raise InputError(
+                "model must be this problem's model (Problem.model()), found one built for "
+                "another system or truncation"
+            )
 
     def _annotate(
         self, res: StationaryResult, verdict: Classification, notes: list

@@ -32,9 +32,11 @@ def test_layer_and_cycle_contracts_are_kept():
 
 
 def test_importing_secopt_does_not_import_the_heavy_solvers():
-    """cvxpy (about 1 s) and networkx load only when an LP or a chain report needs them."""
-    code = "import sys, secopt; print('cvxpy' in sys.modules, 'networkx' in sys.modules, 'matplotlib' in sys.modules)"
+    """cvxpy (about 1 s) and networkx load only when an LP or a chain report needs them;
+    matplotlib, pandas and dask only for a figure or a sweep."""
+    heavy = ("cvxpy", "networkx", "matplotlib", "pandas", "dask", "distributed")
+    code = f"import sys, secopt; print(*(m in sys.modules for m in {heavy!r}))"
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     ).stdout
-    assert out.split() == ["False", "False", "False"]
+    assert out.split() == ["False"] * len(heavy)

@@ -21,6 +21,7 @@ import numpy as np
 
 from secopt.base import validate
 from secopt.base.errors import InputError
+from secopt.base.executor import SERIAL
 from secopt.base.tolerances import TRUNCATION_RTOL
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
@@ -127,6 +128,14 @@ def _solve_weighted(model, x_metric, y_metric, ysign, t, constraints, initial=No
     return metrics[x_metric], metrics[y_metric], pol
 
 
+def _beta_point(beta, *, model, x_metric, y_metric, ysign, constraints):
+    """One point of the paper's beta sweep (a task of the executor)."""
+    x, y_raw, _ = _solve_weighted(
+        model, x_metric, y_metric, ysign, float(beta) / (1 - float(beta)), constraints
+    )
+    return float(beta), x, y_raw
+
+
 def frontier(
     model: MDP,
     x_metric: str,
@@ -138,6 +147,7 @@ def frontier(
     x_max: float | None = None,
     max_vertices: int = 500,
     constraints: Sequence[Constraint] | Constraint = (),
+    executor=None,
 ) -> Frontier:
     """Exact convex trade-off boundary of ``(x_metric, y_metric)`` (module docstring).
 
@@ -150,6 +160,9 @@ def frontier(
     With ``constraints`` (budgets on other metrics) the boundary is that of the achievable
     set under the budgets, still convex; each weighted problem is then a constrained
     design, solved to its certified basic optimum, so vertices may randomize.
+
+    ``executor`` runs the beta sweep's independent solves (:mod:`secopt.base.executor`;
+    default: here, one after the other).
 
     Examples
     --------
@@ -235,12 +248,16 @@ def frontier(
         pts.append((1 - a) * V[j] + a * V[j + 1])
         pids.append(f"mix:v{j}-v{j + 1}")
         pmult.append((ys * (V[j, 1] - V[j + 1, 1])) / (V[j + 1, 0] - V[j, 0]))
-    sweep = []
     default_betas = (0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9)
-    for beta in betas if betas is not None else default_betas:
-        t_beta = float(beta) / (1 - float(beta))
-        x, y_raw, _ = _solve_weighted(model, x_metric, y_metric, ys, t_beta, constraints)
-        sweep.append((float(beta), x, y_raw))
+    sweep = (SERIAL if executor is None else executor).map(
+        _beta_point,
+        list(betas if betas is not None else default_betas),
+        model=model,
+        x_metric=x_metric,
+        y_metric=y_metric,
+        ysign=ys,
+        constraints=constraints,
+    )
     unt = [untruncated(model, verts[k], evaluate_policy(model, verts[k])) for k in keys]
     return Frontier(
         x_metric, y_metric, sense, V, T, pols, np.array(pts), pids, np.array(pmult), sweep, unt

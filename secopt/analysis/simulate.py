@@ -20,8 +20,13 @@ Full
     :math:`x_0 \sim N(0, \bar P)` around estimates at 0.
 
 Randomness
-    ``numpy.random.default_rng(seed)``. Uniforms are drawn in fixed chunks, so a seed
-    reproduces the run bit for bit.
+    Runs are grouped in blocks of :func:`block_runs` (a function of ``runs`` alone), and
+    block ``b`` draws from its own streams, children of
+    ``numpy.random.SeedSequence(seed).spawn(number of blocks)[b]`` (one stream for the
+    uniforms, one for the plant noise). Blocks are what an executor spreads over workers
+    (:mod:`secopt.base.executor`), and the uniforms of a block are drawn in step order
+    whatever the chunking, so a seed gives the same numbers, bit for bit, on one process or
+    on any number of workers.
 
 Confidence intervals (batch means)
     Each run's horizon is cut into ``batches`` equal batches. The mean is that of all
@@ -39,12 +44,21 @@ import warnings
 
 import numpy as np
 
+from secopt.base import validate
 from secopt.base.errors import InputError
+from secopt.base.executor import SERIAL
 from secopt.plant.channel import Channel
 from secopt.plant.objective import PAPER_METRICS
 from secopt.plant.system import System
 
-__all__ = ["SimulationResult", "simulate", "HeavyTailWarning"]
+__all__ = ["SimulationResult", "simulate", "block_runs", "HeavyTailWarning"]
+
+#: the batch sums (runs x batches x metrics doubles) held at once
+MAX_BATCH_BYTES = 2 * 2**30
+#: run-steps per second and core in counters mode (benchmarks/simulate.py prints it)
+RUN_STEPS_PER_S = 5e7
+#: the largest runs x steps accepted (a few core-hours; larger is never what was meant)
+MAX_RUN_STEPS = 10**12
 
 _TABLE = 1200  # counters beyond this have tr f^n = inf in double precision
 
@@ -67,6 +81,13 @@ class SimulationResult:
     seed: int
 
 
+def block_runs(runs: int) -> int:
+    """Runs per stream block: ``runs // 8`` clipped to ``[1, 4096]``, so that any count of
+    eight runs or more splits into at least eight blocks, and large counts draw few streams
+    per chunk."""
+    return int(min(4096, max(1, runs // 8)))
+
+
 def simulate(
     system: System,
     channel: Channel,
@@ -80,6 +101,7 @@ def simulate(
     model=None,
     progress: bool = False,
     chunk: int | None = None,
+    executor=None,
 ) -> SimulationResult:
     """Simulate ``runs`` independent runs of ``steps`` steps.
 
@@ -92,7 +114,9 @@ def simulate(
         followed with their probability.
     mode : ``"counters"`` or ``"full"``
     seed : int
-        Required: results are reproducible bit for bit.
+        Required: results are reproducible bit for bit, for any executor.
+    executor : optional
+        Where the blocks of runs are simulated (:mod:`secopt.base.executor`; default here).
 
     Examples
     --------
@@ -102,31 +126,101 @@ def simulate(
     >>> abs(r.mean["transmission_rate"] - 1.0) < 1e-12
     True
     """
-    for name, v, lo in (("steps", steps, 1), ("runs", runs, 1), ("batches", batches, 1)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
-            raise InputError(f"{name} must be an integer >= {lo}, found {v!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise InputError(f"seed must be an integer, found {seed!r}")
-    if steps < batches:
-        raise InputError(f"steps ({steps}) must be at least batches ({batches})")
+    steps = validate.integer(steps, "steps", minimum=1)
+    runs = validate.integer(runs, "runs", minimum=1)
+    batches = validate.integer(batches, "batches", minimum=2)
+    seed = validate.integer(seed, "seed", minimum=0)
+    if steps % batches:
+        raise InputError(
+            f"steps must be a multiple of batches ({batches}) so that every batch has the same "
+            f"length, found {steps}"
+        )
     if mode not in ("counters", "full"):
         raise InputError(f"mode must be 'counters' or 'full', found {mode!r}")
+    memory = runs * batches * len(PAPER_METRICS) * 8
+    if memory > MAX_BATCH_BYTES:
+        raise InputError(
+            f"runs must be at most {MAX_BATCH_BYTES // (batches * len(PAPER_METRICS) * 8):,} "
+            f"with {batches} batches (the batch sums take {memory / 2**30:.1f} GiB), found {runs:,}"
+        )
+    if runs * steps > MAX_RUN_STEPS:
+        raise InputError(
+            f"runs x steps must be at most {MAX_RUN_STEPS:.0e} (about "
+            f"{MAX_RUN_STEPS / RUN_STEPS_PER_S / 3600:.0f} core-hours at "
+            f"{RUN_STEPS_PER_S:.0e} run-steps/s), found {runs * steps:.3g}"
+        )
+    ex = SERIAL if executor is None else executor
     unknown = model is not None and model.family == "unknown"
-    rng = np.random.default_rng(int(seed))
+    R = int(runs)
+    size = block_runs(R)
+    n_blocks = -(-R // size)
+    if ex.workers > 1:
+        per_task = max(1, -(-n_blocks // (4 * ex.workers)))
+        groups = [
+            tuple(range(i, min(i + per_task, n_blocks))) for i in range(0, n_blocks, per_task)
+        ]
+    else:
+        groups = [tuple(range(n_blocks))]
+    parts = ex.map(
+        _simulate_blocks,
+        groups,
+        system=system,
+        channel=channel,
+        policy=policy if isinstance(policy, (int, np.integer)) else np.asarray(policy, float),
+        beliefs_next=model.params.beliefs.next if unknown else None,
+        steps=int(steps),
+        runs=R,
+        seed=int(seed),
+        mode=mode,
+        batches=int(batches),
+        chunk=chunk,
+        progress=progress and ex.workers == 1,
+    )
+    sums = {m: np.concatenate([p[m] for p in parts], axis=0) for m in PAPER_METRICS}
+    per = steps // batches
+    return _statistics(system, channel, sums, per, R, batches, mode, int(seed))
+
+
+def _simulate_blocks(
+    group,
+    *,
+    system,
+    channel,
+    policy,
+    beliefs_next,
+    steps,
+    runs,
+    seed,
+    mode,
+    batches,
+    chunk,
+    progress,
+):
+    """Per-run batch sums of the blocks in ``group`` (module docstring, "Randomness")."""
+    size = block_runs(runs)
+    n_blocks = -(-runs // size)
+    children = np.random.SeedSequence(seed).spawn(n_blocks)
+    widths = [min(size, runs - b * size) for b in group]
+    streams = [children[b].spawn(2) for b in group]
+    unif = [np.random.default_rng(s[0]) for s in streams]
+    noise = [np.random.default_rng(s[1]) for s in streams]
+    unknown = beliefs_next is not None
     lam, lam_e = channel.reception, channel.eavesdrop
     with np.errstate(over="ignore", invalid="ignore"):
         chain = system.chain(_TABLE)
         tr = np.where(np.isfinite(chain.trace), chain.trace, np.inf)
     half = 0.5 * (chain.logdet - chain.logdet[0])
     if isinstance(policy, (int, np.integer)):
-        T = int(policy)
-        grid = None
+        T, grid = int(policy), None
     else:
-        grid = np.asarray(policy, dtype=float)
-        T = None
-        if unknown:
-            nxt = model.params.beliefs.next
-    R = int(runs)
+        T, grid = None, policy
+    R = int(sum(widths))
+
+    def normals(dim):
+        return np.concatenate(
+            [g.standard_normal((w, dim)) for g, w in zip(noise, widths, strict=True)]
+        )
+
     n = np.zeros(R, dtype=np.int64)
     e = np.zeros(R, dtype=np.int64)
     b = np.zeros(R, dtype=np.int64)
@@ -137,7 +231,7 @@ def simulate(
         Lr = np.linalg.cholesky(system.R)
         Pp = system.P_prior
         Kg = Pp @ C.T @ np.linalg.inv(C @ Pp @ C.T + system.R)
-        x = rng.standard_normal((R, nx)) @ np.linalg.cholesky(system.P_bar).T
+        x = normals(nx) @ np.linalg.cholesky(system.P_bar).T
         xs = np.zeros((R, nx))  # sensor x_hat_{k|k}
         xr = np.zeros((R, nx))
         xe = np.zeros((R, nx))
@@ -157,7 +251,11 @@ def simulate(
     k = 0
     while k < per * batches:
         m_ = min(chunk, per * batches - k)
-        U = rng.random((m_, 3, R))
+        U = np.empty((m_, 3, R))
+        lo = 0
+        for g, w in zip(unif, widths, strict=True):
+            U[:, :, lo : lo + w] = g.random((m_, 3, w))
+            lo += w
         RD = U[:, 0] < lam
         ED = U[:, 1] < lam_e
         for i in range(m_):
@@ -176,10 +274,10 @@ def simulate(
             e += 1
             e *= ~eav
             if unknown:
-                b = nxt[b, nu.astype(np.int64)]
+                b = beliefs_next[b, nu.astype(np.int64)]
             if mode == "full":
-                w = rng.standard_normal((R, nx)) @ Lq.T
-                v = rng.standard_normal((R, C.shape[0])) @ Lr.T
+                w = normals(nx) @ Lq.T
+                v = normals(C.shape[0]) @ Lr.T
                 x = x @ A.T + w
                 y = x @ C.T + v
                 pred = xs @ A.T
@@ -212,6 +310,12 @@ def simulate(
             bar.update(m_)
     if bar is not None:
         bar.close()
+    return sums
+
+
+def _statistics(system, channel, sums, per, R, batches, mode, seed) -> SimulationResult:
+    """Batch means, 95% intervals and heavy-tail flags (module docstring)."""
+    lam, lam_e = channel.reception, channel.eavesdrop
     mean, hw, heavy = {}, {}, {}
     rho4 = system.spectral_radius**4
     # per-step variance of tr f^n is infinite for every policy when the counter's tail,

@@ -27,6 +27,31 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+def _add_executor(parser, default: str) -> None:
+    g = parser.add_mutually_exclusive_group()
+    g.add_argument(
+        "--workers",
+        type=int,
+        help=f"worker processes of a local Dask cluster; 1 runs in this process ({default})",
+    )
+    g.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on the Dask cluster of this scheduler (e.g. tcp://host:8786); "
+        "its workers need secopt installed",
+    )
+
+
+def _executor(args):
+    from secopt.apps.executor import executor
+
+    if args.workers is None and args.scheduler is None:
+        from secopt.base.executor import SERIAL
+
+        return SERIAL
+    return executor(workers=args.workers, scheduler=args.scheduler)
+
+
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="secopt", description="Secure transmission schedules for remote state estimation."
@@ -76,10 +101,12 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--batches", type=int, default=20)
     m.add_argument("--json", action="store_true")
     m.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    _add_executor(m, "default: 1")
     r = sub.add_parser("reproduce", help="regenerate the paper's numerical section")
     r.add_argument("--out", default="reproduce-out", help="output folder (default reproduce-out)")
     r.add_argument("--mc-steps", type=int, default=1_000_000, help="Monte Carlo steps per run")
     r.add_argument("--mc-seeds", type=int, default=8, help="Monte Carlo runs (seeds) per table row")
+    _add_executor(r, "default: 1")
     h = sub.add_parser("heatmap", help="PNG of the optimal decisions over (n, n_e) at one stage")
     h.add_argument("file")
     h.add_argument("--stage", type=int, default=1, help="stage k (finite horizon)")
@@ -95,6 +122,29 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--out", help="write PATH.csv, or PATH.png (plot; needs secopt[plot])")
     f.add_argument("--x-max", type=float, help="right end of the boundary (default 10 x min)")
     f.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    _add_executor(f, "default: 1")
+    w = sub.add_parser("sweep", help="solve a formulation over a grid of its keys (Dask)")
+    w.add_argument("file", help="formulation TOML file")
+    w.add_argument(
+        "--grid",
+        action="append",
+        required=True,
+        metavar="KEY=VALUES",
+        help="an axis: a formulation key and start:stop:count or a TOML array (repeatable)",
+    )
+    w.add_argument("--zip", action="store_true", help="pair the axes instead of their product")
+    w.add_argument("--out", help="PATH.csv or PATH.parquet, written as points finish; resumable")
+    w.add_argument("--method", choices=list(METHODS), help="override solve.method")
+    w.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    w.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    w.add_argument("--plot", metavar="PATH", help="heat map (--x, --y) or lines (--x) of --z")
+    w.add_argument("--x", help="swept key on the plot's x axis")
+    w.add_argument("--y", help="swept key on the heat map's y axis")
+    w.add_argument("--z", help="result column plotted: objective or a metric")
+    w.add_argument(
+        "--retry-failed", action="store_true", help="solve again the points recorded as failed"
+    )
+    _add_executor(w, "default: one per core")
     return p
 
 
@@ -103,14 +153,17 @@ def _frontier(args) -> int:
     from secopt.io.plots import plot_frontier
 
     problem = load(args.file, args.overrides)
-    fr = frontier(
-        problem.model(),
-        args.x,
-        args.y,
-        points=args.points,
-        x_max=args.x_max,
-        constraints=problem.constraints,
-    )
+    model = problem.model()
+    with _executor(args) as ex:
+        fr = frontier(
+            model,
+            args.x,
+            args.y,
+            points=args.points,
+            x_max=args.x_max,
+            constraints=problem.constraints,
+            executor=ex,
+        )
     driven = fr.driven_by_truncation()
     if driven:
         worst = {fr.vertex_status(j) for j in driven}
@@ -209,11 +262,17 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "evaluate":
             return evaluate(args)
         if args.command == "simulate":
-            return simulate(args)
+            with _executor(args) as ex:
+                return simulate(args, executor=ex)
+        if args.command == "sweep":
+            from secopt.apps.sweep import run
+
+            return run(args)
         if args.command == "reproduce":
             from secopt.apps.reproduce import reproduce
 
-            reproduce(args.out, mc_steps=args.mc_steps, mc_seeds=args.mc_seeds)
+            with _executor(args) as ex:
+                reproduce(args.out, mc_steps=args.mc_steps, mc_seeds=args.mc_seeds, executor=ex)
             print(f"wrote {args.out}/report.md and the figures")
             return 0
     except InfeasibleError as exc:

@@ -146,8 +146,9 @@ def _evaluate_link(args, problem) -> int:
     return 0
 
 
-def simulate(args) -> int:
-    """``secopt simulate``: Monte Carlo of a threshold or the optimal policy."""
+def simulate(args, executor=None) -> int:
+    """``secopt simulate``: Monte Carlo of a threshold or the optimal policy; ``executor``
+    runs the blocks of runs (:mod:`secopt.base.executor`)."""
     from secopt.analysis.simulate import simulate
     from secopt.plant.threshold import evaluate_threshold
 
@@ -192,6 +193,7 @@ def simulate(args) -> int:
             batches=args.batches,
             model=model,
             progress=sys.stderr.isatty() and args.steps * args.runs >= 10**7,
+            executor=executor,
         )
     for w in caught:
         sys.stderr.write(f"warning: {w.message}\n")

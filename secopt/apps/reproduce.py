@@ -28,6 +28,7 @@ import numpy as np
 
 from secopt.analysis.frontier import frontier
 from secopt.analysis.simulate import HeavyTailWarning, simulate
+from secopt.base.executor import SERIAL
 from secopt.io.formulation import load
 from secopt.io.plots import plot_stage, pyplot
 from secopt.models.finite import finite_model
@@ -76,9 +77,16 @@ def reproduce(
     betas=None,
     quiet: bool = False,
     formulations: Path = ROOT,
+    executor=None,
 ) -> dict:
-    """Regenerate the numerical section into ``out``; returns the table rows."""
+    """Regenerate the numerical section into ``out``; returns the table rows.
+
+    ``executor`` (:mod:`secopt.base.executor`; default: this process) runs the finite
+    horizon's beta sweeps, the Monte Carlo runs of the table and the frontiers' beta sweeps;
+    the numbers do not depend on it (the Monte Carlo streams are per block of runs).
+    """
     plt = pyplot()
+    ex = SERIAL if executor is None else executor
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -111,10 +119,10 @@ def reproduce(
     for obj_name in ("trace", "information"):
         for pat in ("known", "unknown"):
             model = finite_model(p.system, p.channel, K, pat)
-            for b in betas:
-                obj = getattr(Objective, f"{obj_name}_tradeoff")(b)
-                r = solve_dp(model, obj, K)
-                sweeps.append({"objective": obj_name, "eavesdropper": pat, "beta": b, **r.metrics})
+            for b, metrics in zip(
+                betas, ex.map(_dp_point, betas, model=model, obj_name=obj_name, K=K), strict=True
+            ):
+                sweeps.append({"objective": obj_name, "eavesdropper": pat, "beta": b, **metrics})
     with open(out / "finite_tradeoffs.csv", "w", newline="") as fh:
         wr = csv.DictWriter(fh, fieldnames=list(sweeps[0]))
         wr.writeheader()
@@ -162,7 +170,7 @@ def reproduce(
     for lam_e in (0.6, 0.8):
         ch = Channel(0.6, lam_e)
         for T in range(1, 7):
-            ex = evaluate_threshold(p.system, ch, T)
+            exact = evaluate_threshold(p.system, ch, T)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", HeavyTailWarning)
                 mc = simulate(
@@ -173,21 +181,22 @@ def reproduce(
                     runs=mc_seeds,
                     seed=1000 + 10 * T + int(lam_e == 0.8),
                     batches=20,
+                    executor=ex,
                 )
             pe, pee = PAPER_TABLE[lam_e][T]
             rows.append(
                 {
                     "lambda_e": lam_e,
                     "T": T,
-                    "exact_trP": ex.metrics["estimation_error"],
+                    "exact_trP": exact.metrics["estimation_error"],
                     "mc_trP": mc.mean["estimation_error"],
                     "mc_trP_hw": mc.half_width["estimation_error"],
                     "paper_trP": pe,
-                    "exact_trPe": ex.metrics["eavesdropper_error"],
+                    "exact_trPe": exact.metrics["eavesdropper_error"],
                     "mc_trPe": mc.mean["eavesdropper_error"],
                     "paper_trPe": pee,
-                    "paper_condition": ex.paper_condition["holds"],
-                    "reason_inf": ex.reasons.get("eavesdropper_error", ""),
+                    "paper_condition": exact.paper_condition["holds"],
+                    "reason_inf": exact.reasons.get("eavesdropper_error", ""),
                 }
             )
             _say(f"  lambda_e = {lam_e}, T = {T} done", quiet)
@@ -213,6 +222,7 @@ def reproduce(
             points=60,
             betas=[0.005, 0.01, 0.02, 0.03, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9],
             x_max=40.0,
+            executor=ex,
         )
         fronts[pat] = fr
         ax.plot(fr.points[:, 0], fr.points[:, 1], "-", color=color, label=f"exact frontier, {pat}")
@@ -234,6 +244,11 @@ def reproduce(
     )
     _say(f"done in {time.perf_counter() - t0:.0f} s: {out}/report.md", quiet)
     return {"table": rows, "sweeps": sweeps}
+
+
+def _dp_point(beta, *, model, obj_name, K) -> dict:
+    """One beta of the finite-horizon sweep (a task of the executor)."""
+    return solve_dp(model, getattr(Objective, f"{obj_name}_tradeoff")(beta), K).metrics
 
 
 def _fmt(v: float) -> str:

@@ -27,7 +27,7 @@ from secopt.plant.system import System
 from secopt.problem import Problem
 from secopt.solvers.registry import METHODS
 
-__all__ = ["load", "parse", "apply_overrides", "to_problem"]
+__all__ = ["load", "parse", "apply_overrides", "apply_values", "to_problem", "to_formulation"]
 
 _SCHEMA = {
     "name": str,
@@ -77,7 +77,8 @@ def parse(text: str, source: str = "<string>") -> dict:
         raise InputError(f"{source}: malformed TOML: {exc}") from None
 
 
-def _parse_value(raw: str):
+def parse_value(raw: str):
+    """A ``--set`` value: TOML if it parses as one, else the plain string."""
     try:
         return tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
@@ -96,34 +97,54 @@ def apply_overrides(data: dict, overrides) -> dict:
         if not isinstance(item, str) or "=" not in item:
             raise InputError(f"override must be KEY=VALUE, found {validate.describe(item)}")
         key, raw = item.split("=", 1)
-        key = key.strip()
-        parts = key.split(".")
-        if not all(parts):
-            raise InputError(f"override key {key!r} is malformed")
-        node = data
-        for i, part in enumerate(parts[:-1]):
-            where = ".".join(parts[: i + 1])
-            if isinstance(node, list):
-                node = _list_item(node, part, where)
-                continue
-            nxt = node.get(part)
-            if nxt is None:
-                nxt = [] if part == "constraint" else {}
-                node[part] = nxt
-            if not isinstance(nxt, (dict, list)):
-                raise InputError(f"override {key}: {where} is not a table")
-            node = nxt
-        last = parts[-1]
-        value = _parse_value(raw.strip())
-        if isinstance(node, list):
-            idx = _index(last, key, len(node) + 1)
-            if idx == len(node):
-                node.append(value)
-            else:
-                node[idx] = value
-        else:
-            node[last] = value
+        _set(data, key.strip(), parse_value(raw.strip()))
     return data
+
+
+def apply_values(data: dict, values: dict) -> dict:
+    """Return a copy of ``data`` with dotted keys set to Python values (a sweep's point).
+
+    Examples
+    --------
+    >>> apply_values({"channel": {"reception": 0.6}}, {"channel.reception": 0.7})
+    {'channel': {'reception': 0.7}}
+    """
+    validate.mapping(data, "formulation")
+    validate.mapping(values, "values")
+    data = copy.deepcopy(dict(data))
+    for key, value in values.items():
+        validate.instance(key, "values key", str)
+        _set(data, key.strip(), copy.deepcopy(value))
+    return data
+
+
+def _set(data: dict, key: str, value) -> None:
+    """Set the dotted ``key`` of ``data`` (tables created, list items by index)."""
+    parts = key.split(".")
+    if not all(parts):
+        raise InputError(f"override key {key!r} is malformed")
+    node = data
+    for i, part in enumerate(parts[:-1]):
+        where = ".".join(parts[: i + 1])
+        if isinstance(node, list):
+            node = _list_item(node, part, where)
+            continue
+        nxt = node.get(part)
+        if nxt is None:
+            nxt = [] if part == "constraint" else {}
+            node[part] = nxt
+        if not isinstance(nxt, (dict, list)):
+            raise InputError(f"override {key}: {where} is not a table")
+        node = nxt
+    last = parts[-1]
+    if isinstance(node, list):
+        idx = _index(last, key, len(node) + 1)
+        if idx == len(node):
+            node.append(value)
+        else:
+            node[idx] = value
+    else:
+        node[last] = value
 
 
 def _index(part: str, where: str, size: int) -> int:
@@ -167,8 +188,12 @@ def _get(table: dict, key: str, types, where: str, default=None, required=False)
     return v
 
 
-def to_problem(data: dict) -> Problem:
-    """Validate a parsed formulation dictionary and build the :class:`Problem`."""
+def to_problem(data: dict, system: System | None = None) -> Problem:
+    """Validate a parsed formulation dictionary and build the :class:`Problem`.
+
+    ``system`` replaces the one ``data["system"]`` describes (a sweep reuses one built
+    system, with its Kalman filter and covariance chains, across the points that share
+    it; the caller guarantees they match)."""
     _check_keys(data, _SCHEMA, "")
     name = _get(data, "name", str, "name", default="")
     description = _get(data, "description", str, "description", default="")
@@ -178,7 +203,10 @@ def to_problem(data: dict) -> Problem:
     for k in ("A", "C", "Q", "R"):
         if k not in sysd:
             raise InputError(f"missing required key 'system.{k}'")
-    system = System(sysd["A"], sysd["C"], sysd["Q"], sysd["R"])
+    if system is None:
+        system = System(sysd["A"], sysd["C"], sysd["Q"], sysd["R"])
+    else:
+        validate.instance(system, "system", System)
 
     channel = _channel(data)
 
@@ -322,3 +350,61 @@ def _channel(data: dict) -> Channel | MarkovChannel:
         _get(ch, "reception", float, "channel.reception", required=True),
         _get(ch, "eavesdrop", float, "channel.eavesdrop", required=True),
     )
+
+
+def to_formulation(problem: Problem) -> dict:
+    """The formulation dictionary of ``problem`` (``to_problem`` of it is the same problem).
+
+    Examples
+    --------
+    >>> p = load("formulations/paper-infinite-information-known.toml")  # doctest: +SKIP
+    >>> to_problem(to_formulation(p)).objective == p.objective  # doctest: +SKIP
+    True
+    """
+    validate.instance(problem, "problem", Problem)
+    s = problem.system
+    data = {
+        "name": problem.name,
+        "description": problem.description,
+        "system": {k: getattr(s, k).tolist() for k in ("A", "C", "Q", "R")},
+        "model": {
+            "sends": problem.sends,
+            "eavesdropper": problem.eavesdropper,
+            "horizon": problem.horizon,
+        },
+        "objective": {"minimize": dict(problem.objective.weights)},
+    }
+    if problem.truncation is not None:
+        data["model"]["truncation"] = problem.truncation
+    ch = problem.channel
+    if isinstance(ch, Channel):
+        data["channel"] = {"reception": ch.reception, "eavesdrop": ch.eavesdrop}
+    else:
+        data["channel"] = {
+            "states": list(ch.states),
+            "transition": ch.transition.tolist(),
+            "observed": ch.observed,
+            "initial": ch.initial,
+        }
+        if ch.powers is None:
+            data["channel"]["reception"] = ch.reception[0].tolist()
+            data["channel"]["eavesdrop"] = ch.eavesdrop[0].tolist()
+        else:
+            data["power"] = {
+                "levels": list(ch.powers),
+                "reception": ch.reception.tolist(),
+                "eavesdrop": ch.eavesdrop.tolist(),
+            }
+    cons = []
+    for c in problem.constraints:
+        entry = {"metric": c.metric}
+        if c.at_most is not None:
+            entry["at_most"] = c.at_most
+        if c.at_least is not None:
+            entry["at_least"] = c.at_least
+        cons.append(entry)
+    if cons:
+        data["constraint"] = cons
+    if problem.method is not None:
+        data["solve"] = {"method": problem.method}
+    return data

@@ -12,7 +12,7 @@ from secopt.analysis.frontier import Frontier
 from secopt.base.errors import InputError
 from secopt.solvers.result import FiniteResult, StationaryResult
 
-__all__ = ["pyplot", "plot_frontier", "plot_stage"]
+__all__ = ["pyplot", "plot_frontier", "plot_stage", "plot_sweep"]
 
 
 def pyplot():
@@ -110,5 +110,72 @@ def plot_stage(
     fig.suptitle(title or f"$\\nu^*$ ({label}); {what}", fontsize=9)
     bar = fig.colorbar(im, ax=axes[0].tolist(), ticks=range(levels + 1), fraction=0.046)
     bar.ax.set_yticklabels(list(model.actions))
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+#: axis labels of the metrics in the paper's notation and units
+METRIC_LABELS = {
+    "estimation_error": "E[tr P]",
+    "eavesdropper_error": "E[tr P_e]",
+    "information": "E[I_e] (nats)",
+    "transmission_rate": "transmission rate",
+    "energy": "energy per step",
+    "objective": "objective",
+    "truncated_objective": "objective (truncated model)",
+}
+
+
+def _tick(value) -> str:
+    return f"{value:g}" if isinstance(value, (int, float)) else str(value)
+
+
+def plot_sweep(frame, path: str, x: str, z: str, y: str | None = None, title: str = "") -> None:
+    """A sweep's metric ``z`` as a heat map over the axes ``x`` and ``y``, or as lines over
+    ``x`` (one line per value of the other axes). Failed points and infinite values are
+    gaps. ``frame`` is a :func:`secopt.apps.sweep.sweep` table."""
+    plt = pyplot()
+    cols = list(frame.columns)
+    params = cols[: cols.index("point")] if "point" in cols else []
+    for name, key in (("--x", x), ("--y", y)):
+        if key is not None and key not in params:
+            raise InputError(f"{name} must be a swept key ({', '.join(params)}), found {key!r}")
+    if z not in cols or z in params or z == "point":
+        raise InputError(f"--z must be a result column such as objective or a metric, found {z!r}")
+    values = frame[z].astype(float).where(lambda v: np.isfinite(v))
+    data = frame.assign(_z=values)
+    others = [p for p in params if p not in (x, y)]
+    fig, ax = plt.subplots(figsize=(6, 4.4))
+    if y is not None:
+        if y == x:
+            raise InputError("--x and --y must be different keys")
+        if others and data.groupby([x, y]).size().max() > 1:
+            raise InputError(
+                f"a heat map over {x} and {y} needs the other swept keys fixed, found "
+                f"{', '.join(others)} varying"
+            )
+        table = data.pivot_table(index=y, columns=x, values="_z", aggfunc="first", dropna=False)
+        im = ax.imshow(table.to_numpy(float), origin="lower", aspect="auto", cmap="viridis")
+        ax.set_xticks(range(table.shape[1]), [_tick(v) for v in table.columns], rotation=45)
+        ax.set_yticks(range(table.shape[0]), [_tick(v) for v in table.index])
+        ax.set_ylabel(y)
+        fig.colorbar(im, ax=ax, label=METRIC_LABELS.get(z, z))
+    else:
+        groups = data.groupby(others) if others else [((), data)]
+        for key, part in groups:
+            part = part.sort_values(x)
+            label = ", ".join(
+                f"{k}={v}"
+                for k, v in zip(others, key if isinstance(key, tuple) else (key,), strict=True)
+            )
+            ax.plot(part[x], part["_z"], "o-", ms=3, label=label or None)
+        ax.set_ylabel(METRIC_LABELS.get(z, z))
+        ax.grid(alpha=0.3)
+        if others:
+            ax.legend(fontsize=7)
+    ax.set_xlabel(x)
+    if title:
+        ax.set_title(title, fontsize=9)
+    fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

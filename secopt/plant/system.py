@@ -56,6 +56,8 @@ __all__ = ["System", "CovarianceChain"]
 DARE_RTOL = 1e-9
 #: largest trace of f^n(P_bar) a model may hold (sums of a few such costs stay finite)
 TRACE_CEILING = 1e300
+#: covariance chains kept per system
+CHAIN_MEMO = 4
 
 
 def _check_spd(name: str, M: np.ndarray) -> None:
@@ -279,8 +281,21 @@ class System:
         >>> c = s.chain(3)
         >>> bool(np.all(np.diff(c.trace) > 0))
         True
+
+        Chains are read-only and kept per system (the last few sizes asked for), so models
+        built again on the same system reuse them.
         """
-        return CovarianceChain.build(self, validate.integer(N, "N", minimum=0))
+        N = validate.integer(N, "N", minimum=0)
+        memo = self._chains
+        if N not in memo:
+            if len(memo) >= CHAIN_MEMO:
+                memo.pop(next(iter(memo)))
+            memo[N] = CovarianceChain.build(self, N)
+        return memo[N]
+
+    @cached_property
+    def _chains(self) -> dict:
+        return {}
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -1,0 +1,138 @@
+"""The ``dask.distributed`` executor behind ``--workers`` and ``--scheduler``.
+
+:func:`executor` returns the executor a command asked for (the interface of
+:mod:`secopt.base.executor`):
+
+* ``--workers 1``: :data:`~secopt.base.executor.SERIAL`, in this process;
+* ``--workers W`` (default: one per core): a ``distributed.LocalCluster`` of ``W`` worker
+  processes with one thread each, started on entry and closed on exit;
+* ``--scheduler ADDRESS``: a ``distributed.Client`` connected to a running cluster (any
+  Dask scheduler: ``dask scheduler`` started by hand, dask-jobqueue on SLURM/PBS,
+  Kubernetes); secopt never starts or stops that cluster, and its workers must have
+  secopt installed;
+* ``client=``: an existing ``Client`` (Python), used as given and left open.
+
+secopt is neither a scheduler nor a worker pool: every task goes through Dask. Workers run
+with ``OMP_NUM_THREADS = 1`` (and the BLAS equivalents) so that W workers use W cores.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+
+from secopt.base import validate
+from secopt.base.errors import InputError
+from secopt.base.executor import SERIAL
+
+__all__ = ["DaskExecutor", "executor", "require_distributed"]
+
+#: threads of the numerical libraries in each worker process
+_SINGLE_THREAD = {
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+    "RAYON_NUM_THREADS": "1",
+}
+
+
+def require_distributed():
+    """The ``distributed`` module, or an InputError saying how to install it."""
+    try:
+        import distributed
+    except ImportError:
+        raise InputError(
+            "parallel runs need dask.distributed: pip install 'secopt[sweep]'"
+        ) from None
+    return distributed
+
+
+class DaskExecutor:
+    """Tasks on a Dask cluster (module docstring); a context manager.
+
+    Examples
+    --------
+    >>> with DaskExecutor(workers=2) as ex:  # doctest: +SKIP
+    ...     ex.map(pow, [1, 2, 3], exp=2)
+    [1, 4, 9]
+    """
+
+    def __init__(self, workers: int | None = None, scheduler: str | None = None, client=None):
+        if sum(x is not None for x in (workers, scheduler, client)) > 1:
+            raise InputError("give at most one of workers, scheduler and client")
+        if workers is not None:
+            workers = validate.integer(workers, "workers", minimum=1)
+        if scheduler is not None:
+            validate.instance(scheduler, "scheduler", str)
+        self._workers, self._scheduler, self.client = workers, scheduler, client
+        self._own_client = client is None
+        self._cluster = None
+
+    @property
+    def workers(self) -> int:
+        self._connect()
+        info = self.client.scheduler_info(n_workers=-1) if self.client is not None else {}
+        return max(1, len(info.get("workers", {})))
+
+    def __enter__(self) -> DaskExecutor:
+        require_distributed()  # the cluster itself starts with the first task
+        return self
+
+    def _connect(self) -> None:
+        distributed = require_distributed()
+        if self.client is not None:
+            return
+        if self._scheduler is not None:
+            try:
+                self.client = distributed.Client(self._scheduler, timeout="10s")
+            except OSError as exc:
+                raise InputError(f"--scheduler {self._scheduler}: cannot connect ({exc})") from None
+            return
+        n = self._workers or os.cpu_count() or 1
+        self._cluster = distributed.LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+            env=_SINGLE_THREAD,
+        )
+        self.client = distributed.Client(self._cluster)
+
+    def __exit__(self, *exc) -> None:
+        if self._own_client and self.client is not None:
+            self.client.close()
+            self.client = None
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+    def _submit(self, fn, items, shared):
+        self._connect()
+        futures_shared = {  # [v]: a list, tuple or dict is one value, not a collection
+            k: self.client.scatter([v], broadcast=True, hash=False)[0] for k, v in shared.items()
+        }
+        return self.client.map(fn, list(items), pure=False, **futures_shared)
+
+    def map(self, fn, items, **shared) -> list:
+        return self.client.gather(self._submit(fn, items, shared))
+
+    def as_completed(self, fn, items, **shared):
+        distributed = require_distributed()
+        futures = self._submit(fn, items, shared)
+        index = {f.key: i for i, f in enumerate(futures)}
+        try:
+            for fut in distributed.as_completed(futures):
+                yield index[fut.key], fut.result()
+        finally:  # an interrupted loop leaves nothing running
+            for f in futures:
+                f.cancel()
+
+
+def executor(workers: int | None = None, scheduler: str | None = None, client=None):
+    """The executor for ``--workers`` / ``--scheduler`` / ``client`` (module docstring)."""
+    if client is None and scheduler is None and workers is not None:
+        workers = validate.integer(workers, "workers", minimum=1)
+        if workers == 1:
+            return SERIAL
+    return DaskExecutor(workers=workers, scheduler=scheduler, client=client)

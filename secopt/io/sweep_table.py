@@ -1,0 +1,224 @@
+"""The table of a sweep: its grid of formulation keys and its resumable output file.
+
+Grid
+    Each axis is a formulation key (the dotted keys of ``--set``: ``channel.reception``,
+    ``objective.minimize.information``, ``constraint.0.at_most``, ``model.truncation``,
+    ``system.A``, ...) with its values: ``start:stop:count`` (evenly spaced, integers when
+    both ends are integers and the spacing is whole) or a TOML array. The points are the
+    product of the axes, or with ``zip`` the axes paired in order. A point's canonical JSON
+    (:func:`point_key`) identifies its row.
+
+Output file
+    Rows are written as points finish (a CSV is appended; a Parquet file gets a JSON-lines
+    journal ``PATH.partial.jsonl`` that is folded into it at the end or on Ctrl-C). Reading
+    the file back gives the rows already computed, by which a rerun resumes. The columns are
+    the parameters, then :data:`COLUMNS` (docs/output.md, "Sweep rows").
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+
+import numpy as np
+
+from secopt.base import validate
+from secopt.base.errors import InputError
+from secopt.io.formulation import parse_value
+from secopt.plant.objective import METRICS
+
+__all__ = ["COLUMNS", "parse_axis", "parse_values", "grid_points", "point_key", "SweepTable"]
+
+#: the columns of a row after the parameters
+COLUMNS = (
+    "point",
+    "status",
+    "objective",
+    *[c for m in METRICS for c in (m, f"{m}_status")],
+    "truncated_objective",
+    "boundary_mass",
+    "randomized",
+    "thresholds",
+    "method",
+    "solve_time_s",
+    "notes",
+    "error_class",
+    "error_message",
+)
+
+
+# ---------------------------------------------------------------- the grid
+def parse_axis(text: str) -> tuple[str, list]:
+    """``"KEY=VALUES"`` as ``(key, values)`` (module docstring).
+
+    Examples
+    --------
+    >>> parse_axis("channel.reception=0.5:0.9:5")
+    ('channel.reception', [0.5, 0.6, 0.7, 0.8, 0.9])
+    >>> parse_axis("model.truncation=[20, 40]")
+    ('model.truncation', [20, 40])
+    """
+    if not isinstance(text, str) or "=" not in text:
+        raise InputError(f"--grid must be KEY=VALUES, found {validate.describe(text)}")
+    key, raw = (s.strip() for s in text.split("=", 1))
+    if not key or not all(key.split(".")):
+        raise InputError(f"--grid key {key!r} is malformed")
+    return key, parse_values(raw, key)
+
+
+def parse_values(raw: str, key: str) -> list:
+    """``start:stop:count`` or a TOML array (module docstring)."""
+    parts = raw.split(":")
+    if len(parts) == 3:
+        try:
+            start, stop = (parse_value(p) for p in parts[:2])
+            count = int(parts[2])
+        except ValueError:
+            count = None
+        nums = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (start, stop))
+        if count is None or count < 1 or not nums:
+            raise InputError(
+                f"--grid {key}: start:stop:count needs two numbers and a count >= 1, found {raw!r}"
+            )
+        vals = np.linspace(start, stop, count)
+        whole = isinstance(start, int) and isinstance(stop, int)
+        if whole and np.allclose(vals, np.round(vals), rtol=0, atol=1e-9):
+            return [int(round(v)) for v in vals]
+        return [float(v) for v in vals]
+    value = parse_value(raw)
+    if not isinstance(value, list) or not value:
+        raise InputError(
+            f"--grid {key}: VALUES must be start:stop:count or a non-empty TOML array, "
+            f"found {raw!r}"
+        )
+    return value
+
+
+def grid_points(axes: dict, zip_axes: bool = False) -> list[dict]:
+    """The points of the grid: the product of the axes, or the axes paired (``zip_axes``).
+
+    Examples
+    --------
+    >>> grid_points({"a": [1, 2], "b": [3, 4]})
+    [{'a': 1, 'b': 3}, {'a': 1, 'b': 4}, {'a': 2, 'b': 3}, {'a': 2, 'b': 4}]
+    >>> grid_points({"a": [1, 2], "b": [3, 4]}, zip_axes=True)
+    [{'a': 1, 'b': 3}, {'a': 2, 'b': 4}]
+    """
+    validate.mapping(axes, "grid")
+    if not axes:
+        raise InputError("grid must have at least one axis, found none")
+    keys = list(axes)
+    values = []
+    for k in keys:
+        v = axes[k]
+        if isinstance(v, str):
+            v = parse_values(v, k)
+        if isinstance(v, (str, bytes)) or not hasattr(v, "__len__") or len(v) == 0:
+            raise InputError(f"grid axis {k!r} needs a non-empty list of values")
+        values.append([_plain(x) for x in v])
+    if zip_axes:
+        sizes = {len(v) for v in values}
+        if len(sizes) != 1:
+            raise InputError(
+                "--zip pairs the axes in order, so they need the same length, found "
+                + ", ".join(f"{k}: {len(v)}" for k, v in zip(keys, values, strict=True))
+            )
+        combos = list(zip(*values, strict=True))
+    else:
+        combos = list(itertools.product(*values))
+    return [dict(zip(keys, c, strict=True)) for c in combos]
+
+
+def _plain(v):
+    """numpy scalars and arrays as Python values (JSON and TOML friendly)."""
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def point_key(point: dict) -> str:
+    """The canonical JSON of a point (rows are matched by it)."""
+    return json.dumps(point, sort_keys=True, separators=(",", ":"))
+
+
+# ---------------------------------------------------------------- the output file
+class SweepTable:
+    """Rows already computed and the ones being added (module docstring, "Output file")."""
+
+    def __init__(self, path: str | None, params: list[str]):
+        self.path = None if path is None else Path(path)
+        self.columns = list(params) + [c for c in COLUMNS if c not in params]
+        self.rows: dict[str, dict] = {}
+        if self.path is None:
+            return
+        suffix = self.path.suffix.lower()
+        if suffix not in (".csv", ".parquet"):
+            raise InputError(f"--out must end in .csv or .parquet, found {str(self.path)!r}")
+        if not self.path.parent.exists():
+            raise InputError(f"--out: the folder {str(self.path.parent)!r} does not exist")
+        self.parquet = suffix == ".parquet"
+        self.journal = self.path.with_name(self.path.name + ".partial.jsonl")
+        pd = pandas_module()
+        if self.path.exists():
+            try:
+                old = pd.read_parquet(self.path) if self.parquet else pd.read_csv(self.path)
+            except Exception as exc:  # noqa: BLE001 - any unreadable file is the same error
+                raise InputError(
+                    f"--out {str(self.path)!r} exists but cannot be read: {exc}"
+                ) from None
+            if "point" not in old.columns:
+                raise InputError(
+                    f"--out {str(self.path)!r} is not a secopt sweep (no 'point' column)"
+                )
+            for rec in old.to_dict("records"):
+                self.rows[rec["point"]] = rec
+        if self.parquet and self.journal.exists():
+            for line in self.journal.read_text().splitlines():
+                if line.strip():
+                    rec = json.loads(line)
+                    self.rows[rec["point"]] = rec
+
+    def add(self, row: dict) -> None:
+        self.rows[row["point"]] = row
+        if self.path is None:
+            return
+        if self.parquet:
+            with open(self.journal, "a", encoding="utf-8") as fh:
+                fh.write(json.dumps(row, default=_json_default) + "\n")
+        else:
+            pd = pandas_module()
+            frame = pd.DataFrame([row]).reindex(columns=self.columns)
+            header = not self.path.exists() or self.path.stat().st_size == 0
+            frame.to_csv(self.path, mode="a", header=header, index=False)
+
+    def close(self, order=()) -> None:
+        """Write the file whole: the rows of ``order`` (point keys) first, in that order,
+        then any others it held."""
+        if self.path is None:
+            return
+        pd = pandas_module()
+        first = [k for k in order if k in self.rows]
+        keys = first + [k for k in self.rows if k not in set(first)]
+        frame = pd.DataFrame([self.rows[k] for k in keys]).reindex(columns=self.columns)
+        if self.parquet:
+            frame.to_parquet(self.path, index=False)
+            self.journal.unlink(missing_ok=True)
+        else:  # rewritten in grid order (the appends kept it usable meanwhile)
+            frame.to_csv(self.path, index=False)
+
+
+def _json_default(v):
+    if isinstance(v, np.generic):
+        return v.item()
+    raise TypeError(type(v).__name__)
+
+
+def pandas_module():
+    try:
+        import pandas
+    except ImportError:
+        raise InputError("sweeps need pandas and pyarrow: pip install 'secopt[sweep]'") from None
+    return pandas
