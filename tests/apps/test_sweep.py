@@ -205,3 +205,25 @@ def test_cli_bad_sweeps_are_one_line_exit_2(extra, named, capsys):
     assert main(["sweep", str(PAPER), *extra]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and named in err, err
+
+
+def test_ctrl_c_keeps_what_finished(tmp_path, monkeypatch):
+    """A KeyboardInterrupt at the second point: the first is in the file, the error says
+    so (exit 130 through the CLI), and the rerun computes only the rest."""
+    out = str(tmp_path / "s.csv")
+    real = sweep_module.solve_point
+    calls = []
+
+    def interrupted(point, **kw):
+        calls.append(point)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(point, **kw)
+
+    monkeypatch.setattr(sweep_module, "solve_point", interrupted)
+    with pytest.raises(sweep_module.SweepInterrupted, match="1 of 3 points computed"):
+        sweep(PAPER, {"channel.eavesdrop": [0.3, 0.5, 0.7]}, out=out, workers=1)
+    monkeypatch.setattr(sweep_module, "solve_point", real)
+    assert sweep_module.SweepInterrupted.exit_code == 130
+    again = sweep(PAPER, {"channel.eavesdrop": [0.3, 0.5, 0.7]}, out=out, workers=1)
+    assert (again.attrs["computed"], again.attrs["skipped"]) == (2, 1)
