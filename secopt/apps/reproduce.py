@@ -78,12 +78,16 @@ def reproduce(
     quiet: bool = False,
     formulations: Path = ROOT,
     executor=None,
+    frontier_points: int = 60,
+    frontier_betas=(0.005, 0.01, 0.02, 0.03, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9),
 ) -> dict:
     """Regenerate the numerical section into ``out``; returns the table rows.
 
     ``executor`` (:mod:`secopt.base.executor`; default: this process) runs the finite
     horizon's beta sweeps, the Monte Carlo runs of the table and the frontiers' beta sweeps;
     the numbers do not depend on it (the Monte Carlo streams are per block of runs).
+    ``frontier_points`` and ``frontier_betas`` size the infinite-horizon frontiers (the
+    defaults draw the paper's figure; fewer make a quick check).
     """
     plt = pyplot()
     ex = SERIAL if executor is None else executor
@@ -219,8 +223,8 @@ def reproduce(
             model,
             "estimation_error",
             "information",
-            points=60,
-            betas=[0.005, 0.01, 0.02, 0.03, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9],
+            points=frontier_points,
+            betas=list(frontier_betas),
             x_max=40.0,
             executor=ex,
         )

@@ -1,16 +1,34 @@
 """secopt reproduce: files, table rows against independent numbers, report text."""
 
 import math
+import shutil
 
 import pytest
 
 pytest.importorskip("matplotlib")
 
 from secopt.apps.reproduce import PAPER_TABLE, reproduce  # noqa: E402
+from tests.helpers import FORMULATIONS  # noqa: E402
 
 
 def test_reproduce_small(tmp_path):
-    out = reproduce(tmp_path, mc_steps=4000, mc_seeds=2, betas=[0.3, 0.7], quiet=True)
+    """Everything is written; the frontiers on truncation 6 instead of 10 (their exactness is
+    tests/analysis/test_frontier.py's), the table is the paper's system and links."""
+    forms = tmp_path / "formulations"
+    shutil.copytree(FORMULATIONS, forms)
+    for pat in ("known", "unknown"):
+        f = forms / f"paper-infinite-information-{pat}.toml"
+        f.write_text(f.read_text().replace("truncation = 10", "truncation = 6"))
+    out = reproduce(
+        tmp_path,
+        formulations=forms,
+        mc_steps=4000,
+        mc_seeds=2,
+        betas=[0.3, 0.7],
+        quiet=True,
+        frontier_points=8,
+        frontier_betas=[0.1, 0.7],
+    )
     for name in (
         "threshold_plot.png",
         "threshold_plot2.png",
