@@ -3,23 +3,17 @@
 Every key is checked: unknown keys are rejected by their dotted name, values by type and
 range, and each error is an :class:`~secopt.base.errors.InputError` naming the key.
 ``--set KEY=VALUE`` overrides use dotted keys (``model.truncation=40``,
-``objective.minimize.information=0.9``, ``constraint.0.at_most=5``); ``VALUE`` is parsed
-as a TOML value, falling back to a plain string.
+``objective.minimize.information=0.9``, ``constraint.0.at_most=5``), parsed and set by
+:mod:`secopt.io.keys`.
 """
 
 from __future__ import annotations
 
-import copy
-import sys
 from pathlib import Path
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 from secopt.base import validate
 from secopt.base.errors import InputError
+from secopt.io.keys import apply_overrides, apply_values, parse
 from secopt.plant.channel import Channel
 from secopt.plant.link import MarkovChannel
 from secopt.plant.objective import Constraint, Objective
@@ -67,101 +61,6 @@ def load(path: str | Path, overrides: list[str] | tuple = ()) -> Problem:
     data = parse(text, source=str(path))
     data = apply_overrides(data, overrides)
     return to_problem(data)
-
-
-def parse(text: str, source: str = "<string>") -> dict:
-    """Parse TOML text; a syntax error becomes one :class:`InputError` line."""
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{source}: malformed TOML: {exc}") from None
-
-
-def parse_value(raw: str):
-    """A ``--set`` value: TOML if it parses as one, else the plain string."""
-    try:
-        return tomllib.loads(f"v = {raw}")["v"]
-    except tomllib.TOMLDecodeError:
-        return raw
-
-
-def apply_overrides(data: dict, overrides) -> dict:
-    """Return a copy of ``data`` with dotted ``KEY=VALUE`` overrides applied."""
-    validate.mapping(data, "formulation")
-    if isinstance(overrides, str) or not isinstance(overrides, (list, tuple)):
-        raise InputError(
-            f"overrides must be a list of 'KEY=VALUE' strings, found {validate.describe(overrides)}"
-        )
-    data = copy.deepcopy(dict(data))
-    for item in overrides:
-        if not isinstance(item, str) or "=" not in item:
-            raise InputError(f"override must be KEY=VALUE, found {validate.describe(item)}")
-        key, raw = item.split("=", 1)
-        _set(data, key.strip(), parse_value(raw.strip()))
-    return data
-
-
-def apply_values(data: dict, values: dict) -> dict:
-    """Return a copy of ``data`` with dotted keys set to Python values (a sweep's point).
-
-    Examples
-    --------
-    >>> apply_values({"channel": {"reception": 0.6}}, {"channel.reception": 0.7})
-    {'channel': {'reception': 0.7}}
-    """
-    validate.mapping(data, "formulation")
-    validate.mapping(values, "values")
-    data = copy.deepcopy(dict(data))
-    for key, value in values.items():
-        validate.instance(key, "values key", str)
-        _set(data, key.strip(), copy.deepcopy(value))
-    return data
-
-
-def _set(data: dict, key: str, value) -> None:
-    """Set the dotted ``key`` of ``data`` (tables created, list items by index)."""
-    parts = key.split(".")
-    if not all(parts):
-        raise InputError(f"override key {key!r} is malformed")
-    node = data
-    for i, part in enumerate(parts[:-1]):
-        where = ".".join(parts[: i + 1])
-        if isinstance(node, list):
-            node = _list_item(node, part, where)
-            continue
-        nxt = node.get(part)
-        if nxt is None:
-            nxt = [] if part == "constraint" else {}
-            node[part] = nxt
-        if not isinstance(nxt, (dict, list)):
-            raise InputError(f"override {key}: {where} is not a table")
-        node = nxt
-    last = parts[-1]
-    if isinstance(node, list):
-        idx = _index(last, key, len(node) + 1)
-        if idx == len(node):
-            node.append(value)
-        else:
-            node[idx] = value
-    else:
-        node[last] = value
-
-
-def _index(part: str, where: str, size: int) -> int:
-    try:
-        idx = int(part)
-    except ValueError:
-        raise InputError(f"override {where}: expected a list index, found {part!r}") from None
-    if not 0 <= idx < size:
-        raise InputError(f"override {where}: index {idx} out of range (0..{size - 1})")
-    return idx
-
-
-def _list_item(node: list, part: str, where: str):
-    idx = _index(part, where, len(node) + 1)
-    if idx == len(node):
-        node.append({})
-    return node[idx]
 
 
 def _check_keys(table, schema: dict, prefix: str) -> None:

@@ -25,7 +25,7 @@ import numpy as np
 
 from secopt.base import validate
 from secopt.base.errors import InputError
-from secopt.io.formulation import parse_value
+from secopt.io.keys import parse_value
 from secopt.plant.objective import METRICS
 
 __all__ = ["COLUMNS", "parse_axis", "parse_values", "grid_points", "point_key", "SweepTable"]
