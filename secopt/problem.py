@@ -46,7 +46,7 @@ from secopt.plant.link import MarkovChannel
 from secopt.plant.objective import Constraint, Objective, bound_rows
 from secopt.plant.system import System
 from secopt.plant.theory import Classification, classify
-from secopt.solvers.registry import Task, run, select
+from secopt.solvers.registry import Task, lp_too_large, run, select
 from secopt.solvers.result import Artefact, Result, SolverInfo, StationaryResult, stationary_result
 from secopt.solvers.rvi import solve_rvi
 
@@ -183,6 +183,14 @@ class Problem:
             return unknown_model(self.system, self.channel, N)
         return known_model(self.system, self.channel, N)
 
+    def state_count(self) -> int:
+        """States of the infinite-horizon model, without building it: (N+1)^2 per channel
+        state with the eavesdropper known, (N+1)(2^(N+1) - 1) unknown."""
+        N = self.truncation
+        if self.eavesdropper == "unknown":
+            return (N + 1) * (2 ** (N + 1) - 1)
+        return (N + 1) ** 2 * (self.channel.n_states if self.markov else 1)
+
     def classify(self) -> Classification:
         """What the theory says (:func:`secopt.plant.theory.classify`); finite horizons are ordinary."""
         if self.kind != "infinite":
@@ -201,6 +209,8 @@ class Problem:
         method = method or self.method
         select(self.kind, self.finite_horizon, bool(self.constraints), method, options)
         if model is None:
+            if self.kind == "infinite":  # refuse an LP that cannot fit before building
+                lp_too_large(self.state_count(), method, method, bool(self.constraints))
             model = self.model()
         else:
             self._check_model(model)

@@ -1,6 +1,7 @@
 """References built independently of secopt, shared by several test modules (no tests here)."""
 
 import itertools
+import math
 from pathlib import Path
 
 import numpy as np
@@ -258,3 +259,56 @@ def dense_occupation_lp(P, cost, bounds=()):
     )
     assert r.status == 0, r.message
     return r.fun
+
+
+def lumped_threshold_reference(system, channel, T):
+    """Metrics of "transmit iff n >= T" by the lumped receiver chain Z = 0..T-1, >=T
+    (secopt's algorithm before the closed forms in T): E[tr P_e] from the (T+1) d^2
+    Kronecker system Y_z' = a(z') I + sum_z Pbar(z, z') Y_z X, the information summed term
+    by term with the row vector a Pbar^j. Costs grow like T^3: small T only."""
+    from secopt.plant.threshold import _aug, _trace_of
+
+    lam, lam_e = channel.reception, channel.eavesdrop
+    rho2 = system.spectral_radius**2
+    X, v = _aug(system)
+    q = 1.0 - lam
+    pi0 = lam / (1.0 + lam * T)
+    out = {"transmission_rate": 1.0 / (1.0 + lam * T)}
+    if q * rho2 >= 1.0:
+        out["estimation_error"] = math.inf
+    else:
+        Xp = [v]
+        for _ in range(T):
+            Xp.append(X @ Xp[-1])
+        head = sum(_trace_of(system, y) for y in Xp)
+        tail = np.linalg.solve(np.eye(X.shape[0]) - q * X, q * (X @ Xp[-1]))
+        out["estimation_error"] = pi0 * (head + _trace_of(system, tail))
+    nz = T + 1
+    Pz = np.zeros((nz, nz))
+    for z in range(T):
+        Pz[z, z + 1] = 1.0
+    Pz[T, 0] += lam
+    Pz[T, T] += 1.0 - lam
+    piz = np.full(nz, pi0)
+    piz[T] = pi0 / lam
+    succ = np.zeros(nz)
+    succ[T] = lam_e
+    Pbar = (1.0 - succ)[:, None] * Pz
+    a = (piz * succ) @ Pz
+    rho_bar = float(np.max(np.abs(np.linalg.eigvals(Pbar))))
+    if rho_bar * rho2 >= 1.0:
+        out["eavesdropper_error"] = math.inf
+    else:
+        d1 = X.shape[0]
+        M = np.eye(nz * d1 * d1) - np.kron(Pbar.T, np.kron(np.eye(d1), X.T))
+        rhs = np.kron(a, np.eye(d1).reshape(-1))
+        Y = np.linalg.solve(M, rhs).reshape(nz, d1, d1)
+        out["eavesdropper_error"] = _trace_of(system, Y.sum(axis=0) @ v)
+    chain = system.chain(min(system.largest_counter or 4000, 4000))
+    half = 0.5 * (chain.logdet - chain.logdet[0])
+    total, p = 0.0, a.copy()
+    for j in range(half.size - 1):
+        total += p[T] * half[j + 1]
+        p = p @ Pbar
+    out["information"] = float(lam_e * total)
+    return out

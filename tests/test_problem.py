@@ -119,6 +119,7 @@ def test_unbounded_truncations_the_lp_cannot_solve_are_still_reported():
     )
 
 
+@pytest.mark.slow  # 26 s: the known-eavesdropper cases above cover the default suite
 def test_unbounded_cases_with_unknown_eavesdropper(paper_system, paper_channel):
     """Theorem 3.4's policy needs no knowledge of P_e, so the unknown pattern is unbounded
     too; showing it must not build a 2N belief model (N + 2 instead)."""

@@ -137,6 +137,11 @@ def simulate(
         )
     if mode not in ("counters", "full"):
         raise InputError(f"mode must be 'counters' or 'full', found {mode!r}")
+    validate.instance(system, "system", System)
+    validate.instance(channel, "channel", Channel)
+    if chunk is not None:
+        chunk = validate.integer(chunk, "chunk", minimum=1)
+    policy = _check_policy(policy, model)
     memory = runs * batches * len(PAPER_METRICS) * 8
     if memory > MAX_BATCH_BYTES:
         raise InputError(
@@ -179,6 +184,35 @@ def simulate(
     sums = {m: np.concatenate([p[m] for p in parts], axis=0) for m in PAPER_METRICS}
     per = steps // batches
     return _statistics(system, channel, sums, per, R, batches, mode, int(seed))
+
+
+def _check_policy(policy, model):
+    """A threshold T >= 0, or a transmit-probability grid of the right shape in [0, 1]."""
+    if np.ndim(policy) == 0:
+        if isinstance(policy, (bool, np.bool_)) or not float(policy).is_integer():
+            raise InputError(
+                "policy must be a threshold T (an integer >= 0) or a transmit-probability "
+                f"grid, found {validate.describe(policy)}"
+            )
+        return validate.integer(int(policy), "policy (threshold T)", minimum=0)
+    grid = np.asarray(policy, dtype=float)
+    if model is not None and model.family == "unknown":
+        want = (model.truncation + 1, len(model.params.beliefs.length))
+        shape_text = f"{want} over (n, belief)"
+    else:
+        n = grid.shape[0] if grid.ndim == 2 else 0
+        want = (n, n) if n >= 2 else (-1, -1)
+        shape_text = "(N+1, N+1) over (n, n_e) with N >= 1"
+    if grid.shape != want:
+        raise InputError(f"policy grid must have shape {shape_text}, found shape {grid.shape}")
+    if not np.all(np.isfinite(grid)) or np.any(grid < 0) or np.any(grid > 1):
+        finite = grid[np.isfinite(grid)]
+        found = f"[{finite.min():.3g}, {finite.max():.3g}]" if finite.size else "none finite"
+        raise InputError(
+            f"policy grid must hold transmit probabilities in [0, 1], found values in {found}"
+            + (" and NaN or inf" if finite.size < grid.size else "")
+        )
+    return grid
 
 
 def _simulate_blocks(

@@ -10,6 +10,7 @@ import argparse
 import json
 import sys
 import warnings
+from pathlib import Path
 
 from secopt import __version__
 from secopt.apps.policies import evaluate, simulate
@@ -50,6 +51,15 @@ def _executor(args):
 
         return SERIAL
     return executor(workers=args.workers, scheduler=args.scheduler)
+
+
+def _check_out(path: str, suffixes: tuple[str, ...], name: str = "--out") -> None:
+    """An output file's suffix and folder, checked before any work."""
+    if not path.lower().endswith(suffixes):
+        raise InputError(f"{name} must end in {' or '.join(suffixes)}, found {path!r}")
+    folder = Path(path).resolve().parent
+    if not folder.is_dir():
+        raise InputError(f"{name}: the folder {str(folder)!r} does not exist")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -153,6 +163,12 @@ def _frontier(args) -> int:
     from secopt.io.plots import plot_frontier
 
     problem = load(args.file, args.overrides)
+    if problem.horizon != "infinite":
+        raise InputError(
+            f"frontier applies to an infinite horizon, found model.horizon = {problem.horizon}"
+        )
+    if args.out:
+        _check_out(args.out, (".csv", ".png", ".pdf", ".svg"))
     model = problem.model()
     with _executor(args) as ex:
         fr = frontier(
@@ -174,17 +190,15 @@ def _frontier(args) -> int:
             f"({', '.join(sorted(worst))}; see the CSV's status column); increase "
             "model.truncation\n"
         )
-    if args.out and args.out.lower().endswith(".png"):
+    if args.out and not args.out.lower().endswith(".csv"):
         plot_frontier(fr, args.out, title=f"{problem.name} (N={problem.truncation})")
-        csv_path = args.out[:-4] + ".csv"
+        csv_path = str(Path(args.out).with_suffix(".csv"))
         with open(csv_path, "w", encoding="utf-8") as fh:
             fh.write(fr.to_csv())
         print(
             f"wrote {args.out} and {csv_path}: {len(fr.vertices)} vertices, {len(fr.points)} points"
         )
     elif args.out:
-        if not args.out.lower().endswith(".csv"):
-            raise InputError(f"--out must end in .csv or .png, found {args.out!r}")
         with open(args.out, "w", encoding="utf-8") as fh:
             fh.write(fr.to_csv())
         print(f"wrote {args.out}: {len(fr.vertices)} vertices, {len(fr.points)} points")
@@ -199,8 +213,12 @@ def _heatmap(args) -> int:
     problem = load(args.file, args.overrides)
     if problem.eavesdropper != "known":
         raise InputError("heatmap needs model.eavesdropper = 'known' (a grid over (n, n_e))")
-    if not args.out.lower().endswith(".png"):
-        raise InputError(f"--out must end in .png, found {args.out!r}")
+    if problem.sends != "estimate":
+        raise InputError(
+            "heatmap needs model.sends = 'estimate' (the measurement case's policy is over "
+            "covariance words, not (n, n_e))"
+        )
+    _check_out(args.out, (".png", ".pdf", ".svg"))
     if problem.horizon != "infinite" and not 1 <= args.stage <= problem.horizon:
         raise InputError(f"--stage must be in 1..{problem.horizon}, found {args.stage}")
     res = problem.solve()
@@ -211,11 +229,9 @@ def _heatmap(args) -> int:
 
 def _solve(args) -> int:
     problem = load(args.file, args.overrides)
-    if (
-        args.stage is not None
-        and problem.horizon != "infinite"
-        and not 1 <= args.stage <= problem.horizon
-    ):
+    if args.stage is not None and problem.horizon == "infinite":
+        raise InputError("--stage applies to a finite horizon, found model.horizon = 'infinite'")
+    if args.stage is not None and not 1 <= args.stage <= problem.horizon:
         raise InputError(f"--stage must be in 1..{problem.horizon}, found {args.stage}")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -253,6 +269,17 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``secopt`` console script; returns the exit code."""
     args = _parser().parse_args(argv)
     try:
+        return _dispatch(args)
+    except BrokenPipeError:  # stdout closed early (| head): stop quietly
+        import os
+
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
+
+
+def _dispatch(args) -> int:
+    try:
         if args.command == "solve":
             return _solve(args)
         if args.command == "frontier":
@@ -271,6 +298,16 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "reproduce":
             from secopt.apps.reproduce import reproduce
 
+            for name, v, lo in (
+                ("--mc-steps", args.mc_steps, 20),
+                ("--mc-seeds", args.mc_seeds, 1),
+            ):
+                if v < lo:
+                    raise InputError(f"{name} must be an integer >= {lo}, found {v}")
+            if args.mc_steps % 20:
+                raise InputError(f"--mc-steps must be a multiple of 20, found {args.mc_steps}")
+            if not Path(args.out).resolve().parent.is_dir():
+                raise InputError(f"--out: the folder of {args.out!r} does not exist")
             with _executor(args) as ex:
                 reproduce(args.out, mc_steps=args.mc_steps, mc_seeds=args.mc_seeds, executor=ex)
             print(f"wrote {args.out}/report.md and the figures")

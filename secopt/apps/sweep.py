@@ -32,7 +32,7 @@ import numpy as np
 
 from secopt.apps.executor import executor as make_executor
 from secopt.base.errors import InfeasibleError, InputError, SecoptError, TruncationWarning
-from secopt.io.formulation import apply_overrides, apply_values, parse, to_formulation, to_problem
+from secopt.io.formulation import apply_overrides, apply_values, read, to_formulation, to_problem
 from secopt.io.sweep_table import COLUMNS, SweepTable, grid_points, pandas_module, point_key
 from secopt.plant.objective import METRICS
 from secopt.plant.system import System
@@ -184,15 +184,21 @@ def _base(problem_or_path, overrides) -> dict:
     elif isinstance(problem_or_path, dict):
         data = problem_or_path
     else:
-        path = Path(problem_or_path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise InputError(f"cannot read formulation file {str(path)!r}: {exc}") from None
-        data = parse(text, source=str(path))
-    data = apply_overrides(data, list(overrides))
+        data = read(problem_or_path)
+    data = apply_overrides(data, overrides if isinstance(overrides, str) else list(overrides))
     to_problem(data)  # the base problem itself must be valid
     return data
+
+
+def _check_keys(base: dict, point: dict) -> None:
+    """A swept key must be a formulation key: an unknown one is an error of the whole
+    sweep, found before any point runs (a bad value is one failed point)."""
+    for key, value in point.items():
+        try:
+            to_problem(apply_values(base, {key: value}))
+        except InputError as exc:
+            if "unknown key" in str(exc) or "must be a table" in str(exc):
+                raise InputError(f"--grid {key}: {exc}") from None
 
 
 def sweep(
@@ -243,6 +249,7 @@ def sweep(
     pd = pandas_module()
     base = _base(problem_or_path, overrides)
     points = grid_points(grid, zip_axes)
+    _check_keys(base, points[0])
     store = SweepTable(out, list(points[0]))
     failed_status = {"error", "infeasible"}
     todo = [

@@ -31,12 +31,15 @@ name                              value    meaning
 ``TRUNCATION_RTOL``               1e-6     a frontier vertex whose untruncated value differs from
                                            the truncated one by more than this (relative) is
                                            flagged as driven by the truncation
+``SPD_RTOL``                       1e-13   a positive definite covariance (R) has its smallest
+                                           eigenvalue above this times its largest
 ================================  =======  =====================================================
 """
 
 from __future__ import annotations
 
 __all__ = [
+    "SPD_RTOL",
     "ROW_SUM_ATOL",
     "POLICY_ATOL",
     "RANDOMIZED_TOL",
@@ -67,3 +70,4 @@ FORWARD_RTOL: float = 1e-10
 DUALITY_GAP_TOL: float = 1e-6
 BOUNDARY_WARN: float = 1e-6
 TRUNCATION_RTOL: float = 1e-6
+SPD_RTOL: float = 1e-13

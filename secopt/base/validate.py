@@ -28,6 +28,7 @@ from collections.abc import Callable, Iterable, Mapping
 import numpy as np
 
 from secopt.base.errors import InputError
+from secopt.base.tolerances import SPD_RTOL
 
 __all__ = [
     "integer",
@@ -36,6 +37,7 @@ __all__ = [
     "choice",
     "boolean",
     "matrix",
+    "covariance",
     "stochastic",
     "probabilities",
     "mapping",
@@ -274,3 +276,27 @@ def options(given: Mapping, spec: Mapping[str, Callable], where: str) -> dict:
             raise InputError(f"{where}: unknown option {key!r}; its options are: {known}")
         out[key] = spec[key](value, f"{where} option {key}")
     return out
+
+
+def covariance(M: np.ndarray, name: str, *, definite: bool) -> np.ndarray:
+    """``M`` symmetric and positive (semi)definite, tested relative to its own scale (so
+    ``1e-15 I`` is as definite as ``I``); returns the symmetric part."""
+    scale = float(np.max(np.abs(M)))
+    if scale == 0.0:
+        kind = "definite" if definite else "semidefinite and not zero"
+        raise InputError(f"{name} must be positive {kind}, found the zero matrix")
+    if not np.allclose(M, M.T, rtol=0.0, atol=1e-12 * scale):
+        raise InputError(f"{name} must be symmetric, found {M.tolist()}")
+    sym = M / 2 + M.T / 2
+    eig = np.linalg.eigvalsh(sym)
+    if definite and eig[0] <= SPD_RTOL * eig[-1]:
+        raise InputError(
+            f"{name} must be positive definite, found smallest eigenvalue {eig[0]:.6g} "
+            f"(largest {eig[-1]:.6g})"
+        )
+    if not definite and (eig[-1] <= 0 or eig[0] < -1e-12 * eig[-1]):
+        raise InputError(
+            f"{name} must be positive semidefinite, found eigenvalue {eig[0]:.6g} "
+            f"(largest {eig[-1]:.6g})"
+        )
+    return sym

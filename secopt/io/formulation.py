@@ -16,12 +16,20 @@ from secopt.base.errors import InputError
 from secopt.io.keys import apply_overrides, apply_values, parse
 from secopt.plant.channel import Channel
 from secopt.plant.link import MarkovChannel
-from secopt.plant.objective import Constraint, Objective
+from secopt.plant.objective import Constraint, Objective, check_metric
 from secopt.plant.system import System
 from secopt.problem import Problem
 from secopt.solvers.registry import METHODS
 
-__all__ = ["load", "parse", "apply_overrides", "apply_values", "to_problem", "to_formulation"]
+__all__ = [
+    "load",
+    "read",
+    "parse",
+    "apply_overrides",
+    "apply_values",
+    "to_problem",
+    "to_formulation",
+]
 
 _SCHEMA = {
     "name": str,
@@ -53,14 +61,26 @@ def load(path: str | Path, overrides: list[str] | tuple = ()) -> Problem:
     --------
     >>> p = load("formulations/paper-infinite-information-known.toml")  # doctest: +SKIP
     """
+    data = apply_overrides(read(path), overrides)
+    return to_problem(data)
+
+
+def read(path: str | Path) -> dict:
+    """The parsed formulation file ``path`` (a TOML text file), before any override."""
+    if not isinstance(path, (str, Path)):
+        raise InputError(f"path must be a file path (str or Path), found {validate.describe(path)}")
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
-        raise InputError(f"cannot read formulation file {str(path)!r}: {exc.strerror}") from None
-    data = parse(text, source=str(path))
-    data = apply_overrides(data, overrides)
-    return to_problem(data)
+        raise InputError(
+            f"cannot read formulation file {str(path)!r}: {exc.strerror or exc}"
+        ) from None
+    except UnicodeDecodeError:
+        raise InputError(
+            f"formulation file {str(path)!r} is not UTF-8 text (a TOML file was expected)"
+        ) from None
+    return parse(text, source=str(path))
 
 
 def _check_keys(table, schema: dict, prefix: str) -> None:
@@ -122,7 +142,7 @@ def to_problem(data: dict, system: System | None = None) -> Problem:
 
     cons = []
     for i, c in enumerate(_get(data, "constraint", list, "constraint", default=[])):
-        where = f"constraint[{i}]"
+        where = f"constraint.{i}"
         if not isinstance(c, dict):
             raise InputError(f"{where} must be a table, found {c!r}")
         for k in c:
@@ -131,13 +151,12 @@ def to_problem(data: dict, system: System | None = None) -> Problem:
                     f"unknown key '{where}.{k}'; expected one of {', '.join(sorted(_CONSTRAINT_KEYS))}"
                 )
         metric = _get(c, "metric", str, f"{where}.metric", required=True)
-        cons.append(
-            Constraint(
-                metric,
-                at_most=_get(c, "at_most", float, f"{where}.at_most"),
-                at_least=_get(c, "at_least", float, f"{where}.at_least"),
-            )
-        )
+        check_metric(metric, f"{where}.metric")
+        bounds = {}
+        for side in ("at_most", "at_least"):
+            v = _get(c, side, float, f"{where}.{side}")
+            bounds[side] = None if v is None else validate.real(v, f"{where}.{side}")
+        cons.append(Constraint(metric, **bounds))
 
     sv = _get(data, "solve", dict, "solve", default={})
     _check_keys(sv, _SCHEMA["solve"], "solve")

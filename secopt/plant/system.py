@@ -41,6 +41,7 @@ square-root (QR) propagation of a Cholesky factor, which is exact to the accurac
 from __future__ import annotations
 
 import dataclasses
+import math
 import warnings
 from functools import cached_property
 
@@ -60,28 +61,30 @@ TRACE_CEILING = 1e300
 CHAIN_MEMO = 4
 
 
-def _check_spd(name: str, M: np.ndarray) -> None:
-    scale = max(1.0, float(np.max(np.abs(M))))
-    if not np.allclose(M, M.T, rtol=0.0, atol=1e-12 * scale):
-        raise InputError(f"{name} must be symmetric, found {M.tolist()}")
-    eig = np.linalg.eigvalsh((M + M.T) / 2)
-    if eig[0] <= 1e-14 * scale:
-        raise InputError(
-            f"{name} must be positive definite, found smallest eigenvalue {eig[0]:.6g}"
-        )
+#: largest magnitude of a matrix entry (a product of two stays finite in double precision)
+MAX_ENTRY = 1e150
+
+
+def _sqrt_psd(M: np.ndarray) -> np.ndarray:
+    """A square root ``S`` with ``S S^T = M`` of a positive semidefinite ``M``."""
+    w, V = np.linalg.eigh(M)
+    return V * np.sqrt(np.clip(w, 0.0, None))
 
 
 def _pbh_rank_deficient(A: np.ndarray, B: np.ndarray, observe: bool) -> list[complex]:
-    """Eigenvalues of A with |mu| >= 1 that fail the PBH rank test."""
+    """Eigenvalues of A with |mu| >= 1 that fail the PBH rank test. Each block is scaled by
+    its own norm first (rank does not change), so the test does not depend on units."""
     n = A.shape[0]
     bad = []
-    tol = 1e-9 * max(1.0, np.linalg.norm(A, 2), np.linalg.norm(B, 2))
+    a_scale = max(float(np.linalg.norm(A, 2)), 1e-300)
+    Bn = B / max(float(np.linalg.norm(B, 2)), 1e-300)
     for mu in np.linalg.eigvals(A):
         if abs(mu) < 1.0 - 1e-12:
             continue
-        M = np.vstack([A - mu * np.eye(n), B]) if observe else np.hstack([A - mu * np.eye(n), B])
+        An = (A - mu * np.eye(n)) / max(a_scale, abs(mu))
+        M = np.vstack([An, Bn]) if observe else np.hstack([An, Bn])
         s = np.linalg.svd(M, compute_uv=False)
-        if s[min(M.shape) - 1] < tol or np.sum(s > tol) < n:
+        if np.sum(s > 1e-9) < n:
             bad.append(complex(mu))
     return bad
 
@@ -97,15 +100,17 @@ class System:
     C : (ny, nx) array_like
         Output matrix.
     Q : (nx, nx) array_like
-        Process-noise covariance, symmetric positive definite.
+        Process-noise covariance, symmetric positive semidefinite with
+        ``(A, Q^{1/2})`` stabilizable (a singular Q is a normal model).
     R : (ny, ny) array_like
         Measurement-noise covariance, symmetric positive definite.
 
     Raises
     ------
     InputError
-        Naming the matrix: wrong shape, not symmetric, not positive definite,
-        ``(A, C)`` not detectable or ``(A, Q^{1/2})`` not stabilizable.
+        Naming the matrix: wrong shape, an entry beyond :data:`MAX_ENTRY`, not
+        symmetric, Q not positive semidefinite or R not positive definite (relative to
+        their own scale), ``(A, C)`` not detectable or ``(A, Q^{1/2})`` not stabilizable.
 
     Examples
     --------
@@ -134,22 +139,28 @@ class System:
         R = validate.matrix(self.R, "system.R", square=True)
         if R.shape != (ny, ny):
             raise InputError(f"system.R must have shape ({ny}, {ny}), found shape {R.shape}")
-        _check_spd("system.Q", Q)
-        _check_spd("system.R", R)
+        for name, M in (("system.A", A), ("system.C", C), ("system.Q", Q), ("system.R", R)):
+            big = float(np.max(np.abs(M)))
+            if big > MAX_ENTRY:
+                raise InputError(
+                    f"{name} entries must be at most {MAX_ENTRY:g} in magnitude (their products "
+                    f"must stay finite), found {big:.3g}"
+                )
+        Q = validate.covariance(Q, "system.Q", definite=False)
+        R = validate.covariance(R, "system.R", definite=True)
         bad = _pbh_rank_deficient(A, C, observe=True)
         if bad:
             raise InputError(
                 "(system.A, system.C) must be detectable, found unobservable eigenvalue(s) "
                 + ", ".join(f"{mu:.6g}" for mu in bad)
             )
-        Qh = sla.cholesky((Q + Q.T) / 2, lower=True)
-        bad = _pbh_rank_deficient(A, Qh, observe=False)
-        if bad:  # pragma: no cover - impossible with Q > 0, kept for clarity
+        bad = _pbh_rank_deficient(A, _sqrt_psd(Q), observe=False)
+        if bad:
             raise InputError(
                 "(system.A, system.Q^(1/2)) must be stabilizable, found uncontrollable "
                 "eigenvalue(s) " + ", ".join(f"{mu:.6g}" for mu in bad)
             )
-        for name, val in (("A", A), ("C", C), ("Q", (Q + Q.T) / 2), ("R", (R + R.T) / 2)):
+        for name, val in (("A", A), ("C", C), ("Q", Q), ("R", R)):
             val.setflags(write=False)
             object.__setattr__(self, name, val)
 
@@ -188,11 +199,23 @@ class System:
     def P_prior(self) -> np.ndarray:
         """:math:`\\bar P^+`, stabilizing solution of the filtering DARE."""
         A, C, Q, R = self.A, self.C, self.Q, self.R
-        P = sla.solve_discrete_are(A.T, C.T, Q, R)
+        # the DARE is homogeneous in (Q, R, P): solve it at unit scale, so that 1e-15 I and
+        # I are equally accurate
+        # (by a power of two, so the scaling itself is exact; only far from unit scale, so
+        # ordinary systems keep their bits)
+        exponent = round(math.log2(max(float(np.linalg.norm(Q)), float(np.linalg.norm(R)))))
+        unit = 2.0**exponent if abs(exponent) > 20 else 1.0
+        try:
+            P = unit * sla.solve_discrete_are(A.T, C.T, Q / unit, R / unit)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise InputError(
+                "system: the filtering Riccati equation has no finite stabilizing solution in "
+                f"double precision ({exc}); rescale system.A, system.Q or system.R"
+            ) from None
         P = (P + P.T) / 2
         S = C @ P @ C.T + R
         res = A @ P @ A.T + Q - A @ P @ C.T @ np.linalg.solve(S, C @ P @ A.T) - P
-        rel = np.linalg.norm(res) / max(np.linalg.norm(P), 1.0)
+        rel = np.linalg.norm(res) / max(np.linalg.norm(P), np.linalg.norm(Q), 1e-300)
         if not rel <= DARE_RTOL:
             raise SolverError(f"DARE solution has relative residual {rel:.3g} > {DARE_RTOL}")
         P.setflags(write=False)
@@ -205,6 +228,14 @@ class System:
         S = C @ P @ C.T + self.R
         Pb = P - P @ C.T @ np.linalg.solve(S, C @ P)
         Pb = (Pb + Pb.T) / 2
+        eig = np.linalg.eigvalsh(Pb)
+        if eig[0] <= 0.0:
+            raise InputError(
+                "system: the steady-state covariance P_bar is singular in double precision "
+                f"(eigenvalues {eig[0]:.3g} .. {eig[-1]:.3g}): a stable mode of system.A gets "
+                "no noise from system.Q, or system.R is negligible against it; the metrics "
+                "need P_bar positive definite"
+            )
         Pb.setflags(write=False)
         return Pb
 

@@ -112,8 +112,47 @@ def _trace_of(system: System, y: np.ndarray) -> float:
     return float(np.trace(y[: nx * nx].reshape(nx, nx)))
 
 
+def _power_and_sum(X: np.ndarray, T: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(X^T, sum_{z<T} X^z)`` by repeated squaring of ``[[X, I], [0, I]]`` (whose T-th
+    power is ``[[X^T, S_T], [0, I]]``): ``O(log T)`` products, for any T."""
+    d = X.shape[0]
+    B = np.block([[X, np.eye(d)], [np.zeros((d, d)), np.eye(d)]])
+    R = np.eye(2 * d)
+    while T:
+        if T & 1:
+            R = R @ B
+        T >>= 1
+        if T:
+            B = B @ B
+    return R[:d, :d], R[:d, d:]
+
+
+def _no_eavesdrop_radius(lam: float, lam_e: float, T: int) -> float:
+    """Spectral radius r of the lumped chain without an eavesdrop, ``Pbar``: its cycles
+    through ``>=T`` are the self-loop (weight c = (1-lam_e)(1-lam), length 1) and the
+    reset loop (b = (1-lam_e) lam, length T+1), so r is the root in (0, 1) of
+    ``c/r + b/r^(T+1) = 1`` (bisection in log form; T = 0: r = 1 - lam_e)."""
+    c, b = (1.0 - lam_e) * (1.0 - lam), (1.0 - lam_e) * lam
+    if T == 0:
+        return c + b
+    lo, hi = c, 1.0
+    for _ in range(200):
+        r = 0.5 * (lo + hi)
+        excess = c / r + math.exp(min(math.log(b) - (T + 1) * math.log(r), 700.0)) - 1.0
+        lo, hi = (r, hi) if excess > 0 else (lo, r)
+        if hi - lo <= 1e-16:
+            break
+    return 0.5 * (lo + hi)
+
+
 def evaluate_threshold(system: System, channel: Channel, T: int) -> ThresholdEvaluation:
-    """Exact metrics of the threshold policy ``T`` (module docstring).
+    """Exact metrics of the threshold policy ``T`` (module docstring); the cost does not
+    grow with T (repeated squaring and closed forms in T).
+
+    Raises
+    ------
+    InputError
+        If ``T`` exceeds :attr:`System.largest_counter` (``tr f^T(P_bar)`` would overflow).
 
     Examples
     --------
@@ -123,10 +162,15 @@ def evaluate_threshold(system: System, channel: Channel, T: int) -> ThresholdEva
     >>> round(ev.metrics["transmission_rate"], 6)
     0.625
     """
+    validate.instance(system, "system", System)
+    validate.instance(channel, "channel", Channel)
     T = validate.integer(T, "threshold T", minimum=0)
+    system.check_counter(T, "threshold T")
     lam, lam_e = channel.reception, channel.eavesdrop
     rho2 = system.spectral_radius**2
     X, v = _aug(system)
+    d1 = X.shape[0]
+    XT, ST = _power_and_sum(X, T)
     metrics, reasons = {}, {}
     metrics["transmission_rate"] = 1.0 / (1.0 + lam * T)
 
@@ -139,44 +183,35 @@ def evaluate_threshold(system: System, channel: Channel, T: int) -> ThresholdEva
             f"(1 - reception) rho(A)^2 = {q * rho2:.6g} >= 1 (eq. (13) (stability_condition) fails)"
         )
     else:
-        Xp = [v]
-        for _ in range(T):
-            Xp.append(X @ Xp[-1])
-        head = sum(_trace_of(system, y) for y in Xp)
-        d1 = X.shape[0]
-        tail_vec = np.linalg.solve(np.eye(d1) - q * X, q * (X @ Xp[-1]))  # sum_{i>=1} q^i X^i f^T
-        metrics["estimation_error"] = pi0 * (head + _trace_of(system, tail_vec))
+        head = ST @ v + XT @ v  # sum_{j<=T} X^j v
+        tail_vec = np.linalg.solve(np.eye(d1) - q * X, q * (X @ (XT @ v)))
+        metrics["estimation_error"] = pi0 * (_trace_of(system, head) + _trace_of(system, tail_vec))
 
-    # eavesdropper: lumped chain Z = 0..T-1, T (= ">= T")
-    nz = T + 1
-    Pz = np.zeros((nz, nz))
-    for z in range(T):
-        Pz[z, z + 1] = 1.0
-    Pz[T, 0] += lam  # accumulate: for T = 0 both moves stay in the single state
-    Pz[T, T] += 1.0 - lam
-    piz = np.full(nz, pi0)
-    piz[T] = pi0 / lam  # P(n >= T)
-    succ = np.zeros(nz)
-    succ[T] = lam_e  # eavesdrop success probability in each pre-state
-    Pbar = (1.0 - succ)[:, None] * Pz
-    a = (piz * succ) @ Pz  # stationary flow into z' with a success
-    rho_bar = float(np.max(np.abs(np.linalg.eigvals(Pbar))))
-    if rho_bar * rho2 >= 1.0:
+    # eavesdropper: generating function of the lumped chain Z = 0..T-1, >=T. With
+    # c = P(stay in >=T, no eavesdrop), b = P(>=T -> 0, no eavesdrop) and the flows a_T, a_0
+    # into >=T and 0 with an eavesdrop: Y_z = Y_0 X^z (z < T), Y_0 = a_0 I + b Y_T X and
+    # Y_T (I - c X - b X^(T+1)) = a_T I + a_0 X^T (all are functions of X, so they commute).
+    c, b = (1.0 - lam_e) * (1.0 - lam), (1.0 - lam_e) * lam
+    p_transmit = pi0 / lam  # P(n >= T)
+    a_T, a_0 = p_transmit * lam_e * (1.0 - lam), p_transmit * lam_e * lam
+    # finite iff r rho(A)^2 < 1, r the root of c/r + b/r^(T+1) = 1: iff c rho^2 + b rho^(2(T+1)) < 1
+    log_reset = math.log(b) + (T + 1) * math.log(rho2) if b > 0 else -math.inf
+    growth = c * rho2 + math.exp(min(log_reset, 700.0))
+    rho_bar = _no_eavesdrop_radius(lam, lam_e, T)
+    if growth >= 1.0:
         metrics["eavesdropper_error"] = math.inf
         reasons["eavesdropper_error"] = (
             f"rho(P_no-eavesdrop) rho(A)^2 = {rho_bar * rho2:.6g} >= 1: E[tr P_e] diverges"
         )
     else:
-        d1 = X.shape[0]
-        # vec over z of Y_z (row-stacked); Y_{z'} - sum_z Pbar[z,z'] Y_z X = a[z'] I
-        M = np.eye(nz * d1 * d1) - np.kron(Pbar.T, np.kron(np.eye(d1), X.T))
-        rhs = np.kron(a, np.eye(d1).reshape(-1))
-        Y = np.linalg.solve(M, rhs).reshape(nz, d1, d1)
-        G = Y.sum(axis=0)
+        D = np.eye(d1) - c * X - b * (X @ XT)
+        Y_T = np.linalg.solve(D, a_T * np.eye(d1) + a_0 * XT)
+        Y_0 = a_0 * np.eye(d1) + b * (Y_T @ X)
+        G = Y_0 @ ST + Y_T
         metrics["eavesdropper_error"] = _trace_of(system, G @ v)
 
     # information: pre-decision eaves counter at transmit states
-    metrics["information"] = _information(system, Pbar, a, lam_e, T, rho_bar)
+    metrics["information"] = _information(system, c, b, a_T, a_0, lam_e, T, rho_bar)
     t_star = min_threshold_unbounded(system, channel)
     paper = {
         "holds": bool(t_star is not None and T >= t_star),
@@ -186,24 +221,74 @@ def evaluate_threshold(system: System, channel: Channel, T: int) -> ThresholdEva
     return ThresholdEvaluation(T, {m: metrics[m] for m in PAPER_METRICS}, reasons, paper)
 
 
-def _information(system, Pbar, a, lam_e, T, rho_bar) -> float:
-    """lam_e sum_j P(m_e^- = j, Z = T) (ld f^{j+1} - ld P_bar)/2, summed to 1e-16."""
-    # post-decision joint law p_j(z) = (a Pbar^j)_z; pre-decision at the next step equals it
-    chunk = 256
-    total = 0.0
-    p = a.copy()
-    j0 = 0
-    half = np.zeros(0)
-    while True:
-        if half.size < j0 + chunk + 2:  # grow the chain by doubling, not once per chunk
-            chain = system.chain(max(2 * half.size, j0 + chunk + 1))
-            half = 0.5 * (chain.logdet - chain.logdet[0])
-        for j in range(j0, j0 + chunk):
-            total += p[T] * half[j + 1]
-            p = p @ Pbar
-        j0 += chunk
-        rest = p.sum() / max(1e-300, 1.0 - rho_bar)
-        slope = max(float(np.max(np.diff(half[: j0 + 2]))), 0.0)
-        bound = rest * (half[j0] + slope * (1.0 / max(1e-300, 1.0 - rho_bar)))
-        if bound <= 1e-16 * max(total, 1e-300) or j0 > 200_000:
-            return float(lam_e * total)
+def _information(system, c, b, a_T, a_0, lam_e, T, rho_bar) -> float:
+    """``lam_e sum_j u_j h(j+1)`` with ``h(j) = (ld f^j - ld P_bar)/2`` and ``u_j`` the
+    probability of being in ``>=T`` with the eavesdropper's counter at j (post-decision).
+
+    ``u`` follows the recurrence ``u_j = c u_(j-1) + b u_(j-T-1) + a_T [j=0] + a_0 [j=T]``
+    (generating function ``(a_T + a_0 x^T)/(1 - c x - b x^(T+1))``, so ``sum u_j`` and
+    ``sum (j+1) u_j`` are closed forms). The terms are summed while the covariance chain is
+    representable; beyond, ``h`` is affine to double precision on every system whose chain
+    settles (its last half is checked), and the rest of the series is that affine function
+    against the closed-form moments. Otherwise (a marginally stable ``A``, where ``h`` grows
+    like a logarithm) the series is summed until the remaining mass times the largest
+    possible term is below 1e-16 of the sum, as before."""
+    top = system.largest_counter
+    length = min(top, 4000) if top is not None else 4000
+    chain = system.chain(length)
+    half = 0.5 * (chain.logdet - chain.logdet[0])
+    J = half.size - 1  # terms j = 0 .. J-1 use h(1) .. h(J)
+    u = _occupation(c, b, a_T, a_0, T, J)
+    total = float(u @ half[1:])
+    mass, moment = float(u.sum()), float(u @ np.arange(1, J + 1))
+    # closed-form moments of u: U(1) and U'(1) + U(1)
+    denom = 1.0 - c - b  # = lam_e
+    all_mass = (a_T + a_0) / denom
+    all_moment = all_mass + (a_0 * T * denom + (a_T + a_0) * (c + b * (T + 1))) / denom**2
+    rest_mass = max(all_mass - mass, 0.0)
+    rest_moment = max(all_moment - moment, 0.0)
+    k = np.arange(J // 2, J + 1)
+    slope = float(half[J] - half[J - 1])
+    offset = float(half[J] - slope * J)
+    misfit = float(np.max(np.abs(half[k] - (slope * k + offset))))
+    if rest_mass == 0.0 or rest_mass * misfit <= 1e-15 * max(abs(total), 1e-300):
+        return float(lam_e * (total + slope * rest_moment + offset * rest_mass))
+    # h not affine (a marginally stable A): sum on, the chain extended, until the remaining
+    # mass times the largest possible term is below 1e-16 of the sum
+    while J < 2_000_000:
+        J *= 2
+        half = 0.5 * (system.chain(J).logdet - chain.logdet[0])
+        u = _occupation(c, b, a_T, a_0, T, J)
+        total = float(u @ half[1:])
+        rest = max(all_mass - float(u.sum()), 0.0)
+        growth = max(float(half[J] - half[J - 1]), 0.0)
+        if rest * (half[J] + growth / max(1e-300, 1.0 - rho_bar)) <= 1e-16 * max(total, 1e-300):
+            break
+    return float(lam_e * total)
+
+
+def _occupation(c, b, a_T, a_0, T, J) -> np.ndarray:
+    """``u_0 .. u_(J-1)`` of the recurrence in :func:`_information` (vectorised in blocks of
+    T + 1 terms, within which the reset term only reaches back a whole block)."""
+    u = np.zeros(J)
+    if J == 0:
+        return u
+    lag = T + 1
+    powers = c ** np.arange(min(lag, J))
+    carry = 0.0  # u_(start-1)
+    for start in range(0, J, lag):
+        stop = min(start + lag, J)
+        n = stop - start
+        src = np.zeros(n)
+        if start >= lag:
+            src += b * u[start - lag : stop - lag]
+        if start == 0:
+            src[0] += a_T
+        if start <= T < stop:
+            src[T - start] += a_0
+        # u_i = c u_(i-1) + src_i within the block: a discounted cumulative sum
+        block = np.convolve(src, powers[:n])[:n] if n > 1 else src.copy()
+        block += carry * c ** np.arange(1, n + 1)
+        u[start:stop] = block
+        carry = block[-1]
+    return u

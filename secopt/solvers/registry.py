@@ -16,6 +16,14 @@ the certified LP (the duality certificate, RVI on the Lagrangian, is the indepen
 check); on a finite horizon it runs DP with its forward check. Options are validated per
 method: an unknown or ill-typed option is an :class:`~secopt.base.errors.InputError` naming
 it.
+
+Size
+    The LP's interior-point factorisation grows much faster than the model: 35 s and
+    1 GB at 106,483 states (unknown eavesdropper, N = 12), more than 400 s and 2.2 GB at
+    229,362 (N = 13), 8.7 GB at N = 14. Above :data:`LP_MAX_STATES` states the default
+    method of an unconstrained problem is RVI (exact on the truncated model; the result
+    says so in its notes); an explicit ``lp`` or ``all``, or a constrained problem, is
+    refused with that advice before anything is solved.
 """
 
 from __future__ import annotations
@@ -36,7 +44,10 @@ from secopt.solvers.pi import solve_pi
 from secopt.solvers.result import Result
 from secopt.solvers.rvi import RVI_OPTIONS, solve_rvi
 
-__all__ = ["Task", "Method", "METHODS", "select", "run"]
+__all__ = ["Task", "Method", "METHODS", "select", "run", "lp_too_large", "LP_MAX_STATES"]
+
+#: the largest model the LP is run on (module docstring, "Size")
+LP_MAX_STATES = 150_000
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -186,6 +197,26 @@ def select(
     return method, validate.options(dict(options or {}), method.options, f"solve.method {name!r}")
 
 
+def lp_too_large(n_states: int, method: str | None, requested: str | None, constrained: bool):
+    """Whether ``n_states`` is too many for the LP (module docstring, "Size"): ``True`` if
+    the default method should become RVI; raises if the LP was asked for or is needed."""
+    if method not in ("lp", "all", None) or n_states <= LP_MAX_STATES:
+        return False
+    what = f"the model has {n_states:,} states, more than the LP's limit of {LP_MAX_STATES:,}"
+    if constrained:
+        raise InputError(
+            f"{what} (its factorisation would take hours and many GB); constrained designs "
+            "need the LP: use a smaller model.truncation"
+        )
+    if requested is not None:
+        raise InputError(
+            f"solve.method {requested!r}: {what} (its factorisation would take hours and many "
+            "GB); use solve.method 'rvi' (exact on the truncated model) or a smaller "
+            "model.truncation"
+        )
+    return True
+
+
 def run(task: Task, name: str | None = None, **options) -> Result:
     """Run method ``name`` on ``task`` (see :func:`select`).
 
@@ -198,4 +229,11 @@ def run(task: Task, name: str | None = None, **options) -> Result:
     ['lp', 'pi', 'rvi']
     """
     method, opts = select(task.kind, task.horizon, bool(task.constraints), name, options)
+    size = task.model.n_states if isinstance(task.model, MDP) else 0
+    if task.kind == "infinite" and lp_too_large(size, method.name, name, bool(task.constraints)):
+        what = f"the model has {size:,} states, more than the LP's limit of {LP_MAX_STATES:,}"
+        res = solve_rvi(task.model, task.objective)
+        return res.replace(
+            notes=res.notes + (f"solved by RVI: {what}; RVI is exact on the truncated model",)
+        )
     return method.run(task, **opts)

@@ -91,7 +91,7 @@ def test_human_report_has_grid_and_crosscheck(capsys):
         (["system.A=[[1,2,3]]"], "system.A must be square"),
         (["system.C=[[1,1,1]]"], "system.C"),
         (["system.Q=[[1,0.5],[0,1]]"], "system.Q must be symmetric"),
-        (["system.Q=[[1,2],[2,1]]"], "system.Q must be positive definite"),
+        (["system.Q=[[1,2],[2,1]]"], "system.Q must be positive semidefinite"),
         (["system.R=[[0]]"], "system.R must be positive definite"),
         (["system.A=[[0.8,0],[0,1.2]]", "system.C=[[1,0]]"], "detectable"),
         (["channel.reception=1.5"], "channel.reception"),

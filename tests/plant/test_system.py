@@ -73,7 +73,7 @@ def test_spectral_radius_and_stability_condition(paper_system):
         (dict(A=[[1.0, 2.0, 3.0]]), "system.A must be square, found shape (1, 3)"),
         (dict(C=[[1.0, 1.0, 1.0]]), "system.C must have 2 columns"),
         (dict(Q=[[1.0, 0.5], [0.0, 1.0]]), "system.Q must be symmetric"),
-        (dict(Q=[[1.0, 2.0], [2.0, 1.0]]), "system.Q must be positive definite"),
+        (dict(Q=[[1.0, 2.0], [2.0, 1.0]]), "system.Q must be positive semidefinite"),
         (dict(Q=np.eye(3)), "system.Q must have shape (2, 2)"),
         (dict(R=[[-1.0]]), "system.R must be positive definite"),
         (dict(R=np.eye(2)), "system.R must have shape (1, 1)"),
@@ -91,3 +91,66 @@ def test_bad_matrices_name_the_argument(change, message):
 
 def test_stable_unobservable_mode_is_detectable():
     System(A=[[1.2, 0.0], [0.0, 0.8]], C=[[1.0, 0.0]], Q=np.eye(2), R=[[1.0]])
+
+
+def test_checks_do_not_depend_on_units():
+    """Scaling Q and R by alpha scales every covariance by alpha (the DARE is homogeneous),
+    so E[tr P] / alpha and the information (a log-det ratio) of a threshold policy are the
+    same at alpha = 1e-15, 1 and 1e12; A = [[1e40]] is detectable with C = [[1]] (the PBH
+    test scales each block)."""
+    from secopt import Channel, evaluate_threshold
+
+    A = [[1.2, 0.2], [0.3, 0.8]]
+    values = []
+    for alpha in (1e-15, 1.0, 1e12):
+        s = System(A=A, C=[[1.0, 1.0]], Q=alpha * np.eye(2), R=[[alpha]])
+        m = evaluate_threshold(s, Channel(0.6, 0.6), 1).metrics
+        values.append((m["estimation_error"] / alpha, m["information"]))
+    for v in values[1:]:
+        assert v == pytest.approx(values[0], rel=1e-12)
+    assert System(A=[[1e40]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]).spectral_radius == 1e40
+
+
+def test_singular_process_noise_is_a_model_when_stabilizable():
+    """Q = diag(1, 0): noise enters the first state only. With A = [[1.2, 0.2], [0.3, 0.8]]
+    the second state is driven through A[1, 0] = 0.3, so (A, Q^(1/2)) is stabilizable (and
+    even controllable) and P_bar is positive definite. With A = diag(1.2, 0.8) and noise on
+    the second state only, the unstable mode 1.2 gets none: not stabilizable."""
+    s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1.0, 1.0]], Q=[[1.0, 0.0], [0.0, 0.0]], R=[[1.0]])
+    assert np.all(np.linalg.eigvalsh(s.P_bar) > 0)
+    with pytest.raises(InputError, match=r"stabilizable, found uncontrollable eigenvalue\(s\) 1.2"):
+        System(A=[[1.2, 0.0], [0.0, 0.8]], C=[[1.0, 1.0]], Q=[[0.0, 0.0], [0.0, 1.0]], R=[[1.0]])
+    # stable mode 0.5 without noise: P_bar is singular and the metrics need it definite
+    quiet = System(
+        A=[[1.2, 0.0], [0.0, 0.5]], C=[[1.0, 1.0]], Q=[[1.0, 0.0], [0.0, 0.0]], R=[[1.0]]
+    )
+    with pytest.raises(InputError, match="P_bar is singular"):
+        _ = quiet.P_bar
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (dict(Q=[[1e308, 0.0], [0.0, 1e308]]), "system.Q entries must be at most 1e\\+150"),
+        (dict(A=[[1e200, 0.0], [0.0, 1.0]]), "system.A entries must be at most"),
+        (dict(Q=[[0.0, 0.0], [0.0, 0.0]]), "system.Q must be positive semidefinite and not zero"),
+        (dict(R=[[1e-20]]), "P_bar is singular in double precision"),
+        (dict(Q=1e-15 * np.eye(2)), None),
+    ],
+)
+def test_extreme_magnitudes(change, message):
+    """Entries whose products overflow are refused by name; a tiny Q is a model (its P_bar
+    has eigenvalues 1.9e-15 and O(1): the unstable mode needs the measurement whatever Q);
+    R = 1e-20 against Q = I makes P_bar singular in double precision (the measured
+    direction is known to 1e-20), which is said, not computed with."""
+    kw = dict(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1.0, 1.0]], Q=np.eye(2), R=[[1.0]]) | change
+    if message is None:
+        assert np.all(np.linalg.eigvalsh(System(**kw).P_bar) > 0)
+    else:
+        with pytest.raises(InputError, match=message):
+            _ = System(**kw).P_bar
+
+
+def test_riccati_without_a_finite_solution_is_an_input_error():
+    with pytest.raises(InputError, match="Riccati equation has no finite stabilizing solution"):
+        _ = System(A=[[1e100]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]).P_prior

@@ -2,11 +2,12 @@
 
 import math
 
+import numpy as np
 import pytest
 
-from secopt import Channel, evaluate_policy, known_model, unknown_model
+from secopt import Channel, InputError, System, evaluate_policy, known_model, unknown_model
 from secopt.plant.threshold import evaluate_threshold
-from tests.helpers import geometric_trace
+from tests.helpers import geometric_trace, lumped_threshold_reference
 
 
 def test_always_transmit_closed_form(paper_system):
@@ -88,3 +89,49 @@ def test_paper_table_estimation_error_within_monte_carlo(paper_system):
     for T, v in paper.items():
         ex = evaluate_threshold(paper_system, Channel(0.6, 0.6), T).metrics["estimation_error"]
         assert abs(ex - v) / ex < 0.03, T
+
+
+STABLE = dict(A=[[0.9, 0.2], [0.0, 0.5]], C=[[1.0, 0.0]], Q=np.eye(2), R=[[1.0]])
+
+
+@pytest.mark.parametrize(
+    "system_kw", [None, STABLE, dict(A=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]])]
+)
+@pytest.mark.parametrize("lams", [(0.6, 0.6), (0.6, 0.8), (0.9, 0.3), (0.3, 0.9)])
+def test_closed_forms_in_t_equal_the_lumped_chain(paper_system, system_kw, lams):
+    """The closed forms in T (repeated squaring, the two-cycle generating function, the
+    occupation recurrence with its affine tail) against the lumped chain Z = 0..T-1, >=T
+    solved as a (T+1) d^2 linear system (tests/helpers.py), for T = 0..8, on the paper's
+    unstable system, a stable one and a marginal one (rho(A) = 1, where log det grows like
+    a logarithm and the series is summed term by term)."""
+    system = paper_system if system_kw is None else System(**system_kw)
+    ch = Channel(*lams)
+    for T in range(9):
+        exact = evaluate_threshold(system, ch, T).metrics
+        ref = lumped_threshold_reference(system, ch, T)
+        for m, v in ref.items():
+            if math.isinf(v):
+                assert math.isinf(exact[m]), (T, m)
+            else:
+                assert exact[m] == pytest.approx(v, rel=1e-12, abs=1e-300), (T, m)
+
+
+def test_cost_does_not_grow_with_t():
+    """T = 10^11 on a stable system: the policy (almost) never transmits, so E[tr P] is the
+    trace of the open-loop fixed point P = A P A^T + Q (solved here by scipy's Lyapunov
+    solver) up to the O(1/T) share of the transmitting cycle; the rate is 1/(1 + lam T)."""
+    from scipy.linalg import solve_discrete_lyapunov
+
+    system = System(**STABLE)
+    ev = evaluate_threshold(system, Channel(0.6, 0.5), 99_999_999_999)
+    P_open = solve_discrete_lyapunov(system.A, system.Q)
+    assert ev.metrics["estimation_error"] == pytest.approx(np.trace(P_open), rel=1e-9)
+    assert ev.metrics["transmission_rate"] == pytest.approx(1 / (1 + 0.6 * 99_999_999_999))
+    assert 0 < ev.metrics["information"] < 1e-10
+
+
+def test_threshold_beyond_the_representable_counter_is_refused(paper_system):
+    """tr f^T(P_bar) grows like 1.31^(2T) on the paper's system; beyond T = 1255 it passes
+    1e300 (System.largest_counter), so the threshold is refused by name, before any work."""
+    with pytest.raises(InputError, match="threshold T = 1,256 exceeds 1,255"):
+        evaluate_threshold(paper_system, Channel(0.6, 0.6), 1256)

@@ -59,3 +59,36 @@ def test_all_runs_three_methods_and_cross_checks(paper_system, channel):
         "all",
     )
     assert c.crosscheck is None and c.certificate.gap < 1e-8
+
+
+def test_models_beyond_the_lp_limit_default_to_rvi_or_are_refused(monkeypatch, paper_system):
+    """With the limit lowered to 100 states, a 169-state model (N = 12): the default method
+    becomes RVI and says so, with the LP's optimum (computed before lowering the limit);
+    an explicit LP and a constrained design are refused, the latter naming the truncation."""
+    from secopt import Channel, Problem
+    from secopt.solvers import registry
+
+    problem = Problem(
+        paper_system, Channel(0.6, 0.5), Objective.information_tradeoff(0.3), truncation=12
+    )
+    lp = problem.solve("lp")
+    monkeypatch.setattr(registry, "LP_MAX_STATES", 100)
+    auto = problem.solve()
+    assert auto.method == "rvi" and any("solved by RVI" in n for n in auto.notes)
+    assert auto.truncated.objective == pytest.approx(lp.truncated.objective, rel=1e-9)
+    with pytest.raises(InputError, match="solve.method 'lp': the model has 169 states.*'rvi'"):
+        problem.solve("lp")
+    budget = Problem(
+        paper_system,
+        Channel(0.6, 0.5),
+        Objective({"information": 1.0}),
+        constraints=Constraint("estimation_error", at_most=6.0),
+        truncation=12,
+    )
+
+    def never(*a, **k):
+        raise AssertionError("the model was built before the refusal")
+
+    monkeypatch.setattr(Problem, "model", never)
+    with pytest.raises(InputError, match="smaller model.truncation"):
+        budget.solve()
