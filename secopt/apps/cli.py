@@ -17,6 +17,7 @@ from secopt.apps.policies import evaluate, simulate
 from secopt.base.errors import InfeasibleError, InputError, SecoptError
 from secopt.io.contract import jsonable_float
 from secopt.io.formulation import load
+from secopt.plant.objective import METRICS
 from secopt.solvers.registry import METHODS
 
 __all__ = ["main"]
@@ -64,7 +65,12 @@ def _check_out(path: str, suffixes: tuple[str, ...], name: str = "--out") -> Non
 
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(
-        prog="secopt", description="Secure transmission schedules for remote state estimation."
+        prog="secopt",
+        description="Secure transmission schedules for remote state estimation.",
+        epilog="metrics: " + ", ".join(METRICS) + ". exit codes: 0 success; 2 bad input "
+        "(one line naming the key); 3 infeasible constraints; 4 solver failure or failed "
+        "cross-check; 130 interrupted; 141 stdout closed early. Formulation keys: "
+        "docs/formulations.md; output: docs/output.md.",
     )
     p.add_argument("--version", action="version", version=f"secopt {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -184,7 +190,7 @@ def _frontier(args) -> int:
     if driven:
         worst = {fr.vertex_status(j) for j in driven}
         sys.stderr.write(
-            f"secopt: warning (truncation): the frontier is the truncated model's (N = "
+            f"secopt: warning: truncation: the frontier is the truncated model's (N = "
             f"{problem.truncation}); at {len(driven)} of its {len(fr.vertices)} vertices the "
             f"policy's untruncated {fr.x_metric} or {fr.y_metric} is not the curve's "
             f"({', '.join(sorted(worst))}; see the CSV's status column); increase "
@@ -239,7 +245,7 @@ def _solve(args) -> int:
         res = cmp.unknown if cmp else problem.solve(args.method)
     for w in caught:
         if not any(str(w.message) in n for n in res.notes):
-            sys.stderr.write(f"warning: {w.message}\n")
+            sys.stderr.write(f"secopt: warning: {w.category.__name__}: {w.message}\n")
     if args.json:
         out = res.to_dict()
         if cmp:
@@ -253,7 +259,13 @@ def _solve(args) -> int:
         json.dump(out, sys.stdout, allow_nan=False)
         sys.stdout.write("\n")
         return 0
-    title = problem.name + (f" — {problem.description}" if problem.description else "")
+    title = problem.name + (
+        f" — {problem.description}"
+        if problem.description and not args.overrides
+        else f" (with --set {' '.join(args.overrides)})"
+        if args.overrides
+        else ""
+    )
     options = {"stage": args.stage} if problem.horizon != "infinite" else {}
     print(res.summary(title=title, **options))
     if cmp:

@@ -196,7 +196,7 @@ def simulate(args, executor=None) -> int:
             executor=executor,
         )
     for w in caught:
-        sys.stderr.write(f"warning: {w.message}\n")
+        sys.stderr.write(f"secopt: warning: {w.category.__name__}: {w.message}\n")
     if args.json:
         out = {
             "policy": args.policy,

@@ -355,3 +355,18 @@ def test_simulate_json_reproducible():
 def test_simulate_requires_seed():
     code, _, err = run("simulate", PAPER, "--policy", "threshold:1", "--steps", "10")
     assert code == 2 and "--seed" in err
+
+
+def test_report_header_is_not_the_stale_description(capsys):
+    """The file's description says N = 10; after --set model.truncation=40 the header names
+    the overrides instead of repeating it."""
+    assert main(["solve", str(PAPER), "--set", "model.truncation=40"]) == 0
+    head = capsys.readouterr().out.splitlines()[0]
+    assert "N = 10" not in head and "with --set model.truncation=40" in head
+
+
+def test_help_names_the_metrics_and_exit_codes():
+    code, out, _ = run("--help")
+    assert code == 0
+    for word in ("estimation_error", "information", "energy", "exit codes", "130"):
+        assert word in out
