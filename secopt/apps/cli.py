@@ -125,7 +125,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_executor(r, "default: 1")
     h = sub.add_parser("heatmap", help="PNG of the optimal decisions over (n, n_e) at one stage")
     h.add_argument("file")
-    h.add_argument("--stage", type=int, default=1, help="stage k (finite horizon)")
+    h.add_argument("--stage", type=int, help="stage k of a finite horizon (default: the last, K)")
     h.add_argument("--out", required=True, help="PATH.png")
     h.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     f = sub.add_parser("frontier", help="exact trade-off boundary between two metrics")
@@ -225,8 +225,12 @@ def _heatmap(args) -> int:
             "covariance words, not (n, n_e))"
         )
     _check_out(args.out, (".png", ".pdf", ".svg"))
-    if problem.horizon != "infinite" and not 1 <= args.stage <= problem.horizon:
-        raise InputError(f"--stage must be in 1..{problem.horizon}, found {args.stage}")
+    if args.stage is not None and problem.horizon == "infinite":
+        raise InputError("--stage applies to a finite horizon, found model.horizon = 'infinite'")
+    if problem.horizon != "infinite":
+        args.stage = problem.horizon if args.stage is None else args.stage
+        if not 1 <= args.stage <= problem.horizon:
+            raise InputError(f"--stage must be in 1..{problem.horizon}, found {args.stage}")
     res = problem.solve()
     plot_stage(res, args.stage if problem.horizon != "infinite" else None, args.out)
     print(f"wrote {args.out}")

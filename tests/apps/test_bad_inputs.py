@@ -180,6 +180,7 @@ CASES = [
     (["frontier", FIN, "--x", "estimation_error", "--y", "information"], "horizon"),
     (["heatmap", P, "--out", "h.txt"], "--out"),
     (["heatmap", P, "--out", "/nonexistent/h.png"], "--out"),
+    (["heatmap", P, "--stage", "3", "--out", "h.png"], "--stage"),
     (["heatmap", FIN, "--stage", "0", "--out", "h.png"], "--stage"),
     (["heatmap", MEAS, "--stage", "5", "--out", "h.png"], "measurement"),
     (["heatmap", F + "paper-infinite-information-unknown.toml", "--out", "h.png"], "eavesdropper"),

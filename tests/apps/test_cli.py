@@ -370,3 +370,10 @@ def test_help_names_the_metrics_and_exit_codes():
     assert code == 0
     for word in ("estimation_error", "information", "energy", "exit codes", "130"):
         assert word in out
+
+
+def test_heatmap_defaults_to_the_last_stage_and_writes_pdf(tmp_path, capsys):
+    out = tmp_path / "h.pdf"
+    fin = ROOT / "formulations" / "paper-finite-trace-known.toml"
+    assert main(["heatmap", str(fin), "--out", str(out)]) == 0
+    assert out.read_bytes()[:4] == b"%PDF"
