@@ -16,6 +16,9 @@ already built model:
   measured on 200 cheap points (the paper's information trade-off at N = 5 over beta)
   where it is not hidden by the solves.
 
+Rows: this process (``--workers 1``), then local clusters of 1 and 2 single-threaded
+worker processes.
+
     python benchmarks/sweep.py [--N 60] [--workers 1 2]
 """
 
@@ -74,10 +77,12 @@ def main():
         f"{1e3 * np.median(extra):.2f} ms, max {1e3 * np.max(extra):.2f} ms"
     )
     print(f"{'workers':>8} {'wall s':>8} {'start s':>8} {'points/s':>9} {'solve ms':>9}")
-    for w in args.workers:
+    runs = [("here", 1)] + [("cluster", w) for w in args.workers]
+    walls = {}
+    for where, w in runs:
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
-            if w > 1:
+            if where == "cluster":
                 from secopt.apps.executor import DaskExecutor
 
                 ex = DaskExecutor(workers=w)
@@ -95,8 +100,17 @@ def main():
             raise SystemExit(
                 f"{frame.attrs['failed']} points failed: {frame['error_message'].dropna().iloc[0]}"
             )
+        walls[where, w] = wall
         solve = float(frame["solve_time_s"].mean())
-        print(f"{w:>8} {wall:>8.2f} {start:>8.2f} {points / wall:>9.2f} {1e3 * solve:>9.1f}")
+        label = "1 (here)" if where == "here" else str(w)
+        print(f"{label:>8} {wall:>8.2f} {start:>8.2f} {points / wall:>9.2f} {1e3 * solve:>9.1f}")
+    if ("cluster", 1) in walls:
+        for w in args.workers[1:]:
+            print(
+                f"speed-up of {w} workers over 1 worker: "
+                f"{walls['cluster', 1] / walls['cluster', w]:.2f}x; over this process (where "
+                f"BLAS and Clarabel may use every core): {walls['here', 1] / walls['cluster', w]:.2f}x"
+            )
 
     cheap = {"objective.minimize.information": "0.005:0.995:200"}
     paper = ROOT / "formulations" / "paper-infinite-information-known.toml"
