@@ -88,15 +88,19 @@ class DaskExecutor:
             except OSError as exc:
                 raise InputError(f"--scheduler {self._scheduler}: cannot connect ({exc})") from None
             return
+        import dask
+
         n = self._workers or os.cpu_count() or 1
-        self._cluster = distributed.LocalCluster(
-            n_workers=n,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            silence_logs=logging.ERROR,
-            env=_SINGLE_THREAD,
-        )
+        # no statistical profiler in the workers: it samples every thread every 10 ms
+        with dask.config.set({"distributed.worker.profile.enabled": False}):
+            self._cluster = distributed.LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+                env=_SINGLE_THREAD,
+            )
         self.client = distributed.Client(self._cluster)
 
     def __exit__(self, *exc) -> None:
