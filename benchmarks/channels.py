@@ -40,6 +40,8 @@ def main():
     ap.add_argument("--N", type=int, default=100)
     ap.add_argument("--betas", type=float, nargs="+", default=[0.01, 0.05, 0.3, 0.7])
     args = ap.parse_args()
+    import cvxpy  # noqa: F401  (its first import, about 1 s, is not the LP's time)
+
     system = System([[1.2, 0.2], [0.3, 0.8]], [[1, 1]], np.eye(2), [[1]])
     betas = "/".join(f"{b:g}" for b in args.betas)
     print(f"LP and RVI times are per beta = {betas}")
