@@ -227,3 +227,23 @@ def test_ctrl_c_keeps_what_finished(tmp_path, monkeypatch):
     assert sweep_module.SweepInterrupted.exit_code == 130
     again = sweep(PAPER, {"channel.eavesdrop": [0.3, 0.5, 0.7]}, out=out, workers=1)
     assert (again.attrs["computed"], again.attrs["skipped"]) == (2, 1)
+
+
+def test_progress_bar_counts_points_and_failures(capsys):
+    sweep(PAPER, {"channel.reception": [0.6, 1.5]}, workers=1, progress=True)
+    err = capsys.readouterr().err
+    assert "2/2" in err and "failed=1" in err
+
+
+def test_missing_optional_dependencies_say_how_to_install(monkeypatch):
+    """With dask or pandas not importable, the error names the extra to install."""
+    from secopt.apps.executor import DaskExecutor
+    from secopt.base.errors import InputError
+    from secopt.io import sweep_table
+
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import raises ImportError
+    with pytest.raises(InputError, match=r"pip install 'secopt\[sweep\]'"):
+        DaskExecutor(workers=2).__enter__()
+    monkeypatch.setitem(sys.modules, "pandas", None)
+    with pytest.raises(InputError, match=r"pandas and pyarrow: pip install 'secopt\[sweep\]'"):
+        sweep_table.pandas_module()
