@@ -195,7 +195,7 @@ def evaluate_threshold(system: System, channel: Channel, T: int) -> ThresholdEva
     p_transmit = pi0 / lam  # P(n >= T)
     a_T, a_0 = p_transmit * lam_e * (1.0 - lam), p_transmit * lam_e * lam
     # finite iff r rho(A)^2 < 1, r the root of c/r + b/r^(T+1) = 1: iff c rho^2 + b rho^(2(T+1)) < 1
-    log_reset = math.log(b) + (T + 1) * math.log(rho2) if b > 0 else -math.inf
+    log_reset = math.log(b) + (T + 1) * math.log(rho2) if rho2 > 0 else -math.inf
     growth = c * rho2 + math.exp(min(log_reset, 700.0))
     rho_bar = _no_eavesdrop_radius(lam, lam_e, T)
     if growth >= 1.0:

@@ -94,15 +94,18 @@ def test_paper_table_estimation_error_within_monte_carlo(paper_system):
 STABLE = dict(A=[[0.9, 0.2], [0.0, 0.5]], C=[[1.0, 0.0]], Q=np.eye(2), R=[[1.0]])
 
 
+NILPOTENT = dict(A=[[0.0, 1.0], [0.0, 0.0]], C=[[1.0, 0.0]], Q=np.eye(2), R=[[1.0]])
+
+
 @pytest.mark.parametrize(
-    "system_kw", [None, STABLE, dict(A=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]])]
+    "system_kw", [None, STABLE, NILPOTENT, dict(A=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]])]
 )
 @pytest.mark.parametrize("lams", [(0.6, 0.6), (0.6, 0.8), (0.9, 0.3), (0.3, 0.9)])
 def test_closed_forms_in_t_equal_the_lumped_chain(paper_system, system_kw, lams):
     """The closed forms in T (repeated squaring, the two-cycle generating function, the
     occupation recurrence with its affine tail) against the lumped chain Z = 0..T-1, >=T
     solved as a (T+1) d^2 linear system (tests/helpers.py), for T = 0..8, on the paper's
-    unstable system, a stable one and a marginal one (rho(A) = 1, where log det grows like
+    unstable system, a stable one, a nilpotent one (rho(A) = 0) and a marginal one (rho(A) = 1, where log det grows like
     a logarithm and the series is summed term by term)."""
     system = paper_system if system_kw is None else System(**system_kw)
     ch = Channel(*lams)
