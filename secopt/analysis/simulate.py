@@ -44,6 +44,7 @@ import warnings
 
 import numpy as np
 
+from secopt.analysis.along_time import threshold_run_chunk
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.base.executor import SERIAL
@@ -297,7 +298,7 @@ def _simulate_blocks(
         ED = U[:, 1] < lam_e
         if T is not None and mode == "counters" and R <= FEW_RUNS:
             for r in range(R):  # along time, one run at a time: same draws, same sums
-                n[r], e[r] = _threshold_run_chunk(
+                n[r], e[r] = threshold_run_chunk(
                     RD[:, r], ED[:, r], int(n[r]), int(e[r]), T, k, per, tr, half, acc, sums, r
                 )
             k += m_
@@ -357,59 +358,6 @@ def _simulate_blocks(
     if bar is not None:
         bar.close()
     return sums
-
-
-def _since(events: np.ndarray, start: int) -> np.ndarray:
-    """Post-step counter after each step: steps since the last event at or before it
-    (``0`` at an event), or ``start + i + 1`` before the first one."""
-    i = np.arange(events.size)
-    last = np.maximum.accumulate(np.where(events, i, -1))
-    return np.where(last >= 0, i - last, start + i + 1)
-
-
-def _threshold_run_chunk(RD, ED, n0, e0, T, k0, per, tr, half, acc, sums, r):
-    """One run of "transmit iff n >= T" over a chunk of steps, vectorised along time.
-
-    A reception needs n >= T: after one at step i the next candidate is step i + T + 1
-    (before the first, step T - n0), so the receptions are found in one pass over the
-    steps with RD true (a plain loop over those indices, not over steps);
-    everything else is a function of the event times. Sums are accumulated sequentially
-    (``cumsum``) in step order, so the result is the step loop's to the last bit."""
-    m = RD.size
-    rec = np.zeros(m, dtype=bool)
-    accepted = []
-    eligible = max(0, T - n0)
-    for i in np.flatnonzero(RD).tolist():  # a plain loop over candidates: ~50 ns each
-        if i >= eligible:
-            accepted.append(i)
-            eligible = i + T + 1
-    rec[accepted] = True
-    n_post = _since(rec, n0)
-    n_pre = np.r_[n0, n_post[:-1]]
-    nu = n_pre >= T
-    eav = nu & ED
-    e_post = _since(eav, e0)
-    e_pre = np.r_[e0, e_post[:-1]]
-    terms = {
-        "estimation_error": tr.take(n_post, mode="clip"),
-        "eavesdropper_error": tr.take(e_post, mode="clip"),
-        "information": half.take(e_pre + 1, mode="clip") * eav,
-        "transmission_rate": nu.astype(float),
-    }
-    # batch boundaries inside the chunk: after global steps k with (k + 1) % per == 0
-    start = 0
-    while start < m:
-        stop = min(m, start + per - (k0 + start) % per)
-        closes = (k0 + stop) % per == 0
-        for name, x in terms.items():
-            total = np.cumsum(np.r_[acc[name][r], x[start:stop]])[-1]
-            if closes:
-                sums[name][r, (k0 + stop - 1) // per] = total
-                acc[name][r] = 0.0
-            else:
-                acc[name][r] = total
-        start = stop
-    return int(n_post[-1]), int(e_post[-1])
 
 
 def _statistics(system, channel, sums, per, R, batches, mode, seed) -> SimulationResult:
