@@ -52,8 +52,8 @@ def plot_frontier(fr: Frontier, path: str, title: str = "") -> None:
         if not inside.all():
             label += f"; {int((~inside).sum())} beyond the x range not shown"
         ax.plot(sw[inside, 0], sw[inside, 1], "x", color="C3", ms=6, label=label)
-    ax.set_xlabel(fr.x_metric)
-    ax.set_ylabel(fr.y_metric)
+    ax.set_xlabel(f"{METRIC_LABELS.get(fr.x_metric, fr.x_metric)}  ({fr.x_metric})")
+    ax.set_ylabel(f"{METRIC_LABELS.get(fr.y_metric, fr.y_metric)}  ({fr.y_metric})")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     if title:
