@@ -148,6 +148,7 @@ def frontier(
     max_vertices: int = 500,
     constraints: Sequence[Constraint] | Constraint = (),
     executor=None,
+    progress: bool = False,
 ) -> Frontier:
     """Exact convex trade-off boundary of ``(x_metric, y_metric)`` (module docstring).
 
@@ -162,7 +163,8 @@ def frontier(
     design, solved to its certified basic optimum, so vertices may randomize.
 
     ``executor`` runs the beta sweep's independent solves (:mod:`secopt.base.executor`;
-    default: here, one after the other).
+    default: here, one after the other). ``progress`` shows the weighted solves and the
+    vertices found so far on stderr (tqdm; the total is not known in advance).
 
     Examples
     --------
@@ -209,7 +211,17 @@ def frontier(
         )
     verts = {(xa, ya): pa, (xb, yb): pb}
     stack = [((xa, ya), (xb, yb))]
+    bar = None
+    if progress:
+        import sys
+
+        from tqdm import tqdm
+
+        bar = tqdm(desc="frontier", unit="solve", file=sys.stderr, leave=False)
     while stack and len(verts) < max_vertices:
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(vertices=len(verts))
         (x1, y1), (x2, y2) = stack.pop()
         if abs(x2 - x1) <= 1e-12 * max(1.0, abs(x1)) or x1 > x_max:
             continue
@@ -225,6 +237,8 @@ def frontier(
             verts[(x, y)] = pol
             stack.append(((x1, y1), (x, y)))
             stack.append(((x, y), (x2, y2)))
+    if bar is not None:
+        bar.close()
     keys = sorted(verts, key=lambda v: (v[0], -v[1]))
     # keep vertices up to the first one at or beyond x_max
     cut = next((i for i, k in enumerate(keys) if k[0] >= x_max), len(keys) - 1)

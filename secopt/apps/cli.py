@@ -185,6 +185,7 @@ def _frontier(args) -> int:
             x_max=args.x_max,
             constraints=problem.constraints,
             executor=ex,
+            progress=sys.stderr.isatty(),
         )
     driven = fr.driven_by_truncation()
     if driven:

@@ -100,3 +100,12 @@ def test_frontier_under_a_budget_on_a_third_metric(paper_system, channel):
         assert fr.vertices[j, 1] + t * fr.vertices[j, 0] == pytest.approx(ref, rel=1e-7)
     right = fr.vertices[-2]  # the last vertex below x_max: the budget is slack there
     assert any(np.allclose(right, v, rtol=1e-10) for v in free.vertices)
+
+
+def test_progress_counts_the_weighted_solves(paper_system, channel, capsys):
+    from secopt import known_model
+
+    frontier(known_model(paper_system, channel, 6), "estimation_error", "information",
+             points=5, betas=[0.5], progress=True)  # fmt: skip
+    err = capsys.readouterr().err
+    assert "frontier" in err and "vertices=" in err
