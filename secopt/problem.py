@@ -40,7 +40,7 @@ from secopt.models.finite import finite_model
 from secopt.models.known import known_model
 from secopt.models.link_theory import classify_link, threshold_policy, witness_levels
 from secopt.models.measurement import MeasurementModel, measurement_model
-from secopt.models.unknown import unknown_model
+from secopt.models.unknown import unknown_model, unknown_state_count
 from secopt.plant.channel import Channel
 from secopt.plant.link import MarkovChannel
 from secopt.plant.objective import Constraint, Objective, bound_rows
@@ -188,7 +188,7 @@ class Problem:
         state with the eavesdropper known, (N+1)(2^(N+1) - 1) unknown."""
         N = self.truncation
         if self.eavesdropper == "unknown":
-            return (N + 1) * (2 ** (N + 1) - 1)
+            return unknown_state_count(N)
         return (N + 1) ** 2 * (self.channel.n_states if self.markov else 1)
 
     def classify(self) -> Classification:

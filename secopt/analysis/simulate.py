@@ -280,12 +280,9 @@ def _simulate_blocks(
     acc = {m: np.zeros(R) for m in PAPER_METRICS}  # contiguous per-run sums of the current batch
     bar = None
     if progress:
-        try:
-            from tqdm import tqdm
+        from tqdm import tqdm  # a dependency; loaded only for a bar
 
-            bar = tqdm(total=steps, unit="step", unit_scale=True, leave=False, desc="simulate")
-        except ImportError:  # progress is optional
-            bar = None
+        bar = tqdm(total=steps, unit="step", unit_scale=True, leave=False, desc="simulate")
     k = 0
     while k < per * batches:
         m_ = min(chunk, per * batches - k)

@@ -7,15 +7,15 @@ Exit codes: 0 success; 2 bad input (one line on stderr naming the key or argumen
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import warnings
 from pathlib import Path
 
 from secopt import __version__
 from secopt.apps.policies import evaluate, simulate
+from secopt.base import validate
 from secopt.base.errors import InfeasibleError, InputError, SecoptError
-from secopt.io.contract import jsonable_float
+from secopt.io.contract import jsonable_float, print_json
 from secopt.io.formulation import load
 from secopt.plant.objective import METRICS
 from secopt.solvers.registry import METHODS
@@ -52,15 +52,6 @@ def _executor(args):
 
         return SERIAL
     return executor(workers=args.workers, scheduler=args.scheduler)
-
-
-def _check_out(path: str, suffixes: tuple[str, ...], name: str = "--out") -> None:
-    """An output file's suffix and folder, checked before any work."""
-    if not path.lower().endswith(suffixes):
-        raise InputError(f"{name} must end in {' or '.join(suffixes)}, found {path!r}")
-    folder = Path(path).resolve().parent
-    if not folder.is_dir():
-        raise InputError(f"{name}: the folder {str(folder)!r} does not exist")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -174,7 +165,7 @@ def _frontier(args) -> int:
             f"frontier applies to an infinite horizon, found model.horizon = {problem.horizon}"
         )
     if args.out:
-        _check_out(args.out, (".csv", ".png", ".pdf", ".svg"))
+        validate.output_path(args.out, "--out", (".csv", ".png", ".pdf", ".svg"))
     model = problem.model()
     with _executor(args) as ex:
         fr = frontier(
@@ -225,7 +216,7 @@ def _heatmap(args) -> int:
             "heatmap needs model.sends = 'estimate' (the measurement case's policy is over "
             "covariance words, not (n, n_e))"
         )
-    _check_out(args.out, (".png", ".pdf", ".svg"))
+    validate.output_path(args.out, "--out", (".png", ".pdf", ".svg"))
     if args.stage is not None and problem.horizon == "infinite":
         raise InputError("--stage applies to a finite horizon, found model.horizon = 'infinite'")
     if problem.horizon != "infinite":
@@ -261,8 +252,7 @@ def _solve(args) -> int:
                 if k in known
             }
             out["value_of_information"] = jsonable_float(cmp.value_of_information)
-        json.dump(out, sys.stdout, allow_nan=False)
-        sys.stdout.write("\n")
+        print_json(out)
         return 0
     title = problem.name + (
         f" — {problem.description}"
@@ -323,8 +313,7 @@ def _dispatch(args) -> int:
                     raise InputError(f"{name} must be an integer >= {lo}, found {v}")
             if args.mc_steps % 20:
                 raise InputError(f"--mc-steps must be a multiple of 20, found {args.mc_steps}")
-            if not Path(args.out).resolve().parent.is_dir():
-                raise InputError(f"--out: the folder of {args.out!r} does not exist")
+            validate.output_path(args.out, "--out")
             with _executor(args) as ex:
                 reproduce(args.out, mc_steps=args.mc_steps, mc_seeds=args.mc_seeds, executor=ex)
             print(f"wrote {args.out}/report.md and the figures")
@@ -337,8 +326,7 @@ def _dispatch(args) -> int:
             out = {"status": "infeasible", "message": str(exc), "ranges": ranges}
             out["conflict"] = getattr(exc, "conflict", None)
             out["least"] = jsonable_float(getattr(exc, "least", None))
-            json.dump(out, sys.stdout)
-            sys.stdout.write("\n")
+            print_json(out, allow_nan=True)
         sys.stderr.write(f"secopt: infeasible: {exc}\n")
         return exc.exit_code
     except SecoptError as exc:

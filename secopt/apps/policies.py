@@ -4,12 +4,11 @@
 
 from __future__ import annotations
 
-import json
 import sys
 import warnings
 
 from secopt.base.errors import InputError
-from secopt.io.contract import jsonable_float
+from secopt.io.contract import jsonable_float, print_json
 from secopt.io.formulation import load
 
 __all__ = ["evaluate", "simulate", "parse_policy"]
@@ -71,15 +70,10 @@ def evaluate(args) -> int:
         "metrics": {m: jsonable_float(v) for m, v in ex.metrics.items()},
         "infinite": ex.reasons,
         "paper_condition": ex.paper_condition,
-        "truncated": {
-            "N": problem.truncation,
-            "metrics": tr.metrics,
-            "boundary_mass": tr.boundary_mass,
-        },
+        "truncated": _truncated(problem, tr),
     }
     if args.json:
-        json.dump(out, sys.stdout, allow_nan=False)
-        sys.stdout.write("\n")
+        print_json(out)
         return 0
     print(
         f"policy: transmit iff n >= {T} (exact, no truncation; known and unknown eavesdropper alike)"
@@ -95,6 +89,15 @@ def evaluate(args) -> int:
         f"{'holds' if pc['holds'] else 'does not hold'} at T={T}; it holds for T >= {pc['min_T']}"
     )
     return 0
+
+
+def _truncated(problem, evaluation) -> dict:
+    """The ``truncated`` block of ``evaluate --json``: the policy on the file's model."""
+    return {
+        "N": problem.truncation,
+        "metrics": evaluation.metrics,
+        "boundary_mass": evaluation.boundary_mass,
+    }
 
 
 def _evaluate_link(args, problem) -> int:
@@ -120,15 +123,10 @@ def _evaluate_link(args, problem) -> int:
         "metrics": {m: jsonable_float(v) for m, v in ex.metrics.items()},
         "metric_status": ex.status,
         "infinite": ex.reasons,
-        "truncated": {
-            "N": problem.truncation,
-            "metrics": tr.metrics,
-            "boundary_mass": tr.boundary_mass,
-        },
+        "truncated": _truncated(problem, tr),
     }
     if args.json:
-        json.dump(out, sys.stdout, allow_nan=False)
-        sys.stdout.write("\n")
+        print_json(out)
         return 0
     rule = "; ".join(
         f"{c}: n >= {t}" + (f" at level {lv}" if link.n_levels > 1 else "")
@@ -210,8 +208,7 @@ def simulate(args, executor=None) -> int:
             "reference": {k: jsonable_float(v) for k, v in ref.items()},
             "reference_kind": ref_name,
         }
-        json.dump(out, sys.stdout, allow_nan=False)
-        sys.stdout.write("\n")
+        print_json(out)
         return 0
     print(
         f"Monte Carlo ({args.mode}): {sim.runs} run(s) x {sim.steps} steps, seed {sim.seed}, "

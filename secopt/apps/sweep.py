@@ -31,7 +31,15 @@ from pathlib import Path
 import numpy as np
 
 from secopt.apps.executor import executor as make_executor
-from secopt.base.errors import InfeasibleError, InputError, SecoptError, TruncationWarning
+from secopt.base import validate
+from secopt.base.errors import (
+    InfeasibleError,
+    InputError,
+    SecoptError,
+    TruncationWarning,
+    UnknownKeyError,
+)
+from secopt.io.contract import print_json
 from secopt.io.formulation import apply_overrides, apply_values, read, to_formulation, to_problem
 from secopt.io.sweep_table import COLUMNS, SweepTable, grid_points, pandas_module, point_key
 from secopt.plant.objective import METRICS
@@ -101,8 +109,6 @@ def solve_point(point: dict, *, base: dict, method: str | None = None) -> dict:
             "error_class": type(exc).__name__,
             "error_message": str(exc),
         }
-    except SecoptError as exc:
-        row |= {"status": "error", "error_class": type(exc).__name__, "error_message": str(exc)}
     except Exception as exc:  # noqa: BLE001 - recorded in the row: one point never stops a sweep
         row |= {"status": "error", "error_class": type(exc).__name__, "error_message": str(exc)}
     row["solve_time_s"] = time.perf_counter() - t0
@@ -196,9 +202,10 @@ def _check_keys(base: dict, point: dict) -> None:
     for key, value in point.items():
         try:
             to_problem(apply_values(base, {key: value}))
-        except InputError as exc:
-            if "unknown key" in str(exc) or "must be a table" in str(exc):
-                raise InputError(f"--grid {key}: {exc}") from None
+        except UnknownKeyError as exc:
+            raise InputError(f"--grid {key}: {exc}") from None
+        except InputError:  # a bad value: that point fails, the sweep goes on
+            pass
 
 
 def sweep(
@@ -335,10 +342,7 @@ def _check_plot(args, axes) -> None:
         if args.x or args.y or args.z:
             raise InputError("--x, --y and --z go with --plot PATH")
         return
-    if not args.plot.lower().endswith(PLOT_SUFFIXES):
-        raise InputError(f"--plot must end in {', '.join(PLOT_SUFFIXES)}, found {args.plot!r}")
-    if not Path(args.plot).resolve().parent.is_dir():
-        raise InputError(f"--plot: the folder of {args.plot!r} does not exist")
+    validate.output_path(args.plot, "--plot", PLOT_SUFFIXES)
     for name, key in (("--x", args.x), ("--y", args.y)):
         if (key is not None or name == "--x") and key not in axes:
             raise InputError(f"{name} must be a --grid key ({', '.join(axes)}), found {key!r}")
@@ -377,8 +381,7 @@ def run(args) -> int:
         out = summary(frame, args.out)
         if args.out is None:
             out["rows"] = json.loads(frame.to_json(orient="records"))
-        json.dump(out, sys.stdout, allow_nan=False)
-        sys.stdout.write("\n")
+        print_json(out)
     elif args.out is None:
         frame.to_csv(sys.stdout, index=False)
     else:

@@ -19,6 +19,7 @@ from __future__ import annotations
 __all__ = [
     "SecoptError",
     "InputError",
+    "UnknownKeyError",
     "InfeasibleError",
     "SolverError",
     "CrosscheckError",
@@ -36,6 +37,11 @@ class InputError(SecoptError, ValueError):
     """Invalid user input; the message names the argument or key."""
 
     exit_code = 2
+
+
+class UnknownKeyError(InputError):
+    """A formulation key that the schema does not have (or a path through a value that is
+    not a table): an error of the key itself, whatever its value."""
 
 
 class InfeasibleError(SecoptError):

@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
 
 import numpy as np
 
@@ -43,6 +44,7 @@ __all__ = [
     "mapping",
     "instance",
     "options",
+    "output_path",
     "describe",
 ]
 
@@ -300,3 +302,21 @@ def covariance(M: np.ndarray, name: str, *, definite: bool) -> np.ndarray:
             f"(largest {eig[-1]:.6g})"
         )
     return sym
+
+
+def output_path(path, name: str, suffixes: tuple[str, ...] = ()) -> str:
+    """An output file path ending in one of ``suffixes`` (any if empty) whose folder
+    exists: checked before the work that would write it.
+
+    Examples
+    --------
+    >>> output_path("out.csv", "--out", (".csv",))
+    'out.csv'
+    """
+    instance(path, name, str)
+    if suffixes and not path.lower().endswith(tuple(suffixes)):
+        raise InputError(f"{name} must end in {' or '.join(suffixes)}, found {path!r}")
+    folder = Path(path).resolve().parent
+    if not folder.is_dir():
+        raise InputError(f"{name}: the folder {str(folder)!r} does not exist")
+    return path

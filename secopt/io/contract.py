@@ -7,7 +7,9 @@ model's :class:`~secopt.mdp.core.StateLayout`.
 
 from __future__ import annotations
 
+import json
 import math
+import sys
 
 import numpy as np
 
@@ -21,6 +23,12 @@ from secopt.solvers.result import (
 )
 
 __all__ = ["jsonable", "jsonable_float", "state_entry", "chain_of"]
+
+
+def print_json(obj, allow_nan: bool = False) -> None:
+    """``obj`` as one line of JSON on stdout (the ``--json`` output of every command)."""
+    json.dump(obj, sys.stdout, allow_nan=allow_nan)
+    sys.stdout.write("\n")
 
 
 def jsonable_float(v):

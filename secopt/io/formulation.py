@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from secopt.base import validate
-from secopt.base.errors import InputError
+from secopt.base.errors import InputError, UnknownKeyError
 from secopt.io.keys import apply_overrides, apply_values, parse
 from secopt.plant.channel import Channel
 from secopt.plant.link import MarkovChannel
@@ -89,7 +89,9 @@ def _check_keys(table, schema: dict, prefix: str) -> None:
     for k in table:
         if k not in schema:
             where = f"{prefix}.{k}" if prefix else k
-            raise InputError(f"unknown key {where!r}; expected one of {', '.join(sorted(schema))}")
+            raise UnknownKeyError(
+                f"unknown key {where!r}; expected one of {', '.join(sorted(schema))}"
+            )
 
 
 def _get(table: dict, key: str, types, where: str, default=None, required=False):
@@ -147,7 +149,7 @@ def to_problem(data: dict, system: System | None = None) -> Problem:
             raise InputError(f"{where} must be a table, found {c!r}")
         for k in c:
             if k not in _CONSTRAINT_KEYS:
-                raise InputError(
+                raise UnknownKeyError(
                     f"unknown key '{where}.{k}'; expected one of {', '.join(sorted(_CONSTRAINT_KEYS))}"
                 )
         metric = _get(c, "metric", str, f"{where}.metric", required=True)

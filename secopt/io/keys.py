@@ -17,7 +17,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from secopt.base import validate
-from secopt.base.errors import InputError
+from secopt.base.errors import InputError, UnknownKeyError
 
 __all__ = ["parse", "parse_value", "apply_overrides", "apply_values"]
 
@@ -87,7 +87,7 @@ def _set(data: dict, key: str, value) -> None:
             nxt = [] if part == "constraint" else {}
             node[part] = nxt
         if not isinstance(nxt, (dict, list)):
-            raise InputError(f"override {key}: {where} is not a table")
+            raise UnknownKeyError(f"override {key}: {where} is not a table")
         node = nxt
     last = parts[-1]
     if isinstance(node, list):

@@ -154,12 +154,8 @@ class SweepTable:
         self.rows: dict[str, dict] = {}
         if self.path is None:
             return
-        suffix = self.path.suffix.lower()
-        if suffix not in (".csv", ".parquet"):
-            raise InputError(f"--out must end in .csv or .parquet, found {str(self.path)!r}")
-        if not self.path.parent.exists():
-            raise InputError(f"--out: the folder {str(self.path.parent)!r} does not exist")
-        self.parquet = suffix == ".parquet"
+        validate.output_path(str(path), "--out", (".csv", ".parquet"))
+        self.parquet = self.path.suffix.lower() == ".parquet"
         self.journal = self.path.with_name(self.path.name + ".partial.jsonl")
         pd = pandas_module()
         if self.path.exists():

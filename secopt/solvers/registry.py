@@ -197,12 +197,16 @@ def select(
     return method, validate.options(dict(options or {}), method.options, f"solve.method {name!r}")
 
 
+def _beyond_lp(n_states: int) -> str:
+    return f"the model has {n_states:,} states, more than the LP's limit of {LP_MAX_STATES:,}"
+
+
 def lp_too_large(n_states: int, method: str | None, requested: str | None, constrained: bool):
     """Whether ``n_states`` is too many for the LP (module docstring, "Size"): ``True`` if
     the default method should become RVI; raises if the LP was asked for or is needed."""
     if method not in ("lp", "all", None) or n_states <= LP_MAX_STATES:
         return False
-    what = f"the model has {n_states:,} states, more than the LP's limit of {LP_MAX_STATES:,}"
+    what = _beyond_lp(n_states)
     if constrained:
         raise InputError(
             f"{what} (its factorisation would take hours and many GB); constrained designs "
@@ -231,9 +235,7 @@ def run(task: Task, name: str | None = None, **options) -> Result:
     method, opts = select(task.kind, task.horizon, bool(task.constraints), name, options)
     size = task.model.n_states if isinstance(task.model, MDP) else 0
     if task.kind == "infinite" and lp_too_large(size, method.name, name, bool(task.constraints)):
-        what = f"the model has {size:,} states, more than the LP's limit of {LP_MAX_STATES:,}"
         res = solve_rvi(task.model, task.objective)
-        return res.replace(
-            notes=res.notes + (f"solved by RVI: {what}; RVI is exact on the truncated model",)
-        )
+        note = f"solved by RVI: {_beyond_lp(size)}; RVI is exact on the truncated model"
+        return res.replace(notes=res.notes + (note,))
     return method.run(task, **opts)

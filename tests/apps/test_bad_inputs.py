@@ -24,6 +24,11 @@ def S(*kv):
     return [x for k in kv for x in ("--set", k)]
 
 
+def SIM(*extra):
+    """``simulate`` of the paper's file with ``threshold:2`` and ``extra`` arguments."""
+    return ["simulate", P, "--policy", "threshold:2", *extra]
+
+
 CASES = [
     (["solve", "/nonexistent.toml"], "nonexistent"),
     (["solve", str(BINARY)], "bin.toml"),
@@ -96,68 +101,17 @@ CASES = [
     (["evaluate", P, "--policy", "threshold:99999999999"], "threshold T"),
     (["evaluate", P, "--policy", "threshold:2", "--levels", "1"], "--levels"),
     (["evaluate", FIN, "--policy", "threshold:2"], "horizon"),
-    (["simulate", P, "--policy", "threshold:2", "--steps", "100", "--seed", "-1"], "seed"),
-    (
-        [
-            "simulate",
-            P,
-            "--policy",
-            "threshold:2",
-            "--steps",
-            "100",
-            "--seed",
-            "1",
-            "--batches",
-            "1",
-        ],
-        "batches",
-    ),
-    (["simulate", P, "--policy", "threshold:2", "--steps", "39", "--seed", "1"], "steps"),
-    (["simulate", P, "--policy", "threshold:2", "--steps", "0", "--seed", "1"], "steps"),
-    (
-        ["simulate", P, "--policy", "threshold:2", "--steps", "100", "--seed", "1", "--runs", "0"],
-        "runs",
-    ),
-    (
-        [
-            "simulate",
-            P,
-            "--policy",
-            "threshold:2",
-            "--steps",
-            "100",
-            "--seed",
-            "1",
-            "--runs",
-            "1000000000",
-        ],
-        "runs",
-    ),
-    (
-        ["simulate", P, "--policy", "threshold:2", "--steps", "10000000000000", "--seed", "1"],
-        "steps",
-    ),
-    (
-        ["simulate", P, "--policy", "threshold:2", "--steps", "100", "--seed", "1", "--mode", "x"],
-        "--mode",
-    ),
+    (SIM("--steps", "100", "--seed", "-1"), "seed"),
+    (SIM("--steps", "100", "--seed", "1", "--batches", "1"), "batches"),
+    (SIM("--steps", "39", "--seed", "1"), "steps"),
+    (SIM("--steps", "0", "--seed", "1"), "steps"),
+    (SIM("--steps", "100", "--seed", "1", "--runs", "0"), "runs"),
+    (SIM("--steps", "100", "--seed", "1", "--runs", "1000000000"), "runs"),
+    (SIM("--steps", "10000000000000", "--seed", "1"), "steps"),
+    (SIM("--steps", "100", "--seed", "1", "--mode", "x"), "--mode"),
     (["simulate", P, "--policy", "bogus", "--steps", "100", "--seed", "1"], "--policy"),
-    (["simulate", P, "--policy", "threshold:2", "--steps", "100"], "--seed"),
-    (
-        [
-            "simulate",
-            P,
-            "--policy",
-            "threshold:2",
-            "--steps",
-            "100",
-            "--seed",
-            "1",
-            "--workers",
-            "0",
-        ],
-        "workers",
-    ),
+    (SIM("--steps", "100"), "--seed"),
+    (SIM("--steps", "100", "--seed", "1", "--workers", "0"), "workers"),
     (["simulate", FIN, "--policy", "threshold:2", "--steps", "100", "--seed", "1"], "simulate"),
     (["frontier", P, "--x", "bogus", "--y", "information"], "bogus"),
     (["frontier", P, "--x", "information", "--y", "information"], "must differ"),
