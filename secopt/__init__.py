@@ -22,53 +22,68 @@ layer              what it holds
 Everything a user needs is importable from ``secopt`` itself.
 """
 
-from secopt.analysis.frontier import Frontier, frontier
-from secopt.analysis.simulate import simulate
-from secopt.base.errors import (
-    CrosscheckError,
-    InfeasibleError,
-    InputError,
-    SecoptError,
-    SolverError,
-    TruncationWarning,
-)
-from secopt.io import contract as _contract  # noqa: F401  (registers to_dict())
-from secopt.io import report as _report  # noqa: F401  (registers summary())
-from secopt.io.formulation import load
-from secopt.mdp.core import MDP, StateLayout
-from secopt.mdp.evaluate import evaluate_policy
-from secopt.models.finite import finite_model
-from secopt.models.known import known_model
-from secopt.models.link_theory import evaluate_link_threshold
-from secopt.models.unknown import unknown_model
-from secopt.plant.channel import Channel
-from secopt.plant.link import MarkovChannel
-from secopt.plant.objective import METRICS, Constraint, Objective
-from secopt.plant.system import System
-from secopt.plant.threshold import evaluate_threshold
-from secopt.problem import Problem
-from secopt.solvers.dp import solve_dp
-from secopt.solvers.lp import solve_lp
-from secopt.solvers.pi import solve_pi
-from secopt.solvers.result import (
-    STATUSES,
-    FiniteResult,
-    MeasurementResult,
-    Result,
-    StationaryResult,
-)
-from secopt.solvers.rvi import solve_rvi
+import importlib
+
+from secopt.base import providers as _providers
 
 __version__ = "0.2.0"
 
+#: where each public name lives; imported on first use (PEP 562), so ``import secopt``
+#: and ``secopt --help`` load neither scipy nor cvxpy
+_EXPORTS = {
+    "Frontier": "secopt.analysis.frontier",
+    "frontier": "secopt.analysis.frontier",
+    "simulate": "secopt.analysis.simulate",
+    "sweep": "secopt.apps.sweep",  # needs pandas and, to run in parallel, dask
+    "CrosscheckError": "secopt.base.errors",
+    "InfeasibleError": "secopt.base.errors",
+    "InputError": "secopt.base.errors",
+    "SecoptError": "secopt.base.errors",
+    "SolverError": "secopt.base.errors",
+    "TruncationWarning": "secopt.base.errors",
+    "load": "secopt.io.formulation",
+    "MDP": "secopt.mdp.core",
+    "StateLayout": "secopt.mdp.core",
+    "evaluate_policy": "secopt.mdp.evaluate",
+    "finite_model": "secopt.models.finite",
+    "known_model": "secopt.models.known",
+    "evaluate_link_threshold": "secopt.models.link_theory",
+    "unknown_model": "secopt.models.unknown",
+    "Channel": "secopt.plant.channel",
+    "MarkovChannel": "secopt.plant.link",
+    "METRICS": "secopt.plant.objective",
+    "Constraint": "secopt.plant.objective",
+    "Objective": "secopt.plant.objective",
+    "System": "secopt.plant.system",
+    "evaluate_threshold": "secopt.plant.threshold",
+    "Problem": "secopt.problem",
+    "solve_dp": "secopt.solvers.dp",
+    "solve_lp": "secopt.solvers.lp",
+    "solve_pi": "secopt.solvers.pi",
+    "STATUSES": "secopt.solvers.result",
+    "FiniteResult": "secopt.solvers.result",
+    "MeasurementResult": "secopt.solvers.result",
+    "Result": "secopt.solvers.result",
+    "StationaryResult": "secopt.solvers.result",
+    "solve_rvi": "secopt.solvers.rvi",
+}
+
+# results are shown by the io layer's renderers, imported on the first summary()/to_dict()
+_providers.provide("renderers", "secopt.io.contract", "secopt.io.report")
+
 
 def __getattr__(name: str):
-    """``secopt.sweep`` loads on first use (it needs pandas and, to run in parallel, dask)."""
-    if name == "sweep":
-        from secopt.apps.sweep import sweep
+    """Import a public name from its module on first use (the table ``_EXPORTS``)."""
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'secopt' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
 
-        return sweep
-    raise AttributeError(f"module 'secopt' has no attribute {name!r}")
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))
 
 
 __all__ = [

@@ -40,3 +40,45 @@ def test_importing_secopt_does_not_import_the_heavy_solvers():
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     ).stdout
     assert out.split() == ["False"] * len(heavy)
+
+
+def _loaded(code: str, modules: tuple[str, ...]) -> dict[str, bool]:
+    code = f"import sys\n{code}\nprint(*(m in sys.modules for m in {modules!r}))"
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout
+    return dict(zip(modules, (w == "True" for w in out.split()), strict=True))
+
+
+def test_the_package_and_the_parser_load_no_scipy():
+    """``import secopt`` and ``secopt --help`` import neither scipy nor any model or solver
+    (the names load on first use); ``secopt.System`` then loads its own module."""
+    modules = ("scipy", "secopt.mdp.core", "secopt.solvers.registry", "secopt.io.contract")
+    assert not any(_loaded("import secopt", modules).values())
+    help_code = (
+        "import contextlib, io\nfrom secopt.apps.cli import main\n"
+        "with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):\n"
+        "    main(['--help'])"
+    )
+    assert not any(_loaded(help_code, modules).values())
+    lazy = _loaded("import secopt\nsecopt.System", ("secopt.plant.system", "secopt.problem"))
+    assert lazy == {"secopt.plant.system": True, "secopt.problem": False}
+
+
+def test_a_result_renders_without_importing_io_first():
+    """The renderers (io layer) are imported by the first ``summary()``/``to_dict()`` of a
+    result made through the solver modules alone (secopt.base.providers)."""
+    code = (
+        "from secopt.plant.system import System\nfrom secopt.plant.channel import Channel\n"
+        "from secopt.plant.objective import Objective\n"
+        "from secopt.models.known import known_model\nfrom secopt.solvers.rvi import solve_rvi\n"
+        "m = known_model(System([[1.2]], [[1.0]], [[1.0]], [[1.0]]), Channel(0.6, 0.5), 6)\n"
+        "r = solve_rvi(m, Objective.information_tradeoff(0.3))\n"
+        "before = 'secopt.io.report' in sys.modules\n"
+        "d, text = r.to_dict(), r.summary()\n"
+        "assert not before and d['status'] == r.status and 'optimal' in text"
+    )
+    assert _loaded(code, ("secopt.io.contract", "secopt.io.report")) == {
+        "secopt.io.contract": True,
+        "secopt.io.report": True,
+    }

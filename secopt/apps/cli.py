@@ -2,6 +2,9 @@
 
 Exit codes: 0 success; 2 bad input (one line on stderr naming the key or argument);
 3 infeasible constraints; 4 solver failure or failed cross-check.
+
+The parser imports nothing heavy: each command imports its models and solvers when it
+runs, so ``secopt --help`` and argument errors answer at once.
 """
 
 from __future__ import annotations
@@ -12,13 +15,9 @@ import warnings
 from pathlib import Path
 
 from secopt import __version__
-from secopt.apps.policies import evaluate, simulate
 from secopt.base import validate
 from secopt.base.errors import InfeasibleError, InputError, SecoptError
-from secopt.io.contract import jsonable_float, print_json
-from secopt.io.formulation import load
 from secopt.plant.objective import METRICS
-from secopt.solvers.registry import METHODS
 
 __all__ = ["main"]
 
@@ -54,6 +53,22 @@ def _executor(args):
     return executor(workers=args.workers, scheduler=args.scheduler)
 
 
+_METHOD_HELP = "override solve.method: %(choices)s"
+
+
+class _MethodNames:
+    """The names of :data:`secopt.solvers.registry.METHODS`, for ``--method``'s choices;
+    imported when argparse first checks or lists them (the registry imports every solver)."""
+
+    def __iter__(self):
+        from secopt.solvers.registry import METHODS
+
+        return iter(list(METHODS))
+
+    def __contains__(self, name) -> bool:
+        return name in list(self)
+
+
 def _parser() -> argparse.ArgumentParser:
     p = _Parser(
         prog="secopt",
@@ -75,7 +90,7 @@ def _parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="override a key, e.g. model.truncation=40 (repeatable)",
     )
-    s.add_argument("--method", choices=list(METHODS), help="override solve.method")
+    s.add_argument("--method", choices=_MethodNames(), metavar="METHOD", help=_METHOD_HELP)
     s.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     s.add_argument("--stage", type=int, help="finite horizon: stage whose policy grid is printed")
     s.add_argument(
@@ -141,7 +156,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     w.add_argument("--zip", action="store_true", help="pair the axes instead of their product")
     w.add_argument("--out", help="PATH.csv or PATH.parquet, written as points finish; resumable")
-    w.add_argument("--method", choices=list(METHODS), help="override solve.method")
+    w.add_argument("--method", choices=_MethodNames(), metavar="METHOD", help=_METHOD_HELP)
     w.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     w.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     w.add_argument("--plot", metavar="PATH", help="heat map (--x, --y) or lines (--x) of --z")
@@ -157,6 +172,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def _frontier(args) -> int:
     from secopt.analysis.frontier import frontier
+    from secopt.io.formulation import load
     from secopt.io.plots import plot_frontier
 
     problem = load(args.file, args.overrides)
@@ -206,6 +222,7 @@ def _frontier(args) -> int:
 
 
 def _heatmap(args) -> int:
+    from secopt.io.formulation import load
     from secopt.io.plots import plot_stage
 
     problem = load(args.file, args.overrides)
@@ -230,6 +247,8 @@ def _heatmap(args) -> int:
 
 
 def _solve(args) -> int:
+    from secopt.io.formulation import load
+
     problem = load(args.file, args.overrides)
     if args.stage is not None and problem.horizon == "infinite":
         raise InputError("--stage applies to a finite horizon, found model.horizon = 'infinite'")
@@ -243,6 +262,8 @@ def _solve(args) -> int:
         if not any(str(w.message) in n for n in res.notes):
             sys.stderr.write(f"secopt: warning: {w.category.__name__}: {w.message}\n")
     if args.json:
+        from secopt.io.contract import jsonable_float, print_json
+
         out = res.to_dict()
         if cmp:
             known = cmp.known.to_dict()
@@ -294,8 +315,12 @@ def _dispatch(args) -> int:
         if args.command == "heatmap":
             return _heatmap(args)
         if args.command == "evaluate":
+            from secopt.apps.policies import evaluate
+
             return evaluate(args)
         if args.command == "simulate":
+            from secopt.apps.policies import simulate
+
             with _executor(args) as ex:
                 return simulate(args, executor=ex)
         if args.command == "sweep":
@@ -320,6 +345,8 @@ def _dispatch(args) -> int:
             return 0
     except InfeasibleError as exc:
         if getattr(args, "json", False):
+            from secopt.io.contract import jsonable_float, print_json
+
             ranges = {
                 m: [jsonable_float(lo), jsonable_float(hi)] for m, (lo, hi) in exc.ranges.items()
             }

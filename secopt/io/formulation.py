@@ -5,21 +5,27 @@ range, and each error is an :class:`~secopt.base.errors.InputError` naming the k
 ``--set KEY=VALUE`` overrides use dotted keys (``model.truncation=40``,
 ``objective.minimize.information=0.9``, ``constraint.0.at_most=5``), parsed and set by
 :mod:`secopt.io.keys`.
+
+The system, channel and problem modules (scipy, the solvers) are imported only once the
+file has been read and its keys checked, so a missing file or a misspelt key is answered
+at once.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from secopt.base import validate
 from secopt.base.errors import InputError, UnknownKeyError
 from secopt.io.keys import apply_overrides, apply_values, parse
-from secopt.plant.channel import Channel
-from secopt.plant.link import MarkovChannel
 from secopt.plant.objective import Constraint, Objective, check_metric
-from secopt.plant.system import System
-from secopt.problem import Problem
-from secopt.solvers.registry import METHODS
+
+if TYPE_CHECKING:
+    from secopt.plant.channel import Channel
+    from secopt.plant.link import MarkovChannel
+    from secopt.plant.system import System
+    from secopt.problem import Problem
 
 __all__ = [
     "load",
@@ -124,6 +130,8 @@ def to_problem(data: dict, system: System | None = None) -> Problem:
     for k in ("A", "C", "Q", "R"):
         if k not in sysd:
             raise InputError(f"missing required key 'system.{k}'")
+    from secopt.plant.system import System
+
     if system is None:
         system = System(sysd["A"], sysd["C"], sysd["Q"], sysd["R"])
     else:
@@ -163,6 +171,9 @@ def to_problem(data: dict, system: System | None = None) -> Problem:
     sv = _get(data, "solve", dict, "solve", default={})
     _check_keys(sv, _SCHEMA["solve"], "solve")
     method = _get(sv, "method", str, "solve.method", default=None)
+    from secopt.problem import Problem
+    from secopt.solvers.registry import METHODS
+
     if method is not None and method not in METHODS:
         raise InputError(f"solve.method must be one of {', '.join(METHODS)}, found {method!r}")
 
@@ -190,6 +201,9 @@ _SUBLINK = {
 def _channel(data: dict) -> Channel | MarkovChannel:
     """The link of a formulation: ``[channel]`` (i.i.d., Markov joint or product form) and
     ``[power]`` (docs/formulations.md, "Markov channels and power levels")."""
+    from secopt.plant.channel import Channel
+    from secopt.plant.link import MarkovChannel
+
     pw = _get(data, "power", dict, "power", default=None)
     ch = _get(data, "channel", dict, "channel", required=pw is None, default={})
     _check_keys(ch, _SCHEMA["channel"], "channel")
@@ -281,6 +295,9 @@ def to_formulation(problem: Problem) -> dict:
     >>> to_problem(to_formulation(p)).objective == p.objective  # doctest: +SKIP
     True
     """
+    from secopt.plant.channel import Channel
+    from secopt.problem import Problem
+
     validate.instance(problem, "problem", Problem)
     s = problem.system
     data = {

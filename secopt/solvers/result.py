@@ -20,8 +20,9 @@ of their problem:
 ``summary()`` is the human report and ``to_dict()``/``to_json()`` the JSON contract of
 docs/output.md. Both dispatch on the result type through :func:`render_text` and
 :func:`render_dict` (``functools.singledispatch``), whose implementations live in the io
-layer (:mod:`secopt.io.report`, registered when :mod:`secopt` is imported): a result
-never depends on how it is shown.
+layer (:mod:`secopt.io.report`, :mod:`secopt.io.contract`). The package facade names
+them as providers (:mod:`secopt.base.providers`) and the first render imports them: a
+result never depends on how it is shown.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from secopt.base import validate
+from secopt.base import providers, validate
 from secopt.base.tolerances import RANDOMIZED_TOL
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import Evaluation
@@ -103,14 +104,18 @@ def randomized_states(policy: np.ndarray, distribution: np.ndarray) -> np.ndarra
 
 
 @functools.singledispatch
-def render_text(result) -> str:
+def render_text(result, **options) -> str:
     """Human report of ``result`` (implemented per type in :mod:`secopt.io.report`)."""
+    if providers.load("renderers"):  # the first render: import the registered renderers
+        return render_text(result, **options)
     raise TypeError(f"no text renderer for {type(result).__name__}; import secopt.io.report")
 
 
 @functools.singledispatch
 def render_dict(result) -> dict:
-    """JSON contract of ``result`` (implemented per type in :mod:`secopt.io.report`)."""
+    """JSON contract of ``result`` (implemented per type in :mod:`secopt.io.contract`)."""
+    if providers.load("renderers"):
+        return render_dict(result)
     raise TypeError(f"no JSON renderer for {type(result).__name__}; import secopt.io.report")
 
 
