@@ -17,7 +17,7 @@ def main():
     ch = Channel(0.6, 0.6)
     print(f"{'runs':>8} {'steps':>9} {'mode':>9} {'seconds':>8} {'steps/s':>10}")
     for runs, steps, mode in (
-        (1, 2_000_000, "counters"),
+        (1, 10_000_000, "counters"),
         (8, 200_000, "counters"),
         (10_000, 2_000, "counters"),
         (100_000, 500, "counters"),

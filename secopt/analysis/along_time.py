@@ -1,68 +1,149 @@
-"""One run of a threshold policy, counters mode, simulated along time rather than step by
-step (:func:`secopt.analysis.simulate.simulate` uses it for a few runs).
+r"""A few runs of a threshold policy, counters mode, simulated event by event
+(:func:`secopt.analysis.simulate.simulate` uses it for at most ``FEW_RUNS`` runs).
 
-With "transmit iff n >= T" the receiver's counter after a reception at step i stays below
-T until step i + T, so the receptions are the steps with a receiver draw below lambda that
-are at least T + 1 apart, found greedily in one pass; both counters are then the steps
-since the last event, and each metric a lookup of its table. The draws and the order of
-the additions are the step loop's, so the sums agree with it to the last bit.
+With "transmit iff :math:`n \ge T`" the run is a renewal process, so only the events are
+drawn, never the steps between them (each run, from pre-decision counters
+:math:`(n, n_e)`):
+
+* the first transmission is at step :math:`t_0 = \max(0, T - n)`; from there the sensor
+  transmits every step until a reception, :math:`G \sim \mathrm{Geom}(\lambda)` steps
+  (support :math:`1, 2, \dots`); after a reception at step :math:`r` the counter is below
+  :math:`T` until step :math:`r + T`, so the next transmission is at :math:`r + T + 1`.
+  The receptions are :math:`r_1 = t_0 + G_1 - 1`, :math:`r_{k+1} = r_k + T + G_{k+1}`;
+* each transmission is overheard independently with probability :math:`\lambda_e`, so the
+  overheard ones are every :math:`H`-th transmission, :math:`H \sim
+  \mathrm{Geom}(\lambda_e)`, mapped to steps through the transmission windows
+  :math:`[r_k + T + 1, r_{k+1}]`.
+
+These are the step loop's laws (receiver and eavesdropper independent given a
+transmission); a chunk of steps restarts from the counters at its start, which the
+memorylessness of the geometric law allows. The metrics are then sums over the
+intervals between events: between consecutive receptions at distance :math:`L` the
+post-decision counter runs :math:`0, \dots, L-1`, so the estimation error adds
+:math:`S(L) = \sum_{j<L} \mathrm{tr} f^{j}(\bar P)` (a prefix sum of the table, counters
+past the table clipped to its last entry as in the step loop); the eavesdropper's error
+likewise between overheard steps; the information adds
+:math:`\tfrac12(\log\det f^{g}(\bar P) - \log\det \bar P)` at an overheard step with
+:math:`g = n_e^- + 1` steps since the last one; the transmission rate counts the
+windows' steps. The work is proportional to the events, not the steps.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["threshold_run_chunk"]
+__all__ = ["threshold_run", "chunk_events", "chunk_sums", "DEFAULT_CHUNK"]
+
+#: steps simulated per chunk (a chunk draws about as many events as it has steps)
+DEFAULT_CHUNK = 1 << 20
 
 
-def _since(events: np.ndarray, start: int) -> np.ndarray:
-    """Post-step counter after each step: steps since the last event at or before it
-    (``0`` at an event), or ``start + i + 1`` before the first one."""
-    i = np.arange(events.size)
-    last = np.maximum.accumulate(np.where(events, i, -1))
-    return np.where(last >= 0, i - last, start + i + 1)
+def _arrivals(rng: np.random.Generator, p: float, first: int, spacing: int, end: int):
+    """Arrival steps below ``end``: ``a_1 = first + G_1 - 1``, ``a_{k+1} = a_k + spacing +
+    G_{k+1}``, ``G ~ Geom(p)``; none if ``p == 0`` or ``first >= end``."""
+    if p <= 0.0 or first >= end:
+        return np.empty(0, dtype=np.int64)
+    span = end - first
+    out = []
+    start = first - 1 - spacing  # a_0, so that a_1 = a_0 + spacing + G_1
+    while True:
+        mean_gap = spacing + 1.0 / p
+        k = int(span / mean_gap * 1.05) + 16
+        gaps = rng.geometric(p, size=k) + spacing
+        pos = start + np.cumsum(gaps)
+        if pos[-1] >= end:
+            out.append(pos[: np.searchsorted(pos, end)])
+            return np.concatenate(out)
+        out.append(pos)
+        start = int(pos[-1])
+        span = end - start
 
 
-def threshold_run_chunk(RD, ED, n0, e0, T, k0, per, tr, half, acc, sums, r):
-    """One run of "transmit iff n >= T" over a chunk of steps, vectorised along time.
+def chunk_events(rng: np.random.Generator, n: int, T: int, lam: float, lam_e: float, m: int):
+    """Reception steps, overheard steps and the number of transmissions in ``m`` steps
+    from pre-decision counter ``n`` (module docstring)."""
+    t0 = max(0, T - n)
+    rec = _arrivals(rng, lam, t0, T, m)
+    starts = np.concatenate(([t0], rec + T + 1)) if t0 < m else np.empty(0, dtype=np.int64)
+    ends = np.concatenate((rec, [m - 1]))[: starts.size]
+    keep = starts <= ends  # the window after the last reception may start past the chunk
+    starts, ends = starts[keep], ends[keep]
+    lengths = ends - starts + 1
+    sent = int(lengths.sum())
+    q = _arrivals(rng, lam_e, 0, 0, sent)  # overheard transmissions, by their index
+    before = np.cumsum(lengths) - lengths  # transmissions before each window
+    w = np.searchsorted(before, q, side="right") - 1
+    eav = starts[w] + (q - before[w])
+    return rec, eav, sent
 
-    A reception needs n >= T: after one at step i the next candidate is step i + T + 1
-    (before the first, step T - n0), so the receptions are found in one pass over the
-    steps with RD true (a plain loop over those indices, not over steps);
-    everything else is a function of the event times. Sums are accumulated sequentially
-    (``cumsum``) in step order, so the result is the step loop's to the last bit."""
-    m = RD.size
-    rec = np.zeros(m, dtype=bool)
-    accepted = []
-    eligible = max(0, T - n0)
-    for i in np.flatnonzero(RD).tolist():  # a plain loop over candidates: ~50 ns each
-        if i >= eligible:
-            accepted.append(i)
-            eligible = i + T + 1
-    rec[accepted] = True
-    n_post = _since(rec, n0)
-    n_pre = np.r_[n0, n_post[:-1]]
-    nu = n_pre >= T
-    eav = nu & ED
-    e_post = _since(eav, e0)
-    e_pre = np.r_[e0, e_post[:-1]]
-    terms = {
-        "estimation_error": tr.take(n_post, mode="clip"),
-        "eavesdropper_error": tr.take(e_post, mode="clip"),
-        "information": half.take(e_pre + 1, mode="clip") * eav,
-        "transmission_rate": nu.astype(float),
+
+def _prefix(table: np.ndarray):
+    """``S(L) = sum_{j<L} table[min(j, len - 1)]`` for integer arrays ``L >= 0``."""
+    cum = np.concatenate(([0.0], np.cumsum(table)))
+    last, size = table[-1], table.size
+
+    def S(L):
+        L = np.asarray(L, dtype=np.int64)
+        inner = cum[np.minimum(L, size)]
+        over = np.maximum(L - size, 0)
+        with np.errstate(invalid="ignore"):
+            return np.where(over > 0, inner + over * last, inner)
+
+    return S
+
+
+def _counter_sum(S, events: np.ndarray, c0: int, m: int) -> tuple[float, int]:
+    """Sum over ``m`` steps of ``table[post-decision counter]`` for a counter reset at
+    ``events`` and starting from pre-decision ``c0``; and the counter after the last step."""
+    first = m if events.size == 0 else int(events[0])
+    lo = S(c0 + 1)
+    # counters c0+1, ..., c0+first (past an infinite entry of the table, inf)
+    head = S(c0 + first + 1) - lo if np.isfinite(lo) else (np.inf if first else 0.0)
+    if events.size == 0:
+        return float(head), c0 + m
+    gaps = np.diff(np.concatenate((events, [m])))
+    return float(head + S(gaps).sum()), int(m - 1 - events[-1])
+
+
+def chunk_sums(rec, eav, sent, n, e, m, S_tr, half):
+    """The four metrics' sums over a chunk with these events (module docstring), and the
+    counters after it."""
+    est, n_next = _counter_sum(S_tr, rec, n, m)
+    eve, e_next = _counter_sum(S_tr, eav, e, m)
+    if eav.size:
+        g = np.diff(np.concatenate(([-e - 1], eav)))  # n_e^- + 1 at each overheard step
+        info = float(half[np.minimum(g, half.size - 1)].sum())
+    else:
+        info = 0.0
+    sums = {
+        "estimation_error": est,
+        "eavesdropper_error": eve,
+        "information": info,
+        "transmission_rate": float(sent),
     }
-    # batch boundaries inside the chunk: after global steps k with (k + 1) % per == 0
-    start = 0
-    while start < m:
-        stop = min(m, start + per - (k0 + start) % per)
-        closes = (k0 + stop) % per == 0
-        for name, x in terms.items():
-            total = np.cumsum(np.r_[acc[name][r], x[start:stop]])[-1]
-            if closes:
-                sums[name][r, (k0 + stop - 1) // per] = total
-                acc[name][r] = 0.0
-            else:
-                acc[name][r] = total
-        start = stop
-    return int(n_post[-1]), int(e_post[-1])
+    return sums, n_next, e_next
+
+
+def threshold_run(rng, T, lam, lam_e, per, batches, tr, half, chunk=None, on_batch=None):
+    """Per-batch sums (``{metric: array of batches}``) of one run of "transmit iff
+    n >= T" from counters (0, 0), ``per`` steps per batch; ``on_batch(steps)`` is called
+    after each batch (a progress bar)."""
+    chunk = DEFAULT_CHUNK if chunk is None else chunk
+    S_tr = _prefix(tr)
+    out = {
+        name: np.zeros(batches)
+        for name in ("estimation_error", "eavesdropper_error", "information", "transmission_rate")
+    }
+    n = e = 0
+    for b in range(batches):
+        done = 0
+        while done < per:
+            m = min(chunk, per - done)
+            rec, eav, sent = chunk_events(rng, n, T, lam, lam_e, m)
+            sums, n, e = chunk_sums(rec, eav, sent, n, e, m, S_tr, half)
+            for name, v in sums.items():
+                out[name][b] += v
+            done += m
+        if on_batch is not None:
+            on_batch(per)
+    return out

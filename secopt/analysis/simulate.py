@@ -26,7 +26,11 @@ Randomness
     uniforms, one for the plant noise). Blocks are what an executor spreads over workers
     (:mod:`secopt.base.executor`), and the uniforms of a block are drawn in step order
     whatever the chunking, so a seed gives the same numbers, bit for bit, on one process or
-    on any number of workers.
+    on any number of workers. A threshold policy with at most :data:`FEW_RUNS` runs is
+    simulated event by event (:mod:`secopt.analysis.along_time`): each block's stream
+    draws the events of its runs one run after the other, chunk by chunk, so the numbers
+    do not depend on the workers either (they do on ``chunk``, whose chunks restart
+    the geometric draws).
 
 Confidence intervals (batch means)
     Each run's horizon is cut into ``batches`` equal batches. The mean is that of all
@@ -44,7 +48,7 @@ import warnings
 
 import numpy as np
 
-from secopt.analysis.along_time import threshold_run_chunk
+from secopt.analysis.along_time import threshold_run
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.base.executor import SERIAL
@@ -61,7 +65,8 @@ RUN_STEPS_PER_S = 5e7
 #: the largest runs x steps accepted (a few core-hours; larger is never what was meant)
 MAX_RUN_STEPS = 10**12
 
-#: runs at most for which a threshold policy is simulated along time, run by run
+#: runs at most for which a threshold policy is simulated event by event, run by run
+#: (:mod:`secopt.analysis.along_time`); more runs step together, vectorised over runs
 FEW_RUNS = 64
 
 _TABLE = 1200  # counters beyond this have tr f^n = inf in double precision
@@ -274,6 +279,8 @@ def _simulate_blocks(
         xr = np.zeros((R, nx))
         xe = np.zeros((R, nx))
     per = steps // batches
+    if T is not None and mode == "counters" and runs <= FEW_RUNS:
+        return _threshold_runs(unif, widths, T, channel, per, batches, tr, half, chunk, progress)
     if chunk is None:
         chunk = max(1, (1 << 21) // (3 * R))  # ~50 MB of uniforms per chunk
     sums = {m: np.zeros((R, batches)) for m in PAPER_METRICS}
@@ -293,15 +300,6 @@ def _simulate_blocks(
             lo += w
         RD = U[:, 0] < lam
         ED = U[:, 1] < lam_e
-        if T is not None and mode == "counters" and R <= FEW_RUNS:
-            for r in range(R):  # along time, one run at a time: same draws, same sums
-                n[r], e[r] = threshold_run_chunk(
-                    RD[:, r], ED[:, r], int(n[r]), int(e[r]), T, k, per, tr, half, acc, sums, r
-                )
-            k += m_
-            if bar is not None:
-                bar.update(m_)
-            continue
         for i in range(m_):
             step = k + i
             if T is not None:
@@ -352,6 +350,39 @@ def _simulate_blocks(
         k += m_
         if bar is not None:
             bar.update(m_)
+    if bar is not None:
+        bar.close()
+    return sums
+
+
+def _threshold_runs(unif, widths, T, channel, per, batches, tr, half, chunk, progress):
+    """Per-run batch sums of a threshold policy, event by event (:mod:`~secopt.analysis.
+    along_time`); the runs of a block draw from its stream one after the other."""
+    R = int(sum(widths))
+    sums = {m: np.zeros((R, batches)) for m in PAPER_METRICS}
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=per * batches * R, unit="step", unit_scale=True, leave=False)
+    row = 0
+    for rng, width in zip(unif, widths, strict=True):
+        for _ in range(width):
+            run = threshold_run(
+                rng,
+                T,
+                channel.reception,
+                channel.eavesdrop,
+                per,
+                batches,
+                tr,
+                half,
+                chunk=chunk,
+                on_batch=None if bar is None else bar.update,
+            )
+            for m in PAPER_METRICS:
+                sums[m][row] = run[m]
+            row += 1
     if bar is not None:
         bar.close()
     return sums

@@ -150,6 +150,7 @@ def simulate(args, executor=None) -> int:
     from secopt.analysis.simulate import simulate
     from secopt.plant.threshold import evaluate_threshold
 
+    pol = parse_policy(args.policy, allow_optimal=True)
     problem = load(args.file, args.overrides)
     if problem.sends != "estimate" or problem.horizon != "infinite":
         raise InputError("simulate applies to sends = 'estimate' with horizon = 'infinite'")
@@ -157,7 +158,6 @@ def simulate(args, executor=None) -> int:
         raise InputError(
             "simulate does not cover Markov channels or power levels; use evaluate (exact)"
         )
-    pol = parse_policy(args.policy, allow_optimal=True)
     model = None
     if pol == "optimal":
         res = problem.solve()

@@ -121,9 +121,10 @@ def test_models_are_reused_when_only_the_objective_changes():
     assert len(sweep_module._MODELS) == 2
 
 
-def test_monte_carlo_is_the_same_on_any_number_of_workers(client):
+@pytest.mark.parametrize("runs", [40, 100])  # event by event (<= FEW_RUNS), and stepped
+def test_monte_carlo_is_the_same_on_any_number_of_workers(client, runs):
     system = System(**PAPER_SYSTEM)
-    kwargs = dict(steps=2000, runs=40, seed=7, batches=20)
+    kwargs = dict(steps=2000, runs=runs, seed=7, batches=20)
     here = simulate(system, Channel(0.6, 0.7), 2, **kwargs)
     with DaskExecutor(client=client) as ex:
         there = simulate(system, Channel(0.6, 0.7), 2, executor=ex, **kwargs)
