@@ -240,10 +240,20 @@ def _heatmap(args) -> int:
         args.stage = problem.horizon if args.stage is None else args.stage
         if not 1 <= args.stage <= problem.horizon:
             raise InputError(f"--stage must be in 1..{problem.horizon}, found {args.stage}")
-    res = problem.solve()
+    with _working(problem, None):
+        res = problem.solve()
     plot_stage(res, args.stage if problem.horizon != "infinite" else None, args.out)
     print(f"wrote {args.out}")
     return 0
+
+
+def _working(problem, method):
+    """An elapsed-time indicator on a terminal while ``problem`` solves (apps.progress)."""
+    from secopt.apps.progress import working
+
+    what = method or problem.method or "default method"
+    size = f", {problem.state_count():,} states" if problem.kind == "infinite" else ""
+    return working(f"secopt: solving ({what}{size})", sys.stderr.isatty())
 
 
 def _solve(args) -> int:
@@ -254,7 +264,7 @@ def _solve(args) -> int:
         raise InputError("--stage applies to a finite horizon, found model.horizon = 'infinite'")
     if args.stage is not None and not 1 <= args.stage <= problem.horizon:
         raise InputError(f"--stage must be in 1..{problem.horizon}, found {args.stage}")
-    with warnings.catch_warnings(record=True) as caught:
+    with warnings.catch_warnings(record=True) as caught, _working(problem, args.method):
         warnings.simplefilter("always")
         cmp = problem.compare_known(args.method) if args.compare_known else None
         res = cmp.unknown if cmp else problem.solve(args.method)
@@ -340,7 +350,13 @@ def _dispatch(args) -> int:
                 raise InputError(f"--mc-steps must be a multiple of 20, found {args.mc_steps}")
             validate.output_path(args.out, "--out")
             with _executor(args) as ex:
-                reproduce(args.out, mc_steps=args.mc_steps, mc_seeds=args.mc_seeds, executor=ex)
+                reproduce(
+                    args.out,
+                    mc_steps=args.mc_steps,
+                    mc_seeds=args.mc_seeds,
+                    executor=ex,
+                    progress=sys.stderr.isatty(),
+                )
             print(f"wrote {args.out}/report.md and the figures")
             return 0
     except InfeasibleError as exc:

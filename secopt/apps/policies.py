@@ -160,7 +160,10 @@ def simulate(args, executor=None) -> int:
         )
     model = None
     if pol == "optimal":
-        res = problem.solve()
+        from secopt.apps.progress import working
+
+        with working("secopt: solving (for --policy optimal)", sys.stderr.isatty()):
+            res = problem.solve()
         if res.status != "optimal":
             raise InputError(f"--policy optimal: the problem's status is {res.status!r}")
         model = res.model

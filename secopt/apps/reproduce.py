@@ -63,10 +63,14 @@ PAPER_TABLE = {
 ROOT = Path(__file__).resolve().parents[2] / "formulations"
 
 
-def _say(msg: str, quiet: bool) -> None:
-    if not quiet:
-        sys.stderr.write(f"[reproduce] {msg}\n")
-        sys.stderr.flush()
+def _say(msg: str, quiet: bool, bar=None) -> None:
+    if quiet:
+        return
+    if bar is not None:
+        bar.write(f"[reproduce] {msg}", file=sys.stderr)
+        return
+    sys.stderr.write(f"[reproduce] {msg}\n")
+    sys.stderr.flush()
 
 
 def reproduce(
@@ -80,6 +84,7 @@ def reproduce(
     executor=None,
     frontier_points: int = 60,
     frontier_betas=(0.005, 0.01, 0.02, 0.03, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9),
+    progress: bool = False,
 ) -> dict:
     """Regenerate the numerical section into ``out``; returns the table rows.
 
@@ -87,7 +92,9 @@ def reproduce(
     horizon's beta sweeps, the Monte Carlo runs of the table and the frontiers' beta sweeps;
     the numbers do not depend on it (the Monte Carlo streams are per block of runs).
     ``frontier_points`` and ``frontier_betas`` size the infinite-horizon frontiers (the
-    defaults draw the paper's figure; fewer make a quick check).
+    defaults draw the paper's figure; fewer make a quick check). ``progress`` shows a tqdm
+    bar of the work units on stderr (the threshold plots, each finite-horizon point, each
+    table row, each frontier).
     """
     plt = pyplot()
     ex = SERIAL if executor is None else executor
@@ -96,9 +103,22 @@ def reproduce(
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     betas = list(betas) if betas is not None else [round(b, 2) for b in np.arange(0.05, 0.96, 0.05)]
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        units = 1 + 4 * len(betas) + 12 + 2  # plots, DP points, table rows, frontiers
+        bar = tqdm(total=units, desc="reproduce", leave=False, mininterval=0)
+
+    def say(msg: str) -> None:
+        _say(msg, quiet, bar)
+
+    def advance() -> None:
+        if bar is not None:
+            bar.update(1)
 
     # 1. threshold plots (Figs. threshold_plot, threshold_plot2)
-    _say("finite horizon K = 10: threshold plots at k = 4 and k = 6", quiet)
+    say("finite horizon K = 10: threshold plots at k = 4 and k = 6")
     p = load(formulations / "paper-finite-trace-known.toml")
     res = p.solve()
     for k, name in ((4, "threshold_plot"), (6, "threshold_plot2")):
@@ -112,12 +132,10 @@ def reproduce(
             delimiter=",",
             header=f"rows n = 0..{k - 1}, columns n_e = 0..{k - 1}; 1 = transmit",
         )
+    advance()
 
     # 2. finite-horizon trade-offs (Figs. Pk_Pek_plot, Pk_Iek_plot)
-    _say(
-        f"finite horizon K = 10: beta sweeps ({len(betas)} values x 2 objectives x 2 patterns)",
-        quiet,
-    )
+    say(f"finite horizon K = 10: beta sweeps ({len(betas)} values x 2 objectives x 2 patterns)")
     sweeps = []
     K = 10
     for obj_name in ("trace", "information"):
@@ -127,6 +145,7 @@ def reproduce(
                 betas, ex.map(_dp_point, betas, model=model, obj_name=obj_name, K=K), strict=True
             ):
                 sweeps.append({"objective": obj_name, "eavesdropper": pat, "beta": b, **metrics})
+                advance()
     with open(out / "finite_tradeoffs.csv", "w", newline="") as fh:
         wr = csv.DictWriter(fh, fieldnames=list(sweeps[0]))
         wr.writeheader()
@@ -166,10 +185,7 @@ def reproduce(
         plt.close(fig)
 
     # 3. infinite-horizon table (Table Pk_Pek_table_infinite_horizon)
-    _say(
-        f"infinite horizon table: exact values and {mc_seeds} x {mc_steps:,}-step Monte Carlo",
-        quiet,
-    )
+    say(f"infinite horizon table: exact values and {mc_seeds} x {mc_steps:,}-step Monte Carlo")
     rows = []
     for lam_e in (0.6, 0.8):
         ch = Channel(0.6, lam_e)
@@ -203,7 +219,8 @@ def reproduce(
                     "reason_inf": exact.reasons.get("eavesdropper_error", ""),
                 }
             )
-            _say(f"  lambda_e = {lam_e}, T = {T} done", quiet)
+            say(f"  lambda_e = {lam_e}, T = {T} done")
+            advance()
     with open(out / "table_infinite_horizon.csv", "w", newline="") as fh:
         wr = csv.DictWriter(fh, fieldnames=list(rows[0]))
         wr.writeheader()
@@ -213,7 +230,7 @@ def reproduce(
             )
 
     # 4. infinite-horizon information trade-off (Fig. Pk_Iek_plot_infinite_horizon)
-    _say("infinite horizon N = 10: exact information frontiers, known and unknown", quiet)
+    say("infinite horizon N = 10: exact information frontiers, known and unknown")
     fig, ax = plt.subplots(figsize=(6, 4.2))
     fronts = {}
     for pat, color in (("known", "C0"), ("unknown", "C1")):
@@ -229,6 +246,7 @@ def reproduce(
             executor=ex,
         )
         fronts[pat] = fr
+        advance()
         ax.plot(fr.points[:, 0], fr.points[:, 1], "-", color=color, label=f"exact frontier, {pat}")
         sw = np.array([(x, y) for _, x, y in fr.sweep])
         ax.plot(sw[:, 0], sw[:, 1], "x", color=color, ms=6, label=f"beta sweep, {pat}")
@@ -246,6 +264,8 @@ def reproduce(
     (out / "report.md").write_text(
         _report(rows, sweeps, fronts, mc_steps, mc_seeds, time.perf_counter() - t0)
     )
+    if bar is not None:
+        bar.close()
     _say(f"done in {time.perf_counter() - t0:.0f} s: {out}/report.md", quiet)
     return {"table": rows, "sweeps": sweeps}
 

@@ -11,9 +11,11 @@ from secopt.apps.reproduce import PAPER_TABLE, reproduce  # noqa: E402
 from tests.helpers import FORMULATIONS  # noqa: E402
 
 
-def test_reproduce_small(tmp_path):
+def test_reproduce_small(tmp_path, capsys):
     """Everything is written; the frontiers on truncation 6 instead of 10 (their exactness is
-    tests/analysis/test_frontier.py's), the table is the paper's system and links."""
+    tests/analysis/test_frontier.py's), the table is the paper's system and links. The
+    progress bar counts 1 + 4 x 2 + 12 + 2 = 23 units (the plots, 2 betas x 2 objectives x
+    2 patterns, the table's rows, 2 frontiers) and reaches its end."""
     forms = tmp_path / "formulations"
     shutil.copytree(FORMULATIONS, forms)
     for pat in ("known", "unknown"):
@@ -28,7 +30,10 @@ def test_reproduce_small(tmp_path):
         quiet=True,
         frontier_points=8,
         frontier_betas=[0.1, 0.7],
+        progress=True,
     )
+    err = capsys.readouterr().err
+    assert "reproduce:" in err and " 0/23 " in err and " 23/23 " in err
     for name in (
         "threshold_plot.png",
         "threshold_plot2.png",
