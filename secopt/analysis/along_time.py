@@ -32,7 +32,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["threshold_run", "chunk_events", "chunk_sums", "DEFAULT_CHUNK"]
+from secopt.plant.objective import PAPER_METRICS
+
+__all__ = ["threshold_runs", "threshold_run", "chunk_events", "chunk_sums", "DEFAULT_CHUNK"]
 
 #: steps simulated per chunk (a chunk draws about as many events as it has steps)
 DEFAULT_CHUNK = 1 << 20
@@ -130,10 +132,7 @@ def threshold_run(rng, T, lam, lam_e, per, batches, tr, half, chunk=None, on_bat
     after each batch (a progress bar)."""
     chunk = DEFAULT_CHUNK if chunk is None else chunk
     S_tr = _prefix(tr)
-    out = {
-        name: np.zeros(batches)
-        for name in ("estimation_error", "eavesdropper_error", "information", "transmission_rate")
-    }
+    out = {name: np.zeros(batches) for name in PAPER_METRICS}
     n = e = 0
     for b in range(batches):
         done = 0
@@ -147,3 +146,37 @@ def threshold_run(rng, T, lam, lam_e, per, batches, tr, half, chunk=None, on_bat
         if on_batch is not None:
             on_batch(per)
     return out
+
+
+def threshold_runs(unif, widths, T, channel, per, batches, tr, half, chunk, progress):
+    """Per-run batch sums (``{metric: runs x batches}``) of a threshold policy, event by
+    event; the runs of a block (``widths[i]`` runs on stream ``unif[i]``) draw from its
+    stream one after the other."""
+    R = int(sum(widths))
+    sums = {m: np.zeros((R, batches)) for m in PAPER_METRICS}
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=per * batches * R, unit="step", unit_scale=True, leave=False)
+    row = 0
+    for rng, width in zip(unif, widths, strict=True):
+        for _ in range(width):
+            run = threshold_run(
+                rng,
+                T,
+                channel.reception,
+                channel.eavesdrop,
+                per,
+                batches,
+                tr,
+                half,
+                chunk=chunk,
+                on_batch=None if bar is None else bar.update,
+            )
+            for m in PAPER_METRICS:
+                sums[m][row] = run[m]
+            row += 1
+    if bar is not None:
+        bar.close()
+    return sums

@@ -48,7 +48,7 @@ import warnings
 
 import numpy as np
 
-from secopt.analysis.along_time import threshold_run
+from secopt.analysis.along_time import threshold_runs
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.base.executor import SERIAL
@@ -280,7 +280,7 @@ def _simulate_blocks(
         xe = np.zeros((R, nx))
     per = steps // batches
     if T is not None and mode == "counters" and runs <= FEW_RUNS:
-        return _threshold_runs(unif, widths, T, channel, per, batches, tr, half, chunk, progress)
+        return threshold_runs(unif, widths, T, channel, per, batches, tr, half, chunk, progress)
     if chunk is None:
         chunk = max(1, (1 << 21) // (3 * R))  # ~50 MB of uniforms per chunk
     sums = {m: np.zeros((R, batches)) for m in PAPER_METRICS}
@@ -350,39 +350,6 @@ def _simulate_blocks(
         k += m_
         if bar is not None:
             bar.update(m_)
-    if bar is not None:
-        bar.close()
-    return sums
-
-
-def _threshold_runs(unif, widths, T, channel, per, batches, tr, half, chunk, progress):
-    """Per-run batch sums of a threshold policy, event by event (:mod:`~secopt.analysis.
-    along_time`); the runs of a block draw from its stream one after the other."""
-    R = int(sum(widths))
-    sums = {m: np.zeros((R, batches)) for m in PAPER_METRICS}
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=per * batches * R, unit="step", unit_scale=True, leave=False)
-    row = 0
-    for rng, width in zip(unif, widths, strict=True):
-        for _ in range(width):
-            run = threshold_run(
-                rng,
-                T,
-                channel.reception,
-                channel.eavesdrop,
-                per,
-                batches,
-                tr,
-                half,
-                chunk=chunk,
-                on_batch=None if bar is None else bar.update,
-            )
-            for m in PAPER_METRICS:
-                sums[m][row] = run[m]
-            row += 1
     if bar is not None:
         bar.close()
     return sums
