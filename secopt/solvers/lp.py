@@ -18,11 +18,15 @@ Without metric constraints the crossover, not the interior-point tolerance, is w
 the answer exact: the returned policy satisfies the Bellman optimality conditions with the
 exact bias, whatever interior point it started from. The IPM only has to identify the
 optimal actions where the mass is resolvable, and tightening it does not do that better:
-on the paper's information objective at N = 100, the LP policy before crossover is
-1.7e-7 (beta = 0.01) to 1.9e-8 (beta = 0.7) above the optimum at Clarabel's default
-tolerance 1e-8, and 5.4e-7 to 3.9e-8 at 1e-6, with the same number of Howard steps
-(4 and 2) after it. Unconstrained solves therefore use :data:`CLARABEL_FAST_SETTINGS`
-(tolerances 1e-6, no iterative refinement: 20-27 % fewer iterations, and cheaper ones).
+on the paper's information objective at N = 100, the policy extracted from the LP is
+4.6e-11 (beta = 0.01) and 2.9e-7 (beta = 0.7) above the optimum at Clarabel's default
+tolerance 1e-8, 4.3e-9 and 5.8e-8 at 1e-6, and 2.2e-7 and 2.9e-7 at 1e-4, with the same
+number of Howard steps (5 and 2) after it at 1e-6 and 1e-4; on a two-state Markov link,
+with three power levels and for the unknown eavesdropper the Howard steps are the same at
+1e-6 and 1e-4 too. Unconstrained solves therefore use :data:`CLARABEL_FAST_SETTINGS`
+(tolerances 1e-4, no iterative refinement: 20-30 % fewer iterations than at 1e-6, and
+cheaper ones; the value check above then allows 1e-3 between the LP's value and the
+exact value of its policy).
 With constraints the interior point's randomization *is* the answer on resolved states,
 so :data:`CLARABEL_SETTINGS` (the defaults, 1e-8) are used. A solve that does not end
 ``optimal``, or whose value fails the check above, is repeated with
@@ -61,9 +65,9 @@ CLARABEL_SETTINGS: dict = {"max_iter": 500, "direct_solve_method": "qdldl"}
 CLARABEL_FAST_SETTINGS: dict = {
     "max_iter": 500,
     "direct_solve_method": "qdldl",
-    "tol_gap_abs": 1e-6,
-    "tol_gap_rel": 1e-6,
-    "tol_feas": 1e-6,
+    "tol_gap_abs": 1e-4,
+    "tol_gap_rel": 1e-4,
+    "tol_feas": 1e-4,
     "iterative_refinement_enable": False,
 }
 

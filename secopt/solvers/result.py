@@ -191,7 +191,9 @@ class StationaryResult(Result):
     values : (S,) ndarray or None
         Relative values (RVI) or bias (LP crossover, PI), ``values[start] = 0``.
     occupation : (L,) ndarray or None
-        The LP's occupation measure over state-action pairs.
+        The LP's occupation measure over state-action pairs: the interior point, accurate
+        to the solver's feasibility tolerance (1e-4 without constraints, 1e-8 with them;
+        :mod:`secopt.solvers.lp`). ``distribution`` is the exact one of ``policy``.
     bounds : tuple of Bound
         One per constraint bound row (empty without constraints).
     basis, certificate, crosscheck : typed parts or None

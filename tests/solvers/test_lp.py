@@ -45,9 +45,10 @@ def test_lp_matches_rvi_on_paper_information_objective(paper_system, paper_chann
     lp, rvi = solve_lp(m, obj), solve_rvi(m, obj)
     assert lp.solver.status == "optimal" and lp.status == "optimal" and lp.success
     crosscheck(lp, rvi)  # raises on disagreement
-    # the solver's own value is close to the exact value of its policy
+    # the solver's own value is within its gap tolerance of the exact value of its policy
     v = rvi.truncated.objective
-    assert abs(lp.solver.stats["lp_objective"] - v) <= 1e-6 * abs(v)
+    tol = CLARABEL_FAST_SETTINGS["tol_gap_rel"]
+    assert abs(lp.solver.stats["lp_objective"] - v) <= tol * abs(v)
 
 
 @pytest.mark.slow
@@ -77,14 +78,21 @@ def test_unconstrained_lp_policy_is_deterministic():
 
 
 def test_occupation_is_a_distribution(paper_system, channel):
-    r = solve_lp(known_model(paper_system, channel, 20), Objective.information_tradeoff(0.05))
-    np.testing.assert_allclose(r.occupation.sum(), 1.0, atol=1e-7)
-    assert r.occupation.min() >= 0.0
+    """The LP's occupation measure is a distribution to the solver's feasibility tolerance;
+    the returned policy's exact stationary distribution to rounding, and its state sums
+    agree with the occupation's to that tolerance."""
+    m = known_model(paper_system, channel, 20)
+    r = solve_lp(m, Objective.information_tradeoff(0.05))
+    tol = CLARABEL_FAST_SETTINGS["tol_feas"]
+    assert abs(r.occupation.sum() - 1.0) <= tol and r.occupation.min() >= 0.0
+    assert abs(r.distribution.sum() - 1.0) <= 1e-12 and r.distribution.min() >= 0.0
+    per_state = np.bincount(m.state_of, weights=r.occupation, minlength=m.n_states)
+    assert np.max(np.abs(per_state - r.distribution)) <= 10 * tol
 
 
 @pytest.mark.parametrize("beta", [0.01, 0.7])
 def test_fast_lp_path_equals_plain_lp_and_rvi(paper_system, paper_channel, beta):
-    """The default unconstrained path (tolerance 1e-6, negligible coefficients dropped)
+    """The default unconstrained path (tolerance 1e-4, negligible coefficients dropped)
     and the plain one (Clarabel's defaults, every coefficient) both reproduce RVI, an
     independent algorithm. At N = 100 the reset coefficients w(0, n_e)/w(n, n_e) ~
     rho(A)^(-2n) fall below machine epsilon for n >~ 65, so some are dropped."""
