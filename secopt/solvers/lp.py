@@ -34,6 +34,18 @@ so :data:`CLARABEL_SETTINGS` (the defaults, 1e-8) are used. A solve that does no
 once more with magnitudes of the objective alone (a loose budget on a fast-growing metric
 can dominate them), before anything is reported; ``solver.stats["first_attempt_error"]``
 then says why.
+
+Factorisation
+-------------
+Clarabel factorises the KKT system with QDLDL or faer (its default, a supernodal
+factorisation that pivots on the values), and neither is the faster on every model
+(measured at the same iterations): on the unknown eavesdropper faer takes 2.4 s against
+6.2-8.1 s at N = 10 and 7.9 s against 99 s at N = 11, where the factors fill in; on a
+Markov link with three channel states faer takes 11.5 s against 2.0 s at N = 60 (35 s
+against 6.6 s at N = 100), where its pivoting costs more than the fill saves; on the
+known eavesdropper with an i.i.d. or two-state link they are within 10 %. Unless
+``settings`` are given, the unknown family uses faer (:data:`KKT_METHOD`) and every
+other QDLDL.
 """
 
 from __future__ import annotations
@@ -53,13 +65,22 @@ from secopt.solvers.crossover import crossover
 from secopt.solvers.cvxpy_lp import DROP_TOL, LP_STATUS, solve_scaled_dual
 from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
 
-__all__ = ["solve_lp", "LP_OPTIONS", "CLARABEL_SETTINGS", "CLARABEL_FAST_SETTINGS"]
+__all__ = [
+    "solve_lp",
+    "LP_OPTIONS",
+    "CLARABEL_SETTINGS",
+    "CLARABEL_FAST_SETTINGS",
+    "KKT_METHOD",
+]
 
 #: Clarabel settings with metric constraints, and the fallback: Clarabel's own defaults
 #: (gap and feasibility tolerances 1e-8, iterative refinement on) with the QDLDL
-#: factorisation (Clarabel 0.11's default, faer, pivots on the values: on a two-state Markov
-#: channel at N = 100 and beta = 0.01 it took 0.63 s per iteration against 0.09 s for QDLDL)
+#: factorisation, replaced per model family by :data:`KKT_METHOD` (module docstring,
+#: "Factorisation")
 CLARABEL_SETTINGS: dict = {"max_iter": 500, "direct_solve_method": "qdldl"}
+
+#: Clarabel's KKT factorisation per model family where it is not QDLDL ("Factorisation")
+KKT_METHOD: dict[str, str] = {"unknown": "faer"}
 
 #: Clarabel settings without metric constraints (see "Solver tolerance" above)
 CLARABEL_FAST_SETTINGS: dict = {
@@ -203,6 +224,9 @@ def _interior_point(
         # a constrained metric far larger than the objective (a loose budget on a metric
         # that grows like rho(A)^(2n)) can dominate the magnitudes and spoil the scaling
         attempts.append((CLARABEL_SETTINGS, 0.0, model.magnitude(objective)))
+    if auto:
+        kkt = KKT_METHOD.get(model.family, "qdldl")
+        attempts = [({**s_k, "direct_solve_method": kkt}, d, w) for s_k, d, w in attempts]
     failed: list[str] = []
     for k, (s_k, dtol, w) in enumerate(attempts):
         try:

@@ -189,3 +189,20 @@ def test_unknown_lp_equals_rvi_on_random_problems(seed, N):
     m, obj = prob
     um = unknown_model(m.params.system, m.params.channel, N)
     crosscheck(solve_lp(um, obj), solve_rvi(um, obj))
+
+
+def test_the_unknown_family_factorises_with_faer_and_agrees_with_rvi(paper_system, paper_channel):
+    """The KKT factorisation follows the model family (secopt.solvers.lp, "Factorisation"):
+    faer for the unknown eavesdropper, QDLDL for the known one; explicit settings are
+    used as given. Each answer equals RVI's (an independent algorithm)."""
+    obj = Objective.information_tradeoff(0.3)
+    for model, kkt in (
+        (unknown_model(paper_system, paper_channel, 6), "faer"),
+        (known_model(paper_system, paper_channel, 20), "qdldl"),
+    ):
+        r = solve_lp(model, obj)
+        assert r.solver.stats["settings"]["direct_solve_method"] == kkt
+        assert crosscheck(r, solve_rvi(model, obj)).relative_difference <= 1e-10
+    given_settings = {**CLARABEL_SETTINGS, "direct_solve_method": "qdldl"}
+    r = solve_lp(unknown_model(paper_system, paper_channel, 6), obj, settings=given_settings)
+    assert r.solver.stats["settings"]["direct_solve_method"] == "qdldl"
