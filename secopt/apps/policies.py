@@ -1,5 +1,6 @@
 """``secopt evaluate`` and ``secopt simulate``: threshold policies, exact and simulated
 (docs/output.md). Errors are raised; :mod:`secopt.apps.cli` turns them into exit codes.
+The io and model layers are imported by each command (``secopt --help`` loads none).
 """
 
 from __future__ import annotations
@@ -8,8 +9,6 @@ import sys
 import warnings
 
 from secopt.base.errors import InputError
-from secopt.io.contract import jsonable_float, print_json
-from secopt.io.formulation import load
 
 __all__ = ["evaluate", "simulate", "parse_policy"]
 
@@ -50,6 +49,8 @@ def _int_list(text: str, name: str, minimum: int) -> list[int]:
 
 def evaluate(args) -> int:
     """``secopt evaluate``: exact metrics of a threshold policy (no truncation)."""
+    from secopt.io.contract import jsonable_float, print_json
+    from secopt.io.formulation import load
     from secopt.mdp.evaluate import evaluate_policy
     from secopt.plant.threshold import evaluate_threshold
 
@@ -102,6 +103,7 @@ def _truncated(problem, evaluation) -> dict:
 
 def _evaluate_link(args, problem) -> int:
     """``evaluate`` on a Markov link or with power levels: exact via the model's tails."""
+    from secopt.io.contract import jsonable_float, print_json
     from secopt.mdp.evaluate import evaluate_policy
     from secopt.models.link_theory import evaluate_link_threshold, threshold_policy
 
@@ -147,10 +149,12 @@ def _evaluate_link(args, problem) -> int:
 def simulate(args, executor=None) -> int:
     """``secopt simulate``: Monte Carlo of a threshold or the optimal policy; ``executor``
     runs the blocks of runs (:mod:`secopt.base.executor`)."""
+    pol = parse_policy(args.policy, allow_optimal=True)
     from secopt.analysis.simulate import simulate
+    from secopt.io.contract import jsonable_float, print_json
+    from secopt.io.formulation import load
     from secopt.plant.threshold import evaluate_threshold
 
-    pol = parse_policy(args.policy, allow_optimal=True)
     problem = load(args.file, args.overrides)
     if problem.sends != "estimate" or problem.horizon != "infinite":
         raise InputError("simulate applies to sends = 'estimate' with horizon = 'infinite'")

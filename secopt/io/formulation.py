@@ -125,20 +125,6 @@ def to_problem(data: dict, system: System | None = None) -> Problem:
     name = _get(data, "name", str, "name", default="")
     description = _get(data, "description", str, "description", default="")
 
-    sysd = _get(data, "system", dict, "system", required=True)
-    _check_keys(sysd, _SCHEMA["system"], "system")
-    for k in ("A", "C", "Q", "R"):
-        if k not in sysd:
-            raise InputError(f"missing required key 'system.{k}'")
-    from secopt.plant.system import System
-
-    if system is None:
-        system = System(sysd["A"], sysd["C"], sysd["Q"], sysd["R"])
-    else:
-        validate.instance(system, "system", System)
-
-    channel = _channel(data)
-
     md = _get(data, "model", dict, "model", default={})
     _check_keys(md, _SCHEMA["model"], "model")
     horizon = _get(md, "horizon", (str, int), "model.horizon", default="infinite")
@@ -171,6 +157,25 @@ def to_problem(data: dict, system: System | None = None) -> Problem:
     sv = _get(data, "solve", dict, "solve", default={})
     _check_keys(sv, _SCHEMA["solve"], "solve")
     method = _get(sv, "method", str, "solve.method", default=None)
+    sends = _get(md, "sends", str, "model.sends", default="estimate")
+    eavesdropper = _get(md, "eavesdropper", str, "model.eavesdropper", default="known")
+    truncation = _get(md, "truncation", int, "model.truncation", default=None)
+
+    # the sections above are checked without the model library (scipy); now build
+    sysd = _get(data, "system", dict, "system", required=True)
+    _check_keys(sysd, _SCHEMA["system"], "system")
+    for k in ("A", "C", "Q", "R"):
+        if k not in sysd:
+            raise InputError(f"missing required key 'system.{k}'")
+    from secopt.plant.system import System
+
+    if system is None:
+        system = System(sysd["A"], sysd["C"], sysd["Q"], sysd["R"])
+    else:
+        validate.instance(system, "system", System)
+
+    channel = _channel(data)
+
     from secopt.problem import Problem
     from secopt.solvers.registry import METHODS
 
@@ -182,10 +187,10 @@ def to_problem(data: dict, system: System | None = None) -> Problem:
         channel=channel,
         objective=objective,
         constraints=tuple(cons),
-        sends=_get(md, "sends", str, "model.sends", default="estimate"),
-        eavesdropper=_get(md, "eavesdropper", str, "model.eavesdropper", default="known"),
+        sends=sends,
+        eavesdropper=eavesdropper,
         horizon=horizon,
-        truncation=_get(md, "truncation", int, "model.truncation", default=None),
+        truncation=truncation,
         method=method,
         name=name,
         description=description,

@@ -37,7 +37,6 @@ import dataclasses
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.optimize import linprog
 
 from secopt.base.errors import SolverError
 from secopt.mdp.core import MDP
@@ -116,6 +115,8 @@ def _master(cuts, lo, hi, simplex):
     A_eq = b_eq = None
     if simplex:
         A_eq, b_eq = np.r_[0.0, np.ones(K)][None, :], [1.0]
+    from scipy.optimize import linprog  # HiGHS; imported when needed (about 0.15 s)
+
     for method, options in MASTER_ATTEMPTS:
         res = linprog(
             np.r_[-1.0, np.zeros(K)],

@@ -35,7 +35,6 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csg
-from scipy.optimize import linprog
 
 from secopt.base.errors import SolverError
 from secopt.mdp.core import MDP
@@ -142,6 +141,8 @@ def restricted_optimum(
     b_ub = np.array([r.sign * r.bound / s for r, s in zip(rows, scales, strict=True)])
     cost = R["__objective__"]
     cscale = max(float(np.max(np.abs(cost))), 1e-300)
+    from scipy.optimize import linprog  # HiGHS; imported when needed (about 0.15 s)
+
     bounds = [(0.0, None if good else 0.0) for good in ok]
     res = linprog(
         cost / cscale,
