@@ -131,7 +131,7 @@ def simulate(
     --------
     >>> import numpy as np
     >>> s = System([[1.2, 0.2], [0.3, 0.8]], [[1, 1]], np.eye(2), [[1]])
-    >>> r = simulate(s, Channel(0.6, 0.6), 0, steps=2000, runs=50, seed=1)
+    >>> r = simulate(s, Channel(0.9, 0.9), 0, steps=2000, runs=50, seed=1)  # light tails
     >>> abs(r.mean["transmission_rate"] - 1.0) < 1e-12
     True
     """

@@ -122,6 +122,7 @@ def test_models_are_reused_when_only_the_objective_changes():
 
 
 @pytest.mark.parametrize("runs", [40, 100])  # event by event (<= FEW_RUNS), and stepped
+@pytest.mark.filterwarnings("ignore::secopt.analysis.simulate.HeavyTailWarning")  # expected
 def test_monte_carlo_is_the_same_on_any_number_of_workers(client, runs):
     system = System(**PAPER_SYSTEM)
     kwargs = dict(steps=2000, runs=runs, seed=7, batches=20)

@@ -101,6 +101,7 @@ NILPOTENT = dict(A=[[0.0, 1.0], [0.0, 0.0]], C=[[1.0, 0.0]], Q=np.eye(2), R=[[1.
     "system_kw", [None, STABLE, NILPOTENT, dict(A=[[1.0]], C=[[1.0]], Q=[[1.0]], R=[[1.0]])]
 )
 @pytest.mark.parametrize("lams", [(0.6, 0.6), (0.6, 0.8), (0.9, 0.3), (0.3, 0.9)])
+@pytest.mark.filterwarnings("ignore:A.T Q.-1 A is ill-conditioned:RuntimeWarning")  # nilpotent A
 def test_closed_forms_in_t_equal_the_lumped_chain(paper_system, system_kw, lams):
     """The closed forms in T (repeated squaring, the two-cycle generating function, the
     occupation recurrence with its affine tail) against the lumped chain Z = 0..T-1, >=T

@@ -61,6 +61,7 @@ def test_all_runs_three_methods_and_cross_checks(paper_system, channel):
     assert c.crosscheck is None and c.certificate.gap < 1e-8
 
 
+@pytest.mark.filterwarnings("ignore::secopt.TruncationWarning")  # N = 12 on purpose
 def test_models_beyond_the_lp_limit_default_to_rvi_or_are_refused(monkeypatch, paper_system):
     """With the limit lowered to 100 states, a 169-state model (N = 12): the default method
     becomes RVI and says so, with the LP's optimum (computed before lowering the limit);
