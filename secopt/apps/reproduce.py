@@ -62,6 +62,10 @@ PAPER_TABLE = {
 
 ROOT = Path(__file__).resolve().parents[2] / "formulations"
 
+#: the infinite-horizon table's eavesdropping probabilities and thresholds (its rows)
+TABLE_EAVESDROP = (0.6, 0.8)
+TABLE_THRESHOLDS = range(1, 7)
+
 
 def _say(msg: str, quiet: bool, bar=None) -> None:
     if quiet:
@@ -107,7 +111,8 @@ def reproduce(
     if progress:
         from tqdm import tqdm
 
-        units = 1 + 4 * len(betas) + 12 + 2  # plots, DP points, table rows, frontiers
+        # the plots, the DP points, the table's rows, the two frontiers
+        units = 1 + 4 * len(betas) + len(TABLE_EAVESDROP) * len(TABLE_THRESHOLDS) + 2
         bar = tqdm(total=units, desc="reproduce", leave=False, mininterval=0)
 
     def say(msg: str) -> None:
@@ -187,9 +192,9 @@ def reproduce(
     # 3. infinite-horizon table (Table Pk_Pek_table_infinite_horizon)
     say(f"infinite horizon table: exact values and {mc_seeds} x {mc_steps:,}-step Monte Carlo")
     rows = []
-    for lam_e in (0.6, 0.8):
+    for lam_e in TABLE_EAVESDROP:
         ch = Channel(0.6, lam_e)
-        for T in range(1, 7):
+        for T in TABLE_THRESHOLDS:
             exact = evaluate_threshold(p.system, ch, T)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", HeavyTailWarning)
