@@ -248,12 +248,22 @@ def _heatmap(args) -> int:
 
 
 def _working(problem, method):
-    """An elapsed-time indicator on a terminal while ``problem`` solves (apps.progress)."""
+    """An elapsed-time indicator on a terminal while ``problem`` solves (apps.progress),
+    naming the method the registry will run."""
     from secopt.apps.progress import working
+    from secopt.solvers.registry import lp_too_large, select
 
-    what = method or problem.method or "default method"
-    size = f", {problem.state_count():,} states" if problem.kind == "infinite" else ""
-    return working(f"secopt: solving ({what}{size})", sys.stderr.isatty())
+    if not sys.stderr.isatty():
+        return working("", False)
+    asked = method or problem.method
+    chosen = select(problem.kind, problem.finite_horizon, bool(problem.constraints), asked)[0]
+    what, size = chosen.name, ""
+    if problem.kind == "infinite":
+        n = problem.state_count()
+        if lp_too_large(n, chosen.name, asked, bool(problem.constraints)):
+            what = "rvi"
+        size = f", {n:,} states"
+    return working(f"secopt: solving ({what}{size})", True)
 
 
 def _solve(args) -> int:
