@@ -35,11 +35,7 @@ def test_importing_secopt_does_not_import_the_heavy_solvers():
     """cvxpy (about 1 s) and networkx load only when an LP or a chain report needs them;
     matplotlib, pandas and dask only for a figure or a sweep."""
     heavy = ("cvxpy", "networkx", "matplotlib", "pandas", "dask", "distributed")
-    code = f"import sys, secopt; print(*(m in sys.modules for m in {heavy!r}))"
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=True
-    ).stdout
-    assert out.split() == ["False"] * len(heavy)
+    assert not any(_loaded("import secopt", heavy).values())
 
 
 def _loaded(code: str, modules: tuple[str, ...]) -> dict[str, bool]:

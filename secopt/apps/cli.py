@@ -251,18 +251,15 @@ def _working(problem, method):
     """An elapsed-time indicator on a terminal while ``problem`` solves (apps.progress),
     naming the method the registry will run."""
     from secopt.apps.progress import working
-    from secopt.solvers.registry import lp_too_large, select
+    from secopt.solvers.registry import method_name
 
     if not sys.stderr.isatty():
         return working("", False)
+    infinite = problem.kind == "infinite"
+    n = problem.state_count() if infinite else 0
     asked = method or problem.method
-    chosen = select(problem.kind, problem.finite_horizon, bool(problem.constraints), asked)[0]
-    what, size = chosen.name, ""
-    if problem.kind == "infinite":
-        n = problem.state_count()
-        if lp_too_large(n, chosen.name, asked, bool(problem.constraints)):
-            what = "rvi"
-        size = f", {n:,} states"
+    what = method_name(problem.kind, problem.finite_horizon, bool(problem.constraints), asked, n)
+    size = f", {n:,} states" if infinite else ""
     return working(f"secopt: solving ({what}{size})", True)
 
 

@@ -44,7 +44,16 @@ from secopt.solvers.pi import solve_pi
 from secopt.solvers.result import Result
 from secopt.solvers.rvi import RVI_OPTIONS, solve_rvi
 
-__all__ = ["Task", "Method", "METHODS", "select", "run", "lp_too_large", "LP_MAX_STATES"]
+__all__ = [
+    "Task",
+    "Method",
+    "METHODS",
+    "select",
+    "run",
+    "method_name",
+    "lp_too_large",
+    "LP_MAX_STATES",
+]
 
 #: the largest model the LP is run on (module docstring, "Size")
 LP_MAX_STATES = 150_000
@@ -221,6 +230,18 @@ def lp_too_large(n_states: int, method: str | None, requested: str | None, const
     return True
 
 
+def method_name(
+    kind: str, horizon: int | None, constrained: bool, name: str | None, n_states: int
+) -> str:
+    """The method :func:`run` executes for ``name`` on a model of ``n_states`` states: the
+    selected one (:func:`select`), or RVI past the LP's limit (module docstring, "Size");
+    raises as :func:`run` would."""
+    method, _ = select(kind, horizon, constrained, name)
+    if kind == "infinite" and lp_too_large(n_states, method.name, name, constrained):
+        return "rvi"
+    return method.name
+
+
 def run(task: Task, name: str | None = None, **options) -> Result:
     """Run method ``name`` on ``task`` (see :func:`select`).
 
@@ -234,7 +255,8 @@ def run(task: Task, name: str | None = None, **options) -> Result:
     """
     method, opts = select(task.kind, task.horizon, bool(task.constraints), name, options)
     size = task.model.n_states if isinstance(task.model, MDP) else 0
-    if task.kind == "infinite" and lp_too_large(size, method.name, name, bool(task.constraints)):
+    planned = method_name(task.kind, task.horizon, bool(task.constraints), name, size)
+    if planned != method.name:  # past the LP's limit
         res = solve_rvi(task.model, task.objective)
         note = f"solved by RVI: {_beyond_lp(size)}; RVI is exact on the truncated model"
         return res.replace(notes=res.notes + (note,))
