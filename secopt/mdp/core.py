@@ -13,15 +13,13 @@ these vectors, so every average-cost solver sees the MDP
 
 .. math:: \min_\pi \lim_K \frac1K \sum_{k=1}^K E^\pi[c(s_k, \nu_k)].
 
-:class:`StateLayout` owns the state coordinates: every state index is a point of a
-rectangular grid of named coordinates (``(n, n_e)``, ``(n, belief)``, ...) in C order,
-and every report, JSON field and plot goes through it.
+:class:`~secopt.mdp.layout.StateLayout` (re-exported here) owns the state coordinates.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from functools import cached_property
 
 import numpy as np
@@ -30,103 +28,10 @@ import scipy.sparse as sp
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.base.tolerances import ROW_SUM_ATOL
+from secopt.mdp.layout import StateLayout
 from secopt.plant.objective import Constraint, Objective
 
 __all__ = ["MDP", "StateLayout", "CounterTail"]
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class StateLayout:
-    """Named coordinates of the states: state ``s`` is ``np.unravel_index(s, shape)``.
-
-    Parameters
-    ----------
-    names : tuple of str
-        Coordinate names, e.g. ``("n", "n_e")``.
-    shape : tuple of int
-        Extent of each coordinate; ``prod(shape)`` is the number of states.
-    value_labels : mapping, optional
-        Coordinate name -> function rendering a value (e.g. a belief index as its
-        decision history); other coordinates render as integers.
-
-    Examples
-    --------
-    >>> lay = StateLayout(("n", "n_e"), (3, 3))
-    >>> lay.index(n=1, n_e=2), lay.label(5)
-    (5, '(n, n_e) = (1, 2)')
-    """
-
-    names: tuple[str, ...]
-    shape: tuple[int, ...]
-    value_labels: Mapping[str, Callable[[int], str]] = dataclasses.field(default_factory=dict)
-
-    def __post_init__(self):
-        object.__setattr__(self, "names", tuple(self.names))
-        object.__setattr__(self, "shape", tuple(int(e) for e in self.shape))
-        if len(self.names) != len(self.shape) or not self.names:
-            raise InputError(
-                f"StateLayout needs one extent per coordinate, found names {self.names} "
-                f"and shape {self.shape}"
-            )
-        if min(self.shape) < 1:
-            raise InputError(f"StateLayout extents must be >= 1, found {self.shape}")
-        unknown = set(self.value_labels) - set(self.names)
-        if unknown:
-            raise InputError(
-                f"StateLayout.value_labels names unknown coordinates {sorted(unknown)}"
-            )
-
-    @property
-    def n_states(self) -> int:
-        return int(np.prod(self.shape))
-
-    @cached_property
-    def _coords(self) -> dict[str, np.ndarray]:
-        grids = np.unravel_index(np.arange(self.n_states), self.shape)
-        out = {}
-        for name, g in zip(self.names, grids, strict=True):
-            g.setflags(write=False)
-            out[name] = g
-        return out
-
-    def coordinate(self, name: str) -> np.ndarray:
-        """Value of coordinate ``name`` at every state, shape ``(S,)``."""
-        if name not in self._coords:
-            raise InputError(f"coordinate must be one of {', '.join(self.names)}, found {name!r}")
-        return self._coords[name]
-
-    def coordinates(self, s: int) -> dict[str, int]:
-        """``{name: value}`` of state ``s``."""
-        s = validate.integer(s, "state", minimum=0, maximum=self.n_states - 1)
-        return {n: int(v) for n, v in zip(self.names, np.unravel_index(s, self.shape), strict=True)}
-
-    def index(self, **coords: int) -> int:
-        """State index of the given coordinates (all must be given)."""
-        if set(coords) != set(self.names):
-            raise InputError(
-                f"index needs coordinates {', '.join(self.names)}, found {sorted(coords)}"
-            )
-        return int(np.ravel_multi_index(tuple(coords[n] for n in self.names), self.shape))
-
-    def value_label(self, name: str, value: int) -> str:
-        """Rendering of one coordinate value (``value_labels`` or the integer)."""
-        f = self.value_labels.get(name)
-        return f(int(value)) if f is not None else str(int(value))
-
-    def label(self, s: int) -> str:
-        """``"(n, n_e) = (1, 2)"``: the state's coordinates, rendered."""
-        c = self.coordinates(s)
-        vals = ", ".join(self.value_label(n, v) for n, v in c.items())
-        return f"({', '.join(self.names)}) = ({vals})"
-
-    def grid(self, values: np.ndarray) -> np.ndarray:
-        """Per-state ``values`` (first axis ``S``) reshaped to ``shape`` (+ trailing axes)."""
-        values = np.asarray(values)
-        if values.shape[:1] != (self.n_states,):
-            raise InputError(
-                f"values must have {self.n_states} rows (one per state), found shape {values.shape}"
-            )
-        return values.reshape(self.shape + values.shape[1:])
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
