@@ -1,11 +1,14 @@
 """The layered architecture holds: import-linter contracts kept, no module over ~400 lines."""
 
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
-import pytest
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - tomli is a dependency on 3.10
+    import tomli as tomllib
+
 
 ROOT = Path(__file__).resolve().parents[1]
 MAX_LINES = 420  # "about 400"
@@ -21,14 +24,18 @@ def test_no_module_is_too_long():
 
 
 def test_layer_and_cycle_contracts_are_kept():
-    exe = shutil.which("lint-imports")
-    if exe is None:
-        pytest.skip("import-linter is not installed")
-    p = subprocess.run(
-        [exe, "--config", str(ROOT / "pyproject.toml")], capture_output=True, text=True, cwd=ROOT
+    """import-linter (a test dependency) runs from this interpreter, never skipped: an
+    un-activated venv has no ``lint-imports`` on PATH, but has the package."""
+    code = (
+        "import sys\nfrom importlinter.cli import lint_imports\n"
+        "sys.exit(lint_imports(config_filename='pyproject.toml'))"
     )
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert p.returncode == 0, p.stdout + p.stderr
-    assert "2 kept, 0 broken" in p.stdout
+    n = len(
+        tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]["contracts"]
+    )
+    assert f"{n} kept, 0 broken" in p.stdout
 
 
 def test_importing_secopt_does_not_import_the_heavy_solvers():

@@ -3,6 +3,11 @@
 import re
 from pathlib import Path
 
+try:  # Python >= 3.11
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - tomli is a dependency on 3.10
+    import tomli as tomllib
+
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
 
@@ -19,14 +24,36 @@ def test_ci_runs_the_quick_start_test_command():
     commands = re.findall(r"^python3 .*$", quick, re.M)
     assert len(commands) == 2  # the brief: exactly two commands
     install, test = commands[1].split(" && ")
+    assert install == 'python3 -m pip install -e ".[test]"' and test == "python3 -m pytest"
     ci = (ROOT / ".ci" / "run").read_text()
-    assert install.replace("python3 -m pip install", "python3 -m pip install -q") in ci
-    assert re.search(r"^python3 -m pytest( -q)?$", ci, re.M) and test == "python3 -m pytest"
+    # a fresh venv, README's install from its own interpreter, README's test command from it
+    assert re.search(r"^\s*python3 -m venv ", ci, re.M)
+    assert re.search(r'"\$venv/bin/python" -m pip install -q "\$@" -e "\.\[test\]"', ci)
+    assert re.search(r'"\$venv/bin/python" -m pytest "\$@"', ci)
+    assert re.search(r"^pytest_in newest -q$", ci, re.M)
+    assert re.search(r"^pytest_in oldest -q$", ci, re.M)
 
 
 def test_ci_checks_the_layer_contracts():
     ci = (ROOT / ".ci" / "run").read_text()
-    assert re.search(r"^lint-imports$", ci, re.M)
+    assert re.search(r'^"\$work/newest/bin/lint-imports"', ci, re.M)
+
+
+def test_the_oldest_job_pins_every_lower_bound():
+    """.ci/oldest.txt pins each dependency of pyproject.toml (and its test extra) at its
+    lower bound, so CI's second job installs the oldest supported versions."""
+    meta = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    pins = dict(
+        line.split("==")
+        for line in (ROOT / ".ci" / "oldest.txt").read_text().splitlines()
+        if "==" in line
+    )
+    for req in meta["dependencies"] + meta["optional-dependencies"]["test"]:
+        if ";" in req:  # tomli on Python < 3.11 only
+            continue
+        name, low = re.match(r"([A-Za-z0-9_.\-]+)(?:\[.*\])?>=([0-9.a-z]+)$", req).groups()
+        assert pins.get(name) is not None, name
+        assert pins[name] == low or pins[name].startswith(low + "."), (name, pins[name], low)
 
 
 def test_readme_python_section_imports_only_from_secopt():
