@@ -109,19 +109,25 @@ def _master(cuts, lo, hi, simplex):
     vals = F[:, None] + G @ corners.T
     keep = vals.min(axis=1) <= vals.max(axis=1).min() * (1 + 1e-12) + 1e-300
     idx = np.flatnonzero(keep)
-    scale = np.ones(idx.size)
-    A_ub = np.hstack([np.ones((idx.size, 1)), -G[idx]]) / scale[:, None]
-    bounds = [(None, None)] + [(float(a), float(b)) for a, b in zip(lo, hi, strict=True)]
+    # Scaled master: mu = c u with c the box's largest edge and theta = sigma t with sigma
+    # the largest row coefficient, so HiGHS sees entries of order one whatever the units
+    # (a box [3e10, 1e12] with coefficients ~1 left HiGHS's status "Unknown" on all three
+    # attempts). The rows are the same rows divided by sigma, so their duals -- the weights
+    # of the cuts -- are unchanged.
+    c = max(1.0, float(np.max(hi)))
+    sigma = max(1.0, float(np.max(np.abs(F[idx]))), c * float(np.max(np.abs(G[idx]), initial=0.0)))
+    A_ub = np.hstack([np.ones((idx.size, 1)), -(c / sigma) * G[idx]])
+    bounds = [(None, None)] + [(float(a) / c, float(b) / c) for a, b in zip(lo, hi, strict=True)]
     A_eq = b_eq = None
     if simplex:
-        A_eq, b_eq = np.r_[0.0, np.ones(K)][None, :], [1.0]
+        A_eq, b_eq = np.r_[0.0, np.full(K, c)][None, :], [1.0]
     from scipy.optimize import linprog  # HiGHS; imported when needed (about 0.15 s)
 
     for method, options in MASTER_ATTEMPTS:
         res = linprog(
             np.r_[-1.0, np.zeros(K)],
             A_ub=A_ub,
-            b_ub=F[idx] / scale,
+            b_ub=F[idx] / sigma,
             A_eq=A_eq,
             b_eq=b_eq,
             bounds=bounds,
@@ -133,16 +139,17 @@ def _master(cuts, lo, hi, simplex):
     if res.status != 0:
         raise SolverError(
             f"dual ascent: the master LP failed ({res.message}; {idx.size} cuts, largest "
-            f"coefficient {float(np.max(np.abs(G[idx]), initial=0.0)):.3g})"
+            f"coefficient {float(np.max(np.abs(G[idx]), initial=0.0)):.3g}, multiplier box "
+            f"[{float(np.min(lo)):.3g}, {float(np.max(hi)):.3g}])"
         )
     weights = np.zeros(len(cuts))
-    weights[idx] = np.maximum(-np.asarray(res.ineqlin.marginals), 0.0) / scale
-    mu = np.asarray(res.x[1:])
+    weights[idx] = np.maximum(-np.asarray(res.ineqlin.marginals), 0.0)
+    mu = c * np.asarray(res.x[1:])
     # HiGHS meets the rows to its feasibility tolerance, so its theta can sit above the
     # envelope at its own mu (by 1.6e-11 on one N = 60 design, which then never closed
     # the gap); the envelope at mu, evaluated here, is the exact upper model value there.
     envelope = float(np.min(F[idx] + G[idx] @ mu))
-    return min(float(res.x[0]), envelope), mu, weights
+    return min(sigma * float(res.x[0]), envelope), mu, weights
 
 
 def _ascend(model, objective, rows, mu0_scaled, initial, f_weight, simplex):

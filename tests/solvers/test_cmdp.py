@@ -5,7 +5,7 @@ import warnings
 import numpy as np
 import pytest
 import scipy.sparse as sp
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from secopt import (
@@ -236,11 +236,9 @@ def test_constrained_optimum_is_certified_on_random_problems(seed, frac):
     policy meets it and its value equals the Lagrangian dual bound D(mu) computed by RVI
     (weak duality makes that an optimality certificate), to 1e-6."""
     prob = random_problem(seed)
-    if prob is None:
-        return
+    assume(prob is not None)
     p, metric, b = _budget_problem(*prob, frac)
-    if p is None:
-        return
+    assume(p is not None)  # the metric's achievable range is empty
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncationWarning)
         r = p.solve()
@@ -260,8 +258,7 @@ def test_two_bounds_are_met_and_certified_on_random_problems(seed, f1, f2):
     returned policy meets both and its value equals the Lagrangian dual bound (RVI) to
     1e-6, whether one bound is active (basic solution) or both (interior point)."""
     prob = random_problem(seed)
-    if prob is None:
-        return
+    assume(prob is not None)
     m, obj = prob
     k1 = next(
         k for k in ("estimation_error", "transmission_rate", "information") if k not in obj.weights
@@ -278,6 +275,12 @@ def test_two_bounds_are_met_and_certified_on_random_problems(seed, f1, f2):
         try:
             r = p.solve()
         except InfeasibleError:
+            # independently: HiGHS's least k1 under the eavesdropper bound alone exceeds
+            # the k1 bound (a one-bound LP, which plain HiGHS solves on these models)
+            least = highs_occupation_lp(
+                m, Objective({k1: 1.0}), [("eavesdropper_error", ">=", cons[1].at_least)], True
+            )
+            assert least is None or least > cons[0].at_most * (1 + 1e-9)
             return
     assert r.status == "optimal"
     for c in cons:

@@ -4,7 +4,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize
 
@@ -67,6 +67,9 @@ def _design(seed: int, K: int, N: int = 8):
             )
         solve_lp(m, obj, cons)
     except InfeasibleError:
+        # a draw whose last bound cannot hold: HiGHS (accurate at N = 8) must agree
+        bounds = [(c.metric, s, b) for c in cons for s, b in c.bounds()]
+        assert highs_occupation_lp(m, obj, bounds, tight=True) is None
         return None
     return m, obj, cons
 
@@ -95,8 +98,7 @@ def _check_several_bounds(seed, K):
     Lagrangian dual found by an independent search; it randomizes in at most as many states
     as there are tight bounds, meets them to 1e-12 and the rest at all."""
     prob = _design(seed, K)
-    if prob is None:
-        return
+    assume(prob is not None)
     m, obj, cons = prob
     r = solve_lp(m, obj, cons)
     ref = highs_occupation_lp(m, obj, [(c.metric, s, b) for c in cons for s, b in c.bounds()])

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from secopt import (
@@ -171,8 +171,7 @@ def test_lp_equals_rvi_on_random_problems(seed):
     """Property: on random bounded problems the LP (fast path) and RVI, two independent
     algorithms, agree to 1e-8 with the same actions on visited states (cross-check)."""
     prob = random_problem(seed)
-    if prob is None:
-        return
+    assume(prob is not None)
     m, obj = prob
     lp = solve_lp(m, obj)
     crosscheck(lp, solve_rvi(m, obj))
@@ -184,8 +183,7 @@ def test_lp_equals_rvi_on_random_problems(seed):
 def test_unknown_lp_equals_rvi_on_random_problems(seed, N):
     """Property: on the belief MDP of random bounded problems the LP and RVI agree."""
     prob = random_problem(seed)
-    if prob is None:
-        return
+    assume(prob is not None)
     m, obj = prob
     um = unknown_model(m.params.system, m.params.channel, N)
     crosscheck(solve_lp(um, obj), solve_rvi(um, obj))
