@@ -43,7 +43,7 @@ from secopt.models.measurement import MeasurementModel, measurement_model
 from secopt.models.unknown import unknown_model, unknown_state_count
 from secopt.plant.channel import Channel
 from secopt.plant.link import MarkovChannel
-from secopt.plant.objective import Constraint, Objective, bound_rows
+from secopt.plant.objective import Constraint, Objective, bound_rows, check_metric
 from secopt.plant.system import System
 from secopt.plant.theory import Classification, classify
 from secopt.solvers.registry import Task, lp_too_large, run, select
@@ -104,6 +104,10 @@ class Problem:
         cons = (self.constraints,) if isinstance(self.constraints, Constraint) else self.constraints
         bound_rows(cons)  # checks every entry is a Constraint
         object.__setattr__(self, "constraints", tuple(cons))
+        for m in self.objective.weights:  # the paper's models have the paper's metrics
+            check_metric(m, "objective.minimize")
+        for c in self.constraints:
+            check_metric(c.metric, "constraint.metric")
         validate.choice(self.sends, "model.sends", ("estimate", "measurement"))
         validate.choice(self.eavesdropper, "model.eavesdropper", ("known", "unknown"))
         self._check_link()

@@ -38,6 +38,8 @@ __all__ = [
     "choice",
     "boolean",
     "matrix",
+    "array",
+    "indices",
     "covariance",
     "stochastic",
     "probabilities",
@@ -142,6 +144,58 @@ def boolean(value, name: str) -> bool:
     return bool(value)
 
 
+def _numbers(value, name: str, what: str) -> np.ndarray:
+    """``value`` as a float array if it holds real numbers only (no strings, booleans or
+    complex numbers, which ``numpy`` would convert or cast silently)."""
+    if isinstance(value, (str, bytes, Mapping)) or value is None:
+        raise InputError(f"{name} must be {what}, found {describe(value)}")
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"{name} must be {what}, found {describe(value)}") from None
+    if raw.dtype.kind == "c":
+        raise InputError(f"{name} must be real, found complex entries {describe(value)}")
+    if raw.dtype.kind not in "iuf":
+        raise InputError(f"{name} must be {what} (numbers), found {describe(value)}")
+    return raw.astype(float)
+
+
+def array(value, name: str, *, shape: tuple | None = None) -> np.ndarray:
+    """A finite real array of ``shape`` (entries ``None`` are free), after python-control's
+    ``_check_shape``: the message names the argument, the expected and the found shape.
+
+    Examples
+    --------
+    >>> array([[1, 2]], "costs['c']", shape=(1, None)).tolist()
+    [[1.0, 2.0]]
+    """
+    arr = _numbers(value, name, "an array of real numbers")
+    if shape is not None and (
+        arr.ndim != len(shape)
+        or any(e is not None and e != f for e, f in zip(shape, arr.shape, strict=True))
+    ):
+        want = ", ".join("?" if e is None else str(e) for e in shape)
+        raise InputError(f"{name} must have shape ({want}), found {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} must have finite entries, found NaN or inf")
+    return arr
+
+
+def indices(value, name: str, *, size: int | None = None) -> np.ndarray:
+    """A non-empty 1-D array of integers in ``0..size-1`` (``size`` given) or ``>= 0``."""
+    raw = np.asarray(value)
+    if raw.ndim != 1 or raw.size == 0 or raw.dtype.kind not in "iu":
+        raise InputError(
+            f"{name} must be a non-empty 1-D array of integers, found {describe(value)}"
+        )
+    if raw.min() < 0 or (size is not None and raw.max() >= size):
+        top = "" if size is None else f"..{size - 1}"
+        raise InputError(
+            f"{name} must hold indices in 0{top}, found {int(raw.min())}..{int(raw.max())}"
+        )
+    return raw.astype(np.int64)
+
+
 def matrix(value, name: str, *, square: bool = False, shape: tuple | None = None) -> np.ndarray:
     """A finite 2-D float array; scalars become 1x1 and 1-D sequences row vectors.
 
@@ -152,12 +206,7 @@ def matrix(value, name: str, *, square: bool = False, shape: tuple | None = None
     >>> matrix([1.0, 1.0], "system.C").shape
     (1, 2)
     """
-    if isinstance(value, (str, bytes, Mapping)) or value is None:
-        raise InputError(f"{name} must be a real matrix, found {describe(value)}")
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError, OverflowError):
-        raise InputError(f"{name} must be a real matrix, found {describe(value)}") from None
+    arr = _numbers(value, name, "a real matrix")
     if arr.ndim == 0:
         arr = arr.reshape(1, 1)
     elif arr.ndim == 1:

@@ -1,7 +1,9 @@
 """Metric names, weighted objectives and metric constraints (docs/conventions.md, "Metrics").
 
-A problem minimises :math:`\\sum_j w_j\\, m_j` over the long-run averages of the
-metrics :math:`m_j` (``estimation_error``, ``eavesdropper_error``, ``information``,
+A problem minimises :math:`\\sum_j w_j\\, m_j` over the long-run averages (or discounted or
+finite-horizon totals) of metrics :math:`m_j`. Any metric name is accepted here; the model
+the objective is solved on must have it (:meth:`secopt.mdp.core.MDP.cost` names the ones it
+has). The paper's models have ``estimation_error``, ``eavesdropper_error``, ``information``,
 ``transmission_rate``, and ``energy`` on links with power levels, :mod:`secopt.plant.link`), subject to zero or more linear bounds
 :math:`m_j \\le c` (``at_most``) or :math:`m_j \\ge c` (``at_least``). A negative weight
 rewards a metric. The paper's trace trade-off, eq. (7) (finite_horizon_problem_full_CSI_alt),
@@ -27,6 +29,7 @@ __all__ = [
     "bound_rows",
     "lagrangian",
     "check_metric",
+    "metric_name",
 ]
 
 #: the paper's metrics, which every model has, in report order (public contract)
@@ -42,8 +45,22 @@ METRICS: tuple[str, ...] = (*PAPER_METRICS, "energy")
 
 
 def check_metric(name, where: str) -> str:
-    """Return ``name`` if it is a metric, else raise :class:`InputError` naming ``where``."""
+    """Return ``name`` if it is one of the paper's metrics (:data:`METRICS`), else raise
+    :class:`InputError` naming ``where``. For the paper's formulations and models only: an
+    :class:`Objective` or :class:`Constraint` takes any metric name, and the model it is
+    solved on checks that it has that metric."""
     return validate.choice(name, where, METRICS)
+
+
+def metric_name(name, where: str) -> str:
+    """Return ``name`` if it can name a metric (a non-empty string), else raise
+    :class:`InputError` naming ``where``. Whether a model *has* the metric is checked when
+    the objective meets the model (:meth:`secopt.mdp.core.MDP.cost`)."""
+    if not isinstance(name, str) or not name.strip():
+        raise InputError(
+            f"{where} must name a metric (a non-empty string), found {validate.describe(name)}"
+        )
+    return name
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,7 +88,7 @@ class Objective:
             )
         clean = {}
         for k, v in self.weights.items():
-            check_metric(k, "objective.minimize")
+            metric_name(k, "objective.minimize")
             clean[k] = validate.real(v, f"objective.minimize.{k}")
         object.__setattr__(self, "weights", clean)
 
@@ -89,9 +106,18 @@ class Objective:
 
     @classmethod
     def from_weights(cls, weights: Mapping[str, float]) -> Objective:
-        """Objective from weights that may be zero (dropped); all-zero gives a zero objective."""
+        """Objective from weights that may be zero (dropped); all-zero gives the zero
+        objective (no metric, value 0 on every model)."""
+        if not isinstance(weights, Mapping):
+            raise InputError(
+                f"weights must be a table of metric weights, found {validate.describe(weights)}"
+            )
         w = {k: v for k, v in weights.items() if v != 0.0}
-        return cls(w or {"transmission_rate": 0.0})
+        if w:
+            return cls(w)
+        zero = object.__new__(cls)
+        object.__setattr__(zero, "weights", {})
+        return zero
 
     def weight(self, metric: str) -> float:
         """The weight of ``metric`` (0 if absent)."""
@@ -129,7 +155,7 @@ class Constraint:
     at_least: float | None = None
 
     def __post_init__(self):
-        check_metric(self.metric, "constraint.metric")
+        metric_name(self.metric, "constraint.metric")
         if self.at_most is None and self.at_least is None:
             raise InputError(
                 f"constraint on {self.metric!r} needs at_most or at_least, found neither"

@@ -31,7 +31,8 @@ def test_beta_out_of_range(beta):
     "weights, message",
     [
         ({}, "non-empty"),
-        ({"nope": 1.0}, "nope"),
+        ({"": 1.0}, "non-empty string"),
+        ({3: 1.0}, "non-empty string"),
         ({"information": math.inf}, "finite"),
         (3, "table"),
     ],
@@ -46,7 +47,8 @@ def test_numpy_weights_and_helpers():
     assert o.weights == {"estimation_error": 2.0, "eavesdropper_error": -1.0}
     assert o.penalises("estimation_error") and o.rewards("eavesdropper_error")
     assert o.value({"estimation_error": 3.0, "eavesdropper_error": 4.0}) == 2.0
-    assert Objective.from_weights({"information": 0.0}).weights == {"transmission_rate": 0.0}
+    zero = Objective.from_weights({"information": 0.0})
+    assert zero.weights == {} and zero.value({}) == 0.0
 
 
 @pytest.mark.parametrize("kwargs", [{}, {"at_most": math.nan}, {"at_least": 2.0, "at_most": 1.0}])
@@ -55,9 +57,18 @@ def test_bad_constraints(kwargs):
         Constraint("estimation_error", **kwargs)
 
 
-def test_unknown_metric_is_named():
-    with pytest.raises(InputError, match="'nope'"):
-        Constraint("nope", at_most=1.0)
+def test_any_metric_name_is_accepted_and_the_model_names_its_own():
+    """An objective or constraint takes any metric name ("downtime" is a user's metric);
+    the model it meets checks that it has it, and the message lists the ones it has."""
+    from secopt import MDP
+    from secopt.solvers.lp import solve_lp
+
+    assert Constraint("downtime", at_most=0.2).metric == "downtime"
+    m = MDP.from_arrays([np.eye(1)], {"cost": [[1.0]]})
+    with pytest.raises(InputError, match=r"no metric 'nope' \(it has cost\)"):
+        solve_lp(m, Objective({"nope": 1.0}))
+    with pytest.raises(InputError, match=r"no metric 'nope' \(it has cost\)"):
+        solve_lp(m, Objective({"cost": 1.0}), Constraint("nope", at_most=1.0))
 
 
 def test_bound_rows_and_holds():
