@@ -28,6 +28,7 @@ import scipy.sparse as sp
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.base.tolerances import ROW_SUM_ATOL
+from secopt.mdp import arrays
 from secopt.mdp.layout import StateLayout
 from secopt.plant.objective import Constraint, Objective
 
@@ -79,21 +80,29 @@ class MDP:
     metrics : mapping of str to (L,) float arrays
         Per-pair expectation of each metric (finite).
     start : int
-        Initial state.
-    boundary : (S,) float array
-        Weight of each state on the truncation boundary (``n = N`` or ``n_e = N``; for
-        beliefs, the mass on the last component); ``boundary_mass`` is its average.
-    layout : StateLayout
-        Coordinates of the states.
+        Initial state (with ``initial``: the likeliest initial state, the solvers'
+        reference state).
     actions : tuple of str
         Action names; ``action_of`` indexes into it.
-    transmitting : tuple of bool
-        Whether each action transmits (for the transmit probability of a policy).
-    reset_action : (S,) int array
+    layout : StateLayout, optional
+        Coordinates of the states (default: one coordinate ``"state"``).
+
+    The remaining fields are optional; a user's model leaves them at their defaults. The
+    paper's models (:mod:`secopt.models`) set them:
+
+    boundary : (S,) float array, optional
+        Weight of each state on the truncation boundary (``n = N`` or ``n_e = N``; for
+        beliefs, the mass on the last component); ``boundary_mass`` is its average.
+        Default: zeros (no truncation).
+    transmitting : tuple of bool, optional
+        Whether each action transmits (for the transmit probability of a policy); empty
+        for a model without transmissions.
+    reset_action : (S,) int array, optional
         In each state, an action that resets the counters with positive probability: a
-        policy taking it wherever a solver knows nothing is unichain.
+        policy taking it wherever a solver knows nothing is unichain. ``None``: no such
+        action is known (the solvers then start from the greedy policy of the costs).
     family : str
-        Model family (``"known"``, ``"unknown"``, ...).
+        Model family (``"known"``, ``"unknown"``, ...; ``"user"`` by default).
     truncation : int or None
         Truncation level ``N`` of the counters (``None`` for an untruncated model).
     params : object
@@ -101,6 +110,9 @@ class MDP:
         dataclass documented by the builder.
     tails : tuple of CounterTail
         How each truncated counter continues beyond ``N`` (empty: the model is exact).
+    initial : (S,) float array, optional
+        Initial distribution when the start is not one state (then ``start`` is its
+        likeliest state). :attr:`start_distribution` is always the distribution.
     """
 
     n_states: int
@@ -109,15 +121,16 @@ class MDP:
     P: sp.csr_array
     metrics: Mapping[str, np.ndarray]
     start: int
-    boundary: np.ndarray
-    layout: StateLayout
     actions: tuple[str, ...]
-    transmitting: tuple[bool, ...]
-    reset_action: np.ndarray
-    family: str
-    truncation: int | None
+    layout: StateLayout | None = None
+    boundary: np.ndarray | None = None
+    transmitting: tuple[bool, ...] = ()
+    reset_action: np.ndarray | None = None
+    family: str = "user"
+    truncation: int | None = None
     params: object = None
     tails: tuple = ()
+    initial: np.ndarray | None = None
 
     def __post_init__(self):
         S = validate.integer(self.n_states, "MDP.n_states", minimum=1)
@@ -129,8 +142,9 @@ class MDP:
                 f"MDP.state_of and MDP.action_of must be equal non-empty 1-D arrays, found "
                 f"shapes {state_of.shape} and {action_of.shape}"
             )
+        object.__setattr__(self, "actions", tuple(str(a) for a in self.actions))
         A = len(self.actions)
-        if len(self.transmitting) != A:
+        if self.transmitting and len(self.transmitting) != A:
             raise InputError(
                 f"MDP.transmitting must have {A} entries, found {len(self.transmitting)}"
             )
@@ -141,8 +155,14 @@ class MDP:
             raise InputError("MDP pairs must be sorted by state, then strictly by action")
         if np.unique(state_of).size != S:
             raise InputError("MDP: every state needs at least one admissible action")
+        if not sp.issparse(self.P):
+            object.__setattr__(self, "P", sp.csr_array(np.asarray(self.P, dtype=float)))
+        elif not isinstance(self.P, sp.csr_array):
+            object.__setattr__(self, "P", sp.csr_array(self.P))
         if self.P.shape != (L, S):
             raise InputError(f"MDP.P must have shape ({L}, {S}), found {self.P.shape}")
+        if self.P.nnz and not np.all(np.isfinite(self.P.data)):
+            raise InputError("MDP.P must have finite entries, found NaN or inf")
         rows = np.asarray(self.P.sum(axis=1)).ravel()
         if np.max(np.abs(rows - 1.0)) > ROW_SUM_ATOL:
             l = int(np.argmax(np.abs(rows - 1.0)))
@@ -152,10 +172,23 @@ class MDP:
         for name, v in self.metrics.items():
             if np.shape(v) != (L,) or not np.all(np.isfinite(v)):
                 raise InputError(f"MDP.metrics[{name!r}] must be a finite array of shape ({L},)")
+        if self.layout is None:
+            object.__setattr__(self, "layout", StateLayout(("state",), (S,)))
         if self.layout.n_states != S:
             raise InputError(f"MDP.layout covers {self.layout.n_states} states, the model has {S}")
-        if np.shape(self.boundary) != (S,) or np.shape(self.reset_action) != (S,):
-            raise InputError(f"MDP.boundary and MDP.reset_action must have shape ({S},)")
+        if self.boundary is None:
+            object.__setattr__(self, "boundary", np.zeros(S))
+        if np.shape(self.boundary) != (S,):
+            raise InputError(f"MDP.boundary must have shape ({S},)")
+        if self.reset_action is not None and np.shape(self.reset_action) != (S,):
+            raise InputError(f"MDP.reset_action must have shape ({S},)")
+        if self.initial is not None:
+            p0 = np.asarray(self.initial, dtype=float)
+            if p0.shape != (S,) or not np.all(np.isfinite(p0)) or p0.min() < 0:
+                raise InputError(f"MDP.initial must be a distribution of shape ({S},)")
+            if abs(p0.sum() - 1.0) > ROW_SUM_ATOL:
+                raise InputError(f"MDP.initial must sum to 1, found {p0.sum()!r}")
+            object.__setattr__(self, "initial", p0)
         validate.integer(self.start, "MDP.start", minimum=0, maximum=S - 1)
         for tail in self.tails:
             if tail.entry.shape != (S,) or tail.survive.shape != (L, S):
@@ -168,7 +201,86 @@ class MDP:
                         f"MDP tail {tail.counter!r}: cost {name!r} needs a metric and ({L},) weights"
                     )
 
+    # ---------------------------------------------------------- constructors
+    @classmethod
+    def from_arrays(
+        cls,
+        P,
+        costs: Mapping[str, object],
+        *,
+        start=0,
+        admissible=None,
+        actions=None,
+        layout: StateLayout | None = None,
+    ) -> MDP:
+        """A user's MDP from per-action transition matrices and ``(S, A)`` metric tables.
+
+        Parameters
+        ----------
+        P : (A, S, S) array, or a sequence of A (S, S) dense or sparse matrices
+            ``P[a][s, s']`` is the probability of moving to ``s'`` from ``s`` under ``a``.
+            Rows of inadmissible pairs are ignored.
+        costs : mapping of metric name to (S, A) array
+            Expected per-stage value of each metric; any names (``"cost"``, ``"downtime"``).
+        start : int or (S,) array
+            Initial state, or an initial distribution.
+        admissible : (S, A) bool array, optional
+            Which actions each state admits (default: all).
+        actions : sequence of str, optional
+            Action names (default ``"0"``, ``"1"``, ...).
+        layout : StateLayout, optional
+            Named state coordinates (default: one coordinate ``"state"``).
+
+        Examples
+        --------
+        >>> P = [[[0.9, 0.1], [0.0, 1.0]], [[1.0, 0.0], [1.0, 0.0]]]    # keep, repair
+        >>> m = MDP.from_arrays(P, {"cost": [[0, 5], [3, 5]]}, actions=("keep", "repair"))
+        >>> m.n_states, m.n_pairs, m.actions
+        (2, 4, ('keep', 'repair'))
+        """
+        return cls(**arrays.from_arrays(P, costs, start, admissible, actions, layout))
+
+    @classmethod
+    def from_pairs(
+        cls,
+        s_indices,
+        a_indices,
+        P,
+        costs: Mapping[str, object],
+        *,
+        start=0,
+        actions=None,
+        layout: StateLayout | None = None,
+    ) -> MDP:
+        """A user's MDP in QuantEcon's state-action form (pairs in any order).
+
+        Parameters
+        ----------
+        s_indices, a_indices : (L,) int arrays
+            State and action of each admissible pair.
+        P : (L, S) array or sparse matrix
+            ``P[l, s']`` for pair ``l``.
+        costs : mapping of metric name to (L,) array
+            The metrics per pair.
+
+        Examples
+        --------
+        >>> m = MDP.from_pairs([1, 0, 0], [0, 1, 0], [[0, 1], [1, 0], [0, 1]], {"c": [1, 2, 3]})
+        >>> m.state_of.tolist(), m.action_of.tolist(), m.metrics["c"].tolist()
+        ([0, 0, 1], [0, 1, 0], [3.0, 2.0, 1.0])
+        """
+        return cls(**arrays.from_pairs(s_indices, a_indices, P, costs, start, actions, layout))
+
     # ---------------------------------------------------------------- sizes
+    @property
+    def start_distribution(self) -> np.ndarray:
+        """The initial distribution, shape ``(S,)`` (one-hot at ``start`` unless ``initial``)."""
+        if self.initial is not None:
+            return self.initial
+        p0 = np.zeros(self.n_states)
+        p0[self.start] = 1.0
+        return p0
+
     @property
     def n_pairs(self) -> int:
         return self.state_of.shape[0]
@@ -212,14 +324,20 @@ class MDP:
 
     def cost(self, objective: Objective) -> np.ndarray:
         """Per-pair cost ``Σ_j w_j m_j`` of ``objective``."""
+        self.check_metrics(objective.weights)
         c = np.zeros(self.n_pairs)
         for name, w in objective.weights.items():
-            if name not in self.metrics:
-                raise InputError(
-                    f"this model has no metric {name!r} (it has {', '.join(self.metrics)})"
-                )
             c += w * self.metrics[name]
         return c
+
+    def check_metrics(self, names, where: str = "metric") -> None:
+        """Raise :class:`InputError` if the model lacks one of the metric ``names``, naming
+        the metrics it has."""
+        for name in names:
+            if name not in self.metrics:
+                raise InputError(
+                    f"this model has no {where} {name!r} (it has {', '.join(self.metrics)})"
+                )
 
     # -------------------------------------------------------------- policies
     def deterministic(self, actions: np.ndarray) -> np.ndarray:
@@ -230,8 +348,19 @@ class MDP:
 
     def transmit_probability(self, policy: np.ndarray) -> np.ndarray:
         """Per state (and leading axes), the probability of a transmitting action."""
+        if not self.transmitting:
+            raise InputError(f"this model ({self.family}) has no transmitting actions")
         mask = np.asarray(self.transmitting, dtype=float)
         return np.asarray(policy, dtype=float) @ mask
+
+    @cached_property
+    def P_states(self) -> sp.csr_array:
+        """``(S, S)`` graph of the moves any action allows (for reachability)."""
+        E = sp.csr_array(
+            (np.ones(self.n_pairs), (self.state_of, np.arange(self.n_pairs))),
+            shape=(self.n_states, self.n_pairs),
+        )
+        return sp.csr_array(E @ self.P)
 
     def policy_matrix(self, policy: np.ndarray) -> sp.csr_array:
         """Transition matrix ``(S, S)`` of a stationary ``(S, n_actions)`` policy."""
@@ -259,11 +388,7 @@ class MDP:
         """
         names = [m for m, w in objective.weights.items() if w != 0]
         names += [c.metric for c in constraints if c.metric not in names]
-        for m in names:
-            if m not in self.metrics:
-                raise InputError(
-                    f"this model has no metric {m!r} (it has {', '.join(self.metrics)})"
-                )
+        self.check_metrics(names)
         parts = [np.abs(self.metrics[m]) for m in names]
         mag = np.ones(self.n_states)
         for v in parts:

@@ -98,8 +98,12 @@ class StateLayout:
         return f(int(value)) if f is not None else str(int(value))
 
     def label(self, s: int) -> str:
-        """``"(n, n_e) = (1, 2)"``: the state's coordinates, rendered."""
+        """``"(n, n_e) = (1, 2)"``: the state's coordinates, rendered (``"state 3"`` for a
+        one-coordinate layout)."""
         c = self.coordinates(s)
+        if len(c) == 1:
+            ((name, v),) = c.items()
+            return f"{name} {self.value_label(name, v)}"
         vals = ", ".join(self.value_label(n, v) for n, v in c.items())
         return f"({', '.join(self.names)}) = ({vals})"
 

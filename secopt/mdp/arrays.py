@@ -1,0 +1,127 @@
+"""Array preparation for a user's MDP: per-action matrices or QuantEcon pairs to pair form.
+
+:meth:`secopt.mdp.core.MDP.from_arrays` and :meth:`~secopt.mdp.core.MDP.from_pairs` call
+these; they return the keyword arguments of :class:`~secopt.mdp.core.MDP` (pairs sorted by
+state, then action, as the vectorised solvers need). Every check names the argument, the
+expected and the found.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import scipy.sparse as sp
+
+from secopt.base import validate
+from secopt.base.errors import InputError
+from secopt.base.tolerances import ROW_SUM_ATOL
+
+__all__ = ["from_arrays", "from_pairs"]
+
+
+def from_arrays(P, costs: Mapping, start, admissible, actions, layout) -> dict:
+    """``MDP`` fields from ``P`` (A, S, S) and ``(S, A)`` metric tables (``MDP.from_arrays``)."""
+    mats = _action_matrices(P)
+    A, S = len(mats), mats[0].shape[0]
+    if admissible is None:
+        mask = np.ones((S, A), dtype=bool)
+    else:
+        mask = np.asarray(admissible)
+        if mask.shape != (S, A) or mask.dtype != bool:
+            raise InputError(
+                f"admissible must be a boolean array of shape ({S}, {A}), found "
+                f"{validate.describe(admissible)} of shape {mask.shape}"
+            )
+    s_idx, a_idx = np.nonzero(mask)
+    stacked = sp.csr_array(sp.vstack(mats))  # row a*S + s is P[a][s]
+    tables = {
+        name: validate.array(v, f"costs[{name!r}]", shape=(S, A))[s_idx, a_idx]
+        for name, v in validate.mapping(costs, "costs").items()
+    }
+    return _fields(S, s_idx, a_idx, stacked[a_idx * S + s_idx], tables, start, actions, A, layout)
+
+
+def from_pairs(s_indices, a_indices, P, costs: Mapping, start, actions, layout) -> dict:
+    """``MDP`` fields from QuantEcon's state-action form, pairs in any order (``MDP.from_pairs``)."""
+    s_idx = validate.indices(s_indices, "s_indices")
+    a_idx = validate.indices(a_indices, "a_indices")
+    L = s_idx.size
+    if a_idx.size != L:
+        raise InputError(
+            f"s_indices and a_indices must have the same length, found {L} and {a_idx.size}"
+        )
+    Pm = (
+        sp.csr_array(P) if sp.issparse(P) else sp.csr_array(validate.array(P, "P", shape=(L, None)))
+    )
+    if Pm.shape[0] != L:
+        raise InputError(f"P must have shape ({L}, S), found {Pm.shape}")
+    order = np.lexsort((a_idx, s_idx))
+    s_idx, a_idx = s_idx[order], a_idx[order]
+    dup = (np.diff(s_idx) == 0) & (np.diff(a_idx) == 0)
+    if np.any(dup):
+        l = int(np.argmax(dup))
+        raise InputError(
+            f"s_indices/a_indices name the pair (state {s_idx[l]}, action {a_idx[l]}) twice"
+        )
+    tables = {
+        name: validate.array(v, f"costs[{name!r}]", shape=(L,))[order]
+        for name, v in validate.mapping(costs, "costs").items()
+    }
+    A = int(a_idx.max()) + 1 if actions is None else len(actions)
+    return _fields(Pm.shape[1], s_idx, a_idx, Pm[order], tables, start, actions, A, layout)
+
+
+def _fields(S, s_idx, a_idx, rows, tables, start, actions, A, layout) -> dict:
+    if actions is None:
+        actions = tuple(str(a) for a in range(A))
+    if len(actions) != A or a_idx.max() >= len(actions):
+        raise InputError(
+            f"actions must name {max(A, int(a_idx.max()) + 1)} actions, found {len(actions)}"
+        )
+    missing = np.setdiff1d(np.arange(S), s_idx)
+    if missing.size:
+        raise InputError(f"state {int(missing[0])} has no admissible action")
+    initial = None
+    if np.ndim(start) == 0:
+        start = validate.integer(start, "start", minimum=0, maximum=S - 1)
+    else:
+        initial = validate.array(start, "start", shape=(S,))
+        if initial.min() < 0 or abs(initial.sum() - 1.0) > ROW_SUM_ATOL:
+            raise InputError(
+                f"start must be a state in 0..{S - 1} or a distribution over the {S} states, "
+                f"found entries summing to {initial.sum()!r} (min {initial.min()!r})"
+            )
+        start = int(np.argmax(initial))
+    return dict(
+        n_states=S,
+        state_of=np.asarray(s_idx, dtype=np.int64),
+        action_of=np.asarray(a_idx, dtype=np.int64),
+        P=sp.csr_array(rows),
+        metrics=tables,
+        start=start,
+        actions=tuple(actions),
+        layout=layout,
+        initial=initial,
+    )
+
+
+def _action_matrices(P) -> list:
+    """``P`` as a list of A square CSR matrices (one per action), checked for shape."""
+    if sp.issparse(P) or (isinstance(P, np.ndarray) and P.ndim != 3):
+        raise InputError(
+            f"P must be (A, S, S) or a sequence of A (S, S) matrices, found shape {P.shape}"
+        )
+    if isinstance(P, (str, bytes, Mapping)) or not hasattr(P, "__len__") or len(P) == 0:
+        raise InputError(
+            f"P must be (A, S, S) or a sequence of A (S, S) matrices, found {validate.describe(P)}"
+        )
+    mats = [
+        sp.csr_array(m) if sp.issparse(m) else sp.csr_array(validate.array(m, f"P[{a}]"))
+        for a, m in enumerate(P)
+    ]
+    S = mats[0].shape[0]
+    for a, m in enumerate(mats):
+        if m.shape != (S, S):
+            raise InputError(f"P[{a}] must have shape ({S}, {S}), found {m.shape}")
+    return mats
