@@ -21,6 +21,10 @@ name                              value    meaning
                                            occupation exceeds this
 ``IMPROVE_RTOL``                  1e-10    Howard improvement switches an action only if it is
                                            better by more than this (relative): termination
+``GAIN_RTOL``                     1e-9     multichain policy iteration switches an action for its
+                                           gain only if ``P g`` improves by more than this,
+                                           relative to ``max(1, max |g|)``; actions within it
+                                           are gain-optimal
 ``RVI_TOL``                       1e-11    relative span of the RVI stopping rule
 ``CROSSCHECK_RTOL``               1e-8     independent methods must agree to this (relative)
 ``FORWARD_RTOL``                  1e-10    a DP value must equal the forward evaluation of its
@@ -48,6 +52,7 @@ __all__ = [
     "MULTIPLIER_NOISE",
     "MASS_TOL",
     "IMPROVE_RTOL",
+    "GAIN_RTOL",
     "RVI_TOL",
     "CROSSCHECK_RTOL",
     "FORWARD_RTOL",
@@ -64,6 +69,7 @@ ACTIVE_RTOL: float = 1e-9
 MULTIPLIER_NOISE: float = 1e-6
 MASS_TOL: float = 1e-9
 IMPROVE_RTOL: float = 1e-10
+GAIN_RTOL: float = 1e-9
 RVI_TOL: float = 1e-11
 CROSSCHECK_RTOL: float = 1e-8
 FORWARD_RTOL: float = 1e-10

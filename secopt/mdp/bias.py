@@ -19,10 +19,10 @@ import scipy.sparse.csgraph as csg
 
 from secopt.base.errors import SolverError
 from secopt.mdp.core import MDP
-from secopt.mdp.evaluate import recurrent_classes
+from secopt.mdp.evaluate import recurrent_classes, stationary_distribution
 from secopt.mdp.linalg import solve_m_matrix
 
-__all__ = ["bias", "basin"]
+__all__ = ["bias", "basin", "gain_and_bias"]
 
 
 def basin(model: MDP, Ppi: sp.sparray) -> tuple[np.ndarray, int]:
@@ -79,3 +79,70 @@ def bias(
     rhs = keep * (cpi[B] - gain) / w
     h[B] = w * solve_m_matrix(M, rhs)
     return h
+
+
+def gain_and_bias(
+    model: MDP, policy: np.ndarray, cost: np.ndarray, weight: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    r"""Gain and bias of ``policy`` in every state, multichain policies included.
+
+    Puterman (1994) §9.2, the multichain evaluation equations
+
+    .. math:: g = P_\pi g, \qquad h = c_\pi - g + P_\pi h, \qquad h(r_k) = 0,
+
+    with :math:`r_k` the likeliest state of the :math:`k`-th closed class (eliminated
+    last: the last pivots are then return probabilities, not tiny escape probabilities
+    lost to cancellation); a unichain policy's bias is then shifted to vanish at its
+    class's smallest state, as :func:`bias` does. On a closed class
+    the gain is the stationary average of the cost; on the transient states it solves
+    :math:`(I - P_{TT}) g_T = P_{TR}\, g_R` (the absorption-weighted class gains). The bias
+    system, one row per reference replaced, is block triangular with non-singular blocks;
+    it is solved in the scaled unknowns of :func:`bias`.
+
+    Returns
+    -------
+    gain, bias : (S,) ndarrays
+        Both finite in every state.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from secopt.mdp.core import MDP
+    >>> m = MDP.from_arrays([np.eye(2)], {"c": [[3.0], [1.0]]})     # two absorbing states
+    >>> g, h = gain_and_bias(m, np.ones((2, 1)), m.metrics["c"], np.ones(2))
+    >>> g.tolist(), h.tolist()
+    ([3.0, 1.0], [0.0, 0.0])
+    """
+    Ppi = sp.csr_array(model.policy_matrix(policy))
+    cpi = model.policy_average(policy, cost)
+    S = model.n_states
+    classes = recurrent_classes(Ppi)
+    g = np.zeros(S)
+    in_class = np.zeros(S, dtype=bool)
+    refs = np.empty(len(classes), dtype=np.int64)
+    for k, cls in enumerate(classes):
+        p = stationary_distribution(Ppi, cls, weight)
+        g[cls] = float(p @ cpi[cls])
+        in_class[cls] = True
+        refs[k] = cls[np.argmax(p)]
+    T = np.flatnonzero(~in_class)
+    if T.size and len(classes) == 1:
+        g[T] = g[refs[0]]
+    elif T.size:
+        R = np.flatnonzero(in_class)
+        PTT = Ppi[T][:, T]
+        g[T] = solve_m_matrix(sp.eye_array(T.size) - PTT, Ppi[T][:, R] @ g[R])
+    keep = np.ones(S)
+    keep[refs] = 0.0
+    M = sp.eye_array(S) - sp.diags_array(keep / weight) @ Ppi @ sp.diags_array(weight)
+    try:
+        h = weight * solve_m_matrix(M, keep * (cpi - g) / weight, last=refs)
+    except RuntimeError:  # SuperLU: "Factor is exactly singular"
+        h = np.full(S, np.nan)
+    if not (np.all(np.isfinite(g)) and np.all(np.isfinite(h))):
+        raise SolverError("multichain evaluation: singular system")
+    if (
+        len(classes) == 1
+    ):  # the unichain convention of :func:`bias`: h = 0 at the class's first state
+        h -= h[classes[0].min()]
+    return g, h

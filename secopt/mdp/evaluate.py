@@ -82,8 +82,9 @@ class Evaluation:
         return len(self.recurrent_classes) == 1
 
 
-def recurrent_classes(P: sp.sparray, start: int | None = None) -> list[np.ndarray]:
-    """Closed communicating classes of the chain ``P`` (optionally: reachable from ``start``).
+def recurrent_classes(P: sp.sparray, start=None) -> list[np.ndarray]:
+    """Closed communicating classes of the chain ``P`` (optionally: reachable from ``start``,
+    one state or an array of states).
 
     Uses strongly connected components (``scipy.sparse.csgraph``); a component is closed
     when no transition leaves it.
@@ -97,13 +98,31 @@ def recurrent_classes(P: sp.sparray, start: int | None = None) -> list[np.ndarra
     leaving[label[coo.row[cross]]] = True
     closed = ~leaving
     if start is not None:
-        reach = csg.breadth_first_order(P, start, directed=True, return_predecessors=False)
+        reach = reachable(P, start)
         ok = np.zeros(n_comp, dtype=bool)
         ok[np.unique(label[reach])] = True
         closed &= ok
     order = np.argsort(label, kind="stable")
     bounds = np.searchsorted(label[order], np.arange(n_comp + 1))
     return [order[bounds[k] : bounds[k + 1]] for k in np.flatnonzero(closed)]
+
+
+def reachable(P: sp.sparray, start) -> np.ndarray:
+    """States reachable from ``start`` (one state, or an array of states) in the graph ``P``.
+
+    Several starts are joined by a virtual root with an edge to each (one breadth-first
+    search, no loop over the starts).
+    """
+    starts = np.atleast_1d(np.asarray(start, dtype=np.int64))
+    if starts.size == 1:
+        return csg.breadth_first_order(P, int(starts[0]), directed=True, return_predecessors=False)
+    S = P.shape[0]
+    root = sp.csr_array(
+        (np.ones(starts.size), (np.full(starts.size, S), starts)), shape=(S + 1, S + 1)
+    )
+    G = sp.csr_array(sp.block_diag([P, sp.csr_array((1, 1))])) + root
+    order = csg.breadth_first_order(G, S, directed=True, return_predecessors=False)
+    return order[order < S]
 
 
 def stationary_distribution(
@@ -138,24 +157,57 @@ def stationary_distribution(
         return np.ones(1)
     w = np.ones(m) if weight is None else np.asarray(weight, dtype=float)[cls]
     Pc = sp.csr_array(P)[cls][:, cls]
+    r = int(np.argmin(w))
+    p = _scaled_stationary(Pc, w, r)
+    if p is None or p.min() < -1e-10 * p[r] or p[r] < LIGHT_REFERENCE * p.max():
+        # the reference state is light (or the solve failed): the last pivots are
+        # escape probabilities to it, lost to cancellation. Solve again with the
+        # likeliest state as the reference, eliminated last (module docstring).
+        guess = p if p is not None and np.all(p >= 0) else _pivoted_stationary(Pc)
+        p = _scaled_stationary(Pc, w, int(np.argmax(guess)), last=True)
+    if p is None:
+        raise SolverError("stationary distribution: singular system (class not closed?)")
+    neg = p.min()
+    if neg < -1e-10:
+        raise SolverError(f"stationary distribution has negative mass {neg:.3g}")
+    p = np.clip(p, 0.0, None)
+    return p / p.sum()
+
+
+#: the stationary solve is repeated with another reference state when the first one
+#: carries less than this fraction of the largest mass
+LIGHT_REFERENCE = 1e-3
+
+
+def _scaled_stationary(Pc, w: np.ndarray, r: int, last: bool = False) -> np.ndarray | None:
+    """``p`` from the scaled stationary equations with ``y(r) = 1`` (``None`` if singular)."""
+    m = w.size
     # M = I - D Pc^T D^{-1}; one (redundant) equation is replaced by y(r) = 1, which
     # keeps M sparse (a dense normalisation row would fill the LU factors).
-    r = int(np.argmin(w))
     keep = np.ones(m)
     keep[r] = 0.0
     K = sp.diags_array(keep)
     M = sp.eye_array(m) - K @ sp.diags_array(w) @ Pc.T @ sp.diags_array(1.0 / w)
     rhs = np.zeros(m)
     rhs[r] = 1.0
-    y = solve_m_matrix(M, rhs)
+    try:
+        y = solve_m_matrix(M, rhs, last=r if last else None)
+    except RuntimeError:  # SuperLU: "Factor is exactly singular"
+        return None
     if not np.all(np.isfinite(y)):
-        raise SolverError("stationary distribution: singular system (class not closed?)")
-    p = y / w
-    neg = p.min()
-    if neg < -1e-10:
-        raise SolverError(f"stationary distribution has negative mass {neg:.3g}")
-    p = np.clip(p, 0.0, None)
-    return p / p.sum()
+        return None
+    return y / w
+
+
+def _pivoted_stationary(Pc) -> np.ndarray:
+    """A rough stationary law by LU with partial pivoting (to locate the likeliest state)."""
+    m = Pc.shape[0]
+    M = sp.lil_array(sp.eye_array(m) - Pc.T)
+    M[0, :] = np.ones(m)
+    rhs = np.zeros(m)
+    rhs[0] = 1.0
+    p = spla.spsolve(sp.csc_array(M), rhs)
+    return np.where(np.isfinite(p), np.abs(p), 0.0)
 
 
 def check_policy(model: MDP, policy, name: str = "policy") -> np.ndarray:
@@ -237,12 +289,13 @@ def evaluate_policy(
     validate.instance(objective, "objective", Objective)
     w = model.magnitude(objective) if weight is None else check_weight(model, weight)
     Ppi = model.policy_matrix(pol)
-    classes = recurrent_classes(Ppi, model.start)
+    support = model.start if model.initial is None else np.flatnonzero(model.initial > 0)
+    classes = recurrent_classes(Ppi, support)
     dist = np.zeros(model.n_states)
     if len(classes) == 1:
         absorption = np.ones(1)
     else:
-        absorption = _absorption(Ppi, classes, model.start)
+        absorption = _absorption(Ppi, classes, model.start_distribution)
     for a_k, cls in zip(absorption, classes, strict=True):
         if a_k > 0:
             dist[cls] += a_k * stationary_distribution(Ppi, cls, w)
@@ -256,23 +309,27 @@ def evaluate_policy(
     )
 
 
-def _absorption(P: sp.sparray, classes: list[np.ndarray], start: int) -> np.ndarray:
-    """Probability that the chain from ``start`` ends in each closed class."""
-    S = P.shape[0]
+def _absorption(P: sp.sparray, classes: list[np.ndarray], p0: np.ndarray) -> np.ndarray:
+    r"""Probability that the chain started with law ``p0`` ends in each closed class: the mass
+    already in a class plus :math:`p_0(T)\, (I - P_{TT})^{-1} P_{T,C_k} 1` from the
+    transient states ``T`` reachable from the start."""
+    P = sp.csr_array(P)
+    S, K = P.shape[0], len(classes)
     in_class = -np.ones(S, dtype=np.int64)
     for k, c in enumerate(classes):
         in_class[c] = k
-    if in_class[start] >= 0:
-        a = np.zeros(len(classes))
-        a[in_class[start]] = 1.0
-        return a
-    reach = csg.breadth_first_order(P, start, directed=True, return_predecessors=False)
-    T = np.array(sorted(s for s in reach if in_class[s] < 0))
-    P = sp.csr_array(P)
-    PTT = P[T][:, T]
-    B = np.column_stack([np.asarray(P[T][:, c].sum(axis=1)).ravel() for c in classes])
-    A = sp.csc_array(sp.eye_array(T.size) - PTT)
-    X = spla.spsolve(A, B)
-    X = X.reshape(T.size, len(classes))
-    row = X[np.searchsorted(T, start)]
-    return np.clip(row, 0.0, 1.0) / max(row.sum(), 1e-300)
+    member = in_class >= 0
+    a = np.bincount(in_class[member], weights=p0[member], minlength=K)
+    on = np.zeros(S, dtype=bool)
+    on[reachable(P, np.flatnonzero(p0 > 0))] = True
+    T = np.flatnonzero(on & ~member)
+    if T.size and p0[T].sum() > 0:
+        onehot = sp.csr_array(
+            (np.ones(member.sum()), (np.flatnonzero(member), in_class[member])), shape=(S, K)
+        )
+        PT = P[T]
+        A = sp.csc_array(sp.eye_array(T.size) - PT[:, T])
+        X = np.asarray(spla.spsolve(A, (PT @ onehot).toarray())).reshape(T.size, K)
+        a += p0[T] @ X
+    a = np.clip(a, 0.0, 1.0)
+    return a / max(a.sum(), 1e-300)

@@ -23,10 +23,12 @@ HUB_DEGREE = 16
 HUB_FACTOR = 4
 
 
-def solve_m_matrix(M: sp.sparray, rhs: np.ndarray) -> np.ndarray:
+def solve_m_matrix(M: sp.sparray, rhs: np.ndarray, last=None) -> np.ndarray:
     """Solve ``M y = rhs`` for a scaled M-matrix ``M`` by sparse LU, hub states last.
 
     ``rhs`` may be ``(m,)`` or ``(m, k)`` (several right-hand sides, one factorisation).
+    ``last`` (an index or indices) is eliminated after all others: replaced reference rows,
+    whose states should be likely ones (:mod:`secopt.mdp.evaluate`).
 
     Examples
     --------
@@ -38,7 +40,10 @@ def solve_m_matrix(M: sp.sparray, rhs: np.ndarray) -> np.ndarray:
     m = M.shape[0]
     degree = np.diff(M.indptr) + np.diff(sp.csc_array(M).indptr)
     hub = degree > max(HUB_DEGREE, HUB_FACTOR * float(np.median(degree)))
-    order = np.lexsort((np.arange(m), hub))
+    tail = np.zeros(m, dtype=bool)
+    if last is not None:
+        tail[last] = True
+    order = np.lexsort((np.arange(m), hub, tail))
     Mp = sp.csc_array(M[order][:, order])
     lu = spla.splu(Mp, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
     rhs = np.asarray(rhs)

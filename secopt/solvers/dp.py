@@ -6,8 +6,10 @@ Backward induction, eqs. (8) (J_fn_defn) and (17) (Jhat_fn_defn):
           J_k(s) = \min_\nu \Big\{ c(s,\nu) + \sum_{s'} P(s'|s,\nu)\, J_{k+1}(s') \Big\},
           \quad k = K, \dots, 1,
 
-and the optimal value is :math:`J_1` at the start state, the paper's sum over
-:math:`k = 1..K`. Ties go to the first action (waiting). ``metrics`` are time averages
+and the optimal value is :math:`J_1` at the start state (averaged over the initial
+distribution of a user's model), the paper's sum over :math:`k = 1..K`. The minimum runs
+over each state's admissible actions (state-dependent action sets, as in a user's
+:meth:`~secopt.mdp.core.MDP.from_arrays` model). Ties go to the first action (waiting). ``metrics`` are time averages
 :math:`\frac1K\sum_{k=1}^K E[m_k]`, computed by pushing the start distribution forward
 under the optimal Markov policy; the forward objective must equal :math:`J_1(s_0)` to
 :data:`~secopt.base.tolerances.FORWARD_RTOL` (checked by the registry's ``dp`` method).
@@ -54,27 +56,24 @@ def solve_dp(model: MDP, objective: Objective, K: int) -> FiniteResult:
             f"K = {K} exceeds the model's counter range {limit}: build the model with "
             f"finite_model(..., K={K}) so that no reachable state is clipped"
         )
-    if not model.regular:
-        raise InputError("solve_dp needs every action admissible in every state")
     t0 = time.perf_counter()
-    S, A = model.n_states, model.n_actions
+    S = model.n_states
     c = model.cost(objective)
     J = np.zeros((K + 1, S))
-    act = np.zeros((K, S), dtype=np.int8)
+    act = np.zeros((K, S), dtype=np.int8 if model.n_actions < 128 else np.int64)
     qgap = np.zeros((K, S))
-    rows = np.arange(S)
+    pairs = np.arange(model.n_pairs)
     for k in range(K, 0, -1):
-        q = (c + model.P @ J[k]).reshape(S, A)
-        a = np.argmin(q, axis=1)  # ties -> first action (wait)
-        J[k - 1] = q[rows, a]
-        act[k - 1] = a
-        if A > 1:
-            q2 = np.partition(q, 1, axis=1)[:, 1]
-            qgap[k - 1] = (q2 - J[k - 1]) / np.maximum(np.abs(q).max(axis=1), 1.0)
+        q = c + model.P @ J[k]
+        best = model.greedy_pairs(q)  # ties -> first action (wait)
+        J[k - 1] = q[best]
+        act[k - 1] = model.action_of[best]
+        second = model.state_min(np.where(pairs == best[model.state_of], np.inf, q))
+        scale = np.maximum(model.state_max(np.abs(q)), 1.0)
+        qgap[k - 1] = np.where(np.isfinite(second), (second - J[k - 1]) / scale, 0.0)
     dp_time = time.perf_counter() - t0
     # forward pass: distributions and per-stage metrics
-    d = np.zeros(S)
-    d[model.start] = 1.0
+    d = model.start_distribution.copy()
     dist = np.zeros((K, S))
     stage = {m: np.zeros(K) for m in model.metrics}
     for k in range(K):
@@ -84,7 +83,7 @@ def solve_dp(model: MDP, objective: Objective, K: int) -> FiniteResult:
             stage[m][k] = d @ model.policy_average(pol, v)
         d = model.policy_matrix(pol).T @ d
     metrics = {m: float(stage[m].mean()) for m in stage}
-    value = float(J[0, model.start])
+    value = float(J[0, model.start]) if model.initial is None else float(model.initial @ J[0])
     forward = float(sum(w * stage[m].sum() for m, w in objective.weights.items()))
     return FiniteResult(
         status="optimal",

@@ -1,14 +1,22 @@
-r"""Average-cost policy iteration (Howard), exact at every step.
+r"""Average-cost policy iteration, multichain (Puterman 1994, §9.2), exact at every step.
 
-Each step evaluates the current policy exactly (:func:`secopt.mdp.evaluate.evaluate_policy`
-for the gain, :func:`secopt.mdp.bias.bias` for the bias :math:`h`), then improves
+Each step evaluates the current policy exactly in every state: its gain :math:`g` and bias
+:math:`h` from the multichain evaluation equations (:func:`secopt.mdp.bias.gain_and_bias`),
+then improves in two stages,
 
-.. math:: \pi'(s) \in \arg\min_\nu\; c(s,\nu) + \sum_{s'} P(s'|s,\nu)\, h(s'),
+.. math:: \pi'(s) \in \arg\min_{\nu \in G(s)}\; c(s,\nu) + \sum_{s'} P(s'|s,\nu)\, h(s'),
+          \qquad G(s) = \arg\min_\nu \sum_{s'} P(s'|s,\nu)\, g(s'),
 
-keeping the current action unless another is better by more than ``tie_tol``
-(:data:`~secopt.base.tolerances.IMPROVE_RTOL`, relative), which guarantees termination.
-It stops when no state improves: the policy then satisfies the average-cost optimality
-conditions (eq. (24), Bellman_eqn) on the basin of its recurrent class.
+switching a state's action only if its gain term :math:`Pg` improves by more than
+:data:`~secopt.base.tolerances.GAIN_RTOL` or, among the gain-optimal actions :math:`G(s)`,
+its bias term by more than ``tie_tol`` (:data:`~secopt.base.tolerances.IMPROVE_RTOL`),
+both relative. Keeping the current action otherwise makes the sequence of policies
+lexicographically monotone in :math:`(g, h)` and guarantees termination (Puterman
+Theorem 9.2.3); with a constant gain (a unichain policy) the first stage never switches
+and this is Howard's algorithm. It stops when no state improves: the policy then
+satisfies the multichain optimality equations :math:`\min_\nu Pg = g`,
+:math:`\min_{\nu \in G} c + Ph = g + h` in every state, so its gain is optimal from every
+start (eq. (24), Bellman_eqn, where the optimal gain is constant).
 :func:`improve_policy` is also the LP's crossover step (:mod:`secopt.solvers.crossover`).
 """
 
@@ -20,20 +28,14 @@ import numpy as np
 
 from secopt.base import validate
 from secopt.base.errors import SolverError
-from secopt.base.tolerances import IMPROVE_RTOL
-from secopt.mdp.bias import bias
+from secopt.base.tolerances import GAIN_RTOL, IMPROVE_RTOL
+from secopt.mdp.bias import gain_and_bias
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import Evaluation, check_policy, evaluate_policy
 from secopt.plant.objective import Objective
 from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
 
-__all__ = ["improve_policy", "policy_iteration", "solve_pi", "q_values"]
-
-
-def q_values(model: MDP, cost: np.ndarray, h: np.ndarray) -> np.ndarray:
-    """Pair values ``c + P h``, with ``h = +inf`` outside the basin replaced by a huge number."""
-    hf = np.where(np.isfinite(h), h, np.finfo(float).max / 4)
-    return cost + model.P @ hf
+__all__ = ["improve_policy", "policy_iteration", "solve_pi"]
 
 
 def improve_policy(
@@ -64,13 +66,16 @@ def improve_policy(
     changed = np.zeros(model.n_states, dtype=bool)
     for it in range(1, max_iter + 1):
         ev = evaluate_policy(model, pol, objective, weight=weight)
-        g = float(ev.distribution @ model.policy_average(pol, cost))
-        h = bias(model, pol, cost, g, weight)
-        q = q_values(model, cost, h)
-        cur = model.policy_average(pol, q)
+        g, h = gain_and_bias(model, pol, cost, weight)
+        pg = model.P @ g
+        best_g = model.state_min(pg)
+        slack_g = GAIN_RTOL * max(1.0, float(np.max(np.abs(g))))
+        better = best_g < model.policy_average(pol, pg) - slack_g
+        q = np.where(pg <= best_g[model.state_of] + slack_g, cost + model.P @ h, np.inf)
+        cur = model.policy_average(pol, np.where(np.isfinite(q), q, 0.0))
         best = model.state_min(q)
         scale = np.maximum(np.abs(cur), np.maximum(np.abs(best), 1.0))
-        better = best < cur - tie_tol * scale
+        better |= best < cur - tie_tol * scale
         if frozen is not None:
             better &= ~frozen
         if not np.any(better):
@@ -91,9 +96,12 @@ def policy_iteration(
     The building block of :func:`solve_pi` and of the loops that need many optima
     (frontiers, multiplier searches); it does not evaluate the untruncated model.
     ``initial`` defaults to the model's ``reset_action`` everywhere (always transmit,
-    which is unichain).
+    which is unichain) or, for a model without one, to the greedy policy of the costs.
     """
-    if initial is None:
+    if initial is None and model.reset_action is None:
+        cost = model.cost(objective)
+        start = model.deterministic(model.action_of[model.greedy_pairs(cost)])
+    elif initial is None:
         start = model.deterministic(model.reset_action)
     else:
         start = check_policy(model, initial, "initial")

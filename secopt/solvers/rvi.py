@@ -25,6 +25,14 @@ Stopping rule (span)
     greedy policy; it must lie within the final bracket (else :class:`SolverError`).
     The default ``tol`` is :data:`~secopt.base.tolerances.RVI_TOL`.
 
+Multichain models
+    RVI needs a constant optimal gain. Where the optimal gain depends on the start (two
+    absorbing traps, say), :math:`D_l` converges to :math:`g^*(s)` and its span stops
+    shrinking. Every :data:`STALL_WINDOW` iterations whose span has not halved, the greedy
+    policy is completed by multichain policy iteration (:mod:`secopt.solvers.pi`); if the
+    optimal gain it finds is not constant, RVI stops with a :class:`SolverError` naming the
+    gains and advising ``pi`` or ``lp``, instead of running out its budget.
+
 An iteration budget exhausted without meeting the rule raises :class:`SolverError`
 (never a silent max-iteration result).
 """
@@ -38,9 +46,11 @@ import numpy as np
 from secopt.base import validate
 from secopt.base.errors import SolverError
 from secopt.base.tolerances import RVI_TOL, TIE_RTOL
+from secopt.mdp.bias import gain_and_bias
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.plant.objective import Objective
+from secopt.solvers.pi import improve_policy
 from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
 
 __all__ = ["solve_rvi", "bellman_q", "RVI_OPTIONS"]
@@ -54,12 +64,28 @@ RVI_OPTIONS = {
 }
 
 KAPPA = 64.0
+#: iterations between checks for a span that stopped shrinking (module docstring)
+STALL_WINDOW = 1000
 UNIT_ROUNDOFF = np.finfo(float).eps / 2
 
 
 def bellman_q(model: MDP, cost: np.ndarray, h: np.ndarray) -> np.ndarray:
     """State-action values ``c(s,ν) + Σ_s' P(s'|s,ν) h(s')`` (untransformed)."""
     return cost + model.P @ h
+
+
+def _refuse_multichain(model, objective, cost, h, tol) -> None:
+    """Raise if the optimal gain is not constant (module docstring, "Multichain models")."""
+    pol = model.deterministic(model.action_of[model.greedy_pairs(bellman_q(model, cost, h))])
+    pol, *_ = improve_policy(model, pol, cost, objective)
+    g, _ = gain_and_bias(model, pol, cost, model.magnitude(objective))
+    if np.ptp(g) > tol * max(1.0, float(np.max(np.abs(g)))):
+        lo, hi = int(np.argmin(g)), int(np.argmax(g))
+        raise SolverError(
+            "RVI needs a constant optimal gain, but this model's depends on the start "
+            f"(multichain): {g[lo]:.12g} from {model.layout.label(lo)}, {g[hi]:.12g} from "
+            f"{model.layout.label(hi)}; use method 'pi' (multichain policy iteration) or 'lp'"
+        )
 
 
 def solve_rvi(
@@ -122,6 +148,7 @@ def solve_rvi(
     converged = False
     it = 0
     check_every = 4
+    last_span = np.inf
     for it in range(1, max_iter + 1):
         q = Pa @ h
         q += c
@@ -144,6 +171,10 @@ def solve_rvi(
                 converged = True
                 h = Th - Th[s0]
                 break
+            if it % STALL_WINDOW == 0:
+                if hi - lo > 0.5 * last_span:
+                    _refuse_multichain(model, objective, c, (1.0 - tau) * (Th - Th[s0]), tol)
+                last_span = hi - lo
         Th -= Th[s0]
         h = Th
     solve_time = time.perf_counter() - t0
