@@ -57,6 +57,9 @@ _EXPORTS = {
     "System": "secopt.plant.system",
     "evaluate_threshold": "secopt.plant.threshold",
     "Problem": "secopt.problem",
+    "solve": "secopt.solvers.criteria",
+    "solve_discounted": "secopt.solvers.discounted",
+    "DiscountedResult": "secopt.solvers.result",
     "solve_dp": "secopt.solvers.dp",
     "solve_lp": "secopt.solvers.lp",
     "solve_pi": "secopt.solvers.pi",
@@ -69,7 +72,7 @@ _EXPORTS = {
 }
 
 # results are shown by the io layer's renderers, imported on the first summary()/to_dict()
-_providers.provide("renderers", "secopt.io.contract", "secopt.io.report")
+_providers.provide("renderers", "secopt.io.contract", "secopt.io.report", "secopt.io.generic")
 
 
 def __getattr__(name: str):
@@ -117,6 +120,9 @@ __all__ = [
     "known_model",
     "load",
     "simulate",
+    "solve",
+    "solve_discounted",
+    "DiscountedResult",
     "solve_dp",
     "solve_lp",
     "solve_pi",

@@ -174,7 +174,9 @@ def array(value, name: str, *, shape: tuple | None = None) -> np.ndarray:
         arr.ndim != len(shape)
         or any(e is not None and e != f for e, f in zip(shape, arr.shape, strict=True))
     ):
-        want = ", ".join("?" if e is None else str(e) for e in shape)
+        want = ", ".join("?" if e is None else str(e) for e in shape) + (
+            "," if len(shape) == 1 else ""
+        )
         raise InputError(f"{name} must have shape ({want}), found {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise InputError(f"{name} must have finite entries, found NaN or inf")

@@ -74,6 +74,16 @@ def state_entry(model, s: int, policy=None) -> dict:
     return out
 
 
+def policy_json(model, policy: np.ndarray) -> dict:
+    """The policy for JSON: action probabilities on the layout's grid, and the names."""
+    return {
+        "action_probabilities": np.round(model.layout.grid(policy), 15).tolist(),
+        "coordinates": list(model.layout.names),
+        "shape": list(model.layout.shape),
+        "actions": list(model.actions),
+    }
+
+
 def _layout_json(model) -> dict:
     out = {"coordinates": list(model.layout.names), "shape": list(model.layout.shape)}
     out["actions"] = list(model.actions)
@@ -120,8 +130,11 @@ def chain_of(res: StationaryResult):
 @render_dict.register
 def _stationary_dict(res: StationaryResult) -> dict:
     model = res.model
-    policy = {"transmit_probability": np.round(res.grid(), 15).tolist(), **_layout_json(model)}
-    if model.n_actions > 2:
+    if not model.transmitting:  # a user's model: actions by name (secopt.io.generic)
+        policy = policy_json(model, res.policy)
+    else:
+        policy = {"transmit_probability": np.round(res.grid(), 15).tolist(), **_layout_json(model)}
+    if model.transmitting and model.n_actions > 2:
         policy["action_probabilities"] = np.round(model.layout.grid(res.policy), 15).tolist()
     out = _head(res) | {
         "metric_status": dict(res.metric_status),
@@ -165,6 +178,8 @@ def _stationary_dict(res: StationaryResult) -> dict:
     if chain is not None:
         out["chain"] = jsonable(vars(chain))
     out["recurrent_classes"] = int(res.recurrent_classes)
+    if res.gain is not None:
+        out["gain"] = [jsonable_float(v) for v in res.gain]
     if res.artefact is not None:
         a = res.artefact
         out["truncated_objective"] = jsonable_float(a.truncated_objective)
@@ -196,6 +211,11 @@ def _finite_head(res) -> dict:
 @render_dict.register
 def _finite_dict(res: FiniteResult) -> dict:
     lay = res.model.layout
+    if not res.model.transmitting:  # a user's model: [k-1][state...][action]
+        policy = policy_json(res.model, res.policy[0])
+        policy["action_probabilities"] = [lay.grid(p).tolist() for p in res.policy]
+        values = [[jsonable_float(v) for v in row] for row in res.values]
+        return _finite_head(res) | {"policy": policy, "values": values}
     tp = np.stack([lay.grid(d) for d in res.transmit_decisions()])
     return _finite_head(res) | {
         "policy": {"transmit_probability": tp.tolist(), **_layout_json(res.model)}

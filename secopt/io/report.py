@@ -19,6 +19,7 @@ from secopt.analysis.structure import (
 )
 from secopt.base.tolerances import RANDOMIZED_TOL
 from secopt.io.contract import chain_of
+from secopt.io.generic import action_text, policy_lines
 from secopt.solvers.result import (
     FiniteResult,
     MeasurementResult,
@@ -54,9 +55,12 @@ def _cells(model, policy: np.ndarray) -> np.ndarray:
     return out
 
 
-def _mix(model, row: np.ndarray, transmit: float) -> str:
-    """How a randomized state mixes: its transmit probability, or each level's."""
+def _mix(model, row: np.ndarray) -> str:
+    """How a randomized state mixes: its transmit probability, or each action's."""
+    if not model.transmitting:
+        return action_text(model, row)
     if model.n_actions == 2:
+        transmit = float(model.transmit_probability(row))
         return f"transmit probability {transmit:.12g}"
     return ", ".join(f"{a} {p:.12g}" for a, p in zip(model.actions, row, strict=True) if p > 0)
 
@@ -111,6 +115,9 @@ def _belief_lines(res: StationaryResult) -> list[str]:
 
 
 def _policy_lines(res: StationaryResult, max_grid: int) -> list[str]:
+    if not res.model.transmitting:  # a user's model (secopt.io.generic)
+        label = "gain per state" if res.gain is not None else ""
+        return policy_lines(res.model, res.policy, res.distribution, res.gain, label)
     lay = res.model.layout
     if "belief" in lay.names:
         return _belief_lines(res)
@@ -165,14 +172,18 @@ def _stationary_text(res: StationaryResult, title: str = "", max_grid: int = 30)
         elif st == "converged":
             mark = "   (converged)"
         lines.append(f"  {m:<20s} {v:.12g}{mark}")
-    lines.append(
-        "(objective and metrics: the policy extended beyond N by its boundary action, evaluated "
-        "without truncation)"
-    )
-    lines.append(
-        f"truncation N={res.truncation.N}, boundary mass {res.boundary_mass:.3g}; "
-        f"randomized states {res.randomized_states}"
-    )
+    if res.model.tails:
+        lines.append(
+            "(objective and metrics: the policy extended beyond N by its boundary action, "
+            "evaluated without truncation)"
+        )
+    if res.truncation.N is not None:
+        lines.append(
+            f"truncation N={res.truncation.N}, boundary mass {res.boundary_mass:.3g}; "
+            f"randomized states {res.randomized_states}"
+        )
+    else:
+        lines.append(f"randomized states {res.randomized_states}")
     lines += _policy_lines(res, max_grid)
     cc = res.crosscheck
     if cc is not None:
@@ -202,8 +213,7 @@ def _stationary_text(res: StationaryResult, title: str = "", max_grid: int = 30)
         lay = res.model.layout
         if res.basis.randomized:
             where = "; ".join(
-                f"{lay.label(s)}, {_mix(res.model, res.policy[s], res.transmit_probability[s])}"
-                for s in res.basis.randomized
+                f"{lay.label(s)}, {_mix(res.model, res.policy[s])}" for s in res.basis.randomized
             )
             lines.append(f"basic solution: randomizes only at {where}")
         elif res.basis.basic:
@@ -242,8 +252,20 @@ def _finite_text(res: FiniteResult, title: str = "", stage: int | None = None) -
     for m, v in res.metrics.items():
         lines.append(f"  {m:<20s} {v:.12g}   (time average)")
     k = stage or max(1, min(K, 4))
-    grid = res.stage_grid(k)
     lay = res.model.layout
+    if not res.model.transmitting:  # a user's model (secopt.io.generic)
+        lines += policy_lines(
+            res.model,
+            res.policy[k - 1],
+            res.distribution[k - 1],
+            res.values[k - 1],
+            f"stage k={k}, optimal value to go",
+            "(not reachable at this stage)",
+        )
+        lines.append(f"solver dp: {res.solver.solve_time_s:.4f} s")
+        lines += [f"note: {n}" for n in res.notes]
+        return "\n".join(lines)
+    grid = res.stage_grid(k)
     if "belief" in lay.names:
         mass = lay.grid(res.distribution[k - 1])
         visited = np.flatnonzero(mass.sum(axis=0) > 0)

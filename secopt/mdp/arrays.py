@@ -35,6 +35,13 @@ def from_arrays(P, costs: Mapping, start, admissible, actions, layout) -> dict:
             )
     s_idx, a_idx = np.nonzero(mask)
     stacked = sp.csr_array(sp.vstack(mats))  # row a*S + s is P[a][s]
+    sums = np.asarray(stacked.sum(axis=1)).ravel()[a_idx * S + s_idx]
+    if sums.size and np.max(np.abs(sums - 1.0)) > ROW_SUM_ATOL:
+        l = int(np.argmax(np.abs(sums - 1.0)))
+        raise InputError(
+            f"P[{a_idx[l]}][{s_idx[l]}] (action {a_idx[l]} in state {s_idx[l]}) must sum to 1, "
+            f"found {float(sums[l])!r}"
+        )
     tables = {
         name: validate.array(v, f"costs[{name!r}]", shape=(S, A))[s_idx, a_idx]
         for name, v in validate.mapping(costs, "costs").items()

@@ -166,7 +166,7 @@ class MDP:
         rows = np.asarray(self.P.sum(axis=1)).ravel()
         if np.max(np.abs(rows - 1.0)) > ROW_SUM_ATOL:
             l = int(np.argmax(np.abs(rows - 1.0)))
-            raise InputError(f"MDP.P row {l} sums to {rows[l]!r}, expected 1")
+            raise InputError(f"MDP.P row {l} sums to {float(rows[l])!r}, expected 1")
         if self.P.nnz and self.P.data.min() < 0:
             raise InputError("MDP.P must have non-negative entries")
         for name, v in self.metrics.items():

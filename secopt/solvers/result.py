@@ -15,7 +15,9 @@ of their problem:
   (:class:`Crosscheck`) and the truncation (:class:`Truncation`);
 * :class:`FiniteResult` (finite horizon on an MDP): ``decisions[k-1, s]``, the action at
   decision ``k``; ``policy`` gives the same as probabilities ``[k-1, s, a]``;
-* :class:`MeasurementResult` (Section VI): per-stage 0/1 arrays over covariance words.
+* :class:`MeasurementResult` (Section VI): per-stage 0/1 arrays over covariance words;
+* :class:`DiscountedResult` (discounted criterion, any model): ``policy[s, a]`` and the
+  discounted ``values`` of every state (:mod:`secopt.solvers.discounted`).
 
 ``summary()`` is the human report and ``to_dict()``/``to_json()`` the JSON contract of
 docs/output.md. Both dispatch on the result type through :func:`render_text` and
@@ -66,6 +68,7 @@ __all__ = [
     "StationaryResult",
     "FiniteResult",
     "MeasurementResult",
+    "DiscountedResult",
     "render_text",
     "render_dict",
     "randomized_states",
@@ -201,6 +204,9 @@ class StationaryResult(Result):
         RVI: states whose two best actions are tied (relative gap below TIE_RTOL).
     recurrent_classes : int
         Recurrent classes of the policy's chain reachable from the start.
+    gain : (S,) ndarray or None
+        The policy's long-run average cost in every state (multichain policy iteration);
+        differs across states when the optimal gain does (a multichain model).
     artefact : Artefact or None
         For ``unbounded``/``diverges``: the truncated values, which are not the answer.
     """
@@ -221,6 +227,7 @@ class StationaryResult(Result):
     crosscheck: Crosscheck | None = None
     tied_states: np.ndarray | None = None
     recurrent_classes: int = 1
+    gain: np.ndarray | None = None
     artefact: Artefact | None = None
 
     @property
@@ -317,6 +324,49 @@ class MeasurementResult(Result):
 
     def _repr_fields(self) -> str:
         return f", horizon={self.horizon}"
+
+
+@dataclasses.dataclass(frozen=True, eq=False, kw_only=True, repr=False)
+class DiscountedResult(Result):
+    """Discounted answer: :math:`\\min_\\pi E^\\pi \\sum_{t \\ge 0} \\beta^t c(s_t, \\nu_t)`.
+
+    Attributes
+    ----------
+    objective, metrics
+        Discounted totals from the initial distribution (``objective`` is the weighted sum).
+    model : MDP
+    discount : float
+    policy : (S, n_actions) ndarray
+        Stationary action probabilities (deterministic without constraints).
+    values : (S,) ndarray
+        The objective's discounted total from every state, :math:`v_\\pi`.
+    occupation : (L,) ndarray or None
+        Discounted state-action frequencies from the initial distribution (LP).
+    bounds : tuple of Bound
+        One per constraint bound row, with its multiplier.
+    certificate : DualityCertificate or None
+        Constrained answers: the Lagrangian dual at the multipliers, by policy iteration.
+    """
+
+    model: MDP = dataclasses.field(repr=False)
+    discount: float
+    policy: np.ndarray
+    values: np.ndarray
+    occupation: np.ndarray | None = None
+    bounds: tuple[Bound, ...] = ()
+    certificate: DualityCertificate | None = None
+    crosscheck: Crosscheck | None = None
+
+    @property
+    def randomized_states(self) -> int:
+        """States with positive discounted frequency where the policy randomizes."""
+        if self.occupation is None:
+            return 0
+        mass = np.bincount(self.model.state_of, self.occupation, self.model.n_states)
+        return int(randomized_states(self.policy, mass).size)
+
+    def _repr_fields(self) -> str:
+        return f", discount={self.discount}"
 
 
 def stationary_result(

@@ -1,0 +1,291 @@
+r"""The discounted criterion on any finite model: LP, policy iteration, value iteration, CMDPs.
+
+For a discount factor :math:`\beta \in [0, 1)` and initial law :math:`\alpha` the problem is
+
+.. math:: \min_\pi\; \sum_s \alpha(s)\, v_\pi(s), \qquad
+          v_\pi = \sum_{t \ge 0} \beta^t P_\pi^t c_\pi = (I - \beta P_\pi)^{-1} c_\pi,
+
+with Bellman equation :math:`v^*(s) = \min_\nu c(s,\nu) + \beta \sum_{s'} P(s'|s,\nu) v^*(s')`
+(Puterman 1994, ch. 6). Every metric's value is its discounted total, in the same units as
+the objective (QuantEcon's ``DiscreteDP`` values, not normalised by :math:`1-\beta`).
+
+Policy iteration (``pi``)
+    Exact evaluation by one sparse LU of :math:`I - \beta P_\pi` (condition number at most
+    :math:`(1+\beta)/(1-\beta)`), improvement keeping the current action unless another is
+    better by :data:`~secopt.base.tolerances.IMPROVE_RTOL` (relative): finitely many
+    strictly improving steps (Puterman Theorem 6.4.2).
+
+Value iteration (``vi``)
+    :math:`v_{k+1} = T v_k` from :math:`v_0 = 0` until the span of :math:`v_{k+1} - v_k`
+    meets :math:`\mathrm{sp}(v_{k+1}-v_k) < \varepsilon (1-\beta)/\beta`, so the greedy
+    policy is :math:`\varepsilon`-optimal (Puterman Theorem 6.6.6); its value is then
+    computed exactly and accepted when it satisfies the Bellman equation to
+    ``IMPROVE_RTOL``, else the tolerance is tightened. Independent of PI: it shares only the
+    exact evaluation of the final policy.
+
+Linear program (``lp``), the only method with constraints
+    Over discounted state-action frequencies :math:`x(s,\nu) \ge 0`
+    (Altman 1999, ch. 3; Puterman §6.9):
+
+    .. math:: \min_x \sum c\,x \quad\text{s.t.}\quad \sum_\nu x(j,\nu) - \beta
+              \sum_{s,\nu} P(j|s,\nu)\, x(s,\nu) = \alpha(j), \qquad
+              \sum m_k\, x \le b_k \;(\ge b_k).
+
+    Solved by HiGHS's dual simplex (scipy.optimize), which returns a vertex: a *basic*
+    optimum, randomizing in at most as many states as there are active bounds (Altman
+    Theorem 3.8); an interior point would not be one. The policy is
+    :math:`\pi(\nu|s) = x(s,\nu)/\sum_\nu x(s,\nu)` where the frequency exceeds
+    :data:`~secopt.base.tolerances.MASS_TOL`, greedy on the LP's own values elsewhere (states
+    the initial law never reaches); it is evaluated exactly, and without constraints
+    polished by policy iteration. A constrained answer carries the bound multipliers (the
+    simplex duals, one number per bound row) and a duality certificate: the Lagrangian
+    :math:`\min_\pi f + \sum_k \mu_k \sigma_k (m_k - b_k)` by policy iteration, whose gap
+    to the primal value certifies optimality (weak duality).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from secopt.base import validate
+from secopt.base.errors import InfeasibleError, InputError, SolverError
+from secopt.base.tolerances import ACTIVE_RTOL, DUALITY_GAP_TOL, IMPROVE_RTOL, MASS_TOL
+from secopt.mdp.core import MDP
+from secopt.plant.objective import BoundRow, Constraint, Objective, bound_rows, lagrangian
+from secopt.solvers.parts import Bound, DualityCertificate, SolverInfo
+from secopt.solvers.result import DiscountedResult
+
+__all__ = ["solve_discounted", "discounted_values", "DISCOUNTED_METHODS"]
+
+#: the methods of the discounted criterion; only the LP takes constraints
+DISCOUNTED_METHODS = ("lp", "pi", "vi")
+#: value iteration's iteration budget and its first accuracy (relative to the costs)
+VI_MAX_ITER = 1_000_000
+VI_EPSILON = 1e-10
+
+
+def discounted_values(model: MDP, policy: np.ndarray, cost: np.ndarray, beta: float) -> np.ndarray:
+    """Exact :math:`v_\\pi = (I - \\beta P_\\pi)^{-1} c_\\pi` of a stationary policy.
+
+    Examples
+    --------
+    >>> m = MDP.from_arrays([[[1.0]]], {"c": [[1.0]]})
+    >>> discounted_values(m, np.ones((1, 1)), m.metrics["c"], 0.5).tolist()
+    [2.0]
+    """
+    M = sp.csc_array(sp.eye_array(model.n_states) - beta * model.policy_matrix(policy))
+    v = spla.spsolve(M, model.policy_average(policy, cost))
+    return np.atleast_1d(np.asarray(v, dtype=float))
+
+
+def _greedy(model: MDP, q: np.ndarray, policy: np.ndarray | None) -> tuple[np.ndarray, bool]:
+    """Deterministic greedy policy of pair values ``q``, keeping ``policy``'s action unless
+    another is better by ``IMPROVE_RTOL`` (relative); and whether any state changed."""
+    best = model.state_min(q)
+    first = model.greedy_pairs(q)
+    if policy is None:
+        return model.deterministic(model.action_of[first]), True
+    cur = model.policy_average(policy, q)
+    better = best < cur - IMPROVE_RTOL * np.maximum(np.maximum(np.abs(cur), np.abs(best)), 1.0)
+    pol = policy.copy()
+    idx = np.flatnonzero(better)
+    pol[idx] = 0.0
+    pol[idx, model.action_of[first[idx]]] = 1.0
+    return pol, bool(idx.size)
+
+
+def _pi(model, cost, beta, initial=None, max_iter=1000):
+    pol = initial
+    if pol is None:
+        pol, _ = _greedy(model, cost, None)
+    for it in range(1, max_iter + 1):
+        v = discounted_values(model, pol, cost, beta)
+        pol, changed = _greedy(model, cost + beta * (model.P @ v), pol)
+        if not changed:
+            return pol, v, it
+    raise SolverError(f"discounted policy iteration did not terminate within {max_iter} steps")
+
+
+def _vi(model, cost, beta, max_iter=VI_MAX_ITER):
+    scale = max(1.0, float(np.max(np.abs(cost))))
+    eps = VI_EPSILON * scale / (1.0 - beta)
+    v = np.zeros(model.n_states)
+    for it in range(1, max_iter + 1):
+        new = model.state_min(cost + beta * (model.P @ v))
+        diff = new - v
+        v = new
+        if beta == 0.0 or np.ptp(diff) < eps * (1.0 - beta) / beta:
+            pol, _ = _greedy(model, cost + beta * (model.P @ v), None)
+            exact = discounted_values(model, pol, cost, beta)
+            _, changed = _greedy(model, cost + beta * (model.P @ exact), pol)
+            if not changed:
+                return pol, exact, it
+            eps *= 1e-2  # the greedy policy is eps-optimal but not optimal: go on
+            if eps < np.finfo(float).eps * scale:
+                break
+    raise SolverError(
+        f"value iteration did not reach an optimal policy within {it} iterations "
+        f"(discount {beta}); use method 'pi' or 'lp'"
+    )
+
+
+def _lp(model, cost, beta, rows: Sequence[BoundRow], alpha):
+    """The occupation LP by HiGHS's dual simplex: (x, state values, bound duals)."""
+    from scipy.optimize import linprog  # HiGHS; imported when an LP runs
+
+    S, L = model.n_states, model.n_pairs
+    E = sp.csr_array((np.ones(L), (model.state_of, np.arange(L))), shape=(S, L))
+    A_eq = sp.csr_array(E - beta * model.P.T)
+    A_ub = np.array([r.sign * model.metrics[r.metric] for r in rows]) if rows else None
+    b_ub = np.array([r.sign * r.bound for r in rows]) if rows else None
+    res = linprog(
+        cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=alpha, bounds=(0, None), method="highs-ds"
+    )
+    if res.status == 2:
+        return None
+    if res.status != 0:
+        raise SolverError(f"discounted LP: HiGHS failed ({res.message})")
+    mu = -np.asarray(res.ineqlin.marginals) if rows else np.zeros(0)
+    return np.asarray(res.x), np.asarray(res.eqlin.marginals), np.maximum(mu, 0.0)
+
+
+def _policy_of(model: MDP, x: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Action frequencies where the state's mass exceeds MASS_TOL, greedy on ``q`` elsewhere."""
+    S, A = model.n_states, model.n_actions
+    X = np.zeros((S, A))
+    X[model.state_of, model.action_of] = x
+    mass = X.sum(axis=1)
+    on = mass > MASS_TOL * max(1.0, float(mass.max()))
+    pol, _ = _greedy(model, q, None)
+    pol[on] = X[on] / mass[on, None]
+    pol[pol < MASS_TOL] = 0.0
+    return pol / pol.sum(axis=1, keepdims=True)
+
+
+def solve_discounted(
+    model: MDP,
+    objective: Objective,
+    constraints: Sequence[Constraint] | Constraint = (),
+    *,
+    discount: float,
+    method: str | None = None,
+) -> DiscountedResult:
+    """Minimise the discounted total of ``objective`` (module docstring).
+
+    Parameters
+    ----------
+    discount : float in [0, 1)
+        0 is the myopic problem (one stage).
+    method : {"lp", "pi", "vi"}, optional
+        Default: ``"pi"`` without constraints, ``"lp"`` with them (the only one that takes them).
+
+    Examples
+    --------
+    Action 0 moves to state 1, action 1 to state 0; state 0 with action 1 costs nothing,
+    so v(0) = 0 and v(1) = 2 + 0.5 v(0) = 2 (action 1 in both states):
+
+    >>> m = MDP.from_arrays([[[0, 1], [0, 1]], [[1, 0], [1, 0]]], {"c": [[1, 0], [2, 2]]})
+    >>> r = solve_discounted(m, Objective({"c": 1.0}), discount=0.5)
+    >>> r.values.tolist(), r.policy.argmax(axis=1).tolist()
+    ([0.0, 2.0], [1, 1])
+    """
+    validate.instance(model, "model", MDP)
+    validate.instance(objective, "objective", Objective)
+    beta = validate.real(discount, "discount", minimum=0.0, maximum=1.0, strict_max=True)
+    rows = bound_rows(constraints)
+    method = validate.choice(method or ("lp" if rows else "pi"), "method", DISCOUNTED_METHODS)
+    if rows and method != "lp":
+        raise InputError(f"method {method!r} cannot handle constraints; use 'lp'")
+    model.check_metrics([r.metric for r in rows])
+    cost = model.cost(objective)
+    alpha = model.start_distribution
+    t0 = time.perf_counter()
+    x, bounds, cert, notes = None, (), None, ()
+    if method == "pi":
+        pol, v, it = _pi(model, cost, beta)
+    elif method == "vi":
+        pol, v, it = _vi(model, cost, beta)
+    else:
+        out = _lp(model, cost, beta, rows, alpha)
+        if out is None:
+            raise InfeasibleError(_infeasible_text(model, rows, beta, alpha))
+        x, values, mu = out
+        pol = _policy_of(model, x, cost + beta * (model.P @ values))
+        it = 1
+        if not rows:
+            pol, v, steps = _pi(model, cost, beta, initial=pol)
+            it += steps
+        else:
+            v = discounted_values(model, pol, cost, beta)
+            bounds, cert = _bounds_and_certificate(model, objective, rows, mu, pol, beta, alpha)
+    metrics = {
+        m: float(alpha @ discounted_values(model, pol, val, beta))
+        for m, val in model.metrics.items()
+    }
+    value = float(alpha @ v)
+    return DiscountedResult(
+        status="optimal",
+        method=method,
+        objective=value,
+        metrics=metrics,
+        solver=SolverInfo(
+            "highs-ds" if method == "lp" else method, "optimal", 0.0, time.perf_counter() - t0
+        ),
+        iterations=it,
+        notes=notes,
+        model=model,
+        discount=beta,
+        policy=pol,
+        values=v,
+        occupation=x,
+        bounds=bounds,
+        certificate=cert,
+    )
+
+
+def _bounds_and_certificate(model, objective, rows, mu, pol, beta, alpha):
+    """Bound rows with their multipliers, checked on the exact values; the duality gap."""
+    values = {
+        r.metric: float(alpha @ discounted_values(model, pol, model.metrics[r.metric], beta))
+        for r in rows
+    }
+    bounds = []
+    for row, mu_k in zip(rows, mu, strict=True):
+        val = values[row.metric]
+        slack = row.sign * (row.bound - val)
+        tol = ACTIVE_RTOL * max(1.0, abs(row.bound))
+        if slack < -tol:
+            raise SolverError(
+                f"discounted LP: the policy's exact {row.metric} {val!r} violates "
+                f"{row.sense} {row.bound!r} (by {-slack:.3g})"
+            )
+        bounds.append(Bound(row.metric, row.sense, row.bound, val, float(mu_k), slack <= tol))
+    primal = float(alpha @ discounted_values(model, pol, model.cost(objective), beta))
+    lag = lagrangian(objective, rows, mu)
+    _, vl, _ = _pi(model, model.cost(lag), beta)
+    dual = float(alpha @ vl) - sum(r.sign * m * r.bound for r, m in zip(rows, mu, strict=True))
+    gap = abs(primal - dual) / max(1.0, abs(primal))
+    if gap > DUALITY_GAP_TOL:
+        raise SolverError(
+            f"discounted CMDP: duality gap {gap:.3g} (primal {primal!r}, dual {dual!r})"
+        )
+    return tuple(bounds), DualityCertificate(float(alpha @ vl), dual, primal, gap)
+
+
+def _infeasible_text(model, rows, beta, alpha) -> str:
+    parts = []
+    for r in rows:
+        lo = _extreme(model, r.metric, beta, alpha, 1.0)
+        hi = -_extreme(model, r.metric, beta, alpha, -1.0)
+        parts.append(f"{r.metric} {r.sense} {r.bound:g} (achievable range [{lo:.10g}, {hi:.10g}])")
+    return "the bounds cannot hold together: " + "; ".join(parts)
+
+
+def _extreme(model, metric, beta, alpha, sign) -> float:
+    pol, v, _ = _pi(model, sign * model.metrics[metric], beta)
+    return float(alpha @ v)

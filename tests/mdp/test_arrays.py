@@ -1,0 +1,76 @@
+"""A user's model from arrays: MDP.from_arrays / MDP.from_pairs and their checks."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from secopt import MDP, InputError, StateLayout
+
+KEEP = [[0.5, 0.5], [0.0, 1.0]]
+REPAIR = [[1.0, 0.0], [1.0, 0.0]]
+COSTS = {"cost": [[0.0, 3.0], [2.0, 3.0]]}
+
+
+def test_dense_sparse_and_pairs_forms_give_the_same_model():
+    a = MDP.from_arrays([KEEP, REPAIR], COSTS)
+    b = MDP.from_arrays(np.array([KEEP, REPAIR]), COSTS)
+    c = MDP.from_arrays([sp.csr_array(KEEP), sp.coo_array(REPAIR)], COSTS)
+    d = MDP.from_pairs(
+        [1, 0, 1, 0], [1, 1, 0, 0], [REPAIR[1], REPAIR[0], KEEP[1], KEEP[0]], {"cost": [3, 3, 2, 0]}
+    )
+    for m in (b, c, d):
+        np.testing.assert_array_equal(m.P.toarray(), a.P.toarray())
+        np.testing.assert_array_equal(m.metrics["cost"], a.metrics["cost"])
+        assert m.state_of.tolist() == [0, 0, 1, 1] and m.action_of.tolist() == [0, 1, 0, 1]
+    assert a.actions == ("0", "1") and a.layout.names == ("state",) and a.family == "user"
+
+
+def test_admissible_mask_layout_and_start_distribution():
+    lay = StateLayout(("wear",), (2,))
+    m = MDP.from_arrays(
+        [KEEP, REPAIR],
+        COSTS,
+        admissible=np.array([[True, False], [True, True]]),
+        actions=("keep", "repair"),
+        layout=lay,
+        start=[0.25, 0.75],
+    )
+    assert m.n_pairs == 3 and not m.regular
+    assert m.start == 1 and m.start_distribution.tolist() == [0.25, 0.75]
+    assert m.layout.label(1) == "wear 1"
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (
+            {"P": [[[0.5, 0.4], [0, 1]], REPAIR]},
+            r"P\[0\]\[0\] .action 0 in state 0. must sum to 1, found 0.9",
+        ),
+        ({"P": [KEEP, [[1.0, 0.0, 0.0]]]}, r"P\[1\] must have shape \(2, 2\)"),
+        ({"P": np.eye(2)}, "found shape"),
+        ({"P": [[[np.nan, 1.0], [0, 1]], REPAIR]}, "finite"),
+        ({"P": [[["a", "b"], [0, 1]], REPAIR]}, r"P\[0\] must be an array of real numbers"),
+        ({"costs": {"cost": [[0.0, 3.0]]}}, r"costs\['cost'\] must have shape \(2, 2\)"),
+        ({"costs": {"cost": [[0.0, np.inf], [1, 1]]}}, "finite"),
+        ({"costs": [1, 2]}, "costs"),
+        ({"start": 2}, r"start must be .*<= 1"),
+        ({"start": [0.5, 0.6]}, "distribution"),
+        ({"admissible": [[1, 0], [1, 1]]}, "boolean array of shape"),
+        ({"admissible": np.array([[True, True], [False, False]])}, "state 1 has no admissible"),
+        ({"actions": ("a",)}, "actions must name 2"),
+    ],
+)
+def test_bad_arrays_name_the_argument(kwargs, message):
+    args = {"P": [KEEP, REPAIR], "costs": COSTS} | kwargs
+    with pytest.raises(InputError, match=message):
+        MDP.from_arrays(args.pop("P"), args.pop("costs"), **args)
+
+
+def test_bad_pairs_name_the_argument():
+    with pytest.raises(InputError, match="pair .state 0, action 0. twice"):
+        MDP.from_pairs([0, 0], [0, 0], [[1.0], [1.0]], {"c": [1, 2]})
+    with pytest.raises(InputError, match="s_indices must be a non-empty 1-D array of integers"):
+        MDP.from_pairs([0.5], [0], [[1.0]], {"c": [1]})
+    with pytest.raises(InputError, match=r"costs\['c'\] must have shape \(1,\)"):
+        MDP.from_pairs([0], [0], [[1.0]], {"c": [1, 2]})
