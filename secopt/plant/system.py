@@ -50,6 +50,7 @@ import scipy.linalg as sla
 
 from secopt.base import validate
 from secopt.base.errors import InputError, SolverError
+from secopt.base.tolerances import SPD_RTOL
 
 __all__ = ["System", "CovarianceChain"]
 
@@ -190,9 +191,11 @@ class System:
 
         ``E[P_{k|k}]`` under "always transmit" is bounded iff
         ``reception > 1 - 1/rho(A)**2``; returns ``1 - 1/rho(A)**2`` (``<= 0``
-        for stable ``A``).
+        for stable ``A``; ``-inf`` for a nilpotent or zero ``A``, or one whose spectral
+        radius squared underflows, e.g. ``1e-300 I``: every reception is stabilising).
         """
-        return 1.0 - 1.0 / self.spectral_radius**2
+        rho2 = float(self.spectral_radius) ** 2
+        return -math.inf if rho2 == 0.0 else 1.0 - 1.0 / rho2
 
     # ---------------------------------------------------------- steady state
     @cached_property
@@ -381,12 +384,15 @@ def _logdet_increments(system: System, X: np.ndarray) -> np.ndarray:
     inc = np.empty(N)
     if N == 0:
         return inc
-    Qi = np.linalg.inv(Q)
-    Qi = (Qi + Qi.T) / 2
-    G = A.T @ Qi @ A
-    G = (G + G.T) / 2
-    ldQ = np.linalg.slogdet(Q)[1]
-    if np.linalg.cond(G) < 1e8:
+    q_eig = np.linalg.eigvalsh(Q)
+    singular_Q = q_eig.min() <= SPD_RTOL * q_eig.max()
+    if not singular_Q:
+        Qi = np.linalg.inv(Q)
+        Qi = (Qi + Qi.T) / 2
+        G = A.T @ Qi @ A
+        G = (G + G.T) / 2
+        ldQ = np.linalg.slogdet(Q)[1]
+    if not singular_Q and np.linalg.cond(G) < 1e8:
         Y = np.linalg.inv(X[0])
         QiA = Qi @ A
         for m in range(N):
@@ -397,13 +403,17 @@ def _logdet_increments(system: System, X: np.ndarray) -> np.ndarray:
             Y = Qi - QiA @ Z
             Y = (Y + Y.T) / 2
         return inc
-    warnings.warn(
-        "A^T Q^-1 A is ill-conditioned (A nearly singular): log det f^n(P_bar) falls back "
-        "to a square-root propagation and may lose accuracy for large n",
-        RuntimeWarning,
-        stacklevel=3,
-    )
-    Lq = np.linalg.cholesky(Q)
+    if not singular_Q:
+        warnings.warn(
+            "A^T Q^-1 A is ill-conditioned (A nearly singular): log det f^n(P_bar) falls "
+            "back to a square-root propagation and may lose accuracy for large n",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+    # any factor with Lq Lq^T = Q serves the QR propagation, so a singular Q >= 0 (no
+    # noise on some direction, which the model allows) needs no inverse
+    w, V = np.linalg.eigh(Q)
+    Lq = V * np.sqrt(np.clip(w, 0.0, None))
     L = np.linalg.cholesky(X[0])
     prev = 2.0 * np.sum(np.log(np.abs(np.diag(L))))
     for m in range(N):

@@ -8,13 +8,13 @@ from secopt import InputError, System
 from tests.conftest import PAPER
 
 
-def _mp_chain(n_max, dps=250):
+def _mp_chain(n_max, dps=250, Q=None):
     """Independent reference: P_bar by iterating the Riccati recursion in 250-digit
     arithmetic (it converges geometrically), then f^n(P_bar) and det in mpmath."""
     mp.mp.dps = dps
     A = mp.matrix([[mp.mpf("1.2"), mp.mpf("0.2")], [mp.mpf("0.3"), mp.mpf("0.8")]])
     C = mp.matrix([[1, 1]])
-    Q = mp.eye(2)
+    Q = mp.eye(2) if Q is None else mp.matrix(Q)
     R = mp.matrix([[1]])
     P = mp.eye(2)
     for _ in range(1500):
@@ -51,6 +51,19 @@ def test_logdet_and_trace_against_high_precision(paper_system):
     chain = paper_system.chain(300)
     for n, (tr, ld) in enumerate(ref):
         assert abs(chain.logdet[n] - float(ld)) <= 1e-12 * abs(float(ld)), n
+        assert abs(chain.trace[n] - float(tr)) <= 1e-12 * float(tr), n
+
+
+def test_logdet_with_a_singular_process_noise_against_high_precision():
+    """Q = [[1, 1], [1, 1]] (rank one, allowed: Q >= 0) has no inverse, which the
+    determinant-lemma recursion needs; the square-root propagation with an eigenvalue
+    factor of Q takes over. Checked against 250-digit f^n(P_bar) up to n = 200 (it raised
+    LinAlgError in solve, evaluate and simulate)."""
+    s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1.0, 1.0]], Q=[[1.0, 1.0], [1.0, 1.0]], R=[[1.0]])
+    ref = _mp_chain(200, Q=[[1, 1], [1, 1]])
+    chain = s.chain(200)
+    for n, (tr, ld) in enumerate(ref):
+        assert abs(chain.logdet[n] - float(ld)) <= 1e-11 * max(1.0, abs(float(ld))), n
         assert abs(chain.trace[n] - float(tr)) <= 1e-12 * float(tr), n
 
 
@@ -154,3 +167,24 @@ def test_extreme_magnitudes(change, message):
 def test_riccati_without_a_finite_solution_is_an_input_error():
     with pytest.raises(InputError, match="Riccati equation has no finite stabilizing solution"):
         _ = System(A=[[1e100]], C=[[1.0]], Q=[[1.0]], R=[[1.0]]).P_prior
+
+
+@pytest.mark.parametrize("A", [[[0.0]], [[1e-300]]], ids=["zero", "1e-300"])
+def test_a_zero_or_vanishing_A_is_a_model(A):
+    """A = 0 (or a spectral radius whose square underflows) raised ZeroDivisionError in the
+    stability condition 1 - 1/rho(A)^2: every reception stabilises (-inf). Hand derivation
+    with C = Q = R = 1: P_bar = Q - Q (Q + R)^-1 Q = 1/2, and f^n(P_bar) = Q = 1 for n >= 1,
+    so always transmitting at reception 0.6 gives E[tr P] = 0.6 * 1/2 + 0.4 * 1 = 0.7."""
+    from secopt import Channel, evaluate_threshold
+
+    s = System(A=A, C=[[1.0]], Q=[[1.0]], R=[[1.0]])
+    assert s.critical_reception() == -np.inf
+    with pytest.warns(RuntimeWarning, match="square-root propagation"):
+        ev = evaluate_threshold(s, Channel(0.6, 0.5), 0)
+    assert ev.metrics["estimation_error"] == pytest.approx(0.7, rel=1e-14)
+
+
+def test_a_nilpotent_A_is_a_model():
+    """A = [[0, 1], [0, 0]] (rho = 0): the stability condition holds for every reception."""
+    s = System(A=[[0.0, 1.0], [0.0, 0.0]], C=[[1.0, 0.0]], Q=np.eye(2), R=[[1.0]])
+    assert s.critical_reception() == -np.inf and not s.is_unstable
