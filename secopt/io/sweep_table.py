@@ -17,8 +17,10 @@ Output file
 
 from __future__ import annotations
 
+import decimal
 import itertools
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -81,11 +83,19 @@ def parse_values(raw: str, key: str) -> list:
             raise InputError(
                 f"--grid {key}: start:stop:count needs two numbers and a count >= 1, found {raw!r}"
             )
-        vals = np.linspace(start, stop, count)
+        if count > MAX_GRID_POINTS:
+            raise InputError(
+                f"--grid {key}: a count of at most {MAX_GRID_POINTS:,} points per axis, found "
+                f"{count:,}"
+            )
         whole = isinstance(start, int) and isinstance(stop, int)
-        if whole and np.allclose(vals, np.round(vals), rtol=0, atol=1e-9):
-            return [int(round(v)) for v in vals]
-        return [float(v) for v in vals]
+        if whole and (count == 1 or (stop - start) % (count - 1) == 0):
+            step = 0 if count == 1 else (stop - start) // (count - 1)
+            return [start + k * step for k in range(count)]
+        # decimal-exact points: 0.3:0.9:3 gives 0.6 as typed, not 0.6000000000000001
+        d0, d1 = (decimal.Decimal(p.strip()) for p in parts[:2])
+        step = (d1 - d0) / (count - 1) if count > 1 else decimal.Decimal(0)
+        return [float(d0 + k * step) for k in range(count)]
     value = parse_value(raw)
     if not isinstance(value, list) or not value:
         raise InputError(
@@ -93,6 +103,10 @@ def parse_values(raw: str, key: str) -> list:
             f"found {raw!r}"
         )
     return value
+
+
+#: points per axis, and in the whole grid, at most (a million solves is days of work)
+MAX_GRID_POINTS = 1_000_000
 
 
 def grid_points(axes: dict, zip_axes: bool = False) -> list[dict]:
@@ -125,6 +139,11 @@ def grid_points(axes: dict, zip_axes: bool = False) -> list[dict]:
                 + ", ".join(f"{k}: {len(v)}" for k, v in zip(keys, values, strict=True))
             )
         combos = list(zip(*values, strict=True))
+    elif math.prod(len(v) for v in values) > MAX_GRID_POINTS:
+        raise InputError(
+            f"the grid has {math.prod(len(v) for v in values):,} points "
+            f"({' x '.join(str(len(v)) for v in values)}), more than {MAX_GRID_POINTS:,}"
+        )
     else:
         combos = list(itertools.product(*values))
     return [dict(zip(keys, c, strict=True)) for c in combos]
@@ -160,7 +179,11 @@ class SweepTable:
         pd = pandas_module()
         if self.path.exists():
             try:
-                old = pd.read_parquet(self.path) if self.parquet else pd.read_csv(self.path)
+                old = (
+                    pd.read_parquet(self.path)
+                    if self.parquet
+                    else pd.read_csv(self.path, float_precision="round_trip")
+                )
             except Exception as exc:  # noqa: BLE001 - any unreadable file is the same error
                 raise InputError(
                     f"--out {str(self.path)!r} exists but cannot be read: {exc}"
