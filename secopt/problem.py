@@ -170,7 +170,14 @@ class Problem:
         return None if self.horizon == "infinite" else self.horizon
 
     def replace(self, **changes) -> Problem:
-        """A copy with ``changes`` (problems are frozen)."""
+        """A copy with ``changes`` (problems are frozen); an unknown field is an error naming
+        the fields."""
+        fields = [f.name for f in dataclasses.fields(self)]
+        unknown = sorted(set(changes) - set(fields))
+        if unknown:
+            raise InputError(
+                f"Problem has no field {', '.join(map(repr, unknown))} (its fields: {', '.join(fields)})"
+            )
         return dataclasses.replace(self, **changes)
 
     def model(

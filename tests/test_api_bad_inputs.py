@@ -94,6 +94,16 @@ CASES = {
     "Objective metric the paper lacks": lambda: Problem(S0, CH, Objective({"bogus": 1})),
     "Objective int metric": lambda: Objective({3: 1}),
     "Objective.from_weights int": lambda: Objective.from_weights(3),
+    "Problem.replace unknown field": lambda: Problem(S0, CH, OBJ, truncation=6).replace(foo=1),
+    "simulate policy str": lambda: simulate(S0, CH, "abc", steps=100, seed=1),
+    "simulate policy None": lambda: simulate(S0, CH, None, steps=100, seed=1),
+    "simulate executor str": lambda: simulate(S0, CH, 2, steps=100, seed=1, executor="x"),
+    "simulate model str": lambda: simulate(S0, CH, 2, steps=100, seed=1, model="x"),
+    "sweep client str": lambda: sweep(PAPER, {"model.truncation": [5]}, client="x"),
+    "frontier constraints int": lambda: frontier(
+        M, "estimation_error", "information", constraints=1
+    ),
+    "solve_lp settings type": lambda: solve_lp(M, OBJ, settings={"max_iter": "x"}),
     "Objective nan": lambda: Objective({"information": float("nan")}),
     "Objective list": lambda: Objective([1, 2]),
     "evaluate_threshold T=-1": lambda: evaluate_threshold(S0, CH, -1),

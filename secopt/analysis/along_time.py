@@ -32,10 +32,24 @@ from __future__ import annotations
 
 import numpy as np
 
+from secopt.base.errors import InputError
 from secopt.plant.objective import PAPER_METRICS
 
-__all__ = ["threshold_runs", "threshold_run", "chunk_events", "chunk_sums", "DEFAULT_CHUNK"]
+__all__ = [
+    "threshold_runs",
+    "threshold_run",
+    "chunk_events",
+    "chunk_sums",
+    "half_logdet",
+    "counter_tables",
+    "TABLE_CAP",
+    "DEFAULT_CHUNK",
+]
 
+#: the tables of tr f^n(P_bar) and log det f^n(P_bar) cover the counters a run can reach
+#: (at most its steps), up to this length; past it the trace must be constant or infinite
+#: and the log-det increments converged (:mod:`secopt.analysis.simulate`, "Counters past the table")
+TABLE_CAP = 20_000
 #: steps simulated per chunk (a chunk draws about as many events as it has steps)
 DEFAULT_CHUNK = 1 << 20
 
@@ -81,7 +95,8 @@ def chunk_events(rng: np.random.Generator, n: int, T: int, lam: float, lam_e: fl
 
 def _prefix(table: np.ndarray):
     """``S(L) = sum_{j<L} table[min(j, len - 1)]`` for integer arrays ``L >= 0``."""
-    cum = np.concatenate(([0.0], np.cumsum(table)))
+    with np.errstate(over="ignore"):  # a table that reaches 1e300 sums to inf, as it should
+        cum = np.concatenate(([0.0], np.cumsum(table)))
     last, size = table[-1], table.size
 
     def S(L):
@@ -92,6 +107,39 @@ def _prefix(table: np.ndarray):
             return np.where(over > 0, inner + over * last, inner)
 
     return S
+
+
+def counter_tables(system, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """``tr f^n(P_bar)`` and ``(log det f^n - log det P_bar) / 2`` for the counters a run of
+    ``steps`` steps can reach; past :data:`TABLE_CAP` only where the tail is exact (the
+    trace infinite or constant to 1e-13, the log-det increments converged to 1e-12)."""
+    L = min(int(steps), TABLE_CAP) + 2
+    with np.errstate(over="ignore", invalid="ignore"):
+        chain = system.chain(L)
+        tr = np.where(np.isfinite(chain.trace), chain.trace, np.inf)
+    half = 0.5 * (chain.logdet - chain.logdet[0])
+    if steps + 1 >= L:
+        flat = not np.isfinite(tr[-1]) or abs(tr[-1] - tr[-2]) <= 1e-13 * abs(tr[-1])
+        inc = np.diff(half[-3:])
+        settled = abs(inc[1] - inc[0]) <= 1e-12 * max(1.0, abs(inc[1]))
+        if not (flat and settled):
+            raise InputError(
+                f"steps: counters can pass {L - 1:,} in {steps:,} steps, where tr f^n(P_bar) "
+                f"of this system is still changing ({tr[-1]:.6g}); simulate at most "
+                f"{L - 2:,} steps per run, or use evaluate (exact)"
+            )
+    return tr, half
+
+
+def half_logdet(half: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """``half[g]``, continued linearly past the table by its last increment: the increments
+    of log det f^n(P_bar) converge (to 0 for a stable A, to log|det A|^2 on the unstable
+    part otherwise), and :func:`secopt.analysis.simulate.simulate` builds a table long enough
+    that they have (it refuses otherwise)."""
+    last = half.size - 1
+    slope = half[last] - half[last - 1] if last >= 1 else 0.0
+    g = np.asarray(g)
+    return np.where(g <= last, half[np.minimum(g, last)], half[last] + (g - last) * slope)
 
 
 def _counter_sum(S, events: np.ndarray, c0: int, m: int) -> tuple[float, int]:
@@ -114,7 +162,7 @@ def chunk_sums(rec, eav, sent, n, e, m, S_tr, half):
     eve, e_next = _counter_sum(S_tr, eav, e, m)
     if eav.size:
         g = np.diff(np.concatenate(([-e - 1], eav)))  # n_e^- + 1 at each overheard step
-        info = float(half[np.minimum(g, half.size - 1)].sum())
+        info = float(half_logdet(half, g).sum())
     else:
         info = 0.0
     sums = {

@@ -136,6 +136,11 @@ def _beta_point(beta, *, model, x_metric, y_metric, ysign, constraints):
     return float(beta), x, y_raw
 
 
+#: points along a frontier at most (each point is a mixture of two vertices: 10,000 points
+#: already resolve any plot)
+MAX_POINTS = 10_000
+
+
 def frontier(
     model: MDP,
     x_metric: str,
@@ -180,14 +185,14 @@ def frontier(
     check_metric(y_metric, "y_metric")
     if x_metric == y_metric:
         raise InputError(f"x_metric and y_metric must differ, found {x_metric!r} twice")
-    points = validate.integer(points, "points", minimum=2)
+    points = validate.integer(points, "points", minimum=2, maximum=MAX_POINTS)
     max_vertices = validate.integer(max_vertices, "max_vertices", minimum=2)
     sense = y_sense or ("max" if y_metric in MAXIMIZED else "min")
     validate.choice(sense, "y_sense", ("min", "max"))
     if x_max is not None:
         x_max = validate.real(x_max, "x_max")
+    bound_rows(constraints)  # a Constraint or a sequence of them, each a Constraint
     constraints = (constraints,) if isinstance(constraints, Constraint) else tuple(constraints)
-    bound_rows(constraints)  # every entry is a Constraint
     if betas is not None:
         betas = [
             validate.real(b, "betas", minimum=0.0, maximum=1.0, strict_min=True, strict_max=True)

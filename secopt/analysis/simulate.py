@@ -19,6 +19,15 @@ Full
     covariance bookkeeping. Initial conditions follow the paper:
     :math:`x_0 \sim N(0, \bar P)` around estimates at 0.
 
+Counters past the table
+    The per-step metrics come from tables of :math:`\mathrm{tr} f^n(\bar P)` and
+    :math:`\log\det f^n(\bar P)` indexed by the counter, which never exceeds the run's
+    number of steps. The tables cover every reachable counter up to :data:`TABLE_CAP`
+    steps (they were clipped at 1,200 before, which biased ``threshold:1255`` by 36 %);
+    longer runs continue the trace by its last entry and the log-det linearly by its last
+    increment, which is exact only when the trace is infinite or constant there and the
+    increments have converged: otherwise the run is refused with the length it allows.
+
 Randomness
     Runs are grouped in blocks of :func:`block_runs` (a function of ``runs`` alone), and
     block ``b`` draws from its own streams, children of
@@ -48,7 +57,7 @@ import warnings
 
 import numpy as np
 
-from secopt.analysis.along_time import threshold_runs
+from secopt.analysis.along_time import counter_tables, half_logdet, threshold_runs
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.base.executor import SERIAL
@@ -68,8 +77,6 @@ MAX_RUN_STEPS = 10**12
 #: runs at most for which a threshold policy is simulated event by event, run by run
 #: (:mod:`secopt.analysis.along_time`); more runs step together, vectorised over runs
 FEW_RUNS = 64
-
-_TABLE = 1200  # counters beyond this have tr f^n = inf in double precision
 
 
 class HeavyTailWarning(UserWarning):
@@ -164,6 +171,11 @@ def simulate(
             f"{RUN_STEPS_PER_S:.0e} run-steps/s), found {runs * steps:.3g}"
         )
     ex = SERIAL if executor is None else executor
+    if not (hasattr(ex, "map") and hasattr(ex, "workers")):
+        raise InputError(
+            "executor must be an executor (secopt.base.executor; e.g. secopt.apps.executor."
+            f"executor(workers=2)), found {validate.describe(executor)}"
+        )
     unknown = model is not None and model.family == "unknown"
     R = int(runs)
     size = block_runs(R)
@@ -197,6 +209,15 @@ def simulate(
 
 def _check_policy(policy, model):
     """A threshold T >= 0, or a transmit-probability grid of the right shape in [0, 1]."""
+    if model is not None and not hasattr(model, "family"):
+        raise InputError(
+            f"model must be an MDP (the unknown pattern's), found {validate.describe(model)}"
+        )
+    if policy is None or isinstance(policy, (str, bytes)):
+        raise InputError(
+            "policy must be a threshold T (an integer >= 0) or a transmit-probability grid, "
+            f"found {validate.describe(policy)}"
+        )
     if np.ndim(policy) == 0:
         if isinstance(policy, (bool, np.bool_)) or not float(policy).is_integer():
             raise InputError(
@@ -204,7 +225,7 @@ def _check_policy(policy, model):
                 f"grid, found {validate.describe(policy)}"
             )
         return validate.integer(int(policy), "policy (threshold T)", minimum=0)
-    grid = np.asarray(policy, dtype=float)
+    grid = validate.array(policy, "policy grid")
     if model is not None and model.family == "unknown":
         want = (model.truncation + 1, len(model.params.beliefs.length))
         shape_text = f"{want} over (n, belief)"
@@ -249,10 +270,7 @@ def _simulate_blocks(
     noise = [np.random.default_rng(s[1]) for s in streams]
     unknown = beliefs_next is not None
     lam, lam_e = channel.reception, channel.eavesdrop
-    with np.errstate(over="ignore", invalid="ignore"):
-        chain = system.chain(_TABLE)
-        tr = np.where(np.isfinite(chain.trace), chain.trace, np.inf)
-    half = 0.5 * (chain.logdet - chain.logdet[0])
+    tr, half = counter_tables(system, steps)
     if isinstance(policy, (int, np.integer)):
         T, grid = int(policy), None
     else:
@@ -310,7 +328,7 @@ def _simulate_blocks(
                 nu = U[i, 2] < p
             rec = nu & RD[i]
             eav = nu & ED[i]
-            info = half.take(e + 1, mode="clip") * eav
+            info = half_logdet(half, e + 1) * eav
             n += 1
             n *= ~rec
             e += 1

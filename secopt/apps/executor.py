@@ -25,7 +25,7 @@ from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.base.executor import SERIAL
 
-__all__ = ["DaskExecutor", "executor", "require_distributed"]
+__all__ = ["DaskExecutor", "executor", "require_distributed", "check_scheduler", "check_workers"]
 
 #: threads of the numerical libraries in each worker process
 _SINGLE_THREAD = {
@@ -61,9 +61,9 @@ class DaskExecutor:
         if sum(x is not None for x in (workers, scheduler, client)) > 1:
             raise InputError("give at most one of workers, scheduler and client")
         if workers is not None:
-            workers = validate.integer(workers, "workers", minimum=1)
+            workers = check_workers(workers)
         if scheduler is not None:
-            validate.instance(scheduler, "scheduler", str)
+            scheduler = check_scheduler(scheduler)
         self._workers, self._scheduler, self.client = workers, scheduler, client
         self._own_client = client is None
         self._cluster = None
@@ -84,9 +84,12 @@ class DaskExecutor:
             return
         if self._scheduler is not None:
             try:
-                self.client = distributed.Client(self._scheduler, timeout="10s")
-            except OSError as exc:
-                raise InputError(f"--scheduler {self._scheduler}: cannot connect ({exc})") from None
+                self.client = distributed.Client(self._scheduler, timeout=CONNECT_TIMEOUT)
+            except (OSError, TimeoutError, ValueError, TypeError) as exc:
+                raise InputError(
+                    f"--scheduler {self._scheduler}: cannot connect within {CONNECT_TIMEOUT} "
+                    f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})"
+                ) from None
             return
         import dask
 
@@ -119,7 +122,8 @@ class DaskExecutor:
         return self.client.map(fn, list(items), pure=False, **futures_shared)
 
     def map(self, fn, items, **shared) -> list:
-        return self.client.gather(self._submit(fn, items, shared))
+        futures = self._submit(fn, items, shared)  # connects: self.client exists after it
+        return self.client.gather(futures)
 
     def as_completed(self, fn, items, **shared):
         distributed = require_distributed()
@@ -133,10 +137,67 @@ class DaskExecutor:
                 f.cancel()
 
 
+#: how long a connection to ``--scheduler`` may take before it is an error
+CONNECT_TIMEOUT = "10s"
+#: local worker processes at most per core (each one a Python process of ~150 MB)
+MAX_WORKERS_PER_CORE = 8
+#: scheduler address schemes secopt connects to without extra configuration
+SCHEMES = ("tcp", "ws", "wss")
+
+
+def check_workers(workers) -> int:
+    """``workers`` as an integer from 1 to :data:`MAX_WORKERS_PER_CORE` per core."""
+    cores = os.cpu_count() or 1
+    return validate.integer(workers, "workers", minimum=1, maximum=MAX_WORKERS_PER_CORE * cores)
+
+
+def check_scheduler(address) -> str:
+    """A Dask scheduler address ``[tcp://]host:port`` (or ``ws://``/``wss://``), checked
+    before any connection: the message names the part that is wrong.
+
+    Examples
+    --------
+    >>> check_scheduler("tcp://127.0.0.1:8786")
+    'tcp://127.0.0.1:8786'
+    >>> check_scheduler("localhost:notaport")
+    Traceback (most recent call last):
+    ...
+    secopt.base.errors.InputError: --scheduler 'localhost:notaport': the port must be an integer from 1 to 65535, found 'notaport'
+    """
+    validate.instance(address, "scheduler", str)
+    text = address.strip()
+    scheme, sep, rest = text.partition("://")
+    if not sep:
+        scheme, rest = "tcp", text
+    if scheme not in SCHEMES:
+        extra = (
+            " (TLS needs a security configuration: connect a distributed.Client yourself and "
+            "pass it as client=)"
+            if scheme == "tls"
+            else ""
+        )
+        raise InputError(
+            f"--scheduler {address!r}: the scheme must be one of {', '.join(SCHEMES)}, found "
+            f"{scheme!r}{extra}"
+        )
+    host, colon, port = rest.rpartition(":")
+    if not colon or not host:
+        raise InputError(
+            f"--scheduler {address!r}: expected [tcp://]HOST:PORT, e.g. tcp://127.0.0.1:8786"
+        )
+    if not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise InputError(
+            f"--scheduler {address!r}: the port must be an integer from 1 to 65535, found {port!r}"
+        )
+    return f"{scheme}://{host}:{port}"
+
+
 def executor(workers: int | None = None, scheduler: str | None = None, client=None):
     """The executor for ``--workers`` / ``--scheduler`` / ``client`` (module docstring)."""
     if client is None and scheduler is None and workers is not None:
-        workers = validate.integer(workers, "workers", minimum=1)
+        workers = check_workers(workers)
         if workers == 1:
             return SERIAL
+    if client is not None and not hasattr(client, "scatter"):
+        raise InputError(f"client must be a distributed.Client, found {validate.describe(client)}")
     return DaskExecutor(workers=workers, scheduler=scheduler, client=client)

@@ -132,8 +132,9 @@ class Objective:
         return self.weight(metric) > 0.0
 
     def value(self, metrics: Mapping[str, float]) -> float:
-        """``Σ_j w_j m_j`` for metric values ``metrics``."""
-        return float(sum(w * metrics[m] for m, w in self.weights.items()))
+        """``Σ_j w_j m_j`` for metric values ``metrics`` (a zero weight ignores its metric,
+        even an infinite one: 0·inf would be NaN)."""
+        return float(sum(w * metrics[m] for m, w in self.weights.items() if w != 0.0))
 
 
 def _beta(beta) -> float:

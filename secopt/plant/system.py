@@ -33,9 +33,8 @@ and the Woodbury identity propagates the information matrix
 :math:`Y_m + G \geq G > 0` stays well conditioned when :math:`A` is invertible, so each
 increment is accurate to a few ulps and :math:`\log\det f^n(\bar P) = \log\det\bar P +
 \sum_{m<n}\delta_m` is a sum of positive terms (:math:`f^n(\bar P)` increases in the
-Loewner order). For a singular or ill-conditioned :math:`A` secopt falls back to a
-square-root (QR) propagation of a Cholesky factor, which is exact to the accuracy
-``slogdet`` of the factor allows.
+Loewner order). For a singular or ill-conditioned :math:`A`, or a singular :math:`Q`, a
+square-root (QR) propagation of a Cholesky factor takes over, exact to ``slogdet``'s accuracy.
 """
 
 from __future__ import annotations
@@ -384,15 +383,15 @@ def _logdet_increments(system: System, X: np.ndarray) -> np.ndarray:
     inc = np.empty(N)
     if N == 0:
         return inc
-    q_eig = np.linalg.eigvalsh(Q)
-    singular_Q = q_eig.min() <= SPD_RTOL * q_eig.max()
+    w = np.linalg.eigvalsh(Q)
+    singular_Q = w.min() <= SPD_RTOL * w.max()
     if not singular_Q:
         Qi = np.linalg.inv(Q)
         Qi = (Qi + Qi.T) / 2
         G = A.T @ Qi @ A
         G = (G + G.T) / 2
-        ldQ = np.linalg.slogdet(Q)[1]
     if not singular_Q and np.linalg.cond(G) < 1e8:
+        ldQ = np.linalg.slogdet(Q)[1]
         Y = np.linalg.inv(X[0])
         QiA = Qi @ A
         for m in range(N):
@@ -404,16 +403,10 @@ def _logdet_increments(system: System, X: np.ndarray) -> np.ndarray:
             Y = (Y + Y.T) / 2
         return inc
     if not singular_Q:
-        warnings.warn(
-            "A^T Q^-1 A is ill-conditioned (A nearly singular): log det f^n(P_bar) falls "
-            "back to a square-root propagation and may lose accuracy for large n",
-            RuntimeWarning,
-            stacklevel=3,
-        )
-    # any factor with Lq Lq^T = Q serves the QR propagation, so a singular Q >= 0 (no
-    # noise on some direction, which the model allows) needs no inverse
-    w, V = np.linalg.eigh(Q)
-    Lq = V * np.sqrt(np.clip(w, 0.0, None))
+        msg = "A^T Q^-1 A is ill-conditioned (A nearly singular): log det f^n(P_bar) falls "
+        msg += "back to a square-root propagation and may lose accuracy for large n"
+        warnings.warn(msg, RuntimeWarning, stacklevel=3)
+    Lq = _sqrt_psd(Q)  # any Lq Lq^T = Q: a singular Q needs no inverse
     L = np.linalg.cholesky(X[0])
     prev = 2.0 * np.sum(np.log(np.abs(np.diag(L))))
     for m in range(N):

@@ -68,7 +68,7 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.sparse as sp
 
-from secopt.base.errors import SolverError
+from secopt.base.errors import InputError, SolverError
 from secopt.mdp.core import MDP
 from secopt.plant.objective import BoundRow
 
@@ -278,6 +278,8 @@ def solve_scaled_dual(
             prob.solve(solver=solver, **settings)
         except cp.error.SolverError as exc:
             raise SolverError(f"LP solver {solver} failed: {exc}") from None
+        except (TypeError, ValueError) as exc:  # the solver refused a setting
+            raise InputError(f"settings for {solver}: {exc}") from None
     wall = time.perf_counter() - t0
     st = prob.solver_stats
     solve_time = float(st.solve_time) if st.solve_time is not None else wall

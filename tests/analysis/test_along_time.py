@@ -21,8 +21,9 @@ def test_chunk_events_follow_the_policy_and_sums_equal_the_step_by_step_sums(T, 
     """Brute force from the definitions: walking the steps with the drawn events, every
     reception and every overheard step is a transmission step (pre-decision n >= T),
     every transmission step is counted, no transmission step after a reception-free run is
-    missing, and the four sums (post-decision counters looked up in the tables, clipped at
-    their end) equal chunk_sums's interval sums to rounding."""
+    missing, and the four sums (post-decision counters looked up in the tables: the trace
+    clipped at its end, the log-det continued by its last increment, 0.25 here) equal
+    chunk_sums's interval sums to rounding."""
     rng = np.random.default_rng(11)
     tr, half = _table()
     m = 3000
@@ -36,7 +37,10 @@ def test_chunk_events_follow_the_policy_and_sums_equal_the_step_by_step_sums(T, 
         assert nu or (k not in rec_set and k not in eav_set)
         transmissions += nu
         if k in eav_set:
-            want["information"] += half[min(ee + 1, half.size - 1)]
+            g = ee + 1
+            want["information"] += (
+                half[g] if g < half.size else half[-1] + 0.25 * (g - half.size + 1)
+            )
         nn = 0 if k in rec_set else nn + 1
         ee = 0 if k in eav_set else ee + 1
         want["estimation_error"] += tr[min(nn, tr.size - 1)]

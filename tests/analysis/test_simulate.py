@@ -45,3 +45,18 @@ def test_simulation_bad_inputs(paper_system, kw):
     args = dict(steps=100, runs=2, seed=1) | kw
     with pytest.raises(InputError):
         simulate(paper_system, Channel(0.6, 0.6), 1, **args)
+
+
+def test_tables_cover_every_reachable_counter(paper_system):
+    """Counters were clipped at 1,200, so "transmit iff n >= 1255" was simulated 36 % low.
+    A run of S steps reaches counters up to S: the tables now reach them (the trace at
+    1,255 is finite and far above the one at 1,200), and past TABLE_CAP a run is refused
+    where the trace is still finite and changing (a slowly unstable A = 1.001)."""
+    from secopt.analysis.along_time import TABLE_CAP
+    from secopt.analysis.along_time import counter_tables as _tables
+
+    tr, half = _tables(paper_system, 1300)
+    assert tr.size >= 1302 and np.isfinite(tr[1255]) and tr[1255] > 1e6 * tr[1200]
+    slow = System(A=[[1.001]], C=[[1.0]], Q=[[1.0]], R=[[1.0]])
+    with pytest.raises(InputError, match=f"counters can pass {TABLE_CAP + 1:,}"):
+        simulate(slow, Channel(0.6, 0.5), 2, steps=10 * TABLE_CAP, seed=1)

@@ -93,3 +93,10 @@ def test_lagrangian_adds_signed_multipliers():
     )
     lag = lagrangian(Objective({"information": 1.0}), rows, [0.5, 2.0])
     assert lag.weights == {"information": 1.0, "estimation_error": 0.5, "eavesdropper_error": -2.0}
+
+
+def test_a_zero_weight_ignores_an_infinite_metric():
+    """{estimation_error: 0, information: 1} on a schedule whose E[tr P] is infinite has
+    the value of its information (0 * inf was NaN)."""
+    o = Objective({"estimation_error": 0.0, "information": 1.0})
+    assert o.value({"estimation_error": math.inf, "information": 2.0}) == 2.0
