@@ -1,0 +1,172 @@
+"""Formulation files for a user's model: ``[model] builder = "package.module:function"``.
+
+A file whose ``[model]`` table names a ``builder`` poses a user's MDP instead of the
+paper's plant (docs/formulations.md, "Your own model")::
+
+    name = "machine-replacement"
+    [model]
+    builder = "mypackage.models:machine_replacement"   # returns a secopt.MDP
+    [model.args]                                       # keyword arguments of the builder
+    wear = 4
+    [objective]
+    minimize = { cost = 1.0 }
+    [[constraint]]
+    metric = "downtime"
+    at_most = 0.1
+    [solve]
+    method = "lp"          # optional: the criterion's exact default otherwise
+    discount = 0.9         # optional: the discounted criterion
+    horizon = 5            # optional: a finite horizon
+
+The builder is imported with :func:`importlib.import_module`, or, when its module part is
+a ``.py`` path (``"models.py:machine_replacement"``), loaded from that file relative to the
+formulation file; either way the file runs that code, as a Python script would. It is
+called with ``[model.args]`` and it must return an
+:class:`~secopt.mdp.core.MDP`. :func:`secopt.solve` then solves it, and the report is the
+generic one of :mod:`secopt.io.generic`. ``--set model.args.wear=6`` overrides an argument.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import importlib.util
+from pathlib import Path
+
+from secopt.base import validate
+from secopt.base.errors import InputError, UnknownKeyError
+from secopt.mdp.core import MDP
+from secopt.plant.objective import Constraint, Objective
+from secopt.solvers.criteria import solve
+
+__all__ = ["is_builder", "UserFormulation", "to_user_formulation"]
+
+_TOP = {"name", "description", "model", "objective", "constraint", "solve"}
+_MODEL = {"builder", "args"}
+_SOLVE = {"method", "discount", "horizon"}
+
+
+def is_builder(data: dict) -> bool:
+    """Whether a parsed formulation poses a user's model (``model.builder``)."""
+    return isinstance(data.get("model"), dict) and "builder" in data["model"]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class UserFormulation:
+    """A user's model with its objective, constraints and criterion, ready to solve."""
+
+    name: str
+    description: str
+    model: MDP
+    objective: Objective
+    constraints: tuple[Constraint, ...]
+    discount: float | None
+    horizon: int | None
+    method: str | None
+
+    def solve(self, method: str | None = None):
+        """:func:`secopt.solve` with the file's criterion (``method`` overrides the file's)."""
+        return solve(
+            self.model,
+            self.objective,
+            self.constraints,
+            discount=self.discount,
+            horizon=self.horizon,
+            method=method or self.method,
+        )
+
+
+def _keys(table, allowed: set, where: str) -> dict:
+    if not isinstance(table, dict):
+        raise InputError(f"{where} must be a table, found {validate.describe(table)}")
+    for k in table:
+        if k not in allowed:
+            raise UnknownKeyError(
+                f"unknown key {(where + '.' + k) if where else k!r}; expected one of "
+                f"{', '.join(sorted(allowed))} (a file with model.builder poses a user's model)"
+            )
+    return table
+
+
+def _module(spec: str, module_name: str, base: Path):
+    if not module_name.endswith(".py"):
+        try:
+            return importlib.import_module(module_name)
+        except ImportError as exc:
+            raise InputError(
+                f"model.builder {spec!r}: cannot import {module_name!r} ({exc})"
+            ) from None
+    path = (base / module_name).resolve()
+    if not path.is_file():
+        raise InputError(f"model.builder {spec!r}: no file {str(path)!r}")
+    loader = importlib.util.spec_from_file_location(f"secopt_builder_{path.stem}", path)
+    module = importlib.util.module_from_spec(loader)
+    loader.loader.exec_module(module)
+    return module
+
+
+def _build(spec, args: dict, base: Path) -> MDP:
+    if not isinstance(spec, str) or spec.count(":") != 1 or not all(spec.split(":")):
+        raise InputError(
+            "model.builder must be 'package.module:function' or 'path/file.py:function', "
+            f"found {validate.describe(spec)}"
+        )
+    module_name, func_name = spec.split(":")
+    module = _module(spec, module_name, base)
+    func = getattr(module, func_name, None)
+    if not callable(func):
+        raise InputError(f"model.builder {spec!r}: {module_name} has no function {func_name!r}")
+    try:
+        model = func(**args)
+    except TypeError as exc:
+        raise InputError(f"model.args do not fit {spec}: {exc}") from None
+    if not isinstance(model, MDP):
+        raise InputError(
+            f"model.builder {spec!r} must return a secopt.MDP, found {type(model).__name__}"
+        )
+    return model
+
+
+def to_user_formulation(data: dict, base: str | Path = ".") -> UserFormulation:
+    """Validate a parsed builder formulation and build its model (module docstring);
+    ``base`` is the folder a ``.py`` builder path is relative to (the file's)."""
+    _keys(data, _TOP, "")
+    md = _keys(data["model"], _MODEL, "model")
+    args = _keys(md.get("args", {}), set(md.get("args", {})), "model.args")
+    obj = _keys(data.get("objective", {}), {"minimize"}, "objective")
+    if "minimize" not in obj:
+        raise InputError("missing required key 'objective.minimize'")
+    objective = Objective(obj["minimize"])
+    raw = data.get("constraint", [])
+    if not isinstance(raw, list):
+        raise InputError(f"constraint must be an array of tables, found {validate.describe(raw)}")
+    constraints = []
+    for i, c in enumerate(raw):
+        c = _keys(c, {"metric", "at_most", "at_least"}, f"constraint.{i}")
+        constraints.append(
+            Constraint(c.get("metric"), at_most=c.get("at_most"), at_least=c.get("at_least"))
+        )
+    sv = _keys(data.get("solve", {}), _SOLVE, "solve")
+    method = sv.get("method")
+    if method is not None:
+        validate.instance(method, "solve.method", str)
+    discount = sv.get("discount")
+    if discount is not None:
+        discount = validate.real(
+            discount, "solve.discount", minimum=0.0, maximum=1.0, strict_max=True
+        )
+    horizon = sv.get("horizon")
+    if horizon is not None:
+        horizon = validate.integer(horizon, "solve.horizon", minimum=1)
+    model = _build(md["builder"], args, Path(base))
+    model.check_metrics(list(objective.weights) + [c.metric for c in constraints], "metric")
+    return UserFormulation(
+        name=str(data.get("name", "")),
+        description=str(data.get("description", "")),
+        model=model,
+        objective=objective,
+        constraints=tuple(constraints),
+        discount=discount,
+        horizon=horizon,
+        method=method,
+    )
