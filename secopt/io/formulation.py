@@ -13,6 +13,7 @@ at once.
 
 from __future__ import annotations
 
+import stat
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -60,6 +61,10 @@ _SCHEMA = {
 _CONSTRAINT_KEYS = {"metric", "at_most", "at_least"}
 
 
+#: largest formulation file read (a formulation is a few hundred bytes)
+MAX_FILE_BYTES = 1 << 20
+
+
 def load(path: str | Path, overrides: list[str] | tuple = ()) -> Problem:
     """Load a formulation file, apply ``KEY=VALUE`` overrides and build the :class:`Problem`.
 
@@ -76,6 +81,20 @@ def read(path: str | Path) -> dict:
     if not isinstance(path, (str, Path)):
         raise InputError(f"path must be a file path (str or Path), found {validate.describe(path)}")
     path = Path(path)
+    try:
+        info = path.stat()
+    except OSError as exc:
+        raise InputError(
+            f"cannot read formulation file {str(path)!r}: {exc.strerror or exc}"
+        ) from None
+    if not stat.S_ISREG(info.st_mode):
+        what = "a folder" if stat.S_ISDIR(info.st_mode) else "not a regular file"
+        raise InputError(f"formulation file {str(path)!r} is {what} (a TOML file was expected)")
+    if info.st_size > MAX_FILE_BYTES:
+        raise InputError(
+            f"formulation file {str(path)!r} has {info.st_size:,} bytes, more than "
+            f"{MAX_FILE_BYTES:,} (a formulation is a few hundred)"
+        )
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:

@@ -9,6 +9,7 @@ checks are :mod:`secopt.io.formulation`'s.
 from __future__ import annotations
 
 import copy
+import re
 import sys
 
 if sys.version_info >= (3, 11):
@@ -23,11 +24,37 @@ __all__ = ["parse", "parse_value", "apply_overrides", "apply_values"]
 
 
 def parse(text: str, source: str = "<string>") -> dict:
-    """Parse TOML text; a syntax error becomes one :class:`InputError` line."""
+    r"""Parse TOML text; a syntax error becomes one :class:`InputError` line that quotes the
+    offending line (a duplicate key is named by it), and nesting too deep for the parser
+    is refused instead of a RecursionError.
+
+    Examples
+    --------
+    >>> parse('name = "a"\nname = "b"\n', "f.toml")
+    Traceback (most recent call last):
+    ...
+    secopt.base.errors.InputError: f.toml: malformed TOML: Cannot overwrite a value (at line 2, column 11): 'name = "b"'
+    """
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{source}: malformed TOML: {exc}") from None
+        lineno = getattr(exc, "lineno", None) or _line_of(str(exc))
+        lines = text.splitlines()
+        quote = ""
+        if lineno and 1 <= lineno <= len(lines):
+            shown = lines[lineno - 1].strip()
+            quote = f": {shown[:77] + '...' if len(shown) > 80 else shown!r}"
+        raise InputError(f"{source}: malformed TOML: {exc}{quote}") from None
+    except RecursionError:
+        raise InputError(
+            f"{source}: arrays or inline tables are nested too deeply to parse"
+        ) from None
+
+
+def _line_of(message: str) -> int | None:
+    """The line number in tomllib's message ``... (at line 2, column 11)`` (Python < 3.14)."""
+    m = re.search(r"at line (\d+)", message)
+    return int(m.group(1)) if m else None
 
 
 def parse_value(raw: str):
@@ -36,6 +63,8 @@ def parse_value(raw: str):
         return tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         return raw
+    except RecursionError:
+        raise InputError(f"override value {raw[:40]!r}...: nested too deeply to parse") from None
 
 
 def apply_overrides(data: dict, overrides) -> dict:

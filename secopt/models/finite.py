@@ -53,6 +53,8 @@ def finite_model(
     validate.choice(eavesdropper, "model.eavesdropper", ("known", "unknown"))
     system.check_counter(K, "model.horizon")
     if eavesdropper == "known":
+        states = getattr(channel, "n_states", 1) * (K + 1) ** 2
+        validate.dp_size(K, states)  # before the model is built
         return known_model(system, channel, K)
     if truncation is not None:
         truncation = validate.integer(truncation, "model.truncation", minimum=1)

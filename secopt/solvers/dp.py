@@ -56,6 +56,7 @@ def solve_dp(model: MDP, objective: Objective, K: int) -> FiniteResult:
             f"K = {K} exceeds the model's counter range {limit}: build the model with "
             f"finite_model(..., K={K}) so that no reachable state is clipped"
         )
+    validate.dp_size(K, model.n_states)
     t0 = time.perf_counter()
     S = model.n_states
     c = model.cost(objective)
