@@ -164,7 +164,8 @@ def _randomized(res) -> str:
 
 
 def _thresholds(res) -> str:
-    """Per channel state, T(n_e) = the largest waiting n, over the visited n_e (at most 20)."""
+    """Per channel state, T(n_e) over the visited n_e (at most 20): transmit iff n >= T, the
+    convention of ``evaluate --policy threshold:T``."""
     from secopt.analysis.structure import check_thresholds
 
     lay = res.model.layout
@@ -178,7 +179,7 @@ def _thresholds(res) -> str:
         visited = mass[..., c] > 0
         rep = check_thresholds(grid[..., c], visited)
         top = int(np.max(np.flatnonzero(visited.any(axis=0)), initial=0))
-        t = " ".join(str(int(v)) for v in rep.n_threshold[: min(top, 19) + 1])
+        t = " ".join(str(int(v) + 1) for v in rep.n_threshold[: min(top, 19) + 1])
         out.append(f"{lay.value_label('c', c)}: {t}" if "c" in lay.names else t)
     return " | ".join(out)
 

@@ -137,8 +137,9 @@ def _policy_lines(res: StationaryResult, max_grid: int) -> list[str]:
         verdicts.append((label, "holds" if rep.ok else f"{bad} violation(s)"))
         if c is not None:
             lines.append(
-                f"  thresholds T(n_e), n_e = 0..{k} (transmit iff n > T): "
-                + " ".join(str(int(t)) for t in rep.n_threshold[: k + 1])
+                f"  thresholds T(n_e), n_e = 0..{k} (transmit iff n >= T, as in evaluate "
+                "--policy threshold:T): "
+                + " ".join(str(int(t) + 1) if t < N else "never" for t in rep.n_threshold[: k + 1])
             )
     if k < N:
         lines.append(f"  (grid cut at {k}; the JSON output has all {N + 1}x{N + 1} entries)")
@@ -307,10 +308,11 @@ def _finite_text(res: FiniteResult, title: str = "", stage: int | None = None) -
                 + ": "
                 + ("holds at every stage" if not bad else f"violated at stages {bad}")
             )
-            lines.append("  thresholds T_k(n_e) (largest waiting n) per stage:")
+            lines.append("  thresholds T_k(n_e) per stage (transmit iff n >= T):")
             for i, r in enumerate(reps):
                 lines.append(
-                    f"    k={i + 1:>2d}: " + " ".join(str(int(t)) for t in r.n_threshold[: i + 1])
+                    f"    k={i + 1:>2d}: "
+                    + " ".join(str(int(t) + 1) for t in r.n_threshold[: i + 1])
                 )
     lines.append(f"solver dp: {res.solver.solve_time_s:.4f} s")
     lines += [f"note: {n}" for n in res.notes]

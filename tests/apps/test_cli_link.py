@@ -95,3 +95,26 @@ def test_heatmap_per_channel_state(tmp_path):
     code, _, err = run("heatmap", POWER, "--out", out, "--set", "model.truncation=20")
     assert code == 0, err
     assert out.stat().st_size > 10_000
+
+
+def test_printed_thresholds_use_the_evaluate_convention():
+    """The report's T(n_e) means "transmit iff n >= T", as evaluate --policy threshold:T
+    does (it printed the largest waiting n, one less). Checked against the policy grid on
+    the visited states of each channel state; 'never' where no visited n transmits."""
+    import re
+
+    import numpy as np
+
+    p = load(BLOCKED)
+    res = p.solve()
+    lay = res.model.layout
+    grid, mass = res.grid(), lay.grid(res.distribution)
+    lines = [ln for ln in res.summary().splitlines() if "thresholds T(n_e)" in ln]
+    assert len(lines) == grid.shape[-1]
+    N = grid.shape[0] - 1
+    for c, line in enumerate(lines):
+        values = re.search(r"threshold:T\): (.*)$", line).group(1).split()
+        for ne, t in enumerate(values):
+            visited = mass[:, ne, c] > 0
+            want = np.arange(N + 1) >= (N + 1 if t == "never" else int(t))
+            assert np.array_equal(grid[visited, ne, c] >= 0.5, want[visited]), (c, ne)
