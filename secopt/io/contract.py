@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+import weakref
 
 import numpy as np
 
@@ -121,10 +122,18 @@ def _head(res) -> dict:
     }
 
 
+#: each result's chain structure, computed once for its report and its JSON
+_CHAINS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
 def chain_of(res: StationaryResult):
+    """The chain structure of the result's policy (``None`` above MAX_CHAIN_STATES),
+    computed once per result."""
     if res.model.n_states > MAX_CHAIN_STATES:
         return None
-    return chain_structure(res.model, res.policy)
+    if res not in _CHAINS:
+        _CHAINS[res] = chain_structure(res.model, res.policy)
+    return _CHAINS[res]
 
 
 @render_dict.register

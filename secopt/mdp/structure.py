@@ -1,23 +1,28 @@
-"""Graph structure of a policy's chain (networkx): classes, periods, transient states.
+"""Graph structure of a policy's chain: classes, periods, transient states.
 
-An independent diagnostic beside :func:`secopt.mdp.evaluate.recurrent_classes` (scipy's
-strongly connected components, used on the hot path because it is faster). A period above
-1 is why RVI uses the aperiodicity transform.
+Vectorised on ``scipy.sparse.csgraph``: the states reachable from the start (one
+breadth-first search), its closed classes (strongly connected components no edge leaves,
+:func:`secopt.mdp.evaluate.recurrent_classes`), and each class's period, the gcd over its
+edges ``u -> v`` of ``level(u) + 1 - level(v)`` with ``level`` the breadth-first distance
+from a root of the class. networkx took 7 s for this at N = 200 (more than the LP), and
+every report paid it twice; it stays the tests' independent reference. A period above 1
+is why RVI uses the aperiodicity transform.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.csgraph as csg
 
 from secopt.mdp.core import MDP
-from secopt.mdp.evaluate import check_policy
+from secopt.mdp.evaluate import check_policy, reachable, recurrent_classes
 
 __all__ = ["ChainStructure", "chain_structure", "MAX_CHAIN_STATES"]
 
-#: largest model whose chain structure is computed by networkx (it builds Python objects)
+#: largest model whose chain structure a report computes
 MAX_CHAIN_STATES = 50_000
 
 
@@ -43,27 +48,23 @@ def chain_structure(model: MDP, policy) -> ChainStructure:
     >>> chain_structure(m, np.ones(m.n_states)).recurrent_classes
     1
     """
-    import networkx as nx
-
-    Ppi = model.policy_matrix(check_policy(model, policy))
-    G = nx.from_scipy_sparse_array(Ppi, create_using=nx.DiGraph)
-    reach = nx.descendants(G, model.start) | {model.start}
-    H = G.subgraph(reach)
-    classes = [sorted(c) for c in nx.attracting_components(H)]
-    periods = tuple(
-        1 if nx.is_aperiodic(H.subgraph(c)) else _period(H.subgraph(c)) for c in classes
+    Ppi = sp.csr_array(model.policy_matrix(check_policy(model, policy)))
+    Ppi.eliminate_zeros()
+    reach = reachable(Ppi, model.start)
+    classes = recurrent_classes(Ppi, model.start)
+    periods = tuple(_period(Ppi, c) for c in classes)
+    sizes = tuple(int(c.size) for c in classes)
+    return ChainStructure(
+        int(reach.size), len(classes), sizes, periods, int(reach.size) - int(np.sum(sizes))
     )
-    sizes = tuple(len(c) for c in classes)
-    return ChainStructure(len(reach), len(classes), sizes, periods, len(reach) - int(np.sum(sizes)))
 
 
-def _period(G) -> int:
-    """Period of a strongly connected digraph (gcd of level differences along edges)."""
-    import networkx as nx
-
-    root = next(iter(G.nodes))
-    level = nx.single_source_shortest_path_length(G, root)
-    g = 0
-    for u, v in G.edges:
-        g = math.gcd(g, level[u] + 1 - level[v])
-    return abs(g) or 1
+def _period(P: sp.csr_array, cls: np.ndarray) -> int:
+    """Period of the closed class ``cls`` of ``P`` (module docstring)."""
+    if cls.size == 1:
+        return 1
+    sub = sp.csr_array(P[cls][:, cls])
+    level = csg.shortest_path(sub, unweighted=True, indices=0)
+    u, v = sub.nonzero()
+    g = np.gcd.reduce((level[u] + 1 - level[v]).astype(np.int64))
+    return int(abs(g)) or 1
