@@ -26,7 +26,7 @@ import importlib
 
 from secopt.base import providers as _providers
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 #: where each public name lives; imported on first use (PEP 562), so ``import secopt``
 #: and ``secopt --help`` load neither scipy nor cvxpy
