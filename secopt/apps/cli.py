@@ -171,10 +171,18 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _frontier(args) -> int:
-    from secopt.analysis.frontier import frontier
+    from secopt.analysis.frontier import MAX_POINTS, frontier
     from secopt.io.formulation import load
     from secopt.io.plots import plot_frontier
+    from secopt.plant.objective import check_metric
 
+    check_metric(args.x, "--x")
+    check_metric(args.y, "--y")
+    if args.x == args.y:
+        raise InputError(f"--x and --y must differ, found {args.x!r} for both")
+    validate.integer(args.points, "--points", minimum=2, maximum=MAX_POINTS)
+    if args.x_max is not None:
+        validate.real(args.x_max, "--x-max", minimum=0.0, strict_min=True)
     problem = load(args.file, args.overrides)
     if problem.horizon != "infinite":
         raise InputError(
@@ -337,13 +345,21 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``secopt`` console script; returns the exit code."""
     args = _parser().parse_args(argv)
     try:
-        return _dispatch(args)
+        with warnings.catch_warnings():  # every warning in one format, no source path
+            warnings.showwarning = _show_warning
+            return _dispatch(args)
     except BrokenPipeError:  # stdout closed early (| head): stop quietly
         import os
 
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 141
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """``secopt: warning: <kind>: <message>`` on stderr, one line (docs/output.md)."""
+    text = " ".join(str(message).split())
+    sys.stderr.write(f"secopt: warning: {category.__name__}: {text}\n")
 
 
 def _dispatch(args) -> int:

@@ -161,7 +161,9 @@ CASES = [
     (["frontier", P, "--x", "bogus", "--y", "information"], "bogus"),
     (["frontier", P, "--x", "information", "--y", "information"], "must differ"),
     (["frontier", P, "--x", "estimation_error", "--y", "information", "--points", "0"], "points"),
-    (["frontier", P, "--x", "estimation_error", "--y", "information", "--x-max", "-1"], "x"),
+    (["frontier", P, "--x", "estimation_error", "--y", "information", "--x-max", "-1"], "--x-max"),
+    (["frontier", P, "--x", "estimation_error", "--y", "information", "--x-max", "nan"], "--x-max"),
+    (["frontier", P, "--x", "information", "--y", "information"], "--x and --y must differ"),
     (["frontier", P, "--x", "estimation_error", "--y", "information", "--out", "f.txt"], "--out"),
     (
         [
@@ -209,3 +211,12 @@ def test_bad_input_is_one_line_exit_2(argv, named, capsys, tmp_path, monkeypatch
     assert len(err.splitlines()) == 1, err
     assert named in err, err
     assert "Traceback" not in err
+
+
+def test_warnings_on_success_are_one_line_in_one_format(capsys):
+    """A run that warns (heavy tails) prints each warning as 'secopt: warning: KIND: ...',
+    with no source path, and succeeds."""
+    code = main(SIM("--steps", "20000", "--seed", "1"))
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 0 and err
+    assert all(line.startswith("secopt: warning: ") and ".py:" not in line for line in err)
