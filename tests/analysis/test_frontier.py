@@ -42,6 +42,7 @@ def test_frontier_bad_inputs_name_the_argument(paper_system, channel, kwargs, me
         frontier(known_model(paper_system, channel, 5), **kwargs)
 
 
+@pytest.mark.slow
 def test_frontier_vertices_carry_their_untruncated_values(paper_system, channel):
     """N = 40, information frontier: the left vertices' untruncated values are the curve's
     (within 1e-6), the right ones (schedules that wait a lot, boundary mass up to 1e-3) are
@@ -65,6 +66,7 @@ def test_frontier_vertices_carry_their_untruncated_values(paper_system, channel)
     assert abs(fr.vertices[j, 1] - u) > 1e-3 * u
 
 
+@pytest.mark.slow
 def test_maximised_eavesdropper_error_frontier_is_flagged(paper_system, paper_channel):
     """The first vertex (least E[tr P], then most E[tr P_e]) waits at the n_e boundary:
     its untruncated E[tr P_e] is inf (the paper's channel, N = 30)."""

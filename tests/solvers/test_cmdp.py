@@ -229,10 +229,10 @@ def test_basic_optimum_where_the_lp_multiplier_is_coarse(seed, frac):
     assert r.certificate.gap <= 1e-9
 
 
-@settings(max_examples=40, deadline=None, derandomize=True)
+@settings(max_examples=10, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 2**32 - 1), frac=st.sampled_from([0.1, 0.3, 0.7]))
 def test_constrained_optimum_is_certified_on_random_problems(seed, frac):
-    """Property: for a bound at a fraction of a metric's achievable range, the returned
+    """Property (10 draws; 40 in the slow suite): for a bound at a fraction of a metric's achievable range, the returned
     policy meets it and its value equals the Lagrangian dual bound D(mu) computed by RVI
     (weak duality makes that an optimality certificate), to 1e-6."""
     prob = random_problem(seed)
@@ -247,14 +247,14 @@ def test_constrained_optimum_is_certified_on_random_problems(seed, frac):
     assert r.certificate.gap <= 1e-6
 
 
-@settings(max_examples=20, deadline=None, derandomize=True)
+@settings(max_examples=5, deadline=None, derandomize=True)
 @given(
     seed=st.integers(0, 2**32 - 1),
     f1=st.sampled_from([0.3, 0.6, 0.9]),
     f2=st.sampled_from([0.05, 0.2, 0.5]),
 )
 def test_two_bounds_are_met_and_certified_on_random_problems(seed, f1, f2):
-    """Property: with an upper bound on a free metric and a lower bound on E[tr P_e], the
+    """Property (5 draws; 20 in the slow suite): with an upper bound on a free metric and a lower bound on E[tr P_e], the
     returned policy meets both and its value equals the Lagrangian dual bound (RVI) to
     1e-6, whether one bound is active (basic solution) or both (interior point)."""
     prob = random_problem(seed)
@@ -305,3 +305,21 @@ def test_constraints_on_unknown_model(paper_system, channel):
     assert r.truncated.metrics["estimation_error"] == pytest.approx(6.0, abs=1e-9)
     assert r.certificate.gap < 1e-7
     assert r.truncated.objective >= known.truncated.objective - 1e-9
+
+
+@pytest.mark.slow
+@settings(max_examples=40, deadline=None, derandomize=True, database=None)
+@given(seed=st.integers(0, 2**32 - 1), frac=st.sampled_from([0.1, 0.3, 0.7]))
+def test_constrained_optimum_is_certified_on_random_problems_more_draws(seed, frac):
+    test_constrained_optimum_is_certified_on_random_problems.hypothesis.inner_test(seed, frac)
+
+
+@pytest.mark.slow
+@settings(max_examples=20, deadline=None, derandomize=True, database=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    f1=st.sampled_from([0.3, 0.6, 0.9]),
+    f2=st.sampled_from([0.05, 0.2, 0.5]),
+)
+def test_two_bounds_are_met_and_certified_on_random_problems_more_draws(seed, f1, f2):
+    test_two_bounds_are_met_and_certified_on_random_problems.hypothesis.inner_test(seed, f1, f2)

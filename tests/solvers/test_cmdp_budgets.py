@@ -117,10 +117,10 @@ def _check_several_bounds(seed, K):
     assert dual == pytest.approx(r.truncated.objective, rel=1e-6)
 
 
-@settings(max_examples=5, deadline=None, derandomize=True)
+@settings(max_examples=2, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 2**32 - 1), K=st.sampled_from([2, 3]))
 def test_several_bounds_against_highs_and_an_exact_lagrangian(seed, K):
-    """Property (5 draws; 60 more in the slow suite): see _check_several_bounds."""
+    """Property (2 draws; 60 more in the slow suite): see _check_several_bounds."""
     _check_several_bounds(seed, K)
 
 

@@ -62,8 +62,8 @@ def _brute_force_known(system, lam, lam_e, K, weights):
     "weights",
     [
         {"estimation_error": 0.7, "eavesdropper_error": -0.3},
-        {"estimation_error": 0.7, "information": 0.3},
-        {"estimation_error": 0.2, "information": 0.8},
+        pytest.param({"estimation_error": 0.7, "information": 0.3}, marks=pytest.mark.slow),
+        pytest.param({"estimation_error": 0.2, "information": 0.8}, marks=pytest.mark.slow),
     ],
 )
 def test_dp_equals_brute_force_k3(paper_system, weights):

@@ -165,10 +165,10 @@ def test_bad_arguments(paper_system, channel):
         solve_lp("model", Objective({"information": 1.0}))
 
 
-@settings(max_examples=60, deadline=None, derandomize=True)
+@settings(max_examples=15, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_lp_equals_rvi_on_random_problems(seed):
-    """Property: on random bounded problems the LP (fast path) and RVI, two independent
+    """Property (15 draws; 60 in the slow suite): on random bounded problems the LP (fast path) and RVI, two independent
     algorithms, agree to 1e-8 with the same actions on visited states (cross-check)."""
     prob = random_problem(seed)
     assume(prob is not None)
@@ -178,10 +178,10 @@ def test_lp_equals_rvi_on_random_problems(seed):
     assert lp.randomized_states == 0
 
 
-@settings(max_examples=25, deadline=None, derandomize=True)
+@settings(max_examples=8, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 2**32 - 1), N=st.sampled_from([4, 6, 8]))
 def test_unknown_lp_equals_rvi_on_random_problems(seed, N):
-    """Property: on the belief MDP of random bounded problems the LP and RVI agree."""
+    """Property (8 draws; 25 in the slow suite): on the belief MDP of random bounded problems the LP and RVI agree."""
     prob = random_problem(seed)
     assume(prob is not None)
     m, obj = prob
@@ -204,3 +204,17 @@ def test_the_unknown_family_factorises_with_faer_and_agrees_with_rvi(paper_syste
     given_settings = {**CLARABEL_SETTINGS, "direct_solve_method": "qdldl"}
     r = solve_lp(unknown_model(paper_system, paper_channel, 6), obj, settings=given_settings)
     assert r.solver.stats["settings"]["direct_solve_method"] == "qdldl"
+
+
+@pytest.mark.slow
+@settings(max_examples=60, deadline=None, derandomize=True, database=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_lp_equals_rvi_on_random_problems_more_draws(seed):
+    test_lp_equals_rvi_on_random_problems.hypothesis.inner_test(seed)
+
+
+@pytest.mark.slow
+@settings(max_examples=25, deadline=None, derandomize=True, database=None)
+@given(seed=st.integers(0, 2**32 - 1), N=st.sampled_from([4, 6, 8]))
+def test_unknown_lp_equals_rvi_on_random_problems_more_draws(seed, N):
+    test_unknown_lp_equals_rvi_on_random_problems.hypothesis.inner_test(seed, N)
