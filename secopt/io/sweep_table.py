@@ -105,6 +105,11 @@ def parse_values(raw: str, key: str) -> list:
     return value
 
 
+def _round_trip(pd) -> dict:
+    """read_csv's exact float parsing: an option before pandas 3, the default since."""
+    return {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
+
+
 #: points per axis, and in the whole grid, at most (a million solves is days of work)
 MAX_GRID_POINTS = 1_000_000
 
@@ -182,7 +187,7 @@ class SweepTable:
                 old = (
                     pd.read_parquet(self.path)
                     if self.parquet
-                    else pd.read_csv(self.path, float_precision="round_trip")
+                    else pd.read_csv(self.path, **_round_trip(pd))
                 )
             except Exception as exc:  # noqa: BLE001 - any unreadable file is the same error
                 raise InputError(

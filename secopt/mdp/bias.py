@@ -82,7 +82,7 @@ def bias(
 
 
 def gain_and_bias(
-    model: MDP, policy: np.ndarray, cost: np.ndarray, weight: np.ndarray
+    model: MDP, policy: np.ndarray, cost: np.ndarray, weight: np.ndarray, evaluation=None
 ) -> tuple[np.ndarray, np.ndarray]:
     r"""Gain and bias of ``policy`` in every state, multichain policies included.
 
@@ -98,6 +98,9 @@ def gain_and_bias(
     :math:`(I - P_{TT}) g_T = P_{TR}\, g_R` (the absorption-weighted class gains). The bias
     system, one row per reference replaced, is block triangular with non-singular blocks;
     it is solved in the scaled unknowns of :func:`bias`.
+
+    ``evaluation`` (:func:`secopt.mdp.evaluate.evaluate_policy` of the same policy) lends
+    the stationary laws of the classes it absorbs into, which are then not solved again.
 
     Returns
     -------
@@ -120,8 +123,15 @@ def gain_and_bias(
     g = np.zeros(S)
     in_class = np.zeros(S, dtype=bool)
     refs = np.empty(len(classes), dtype=np.int64)
+    known = {}
+    if evaluation is not None:
+        for a_k, cls in zip(evaluation.absorption, evaluation.recurrent_classes, strict=True):
+            if a_k > 0:
+                known[int(cls.min())] = evaluation.distribution[cls] / a_k
     for k, cls in enumerate(classes):
-        p = stationary_distribution(Ppi, cls, weight)
+        p = known.get(int(cls.min()))
+        if p is None or p.size != cls.size:
+            p = stationary_distribution(Ppi, cls, weight)
         g[cls] = float(p @ cpi[cls])
         in_class[cls] = True
         refs[k] = cls[np.argmax(p)]

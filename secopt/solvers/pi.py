@@ -66,7 +66,7 @@ def improve_policy(
     changed = np.zeros(model.n_states, dtype=bool)
     for it in range(1, max_iter + 1):
         ev = evaluate_policy(model, pol, objective, weight=weight)
-        g, h = gain_and_bias(model, pol, cost, weight)
+        g, h = gain_and_bias(model, pol, cost, weight, ev)
         pg = model.P @ g
         best_g = model.state_min(pg)
         slack_g = GAIN_RTOL * max(1.0, float(np.max(np.abs(g))))
