@@ -3,7 +3,7 @@
 Run: python benchmarks/own_models.py
 
 Models: the 51-state service queue (3 actions), random dense models in the manner of
-pymdptoolbox's rand(S, A) at S = 100 and 500 (5 actions), machine replacement with a
+pymdptoolbox's rand(S, A) at S = 100 and 250 (5 actions; dense: S * S * 5 non-zeros), machine replacement with a
 downtime budget. Prints one row per (model, criterion, method): the best of three wall
 times and the objective, and the largest relative difference between the methods of a
 criterion. Not a test: numbers depend on the machine.
@@ -36,7 +36,7 @@ def main() -> None:
     cases = [
         ("queue S=51 A=3", service_queue(), Objective({"cost": 1.0}), ()),
         ("rand S=100 A=5", mdptoolbox_rand(100, 5, 0)[0], Objective({"reward": -1.0}), ()),
-        ("rand S=500 A=5", mdptoolbox_rand(500, 5, 1)[0], Objective({"reward": -1.0}), ()),
+        ("rand S=250 A=5", mdptoolbox_rand(250, 5, 1)[0], Objective({"reward": -1.0}), ()),
         (
             "machine S=4, downtime <= 0.1",
             machine_replacement(),

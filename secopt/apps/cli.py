@@ -271,32 +271,15 @@ def _working(problem, method):
     return working(f"secopt: solving ({what}{size})", True)
 
 
-def _solve_user(args, data) -> int:
-    """``secopt solve`` of a file with ``model.builder`` (secopt.io.builder)."""
-    from secopt.io.builder import to_user_formulation
-
-    for flag, value in (("--stage", args.stage), ("--compare-known", args.compare_known)):
-        if value:
-            raise InputError(f"{flag} applies to the paper's models, not to model.builder")
-    form = to_user_formulation(data, Path(args.file).parent)
-    res = form.solve(args.method)
-    if args.json:
-        from secopt.io.contract import print_json
-
-        print_json(res.to_dict())
-        return 0
-    title = form.name + (f" — {form.description}" if form.description else "")
-    print(res.summary(title=title))
-    return 0
-
-
 def _solve(args) -> int:
     from secopt.io.builder import is_builder
     from secopt.io.formulation import apply_overrides, load, read
 
     data = apply_overrides(read(args.file), args.overrides)
     if is_builder(data):
-        return _solve_user(args, data)
+        from secopt.apps.user_models import solve_user
+
+        return solve_user(args, data)
     problem = load(args.file, args.overrides)
     if args.stage is not None and problem.horizon == "infinite":
         raise InputError("--stage applies to a finite horizon, found model.horizon = 'infinite'")
