@@ -40,8 +40,9 @@ class InputError(SecoptError, ValueError):
 
 
 class UnknownKeyError(InputError):
-    """A formulation key that the schema does not have (or a path through a value that is
-    not a table): an error of the key itself, whatever its value."""
+    """A formulation key that the schema does not have, a path through a value that is not
+    a table, a list index out of range, or a required key the table lacks: an error of the
+    keys themselves, whatever the values (a sweep refuses it before any point runs)."""
 
 
 class InfeasibleError(SecoptError):

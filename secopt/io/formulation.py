@@ -122,7 +122,7 @@ def _check_keys(table, schema: dict, prefix: str) -> None:
 def _get(table: dict, key: str, types, where: str, default=None, required=False):
     if key not in table:
         if required:
-            raise InputError(f"missing required key {where!r}")
+            raise UnknownKeyError(f"missing required key {where!r}")
         return default
     v = table[key]
     types = types if isinstance(types, tuple) else (types,)
@@ -185,7 +185,7 @@ def to_problem(data: dict, system: System | None = None) -> Problem:
     _check_keys(sysd, _SCHEMA["system"], "system")
     for k in ("A", "C", "Q", "R"):
         if k not in sysd:
-            raise InputError(f"missing required key 'system.{k}'")
+            raise UnknownKeyError(f"missing required key 'system.{k}'")
     from secopt.plant.system import System
 
     if system is None:

@@ -135,7 +135,7 @@ def _index(part: str, where: str, size: int) -> int:
     except ValueError:
         raise InputError(f"override {where}: expected a list index, found {part!r}") from None
     if not 0 <= idx < size:
-        raise InputError(f"override {where}: index {idx} out of range (0..{size - 1})")
+        raise UnknownKeyError(f"override {where}: index {idx} out of range (0..{size - 1})")
     return idx
 
 
