@@ -34,7 +34,8 @@ import importlib.util
 from pathlib import Path
 
 from secopt.base import validate
-from secopt.base.errors import InputError, UnknownKeyError
+from secopt.base.errors import InputError
+from secopt.io.formulation import check_keys
 from secopt.mdp.core import MDP
 from secopt.plant.objective import Constraint, Objective
 from secopt.solvers.criteria import solve
@@ -74,18 +75,6 @@ class UserFormulation:
             horizon=self.horizon,
             method=method or self.method,
         )
-
-
-def _keys(table, allowed: set, where: str) -> dict:
-    if not isinstance(table, dict):
-        raise InputError(f"{where} must be a table, found {validate.describe(table)}")
-    for k in table:
-        if k not in allowed:
-            raise UnknownKeyError(
-                f"unknown key {(where + '.' + k) if where else k!r}; expected one of "
-                f"{', '.join(sorted(allowed))} (a file with model.builder poses a user's model)"
-            )
-    return table
 
 
 def _module(spec: str, module_name: str, base: Path):
@@ -130,10 +119,10 @@ def _build(spec, args: dict, base: Path) -> MDP:
 def to_user_formulation(data: dict, base: str | Path = ".") -> UserFormulation:
     """Validate a parsed builder formulation and build its model (module docstring);
     ``base`` is the folder a ``.py`` builder path is relative to (the file's)."""
-    _keys(data, _TOP, "")
-    md = _keys(data["model"], _MODEL, "model")
-    args = _keys(md.get("args", {}), set(md.get("args", {})), "model.args")
-    obj = _keys(data.get("objective", {}), {"minimize"}, "objective")
+    check_keys(data, _TOP, "")
+    md = check_keys(data["model"], _MODEL, "model")
+    args = check_keys(md.get("args", {}), set(md.get("args", {})), "model.args")
+    obj = check_keys(data.get("objective", {}), {"minimize"}, "objective")
     if "minimize" not in obj:
         raise InputError("missing required key 'objective.minimize'")
     objective = Objective(obj["minimize"])
@@ -142,11 +131,11 @@ def to_user_formulation(data: dict, base: str | Path = ".") -> UserFormulation:
         raise InputError(f"constraint must be an array of tables, found {validate.describe(raw)}")
     constraints = []
     for i, c in enumerate(raw):
-        c = _keys(c, {"metric", "at_most", "at_least"}, f"constraint.{i}")
+        c = check_keys(c, {"metric", "at_most", "at_least"}, f"constraint.{i}")
         constraints.append(
             Constraint(c.get("metric"), at_most=c.get("at_most"), at_least=c.get("at_least"))
         )
-    sv = _keys(data.get("solve", {}), _SOLVE, "solve")
+    sv = check_keys(data.get("solve", {}), _SOLVE, "solve")
     method = sv.get("method")
     if method is not None:
         validate.instance(method, "solve.method", str)

@@ -108,7 +108,9 @@ def read(path: str | Path) -> dict:
     return parse(text, source=str(path))
 
 
-def _check_keys(table, schema: dict, prefix: str) -> None:
+def check_keys(table, schema, prefix: str) -> dict:
+    """``table`` if it is a table whose keys are all in ``schema`` (a dict or a set), else
+    an error naming the key (:class:`UnknownKeyError`) or the table."""
     if not isinstance(table, dict):
         raise InputError(f"{prefix} must be a table, found {table!r}")
     for k in table:
@@ -117,6 +119,7 @@ def _check_keys(table, schema: dict, prefix: str) -> None:
             raise UnknownKeyError(
                 f"unknown key {where!r}; expected one of {', '.join(sorted(schema))}"
             )
+    return table
 
 
 def _get(table: dict, key: str, types, where: str, default=None, required=False):
@@ -140,18 +143,18 @@ def to_problem(data: dict, system: System | None = None) -> Problem:
     ``system`` replaces the one ``data["system"]`` describes (a sweep reuses one built
     system, with its Kalman filter and covariance chains, across the points that share
     it; the caller guarantees they match)."""
-    _check_keys(data, _SCHEMA, "")
+    check_keys(data, _SCHEMA, "")
     name = _get(data, "name", str, "name", default="")
     description = _get(data, "description", str, "description", default="")
 
     md = _get(data, "model", dict, "model", default={})
-    _check_keys(md, _SCHEMA["model"], "model")
+    check_keys(md, _SCHEMA["model"], "model")
     horizon = _get(md, "horizon", (str, int), "model.horizon", default="infinite")
     if isinstance(horizon, str) and horizon != "infinite":
         raise InputError(f"model.horizon must be 'infinite' or an integer >= 1, found {horizon!r}")
 
     ob = _get(data, "objective", dict, "objective", required=True)
-    _check_keys(ob, _SCHEMA["objective"], "objective")
+    check_keys(ob, _SCHEMA["objective"], "objective")
     minimize = _get(ob, "minimize", dict, "objective.minimize", required=True)
     objective = Objective(minimize)
 
@@ -174,7 +177,7 @@ def to_problem(data: dict, system: System | None = None) -> Problem:
         cons.append(Constraint(metric, **bounds))
 
     sv = _get(data, "solve", dict, "solve", default={})
-    _check_keys(sv, _SCHEMA["solve"], "solve")
+    check_keys(sv, _SCHEMA["solve"], "solve")
     method = _get(sv, "method", str, "solve.method", default=None)
     sends = _get(md, "sends", str, "model.sends", default="estimate")
     eavesdropper = _get(md, "eavesdropper", str, "model.eavesdropper", default="known")
@@ -182,7 +185,7 @@ def to_problem(data: dict, system: System | None = None) -> Problem:
 
     # the sections above are checked without the model library (scipy); now build
     sysd = _get(data, "system", dict, "system", required=True)
-    _check_keys(sysd, _SCHEMA["system"], "system")
+    check_keys(sysd, _SCHEMA["system"], "system")
     for k in ("A", "C", "Q", "R"):
         if k not in sysd:
             raise UnknownKeyError(f"missing required key 'system.{k}'")
@@ -230,7 +233,7 @@ def _channel(data: dict) -> Channel | MarkovChannel:
 
     pw = _get(data, "power", dict, "power", default=None)
     ch = _get(data, "channel", dict, "channel", required=pw is None, default={})
-    _check_keys(ch, _SCHEMA["channel"], "channel")
+    check_keys(ch, _SCHEMA["channel"], "channel")
     product = "receiver" in ch or "eavesdropper" in ch
     joint = "transition" in ch or "states" in ch
     lists = [k for k in ("reception", "eavesdrop") if isinstance(ch.get(k), list)]
@@ -246,7 +249,7 @@ def _channel(data: dict) -> Channel | MarkovChannel:
             "is missing: a Markov channel needs channel.transition"
         )
     if pw is not None:
-        _check_keys(pw, _SCHEMA["power"], "power")
+        check_keys(pw, _SCHEMA["power"], "power")
         for key in ("reception", "eavesdrop"):
             if key in ch:
                 raise InputError(
@@ -264,7 +267,7 @@ def _channel(data: dict) -> Channel | MarkovChannel:
         parts = []
         for name in ("receiver", "eavesdropper"):
             sub = _get(ch, name, dict, f"channel.{name}", required=True)
-            _check_keys(sub, _SUBLINK[name], f"channel.{name}")
+            check_keys(sub, _SUBLINK[name], f"channel.{name}")
             key = "reception" if name == "receiver" else "eavesdrop"
             if pw is not None and key in sub:
                 raise InputError(
