@@ -9,6 +9,11 @@ probability one), with :math:`s_0` the smallest state of that class,
 As for the stationary equations (:mod:`secopt.mdp.evaluate`) it is solved in scaled
 unknowns :math:`h = w v`, i.e. :math:`v - D^{-1} P_\pi D\, v = (c_\pi - g)/w` with the
 start row replaced by :math:`v(s_0) = 0`. States outside :math:`B` get :math:`h = +\infty`.
+
+:func:`gain_and_bias` solves the multichain evaluation equations instead (a gain and a
+bias in every state, one reference per closed class); policy iteration, and with it the
+LP's crossover, RVI's multichain check and ``secopt.solve``, use it. :func:`bias` is the
+unichain special case on the start's basin.
 """
 
 from __future__ import annotations
