@@ -46,6 +46,8 @@ __all__ = [
     "check_weight",
     "recurrent_classes",
     "stationary_distribution",
+    "reachable",
+    "graph",
 ]
 
 
@@ -82,6 +84,17 @@ class Evaluation:
         return len(self.recurrent_classes) == 1
 
 
+def graph(P) -> sp.csr_array:
+    """``P`` as CSR with 32-bit indices, which scipy.sparse.csgraph needs before scipy 1.13
+    ("Buffer dtype mismatch, expected 'const int' but got 'long'" on 64-bit indices)."""
+    G = sp.csr_array(P)
+    if G.indices.dtype != np.int32 and G.nnz < 2**31 and G.shape[0] < 2**31:
+        G = sp.csr_array(
+            (G.data, G.indices.astype(np.int32), G.indptr.astype(np.int32)), shape=G.shape
+        )
+    return G
+
+
 def recurrent_classes(P: sp.sparray, start=None) -> list[np.ndarray]:
     """Closed communicating classes of the chain ``P`` (optionally: reachable from ``start``,
     one state or an array of states).
@@ -91,6 +104,7 @@ def recurrent_classes(P: sp.sparray, start=None) -> list[np.ndarray]:
     """
     P = sp.csr_array(P)
     P.eliminate_zeros()
+    P = graph(P)
     n_comp, label = csg.connected_components(P, directed=True, connection="strong")
     coo = P.tocoo()
     leaving = np.zeros(n_comp, dtype=bool)
@@ -115,13 +129,15 @@ def reachable(P: sp.sparray, start) -> np.ndarray:
     """
     starts = np.atleast_1d(np.asarray(start, dtype=np.int64))
     if starts.size == 1:
-        return csg.breadth_first_order(P, int(starts[0]), directed=True, return_predecessors=False)
+        return csg.breadth_first_order(
+            graph(P), int(starts[0]), directed=True, return_predecessors=False
+        )
     S = P.shape[0]
     root = sp.csr_array(
         (np.ones(starts.size), (np.full(starts.size, S), starts)), shape=(S + 1, S + 1)
     )
     G = sp.csr_array(sp.block_diag([P, sp.csr_array((1, 1))])) + root
-    order = csg.breadth_first_order(G, S, directed=True, return_predecessors=False)
+    order = csg.breadth_first_order(graph(G), S, directed=True, return_predecessors=False)
     return order[order < S]
 
 

@@ -18,7 +18,7 @@ import scipy.sparse as sp
 import scipy.sparse.csgraph as csg
 
 from secopt.mdp.core import MDP
-from secopt.mdp.evaluate import check_policy, reachable, recurrent_classes
+from secopt.mdp.evaluate import check_policy, graph, reachable, recurrent_classes
 
 __all__ = ["ChainStructure", "chain_structure", "MAX_CHAIN_STATES"]
 
@@ -63,7 +63,7 @@ def _period(P: sp.csr_array, cls: np.ndarray) -> int:
     """Period of the closed class ``cls`` of ``P`` (module docstring)."""
     if cls.size == 1:
         return 1
-    sub = sp.csr_array(P[cls][:, cls])
+    sub = graph(P[cls][:, cls])
     level = csg.shortest_path(sub, unweighted=True, indices=0)
     u, v = sub.nonzero()
     g = np.gcd.reduce((level[u] + 1 - level[v]).astype(np.int64))
