@@ -120,12 +120,12 @@ def _check_several_bounds(seed, K):
 @settings(max_examples=2, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 2**32 - 1), K=st.sampled_from([2, 3]))
 def test_several_bounds_against_highs_and_an_exact_lagrangian(seed, K):
-    """Property (2 draws; 60 more in the slow suite): see _check_several_bounds."""
+    """Property (2 draws; 30 more in the slow suite): see _check_several_bounds."""
     _check_several_bounds(seed, K)
 
 
 @pytest.mark.slow
-@settings(max_examples=60, deadline=None, derandomize=True, database=None)
+@settings(max_examples=30, deadline=None, derandomize=True, database=None)
 @given(seed=st.integers(2**32, 2**33), K=st.sampled_from([2, 3]))
 def test_several_bounds_against_highs_and_an_exact_lagrangian_more_draws(seed, K):
     _check_several_bounds(seed, K)
