@@ -141,7 +141,7 @@ def _lp_on_reachable(model: MDP, objective: Objective, cons, options) -> Station
     seen[reachable(model.P_states, support)] = True
     if seen.all() or model.tails:
         return solve_lp(model, objective, cons, **options)
-    sub, index = _restricted(model, seen)
+    sub = _restricted(model, seen)
     res = solve_lp(sub, objective, cons, **options)
     pol = np.zeros((model.n_states, model.n_actions))
     pol[seen] = res.policy
@@ -170,7 +170,7 @@ def _lp_on_reachable(model: MDP, objective: Objective, cons, options) -> Station
     )
 
 
-def _restricted(model: MDP, keep: np.ndarray) -> tuple[MDP, np.ndarray]:
+def _restricted(model: MDP, keep: np.ndarray) -> MDP:
     """The model on the states ``keep`` (closed under every action), renumbered."""
     index = -np.ones(model.n_states, dtype=np.int64)
     index[keep] = np.arange(int(keep.sum()))
@@ -187,7 +187,7 @@ def _restricted(model: MDP, keep: np.ndarray) -> tuple[MDP, np.ndarray]:
         actions=model.actions,
         initial=initial,
     )
-    return sub, index
+    return sub
 
 
 def _all(model: MDP, objective: Objective) -> StationaryResult:
