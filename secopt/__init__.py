@@ -65,7 +65,7 @@ _EXPORTS = {
     "solve_pi": "secopt.solvers.pi",
     "STATUSES": "secopt.solvers.result",
     "FiniteResult": "secopt.solvers.result",
-    "MeasurementResult": "secopt.solvers.result",
+    "MeasurementResult": "secopt.solvers.measurement",
     "Result": "secopt.solvers.result",
     "StationaryResult": "secopt.solvers.result",
     "solve_rvi": "secopt.solvers.rvi",

@@ -36,7 +36,8 @@ from secopt.base.tolerances import TIE_RTOL
 from secopt.models.measurement import stage_costs
 from secopt.plant.channel import Channel
 from secopt.plant.system import System
-from secopt.solvers.result import FiniteResult, MeasurementResult
+from secopt.solvers.measurement import MeasurementResult
+from secopt.solvers.result import FiniteResult
 
 __all__ = [
     "ThresholdReport",

@@ -16,7 +16,7 @@ import numpy as np
 
 from secopt.base.errors import CrosscheckError
 from secopt.base.tolerances import CROSSCHECK_RTOL, FORWARD_RTOL, POLICY_ATOL
-from secopt.solvers.result import Crosscheck, FiniteResult, MeasurementResult, StationaryResult
+from secopt.solvers.result import Crosscheck, FiniteResult, StationaryResult
 
 __all__ = ["crosscheck", "check_forward"]
 
@@ -58,8 +58,9 @@ def crosscheck(
     return Crosscheck(objectives, mismatches, ties, worst_rel)
 
 
-def check_forward(res: FiniteResult | MeasurementResult) -> FiniteResult | MeasurementResult:
-    """A DP value must equal the forward evaluation of its own policy (``FORWARD_RTOL``)."""
+def check_forward(res: FiniteResult):
+    """A DP value must equal the forward evaluation of its own policy (``FORWARD_RTOL``);
+    ``res`` is any finite-horizon result with a ``forward_objective``."""
     rel = abs(res.forward_objective - res.objective) / max(1.0, abs(res.objective))
     if rel > FORWARD_RTOL:
         raise CrosscheckError(

@@ -12,16 +12,41 @@ time-averaged ``metrics`` and ``forward_objective``.
 
 from __future__ import annotations
 
+import dataclasses
 import time
+from collections.abc import Mapping
 
 import numpy as np
 
 from secopt.base import validate
 from secopt.models.measurement import MeasurementModel
 from secopt.plant.objective import PAPER_METRICS, Objective
-from secopt.solvers.result import MeasurementResult, SolverInfo
+from secopt.solvers.registry import ModelKind, register_kind
+from secopt.solvers.result import Result, SolverInfo
 
-__all__ = ["solve_measurement"]
+__all__ = ["MeasurementResult", "solve_measurement"]
+
+
+@dataclasses.dataclass(frozen=True, eq=False, kw_only=True, repr=False)
+class MeasurementResult(Result):
+    """Finite-horizon answer for sends = "measurement" (Section VI).
+
+    ``decisions[k-1]`` is a ``(2^(k-1), 2^(k-1))`` 0/1 array over (receiver word,
+    eavesdropper word) for the known pattern and over (receiver word, decision history)
+    for the unknown pattern; ``covariances[k-1]`` are the words' matrices.
+    """
+
+    horizon: int
+    eavesdropper: str
+    decisions: list
+    values: list
+    qgap: list
+    covariances: list
+    stage_metrics: Mapping[str, np.ndarray]
+    forward_objective: float
+
+    def _repr_fields(self) -> str:
+        return f", horizon={self.horizon}"
 
 
 def _stage_costs(model: MeasurementModel, w: dict, k: int) -> list[np.ndarray]:
@@ -135,3 +160,13 @@ def solve_measurement(model: MeasurementModel, objective: Objective) -> Measurem
         stage_metrics=stage,
         forward_objective=forward,
     )
+
+
+register_kind(
+    ModelKind(
+        "measurement",
+        MeasurementModel,
+        "sends = 'measurement' (a finite horizon)",
+        solve_measurement,
+    )
+)

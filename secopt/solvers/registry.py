@@ -6,7 +6,8 @@ method        applies to                             constraints  options
 ``lp``        infinite horizon (default)             yes          :data:`~secopt.solvers.lp.LP_OPTIONS`
 ``rvi``       infinite horizon                       no           :data:`~secopt.solvers.rvi.RVI_OPTIONS`
 ``pi``        infinite horizon                       no           ``max_iter``
-``dp``        finite horizon, measurements (default) no           none
+``dp``        finite horizon (default), registered   no           none
+              model kinds
 ``all``       every problem: all methods that apply, cross-checked  none
 ============  =====================================  ===========  ==========================
 
@@ -24,6 +25,14 @@ Size
     method of an unconstrained problem is RVI (exact on the truncated model; the result
     says so in its notes); an explicit ``lp`` or ``all``, or a constrained problem, is
     refused with that advice before anything is solved.
+
+Model kinds
+    A task's model is an :class:`~secopt.mdp.core.MDP` (kind ``"infinite"`` without a
+    horizon, ``"finite"`` with one) or an instance of a type a domain registered with
+    :func:`register_kind`: a finite-horizon model with its own backward induction, run by
+    ``dp`` and ``all`` and checked against its forward evaluation. The registry imports
+    no domain: the estimation domain registers its measurement-word model
+    (``sends = "measurement"``) from the module that solves it.
 """
 
 from __future__ import annotations
@@ -34,12 +43,10 @@ from collections.abc import Callable, Mapping
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.mdp.core import MDP
-from secopt.models.measurement import MeasurementModel
 from secopt.plant.objective import Constraint, Objective
 from secopt.solvers.crosscheck import check_forward, crosscheck
 from secopt.solvers.dp import solve_dp
 from secopt.solvers.lp import LP_OPTIONS, solve_lp
-from secopt.solvers.measurement import solve_measurement
 from secopt.solvers.pi import solve_pi
 from secopt.solvers.result import Result
 from secopt.solvers.rvi import RVI_OPTIONS, solve_rvi
@@ -47,6 +54,8 @@ from secopt.solvers.rvi import RVI_OPTIONS, solve_rvi
 __all__ = [
     "Task",
     "Method",
+    "ModelKind",
+    "register_kind",
     "METHODS",
     "select",
     "run",
@@ -59,24 +68,84 @@ __all__ = [
 LP_MAX_STATES = 150_000
 
 
+@dataclasses.dataclass(frozen=True)
+class ModelKind:
+    """A finite-horizon model type with its own backward induction (module docstring).
+
+    Attributes
+    ----------
+    name : str
+        The kind's name (what :func:`select` takes), e.g. ``"measurement"``.
+    model_type : type
+        Models of this type are of this kind (:attr:`Task.kind`).
+    description : str
+        How messages name the problem, e.g. ``"sends = 'measurement' (a finite horizon)"``.
+    solve : callable
+        ``solve(model, objective) -> Result`` with a ``forward_objective`` (the forward
+        evaluation of its own policy, compared with its value by ``dp``).
+    """
+
+    name: str
+    model_type: type
+    description: str
+    solve: Callable[..., Result]
+
+
+#: registered model kinds, by name (:func:`register_kind`)
+_KINDS: dict[str, ModelKind] = {}
+#: the kinds of every MDP task
+_MDP_KINDS = ("infinite", "finite")
+
+
+def register_kind(kind: ModelKind) -> None:
+    """Register a finite-horizon model type solved by its own DP (module docstring).
+
+    Registering the same name again replaces it (a module reloaded).
+
+    Examples
+    --------
+    >>> register_kind(ModelKind("words", tuple, "a word model", lambda m, o: None))
+    >>> "words" in kinds()
+    True
+    >>> del _KINDS["words"]
+    """
+    validate.instance(kind, "kind", ModelKind)
+    if kind.name in _MDP_KINDS:
+        raise InputError(
+            f"kind.name must not be one of {', '.join(_MDP_KINDS)}, found {kind.name!r}"
+        )
+    _KINDS[kind.name] = kind
+
+
+def kinds() -> tuple[str, ...]:
+    """Every task kind: ``"infinite"``, ``"finite"`` and the registered ones."""
+    return (*_MDP_KINDS, *_KINDS)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class Task:
     """What a method solves: a model, an objective, constraints and the horizon.
 
-    ``horizon`` is ``None`` for an infinite horizon; ``model`` is an :class:`MDP` or, for
-    sends = "measurement", a :class:`MeasurementModel`.
+    ``horizon`` is ``None`` for an infinite horizon; ``model`` is an :class:`MDP` or an
+    instance of a registered model kind (:func:`register_kind`).
     """
 
-    model: MDP | MeasurementModel
+    model: object
     objective: Objective
     constraints: tuple[Constraint, ...] = ()
     horizon: int | None = None
 
     @property
     def kind(self) -> str:
-        if isinstance(self.model, MeasurementModel):
-            return "measurement"
-        return "infinite" if self.horizon is None else "finite"
+        if isinstance(self.model, MDP):
+            return "infinite" if self.horizon is None else "finite"
+        for kind in _KINDS.values():
+            if isinstance(self.model, kind.model_type):
+                return kind.name
+        raise InputError(
+            f"model must be an MDP or a registered model kind ({', '.join(_KINDS) or 'none'}), "
+            f"found {type(self.model).__name__}"
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,8 +173,8 @@ def _pi(task: Task, **opts) -> Result:
 
 
 def _dp(task: Task) -> Result:
-    if task.kind == "measurement":
-        return check_forward(solve_measurement(task.model, task.objective))
+    if task.kind in _KINDS:
+        return check_forward(_KINDS[task.kind].solve(task.model, task.objective))
     return check_forward(solve_dp(task.model, task.objective, task.horizon))
 
 
@@ -154,7 +223,7 @@ METHODS: dict[str, Method] = {
         Method(
             "dp",
             "backward induction over the exact finite-horizon state space",
-            frozenset({"finite", "measurement"}),
+            frozenset({"finite"}),
             False,
             {},
             _dp,
@@ -162,7 +231,7 @@ METHODS: dict[str, Method] = {
         Method(
             "all",
             "every method that applies, cross-checked",
-            frozenset({"infinite", "finite", "measurement"}),
+            frozenset({"infinite", "finite"}),
             True,
             {},
             _all,
@@ -180,21 +249,22 @@ def select(
 ) -> tuple[Method, dict]:
     """The method ``name`` (default: the exact method for ``kind``) with validated ``options``.
 
-    ``kind`` is ``"infinite"``, ``"finite"`` or ``"measurement"`` (:attr:`Task.kind`); this
-    needs no model, so a problem is checked before anything large is built.
+    ``kind`` is ``"infinite"``, ``"finite"`` or a registered kind (:attr:`Task.kind`,
+    :func:`register_kind`, finite-horizon); this needs no model, so a problem is checked
+    before anything large is built.
     """
-    validate.choice(kind, "kind", ("infinite", "finite", "measurement"))
+    validate.choice(kind, "kind", kinds())
     if name is None:
         name = "lp" if kind == "infinite" else "dp"
     validate.choice(name, "solve.method", METHODS)
     method = METHODS[name]
-    if kind not in method.kinds:
-        fits = ", ".join(repr(m.name) for m in METHODS.values() if kind in m.kinds)
+    horizon_kind = "infinite" if kind == "infinite" else "finite"
+    if horizon_kind not in method.kinds:
+        fits = ", ".join(repr(m.name) for m in METHODS.values() if horizon_kind in m.kinds)
         what = {
             "infinite": "an infinite horizon (model.horizon = 'infinite')",
             "finite": f"a finite horizon (model.horizon = {horizon})",
-            "measurement": "sends = 'measurement' (a finite horizon)",
-        }[kind]
+        }.get(kind) or _KINDS[kind].description
         raise InputError(f"solve.method {name!r} does not apply to {what}; use {fits}")
     if constrained and kind != "infinite":
         raise InputError(

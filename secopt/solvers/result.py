@@ -15,7 +15,8 @@ of their problem:
   (:class:`Crosscheck`) and the truncation (:class:`Truncation`);
 * :class:`FiniteResult` (finite horizon on an MDP): ``decisions[k-1, s]``, the action at
   decision ``k``; ``policy`` gives the same as probabilities ``[k-1, s, a]``;
-* :class:`MeasurementResult` (Section VI): per-stage 0/1 arrays over covariance words;
+* a domain's own finite-horizon results (the estimation domain's ``MeasurementResult``,
+  Section VI, lives with the DP that returns it);
 * :class:`DiscountedResult` (discounted criterion, any model): ``policy[s, a]`` and the
   discounted ``values`` of every state (:mod:`secopt.solvers.discounted`).
 
@@ -67,7 +68,6 @@ __all__ = [
     "Result",
     "StationaryResult",
     "FiniteResult",
-    "MeasurementResult",
     "DiscountedResult",
     "render_text",
     "render_dict",
@@ -299,28 +299,6 @@ class FiniteResult(Result):
         """Transmit decisions at stage ``k`` on the state layout (e.g. ``[n, n_e]``)."""
         k = validate.integer(k, "stage", minimum=1, maximum=self.horizon)
         return self.model.layout.grid(self.transmit_decisions()[k - 1])
-
-    def _repr_fields(self) -> str:
-        return f", horizon={self.horizon}"
-
-
-@dataclasses.dataclass(frozen=True, eq=False, kw_only=True, repr=False)
-class MeasurementResult(Result):
-    """Finite-horizon answer for sends = "measurement" (Section VI).
-
-    ``decisions[k-1]`` is a ``(2^(k-1), 2^(k-1))`` 0/1 array over (receiver word,
-    eavesdropper word) for the known pattern and over (receiver word, decision history)
-    for the unknown pattern; ``covariances[k-1]`` are the words' matrices.
-    """
-
-    horizon: int
-    eavesdropper: str
-    decisions: list
-    values: list
-    qgap: list
-    covariances: list
-    stage_metrics: Mapping[str, np.ndarray]
-    forward_objective: float
 
     def _repr_fields(self) -> str:
         return f", horizon={self.horizon}"

@@ -190,7 +190,10 @@ CASES = [
     (["reproduce", "--out", "/nonexistent/dir/x"], "--out"),
     (["sweep", P, "--grid", "x"], "--grid"),
     (["sweep", B, "--grid", "constraint.1.at_most=[1.0]", "--workers", "1"], "constraint.1.metric"),
-    (["sweep", B, "--grid", "constraint.5.at_most=[1.0]", "--workers", "1"], "index 5 out of range"),
+    (
+        ["sweep", B, "--grid", "constraint.5.at_most=[1.0]", "--workers", "1"],
+        "index 5 out of range",
+    ),
     (["solve"], "file"),
     (["bogus"], "bogus"),
     ([], "command"),

@@ -3,7 +3,8 @@
 import pytest
 
 from secopt import Constraint, InputError, Objective, known_model
-from secopt.solvers.registry import METHODS, Task, run, select
+from secopt.solvers import measurement  # noqa: F401 (registers the "measurement" kind)
+from secopt.solvers.registry import METHODS, ModelKind, Task, register_kind, run, select
 
 
 def test_one_list_of_methods():
@@ -93,3 +94,45 @@ def test_models_beyond_the_lp_limit_default_to_rvi_or_are_refused(monkeypatch, p
     monkeypatch.setattr(Problem, "model", never)
     with pytest.raises(InputError, match="smaller model.truncation"):
         budget.solve()
+
+
+def test_a_registered_kind_runs_its_own_dp_and_is_forward_checked():
+    """A kind registered by a domain is solved by ``dp`` with the forward check: a model
+    whose forward evaluation disagrees with its value is an error, not an answer."""
+    from secopt.base.errors import CrosscheckError
+    from secopt.solvers.result import Result, SolverInfo
+
+    class Words:
+        pass
+
+    def solve(model, objective):
+        res = Result(
+            status="optimal",
+            method="dp",
+            objective=1.0,
+            metrics={},
+            solver=SolverInfo("dp", "optimal", 0.0, 0.0),
+        )
+        object.__setattr__(res, "forward_objective", model.forward)
+        return res
+
+    register_kind(ModelKind("words", Words, "a word model", solve))
+    try:
+        assert select("words", 3)[0].name == "dp"
+        with pytest.raises(InputError, match="a word model"):
+            select("words", 3, name="lp")
+        good, bad = Words(), Words()
+        good.forward, bad.forward = 1.0, 1.5
+        assert Task(good, Objective({"x": 1})).kind == "words"
+        assert run(Task(good, Objective({"x": 1}))).objective == 1.0
+        with pytest.raises(CrosscheckError, match="forward evaluation"):
+            run(Task(bad, Objective({"x": 1})))
+    finally:
+        from secopt.solvers import registry
+
+        del registry._KINDS["words"]
+
+
+def test_a_model_of_no_registered_kind_is_named():
+    with pytest.raises(InputError, match="model must be an MDP or a registered model kind"):
+        _ = Task(object(), Objective({"x": 1})).kind
