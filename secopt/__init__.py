@@ -51,7 +51,7 @@ _EXPORTS = {
     "unknown_model": "secopt.models.unknown",
     "Channel": "secopt.plant.channel",
     "MarkovChannel": "secopt.plant.link",
-    "METRICS": "secopt.plant.objective",
+    "METRICS": "secopt.plant.metrics",
     "Constraint": "secopt.plant.objective",
     "Objective": "secopt.plant.objective",
     "System": "secopt.plant.system",

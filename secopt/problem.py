@@ -43,7 +43,8 @@ from secopt.models.measurement import MeasurementModel, measurement_model
 from secopt.models.unknown import unknown_model, unknown_state_count
 from secopt.plant.channel import Channel
 from secopt.plant.link import MarkovChannel
-from secopt.plant.objective import Constraint, Objective, bound_rows, check_metric
+from secopt.plant.metrics import check_metric
+from secopt.plant.objective import Constraint, Objective, bound_rows
 from secopt.plant.system import System
 from secopt.plant.theory import Classification, classify
 from secopt.solvers import measurement as _measurement  # noqa: F401 (registers its kind)

@@ -33,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from secopt.base.errors import InputError
-from secopt.plant.objective import PAPER_METRICS
+from secopt.plant.metrics import PAPER_METRICS
 
 __all__ = [
     "threshold_runs",

@@ -26,7 +26,7 @@ from secopt.base.tolerances import TRUNCATION_RTOL
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.mdp.tails import untruncated
-from secopt.plant.objective import Constraint, Objective, bound_rows, check_metric
+from secopt.plant.objective import Constraint, Objective, bound_rows
 from secopt.solvers.cmdp import certify
 from secopt.solvers.pi import policy_iteration
 
@@ -50,7 +50,7 @@ class Frontier:
     multipliers : (V,) ndarray
         For each vertex, a weight ``t`` such that the vertex minimises ``±y + t x``.
     policies : list of ndarray
-        Vertex policies (transmit probability per state).
+        Vertex policies, ``(S, A)`` action probabilities each (deterministic).
     points : (K, 2) ndarray
         ``K`` points along the boundary (vertices and mixtures between them).
     point_policy : list of str
@@ -181,8 +181,8 @@ def frontier(
     True
     """
     validate.instance(model, "model", MDP)
-    check_metric(x_metric, "x_metric")
-    check_metric(y_metric, "y_metric")
+    model.check_metrics([x_metric], "x_metric")
+    model.check_metrics([y_metric], "y_metric")
     if x_metric == y_metric:
         raise InputError(f"x_metric and y_metric must differ, found {x_metric!r} twice")
     points = validate.integer(points, "points", minimum=2, maximum=MAX_POINTS)
@@ -252,7 +252,7 @@ def frontier(
     # weight at which each vertex is optimal: slope of its right edge (left for the last)
     slopes = [(ys * (V[j, 1] - V[j + 1, 1])) / (V[j + 1, 0] - V[j, 0]) for j in range(len(V) - 1)]
     T = np.array(slopes + slopes[-1:]) if slopes else np.array([0.0])
-    pols = [model.transmit_probability(verts[k]) for k in keys]
+    pols = [verts[k] for k in keys]
     # points: vertices plus evenly spaced mixtures along x, ending at min(x_max, last x)
     xs = np.linspace(V[0, 0], min(x_max, V[-1, 0]), points)
     pts, pids, pmult = [], [], []

@@ -62,7 +62,7 @@ from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.base.executor import SERIAL
 from secopt.plant.channel import Channel
-from secopt.plant.objective import PAPER_METRICS
+from secopt.plant.metrics import PAPER_METRICS
 from secopt.plant.system import System
 
 __all__ = ["SimulationResult", "simulate", "block_runs", "HeavyTailWarning"]

@@ -17,7 +17,7 @@ from pathlib import Path
 from secopt import __version__
 from secopt.base import validate
 from secopt.base.errors import InfeasibleError, InputError, SecoptError
-from secopt.plant.objective import METRICS
+from secopt.plant.metrics import METRICS
 
 __all__ = ["main"]
 
@@ -172,25 +172,32 @@ def _parser() -> argparse.ArgumentParser:
 
 def _frontier(args) -> int:
     from secopt.analysis.frontier import MAX_POINTS, frontier
-    from secopt.io.formulation import load
-    from secopt.io.plots import plot_frontier
-    from secopt.plant.objective import check_metric
+    from secopt.io.builder import is_builder
+    from secopt.io.formulation import apply_overrides, load, read
+    from secopt.plant.metrics import check_metric
 
-    check_metric(args.x, "--x")
-    check_metric(args.y, "--y")
     if args.x == args.y:
         raise InputError(f"--x and --y must differ, found {args.x!r} for both")
     validate.integer(args.points, "--points", minimum=2, maximum=MAX_POINTS)
     if args.x_max is not None:
         validate.real(args.x_max, "--x-max", minimum=0.0, strict_min=True)
-    problem = load(args.file, args.overrides)
-    if problem.horizon != "infinite":
-        raise InputError(
-            f"frontier applies to an infinite horizon, found model.horizon = {problem.horizon}"
-        )
     if args.out:
         validate.output_path(args.out, "--out", (".csv", ".png", ".pdf", ".svg"))
-    model = problem.model()
+    data = apply_overrides(read(args.file), args.overrides)
+    if is_builder(data):
+        from secopt.apps.user_models import frontier_inputs
+
+        model, constraints, title = frontier_inputs(args, data)
+    else:
+        check_metric(args.x, "--x")
+        check_metric(args.y, "--y")
+        problem = load(args.file, args.overrides)
+        if problem.horizon != "infinite":
+            raise InputError(
+                f"frontier applies to an infinite horizon, found model.horizon = {problem.horizon}"
+            )
+        model, constraints = problem.model(), problem.constraints
+        title = f"{problem.name} (N={problem.truncation})"
     with _executor(args) as ex:
         fr = frontier(
             model,
@@ -198,7 +205,7 @@ def _frontier(args) -> int:
             args.y,
             points=args.points,
             x_max=args.x_max,
-            constraints=problem.constraints,
+            constraints=constraints,
             executor=ex,
             progress=sys.stderr.isatty(),
         )
@@ -207,23 +214,24 @@ def _frontier(args) -> int:
         worst = {fr.vertex_status(j) for j in driven}
         sys.stderr.write(
             f"secopt: warning: truncation: the frontier is the truncated model's (N = "
-            f"{problem.truncation}); at {len(driven)} of its {len(fr.vertices)} vertices the "
+            f"{model.truncation}); at {len(driven)} of its {len(fr.vertices)} vertices the "
             f"policy's untruncated {fr.x_metric} or {fr.y_metric} is not the curve's "
             f"({', '.join(sorted(worst))}; see the CSV's status column); increase "
             "model.truncation\n"
         )
-    if args.out and not args.out.lower().endswith(".csv"):
-        plot_frontier(fr, args.out, title=f"{problem.name} (N={problem.truncation})")
-        csv_path = str(Path(args.out).with_suffix(".csv"))
+    out = args.out
+    if out and not out.lower().endswith(".csv"):
+        from secopt.io.plots import plot_frontier
+
+        plot_frontier(fr, out, title=title)
+        csv_path = str(Path(out).with_suffix(".csv"))
         with open(csv_path, "w", encoding="utf-8") as fh:
             fh.write(fr.to_csv())
-        print(
-            f"wrote {args.out} and {csv_path}: {len(fr.vertices)} vertices, {len(fr.points)} points"
-        )
-    elif args.out:
-        with open(args.out, "w", encoding="utf-8") as fh:
+        print(f"wrote {out} and {csv_path}: {len(fr.vertices)} vertices, {len(fr.points)} points")
+    elif out:
+        with open(out, "w", encoding="utf-8") as fh:
             fh.write(fr.to_csv())
-        print(f"wrote {args.out}: {len(fr.vertices)} vertices, {len(fr.points)} points")
+        print(f"wrote {out}: {len(fr.vertices)} vertices, {len(fr.points)} points")
     else:
         sys.stdout.write(fr.to_csv())
     return 0

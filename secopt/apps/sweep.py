@@ -16,6 +16,11 @@ Reuse on the workers
     covariance chains) and models, keyed by the formulation sections that define them, so
     points that differ only in the objective, the budgets or the method solve on a model
     built once.
+
+Your own model
+    A formulation naming ``model.builder`` (:mod:`secopt.io.builder`) sweeps the same way:
+    its axes are ``model.args.*`` (the builder's arguments), the objective's weights, the
+    budgets and ``solve.*``; its rows have the model's own metric columns.
 """
 
 from __future__ import annotations
@@ -28,8 +33,6 @@ import time
 import warnings
 from pathlib import Path
 
-import numpy as np
-
 from secopt.apps.executor import executor as make_executor
 from secopt.base import validate
 from secopt.base.errors import (
@@ -39,10 +42,19 @@ from secopt.base.errors import (
     TruncationWarning,
     UnknownKeyError,
 )
+from secopt.io.builder import check_sweep_key, is_builder, to_user_formulation
 from secopt.io.contract import print_json
 from secopt.io.formulation import apply_overrides, apply_values, read, to_formulation, to_problem
-from secopt.io.sweep_table import COLUMNS, SweepTable, grid_points, pandas_module, point_key
-from secopt.plant.objective import METRICS
+from secopt.io.sweep_table import (
+    COLUMNS,
+    SweepTable,
+    cell,
+    grid_points,
+    pandas_module,
+    point_key,
+    result_row,
+)
+from secopt.plant.metrics import METRICS
 from secopt.plant.system import System
 from secopt.problem import Problem
 
@@ -78,13 +90,27 @@ def _section_key(data: dict, sections) -> str:
     return json.dumps({s: data.get(s) for s in sections}, sort_keys=True, default=str)
 
 
-def solve_point(point: dict, *, base: dict, method: str | None = None) -> dict:
+def _solve_user(data: dict, folder: str, method: str | None):
+    """One point of a builder formulation: its model built once per ``[model]`` table."""
+    model = _cached(
+        _MODELS,
+        "builder:" + folder + _section_key(data, ("model",)),
+        lambda: to_user_formulation(data, folder).model,
+    )
+    return to_user_formulation(data, folder, model=model).solve(method)
+
+
+def solve_point(point: dict, *, base: dict, method: str | None = None, folder: str = ".") -> dict:
     """Solve one point of a sweep and return its row (module docstring); never raises for
-    a problem of the point itself."""
+    a problem of the point itself. ``folder`` is where a ``.py`` builder path is found."""
     t0 = time.perf_counter()
-    row = {k: _cell(v) for k, v in point.items()} | {"point": point_key(point)}
+    row = {k: cell(v) for k, v in point.items()} | {"point": point_key(point)}
     try:
         data = apply_values(base, point)
+        if is_builder(data):
+            row |= result_row(_solve_user(data, folder, method))
+            row["solve_time_s"] = time.perf_counter() - t0
+            return row
         sysd = data.get("system") if isinstance(data.get("system"), dict) else None
         system = None
         if sysd is not None and all(k in sysd for k in "ACQR"):
@@ -102,7 +128,7 @@ def solve_point(point: dict, *, base: dict, method: str | None = None) -> dict:
         with warnings.catch_warnings():  # each warning is also a note of the result
             warnings.simplefilter("ignore", TruncationWarning)
             res = problem.solve(method, model=model)
-        row |= _result_row(res)
+        row |= result_row(res)
     except InfeasibleError as exc:
         row |= {
             "status": "infeasible",
@@ -115,94 +141,35 @@ def solve_point(point: dict, *, base: dict, method: str | None = None) -> dict:
     return row
 
 
-def _cell(v):
-    """A parameter value as a table cell: scalars as they are, lists as JSON text."""
-    return v if isinstance(v, (int, float, str, bool)) else json.dumps(v)
-
-
-def _num(v):
-    return None if v is None else float(v)
-
-
-def _result_row(res) -> dict:
-    row = {
-        "status": res.status,
-        "objective": _num(res.objective),
-        "method": res.method,
-        "notes": "; ".join(res.notes),
-    }
-    status = getattr(res, "metric_status", {})
-    for m, v in res.metrics.items():
-        row[m] = _num(v)
-        row[f"{m}_status"] = status.get(m, "exact")
-    truncated = getattr(res, "truncated", None)
-    if truncated is not None:
-        row["truncated_objective"] = _num(truncated.objective)
-        row["boundary_mass"] = float(res.boundary_mass)
-        row["randomized"] = _randomized(res)
-        row["thresholds"] = _thresholds(res)
-    return row
-
-
-def _randomized(res) -> str:
-    """``"(n, n_e) = (3, 1): transmit 0.42; ..."`` for the randomized states."""
-    from secopt.solvers.result import randomized_states
-
-    lay, model = res.model.layout, res.model
-    states = (
-        res.basis.randomized
-        if res.basis is not None
-        else np.flatnonzero(randomized_states(res.policy, res.distribution))
-    )
-    parts = []
-    for s in states[:8]:
-        probs = ", ".join(
-            f"{a} {p:.6g}" for a, p in zip(model.actions, res.policy[s], strict=True) if p > 0
-        )
-        parts.append(f"{lay.label(int(s))}: {probs}")
-    return "; ".join(parts)
-
-
-def _thresholds(res) -> str:
-    """Per channel state, T(n_e) over the visited n_e (at most 20): transmit iff n >= T, the
-    convention of ``evaluate --policy threshold:T``."""
-    from secopt.analysis.structure import check_thresholds
-
-    lay = res.model.layout
-    if lay.names[:2] != ("n", "n_e"):
-        return ""
-    grid, mass = res.grid(), lay.grid(res.distribution)
-    if grid.ndim == 2:
-        grid, mass = grid[..., None], mass[..., None]
-    out = []
-    for c in range(grid.shape[-1]):
-        visited = mass[..., c] > 0
-        rep = check_thresholds(grid[..., c], visited)
-        top = int(np.max(np.flatnonzero(visited.any(axis=0)), initial=0))
-        t = " ".join(str(int(v) + 1) for v in rep.n_threshold[: min(top, 19) + 1])
-        out.append(f"{lay.value_label('c', c)}: {t}" if "c" in lay.names else t)
-    return " | ".join(out)
-
-
 # ---------------------------------------------------------------- the sweep
-def _base(problem_or_path, overrides) -> dict:
+def _base(problem_or_path, overrides) -> tuple[dict, str, tuple[str, ...]]:
+    """The base formulation, the folder of its file and its model's metric names."""
+    folder = "."
     if isinstance(problem_or_path, Problem):
         data = to_formulation(problem_or_path)
     elif isinstance(problem_or_path, dict):
         data = problem_or_path
     else:
         data = read(problem_or_path)
+        folder = str(Path(problem_or_path).resolve().parent)
     data = apply_overrides(data, overrides if isinstance(overrides, str) else list(overrides))
-    to_problem(data)  # the base problem itself must be valid
-    return data
+    if is_builder(data):  # the base problem itself must be valid
+        return data, folder, tuple(to_user_formulation(data, folder).model.metrics)
+    to_problem(data)
+    return data, folder, METRICS
 
 
-def _check_keys(base: dict, point: dict) -> None:
+def _check_keys(base: dict, point: dict, folder: str) -> None:
     """A swept key must be a formulation key: an unknown one is an error of the whole
     sweep, found before any point runs (a bad value is one failed point)."""
     for key, value in point.items():
         try:
-            to_problem(apply_values(base, {key: value}))
+            data = apply_values(base, {key: value})
+            if is_builder(base):
+                check_sweep_key(base, key)
+                to_user_formulation(data, folder)
+            else:
+                to_problem(data)
         except UnknownKeyError as exc:
             raise InputError(f"--grid {key}: {exc}") from None
         except InputError:  # a bad value: that point fails, the sweep goes on
@@ -255,10 +222,10 @@ def sweep(
     """
     t0 = time.perf_counter()
     pd = pandas_module()
-    base = _base(problem_or_path, overrides)
+    base, folder, metrics = _base(problem_or_path, overrides)
     points = grid_points(grid, zip_axes)
-    _check_keys(base, points[0])
-    store = SweepTable(out, list(points[0]))
+    _check_keys(base, points[0], folder)
+    store = SweepTable(out, list(points[0]), metrics)
     failed_status = {"error", "infeasible"}
     todo = [
         p
@@ -271,7 +238,9 @@ def sweep(
     try:
         if todo:
             with make_executor(workers=workers, scheduler=scheduler, client=client) as ex:
-                for _, row in ex.as_completed(solve_point, todo, base=base, method=method):
+                for _, row in ex.as_completed(
+                    solve_point, todo, base=base, method=method, folder=folder
+                ):
                     store.add(row)
                     computed += 1
                     failed += row.get("status") in failed_status
@@ -337,7 +306,7 @@ def _axes(texts) -> dict:
     return axes
 
 
-def _check_plot(args, axes) -> None:
+def _check_plot(args, axes, metric_names) -> None:
     """The ``--plot`` options, checked before any point is solved."""
     if args.plot is None:
         if args.x or args.y or args.z:
@@ -347,7 +316,7 @@ def _check_plot(args, axes) -> None:
     for name, key in (("--x", args.x), ("--y", args.y)):
         if (key is not None or name == "--x") and key not in axes:
             raise InputError(f"{name} must be a --grid key ({', '.join(axes)}), found {key!r}")
-    metrics = ["objective", "truncated_objective", *METRICS]
+    metrics = ["objective", "truncated_objective", *metric_names]
     if args.z not in metrics:
         raise InputError(f"--z must be one of {', '.join(metrics)}, found {args.z!r}")
 
@@ -355,7 +324,10 @@ def _check_plot(args, axes) -> None:
 def run(args) -> int:
     """``secopt sweep`` (docs/output.md, "Sweeps"); returns the exit code."""
     axes = _axes(args.grid)
-    _check_plot(args, axes)
+    if args.plot is not None:
+        _check_plot(args, axes, _base(args.file, args.overrides)[2])
+    else:
+        _check_plot(args, axes, ())
     frame = sweep(
         args.file,
         axes,

@@ -34,13 +34,13 @@ import importlib.util
 from pathlib import Path
 
 from secopt.base import validate
-from secopt.base.errors import InputError
+from secopt.base.errors import InputError, UnknownKeyError
 from secopt.io.formulation import check_keys
 from secopt.mdp.core import MDP
 from secopt.plant.objective import Constraint, Objective
 from secopt.solvers.criteria import solve
 
-__all__ = ["is_builder", "UserFormulation", "to_user_formulation"]
+__all__ = ["is_builder", "UserFormulation", "to_user_formulation", "check_sweep_key"]
 
 _TOP = {"name", "description", "model", "objective", "constraint", "solve"}
 _MODEL = {"builder", "args"}
@@ -116,9 +116,13 @@ def _build(spec, args: dict, base: Path) -> MDP:
     return model
 
 
-def to_user_formulation(data: dict, base: str | Path = ".") -> UserFormulation:
+def to_user_formulation(
+    data: dict, base: str | Path = ".", model: MDP | None = None
+) -> UserFormulation:
     """Validate a parsed builder formulation and build its model (module docstring);
-    ``base`` is the folder a ``.py`` builder path is relative to (the file's)."""
+    ``base`` is the folder a ``.py`` builder path is relative to (the file's). A ``model``
+    already built from the same ``[model]`` table is used instead of calling the builder
+    again (a sweep's points that differ only in the objective or the budgets)."""
     check_keys(data, _TOP, "")
     md = check_keys(data["model"], _MODEL, "model")
     args = check_keys(md.get("args", {}), set(md.get("args", {})), "model.args")
@@ -147,7 +151,8 @@ def to_user_formulation(data: dict, base: str | Path = ".") -> UserFormulation:
     horizon = sv.get("horizon")
     if horizon is not None:
         horizon = validate.integer(horizon, "solve.horizon", minimum=1)
-    model = _build(md["builder"], args, Path(base))
+    if model is None:
+        model = _build(md["builder"], args, Path(base))
     model.check_metrics(list(objective.weights) + [c.metric for c in constraints], "metric")
     return UserFormulation(
         name=str(data.get("name", "")),
@@ -159,3 +164,16 @@ def to_user_formulation(data: dict, base: str | Path = ".") -> UserFormulation:
         horizon=horizon,
         method=method,
     )
+
+
+def check_sweep_key(data: dict, key: str) -> None:
+    """A swept key of a builder formulation must exist: a ``model.args`` key among the
+    file's arguments (a new keyword would reach the builder only as a failed point), any
+    other key among the keys of :func:`to_user_formulation`."""
+    parts = key.split(".")
+    if parts[:2] == ["model", "args"]:
+        args = data["model"].get("args", {})
+        if len(parts) != 3 or parts[2] not in args:
+            raise UnknownKeyError(
+                f"unknown key {key!r}: [model.args] has {', '.join(sorted(args)) or 'no keys'}"
+            )

@@ -12,7 +12,9 @@ Output file
     Rows are written as points finish (a CSV is appended; a Parquet file gets a JSON-lines
     journal ``PATH.partial.jsonl`` that is folded into it at the end or on Ctrl-C). Reading
     the file back gives the rows already computed, by which a rerun resumes. The columns are
-    the parameters, then :data:`COLUMNS` (docs/output.md, "Sweep rows").
+    the parameters, then :data:`COLUMNS` (docs/output.md, "Sweep rows"); a user's model
+    (``model.builder``) has its own metrics' columns instead of the paper's
+    (:func:`columns`).
 """
 
 from __future__ import annotations
@@ -28,26 +30,48 @@ import numpy as np
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.io.keys import parse_value
-from secopt.plant.objective import METRICS
+from secopt.plant.metrics import METRICS
 
-__all__ = ["COLUMNS", "parse_axis", "parse_values", "grid_points", "point_key", "SweepTable"]
+__all__ = [
+    "COLUMNS",
+    "columns",
+    "cell",
+    "result_row",
+    "parse_axis",
+    "parse_values",
+    "grid_points",
+    "point_key",
+    "SweepTable",
+]
 
-#: the columns of a row after the parameters
-COLUMNS = (
-    "point",
-    "status",
-    "objective",
-    *[c for m in METRICS for c in (m, f"{m}_status")],
-    "truncated_objective",
-    "boundary_mass",
-    "randomized",
-    "thresholds",
-    "method",
-    "solve_time_s",
-    "notes",
-    "error_class",
-    "error_message",
-)
+
+def columns(metrics=METRICS) -> tuple[str, ...]:
+    """The columns of a row after the parameters, for a model with ``metrics``.
+
+    Examples
+    --------
+    >>> columns(("cost",))[:5]
+    ('point', 'status', 'objective', 'cost', 'cost_status')
+    """
+    return (
+        "point",
+        "status",
+        "objective",
+        *[c for m in metrics for c in (m, f"{m}_status")],
+        "truncated_objective",
+        "boundary_mass",
+        "randomized",
+        "thresholds",
+        "method",
+        "solve_time_s",
+        "notes",
+        "error_class",
+        "error_message",
+    )
+
+
+#: the columns of a row after the parameters, for the paper's models
+COLUMNS = columns()
 
 
 # ---------------------------------------------------------------- the grid
@@ -168,13 +192,84 @@ def point_key(point: dict) -> str:
     return json.dumps(point, sort_keys=True, separators=(",", ":"))
 
 
+# ---------------------------------------------------------------- the rows
+def cell(v):
+    """A parameter value as a table cell: scalars as they are, lists as JSON text."""
+    return v if isinstance(v, (int, float, str, bool)) else json.dumps(v)
+
+
+def _num(v):
+    return None if v is None else float(v)
+
+
+def result_row(res) -> dict:
+    """The result columns of a sweep row for ``res`` (docs/output.md, "Sweep rows")."""
+    row = {
+        "status": res.status,
+        "objective": _num(res.objective),
+        "method": res.method,
+        "notes": "; ".join(res.notes),
+    }
+    status = getattr(res, "metric_status", {})
+    for m, v in res.metrics.items():
+        row[m] = _num(v)
+        row[f"{m}_status"] = status.get(m, "exact")
+    truncated = getattr(res, "truncated", None)
+    if truncated is not None:
+        row["truncated_objective"] = _num(truncated.objective)
+        row["boundary_mass"] = float(res.boundary_mass)
+        row["randomized"] = _randomized(res)
+        row["thresholds"] = _thresholds(res)
+    return row
+
+
+def _randomized(res) -> str:
+    """``"(n, n_e) = (3, 1): transmit 0.42; ..."`` for the randomized states."""
+    from secopt.solvers.result import randomized_states
+
+    lay, model = res.model.layout, res.model
+    states = (
+        res.basis.randomized
+        if res.basis is not None
+        else np.flatnonzero(randomized_states(res.policy, res.distribution))
+    )
+    parts = []
+    for s in states[:8]:
+        probs = ", ".join(
+            f"{a} {p:.6g}" for a, p in zip(model.actions, res.policy[s], strict=True) if p > 0
+        )
+        parts.append(f"{lay.label(int(s))}: {probs}")
+    return "; ".join(parts)
+
+
+def _thresholds(res) -> str:
+    """Per channel state, T(n_e) over the visited n_e (at most 20): transmit iff n >= T, the
+    convention of ``evaluate --policy threshold:T``."""
+    from secopt.analysis.structure import check_thresholds
+
+    lay = res.model.layout
+    if lay.names[:2] != ("n", "n_e"):
+        return ""
+    grid, mass = res.grid(), lay.grid(res.distribution)
+    if grid.ndim == 2:
+        grid, mass = grid[..., None], mass[..., None]
+    out = []
+    for c in range(grid.shape[-1]):
+        visited = mass[..., c] > 0
+        rep = check_thresholds(grid[..., c], visited)
+        top = int(np.max(np.flatnonzero(visited.any(axis=0)), initial=0))
+        t = " ".join(str(int(v) + 1) for v in rep.n_threshold[: min(top, 19) + 1])
+        out.append(f"{lay.value_label('c', c)}: {t}" if "c" in lay.names else t)
+    return " | ".join(out)
+
+
 # ---------------------------------------------------------------- the output file
 class SweepTable:
     """Rows already computed and the ones being added (module docstring, "Output file")."""
 
-    def __init__(self, path: str | None, params: list[str]):
+    def __init__(self, path: str | None, params: list[str], metrics=METRICS):
         self.path = None if path is None else Path(path)
-        self.columns = list(params) + [c for c in COLUMNS if c not in params]
+        self.columns = list(params) + [c for c in columns(metrics) if c not in params]
         self.rows: dict[str, dict] = {}
         if self.path is None:
             return

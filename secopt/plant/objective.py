@@ -3,8 +3,7 @@
 A problem minimises :math:`\\sum_j w_j\\, m_j` over the long-run averages (or discounted or
 finite-horizon totals) of metrics :math:`m_j`. Any metric name is accepted here; the model
 the objective is solved on must have it (:meth:`secopt.mdp.core.MDP.cost` names the ones it
-has). The paper's models have ``estimation_error``, ``eavesdropper_error``, ``information``,
-``transmission_rate``, and ``energy`` on links with power levels, :mod:`secopt.plant.link`), subject to zero or more linear bounds
+has; the paper's metric names are :mod:`secopt.plant.metrics`), subject to zero or more linear bounds
 :math:`m_j \\le c` (``at_most``) or :math:`m_j \\ge c` (``at_least``). A negative weight
 rewards a metric. The paper's trace trade-off, eq. (7) (finite_horizon_problem_full_CSI_alt),
 is ``{estimation_error: β, eavesdropper_error: -(1-β)}`` and its information trade-off,
@@ -21,35 +20,13 @@ from secopt.base import validate
 from secopt.base.errors import InputError
 
 __all__ = [
-    "METRICS",
-    "PAPER_METRICS",
     "Objective",
     "Constraint",
     "BoundRow",
     "bound_rows",
     "lagrangian",
-    "check_metric",
     "metric_name",
 ]
-
-#: the paper's metrics, which every model has, in report order (public contract)
-PAPER_METRICS: tuple[str, ...] = (
-    "estimation_error",
-    "eavesdropper_error",
-    "information",
-    "transmission_rate",
-)
-#: every metric name: the paper's and ``energy`` (expected power per step; models with power
-#: levels only)
-METRICS: tuple[str, ...] = (*PAPER_METRICS, "energy")
-
-
-def check_metric(name, where: str) -> str:
-    """Return ``name`` if it is one of the paper's metrics (:data:`METRICS`), else raise
-    :class:`InputError` naming ``where``. For the paper's formulations and models only: an
-    :class:`Objective` or :class:`Constraint` takes any metric name, and the model it is
-    solved on checks that it has that metric."""
-    return validate.choice(name, where, METRICS)
 
 
 def metric_name(name, where: str) -> str:

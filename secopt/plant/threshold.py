@@ -45,7 +45,7 @@ import numpy as np
 
 from secopt.base import validate
 from secopt.plant.channel import Channel
-from secopt.plant.objective import PAPER_METRICS
+from secopt.plant.metrics import PAPER_METRICS
 from secopt.plant.system import System
 
 __all__ = ["ThresholdEvaluation", "evaluate_threshold", "min_threshold_unbounded"]

@@ -58,7 +58,7 @@ def test_frontier_vertices_carry_their_untruncated_values(paper_system, channel)
     row = fr.to_csv().splitlines()[1].split(",")
     assert row[3] == "v0" and row[8] == "exact"
     j = driven[-1]
-    grid = m.layout.grid(fr.policies[j])
+    grid = m.layout.grid(m.transmit_probability(fr.policies[j]))
     idx = np.minimum(np.arange(121), N)
     far = evaluate_policy(known_model(paper_system, channel, 120), grid[np.ix_(idx, idx)].ravel())
     u = fr.untruncated[j].metrics["information"]
@@ -94,7 +94,7 @@ def test_frontier_under_a_budget_on_a_third_metric(paper_system, channel):
     free = frontier(m, "estimation_error", "information", points=5, x_max=30.0)
     assert fr.vertices[0, 0] > free.vertices[0, 0] + 0.5  # the budget binds at the left end
     for j in (0, len(fr.vertices) // 3):
-        ev = evaluate_policy(m, np.column_stack([1 - fr.policies[j], fr.policies[j]]))
+        ev = evaluate_policy(m, fr.policies[j])
         assert ev.metrics["transmission_rate"] <= 0.6 + 1e-12
         t = fr.multipliers[j]
         obj = Objective({"information": 1.0, "estimation_error": t})
@@ -111,3 +111,49 @@ def test_progress_counts_the_weighted_solves(paper_system, channel, capsys):
              points=5, betas=[0.5], progress=True)  # fmt: skip
     err = capsys.readouterr().err
     assert "frontier" in err and "vertices=" in err
+
+
+def test_frontier_of_a_users_model_is_the_lower_hull_of_its_deterministic_policies():
+    """Machine replacement (tests/textbook.py) with its own metric names: the frontier of
+    (downtime, cost) is the lower-left convex hull of the 16 deterministic policies'
+    (downtime, cost), each evaluated by the Cesàro limit in the test (brute force)."""
+    import itertools
+
+    from tests.textbook import cesaro_gain, machine_replacement
+
+    m = machine_replacement()
+    P = np.stack([m.policy_matrix(m.deterministic(np.full(4, a))).toarray() for a in (0, 1)])
+    C = {}
+    for k in ("cost", "downtime"):
+        C[k] = np.zeros((4, 2))
+        C[k][m.state_of, m.action_of] = m.metrics[k]
+    pts = set()
+    for pol in itertools.product((0, 1), repeat=4):
+        Ppi = P[list(pol), np.arange(4)]
+        pts.add(
+            tuple(
+                round(float(cesaro_gain(Ppi, C[k][np.arange(4), list(pol)])[0]), 12)
+                for k in ("downtime", "cost")
+            )
+        )
+    # lower hull from the least downtime to the least cost (monotone chain)
+    hull = []
+    for p in sorted(pts):
+        while (
+            len(hull) >= 2
+            and (
+                (hull[-1][0] - hull[-2][0]) * (p[1] - hull[-2][1])
+                - (hull[-1][1] - hull[-2][1]) * (p[0] - hull[-2][0])
+            )
+            <= 0
+        ):
+            hull.pop()
+        hull.append(p)
+    least_cost = min(pts, key=lambda p: (p[1], p[0]))
+    hull = [p for p in hull if p[0] <= least_cost[0]]
+    fr = frontier(m, "downtime", "cost", points=5)
+    np.testing.assert_allclose(fr.vertices, np.array(hull), rtol=1e-10, atol=1e-12)
+    assert fr.driven_by_truncation() == []  # a user's exact model: nothing truncated
+    assert all(p.shape == (4, 2) for p in fr.policies)
+    with pytest.raises(InputError, match="no y_metric 'nope' .*it has cost, downtime"):
+        frontier(m, "downtime", "nope")

@@ -110,7 +110,7 @@ def test_retry_failed(tmp_path):
 def test_models_are_reused_when_only_the_objective_changes():
     from secopt.apps.sweep import _base
 
-    data = _base(PAPER, ["model.truncation=8"])
+    data = _base(PAPER, ["model.truncation=8"])[0]
     sweep_module._MODELS.clear()
     sweep_module._SYSTEMS.clear()
     for beta in (0.2, 0.4, 0.6):
