@@ -9,7 +9,7 @@ import numpy as np
 
 from secopt import Channel, Objective, System, finite_model, solve_dp
 from secopt.models.measurement import measurement_model
-from secopt.solvers.measurement import solve_measurement
+from secopt.models.measurement_dp import solve_measurement
 
 
 def main():

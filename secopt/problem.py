@@ -44,10 +44,10 @@ from secopt.models.unknown import unknown_model, unknown_state_count
 from secopt.plant.channel import Channel
 from secopt.plant.link import MarkovChannel
 from secopt.plant.metrics import check_metric
-from secopt.plant.objective import Constraint, Objective, bound_rows
+from secopt.mdp.objective import Constraint, Objective, bound_rows
 from secopt.plant.system import System
 from secopt.plant.theory import Classification, classify
-from secopt.solvers import measurement as _measurement  # noqa: F401 (registers its kind)
+from secopt.models import measurement_dp as _measurement  # noqa: F401 (registers its kind)
 from secopt.solvers.registry import Task, lp_too_large, run, select
 from secopt.solvers.result import Artefact, Result, SolverInfo, StationaryResult, stationary_result
 from secopt.solvers.rvi import solve_rvi

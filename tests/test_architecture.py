@@ -73,7 +73,7 @@ def test_a_result_renders_without_importing_io_first():
     result made through the solver modules alone (secopt.base.providers)."""
     code = (
         "from secopt.plant.system import System\nfrom secopt.plant.channel import Channel\n"
-        "from secopt.plant.objective import Objective\n"
+        "from secopt.mdp.objective import Objective\n"
         "from secopt.models.known import known_model\nfrom secopt.solvers.rvi import solve_rvi\n"
         "m = known_model(System([[1.2]], [[1.0]], [[1.0]], [[1.0]]), Channel(0.6, 0.5), 6)\n"
         "r = solve_rvi(m, Objective.information_tradeoff(0.3))\n"

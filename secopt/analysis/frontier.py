@@ -26,7 +26,7 @@ from secopt.base.tolerances import TRUNCATION_RTOL
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.mdp.tails import untruncated
-from secopt.plant.objective import Constraint, Objective, bound_rows
+from secopt.mdp.objective import Constraint, Objective, bound_rows
 from secopt.solvers.cmdp import certify
 from secopt.solvers.pi import policy_iteration
 

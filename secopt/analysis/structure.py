@@ -36,7 +36,7 @@ from secopt.base.tolerances import TIE_RTOL
 from secopt.models.measurement import stage_costs
 from secopt.plant.channel import Channel
 from secopt.plant.system import System
-from secopt.solvers.measurement import MeasurementResult
+from secopt.models.measurement_dp import MeasurementResult
 from secopt.solvers.result import FiniteResult
 
 __all__ = [

@@ -34,7 +34,7 @@ from secopt.io.plots import plot_stage, pyplot
 from secopt.models.finite import finite_model
 from secopt.plant.bounds import information_bounds
 from secopt.plant.channel import Channel
-from secopt.plant.objective import Objective
+from secopt.mdp.objective import Objective
 from secopt.plant.threshold import evaluate_threshold
 from secopt.solvers.dp import solve_dp
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from secopt.analysis.structure import measurement_violations
 from secopt.mdp.structure import MAX_CHAIN_STATES, chain_structure
-from secopt.solvers.measurement import MeasurementResult
+from secopt.models.measurement_dp import MeasurementResult
 from secopt.solvers.result import (
     FiniteResult,
     StationaryResult,

@@ -21,7 +21,7 @@ from secopt.base import validate
 from secopt.base.errors import InputError, UnknownKeyError
 from secopt.io.keys import apply_overrides, apply_values, parse
 from secopt.plant.metrics import check_metric
-from secopt.plant.objective import Constraint, Objective
+from secopt.mdp.objective import Constraint, Objective
 
 if TYPE_CHECKING:
     from secopt.plant.channel import Channel

@@ -20,7 +20,7 @@ from secopt.analysis.structure import (
 from secopt.base.tolerances import RANDOMIZED_TOL
 from secopt.io.contract import chain_of
 from secopt.io.generic import action_text, policy_lines
-from secopt.solvers.measurement import MeasurementResult
+from secopt.models.measurement_dp import MeasurementResult
 from secopt.solvers.result import (
     FiniteResult,
     StationaryResult,

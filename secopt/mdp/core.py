@@ -30,7 +30,7 @@ from secopt.base.errors import InputError
 from secopt.base.tolerances import ROW_SUM_ATOL
 from secopt.mdp import arrays
 from secopt.mdp.layout import StateLayout
-from secopt.plant.objective import Constraint, Objective
+from secopt.mdp.objective import Constraint, Objective
 
 __all__ = ["MDP", "StateLayout", "CounterTail"]
 

@@ -37,7 +37,7 @@ from secopt.base.errors import InputError, SolverError
 from secopt.base.tolerances import POLICY_ATOL
 from secopt.mdp.core import MDP
 from secopt.mdp.linalg import solve_m_matrix
-from secopt.plant.objective import Objective
+from secopt.mdp.objective import Objective
 
 __all__ = [
     "Evaluation",

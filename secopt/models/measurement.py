@@ -25,7 +25,7 @@ Unknown pattern (eq. (29), finite_horizon_problem_partial_CSI_tx_meas)
     :math:`\Phi_k` over the eavesdropper's words is the product over past steps: bit f
     surely where :math:`\nu = 0`, and g with probability :math:`\lambda_e` where :math:`\nu = 1`.
 
-The DP over these arrays is :func:`secopt.solvers.measurement.solve_measurement`; the
+The DP over these arrays is :func:`secopt.models.measurement_dp.solve_measurement`; the
 Loewner-order structure check is :func:`secopt.analysis.structure.measurement_violations`.
 """
 

@@ -5,7 +5,7 @@ Every model of the estimation domain has ``estimation_error`` (:math:`E[\\mathrm
 information leaked to the eavesdropper, built on the directed information of eq. (19),
 directed_mutual_info) and
 ``transmission_rate``; models with power levels also have ``energy`` (expected power
-per step, :mod:`secopt.plant.link`). An :class:`~secopt.plant.objective.Objective` takes any
+per step, :mod:`secopt.plant.link`). An :class:`~secopt.mdp.objective.Objective` takes any
 metric name; the paper's formulation files and commands take these (:func:`check_metric`).
 """
 

@@ -42,7 +42,7 @@ from secopt.base.errors import InfeasibleError, SolverError
 from secopt.base.tolerances import ACTIVE_RTOL, DUALITY_GAP_TOL, MULTIPLIER_NOISE
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
-from secopt.plant.objective import BoundRow, Constraint, Objective, bound_rows, lagrangian
+from secopt.mdp.objective import BoundRow, Constraint, Objective, bound_rows, lagrangian
 from secopt.solvers.dual_ascent import dual_ascent, phase_one
 from secopt.solvers.pi import policy_iteration
 from secopt.solvers.result import (

@@ -36,7 +36,7 @@ from secopt.base.errors import InputError
 from secopt.mdp.bias import gain_and_bias
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import reachable
-from secopt.plant.objective import Constraint, Objective, bound_rows
+from secopt.mdp.objective import Constraint, Objective, bound_rows
 from secopt.solvers.crosscheck import check_forward, crosscheck
 from secopt.solvers.discounted import DISCOUNTED_METHODS, solve_discounted
 from secopt.solvers.dp import solve_dp

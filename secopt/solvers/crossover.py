@@ -29,7 +29,7 @@ import numpy as np
 from secopt.base.tolerances import MASS_TOL
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import Evaluation, recurrent_classes
-from secopt.plant.objective import BoundRow, Objective, lagrangian
+from secopt.mdp.objective import BoundRow, Objective, lagrangian
 from secopt.solvers.cvxpy_lp import LPSolution
 from secopt.solvers.pi import improve_policy
 

@@ -70,7 +70,7 @@ import scipy.sparse as sp
 
 from secopt.base.errors import InputError, SolverError
 from secopt.mdp.core import MDP
-from secopt.plant.objective import BoundRow
+from secopt.mdp.objective import BoundRow
 
 __all__ = [
     "LP_STATUS",

@@ -56,7 +56,7 @@ from secopt.base import validate
 from secopt.base.errors import InfeasibleError, InputError, SolverError
 from secopt.base.tolerances import ACTIVE_RTOL, DUALITY_GAP_TOL, IMPROVE_RTOL, MASS_TOL
 from secopt.mdp.core import MDP
-from secopt.plant.objective import BoundRow, Constraint, Objective, bound_rows, lagrangian
+from secopt.mdp.objective import BoundRow, Constraint, Objective, bound_rows, lagrangian
 from secopt.solvers.parts import Bound, DualityCertificate, SolverInfo
 from secopt.solvers.result import DiscountedResult
 

@@ -25,7 +25,7 @@ import numpy as np
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.mdp.core import MDP
-from secopt.plant.objective import Objective
+from secopt.mdp.objective import Objective
 from secopt.solvers.result import FiniteResult, SolverInfo
 
 __all__ = ["solve_dp"]

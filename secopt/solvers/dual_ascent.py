@@ -40,7 +40,7 @@ import numpy as np
 
 from secopt.base.errors import SolverError
 from secopt.mdp.core import MDP
-from secopt.plant.objective import BoundRow, Objective, lagrangian
+from secopt.mdp.objective import BoundRow, Objective, lagrangian
 from secopt.solvers.pi import policy_iteration
 
 __all__ = ["Cut", "DualSolution", "dual_ascent", "phase_one", "DUAL_RTOL"]

@@ -59,7 +59,7 @@ from secopt.base import validate
 from secopt.base.errors import InfeasibleError, InputError, SolverError
 from secopt.base.tolerances import MASS_TOL
 from secopt.mdp.core import MDP
-from secopt.plant.objective import BoundRow, Constraint, Objective, bound_rows
+from secopt.mdp.objective import BoundRow, Constraint, Objective, bound_rows
 from secopt.solvers import cmdp
 from secopt.solvers.crossover import crossover
 from secopt.solvers.cvxpy_lp import DROP_TOL, LP_STATUS, solve_scaled_dual

@@ -32,7 +32,7 @@ from secopt.base.tolerances import GAIN_RTOL, IMPROVE_RTOL
 from secopt.mdp.bias import gain_and_bias
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import Evaluation, check_policy, evaluate_policy
-from secopt.plant.objective import Objective
+from secopt.mdp.objective import Objective
 from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
 
 __all__ = ["improve_policy", "policy_iteration", "solve_pi"]

@@ -43,7 +43,7 @@ from collections.abc import Callable, Mapping
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.mdp.core import MDP
-from secopt.plant.objective import Constraint, Objective
+from secopt.mdp.objective import Constraint, Objective
 from secopt.solvers.crosscheck import check_forward, crosscheck
 from secopt.solvers.dp import solve_dp
 from secopt.solvers.lp import LP_OPTIONS, solve_lp

@@ -43,7 +43,7 @@ from secopt.base.tolerances import RANDOMIZED_TOL
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import Evaluation
 from secopt.mdp.tails import untruncated
-from secopt.plant.objective import Objective
+from secopt.mdp.objective import Objective
 from secopt.solvers.parts import (
     Artefact,
     BasicSolution,

@@ -49,7 +49,7 @@ from secopt.base.tolerances import RVI_TOL, TIE_RTOL
 from secopt.mdp.bias import gain_and_bias
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
-from secopt.plant.objective import Objective
+from secopt.mdp.objective import Objective
 from secopt.solvers.pi import improve_policy
 from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
 

@@ -40,7 +40,7 @@ from secopt.base.errors import SolverError
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import Evaluation, evaluate_policy
 from secopt.mdp.linalg import solve_m_matrix
-from secopt.plant.objective import BoundRow, Objective
+from secopt.mdp.objective import BoundRow, Objective
 
 __all__ = ["RestrictedSolution", "restricted_optimum", "polish"]
 

@@ -16,7 +16,7 @@ from secopt.analysis.structure import (
 )
 from secopt.io.formulation import load
 from secopt.models.measurement import measurement_model
-from secopt.solvers.measurement import solve_measurement
+from secopt.models.measurement_dp import solve_measurement
 from tests.helpers import FORMULATIONS
 
 

@@ -19,7 +19,7 @@ from secopt import (
     unknown_model,
 )
 from secopt.models.measurement import measurement_model
-from secopt.solvers.measurement import solve_measurement
+from secopt.models.measurement_dp import solve_measurement
 from tests.helpers import FORMULATIONS
 
 

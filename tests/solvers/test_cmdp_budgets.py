@@ -20,7 +20,7 @@ from secopt import (
     solve_lp,
     solve_rvi,
 )
-from secopt.plant.objective import bound_rows, lagrangian
+from secopt.mdp.objective import bound_rows, lagrangian
 from secopt.solvers import lp as lp_module
 from secopt.solvers.cmdp import metric_range
 from tests.helpers import FORMULATIONS, highs_occupation_lp

@@ -3,7 +3,7 @@
 import pytest
 
 from secopt import Constraint, InputError, Objective, known_model
-from secopt.solvers import measurement  # noqa: F401 (registers the "measurement" kind)
+from secopt.models import measurement_dp  # noqa: F401 (registers the "measurement" kind)
 from secopt.solvers.registry import METHODS, ModelKind, Task, register_kind, run, select
 
 

@@ -21,7 +21,7 @@ import numpy as np
 from secopt.base import validate
 from secopt.models.measurement import MeasurementModel
 from secopt.plant.metrics import PAPER_METRICS
-from secopt.plant.objective import Objective
+from secopt.mdp.objective import Objective
 from secopt.solvers.registry import ModelKind, register_kind
 from secopt.solvers.result import Result, SolverInfo
 

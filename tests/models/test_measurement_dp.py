@@ -5,7 +5,7 @@ import pytest
 
 from secopt import Channel, Objective
 from secopt.models.measurement import measurement_model
-from secopt.solvers.measurement import solve_measurement
+from secopt.models.measurement_dp import solve_measurement
 
 
 def _tree(system, lam, lam_e, weights, K, P, Pe, k=1):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from secopt import Constraint, InputError, Objective
-from secopt.plant.objective import BoundRow, bound_rows, lagrangian
+from secopt.mdp.objective import BoundRow, bound_rows, lagrangian
 
 
 def test_tradeoffs_follow_the_paper():

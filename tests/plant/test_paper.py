@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from secopt.base.paper import REFERENCES, cite
+from secopt.plant.paper import REFERENCES, cite
 
 SOURCE = Path(__file__).resolve().parents[2] / "secopt"
 LABELS = re.compile(r"\b([a-z][A-Za-z]*(?:_[A-Za-z0-9]+){2,})\b")
