@@ -73,6 +73,8 @@ _EXPORTS = {
 
 # results are shown by the io layer's renderers, imported on the first summary()/to_dict()
 _providers.provide("renderers", "secopt.io.contract", "secopt.io.report", "secopt.io.generic")
+# the estimation domain finishes the results solved on its models (secopt.solvers.finish)
+_providers.provide("finishers", "secopt.models.annotate")
 
 
 def __getattr__(name: str):

@@ -2,21 +2,18 @@ r"""A complete problem (system, channel, model options, objective, constraints) 
 
 :meth:`Problem.solve` does three things, once each:
 
-1. **classify** the problem by the paper's theory (:func:`secopt.plant.theory.classify`):
-   ``diverges`` (eq. (13), stability_condition, fails and the objective penalises
-   ``estimation_error``), ``unbounded`` (Theorem 3.4, infinite_horizon_unbounded_thm) or
-   ordinary;
+1. **classify** the problem by the paper's theory
+   (:func:`secopt.models.annotate.classify_problem`): ``diverges`` (eq. (13),
+   stability_condition, fails and the objective penalises ``estimation_error``),
+   ``unbounded`` (Theorem 3.4, infinite_horizon_unbounded_thm) or ordinary; a
+   constrained problem with no finite optimum is solved uncertified (its truncated
+   optimum is an artefact);
 2. **dispatch** to the method through the registry (:mod:`secopt.solvers.registry`): the
    default is the exact method that applies (LP for infinite horizons, DP for finite
    horizons and measurement transmission);
-3. **annotate** the result: for a problem with no finite optimum the status becomes
-   ``diverges`` (objective ``inf``) or ``unbounded`` (objective ``-inf``), and the
-   truncated values, which move with N, are kept in ``artefact``. The returned policy is
-   also a witness: if, extended beyond N, its objective is ``-inf`` while it meets every
-   constraint, the problem is ``unbounded`` whatever the theory could show. A bound met on
-   the truncated model but not by the untruncated value gets a note with both slacks, and
-   a boundary mass above :data:`~secopt.base.tolerances.BOUNDARY_WARN` raises a
-   :class:`~secopt.base.errors.TruncationWarning`.
+3. the result is **finished** by the model's extension (:mod:`secopt.models.annotate`,
+   through :mod:`secopt.solvers.finish`), as any solve on the model is: the status
+   ``diverges``/``unbounded``, the artefact, the witness rule and the truncation notes.
 
 A problem with no finite optimum may have a truncated optimum that sits on the truncation
 boundary, where the LP's scaling no longer holds. If the method fails there, the
@@ -28,28 +25,28 @@ failure is an error.
 from __future__ import annotations
 
 import dataclasses
-import math
-import warnings
 
 from secopt.base import validate
-from secopt.base.errors import CrosscheckError, InputError, SolverError, TruncationWarning
-from secopt.base.tolerances import BOUNDARY_WARN, TIE_RTOL
+from secopt.base.errors import CrosscheckError, InputError, SolverError
+from secopt.base.tolerances import TIE_RTOL
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
+from secopt.mdp.objective import Constraint, Objective, bound_rows
+from secopt.models import measurement_dp as _measurement  # noqa: F401 (registers its kind)
+from secopt.models.annotate import classify_problem, witness_levels_of
 from secopt.models.finite import finite_model
 from secopt.models.known import known_model
-from secopt.models.link_theory import classify_link, threshold_policy, witness_levels
+from secopt.models.link_theory import threshold_policy
 from secopt.models.measurement import MeasurementModel, measurement_model
 from secopt.models.unknown import unknown_model, unknown_state_count
 from secopt.plant.channel import Channel
 from secopt.plant.link import MarkovChannel
 from secopt.plant.metrics import check_metric
-from secopt.mdp.objective import Constraint, Objective, bound_rows
 from secopt.plant.system import System
-from secopt.plant.theory import Classification, classify
-from secopt.models import measurement_dp as _measurement  # noqa: F401 (registers its kind)
+from secopt.plant.theory import Classification
+from secopt.solvers.finish import finish, inner
 from secopt.solvers.registry import Task, lp_too_large, run, select
-from secopt.solvers.result import Artefact, Result, SolverInfo, StationaryResult, stationary_result
+from secopt.solvers.result import Result, SolverInfo, StationaryResult, stationary_result
 from secopt.solvers.rvi import solve_rvi
 
 __all__ = ["Problem", "Comparison", "DEFAULT_TRUNCATION"]
@@ -208,9 +205,7 @@ class Problem:
         """What the theory says (:func:`secopt.plant.theory.classify`); finite horizons are ordinary."""
         if self.kind != "infinite":
             return Classification("optimal")
-        if self.markov:
-            return classify_link(self.system, self.channel, self.objective, self.constraints)
-        return classify(self.system, self.channel, self.objective, self.constraints)
+        return classify_problem(self.system, self.channel, self.objective, self.constraints)
 
     def solve(self, method: str | None = None, *, model=None, **options) -> Result:
         """Classify, dispatch to ``method`` (default: ``self.method``, then the exact method
@@ -232,17 +227,14 @@ class Problem:
             # no finite optimum: the truncated LP optimum is shown as an artefact, not certified
             method, options = "lp", {**options, "certify": False}
         task = Task(model, self.objective, self.constraints, self.finite_horizon)
-        notes = []
         try:
-            res = run(task, method, **options)
+            return run(task, method, **options)  # finished by the model's extension
         except (SolverError, CrosscheckError) as exc:
             if verdict.ordinary:
                 raise
-            res, note = self._artefact_fallback(task.model, method or "lp", exc, verdict)
-            notes.append(note)
-        if isinstance(res, StationaryResult):
-            res = self._annotate(res, verdict, notes)
-        return res
+            with inner():
+                res, note = self._artefact_fallback(task.model, method or "lp", exc, verdict)
+            return finish(task.model, res, self.objective, self.constraints, (note,))
 
     def _check_model(self, model) -> None:
         """A reused model must be this problem's: same kind, system and truncation."""
@@ -256,102 +248,6 @@ class Problem:
                 "another system or truncation"
             )
 
-    def _annotate(
-        self, res: StationaryResult, verdict: Classification, notes: list
-    ) -> StationaryResult:
-        rewarded_inf = [
-            m for m, w in self.objective.weights.items() if w < 0 and math.isinf(res.metrics[m])
-        ]
-        if (
-            verdict.ordinary
-            and res.objective == -math.inf
-            and all(c.holds(res.metrics[c.metric], rtol=1e-9) for c in self.constraints)
-        ):
-            why = res.metric_reasons.get(rewarded_inf[0], "") if rewarded_inf else ""
-            verdict = Classification(
-                "unbounded",
-                "unbounded below: the returned policy, extended beyond N, meets every constraint "
-                f"and has objective -inf ({rewarded_inf[0]}: {why})",
-            )
-        status, objective, artefact, message = res.status, res.objective, None, "optimal"
-        if verdict.status == "diverges":
-            status, objective, message = "diverges", math.inf, verdict.reason
-            artefact = Artefact(res.truncated.objective)
-            notes.append(verdict.reason + "; the truncated values shown are not the answer")
-        elif verdict.status == "unbounded":
-            status, objective, message = "unbounded", -math.inf, verdict.reason
-            artefact = self._growth(res, verdict)
-            moves = ", ".join(f"{v:.6g} at N={n}" for n, v in artefact.larger.items())
-            notes.append(
-                f"{verdict.reason}. Truncated optimum {res.truncated.objective:.6g} at "
-                f"N={self.truncation}"
-                + (f" and {moves}" if moves else "")
-                + " is an artefact of N; "
-                + (
-                    "tighten the budgets or bound the rewarded metric"
-                    if self.constraints
-                    else "add a constraint or use the information objective"
-                )
-            )
-            for n, v in artefact.witness.items():
-                notes.append(
-                    f"witness: threshold t={artefact.witness_threshold} has E[tr P_e] = {v:.4g} "
-                    f"on the model truncated at N={n} (untruncated: inf)"
-                )
-        elif not math.isfinite(res.objective):
-            notes.append(
-                f"the returned policy, extended beyond N = {self.truncation}, has objective "
-                f"{res.objective}: the truncated optimum is set by the truncation; increase "
-                "model.truncation"
-            )
-        for b in res.bounds:
-            met = b.slack(b.truncated_value) >= -1e-9 * max(1.0, abs(b.bound))
-            if met and not b.slack() >= -1e-9 * max(1.0, abs(b.bound)):
-                notes.append(
-                    f"constraint {b.metric} {b.sense} {b.bound:g} holds on the truncated model "
-                    f"(slack {b.slack(b.truncated_value):.6g}) but not by the untruncated value "
-                    f"{b.value:.10g} (slack {b.slack():.6g}); increase model.truncation"
-                )
-        if res.recurrent_classes > 1:
-            notes.append(
-                f"the returned policy's chain has {res.recurrent_classes} recurrent classes "
-                "reachable from the start state; metrics are averages weighted by absorption "
-                "probabilities"
-            )
-        if res.boundary_mass > BOUNDARY_WARN and status == "optimal":
-            msg = (
-                f"boundary mass {res.boundary_mass:.3g} exceeds {BOUNDARY_WARN:g} at "
-                f"truncation N={self.truncation}: the answer depends on N; increase "
-                "model.truncation"
-            )
-            notes.append(msg)
-            warnings.warn(msg, TruncationWarning, stacklevel=3)
-        return res.replace(
-            status=status,
-            objective=objective,
-            message=message,
-            artefact=artefact,
-            notes=tuple(res.notes) + tuple(notes),
-        )
-
-    def _growth(self, res: StationaryResult, verdict: Classification) -> Artefact:
-        """The truncated optimum at a larger N, or the witness's E[tr P_e] at N and 2N."""
-        t = verdict.witness_threshold
-        if self.constraints:
-            witness = {}
-            for n_trunc in (self.truncation, 2 * self.truncation):
-                # threshold metrics do not depend on the information pattern
-                mod = known_model(self.system, self.channel, n_trunc)
-                pol = threshold_policy(mod, t, self._witness_levels())
-                witness[n_trunc] = evaluate_policy(mod, pol).metrics["eavesdropper_error"]
-            return Artefact(res.truncated.objective, {}, t, witness)
-        N2 = self.truncation + 2 if self.eavesdropper == "unknown" else 2 * self.truncation
-        try:  # only shows the value moving with N: the fast exact method suffices
-            larger = {N2: solve_rvi(self.model(N2), self.objective).truncated.objective}
-        except SolverError:
-            larger = {N2: math.nan}
-        return Artefact(res.truncated.objective, larger, t, {})
-
     def _artefact_fallback(self, model: MDP, method: str, exc: Exception, verdict: Classification):
         """Truncated values to show when the problem has no finite optimum and ``method``
         failed on its truncation: RVI's optimum without constraints, else the witness
@@ -364,7 +260,7 @@ class Problem:
         t = verdict.witness_threshold
         if self.constraints and verdict.status == "unbounded" and t is not None:
             if self.eavesdropper == "known":
-                pol = threshold_policy(model, t, self._witness_levels())
+                pol = threshold_policy(model, t, witness_levels_of(self.channel))
             else:
                 pol = model.deterministic(model.layout.coordinate("n") >= t)
             res = stationary_result(
@@ -378,10 +274,6 @@ class Problem:
             )
             return res, why + f"; shown instead: the witness threshold policy t={t}"
         raise exc
-
-    def _witness_levels(self):
-        """Levels of the witness threshold policy: the receiver-stabilising rule."""
-        return witness_levels(self.channel) if self.markov else None
 
     def compare_known(self, method: str | None = None) -> Comparison:
         """Unknown-pattern optimum beside the known-pattern one (value of information).

@@ -25,8 +25,8 @@ from secopt.base.executor import SERIAL
 from secopt.base.tolerances import TRUNCATION_RTOL
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
-from secopt.mdp.tails import untruncated
 from secopt.mdp.objective import Constraint, Objective, bound_rows
+from secopt.mdp.tails import untruncated
 from secopt.solvers.cmdp import certify
 from secopt.solvers.pi import policy_iteration
 

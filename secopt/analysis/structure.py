@@ -34,9 +34,9 @@ import numpy as np
 from secopt.base.errors import InputError
 from secopt.base.tolerances import TIE_RTOL
 from secopt.models.measurement import stage_costs
+from secopt.models.measurement_dp import MeasurementResult
 from secopt.plant.channel import Channel
 from secopt.plant.system import System
-from secopt.models.measurement_dp import MeasurementResult
 from secopt.solvers.result import FiniteResult
 
 __all__ = [

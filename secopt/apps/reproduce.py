@@ -31,10 +31,10 @@ from secopt.analysis.simulate import HeavyTailWarning, simulate
 from secopt.base.executor import SERIAL
 from secopt.io.formulation import load
 from secopt.io.plots import plot_stage, pyplot
+from secopt.mdp.objective import Objective
 from secopt.models.finite import finite_model
 from secopt.plant.bounds import information_bounds
 from secopt.plant.channel import Channel
-from secopt.mdp.objective import Objective
 from secopt.plant.threshold import evaluate_threshold
 from secopt.solvers.dp import solve_dp
 

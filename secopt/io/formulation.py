@@ -20,8 +20,8 @@ from typing import TYPE_CHECKING
 from secopt.base import validate
 from secopt.base.errors import InputError, UnknownKeyError
 from secopt.io.keys import apply_overrides, apply_values, parse
-from secopt.plant.metrics import check_metric
 from secopt.mdp.objective import Constraint, Objective
+from secopt.plant.metrics import check_metric
 
 if TYPE_CHECKING:
     from secopt.plant.channel import Channel

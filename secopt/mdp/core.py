@@ -110,6 +110,9 @@ class MDP:
         dataclass documented by the builder.
     tails : tuple of CounterTail
         How each truncated counter continues beyond ``N`` (empty: the model is exact).
+    extensions : tuple
+        A domain's typed additions, each finishing the results solved on the model
+        (:mod:`secopt.solvers.finish`; empty: the core's answer is the answer).
     initial : (S,) float array, optional
         Initial distribution when the start is not one state (then ``start`` is its
         likeliest state). :attr:`start_distribution` is always the distribution.
@@ -131,6 +134,7 @@ class MDP:
     params: object = None
     tails: tuple = ()
     initial: np.ndarray | None = None
+    extensions: tuple = ()
 
     def __post_init__(self):
         S = validate.integer(self.n_states, "MDP.n_states", minimum=1)
@@ -190,6 +194,7 @@ class MDP:
                 raise InputError(f"MDP.initial must sum to 1, found {p0.sum()!r}")
             object.__setattr__(self, "initial", p0)
         validate.integer(self.start, "MDP.start", minimum=0, maximum=S - 1)
+        validate.instance(self.extensions, "MDP.extensions", tuple)
         for tail in self.tails:
             if tail.entry.shape != (S,) or tail.survive.shape != (L, S):
                 raise InputError(

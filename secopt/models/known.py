@@ -42,6 +42,7 @@ and ``information`` (:math:`\bar\lambda_e` on :math:`\tfrac12(\log\det f^{n_e+1}
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 import scipy.sparse as sp
@@ -49,6 +50,7 @@ import scipy.sparse as sp
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.mdp.core import MDP, CounterTail, StateLayout
+from secopt.models.extension import EstimationExtension
 from secopt.plant.channel import Channel
 from secopt.plant.link import MarkovChannel
 from secopt.plant.sequences import InformationSequence, TraceSequence
@@ -208,6 +210,11 @@ def known_model(
         truncation=N,
         params=KnownParams(system, channel, N, chain, link),
         tails=tails,
+        extensions=(
+            EstimationExtension(
+                system, channel, "known", functools.partial(known_model, system, channel)
+            ),
+        ),
     )
 
 

@@ -53,14 +53,14 @@ import scipy.sparse.csgraph as csg
 
 from secopt.base import validate
 from secopt.base.errors import InputError
-from secopt.plant.paper import cite
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.mdp.linalg import spectral_radius
+from secopt.mdp.objective import Constraint, Objective
 from secopt.mdp.tails import untruncated
 from secopt.models.known import MAX_KNOWN_STATES, known_model
 from secopt.plant.link import MarkovChannel
-from secopt.mdp.objective import Constraint, Objective
+from secopt.plant.paper import cite
 from secopt.plant.system import System
 from secopt.plant.theory import Classification
 

@@ -19,9 +19,9 @@ from collections.abc import Mapping
 import numpy as np
 
 from secopt.base import validate
+from secopt.mdp.objective import Objective
 from secopt.models.measurement import MeasurementModel
 from secopt.plant.metrics import PAPER_METRICS
-from secopt.mdp.objective import Objective
 from secopt.solvers.registry import ModelKind, register_kind
 from secopt.solvers.result import Result, SolverInfo
 

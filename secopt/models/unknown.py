@@ -34,6 +34,7 @@ MDP
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 import scipy.sparse as sp
@@ -41,6 +42,7 @@ import scipy.sparse as sp
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.mdp.core import MDP, CounterTail, StateLayout
+from secopt.models.extension import EstimationExtension
 from secopt.models.known import TWO_ACTIONS, counter_tail
 from secopt.plant.channel import Channel
 from secopt.plant.sequences import InformationSequence, TraceSequence
@@ -243,4 +245,9 @@ def unknown_model(system: System, channel: Channel, N: int, counter_max: int | N
         truncation=N,
         params=UnknownParams(system, channel, N, M, chain, bs),
         tails=tails,
+        extensions=(
+            EstimationExtension(
+                system, channel, "unknown", functools.partial(unknown_model, system, channel)
+            ),
+        ),
     )

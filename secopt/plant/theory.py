@@ -39,9 +39,9 @@ from __future__ import annotations
 
 import dataclasses
 
-from secopt.plant.paper import cite
-from secopt.plant.channel import Channel
 from secopt.mdp.objective import Constraint, Objective
+from secopt.plant.channel import Channel
+from secopt.plant.paper import cite
 from secopt.plant.system import System
 from secopt.plant.threshold import evaluate_threshold, min_threshold_unbounded
 

@@ -40,6 +40,7 @@ from secopt.mdp.objective import Constraint, Objective, bound_rows
 from secopt.solvers.crosscheck import check_forward, crosscheck
 from secopt.solvers.discounted import DISCOUNTED_METHODS, solve_discounted
 from secopt.solvers.dp import solve_dp
+from secopt.solvers.finish import finishes, model_objective_constraints
 from secopt.solvers.lp import solve_lp
 from secopt.solvers.pi import improve_policy, solve_pi
 from secopt.solvers.result import Result, StationaryResult, stationary_result
@@ -51,6 +52,7 @@ __all__ = ["solve", "AVERAGE_METHODS"]
 AVERAGE_METHODS = ("pi", "lp", "rvi", "all")
 
 
+@finishes(model_objective_constraints)
 def solve(
     model: MDP,
     objective: Objective,

@@ -63,6 +63,7 @@ from secopt.mdp.objective import BoundRow, Constraint, Objective, bound_rows
 from secopt.solvers import cmdp
 from secopt.solvers.crossover import crossover
 from secopt.solvers.cvxpy_lp import DROP_TOL, LP_STATUS, solve_scaled_dual
+from secopt.solvers.finish import finishes, model_objective_constraints
 from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
 
 __all__ = [
@@ -112,6 +113,7 @@ LP_OPTIONS = {
 }
 
 
+@finishes(model_objective_constraints)
 def solve_lp(
     model: MDP,
     objective: Objective,

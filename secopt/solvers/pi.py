@@ -33,6 +33,7 @@ from secopt.mdp.bias import gain_and_bias
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import Evaluation, check_policy, evaluate_policy
 from secopt.mdp.objective import Objective
+from secopt.solvers.finish import finishes, model_objective_constraints
 from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
 
 __all__ = ["improve_policy", "policy_iteration", "solve_pi"]
@@ -111,6 +112,7 @@ def policy_iteration(
     return pol, ev, h, it
 
 
+@finishes(model_objective_constraints)
 def solve_pi(
     model: MDP, objective: Objective, *, initial: np.ndarray | None = None, max_iter: int = 200
 ) -> StationaryResult:

@@ -46,6 +46,7 @@ from secopt.mdp.core import MDP
 from secopt.mdp.objective import Constraint, Objective
 from secopt.solvers.crosscheck import check_forward, crosscheck
 from secopt.solvers.dp import solve_dp
+from secopt.solvers.finish import finishes
 from secopt.solvers.lp import LP_OPTIONS, solve_lp
 from secopt.solvers.pi import solve_pi
 from secopt.solvers.result import Result
@@ -312,6 +313,7 @@ def method_name(
     return method.name
 
 
+@finishes(lambda a: (a["task"].model, a["task"].objective, a["task"].constraints))
 def run(task: Task, name: str | None = None, **options) -> Result:
     """Run method ``name`` on ``task`` (see :func:`select`).
 

@@ -42,8 +42,8 @@ from secopt.base import providers, validate
 from secopt.base.tolerances import RANDOMIZED_TOL
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import Evaluation
-from secopt.mdp.tails import untruncated
 from secopt.mdp.objective import Objective
+from secopt.mdp.tails import untruncated
 from secopt.solvers.parts import (
     Artefact,
     BasicSolution,

@@ -50,6 +50,7 @@ from secopt.mdp.bias import gain_and_bias
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.mdp.objective import Objective
+from secopt.solvers.finish import finishes, model_objective_constraints
 from secopt.solvers.pi import improve_policy
 from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
 
@@ -88,6 +89,7 @@ def _refuse_multichain(model, objective, cost, h, tol) -> None:
         )
 
 
+@finishes(model_objective_constraints)
 def solve_rvi(
     model: MDP,
     objective: Objective,

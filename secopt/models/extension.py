@@ -1,0 +1,45 @@
+"""The estimation domain's extension of its MDPs: what a truncated counter model stands for.
+
+:func:`~secopt.models.known.known_model` and :func:`~secopt.models.unknown.unknown_model`
+attach an :class:`EstimationExtension` (:attr:`secopt.mdp.core.MDP.extensions`): the
+system and the link the model was built from, the eavesdropper's information pattern
+and how to build the same model at another truncation. Its finisher
+(:mod:`secopt.models.annotate`) gives the answers of the core's solvers the paper's
+statuses (:mod:`secopt.solvers.finish`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+from secopt.plant.channel import Channel
+from secopt.plant.link import MarkovChannel
+from secopt.plant.system import System
+
+__all__ = ["EstimationExtension"]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class EstimationExtension:
+    """The plant behind a truncated counter model (module docstring).
+
+    Attributes
+    ----------
+    system : System
+    channel : Channel or MarkovChannel
+    eavesdropper : ``"known"`` or ``"unknown"``
+    rebuild : callable
+        ``rebuild(N)``: the same model truncated at ``N`` (to show that a truncated
+        optimum moves with ``N``).
+    """
+
+    system: System
+    channel: Channel | MarkovChannel
+    eavesdropper: str
+    rebuild: Callable
+
+    @property
+    def markov(self) -> bool:
+        """Whether the link is a :class:`MarkovChannel` (Markov states or power levels)."""
+        return isinstance(self.channel, MarkovChannel)
