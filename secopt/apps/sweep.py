@@ -108,7 +108,10 @@ def solve_point(point: dict, *, base: dict, method: str | None = None, folder: s
     try:
         data = apply_values(base, point)
         if is_builder(data):
-            row |= result_row(_solve_user(data, folder, method))
+            res = _solve_user(data, folder, method)
+            row |= result_row(res)
+            if res.status == "infeasible":
+                row |= {"error_class": "InfeasibleError", "error_message": res.message}
             row["solve_time_s"] = time.perf_counter() - t0
             return row
         sysd = data.get("system") if isinstance(data.get("system"), dict) else None

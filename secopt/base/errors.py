@@ -24,6 +24,7 @@ __all__ = [
     "SolverError",
     "CrosscheckError",
     "TruncationWarning",
+    "warn",
 ]
 
 
@@ -76,3 +77,23 @@ class CrosscheckError(SecoptError):
 
 class TruncationWarning(UserWarning):
     """The answer depends on the truncation level more than it should."""
+
+
+def warn(message: str, category: type[Warning] = UserWarning) -> None:
+    """Issue a warning attributed to the first caller outside secopt (the user's line),
+    however deep inside secopt it is raised (the standard library's dispatch and context
+    helpers on the way are skipped too)."""
+    import sys
+    import warnings
+
+    frame, level = sys._getframe(1), 2  # stacklevel 2: the caller of warn()
+    while frame is not None:
+        name = frame.f_globals.get("__name__", "")
+        if not (name == "secopt" or name.startswith("secopt.") or name in _PASS_THROUGH):
+            break
+        frame, level = frame.f_back, level + 1
+    warnings.warn(message, category, stacklevel=level)
+
+
+#: standard-library modules whose frames stand between secopt's own frames
+_PASS_THROUGH = frozenset({"functools", "contextlib"})

@@ -2,7 +2,8 @@
 
 :mod:`secopt.io.report` calls :func:`policy_lines` (and :mod:`secopt.io.contract` its
 ``policy_json``) for a model without transmitting actions (``MDP.transmitting`` empty),
-and this module registers the renderers of :class:`~secopt.solvers.result.DiscountedResult`.
+and this module registers the renderers of :class:`~secopt.solvers.result.DiscountedResult`
+and :class:`~secopt.solvers.result.InfeasibleResult`.
 Every state is named through the model's :class:`~secopt.mdp.layout.StateLayout` (any
 number of coordinates) and every action by its name.
 """
@@ -13,7 +14,7 @@ import numpy as np
 
 from secopt.base.tolerances import RANDOMIZED_TOL
 from secopt.io.contract import jsonable, jsonable_float, policy_json, state_entry
-from secopt.solvers.result import DiscountedResult, render_dict, render_text
+from secopt.solvers.result import DiscountedResult, InfeasibleResult, render_dict, render_text
 
 __all__ = ["policy_lines", "action_text", "bound_lines"]
 
@@ -127,3 +128,30 @@ def _discounted_dict(res: DiscountedResult) -> dict:
     if res.certificate is not None:
         out["duality"] = jsonable(vars(res.certificate))
     return out
+
+
+@render_text.register
+def _infeasible_text(res: InfeasibleResult, title: str = "") -> str:
+    lines = [title] if title else []
+    lines.append(f"status     infeasible   (method {res.method})")
+    lines.append(f"  {res.message}")
+    lines += [
+        f"  {m:<20s} achievable in [{lo:.12g}, {hi:.12g}]" for m, (lo, hi) in res.ranges.items()
+    ]
+    return "\n".join(lines)
+
+
+@render_dict.register
+def _infeasible_dict(res: InfeasibleResult) -> dict:
+    """The shape of the CLI's infeasible JSON (docs/output.md, "Exit codes")."""
+    return {
+        "status": "infeasible",
+        "success": False,
+        "message": res.message,
+        "method": res.method,
+        "ranges": {
+            m: [jsonable_float(lo), jsonable_float(hi)] for m, (lo, hi) in res.ranges.items()
+        },
+        "conflict": res.conflict,
+        "least": jsonable_float(res.least),
+    }

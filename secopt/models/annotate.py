@@ -26,9 +26,8 @@ from __future__ import annotations
 
 import collections
 import math
-import warnings
 
-from secopt.base.errors import SolverError, TruncationWarning
+from secopt.base.errors import SolverError, TruncationWarning, warn
 from secopt.base.tolerances import BOUNDARY_WARN
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.mdp.objective import Objective
@@ -151,7 +150,7 @@ def _annotate(ext, model, res, objective, constraints, verdict, notes) -> Statio
             f"truncation N={N}: the answer depends on N; increase model.truncation"
         )
         notes.append(msg)
-        warnings.warn(msg, TruncationWarning, stacklevel=2)
+        warn(msg, TruncationWarning)
     return res.replace(
         status=status,
         objective=value,

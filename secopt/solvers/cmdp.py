@@ -44,6 +44,7 @@ from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.mdp.objective import BoundRow, Constraint, Objective, bound_rows, lagrangian
 from secopt.solvers.dual_ascent import dual_ascent, phase_one
+from secopt.solvers.parts import merge_equalities
 from secopt.solvers.pi import policy_iteration
 from secopt.solvers.result import (
     BasicSolution,
@@ -221,7 +222,9 @@ def _finish(model, objective, rows, live, pol, ev, mu_live, method, raw, notes, 
         )
     if not basis.basic:
         notes.append(f"non-basic solution: {basis.note} (Ross 1989 bound)")
-    return res.replace(bounds=bounds, basis=basis, certificate=cert, notes=tuple(notes))
+    return res.replace(
+        bounds=merge_equalities(bounds), basis=basis, certificate=cert, notes=tuple(notes)
+    )
 
 
 def certify(

@@ -32,7 +32,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from secopt.base import validate
-from secopt.base.errors import InputError
+from secopt.base.errors import InfeasibleError, InputError
 from secopt.mdp.bias import gain_and_bias
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import reachable
@@ -43,7 +43,7 @@ from secopt.solvers.dp import solve_dp
 from secopt.solvers.finish import finishes, model_objective_constraints
 from secopt.solvers.lp import solve_lp
 from secopt.solvers.pi import improve_policy, solve_pi
-from secopt.solvers.result import Result, StationaryResult, stationary_result
+from secopt.solvers.result import InfeasibleResult, Result, StationaryResult, stationary_result
 from secopt.solvers.rvi import solve_rvi
 
 __all__ = ["solve", "AVERAGE_METHODS"]
@@ -82,6 +82,14 @@ def solve(
     **options
         The method's options (``solve_lp``'s, ``solve_rvi``'s ...).
 
+    Returns
+    -------
+    Result
+        A :class:`StationaryResult` (average cost), :class:`DiscountedResult` or
+        :class:`FiniteResult`; bounds no policy meets give an :class:`InfeasibleResult`
+        (status ``infeasible``, each constrained metric's achievable range), returned
+        rather than raised.
+
     Examples
     --------
     Machine replacement: wear 0..2, "keep" wears the machine (cost 0, 1, 4 per step),
@@ -114,10 +122,18 @@ def solve(
     if discount is not None:
         if method is not None:
             validate.choice(method, "method", DISCOUNTED_METHODS)
-        return solve_discounted(model, objective, cons, discount=discount, method=method)
+        try:
+            return solve_discounted(model, objective, cons, discount=discount, method=method)
+        except InfeasibleError as exc:
+            return InfeasibleResult.of(exc, method or "lp")
     name = validate.choice(method or ("lp" if rows else "pi"), "method", AVERAGE_METHODS)
     if rows and name != "lp":
         raise InputError(f"method {name!r} cannot handle constraints; use 'lp'")
+    if rows:
+        try:
+            return _with_gain(_lp_on_reachable(model, objective, cons, options), objective)
+        except InfeasibleError as exc:
+            return InfeasibleResult.of(exc, "lp")
     if name == "pi":
         res = solve_pi(model, objective, **options)
     elif name == "rvi":

@@ -57,7 +57,7 @@ from secopt.base.errors import InfeasibleError, InputError, SolverError
 from secopt.base.tolerances import ACTIVE_RTOL, DUALITY_GAP_TOL, IMPROVE_RTOL, MASS_TOL
 from secopt.mdp.core import MDP
 from secopt.mdp.objective import BoundRow, Constraint, Objective, bound_rows, lagrangian
-from secopt.solvers.parts import Bound, DualityCertificate, SolverInfo
+from secopt.solvers.parts import Bound, DualityCertificate, SolverInfo, merge_equalities
 from secopt.solvers.result import DiscountedResult
 
 __all__ = ["solve_discounted", "discounted_values", "DISCOUNTED_METHODS"]
@@ -213,7 +213,7 @@ def solve_discounted(
     else:
         out = _lp(model, cost, beta, rows, alpha)
         if out is None:
-            raise InfeasibleError(_infeasible_text(model, rows, beta, alpha))
+            raise InfeasibleError(*_infeasible(model, rows, beta, alpha))
         x, values, mu = out
         pol = _policy_of(model, x, cost + beta * (model.P @ values))
         it = 1
@@ -274,16 +274,21 @@ def _bounds_and_certificate(model, objective, rows, mu, pol, beta, alpha):
         raise SolverError(
             f"discounted CMDP: duality gap {gap:.3g} (primal {primal!r}, dual {dual!r})"
         )
-    return tuple(bounds), DualityCertificate(float(alpha @ vl), dual, primal, gap)
+    return merge_equalities(bounds), DualityCertificate(float(alpha @ vl), dual, primal, gap)
 
 
-def _infeasible_text(model, rows, beta, alpha) -> str:
-    parts = []
+def _infeasible(model, rows, beta, alpha) -> tuple[str, dict]:
+    """The message and each bounded metric's achievable discounted range."""
+    parts, ranges = [], {}
     for r in rows:
-        lo = _extreme(model, r.metric, beta, alpha, 1.0)
-        hi = -_extreme(model, r.metric, beta, alpha, -1.0)
+        if r.metric not in ranges:
+            ranges[r.metric] = (
+                _extreme(model, r.metric, beta, alpha, 1.0),
+                -_extreme(model, r.metric, beta, alpha, -1.0),
+            )
+        lo, hi = ranges[r.metric]
         parts.append(f"{r.metric} {r.sense} {r.bound:g} (achievable range [{lo:.10g}, {hi:.10g}])")
-    return "the bounds cannot hold together: " + "; ".join(parts)
+    return "the bounds cannot hold together: " + "; ".join(parts), ranges
 
 
 def _extreme(model, metric, beta, alpha, sign) -> float:

@@ -11,6 +11,7 @@ from collections.abc import Mapping
 __all__ = [
     "SolverInfo",
     "Bound",
+    "merge_equalities",
     "BasicSolution",
     "DualityCertificate",
     "Crosscheck",
@@ -37,7 +38,8 @@ class SolverInfo:
 
 @dataclasses.dataclass(frozen=True)
 class Bound:
-    """One bound row of a constraint: ``metric sense bound`` with its multiplier.
+    """One bound of a constraint: ``metric sense bound`` with its multiplier; ``sense`` is
+    ``"<="``, ``">="`` or ``"=="`` (an equality, one signed multiplier).
 
     ``value`` is the metric's untruncated value and ``truncated_value`` the truncated
     model's (the one the optimisation saw; ``active`` refers to it). ``multiplier`` is the
@@ -56,9 +58,51 @@ class Bound:
     truncated_value: float | None = None
 
     def slack(self, value: float | None = None) -> float:
-        """``bound - value`` for ``<=`` and ``value - bound`` for ``>=`` (negative: violated)."""
+        """``bound - value`` for ``<=``, ``value - bound`` for ``>=`` and ``-|value - bound|``
+        for ``==`` (negative: violated)."""
         v = self.value if value is None else value
+        if self.sense == "==":
+            return -abs(v - self.bound)
         return self.bound - v if self.sense == "<=" else v - self.bound
+
+
+def merge_equalities(bounds) -> tuple[Bound, ...]:
+    """One :class:`Bound` per equality: the rows ``m <= b`` and ``m >= b`` of a constraint
+    with ``at_most == at_least`` become ``m == b`` with one multiplier, the signed shadow
+    price ``mu_le - mu_ge`` (raising ``b`` by ``d`` improves the optimum by about
+    ``multiplier * d``; negative: it worsens it). Other bounds are kept as they are.
+
+    Examples
+    --------
+    >>> le = Bound("x", "<=", 1.0, 1.0, 0.0, True)
+    >>> ge = Bound("x", ">=", 1.0, 1.0, 2.5, True)
+    >>> merge_equalities([le, ge])[0].sense, merge_equalities([le, ge])[0].multiplier
+    ('==', -2.5)
+    """
+    out: list[Bound] = []
+    for b in bounds:
+        prev = out[-1] if out else None
+        if (
+            prev is not None
+            and b.sense == ">="
+            and prev.sense == "<="
+            and (prev.metric, prev.bound) == (b.metric, b.bound)
+        ):
+            lp = None
+            if prev.lp_multiplier is not None or b.lp_multiplier is not None:
+                lp_le = prev.multiplier if prev.lp_multiplier is None else prev.lp_multiplier
+                lp_ge = b.multiplier if b.lp_multiplier is None else b.lp_multiplier
+                lp = lp_le - lp_ge
+            out[-1] = dataclasses.replace(
+                prev,
+                sense="==",
+                multiplier=prev.multiplier - b.multiplier,
+                active=prev.active or b.active,
+                lp_multiplier=lp,
+            )
+            continue
+        out.append(b)
+    return tuple(out)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -69,6 +69,7 @@ __all__ = [
     "StationaryResult",
     "FiniteResult",
     "DiscountedResult",
+    "InfeasibleResult",
     "render_text",
     "render_dict",
     "randomized_states",
@@ -302,6 +303,36 @@ class FiniteResult(Result):
 
     def _repr_fields(self) -> str:
         return f", horizon={self.horizon}"
+
+
+@dataclasses.dataclass(frozen=True, eq=False, kw_only=True, repr=False)
+class InfeasibleResult(Result):
+    """No policy meets the constraints (status ``infeasible``; :func:`secopt.solve`).
+
+    ``objective`` is ``nan`` and ``metrics`` empty; ``ranges`` gives, for each constrained
+    metric, the ``(smallest, largest)`` value any policy achieves, ``conflict`` the bounds
+    that cannot hold together and ``least`` the least value of the first of them when the
+    others hold (``None`` where not known); ``message`` says it in one line.
+    """
+
+    ranges: Mapping[str, tuple[float, float]]
+    conflict: object = None
+    least: float | None = None
+
+    @classmethod
+    def of(cls, exc, method: str) -> InfeasibleResult:
+        """The result of an :class:`~secopt.base.errors.InfeasibleError` raised by ``method``."""
+        return cls(
+            status="infeasible",
+            method=method,
+            objective=math.nan,
+            metrics={},
+            solver=SolverInfo(method, "infeasible"),
+            message=str(exc),
+            ranges=dict(exc.ranges),
+            conflict=getattr(exc, "conflict", None),
+            least=getattr(exc, "least", None),
+        )
 
 
 @dataclasses.dataclass(frozen=True, eq=False, kw_only=True, repr=False)

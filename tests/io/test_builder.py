@@ -76,3 +76,14 @@ def test_an_objective_the_model_lacks_is_named(capsys):
     code = main(["solve", str(FILE), "--set", "objective.minimize={ bogus = 1 }"])
     err = capsys.readouterr().err
     assert code == 2 and "no metric 'bogus'" in err and "cost, downtime" in err
+
+
+def test_an_infeasible_budget_exits_3_with_the_range(capsys):
+    """downtime <= -1: no policy has negative downtime; downtime ranges over [0, 1] on
+    average (never repair, always repair)."""
+    code = main(["solve", str(FILE), "--set", "constraint.0.at_most=-1", "--json"])
+    assert code == 3
+    captured = capsys.readouterr()
+    out = json.loads(captured.out)
+    assert out["status"] == "infeasible" and out["ranges"] == {"downtime": [0.0, 1.0]}
+    assert captured.err.startswith("secopt: infeasible: downtime <= -1")

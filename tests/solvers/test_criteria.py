@@ -216,6 +216,50 @@ def test_admission_control_cmdp_randomizes_in_one_state():
     assert f"randomizes only at state {s}, reject {r.policy[s, 0]:.12g}, admit" in r.summary()
 
 
+def test_an_equality_has_one_bound_with_the_signed_shadow_price():
+    """throughput == 0.45 on the admission-control CMDP: one bound, sense '==', met
+    exactly; its multiplier is minus the slope of the optimum in the bound (raising it by
+    d improves the optimum by about multiplier * d), a central finite difference over two
+    more equality solves (d = 1e-4); the value is that of the at_least design, whose bound
+    binds."""
+    from secopt import Constraint
+    from tests.textbook import admission_control
+
+    m = admission_control()
+    obj = Objective({"queue": 1.0})
+
+    def at(b):
+        return solve(m, obj, Constraint("throughput", at_least=b, at_most=b))
+
+    r = at(0.45)
+    (b,) = r.bounds
+    assert b.sense == "==" and b.active and b.slack() == pytest.approx(0.0, abs=1e-12)
+    d = 1e-4
+    slope = (at(0.45 + d).objective - at(0.45 - d).objective) / (2 * d)
+    assert b.multiplier == pytest.approx(-slope, rel=1e-6)
+    ge = solve(m, obj, Constraint("throughput", at_least=0.45))
+    assert r.objective == pytest.approx(ge.objective, rel=1e-12)
+    assert "constraint throughput == 0.45" in r.summary()
+
+
+@pytest.mark.parametrize("discount", [None, 0.9])
+def test_infeasible_bounds_are_returned_with_each_metrics_range(discount):
+    """Machine replacement, downtime <= -0.1: no policy has negative downtime. The result
+    says infeasible (not raised) with downtime's range over all policies, [0, 1] on
+    average (never repair; always repair, by inspection); discounted from wear 0 the range
+    is [0, 1/(1 - 0.9)] = [0, 10]."""
+    from secopt import Constraint
+
+    m = machine_replacement()
+    r = solve(m, Objective({"cost": 1.0}), Constraint("downtime", at_most=-0.1), discount=discount)
+    assert r.status == "infeasible" and not r.success and np.isnan(r.objective)
+    hi = 1.0 if discount is None else 1.0 / (1.0 - discount)
+    ((lo, up),) = r.ranges.values()
+    assert lo == pytest.approx(0.0, abs=1e-12) and up == pytest.approx(hi, rel=1e-9)
+    assert "downtime" in r.message and r.to_dict()["status"] == "infeasible"
+    assert "achievable in" in r.summary()
+
+
 def test_three_actions_two_budgets_against_highs():
     """The 51-state queue, min E[queue] s.t. E[power] <= 1.2 and a cap 0.2 on the share of
     the fastest rate (a metric added here): the value equals HiGHS on the occupation LP

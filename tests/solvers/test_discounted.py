@@ -5,6 +5,8 @@ solution of Puterman's Example 6.2.1, and enumeration of all deterministic polic
 dense solves (tests/textbook.py).
 """
 
+import re
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -154,9 +156,18 @@ def test_constrained_discounted_cmdp_is_basic_and_meets_the_dual():
 
 
 def test_infeasible_discounted_budget_names_the_range():
+    """secopt.solve returns the infeasible status; solve_discounted raises it."""
+    from secopt import InfeasibleError
+    from secopt.solvers.discounted import solve_discounted
+
     m = machine_replacement()
-    with pytest.raises(Exception, match=r"downtime <= -1.*achievable range"):
-        solve(m, Objective({"cost": 1.0}), Constraint("downtime", at_most=-1.0), discount=0.9)
+    r = solve(m, Objective({"cost": 1.0}), Constraint("downtime", at_most=-1.0), discount=0.9)
+    assert r.status == "infeasible"
+    assert re.search(r"downtime <= -1.*achievable range", r.message)
+    with pytest.raises(InfeasibleError, match=r"downtime <= -1.*achievable range"):
+        solve_discounted(
+            m, Objective({"cost": 1.0}), Constraint("downtime", at_most=-1.0), discount=0.9
+        )
 
 
 def test_discount_must_be_in_the_unit_interval():
