@@ -118,13 +118,22 @@ def duality_check(
     primal: float,
     mu,
 ) -> DualityCertificate:
-    """Dual value ``D(mu)`` by RVI on the Lagrangian (truncated model), against ``primal``."""
+    """Dual value ``D(mu)`` by RVI on the Lagrangian (truncated model), against ``primal``.
+
+    RVI needs a constant optimal gain; where the Lagrangian's optimal gain depends on the
+    state (a multichain model, RVI says so and stops), multichain policy iteration gives
+    its optimal value from the start instead (Puterman §9.2), still independent of the LP.
+    """
     rows = (
         constraints
         if constraints and isinstance(constraints[0], BoundRow)
         else bound_rows(constraints)
     )
-    lag = solve_rvi(model, lagrangian(objective, rows, mu)).truncated.objective
+    lag_objective = lagrangian(objective, rows, mu)
+    try:
+        lag = solve_rvi(model, lag_objective).truncated.objective
+    except SolverError:
+        lag = policy_iteration(model, lag_objective)[1].value(lag_objective)
     dual = lag - sum(r.sign * m * r.bound for r, m in zip(rows, mu, strict=True))
     return DualityCertificate(lag, dual, primal, abs(dual - primal) / max(1.0, abs(primal)))
 

@@ -32,16 +32,20 @@ from collections.abc import Sequence
 import numpy as np
 
 from secopt.base import validate
-from secopt.base.errors import InfeasibleError, InputError
+from secopt.base.errors import InfeasibleError, InputError, SolverError
+from secopt.base.tolerances import DUALITY_GAP_TOL
 from secopt.mdp.bias import gain_and_bias
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import reachable
 from secopt.mdp.objective import Constraint, Objective, bound_rows
+from secopt.solvers.cmdp import bounds_of, duality_check
 from secopt.solvers.crosscheck import check_forward, crosscheck
 from secopt.solvers.discounted import DISCOUNTED_METHODS, solve_discounted
 from secopt.solvers.dp import solve_dp
 from secopt.solvers.finish import finishes, model_objective_constraints
 from secopt.solvers.lp import solve_lp
+from secopt.solvers.multichain_lp import solve_multichain_lp
+from secopt.solvers.parts import merge_equalities
 from secopt.solvers.pi import improve_policy, solve_pi
 from secopt.solvers.result import InfeasibleResult, Result, StationaryResult, stationary_result
 from secopt.solvers.rvi import solve_rvi
@@ -158,9 +162,9 @@ def _lp_on_reachable(model: MDP, objective: Objective, cons, options) -> Station
     seen = np.zeros(model.n_states, dtype=bool)
     seen[reachable(model.P_states, support)] = True
     if seen.all() or model.tails:
-        return solve_lp(model, objective, cons, **options)
+        return _constrained_lp(model, objective, cons, options)
     sub = _restricted(model, seen)
-    res = solve_lp(sub, objective, cons, **options)
+    res = _constrained_lp(sub, objective, cons, options)
     pol = np.zeros((model.n_states, model.n_actions))
     pol[seen] = res.policy
     cost = model.cost(objective)
@@ -186,6 +190,31 @@ def _lp_on_reachable(model: MDP, objective: Objective, cons, options) -> Station
         certificate=res.certificate,
         notes=res.notes + (note,),
     )
+
+
+def _constrained_lp(model: MDP, objective: Objective, cons, options) -> StationaryResult:
+    """The occupation LP; with bounds, where its answer fails or its duality certificate
+    does (a start that reaches several closed classes), the multichain LP
+    (:mod:`secopt.solvers.multichain_lp`)."""
+    try:
+        res = solve_lp(model, objective, cons, **options)
+        if not cons or model.tails or res.certificate is None:
+            return res
+        if res.certificate.gap <= DUALITY_GAP_TOL:
+            return res
+        unichain = f"its duality gap is {res.certificate.gap:.2g}"
+    except SolverError as exc:
+        if not cons or model.tails:
+            raise
+        unichain = str(exc)
+    try:
+        res, mu = solve_multichain_lp(model, objective, bound_rows(cons))
+    except SolverError as exc:
+        raise SolverError(f"{exc} (the unichain LP: {unichain})") from None
+    rows = bound_rows(cons)
+    cert = duality_check(model, objective, rows, res.truncated.objective, mu)
+    bounds = bounds_of(rows, mu, res.truncated.metrics, res.metrics, res.truncated.objective)
+    return res.replace(bounds=merge_equalities(bounds), certificate=cert)
 
 
 def _restricted(model: MDP, keep: np.ndarray) -> MDP:
