@@ -112,7 +112,8 @@ class MDP:
         How each truncated counter continues beyond ``N`` (empty: the model is exact).
     extensions : tuple
         A domain's typed additions, each finishing the results solved on the model
-        (:mod:`secopt.solvers.finish`; empty: the core's answer is the answer).
+        (:mod:`secopt.solvers.finish`; empty: the core's answer is the answer); an
+        extension may also carry hints for the solvers (:meth:`hint`).
     initial : (S,) float array, optional
         Initial distribution when the start is not one state (then ``start`` is its
         likeliest state). :attr:`start_distribution` is always the distribution.
@@ -343,6 +344,24 @@ class MDP:
                 raise InputError(
                     f"this model has no {where} {name!r} (it has {', '.join(self.metrics)})"
                 )
+
+    def hint(self, name: str, default=None):
+        """The first extension's attribute ``name``, else ``default``. The solvers read
+        two: ``"kkt_method"`` (the LP's KKT factorisation that suits the model,
+        :mod:`secopt.solvers.lp`) and ``"exact_horizon"`` (the most decisions from the
+        start the model holds exactly, :func:`secopt.solvers.dp.solve_dp`).
+
+        Examples
+        --------
+        >>> m = MDP.from_arrays([[[1.0]]], {"cost": [[1.0]]})
+        >>> m.hint("kkt_method", "qdldl")
+        'qdldl'
+        """
+        for extension in self.extensions:
+            value = getattr(extension, name, None)
+            if value is not None:
+                return value
+        return default
 
     # -------------------------------------------------------------- policies
     def deterministic(self, actions: np.ndarray) -> np.ndarray:

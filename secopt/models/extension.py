@@ -32,12 +32,20 @@ class EstimationExtension:
     rebuild : callable
         ``rebuild(N)``: the same model truncated at ``N`` (to show that a truncated
         optimum moves with ``N``).
+    exact_horizon : int or None
+        Solver hint (:meth:`secopt.mdp.core.MDP.hint`): the most decisions from the start
+        that no counter is clipped in (the receiver's counter range).
+    kkt_method : str or None
+        Solver hint: Clarabel's KKT factorisation for the model (faer where the factors
+        fill in, the unknown eavesdropper; :mod:`secopt.solvers.lp`, "Factorisation").
     """
 
     system: System
     channel: Channel | MarkovChannel
     eavesdropper: str
     rebuild: Callable
+    exact_horizon: int | None = None
+    kkt_method: str | None = None
 
     @property
     def markov(self) -> bool:

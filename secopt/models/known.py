@@ -212,7 +212,11 @@ def known_model(
         tails=tails,
         extensions=(
             EstimationExtension(
-                system, channel, "known", functools.partial(known_model, system, channel)
+                system,
+                channel,
+                "known",
+                functools.partial(known_model, system, channel),
+                exact_horizon=N,
             ),
         ),
     )

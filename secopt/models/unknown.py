@@ -247,7 +247,12 @@ def unknown_model(system: System, channel: Channel, N: int, counter_max: int | N
         tails=tails,
         extensions=(
             EstimationExtension(
-                system, channel, "unknown", functools.partial(unknown_model, system, channel)
+                system,
+                channel,
+                "unknown",
+                functools.partial(unknown_model, system, channel),
+                exact_horizon=M,
+                kkt_method="faer",
             ),
         ),
     )

@@ -34,8 +34,9 @@ __all__ = ["solve_dp"]
 def solve_dp(model: MDP, objective: Objective, K: int) -> FiniteResult:
     """Backward induction over ``K`` stages on ``model`` (module docstring).
 
-    ``K`` may not exceed the model's truncation when the model is a truncated counter
-    model: beyond it the state space is no longer exact.
+    ``K`` may not exceed the most decisions the model holds exactly from its start (its
+    extension's ``exact_horizon`` hint, else its truncation): beyond it a truncated
+    counter is clipped.
 
     Examples
     --------
@@ -50,7 +51,7 @@ def solve_dp(model: MDP, objective: Objective, K: int) -> FiniteResult:
     validate.instance(model, "model", MDP)
     validate.instance(objective, "objective", Objective)
     K = validate.integer(K, "K", minimum=1)
-    limit = getattr(model.params, "M", model.truncation)
+    limit = model.hint("exact_horizon", model.truncation)
     if limit is not None and K > limit:
         raise InputError(
             f"K = {K} exceeds the model's counter range {limit}: build the model with "

@@ -44,8 +44,9 @@ factorisation that pivots on the values), and neither is the faster on every mod
 Markov link with three channel states faer takes 11.5 s against 2.0 s at N = 60 (35 s
 against 6.6 s at N = 100), where its pivoting costs more than the fill saves; on the
 known eavesdropper with an i.i.d. or two-state link they are within 10 %. Unless
-``settings`` are given, the unknown family uses faer (:data:`KKT_METHOD`) and every
-other QDLDL.
+``settings`` are given, QDLDL is used, or the factorisation a model's extension suggests
+(:meth:`secopt.mdp.core.MDP.hint` ``"kkt_method"``: the unknown eavesdropper's models
+suggest faer).
 """
 
 from __future__ import annotations
@@ -71,17 +72,13 @@ __all__ = [
     "LP_OPTIONS",
     "CLARABEL_SETTINGS",
     "CLARABEL_FAST_SETTINGS",
-    "KKT_METHOD",
 ]
 
 #: Clarabel settings with metric constraints, and the fallback: Clarabel's own defaults
 #: (gap and feasibility tolerances 1e-8, iterative refinement on) with the QDLDL
-#: factorisation, replaced per model family by :data:`KKT_METHOD` (module docstring,
+#: factorisation, replaced by the one the model's extension suggests (module docstring,
 #: "Factorisation")
 CLARABEL_SETTINGS: dict = {"max_iter": 500, "direct_solve_method": "qdldl"}
-
-#: Clarabel's KKT factorisation per model family where it is not QDLDL ("Factorisation")
-KKT_METHOD: dict[str, str] = {"unknown": "faer"}
 
 #: Clarabel settings without metric constraints (see "Solver tolerance" above)
 CLARABEL_FAST_SETTINGS: dict = {
@@ -227,7 +224,7 @@ def _interior_point(
         # that grows like rho(A)^(2n)) can dominate the magnitudes and spoil the scaling
         attempts.append((CLARABEL_SETTINGS, 0.0, model.magnitude(objective)))
     if auto:
-        kkt = KKT_METHOD.get(model.family, "qdldl")
+        kkt = model.hint("kkt_method", "qdldl")
         attempts = [({**s_k, "direct_solve_method": kkt}, d, w) for s_k, d, w in attempts]
     failed: list[str] = []
     for k, (s_k, dtol, w) in enumerate(attempts):
