@@ -58,6 +58,25 @@ def test_rows_match_an_exhaustive_search(client):
     assert frame.attrs["computed"] == 4 and frame.attrs["failed"] == 0
 
 
+def test_a_builder_file_sweeps_on_the_cluster(client):
+    """examples/machine_replacement.toml over model.args.repair on two worker processes
+    (the .py builder is loaded there from its path): each row equals HiGHS on the
+    occupation LP of that point's model, built here."""
+    from secopt import Objective
+    from secopt.io.builder import to_user_formulation
+    from secopt.io.formulation import apply_overrides, read
+    from tests.helpers import highs_occupation_lp
+
+    file = ROOT / "examples" / "machine_replacement.toml"
+    frame = sweep(str(file), {"model.args.repair": [4.0, 8.0]}, client=client)
+    assert list(frame["status"]) == ["optimal", "optimal"]
+    for row in frame.to_dict("records"):
+        data = apply_overrides(read(file), [f"model.args.repair={row['model.args.repair']}"])
+        model = to_user_formulation(data, file.parent).model
+        ref = highs_occupation_lp(model, Objective({"cost": 1.0}), [("downtime", "<=", 0.1)])
+        assert row["objective"] == pytest.approx(ref, rel=1e-9)
+
+
 def test_rows_equal_the_same_solve_here(client):
     """A constrained point on the cluster equals Problem.solve in this process, metric by
     metric, and its row names the randomized state and the thresholds."""
