@@ -5,6 +5,7 @@ The io and model layers are imported by each command (``secopt --help`` loads no
 
 from __future__ import annotations
 
+import math
 import sys
 import warnings
 
@@ -202,6 +203,23 @@ def simulate(args, executor=None) -> int:
         )
     for w in caught:
         sys.stderr.write(f"secopt: warning: {w.category.__name__}: {w.message}\n")
+    policy = res.policy if pol == "optimal" else None
+    transient = _transient_reference(problem, pol, model, policy, args.steps)
+    if transient is None:
+        far = [
+            k
+            for k in sim.mean
+            if math.isfinite(ref[k])
+            and not sim.heavy_tail[k]
+            and sim.half_width[k] > 0
+            and abs(sim.mean[k] - ref[k]) > FAR_HALF_WIDTHS * sim.half_width[k]
+        ]
+        if far:
+            sys.stderr.write(
+                f"secopt: warning: {', '.join(far)} differ from the long-run values by more "
+                f"than {FAR_HALF_WIDTHS} half-widths: runs of {args.steps} steps from n = "
+                "n_e = 0 average the transient too; use more --steps\n"
+            )
     if args.json:
         out = {
             "policy": args.policy,
@@ -214,6 +232,9 @@ def simulate(args, executor=None) -> int:
             "heavy_tail": sim.heavy_tail,
             "reference": {k: jsonable_float(v) for k, v in ref.items()},
             "reference_kind": ref_name,
+            "transient_reference": None
+            if transient is None
+            else {k: jsonable_float(v) for k, v in transient.items()},
         }
         print_json(out)
         return 0
@@ -223,7 +244,41 @@ def simulate(args, executor=None) -> int:
     )
     for k in sim.mean:
         flag = "  (heavy tail: interval not reliable)" if sim.heavy_tail[k] else ""
-        print(
-            f"  {k:<20s} {sim.mean[k]:.8g} +- {sim.half_width[k]:.2g}   [{ref_name}: {ref[k]:.8g}]{flag}"
-        )
+        exact = f"[{ref_name}: {ref[k]:.8g}]"
+        if transient is not None:
+            exact = (
+                f"[exact over {args.steps} steps from the start: {transient[k]:.8g}; "
+                f"long run, {ref_name}: {ref[k]:.8g}]"
+            )
+        print(f"  {k:<20s} {sim.mean[k]:.8g} +- {sim.half_width[k]:.2g}   {exact}{flag}")
     return 0
+
+
+#: a Monte Carlo mean this many half-widths from its reference is reported
+FAR_HALF_WIDTHS = 5
+#: the longest runs whose expected average is computed exactly for a threshold policy
+#: (on the model truncated at the run length: (K+1)^2 states, K sparse products)
+MAX_TRANSIENT_STEPS = 400
+
+
+def _transient_reference(problem, pol, model, policy, steps: int) -> dict | None:
+    """The exact expectation of what a run of ``steps`` steps from the start averages,
+    where the model holds every state such a run reaches (docs/output.md, "simulate");
+    ``None`` where it would not (long runs: the long-run value is the reference)."""
+    from secopt.mdp.evaluate import transient_average
+
+    if pol == "optimal":
+        exact = model.hint("exact_horizon", model.truncation)
+        if exact is None or steps > exact:
+            return None
+        return transient_average(model, policy, steps)
+    if steps > MAX_TRANSIENT_STEPS:
+        return None
+    from secopt.models.known import known_model
+    from secopt.models.link_theory import threshold_policy
+
+    try:  # counters reach at most steps - 1 in steps steps: N = steps clips nothing
+        m = known_model(problem.system, problem.channel, steps)
+    except InputError:  # beyond the system's largest counter: no exact model
+        return None
+    return transient_average(m, threshold_policy(m, pol), steps)

@@ -21,6 +21,14 @@ multiply costs of 1e40). With the per-state magnitude :math:`w(s) \ge 1` of
 
 whose entries stay moderate (ratios of neighbouring magnitudes), so a backward-stable
 sparse LU gives each cost contribution :math:`c(s)p(s)` to full relative precision.
+
+Averages over the first steps
+-----------------------------
+A run of :math:`K` steps from the start averages the costs at steps :math:`0..K-1`;
+its expectation, :func:`transient_average`, is
+:math:`\frac1K \sum_{k<K} p_0 P_\pi^k\, c_\pi`, by :math:`K` sparse products. It
+differs from the long-run value by the transient (a Monte Carlo run of few steps
+estimates this, not :math:`\bar m`).
 """
 
 from __future__ import annotations
@@ -42,6 +50,7 @@ from secopt.mdp.objective import Objective
 __all__ = [
     "Evaluation",
     "evaluate_policy",
+    "transient_average",
     "check_policy",
     "check_weight",
     "recurrent_classes",
@@ -349,3 +358,40 @@ def _absorption(P: sp.sparray, classes: list[np.ndarray], p0: np.ndarray) -> np.
         a += p0[T] @ X
     a = np.clip(a, 0.0, 1.0)
     return a / max(a.sum(), 1e-300)
+
+
+#: state-steps (states x steps) a transient average runs at most (about a second)
+MAX_TRANSIENT_WORK = 10**8
+
+
+def transient_average(model: MDP, policy, steps: int) -> dict[str, float]:
+    """Each metric's expected average over steps ``0..steps-1`` from the start (module
+    docstring, "Averages over the first steps").
+
+    Examples
+    --------
+    Two states that swap every step, cost 1 in state 1: the average over 3 steps from
+    state 0 is (0 + 1 + 0)/3.
+
+    >>> m = MDP.from_arrays([[[0.0, 1.0], [1.0, 0.0]]], {"cost": [[0.0], [1.0]]})
+    >>> round(transient_average(m, np.ones((2, 1)), 3)["cost"], 12)
+    0.333333333333
+    """
+    policy = check_policy(model, policy)
+    K = validate.integer(steps, "steps", minimum=1)
+    if K * model.n_states > MAX_TRANSIENT_WORK:
+        raise InputError(
+            f"steps x states must be at most {MAX_TRANSIENT_WORK:.0e} for a transient "
+            f"average, found {K:,} x {model.n_states:,}"
+        )
+    weights = policy[model.state_of, model.action_of]
+    per_state = np.stack(
+        [np.bincount(model.state_of, weights * v, model.n_states) for v in model.metrics.values()],
+        axis=1,
+    )
+    PT = sp.csr_array(model.policy_matrix(policy).T)
+    p, total = model.start_distribution.astype(float), np.zeros(per_state.shape[1])
+    for _ in range(K):
+        total += p @ per_state
+        p = PT @ p
+    return {name: float(t / K) for name, t in zip(model.metrics, total, strict=True)}

@@ -352,6 +352,57 @@ def test_simulate_json_reproducible():
     assert d["mean"]["transmission_rate"] == 1.0 and d["reference_kind"] == "exact"
 
 
+def test_short_runs_are_compared_with_their_exact_transient():
+    """20-step runs from n = n_e = 0 estimate the expected 20-step average, not the
+    long-run value: the JSON gives both, and the light-tailed metrics' means lie within
+    four half-widths of the transient reference while the transmission rate's long-run
+    value is far outside its interval. That value, by a renewal argument: with threshold
+    2 a cycle is two waits and a geometric number of transmissions (mean 1/lambda), so
+    the rate is (1/lambda) / (2 + 1/lambda) = 1/(2 lambda + 1) = 5/11 at lambda = 0.6."""
+    code, out, err = run(
+        "simulate",
+        PAPER,
+        "--policy",
+        "threshold:2",
+        "--steps",
+        "20",
+        "--runs",
+        "20000",
+        "--seed",
+        "3",
+        "--json",
+    )
+    assert code == 0
+    d = json.loads(out)
+    for k in ("information", "transmission_rate"):
+        gap = abs(d["mean"][k] - d["transient_reference"][k])
+        assert gap <= 4 * d["half_width_95"][k]
+    rate = d["mean"]["transmission_rate"]
+    assert d["reference"]["transmission_rate"] == pytest.approx(5 / 11, rel=1e-12)
+    assert abs(rate - 5 / 11) > 10 * d["half_width_95"]["transmission_rate"]
+
+
+def test_long_runs_far_from_the_long_run_value_are_flagged():
+    """500 steps are too many for the exact transient (> MAX_TRANSIENT_STEPS). The 20-step
+    runs above fall short of 5/11 by about 0.027 per step, a deficit of about half a
+    transmission per run, which 500 steps dilute to ~1e-3: still about seven of the
+    ~1.9e-4 half-widths that 20,000 runs give, so the command warns."""
+    code, _, err = run(
+        "simulate",
+        PAPER,
+        "--policy",
+        "threshold:2",
+        "--steps",
+        "500",
+        "--runs",
+        "20000",
+        "--seed",
+        "3",
+    )
+    assert code == 0
+    assert "transmission_rate differ from the long-run values" in err
+
+
 def test_simulate_requires_seed():
     code, _, err = run("simulate", PAPER, "--policy", "threshold:1", "--steps", "10")
     assert code == 2 and "--seed" in err

@@ -124,3 +124,26 @@ def test_evaluate_policy_rejects_a_dict_objective(paper_system, channel):
     m = known_model(paper_system, channel, 5)
     with pytest.raises(InputError, match="objective must be a Objective"):
         evaluate_policy(m, np.ones(36), {"information": 1.0})
+
+
+def test_transient_average_is_the_mean_of_the_first_distributions(paper_system, channel):
+    """(1/K) sum_{k<K} p_0 P^k c by dense matrix powers in the test; for large K it tends
+    to the long-run value (evaluate_policy)."""
+    from secopt import known_model
+    from secopt.mdp.evaluate import transient_average
+    from secopt.models.link_theory import threshold_policy
+
+    m = known_model(paper_system, channel, 6)
+    pol = threshold_policy(m, 2)
+    P = m.policy_matrix(pol).toarray()
+    w = pol[m.state_of, m.action_of]
+    c = np.bincount(m.state_of, w * m.metrics["information"], m.n_states)
+    p0 = np.zeros(m.n_states)
+    p0[m.start] = 1.0
+    K = 7
+    dense = np.mean([p0 @ np.linalg.matrix_power(P, k) @ c for k in range(K)])
+    assert transient_average(m, pol, K)["information"] == pytest.approx(dense, rel=1e-13)
+    long_run = evaluate_policy(m, pol).metrics["transmission_rate"]
+    assert transient_average(m, pol, 20_000)["transmission_rate"] == pytest.approx(
+        long_run, rel=1e-3
+    )
