@@ -18,11 +18,12 @@ with ``OMP_NUM_THREADS = 1`` (and the BLAS equivalents) so that W workers use W 
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 
 from secopt.base import validate
-from secopt.base.errors import InputError
+from secopt.base.errors import ClusterError, InputError
 from secopt.base.executor import SERIAL
 
 __all__ = ["DaskExecutor", "executor", "require_distributed", "check_scheduler", "check_workers"]
@@ -107,11 +108,14 @@ class DaskExecutor:
         self.client = distributed.Client(self._cluster)
 
     def __exit__(self, *exc) -> None:
+        lost = _lost_errors()
         if self._own_client and self.client is not None:
-            self.client.close()
+            with contextlib.suppress(*lost):  # a cluster already gone closes quietly
+                self.client.close()
             self.client = None
         if self._cluster is not None:
-            self._cluster.close()
+            with contextlib.suppress(*lost):
+                self._cluster.close()
             self._cluster = None
 
     def _submit(self, fn, items, shared):
@@ -122,19 +126,46 @@ class DaskExecutor:
         return self.client.map(fn, list(items), pure=False, **futures_shared)
 
     def map(self, fn, items, **shared) -> list:
-        futures = self._submit(fn, items, shared)  # connects: self.client exists after it
-        return self.client.gather(futures)
+        with _cluster_errors():
+            futures = self._submit(fn, items, shared)  # connects: self.client exists after it
+            return self.client.gather(futures)
 
     def as_completed(self, fn, items, **shared):
         distributed = require_distributed()
-        futures = self._submit(fn, items, shared)
+        with _cluster_errors():
+            futures = self._submit(fn, items, shared)
         index = {f.key: i for i, f in enumerate(futures)}
         try:
-            for fut in distributed.as_completed(futures):
-                yield index[fut.key], fut.result()
+            with _cluster_errors():
+                for fut in distributed.as_completed(futures):
+                    yield index[fut.key], fut.result()
         finally:  # an interrupted loop leaves nothing running
             for f in futures:
                 f.cancel()
+
+
+def _lost_errors() -> tuple[type[BaseException], ...]:
+    """Dask's errors for a worker or a connection lost mid-run."""
+    from distributed import KilledWorker
+    from distributed.comm.core import CommClosedError
+
+    return (KilledWorker, CommClosedError)
+
+
+@contextlib.contextmanager
+def _cluster_errors():
+    """A worker or connection lost mid-run is one :class:`ClusterError` line, not Dask's
+    traceback (exit code 4); the task's own errors pass through."""
+    lost = _lost_errors()
+    try:
+        yield
+    except lost as exc:
+        first = str(exc).splitlines()[0] if str(exc) else ""
+        raise ClusterError(
+            f"the Dask cluster lost a worker or its connection ({type(exc).__name__}: "
+            f"{first}); a worker may have run out of memory: rerun with fewer --workers, "
+            "or --workers 1"
+        ) from None
 
 
 #: how long a connection to ``--scheduler`` may take before it is an error

@@ -11,6 +11,7 @@ class                  exit code  meaning
 ``InfeasibleError``    3          constraints cannot be met
 ``SolverError``        4          the numerical solver failed
 ``CrosscheckError``    4          two independent methods disagree
+``ClusterError``       4          the cluster lost a worker or a connection
 =====================  =========  ==========================================
 """
 
@@ -23,6 +24,7 @@ __all__ = [
     "InfeasibleError",
     "SolverError",
     "CrosscheckError",
+    "ClusterError",
     "TruncationWarning",
     "warn",
 ]
@@ -71,6 +73,12 @@ class SolverError(SecoptError):
 
 class CrosscheckError(SecoptError):
     """Independent solution methods disagree beyond tolerance."""
+
+    exit_code = 4
+
+
+class ClusterError(SecoptError):
+    """The cluster running the tasks lost a worker or its connection mid-run."""
 
     exit_code = 4
 

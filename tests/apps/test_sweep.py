@@ -268,3 +268,23 @@ def test_missing_optional_dependencies_say_how_to_install(monkeypatch):
     monkeypatch.setitem(sys.modules, "pandas", None)
     with pytest.raises(InputError, match=r"pandas and pyarrow: pip install 'secopt\[sweep\]'"):
         sweep_table.pandas_module()
+
+
+def _die(_):
+    import os
+
+    os._exit(1)  # the worker process dies, as one out of memory would
+
+
+def test_a_worker_lost_mid_run_is_one_cluster_error():
+    """A task that kills its worker: Dask gives up (allowed-failures 0 here) and the
+    executor raises one ClusterError (exit code 4), not Dask's traceback."""
+    import dask
+
+    from secopt.base.errors import ClusterError
+
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        with pytest.raises(ClusterError, match="lost a worker") as info:
+            with DaskExecutor(workers=1) as ex:
+                ex.map(_die, [1])
+    assert info.value.exit_code == 4 and "\n" not in str(info.value)
