@@ -346,22 +346,11 @@ class MDP:
                 )
 
     def hint(self, name: str, default=None):
-        """The first extension's attribute ``name``, else ``default``. The solvers read
-        two: ``"kkt_method"`` (the LP's KKT factorisation that suits the model,
-        :mod:`secopt.solvers.lp`) and ``"exact_horizon"`` (the most decisions from the
-        start the model holds exactly, :func:`secopt.solvers.dp.solve_dp`).
-
-        Examples
-        --------
-        >>> m = MDP.from_arrays([[[1.0]]], {"cost": [[1.0]]})
-        >>> m.hint("kkt_method", "qdldl")
-        'qdldl'
+        """The first extension's attribute ``name``, else ``default``: ``"kkt_method"``
+        (:mod:`secopt.solvers.lp`) or ``"exact_horizon"`` (:func:`~secopt.solvers.dp.solve_dp`).
         """
-        for extension in self.extensions:
-            value = getattr(extension, name, None)
-            if value is not None:
-                return value
-        return default
+        values = (getattr(e, name, None) for e in self.extensions)
+        return next((v for v in values if v is not None), default)
 
     # -------------------------------------------------------------- policies
     def deterministic(self, actions: np.ndarray) -> np.ndarray:

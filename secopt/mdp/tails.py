@@ -41,6 +41,15 @@ Level process
       growing without bound: the metric is :math:`\kappa_\pi\,\varphi(\infty)` there, ``inf``
       unless :math:`A` is stable.
 
+Transient states
+    The long-run law puts no mass on transient states, but the counter's *cost* can still
+    blow up there: if the start reaches the level process through transient states in
+    which the counter survives with :math:`\rho(T_R)\max(1, \rho(A)^2) \ge 1` (a link
+    state that blocks every transmission for a geometric time, say), the expected cost at
+    step :math:`k` grows like :math:`(\rho(T_R)\rho(A)^2)^k` and its Cesàro average is
+    infinite though the class is left for good: the trace metric is ``inf`` with that
+    product as its reason.
+
 Each metric gets a status: ``exact`` (computed as above to rounding), ``converged`` (the
 information bracket stopped above rounding but below :data:`CONVERGED_RTOL`), ``inf`` (with
 the failing condition as the reason) or ``truncation-driven`` (no exact evaluation was
@@ -58,7 +67,7 @@ import scipy.sparse.csgraph as csg
 import scipy.sparse.linalg as spla
 
 from secopt.mdp.core import MDP, CounterTail
-from secopt.mdp.evaluate import Evaluation
+from secopt.mdp.evaluate import Evaluation, reachable
 from secopt.mdp.linalg import solve_m_matrix, spectral_radius
 
 __all__ = ["Untruncated", "untruncated", "METRIC_STATUSES", "EXACT_RTOL", "CONVERGED_RTOL"]
@@ -228,12 +237,17 @@ def untruncated(model: MDP, policy: np.ndarray, evaluation: Evaluation) -> Untru
         (weights, (model.state_of, np.arange(model.n_pairs))), shape=(model.n_states, model.n_pairs)
     )
     rank = {"exact": 0, "converged": 1, "truncation-driven": 2, "inf": 3}
+    transient = _transient_states(model, policy, evaluation)
     for tail in model.tails:
         Tpi = sp.csr_array(W @ tail.survive)
+        for name, (_, seq) in tail.costs.items():
+            why = _transient_blowup(tail, seq, Tpi, transient) if seq.linear else ""
+            if why:
+                status[name], reasons[name] = "inf", why
         for name, (kappa, _) in tail.costs.items():
             kappa_pi = model.policy_average(policy, kappa)
             for cls, alpha in zip(evaluation.recurrent_classes, evaluation.absorption, strict=True):
-                if alpha <= 0:
+                if alpha <= 0 or status[name] == "inf":
                     continue
                 p = evaluation.distribution[cls] / alpha
                 corr, st, why = _class_correction(tail, name, kappa_pi, cls, p, Tpi)
@@ -249,3 +263,36 @@ def untruncated(model: MDP, policy: np.ndarray, evaluation: Evaluation) -> Untru
         elif st == "inf":
             metrics[name] = math.inf
     return Untruncated(metrics, status, reasons)
+
+
+def _transient_states(model: MDP, policy: np.ndarray, evaluation: Evaluation) -> np.ndarray:
+    """The states the start reaches under ``policy`` that are in no recurrent class."""
+    support = np.flatnonzero(model.start_distribution > 0)
+    seen = np.zeros(model.n_states, dtype=bool)
+    seen[reachable(model.policy_matrix(policy), support)] = True
+    for cls in evaluation.recurrent_classes:
+        seen[cls] = False
+    return np.flatnonzero(seen)
+
+
+def _transient_blowup(tail: CounterTail, seq, Tpi: sp.csr_array, transient: np.ndarray) -> str:
+    """Why a trace metric is infinite through the transient states (module docstring,
+    "Transient states"), or ``""``."""
+    if transient.size == 0:
+        return ""
+    entry = np.asarray(tail.entry)[transient] > 0
+    if not entry.any():
+        return ""
+    TT = sp.csr_array(Tpi[transient][:, transient])
+    starts = np.flatnonzero(entry)
+    reach = np.zeros(transient.size, dtype=bool)
+    reach[reachable(TT, starts)] = True
+    rho = spectral_radius(sp.csr_array(TT[reach][:, reach]))
+    if rho * seq.growth < 1.0:
+        return ""
+    return (
+        f"beyond N = {tail.N} the counter {tail.counter} survives on transient states the "
+        f"start reaches with spectral radius rho(T) = {rho:.6g} per step and rho(T) "
+        f"max(1, rho(A)^2) = {rho * seq.growth:.6g} >= 1: its expected cost grows without "
+        "bound while the chain is still there"
+    )

@@ -331,6 +331,11 @@ class MarkovChannel:
     def closed_classes(self) -> list[np.ndarray]:
         """The closed communicating classes of the channel chain reachable from ``initial``
         (where the long-run averages live)."""
+        return self.reachable_classes(closed_only=True)
+
+    def reachable_classes(self, closed_only: bool = False) -> list[np.ndarray]:
+        """The communicating classes of the channel chain reachable from ``initial``,
+        transient ones included unless ``closed_only``."""
         G = sp.csr_array(self.transition > 0)
         n_comp, label = csg.connected_components(G, directed=True, connection="strong")
         reach = np.zeros(self.n_states, dtype=bool)
@@ -341,14 +346,17 @@ class MarkovChannel:
         for k in range(n_comp):
             members = np.flatnonzero(label == k)
             leaves = np.any(self.transition[np.ix_(members, np.flatnonzero(label != k))] > 0)
-            if reach[members[0]] and not leaves:
+            if reach[members[0]] and not (leaves and closed_only):
                 out.append(members)
         return out
 
     def failure_radius(self, which: str = "reception") -> tuple[float, tuple[int, ...]]:
         r"""``(min_ℓ ρ(F_ℓ), ℓ)``: the lower spectral radius of the failure kernels and a rule
-        attaining it (module docstring), the largest over the closed classes of the chain
-        reachable from ``initial`` (transient channel states do not enter long-run averages).
+        attaining it (module docstring), the largest over the communicating classes of the
+        chain reachable from ``initial``, transient ones included: while the link stays in
+        a transient class and fails, the covariance grows like :math:`\rho(A)^{2k}` with
+        probability :math:`\rho(F)^k`, so :math:`\rho(A)^2 \rho(F) \ge 1` there makes
+        :math:`E[\mathrm{tr}\,P_k]` unbounded even though the class is left for good.
         Within a class the rows vary independently: a level whose failure row is entrywise
         smallest is taken directly; otherwise the undominated rules are enumerated."""
         probs = self.reception if which == "reception" else self.eavesdrop
@@ -373,7 +381,7 @@ class MarkovChannel:
             options.append([a + 1 for a in keep])
         rule = [opts[0] for opts in options]
         worst = 0.0
-        for members in self.closed_classes():
+        for members in self.reachable_classes():
             count = math.prod(len(options[o]) for o in members)
             if count > MAX_LEVEL_RULES:
                 raise InputError(

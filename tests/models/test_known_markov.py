@@ -165,3 +165,35 @@ def test_energy_needs_power_levels(paper_system, channel):
     link = MarkovChannel(GE_T, [0.9, 0.4], 0.5)
     with pytest.raises(InputError, match="eavesdropper = 'unknown' is not available"):
         Problem(paper_system, link, Objective({"information": 1.0}), eavesdropper="unknown")
+
+
+def test_a_transient_blocked_state_makes_the_error_diverge(paper_system):
+    """Issue 25, item 3: the link starts 'blocked' (nothing gets through), stays blocked
+    with probability 0.8 and then is good for ever. While blocked for k steps the
+    covariance grows like rho(A)^(2k) with probability 0.8^k, and 0.8 rho(A)^2 = 1.386 > 1,
+    so E[tr P_k] grows without bound under every policy. Independently of the tail
+    theory: the exact law propagated forward (model truncated at K, exact for K steps)
+    under "always transmit" gives K-step averages that grow geometrically, the ratio
+    from K to 2K above a quarter of (0.8 rho(A)^2)^K."""
+    from secopt import MarkovChannel, Objective, Problem, evaluate_link_threshold
+    from secopt.mdp.evaluate import transient_average
+
+    link = MarkovChannel(
+        [[1.0, 0.0], [0.2, 0.8]],
+        [0.95, 0.0],
+        [0.5, 0.0],
+        states=("good", "blocked"),
+        initial="blocked",
+    )
+    rate = 0.8 * paper_system.spectral_radius**2
+    averages = {}
+    for K in (10, 20, 40):
+        m = known_model(paper_system, link, K)
+        averages[K] = transient_average(m, m.deterministic(m.reset_action), K)["estimation_error"]
+    for K in (10, 20):
+        assert averages[2 * K] / averages[K] > 0.25 * rate**K
+    res = Problem(paper_system, link, Objective.information_tradeoff(0.7), truncation=20).solve()
+    assert res.status == "diverges" and res.objective == np.inf
+    ev = evaluate_link_threshold(paper_system, link, 1)
+    assert ev.metrics["estimation_error"] == np.inf and ev.status["estimation_error"] == "inf"
+    assert "transient" in ev.reasons["estimation_error"]
