@@ -245,7 +245,7 @@ def _all(model: MDP, objective: Objective) -> StationaryResult:
     note = ("the optimal gain depends on the start (multichain): RVI does not apply",)
     return lp.replace(
         method="all",
-        crosscheck=crosscheck(lp, *others),
+        crosscheck=crosscheck(lp, *others, objective=objective),
         notes=lp.notes + (note if multichain else ()),
     )
 

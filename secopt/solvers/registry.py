@@ -190,7 +190,7 @@ def _all(task: Task) -> Result:
             + ("RVI and PI do not apply to constraints; the duality certificate is the check",),
         )
     others = (solve_rvi(task.model, task.objective), solve_pi(task.model, task.objective))
-    return lp.replace(method="all", crosscheck=crosscheck(lp, *others))
+    return lp.replace(method="all", crosscheck=crosscheck(lp, *others, objective=task.objective))
 
 
 #: every method, by name (the one list of methods)
