@@ -234,3 +234,23 @@ def test_joint_infeasibility_names_the_conflict_and_its_least_value(paper_system
         "cannot hold together: with transmission_rate <= 0.45 the least estimation_error is"
         in str(err)
     )
+
+
+def test_an_information_cap_that_conflicts_with_the_error_budget_is_infeasible(
+    paper_system, paper_channel
+):
+    """Issue 25, item 6: the shipped error-budget design (N = 60) with a second budget
+    information <= 0.4 exited 4 ("the master LP failed"). Each bound holds alone; the
+    least E[tr P] under information <= 0.4, solved here separately, is above 6, so the
+    two cannot hold together: InfeasibleError naming that least value."""
+    m = known_model(paper_system, paper_channel, 60)
+    obj = Objective({"information": 1.0})
+    cap = Constraint("information", at_most=0.4)
+    least = solve_lp(m, Objective({"estimation_error": 1.0}), cap).truncated.metrics[
+        "estimation_error"
+    ]
+    assert least > 6.0
+    with pytest.raises(InfeasibleError) as exc:
+        solve_lp(m, obj, [Constraint("estimation_error", at_most=6.0), cap])
+    assert exc.value.least == pytest.approx(least, rel=1e-9)
+    assert "cannot hold together" in str(exc.value)
