@@ -3,7 +3,7 @@
 For budgets on E[tr P], minimise the information leaked to the eavesdropper (known
 eavesdropper, paper's example, N = 60). Each row is an exact constrained optimum: a basic
 policy randomizing in one state, its metrics, the multiplier (shadow price of the
-budget) and the duality gap certified by RVI on the Lagrangian.
+budget) and the duality gap certified by policy iteration on the Lagrangian.
 
     python examples/constrained_design.py [--budgets 4.6 5 6 8 12]
 """

@@ -224,7 +224,8 @@ def _stationary_text(res: StationaryResult, title: str = "", max_grid: int = 30)
     cert = res.certificate
     if cert is not None and not cert.error:
         lines.append(
-            f"duality certificate (RVI on the Lagrangian): dual value {cert.dual_value:.12g}, "
+            f"duality certificate (policy iteration on the Lagrangian): dual value "
+            f"{cert.dual_value:.12g}, "
             f"gap {cert.gap:.2g}"
         )
     elif cert is not None:

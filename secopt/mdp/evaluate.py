@@ -22,6 +22,14 @@ multiply costs of 1e40). With the per-state magnitude :math:`w(s) \ge 1` of
 whose entries stay moderate (ratios of neighbouring magnitudes), so a backward-stable
 sparse LU gives each cost contribution :math:`c(s)p(s)` to full relative precision.
 
+Nearly decomposable chains
+--------------------------
+Where a state of a class is left with probability below :data:`NEARLY_DECOMPOSABLE`
+(a truncation corner that a randomized policy leaves with probability 1e-10), the LU
+solve loses the digits of that escape probability; such classes up to
+:data:`GTH_MAX_STATES` states are solved by GTH state reduction
+(:func:`secopt.mdp.linalg.gth_stationary`), which has no subtractions.
+
 Averages over the first steps
 -----------------------------
 A run of :math:`K` steps from the start averages the costs at steps :math:`0..K-1`;
@@ -44,7 +52,7 @@ from secopt.base import validate
 from secopt.base.errors import InputError, SolverError
 from secopt.base.tolerances import POLICY_ATOL
 from secopt.mdp.core import MDP
-from secopt.mdp.linalg import solve_m_matrix
+from secopt.mdp.linalg import gth_stationary, solve_m_matrix
 from secopt.mdp.objective import Objective
 
 __all__ = [
@@ -182,6 +190,8 @@ def stationary_distribution(
         return np.ones(1)
     w = np.ones(m) if weight is None else np.asarray(weight, dtype=float)[cls]
     Pc = sp.csr_array(P)[cls][:, cls]
+    if m <= GTH_MAX_STATES and float(np.min(1.0 - Pc.diagonal())) < NEARLY_DECOMPOSABLE:
+        return gth_stationary(Pc)  # a state left with tiny probability (module docstring)
     r = int(np.argmin(w))
     p = _scaled_stationary(Pc, w, r)
     if p is None or p.min() < -1e-10 * p[r] or p[r] < LIGHT_REFERENCE * p.max():
@@ -199,6 +209,11 @@ def stationary_distribution(
     return p / p.sum()
 
 
+#: a class with a state left with probability below this is nearly decomposable: its law
+#: comes from GTH state reduction (module docstring, "Nearly decomposable chains")
+NEARLY_DECOMPOSABLE = 1e-6
+#: the largest such class solved densely by GTH (O(n^3): about 0.3 s at 1,000 states)
+GTH_MAX_STATES = 2_000
 #: the stationary solve is repeated with another reference state when the first one
 #: carries less than this fraction of the largest mass
 LIGHT_REFERENCE = 1e-3

@@ -14,7 +14,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-__all__ = ["solve_m_matrix", "spectral_radius"]
+__all__ = ["solve_m_matrix", "spectral_radius", "gth_stationary"]
 
 #: a state with more non-zeros in its row and column than this, and than HUB_FACTOR times
 #: the median state's, is a hub (a Markov channel multiplies every state's degree by its
@@ -77,3 +77,33 @@ def spectral_radius(T) -> float:
             r = np.abs(y).sum()
             x = y / r
         return float(r)
+
+
+def gth_stationary(P) -> np.ndarray:
+    """Stationary law of an irreducible stochastic matrix by GTH state reduction
+    (Grassmann, Taksar and Heyman 1985): Gaussian elimination in which every pivot is a
+    sum of off-diagonal probabilities, so no subtraction occurs and every entry keeps
+    relative accuracy of a few ``n * eps`` however nearly decomposable the chain is (a
+    state left with probability 1e-10, where an LU solve of ``p (I - P) = 0`` loses the
+    digits of the escape probability). Dense, :math:`O(n^3)`.
+
+    Examples
+    --------
+    >>> eps = 1e-12
+    >>> p = gth_stationary([[1 - eps, eps], [0.5, 0.5]])
+    >>> float(p[1] / (eps / (0.5 + eps)))  # the exact law, to rounding
+    1.0
+    """
+    A = np.array(P.toarray() if sp.issparse(P) else P, dtype=float)
+    n = A.shape[0]
+    for k in range(n - 1, 0, -1):
+        s = A[k, :k].sum()
+        if not s > 0.0:
+            raise ValueError("gth_stationary: the chain is not irreducible")
+        A[:k, k] /= s
+        A[:k, :k] += np.outer(A[:k, k], A[k, :k])
+    x = np.zeros(n)
+    x[0] = 1.0
+    for k in range(1, n):
+        x[k] = x[:k] @ A[:k, k]
+    return x / x.sum()

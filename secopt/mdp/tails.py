@@ -36,7 +36,10 @@ Level process
       :math:`d_\infty`): :math:`\Delta = \sum_i d_{N+i} A_i` with
       :math:`A_i = q_i (I - T_\pi)^{-1}\kappa_\pi`; after :math:`I` terms the rest lies in
       :math:`[d_\infty S_I, d_{N+I} S_I]`, :math:`S_I = q_I (I - T_\pi)^{-2}\kappa_\pi`, and
-      the sum stops when that bracket is below :data:`EXACT_RTOL` of the value;
+      the sum stops when that bracket is below :data:`EXACT_RTOL` of the value, or when
+      :math:`d_{N+I}` equals :math:`d_\infty` to rounding (:data:`LIMIT_ULPS`), where the
+      rest is exactly :math:`d_\infty S_I` (a counter that almost never resets would
+      otherwise take :data:`MAX_INFORMATION_TERMS` terms);
     * a class in which the counter never resets (no survive row leaks) has the counter
       growing without bound: the metric is :math:`\kappa_\pi\,\varphi(\infty)` there, ``inf``
       unless :math:`A` is stable.
@@ -83,6 +86,9 @@ CONVERGED_RTOL = 1e-9
 MAX_KRONECKER_UNKNOWNS = 2_000_000
 #: information terms summed at most
 MAX_INFORMATION_TERMS = 100_000
+#: increments this many ulps from their limit have reached it (the information tail sum
+#: then stops with the rest at the limit)
+LIMIT_ULPS = 8
 #: a class whose survive rows all sum to 1 within this never resets the counter
 STUCK_ATOL = 1e-12
 
@@ -125,9 +131,15 @@ def _information_sum(T, q0, k, seq, N) -> tuple[float, float]:
         acc += seq.increment(N + i) * float(q @ h)
         q = TT @ q
         rest = float(q @ h2)
-        lo, hi = acc + d_inf * rest, acc + seq.increment(N + i + 1) * rest
+        nxt = seq.increment(N + i + 1)
+        lo, hi = acc + d_inf * rest, acc + nxt * rest
         if hi - lo <= EXACT_RTOL * max(abs(hi), 1e-300):
             return 0.5 * (lo + hi), hi - lo
+        if abs(nxt - d_inf) <= LIMIT_ULPS * np.finfo(float).eps * abs(d_inf):
+            # the increments have reached their limit to rounding: the rest is d_inf * rest
+            # (a counter that almost never resets leaves a large rest; summing on would only
+            # repeat d_inf)
+            return lo, 0.0
     return 0.5 * (lo + hi), hi - lo
 
 

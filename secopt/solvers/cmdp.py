@@ -25,9 +25,13 @@ Constrained problem (CMDP)
    them (:func:`secopt.solvers.smdp.restricted_optimum`, a semi-Markov LP of a few rows,
    solved by HiGHS's dual simplex) has a vertex that randomizes in at most as many states as
    there are tight bounds (Ross 1989; Altman 1999, Thm. 3.8); Newton's method on the exact
-   evaluation then meets the tight bounds to about 1e-13.
-4. **Certificate.** :math:`D(\mu) = \min_\pi [f + \sum_k \sigma_k\mu_k (m_k - b_k)]` by RVI on
-   the Lagrangian, independently of everything above; weak duality makes
+   evaluation then meets the tight bounds to about 1e-13. With one bound, where that
+   vertex misses it (a mixing probability of 1e-10 that the LP's tolerances round to 0,
+   at a corner that absorbs most of the mass), the exact one-state mixture of two
+   Lagrangian optima is taken instead (:mod:`secopt.solvers.mixture`, Beutler and Ross
+   1985).
+4. **Certificate.** :math:`D(\mu) = \min_\pi [f + \sum_k \sigma_k\mu_k (m_k - b_k)]` by
+   multichain policy iteration on the Lagrangian, independently of everything above; weak duality makes
    :math:`f(\pi) - D(\mu)` a bound on the suboptimality of the returned policy. It must be
    below :data:`~secopt.base.tolerances.DUALITY_GAP_TOL` (relative) or a note says so.
 """
@@ -44,6 +48,7 @@ from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.mdp.objective import BoundRow, Constraint, Objective, bound_rows, lagrangian
 from secopt.solvers.dual_ascent import dual_ascent, phase_one
+from secopt.solvers.mixture import one_state_mixture
 from secopt.solvers.parts import merge_equalities
 from secopt.solvers.pi import policy_iteration
 from secopt.solvers.result import (
@@ -54,7 +59,6 @@ from secopt.solvers.result import (
     StationaryResult,
     stationary_result,
 )
-from secopt.solvers.rvi import solve_rvi
 from secopt.solvers.smdp import polish, restricted_optimum
 
 __all__ = ["certify", "duality_check", "metric_range", "is_active", "bounds_of", "describe_row"]
@@ -118,22 +122,18 @@ def duality_check(
     primal: float,
     mu,
 ) -> DualityCertificate:
-    """Dual value ``D(mu)`` by RVI on the Lagrangian (truncated model), against ``primal``.
-
-    RVI needs a constant optimal gain; where the Lagrangian's optimal gain depends on the
-    state (a multichain model, RVI says so and stops), multichain policy iteration gives
-    its optimal value from the start instead (Puterman §9.2), still independent of the LP.
-    """
+    """Dual value ``D(mu)`` by multichain policy iteration on the Lagrangian (truncated
+    model; Puterman §9.2), against ``primal``: exact, independent of the LP and of the dual
+    ascent, and right where the Lagrangian's optimal gain depends on the state. (RVI was
+    used before: on nearly decomposable chains, a corner left with probability 1e-8, it
+    needs millions of iterations.)"""
     rows = (
         constraints
         if constraints and isinstance(constraints[0], BoundRow)
         else bound_rows(constraints)
     )
     lag_objective = lagrangian(objective, rows, mu)
-    try:
-        lag = solve_rvi(model, lag_objective).truncated.objective
-    except SolverError:
-        lag = policy_iteration(model, lag_objective)[1].value(lag_objective)
+    lag = policy_iteration(model, lag_objective)[1].value(lag_objective)
     dual = lag - sum(r.sign * m * r.bound for r, m in zip(rows, mu, strict=True))
     return DualityCertificate(lag, dual, primal, abs(dual - primal) / max(1.0, abs(primal)))
 
@@ -325,6 +325,13 @@ def certify(
             pol, ev = base, evaluate_policy(model, base)
             method = "dual ascent: a deterministic Lagrangian optimum meets the bounds"
     bad = [r for r in live if not _holds(r, ev.metrics[r.metric], rtol=1e-9)]
+    if bad and len(live) == 1 and len(active) > 1:
+        # one bound: the exact one-state mixture of two Lagrangian optima (mixture.py),
+        # which keeps a mixing probability of 1e-10 that the restricted LP rounds away
+        found = one_state_mixture(model, objective, live[0], [c.policy for c in active], dual.value)
+        if found is not None:
+            (pol, ev), bad = found, []
+            method = "dual ascent + exact one-state mixture (Beutler-Ross)"
     if bad:
         raise SolverError(
             f"the constrained optimum violates {', '.join(describe_row(r) for r in bad)} "

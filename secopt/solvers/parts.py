@@ -121,7 +121,8 @@ class BasicSolution:
 
 @dataclasses.dataclass(frozen=True)
 class DualityCertificate:
-    """``D(mu) = min_pi L(pi, mu)`` by RVI on the Lagrangian, against the primal value."""
+    """``D(mu) = min_pi L(pi, mu)`` by policy iteration on the Lagrangian, against the
+    primal value."""
 
     lagrangian_value: float
     dual_value: float

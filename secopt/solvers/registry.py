@@ -13,7 +13,7 @@ method        applies to                             constraints  options
 
 ``all`` on an unconstrained infinite-horizon problem runs LP, RVI and PI and requires
 them to agree (:func:`~secopt.solvers.crosscheck.crosscheck`); with constraints it runs
-the certified LP (the duality certificate, RVI on the Lagrangian, is the independent
+the certified LP (the duality certificate, policy iteration on the Lagrangian, is the independent
 check); on a finite horizon it runs DP with its forward check. Options are validated per
 method: an unknown or ill-typed option is an :class:`~secopt.base.errors.InputError` naming
 it.

@@ -254,3 +254,26 @@ def test_an_information_cap_that_conflicts_with_the_error_budget_is_infeasible(
         solve_lp(m, obj, [Constraint("estimation_error", at_most=6.0), cap])
     assert exc.value.least == pytest.approx(least, rel=1e-9)
     assert "cannot hold together" in str(exc.value)
+
+
+@pytest.mark.parametrize("r", [0.3, 0.5, 0.671359, 0.9])
+def test_a_rate_floor_mixes_with_the_never_transmit_corner(paper_system, r):
+    """Issue 25, item 1 (lambda = 0.7843, lambda_e = 0.7867, N = 12): min information s.t.
+    rate >= r exited 4. "Never transmit" ends in the corner (N, N) with information and
+    rate 0; "always transmit" has rate 1 and information I (its exact evaluation on the
+    same truncated model). At the multiplier mu = I both are Lagrangian-optimal, so the
+    optimum is the mixture r * I (0.46454969029478 at r = 0.671359, the issue's
+    reference, from column generation). A stationary policy reaches it by leaving the
+    corner with probability ~1e-8, which the exact one-state mixture keeps to the last
+    digit (GTH evaluates the nearly decomposable chain)."""
+    from secopt import Channel, evaluate_policy
+
+    ch = Channel(0.7843, 0.7867)
+    m = known_model(paper_system, ch, 12)
+    always = evaluate_policy(m, m.deterministic(m.reset_action)).metrics["information"]
+    res = solve_lp(m, Objective({"information": 1.0}), Constraint("transmission_rate", at_least=r))
+    assert res.status == "optimal"
+    assert res.truncated.objective == pytest.approx(r * always, rel=1e-13)
+    assert res.truncated.metrics["transmission_rate"] == pytest.approx(r, rel=1e-14)
+    assert res.bounds[0].multiplier == pytest.approx(always, rel=1e-6)
+    assert res.randomized_states == 1
