@@ -62,7 +62,7 @@ from secopt.models.known import MAX_KNOWN_STATES, known_model
 from secopt.plant.link import MarkovChannel
 from secopt.plant.paper import cite
 from secopt.plant.system import System
-from secopt.plant.theory import Classification
+from secopt.plant.theory import WITNESS_MARGIN, Classification
 
 __all__ = [
     "LinkThresholdEvaluation",
@@ -346,14 +346,22 @@ def classify_link(
     if t is None:
         return Classification("optimal")
     if constraints:
+        others = [c for c in constraints if c.metric != "eavesdropper_error"]
         ev = evaluate_link_threshold(system, link, t, rec_rule)
-        for c in constraints:
-            if c.metric != "eavesdropper_error" and not c.holds(ev.metrics[c.metric], rtol=1e-9):
+        if all(c.holds(ev.metrics[c.metric], rtol=1e-9) for c in others):
+            why = (
+                f"the threshold policy t={t} meets every constraint and has E[tr P_e] = "
+                "infinity (its exact evaluation)"
+            )
+        else:  # the family witness of secopt.plant.theory, "Unboundedness under budgets"
+            always = evaluate_link_threshold(system, link, 0, rec_rule)
+            if not all(c.holds(always.metrics[c.metric], rtol=-WITNESS_MARGIN) for c in others):
                 return Classification("optimal")
-        why = (
-            f"the threshold policy t={t} meets every constraint and has E[tr P_e] = infinity "
-            "(its exact evaluation)"
-        )
+            why = (
+                f"'transmit always while n_e < M, and at threshold {t} once n_e >= M' has "
+                "E[tr P_e] = infinity for every M and, for M large, meets every constraint, "
+                "as 'always transmit' does with a margin"
+            )
     else:
         why = f"the threshold policy t={t} keeps E[tr P] bounded while E[tr P_e] = infinity"
     return Classification(

@@ -29,6 +29,17 @@ Unboundedness by rewarding the estimation error (the mirror of Theorem 3.4)
     :math:`\lambda < 1 - 1/(\lambda_e \rho(A)^{2(t+1)})`, eq. (14) with the roles of the
     receiver and the eavesdropper exchanged.
 
+Unboundedness under budgets
+    Where the witness threshold policy :math:`t` misses a budget (a floor on the
+    transmission rate, say), the family "transmit always while :math:`n_e < M`, and iff
+    :math:`n \ge t` once :math:`n_e \ge M`" still has :math:`E[\mathrm{tr}\,P_e] = \infty`
+    for every :math:`M` (in the region :math:`n_e \ge M`, left only by an overheard
+    transmission, it behaves as the threshold policy, whose cycles accumulate an infinite
+    expected error by eq. (14)), while its other metrics tend to those of "always
+    transmit" as :math:`M \to \infty` (the region's long-run share vanishes). So if
+    "always transmit" meets every bound but those on ``eavesdropper_error`` with a margin
+    (:data:`WITNESS_MARGIN`), the problem is unbounded too.
+
 Otherwise the status is ``"optimal"``: whether a truncated model approximates the optimum
 is for the untruncated evaluation of the returned policy to say (:mod:`secopt.mdp.tails`);
 :class:`secopt.problem.Problem` also reports ``unbounded`` when the returned policy itself,
@@ -119,24 +130,48 @@ def estimation_reward_witness(system: System, channel: Channel, objective: Objec
 
 def unbounded_witness(
     system: System, channel: Channel, objective: Objective, constraints: tuple[Constraint, ...]
-) -> tuple[bool, int | None]:
-    """Whether Theorem 3.4 makes the problem unbounded below, and the witness threshold."""
+) -> tuple[bool, int | None, str]:
+    """Whether Theorem 3.4 makes the problem unbounded below, and the witness threshold
+    (module docstring, "Unboundedness under budgets") and which witness: ``"threshold"``
+    or ``"family"``."""
     if not (system.is_unstable and channel.reception > system.critical_reception()):
-        return False, None
+        return False, None, ""
     if not objective.rewards("eavesdropper_error"):
-        return False, None
+        return False, None, ""
     t = min_threshold_unbounded(system, channel)
     if not constraints:
-        return True, t
+        return True, t, "threshold"
     if t is None:
-        return False, None
+        return False, None, ""
     if any(c.metric == "eavesdropper_error" and c.at_most is not None for c in constraints):
-        return False, None
+        return False, None, ""
     ev = evaluate_threshold(system, channel, t)  # exact, no truncation
-    for c in constraints:
-        if c.metric != "eavesdropper_error" and not c.holds(ev.metrics[c.metric], rtol=1e-9):
-            return False, None
-    return True, t
+    if all(
+        c.holds(ev.metrics[c.metric], rtol=1e-9)
+        for c in constraints
+        if c.metric != "eavesdropper_error"
+    ):
+        return True, t, "threshold"
+    if strictly_met_by_always_transmit(system, channel, constraints):
+        return True, t, "family"
+    return False, None, ""
+
+
+def strictly_met_by_always_transmit(system, channel, constraints) -> bool:
+    """Whether "always transmit" meets every bound but those on ``eavesdropper_error``
+    with a margin: then so does "transmit always while n_e < M, and iff n >= t beyond"
+    for M large enough (module docstring, "Unboundedness under budgets")."""
+    ev = evaluate_threshold(system, channel, 0)
+    return all(
+        c.holds(ev.metrics[c.metric], rtol=-WITNESS_MARGIN)
+        for c in constraints
+        if c.metric != "eavesdropper_error"
+    )
+
+
+#: the relative margin by which "always transmit" must meet a bound to witness
+#: unboundedness through the family of "Unboundedness under budgets"
+WITNESS_MARGIN = 1e-9
 
 
 def classify(
@@ -173,9 +208,16 @@ def classify(
     why = "" if constraints else estimation_reward_witness(system, channel, objective)
     if why:
         return Classification("unbounded", f"unbounded below: {why}")
-    yes, t = unbounded_witness(system, channel, objective, constraints)
+    yes, t, kind = unbounded_witness(system, channel, objective, constraints)
     if yes:
-        if constraints:
+        if kind == "family":
+            why = (
+                f"'transmit always while n_e < M, and iff n >= {t} once n_e >= M' has "
+                f"E[tr P_e] = infinity for every M by {cite('lambda_e_condition_infinite_horizon')} "
+                "and, for M large, meets every constraint, as 'always transmit' does with a "
+                "margin"
+            )
+        elif constraints:
             why = (
                 f"the threshold policy t={t} meets every constraint and has E[tr P_e] = "
                 f"infinity by {cite('lambda_e_condition_infinite_horizon')}"

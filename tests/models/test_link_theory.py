@@ -172,3 +172,22 @@ def test_threshold_arguments_are_checked(paper_system):
         evaluate_link_threshold(paper_system, link, 1, levels=2)
     with pytest.raises(InputError, match="thresholds must be at most"):
         evaluate_link_threshold(paper_system, link, 10**6)
+
+
+def test_the_family_witness_on_a_markov_link_agrees_with_the_iid_theory(paper_system):
+    """The i.i.d. link of issue 25 item 4 written as a one-state Markov link: the link
+    classifier reaches 'unbounded' through the same family witness as the i.i.d. theory
+    (secopt.plant.theory, whose test checks the family's growth on truncated models)."""
+    from secopt import Channel, Constraint, Objective
+    from secopt.models.link_theory import classify_link
+    from secopt.plant.link import MarkovChannel
+    from secopt.plant.theory import classify
+
+    ch = Channel(0.7843, 0.7867)
+    obj = Objective({"information": 1.0, "eavesdropper_error": -0.01})
+    floor = (Constraint("transmission_rate", at_least=0.671359),)
+    iid = classify(paper_system, ch, obj, floor)
+    link = classify_link(paper_system, MarkovChannel.iid(ch), obj, floor)
+    assert iid.status == link.status == "unbounded"
+    assert "transmit always while n_e < M" in link.reason
+    assert link.witness_threshold == iid.witness_threshold

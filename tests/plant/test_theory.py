@@ -45,14 +45,21 @@ def test_unbounded_without_constraints(paper_system, channel):
 
 def test_unbounded_with_constraints_needs_the_witness_to_meet_them(paper_system, paper_channel):
     """The witness t = 2 has exact E[tr P] = 7.53 (paper's table): a budget of 8 admits it,
-    a budget of 5 does not, and an upper bound on E[tr P_e] rules it out."""
+    a budget of 5 does not, but "always transmit" meets 5 with a margin (its E[tr P] is
+    below 5), so the family witness shows unboundedness there; adding a rate cap of 0.8,
+    which always transmitting (rate 1) misses, leaves neither witness. An upper bound on
+    E[tr P_e] rules both out."""
     obj = Objective({"eavesdropper_error": -1.0})
     ok = (Constraint("estimation_error", at_most=8.0),)
     assert evaluate_threshold(paper_system, paper_channel, 2).metrics["estimation_error"] < 8.0
-    assert unbounded_witness(paper_system, paper_channel, obj, ok) == (True, 2)
+    assert unbounded_witness(paper_system, paper_channel, obj, ok) == (True, 2, "threshold")
     assert classify(paper_system, paper_channel, obj, ok).status == "unbounded"
     tight = (Constraint("estimation_error", at_most=5.0),)
-    assert classify(paper_system, paper_channel, obj, tight).ordinary
+    always = evaluate_threshold(paper_system, paper_channel, 0).metrics
+    assert always["estimation_error"] < 5.0 and always["transmission_rate"] == 1.0
+    assert unbounded_witness(paper_system, paper_channel, obj, tight) == (True, 2, "family")
+    capped_rate = tight + (Constraint("transmission_rate", at_most=0.8),)
+    assert classify(paper_system, paper_channel, obj, capped_rate).ordinary
     capped = ok + (Constraint("eavesdropper_error", at_most=100.0),)
     assert classify(paper_system, paper_channel, obj, capped).ordinary
 
@@ -60,3 +67,28 @@ def test_unbounded_with_constraints_needs_the_witness_to_meet_them(paper_system,
 def test_stable_system_is_never_unbounded(channel):
     s = System([[0.9, 0.1], [0.0, 0.5]], [[1.0, 0.0]], np.eye(2), [[1.0]])
     assert classify(s, channel, Objective.trace_tradeoff(0.3)).ordinary
+
+
+def test_a_reward_under_a_rate_floor_is_unbounded_through_the_family_witness(paper_system):
+    """Issue 25, item 4 (lambda = 0.7843, lambda_e = 0.7867): min information - 0.01
+    E[tr P_e] s.t. rate >= 0.671359 exited 2. The threshold witness t = 3 misses the rate
+    floor, but "transmit always while n_e < 4, iff n >= 3 beyond" meets it (rate 0.9945)
+    and its truncated E[tr P_e] keeps growing as N doubles (evaluated here on models
+    truncated at 16, 32 and 64): the problem is unbounded below."""
+    from secopt import Constraint, Problem, evaluate_policy, known_model
+
+    ch = Channel(0.7843, 0.7867)
+    floor = Constraint("transmission_rate", at_least=0.671359)
+    values = []
+    for N in (16, 32, 64):
+        m = known_model(paper_system, ch, N)
+        n, ne = m.layout.coordinate("n"), m.layout.coordinate("n_e")
+        ev = evaluate_policy(m, m.deterministic(((ne < 4) | (n >= 3)).astype(int)))
+        assert ev.metrics["transmission_rate"] >= 0.671359
+        values.append(ev.metrics["eavesdropper_error"])
+    assert values[1] > 3 * values[0] and values[2] > 3 * values[1]
+    obj = Objective({"information": 1.0, "eavesdropper_error": -0.01})
+    verdict = classify(paper_system, ch, obj, (floor,))
+    assert verdict.status == "unbounded" and "transmit always while n_e < M" in verdict.reason
+    res = Problem(paper_system, ch, obj, (floor,), truncation=12).solve()
+    assert res.status == "unbounded" and res.objective == -np.inf
