@@ -94,17 +94,25 @@ class DaskExecutor:
             return
         import dask
 
+        if _bootstrapping():  # a worker process importing the user's script: it stops here,
+            # in one line (the parent then reports the same advice as a ClusterError)
+            raise SystemExit(f"secopt: error: {SCRIPT_GUARD}")
         n = self._workers or os.cpu_count() or 1
         # no statistical profiler in the workers: it samples every thread every 10 ms
-        with dask.config.set({"distributed.worker.profile.enabled": False}):
-            self._cluster = distributed.LocalCluster(
-                n_workers=n,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,
-                silence_logs=logging.ERROR,
-                env=_SINGLE_THREAD,
-            )
+        try:
+            with dask.config.set({"distributed.worker.profile.enabled": False}):
+                self._cluster = distributed.LocalCluster(
+                    n_workers=n,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=logging.ERROR,
+                    env=_SINGLE_THREAD,
+                )
+        except RuntimeError as exc:  # "Nanny failed to start": the workers could not start
+            raise ClusterError(
+                f"the local worker processes did not start ({exc}); {SCRIPT_GUARD}"
+            ) from None
         self.client = distributed.Client(self._cluster)
 
     def __exit__(self, *exc) -> None:
@@ -166,6 +174,27 @@ def _cluster_errors():
             f"{first}); a worker may have run out of memory: rerun with fewer --workers, "
             "or --workers 1"
         ) from None
+
+
+#: why local worker processes fail to start from a script without the main guard
+SCRIPT_GUARD = (
+    "called from a script, secopt.sweep/simulate/frontier with workers > 1 must run under "
+    "'if __name__ == \"__main__\":' (each worker process imports the script, as with "
+    "multiprocessing and Dask), or pass workers=1"
+)
+
+
+def _bootstrapping() -> bool:
+    """Whether this call comes from a spawned child importing the parent's script: the
+    script runs there as the module ``__mp_main__`` (multiprocessing's spawn)."""
+    import sys
+
+    frame = sys._getframe(1)
+    while frame is not None:
+        if frame.f_globals.get("__name__") == "__mp_main__":
+            return True
+        frame = frame.f_back
+    return False
 
 
 #: how long a connection to ``--scheduler`` may take before it is an error

@@ -288,3 +288,34 @@ def test_a_worker_lost_mid_run_is_one_cluster_error():
             with DaskExecutor(workers=1) as ex:
                 ex.map(_die, [1])
     assert info.value.exit_code == 4 and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("guarded", [False, True])
+def test_a_sweep_from_a_plain_script(tmp_path, guarded):
+    """Each local worker process imports the calling script (multiprocessing's spawn): a
+    script without the main guard gets one line of advice (and no recursion), one with
+    it gets its rows."""
+    import subprocess
+    import sys
+
+    call = (
+        f"df = secopt.sweep({str(PAPER)!r}, {{'objective.minimize.information': [0.3, 0.5]}},"
+        " workers=2, overrides=['model.truncation=2'])\n"
+        "print(list(df['status']))\n"
+    )
+    body = "import secopt\n" + (
+        "if __name__ == '__main__':\n" + "".join("    " + line + "\n" for line in call.splitlines())
+        if guarded
+        else call
+    )
+    script = tmp_path / "run.py"
+    script.write_text(body)
+    done = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=300, cwd=tmp_path
+    )
+    if guarded:
+        assert done.returncode == 0 and "['optimal', 'optimal']" in done.stdout
+    else:
+        assert done.returncode != 0
+        assert "must run under 'if __name__ == \"__main__\":'" in done.stderr
+        assert "ClusterError" in done.stderr and "RecursionError" not in done.stderr
