@@ -95,15 +95,35 @@ class Frontier:
         return [j for j in range(len(self.untruncated)) if self.vertex_status(j) != "exact"]
 
     def to_csv(self) -> str:
+        """The points and every vertex, by x: a vertex row carries its policy's
+        untruncated values and :meth:`vertex_status`; a mixture row is ``mixture``, or
+        ``mixture (truncation-driven)`` when either of its vertices is not exact."""
         lines = ["x,y,multiplier,policy_id,x_metric,y_metric,x_untruncated,y_untruncated,status"]
-        for (x, y), t, pid in zip(
-            self.points, self.point_multiplier, self.point_policy, strict=True
-        ):
+        rows = list(
+            zip(
+                self.points[:, 0],
+                self.points[:, 1],
+                self.point_multiplier,
+                self.point_policy,
+                strict=True,
+            )
+        )
+        listed = {pid for *_, pid in rows}
+        x_end = self.points[-1, 0] * (1 + 1e-12) if len(self.points) else np.inf
+        for j, (x, y) in enumerate(self.vertices):
+            if f"v{j}" not in listed and x <= x_end:
+                rows.append((x, y, self.multipliers[j], f"v{j}"))
+        rows.sort(key=lambda r: (r[0], r[3]))
+        for x, y, t, pid in rows:
             row = f"{x:.15g},{y:.15g},{t:.15g},{pid},{self.x_metric},{self.y_metric}"
             if pid.startswith("v") and self.untruncated:
                 j = int(pid[1:])
                 u = self.untruncated[j].metrics
                 row += f",{u[self.x_metric]:.15g},{u[self.y_metric]:.15g},{self.vertex_status(j)}"
+            elif pid.startswith("mix:") and self.untruncated:
+                ends = [int(v[1:]) for v in pid[4:].split("-")]
+                exact = all(self.vertex_status(j) == "exact" for j in ends)
+                row += ",,," + ("mixture" if exact else "mixture (truncation-driven)")
             else:
                 row += ",,,mixture"
             lines.append(row)

@@ -252,7 +252,20 @@ def reproduce(
         )
         fronts[pat] = fr
         advance()
-        ax.plot(fr.points[:, 0], fr.points[:, 1], "-", color=color, label=f"exact frontier, {pat}")
+        driven = len(fr.driven_by_truncation())
+        kind = (
+            f"truncated model's frontier ({driven} of {len(fr.vertices)} vertices "
+            "truncation-driven)"
+            if driven
+            else "exact frontier"
+        )
+        ax.plot(
+            fr.points[:, 0],
+            fr.points[:, 1],
+            "--" if driven else "-",
+            color=color,
+            label=f"{kind}, {pat}",
+        )
         sw = np.array([(x, y) for _, x, y in fr.sweep])
         ax.plot(sw[:, 0], sw[:, 1], "x", color=color, ms=6, label=f"beta sweep, {pat}")
         with open(out / f"Pk_Iek_infinite_{pat}.csv", "w") as fh:
@@ -261,7 +274,12 @@ def reproduce(
     ax.set_ylabel("E[I_e,k] (nats)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    ax.set_title("infinite horizon, N = 10, lambda = lambda_e = 0.6 (exact)", fontsize=9)
+    exact = all(not fr.driven_by_truncation() for fr in fronts.values())
+    ax.set_title(
+        "infinite horizon, N = 10, lambda = lambda_e = 0.6"
+        + (" (exact)" if exact else " (the truncated model's frontiers)"),
+        fontsize=9,
+    )
     fig.tight_layout()
     fig.savefig(out / "Pk_Iek_plot_infinite_horizon.png", dpi=120)
     plt.close(fig)

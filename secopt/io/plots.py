@@ -31,10 +31,17 @@ def plot_frontier(fr: Frontier, path: str, title: str = "") -> None:
     """Save the frontier: the exact boundary, its vertices and the paper's beta sweep."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 4.2))
-    ax.plot(fr.points[:, 0], fr.points[:, 1], "-", color="C0", lw=1.5, label="exact frontier")
     shown = fr.vertices[fr.vertices[:, 0] <= fr.points[-1, 0] * (1 + 1e-12)]
-    ax.plot(shown[:, 0], shown[:, 1], "o", color="C0", ms=4, label="vertices (deterministic)")
     driven = [j for j in fr.driven_by_truncation() if j < len(shown)]
+    curve = (
+        f"truncated model's frontier ({len(driven)} of {len(shown)} vertices truncation-driven)"
+        if driven
+        else "exact frontier"
+    )
+    ax.plot(
+        fr.points[:, 0], fr.points[:, 1], "--" if driven else "-", color="C0", lw=1.5, label=curve
+    )
+    ax.plot(shown[:, 0], shown[:, 1], "o", color="C0", ms=4, label="vertices (deterministic)")
     if driven:
         ax.plot(
             shown[driven, 0],

@@ -157,3 +157,32 @@ def test_frontier_of_a_users_model_is_the_lower_hull_of_its_deterministic_polici
     assert all(p.shape == (4, 2) for p in fr.policies)
     with pytest.raises(InputError, match="no y_metric 'nope' .*it has cost, downtime"):
         frontier(m, "downtime", "nope")
+
+
+def test_the_csv_lists_every_vertex_with_its_status(paper_system, channel):
+    """The trace frontier at N = 10: E[tr P_e] is unbounded (Theorem 3.4), so the
+    vertices' untruncated eavesdropper errors differ from the curve. Every vertex in the
+    x range is a CSV row with its status, and each mixture row between vertices that are
+    not exact says so."""
+    import csv
+    import io
+
+    m = known_model(paper_system, channel, 10)
+    fr = frontier(m, "estimation_error", "eavesdropper_error", points=20)
+    rows = list(csv.DictReader(io.StringIO(fr.to_csv())))
+    x_end = fr.points[-1, 0] * (1 + 1e-12)
+    vertex_rows = {
+        r["policy_id"]: r["status"] for r in rows if not r["policy_id"].startswith("mix")
+    }
+    in_range = [j for j in range(len(fr.vertices)) if fr.vertices[j, 0] <= x_end]
+    assert {f"v{j}" for j in in_range} == set(vertex_rows)
+    for j in in_range:
+        assert vertex_rows[f"v{j}"] == fr.vertex_status(j)
+    assert fr.driven_by_truncation()
+    for r in rows:
+        if r["policy_id"].startswith("mix:"):
+            a, b = (int(v[1:]) for v in r["policy_id"][4:].split("-"))
+            driven = {fr.vertex_status(a), fr.vertex_status(b)} != {"exact"}
+            assert r["status"] == ("mixture (truncation-driven)" if driven else "mixture")
+    xs = [float(r["x"]) for r in rows]
+    assert xs == sorted(xs)
