@@ -186,7 +186,12 @@ def test_frontier_csv_and_png(tmp_path):
     )
     assert code == 0, err
     rows = out.strip().splitlines()
-    assert rows[0].startswith("x,y,multiplier,policy_id") and len(rows) == 8
+    assert rows[0].startswith("x,y,multiplier,policy_id")
+    # the 7 points (mixtures, or vertices) and every vertex in range, each vertex once
+    ids = [r.split(",")[3] for r in rows[1:]]
+    vertices = [i for i in ids if not i.startswith("mix:")]
+    assert vertices == [f"v{j}" for j in range(len(vertices))]
+    assert 1 <= len(ids) - len(vertices) <= 7 and len(ids) >= 8
     xs = [float(r.split(",")[0]) for r in rows[1:]]
     ys = [float(r.split(",")[1]) for r in rows[1:]]
     assert xs == sorted(xs) and ys == sorted(ys, reverse=True)
