@@ -92,10 +92,17 @@ def _mix(model, objective, row, pol0, pol1, dual_value, rtol):
         acts[differ[:k]] = a1[differ[:k]]
         return acts
 
+    evals: dict[int, Evaluation] = {}
+
+    def hybrid_eval(k: int) -> Evaluation:
+        if k not in evals:
+            evals[k] = evaluate_policy(model, model.deterministic(hybrid(k)))
+        return evals[k]
+
     lo, hi = 0, differ.size  # hybrid(lo) meets the bound, hybrid(hi) violates it
     while hi - lo > 1:
         mid = (lo + hi) // 2
-        if _excess(row, evaluate_policy(model, model.deterministic(hybrid(mid)))) <= 0:
+        if _excess(row, hybrid_eval(mid)) <= 0:
             lo = mid
         else:
             hi = mid
@@ -125,7 +132,9 @@ def _mix(model, objective, row, pol0, pol1, dual_value, rtol):
     pol, ev = mixed(u)
     # one refinement on the exact evaluations: m(u) is a Moebius function of u, fixed by
     # its values at u = 0, 1 and u (the regeneration quantities carry the LU's rounding)
-    m0, m1 = (mixed(end)[1].metrics[row.metric] for end in (0.0, 1.0))
+    # u = 0 and u = 1 are the two hybrids (evaluated once, in the bisection or here)
+    ends = (hybrid_eval(lo), hybrid_eval(lo + 1))
+    m0, m1 = (e.metrics[row.metric] for e in (ends if small == a1[s] else ends[::-1]))
     mu_ = ev.metrics[row.metric]
     if 0.0 < u < 1.0 and mu_ != m1:
         d = (m0 * (1.0 - u) + m1 * u - mu_) / (u * (mu_ - m1))
