@@ -97,6 +97,9 @@ class DaskExecutor:
         if _bootstrapping():  # a worker process importing the user's script: it stops here,
             # in one line (the parent then reports the same advice as a ClusterError)
             raise SystemExit(f"secopt: error: {SCRIPT_GUARD}")
+        if _unguarded_script_call():  # refused before any worker starts: older Dask
+            # restarts a worker that stops while importing the script, without end
+            raise ClusterError(SCRIPT_GUARD)
         n = self._workers or os.cpu_count() or 1
         # no statistical profiler in the workers: it samples every thread every 10 ms
         try:
@@ -195,6 +198,55 @@ def _bootstrapping() -> bool:
             return True
         frame = frame.f_back
     return False
+
+
+def _is_main_guard(node) -> bool:
+    """``if __name__ == "__main__":`` (either side of the ``==``)."""
+    import ast
+
+    test = node.test if isinstance(node, ast.If) else None
+    if not (isinstance(test, ast.Compare) and len(test.ops) == 1):
+        return False
+    if not isinstance(test.ops[0], ast.Eq):
+        return False
+    sides = [test.left, test.comparators[0]]
+    names = [s.id for s in sides if isinstance(s, ast.Name)]
+    texts = [s.value for s in sides if isinstance(s, ast.Constant)]
+    return names == ["__name__"] and texts == ["__main__"]
+
+
+def _unguarded_script_call() -> bool:
+    """Whether this call comes from the top level of a script file outside its
+    ``if __name__ == "__main__":`` block, so that every spawned worker, which imports the
+    script, would make the same call again. Read from the script's syntax tree at the line
+    that is running; ``python -c``, stdin, notebooks and a script that cannot be read are
+    never refused here (their workers import nothing, or the worker-side check stops them).
+    """
+    import ast
+    import sys
+
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    if main is None or not path:
+        return False
+    frame, line = sys._getframe(1), None
+    while frame is not None:  # the outermost frame running the script's own top level
+        if frame.f_globals is main.__dict__ and frame.f_code.co_name == "<module>":
+            line = frame.f_lineno
+        frame = frame.f_back
+    if line is None:
+        return False
+    try:
+        with open(path, encoding="utf-8") as handle:
+            tree = ast.parse(handle.read(), filename=path)
+    except (OSError, SyntaxError, ValueError, UnicodeDecodeError):
+        return False
+    for node in tree.body:
+        if _is_main_guard(node):
+            first, last = node.body[0].lineno, node.body[-1].end_lineno or node.lineno
+            if first <= line <= last:
+                return False
+    return True
 
 
 #: how long a connection to ``--scheduler`` may take before it is an error

@@ -290,11 +290,13 @@ def test_a_worker_lost_mid_run_is_one_cluster_error():
     assert info.value.exit_code == 4 and "\n" not in str(info.value)
 
 
-@pytest.mark.parametrize("guarded", [False, True])
-def test_a_sweep_from_a_plain_script(tmp_path, guarded):
+@pytest.mark.parametrize("layout", ["unguarded", "guarded", "function-under-guard"])
+def test_a_sweep_from_a_plain_script(tmp_path, layout):
     """Each local worker process imports the calling script (multiprocessing's spawn): a
-    script without the main guard gets one line of advice (and no recursion), one with
-    it gets its rows."""
+    script without the main guard is refused in the parent, before any worker starts (no
+    worker's own stop line, no recursion, no restart loop), with one line of advice; a
+    call under the guard, directly or through a function defined at the top, gets its
+    rows."""
     import subprocess
     import sys
 
@@ -303,19 +305,25 @@ def test_a_sweep_from_a_plain_script(tmp_path, guarded):
         " workers=2, overrides=['model.truncation=2'])\n"
         "print(list(df['status']))\n"
     )
-    body = "import secopt\n" + (
-        "if __name__ == '__main__':\n" + "".join("    " + line + "\n" for line in call.splitlines())
-        if guarded
-        else call
+    indented = "".join("    " + line + "\n" for line in call.splitlines())
+    body = (
+        "import secopt\n"
+        + {
+            "unguarded": call,
+            "guarded": "if __name__ == '__main__':\n" + indented,
+            "function-under-guard": "def main():\n" + indented + "\n\nif '__main__' == __name__:\n"
+            "    main()\n",
+        }[layout]
     )
     script = tmp_path / "run.py"
     script.write_text(body)
     done = subprocess.run(
-        [sys.executable, str(script)], capture_output=True, text=True, timeout=300, cwd=tmp_path
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=240, cwd=tmp_path
     )
-    if guarded:
-        assert done.returncode == 0 and "['optimal', 'optimal']" in done.stdout
-    else:
+    if layout == "unguarded":
         assert done.returncode != 0
         assert "must run under 'if __name__ == \"__main__\":'" in done.stderr
         assert "ClusterError" in done.stderr and "RecursionError" not in done.stderr
+        assert "secopt: error:" not in done.stderr  # no worker was started
+    else:
+        assert done.returncode == 0 and "['optimal', 'optimal']" in done.stdout, done.stderr
