@@ -36,6 +36,17 @@ def _add_executor(parser, default: str) -> None:
     )
 
 
+def _add_set(parser) -> None:
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a key, e.g. model.truncation=40 (repeatable)",
+    )
+
+
 _METHOD_HELP = "override solve.method: %(choices)s"
 
 
@@ -66,14 +77,7 @@ def parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     s = sub.add_parser("solve", help="solve a formulation file")
     s.add_argument("file", help="formulation TOML file")
-    s.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a key, e.g. model.truncation=40 (repeatable)",
-    )
+    _add_set(s)
     s.add_argument("--method", choices=_MethodNames(), metavar="METHOD", help=_METHOD_HELP)
     s.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     s.add_argument("--stage", type=int, help="finite horizon: stage whose policy grid is printed")
@@ -96,7 +100,7 @@ def parser() -> argparse.ArgumentParser:
         "level with the best reception in each state)",
     )
     e.add_argument("--json", action="store_true")
-    e.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    _add_set(e)
     m = sub.add_parser("simulate", help="Monte Carlo simulation of a schedule")
     m.add_argument("file")
     m.add_argument("--policy", required=True, help="threshold:T or optimal (solve the file first)")
@@ -106,7 +110,7 @@ def parser() -> argparse.ArgumentParser:
     m.add_argument("--mode", choices=["counters", "full"], default="counters")
     m.add_argument("--batches", type=int, default=20)
     m.add_argument("--json", action="store_true")
-    m.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    _add_set(m)
     _add_executor(m, "default: 1")
     r = sub.add_parser("reproduce", help="regenerate the paper's numerical section")
     r.add_argument("--out", default="reproduce-out", help="output folder (default reproduce-out)")
@@ -117,7 +121,12 @@ def parser() -> argparse.ArgumentParser:
     h.add_argument("file")
     h.add_argument("--stage", type=int, help="stage k of a finite horizon (default: the last, K)")
     h.add_argument("--out", required=True, help="PATH.png")
-    h.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    h.add_argument(
+        "--whole-grid",
+        action="store_true",
+        help="infinite horizon: draw every (n, n_e) to N, not only the states the chain visits",
+    )
+    _add_set(h)
     f = sub.add_parser("frontier", help="exact trade-off boundary between two metrics")
     f.add_argument("file", help="formulation TOML file (its system, channel and truncation)")
     f.add_argument("--x", required=True, help="metric on the x axis (minimised)")
@@ -127,7 +136,7 @@ def parser() -> argparse.ArgumentParser:
     f.add_argument("--points", type=int, default=50, help="points along the boundary (default 50)")
     f.add_argument("--out", help="write PATH.csv, or PATH.png (plot; needs secopt[plot])")
     f.add_argument("--x-max", type=float, help="right end of the boundary (default 10 x min)")
-    f.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    _add_set(f)
     _add_executor(f, "default: 1")
     w = sub.add_parser("sweep", help="solve a formulation over a grid of its keys (Dask)")
     w.add_argument("file", help="formulation TOML file")
@@ -142,7 +151,7 @@ def parser() -> argparse.ArgumentParser:
     w.add_argument("--out", help="PATH.csv or PATH.parquet, written as points finish; resumable")
     w.add_argument("--method", choices=_MethodNames(), metavar="METHOD", help=_METHOD_HELP)
     w.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
-    w.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    _add_set(w)
     w.add_argument("--plot", metavar="PATH", help="heat map (--x, --y) or lines (--x) of --z")
     w.add_argument("--x", help="swept key on the plot's x axis")
     w.add_argument("--y", help="swept key on the heat map's y axis")

@@ -110,15 +110,11 @@ def _heatmap(args) -> int:
             "covariance words, not (n, n_e))"
         )
     validate.output_path(args.out, "--out", (".png", ".pdf", ".svg"))
-    if args.stage is not None and problem.horizon == "infinite":
-        raise InputError("--stage applies to a finite horizon, found model.horizon = 'infinite'")
-    if problem.horizon != "infinite":
-        args.stage = problem.horizon if args.stage is None else args.stage
-        if not 1 <= args.stage <= problem.horizon:
-            raise InputError(f"--stage must be in 1..{problem.horizon}, found {args.stage}")
+    _check_stage(problem, args.stage)
     with _working(problem, None):
         res = problem.solve()
-    plot_stage(res, args.stage if problem.horizon != "infinite" else None, args.out)
+    stage = None if problem.horizon == "infinite" else args.stage or problem.horizon
+    plot_stage(res, stage, args.out, whole_grid=args.whole_grid)
     print(f"wrote {args.out}")
     return 0
 
@@ -139,6 +135,14 @@ def _working(problem, method):
     return working(f"secopt: solving ({what}{size})", True)
 
 
+def _check_stage(problem, stage: int | None) -> None:
+    """``--stage`` names a stage 1..K of a finite horizon."""
+    if stage is not None and problem.horizon == "infinite":
+        raise InputError("--stage applies to a finite horizon, found model.horizon = 'infinite'")
+    if stage is not None and not 1 <= stage <= problem.horizon:
+        raise InputError(f"--stage must be in 1..{problem.horizon}, found {stage}")
+
+
 def _solve(args) -> int:
     from secopt.io.builder import is_builder
     from secopt.io.formulation import apply_overrides, load, read
@@ -149,10 +153,7 @@ def _solve(args) -> int:
 
         return solve_user(args, data)
     problem = load(args.file, args.overrides)
-    if args.stage is not None and problem.horizon == "infinite":
-        raise InputError("--stage applies to a finite horizon, found model.horizon = 'infinite'")
-    if args.stage is not None and not 1 <= args.stage <= problem.horizon:
-        raise InputError(f"--stage must be in 1..{problem.horizon}, found {args.stage}")
+    _check_stage(problem, args.stage)
     with warnings.catch_warnings(record=True) as caught, _working(problem, args.method):
         warnings.simplefilter("always")
         cmp = problem.compare_known(args.method) if args.compare_known else None

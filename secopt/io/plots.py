@@ -12,7 +12,7 @@ from secopt.analysis.frontier import Frontier
 from secopt.base.errors import InputError
 from secopt.solvers.result import FiniteResult, StationaryResult
 
-__all__ = ["pyplot", "plot_frontier", "plot_stage", "plot_sweep"]
+__all__ = ["pyplot", "plot_frontier", "plot_stage", "plot_sweep", "visited_extent"]
 
 
 def pyplot():
@@ -70,13 +70,59 @@ def plot_frontier(fr: Frontier, path: str, title: str = "") -> None:
     plt.close(fig)
 
 
+#: a stationary heat map draws the states the optimal chain visits with at least this
+#: long-run probability (and :data:`HEATMAP_MARGIN` more in each direction)
+HEATMAP_VISIT_FLOOR = 1e-9
+#: states drawn beyond the visited region on each axis, so the first unvisited ones show
+HEATMAP_MARGIN = 3
+#: tick labels per axis at most
+HEATMAP_TICKS = 10
+
+
+def visited_extent(res: StationaryResult, floor: float = HEATMAP_VISIT_FLOOR) -> tuple[int, int]:
+    """Rows and columns ``(n, n_e)`` a stationary heat map draws: the largest counters the
+    optimal chain visits with long-run probability at least ``floor`` (over every channel
+    state), plus :data:`HEATMAP_MARGIN`, within the grid. At N = 100 the paper's chain
+    lives on a thin region near the origin; the rest of the grid is never visited.
+
+    Examples
+    --------
+    Always transmitting (the least own error), both counters are independent geometric
+    laws, the state ``(i, j)`` has mass ``l l_e (1 - l)^i (1 - l_e)^j``; with l = 0.8,
+    l_e = 0.6 it is at least 1e-9 up to i = 12 and j = 21, so 13 + 3 rows and 22 + 3 columns:
+
+    >>> from secopt import Channel, Objective, System, known_model, solve_rvi
+    >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=[[1, 0], [0, 1]], R=[[1]])
+    >>> m = known_model(s, Channel(0.8, 0.6), 100)
+    >>> visited_extent(solve_rvi(m, Objective({"estimation_error": 1.0})))
+    (16, 25)
+    """
+    mass = np.asarray(res.model.layout.grid(np.asarray(res.distribution, dtype=float)))
+    if mass.ndim == 3:
+        mass = mass.sum(axis=2)
+    rows, cols = np.nonzero(mass >= floor)
+    size_n, size_e = mass.shape
+    if rows.size == 0:
+        return size_n, size_e
+    return (
+        min(size_n, int(rows.max()) + 1 + HEATMAP_MARGIN),
+        min(size_e, int(cols.max()) + 1 + HEATMAP_MARGIN),
+    )
+
+
 def plot_stage(
-    res: StationaryResult | FiniteResult, k: int | None, path: str, title: str = ""
+    res: StationaryResult | FiniteResult,
+    k: int | None,
+    path: str,
+    title: str = "",
+    whole_grid: bool = False,
 ) -> None:
     """Heat map of the decisions over ``(n, n_e)`` (the paper's Figs. threshold_plot and
     threshold_plot2): stage ``k`` of a finite horizon (reachable states ``n, n_e < k``) or
-    the stationary policy. On a Markov link, one panel per channel state; with power
-    levels the colour is the expected level ``sum_a a pi(a|s)`` (0 waits)."""
+    the stationary policy, drawn on the states the optimal chain visits
+    (:func:`visited_extent`; the title says so) unless ``whole_grid``. On a Markov link,
+    one panel per channel state; with power levels the colour is the expected level
+    ``sum_a a pi(a|s)`` (0 waits)."""
     plt = pyplot()
     model = res.model
     lay = model.layout
@@ -93,8 +139,17 @@ def plot_stage(
     value = lay.grid(np.asarray(policy, dtype=float) @ np.arange(model.n_actions))
     if value.ndim == 2:
         value = value[..., None]
+    shown = ""
     if isinstance(res, FiniteResult):
         value = value[:k, :k]
+    elif not whole_grid:
+        rows, cols = visited_extent(res)
+        if (rows, cols) != value.shape[:2]:
+            shown = (
+                f"\nn < {rows}, n_e < {cols} of the grid to N = {value.shape[0] - 1} (visited "
+                f"with prob. >= {HEATMAP_VISIT_FLOOR:g}, + {HEATMAP_MARGIN})"
+            )
+        value = value[:rows, :cols]
     panels = value.shape[-1]
     fig, axes = plt.subplots(
         1, panels, figsize=(4.4 * panels + 0.6, 4.2), squeeze=False, constrained_layout=True
@@ -110,11 +165,11 @@ def plot_stage(
             ax.set_ylabel("$n$  ($P_{k-1|k-1} = f^{n}(\\bar P)$)")
         if panels > 1:
             ax.set_title(f"channel state {lay.value_label('c', c)}", fontsize=9)
-        step = max(1, value.shape[1] // 15)
-        ax.set_xticks(range(0, value.shape[1], step))
-        ax.set_yticks(range(0, value.shape[0], step))
+        for axis, length in ((ax.xaxis, value.shape[1]), (ax.yaxis, value.shape[0])):
+            step = -(-length // HEATMAP_TICKS)  # at most HEATMAP_TICKS labels
+            axis.set_ticks(range(0, length, step))
     what = "black = transmit" if levels == 1 else "shade = power level (white waits)"
-    fig.suptitle(title or f"$\\nu^*$ ({label}); {what}", fontsize=9)
+    fig.suptitle(title or f"$\\nu^*$ ({label}); {what}{shown}", fontsize=9)
     bar = fig.colorbar(im, ax=axes[0].tolist(), ticks=range(levels + 1), fraction=0.046)
     bar.ax.set_yticklabels(list(model.actions))
     fig.savefig(path, dpi=120)

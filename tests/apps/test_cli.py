@@ -304,6 +304,21 @@ def test_heatmap_png(tmp_path):
     assert code == 0 and out.stat().st_size > 1000
 
 
+def test_an_infinite_horizon_heatmap_crops_unless_the_whole_grid_is_asked(tmp_path, monkeypatch):
+    """``--whole-grid`` reaches the plot (the crop itself is derived by hand in
+    tests/io/test_plots.py); an infinite horizon draws the stationary policy (no stage)."""
+    import secopt.io.plots as plots
+    from secopt.apps.cli import main
+
+    seen = []
+    monkeypatch.setattr(plots, "plot_stage", lambda res, k, path, **kw: seen.append((k, kw)))
+    f = ROOT / "formulations" / "paper-infinite-information-known.toml"
+    for flag in ([], ["--whole-grid"]):
+        out = str(tmp_path / "h.png")
+        assert main(["heatmap", str(f), "--set", "model.truncation=10", "--out", out, *flag]) == 0
+    assert seen == [(None, {"whole_grid": False}), (None, {"whole_grid": True})]
+
+
 def test_measurement_json():
     f = ROOT / "formulations" / "paper-finite-measurement-unknown.toml"
     code, out, err = run("solve", f, "--json", "--set", "model.horizon=5")
