@@ -47,6 +47,7 @@ __all__ = [
     "check_finite_belief_thresholds",
     "measurement_violations",
     "final_stage_check",
+    "covariance_word",
 ]
 
 
@@ -186,14 +187,62 @@ def loewner_leq(X: np.ndarray) -> np.ndarray:
     return M
 
 
+#: violating pairs :func:`measurement_violations` lists (the per-stage counts are exact)
+MAX_LISTED_PAIRS = 1000
+
+
+def covariance_word(index: int, k: int) -> str:
+    """The maps that make stage ``k``'s covariance number ``index`` from ``P_bar+``, in the
+    order applied (bit t of ``index`` is the t-th map: ``g`` 0, ``f`` 1; ``"-"`` at k = 1).
+
+    Examples
+    --------
+    >>> covariance_word(1, 4), covariance_word(6, 4), covariance_word(0, 1)
+    ('fgg', 'gff', '-')
+    """
+    return "".join("f" if index >> t & 1 else "g" for t in range(k - 1)) or "-"
+
+
 def measurement_violations(res: MeasurementResult, tol: float = TIE_RTOL) -> dict:
     """Loewner-order violations of the threshold theorems at each stage (module docstring).
 
-    Returns ``{"i": [...], "ii": [...], "pairs": [...]}``: a count per stage (part (ii)
-    only for the known pattern) and the first violations as ``(part, k, smaller word,
-    larger word, other index)``.
+    Returns ``{"i": [...], "ii": [...], "pairs": [...], "listed_all": bool}``. ``"i"`` and
+    ``"ii"`` count per stage the violating cells: triples (smaller word, larger word,
+    shared word) with the two compared words in the Loewner order (part (ii) only for the
+    known pattern). ``"pairs"`` lists the violating pairs of compared words, at most
+    :data:`MAX_LISTED_PAIRS` (``listed_all`` says whether every pair is there), each as
+    ``{"part", "stage", "smaller", "larger", "shared", "shared_count"}``: the words
+    (:func:`covariance_word`) and their indices (``*_index``). Part (i) compares receiver
+    words: the smaller transmits and the larger waits, at the eavesdropper word (known) or
+    decision history (unknown) ``shared``; part (ii) compares eavesdropper words: the
+    smaller waits and the larger transmits, at the receiver word ``shared``.
+    ``shared_count`` is how many shared words show the violation; over a stage they add
+    up to its count.
     """
-    out = {"i": [], "ii": [], "pairs": []}
+    out: dict = {"i": [], "ii": [], "pairs": [], "listed_all": True}
+
+    def listed(part: str, k: int, counts: np.ndarray, small: np.ndarray, large: np.ndarray):
+        """List the pairs (a, b) with counts > 0; ``small[a] & large[b]`` marks the shared
+        words where the smaller word and the larger one act against the theorem."""
+        for a, b in np.argwhere(counts > 0):
+            if len(out["pairs"]) >= MAX_LISTED_PAIRS:
+                out["listed_all"] = False
+                return
+            c = int(np.flatnonzero(small[a] & large[b])[0])
+            out["pairs"].append(
+                {
+                    "part": part,
+                    "stage": k,
+                    "smaller": covariance_word(int(a), k),
+                    "larger": covariance_word(int(b), k),
+                    "shared": covariance_word(c, k),
+                    "smaller_index": int(a),
+                    "larger_index": int(b),
+                    "shared_index": c,
+                    "shared_count": int(counts[a, b]),
+                }
+            )
+
     for k in range(1, res.horizon + 1):
         X = res.covariances[k - 1]
         act = res.decisions[k - 1].astype(float)
@@ -209,18 +258,14 @@ def measurement_violations(res: MeasurementResult, tol: float = TIE_RTOL) -> dic
             reach = ((~h) & (n - 1) & ~i) == 0
             T, W = T * reach, W * reach
         # (i): P1 <= P2, same column, P1 transmits and P2 waits
-        out["i"].append(int(np.sum(M * (T @ W.T))))
-        if out["i"][-1] and len(out["pairs"]) < 50:
-            for a, b in np.argwhere(M * (T @ W.T) > 0)[:10]:
-                col = int(np.flatnonzero((T[a] > 0) & (W[b] > 0))[0])
-                out["pairs"].append(("i", k, int(a), int(b), col))
+        counts = np.rint(M * (T @ W.T))
+        out["i"].append(int(counts.sum()))
+        listed("i", k, counts, T > 0, W > 0)
         if res.eavesdropper == "known":
             # (ii): Pe1 <= Pe2, same row, Pe1 waits and Pe2 transmits
-            out["ii"].append(int(np.sum(M * (W.T @ T))))
-            if out["ii"][-1] and len(out["pairs"]) < 50:
-                for a, b in np.argwhere(M * (W.T @ T) > 0)[:10]:
-                    row = int(np.flatnonzero((W[:, a] > 0) & (T[:, b] > 0))[0])
-                    out["pairs"].append(("ii", k, int(a), int(b), row))
+            counts = np.rint(M * (W.T @ T))
+            out["ii"].append(int(counts.sum()))
+            listed("ii", k, counts, W.T > 0, T.T > 0)
     return out
 
 

@@ -340,6 +340,42 @@ def _measurement_text(res: MeasurementResult, title: str = "", stage: int | None
         f"threshold structure in the Loewner order ({thm}): part (i) violations per stage {v['i']}"
         + (f", part (ii) {v['ii']}" if v["ii"] else "")
     )
+    lines += _violating_pairs(v, res.eavesdropper)
     lines.append(f"solver dp: {res.solver.solve_time_s:.4f} s")
     lines += [f"note: {n}" for n in res.notes]
     return "\n".join(lines)
+
+
+#: violating pairs a report lists (``--json`` lists up to ``MAX_LISTED_PAIRS``)
+REPORT_PAIRS = 10
+
+
+def _violating_pairs(v: dict, eavesdropper: str) -> list[str]:
+    """The first :data:`REPORT_PAIRS` violating pairs, one line each, and how many more."""
+    if not v["pairs"]:
+        return []
+    column = "eavesdropper word" if eavesdropper == "known" else "decision history"
+    lines = [
+        "violating pairs (words: the maps applied to P_bar+, in order; (i) the smaller P "
+        f"transmits and the larger waits at the same {column}"
+        + (
+            "; (ii) the smaller P_e waits and the larger transmits at the same receiver word)"
+            if eavesdropper == "known"
+            else ")"
+        )
+    ]
+    for p in v["pairs"][:REPORT_PAIRS]:
+        X, at = ("P", column) if p["part"] == "i" else ("P_e", "receiver word")
+        more = f" (and {p['shared_count'] - 1} more)" if p["shared_count"] > 1 else ""
+        lines.append(
+            f"  k = {p['stage']} ({p['part']}): {X}[{p['smaller']}] <= {X}[{p['larger']}]"
+            f" at {at} {p['shared']}{more}"
+        )
+    rest = len(v["pairs"]) - REPORT_PAIRS
+    if rest > 0 or not v["listed_all"]:
+        lines.append(
+            f"  ... {max(rest, 0):,} more pairs listed"
+            + ("" if v["listed_all"] else ", and more beyond the listing limit")
+            + " in --json (structure_violations.pairs)"
+        )
+    return lines

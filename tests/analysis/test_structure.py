@@ -160,8 +160,9 @@ def test_reachable_vector_counterexample_confirmed(paper_system, paper_channel):
     r = solve_measurement(
         measurement_model(paper_system, paper_channel, K), Objective.trace_tradeoff(beta)
     )
-    pairs = [p for p in measurement_violations(r)["pairs"] if p[0] == "i" and p[1] == K]
-    assert pairs
+    v = measurement_violations(r)
+    pairs = [p for p in v["pairs"] if p["part"] == "i" and p["stage"] == K]
+    assert pairs and v["listed_all"]
     A, C, Q, R = paper_system.A, paper_system.C, paper_system.Q, paper_system.R
 
     def tr_f(X):
@@ -176,11 +177,44 @@ def test_reachable_vector_counterexample_confirmed(paper_system, paper_channel):
             nu * lam * tr_g(Pe) + (1 - nu * lam) * tr_f(Pe)
         )
 
+    def from_word(word):  # the maps in the order applied to P_bar+
+        X = paper_system.P_prior
+        for letter in word:
+            X = A @ X @ A.T + Q if letter == "f" else g(X)
+        return X
+
+    def g(X):
+        S = C @ X @ C.T + R
+        return A @ (X - X @ C.T @ np.linalg.solve(S, C @ X)) @ A.T + Q
+
     X = r.covariances[K - 1]
-    for _, _, a, b, col in pairs:
+    for p in pairs:
+        a, b, col = p["smaller_index"], p["larger_index"], p["shared_index"]
+        for word, index in ((p["smaller"], a), (p["larger"], b), (p["shared"], col)):
+            assert np.allclose(from_word(word), X[index], rtol=1e-12, atol=0)
         assert np.linalg.eigvalsh(X[b] - X[a]).min() >= -1e-12
         assert final_cost(X[a], X[col], 1) < final_cost(X[a], X[col], 0)
         assert final_cost(X[b], X[col], 1) > final_cost(X[b], X[col], 0)
+    # every violating cell is in exactly one listed pair: the counts add up per part
+    for part in ("i", "ii"):
+        listed = sum(p["shared_count"] for p in v["pairs"] if p["part"] == part)
+        assert listed == sum(v[part]) > 0
+
+
+def test_the_violation_listing_stops_at_its_limit_and_says_so(
+    paper_system, paper_channel, monkeypatch
+):
+    """With the limit at 3 the first three pairs are listed, the counts stay whole."""
+    import secopt.analysis.structure as structure
+
+    r = solve_measurement(
+        measurement_model(paper_system, paper_channel, 8), Objective.trace_tradeoff(0.5)
+    )
+    whole = measurement_violations(r)
+    monkeypatch.setattr(structure, "MAX_LISTED_PAIRS", 3)
+    cut = measurement_violations(r)
+    assert cut["pairs"] == whole["pairs"][:3] and not cut["listed_all"]
+    assert (cut["i"], cut["ii"]) == (whole["i"], whole["ii"])
 
 
 @pytest.mark.parametrize("pattern", ["known", "unknown"])
