@@ -25,9 +25,10 @@ failure is an error.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 from secopt.base import validate
-from secopt.base.errors import CrosscheckError, InputError, SolverError
+from secopt.base.errors import CrosscheckError, InputError, SolverError, warn
 from secopt.base.tolerances import TIE_RTOL
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
@@ -284,14 +285,27 @@ class Problem:
         if self.eavesdropper != "unknown":
             raise InputError("compare_known applies to model.eavesdropper = 'unknown'")
         unknown = self.solve(method)
-        known = self.replace(eavesdropper="known").solve(method)
+        with warnings.catch_warnings(record=True) as caught:  # said whose they are
+            warnings.simplefilter("always")
+            known = self.replace(eavesdropper="known").solve(method)
+        for w in caught:
+            warn(f"known-eavesdropper benchmark: {w.message}", w.category)
         u, k = _optimum(unknown), _optimum(known)
         gap = u - k
         if gap < -TIE_RTOL * max(1.0, abs(k)):
             raise CrosscheckError(
                 f"unknown-pattern optimum {u:.15g} is better than the known-pattern optimum {k:.15g}"
             )
-        return Comparison(unknown, known, gap)
+        notes = []
+        ku, kk = unknown.objective, known.objective  # untruncated (stationary results)
+        if isinstance(unknown, StationaryResult) and kk > ku + TIE_RTOL * max(1.0, abs(ku)):
+            notes.append(
+                f"the known benchmark's policy, extended beyond N, has objective {kk:.10g}, "
+                f"above the unknown optimum's {ku:.10g}: the truncation decides this (the "
+                f"known pattern is never worse: on the truncated models {k:.10g} <= "
+                f"{u:.10g}); increase model.truncation"
+            )
+        return Comparison(unknown, known, gap, tuple(notes))
 
 
 def _optimum(res: Result) -> float:
@@ -307,3 +321,5 @@ class Comparison:
     unknown: Result
     known: Result
     value_of_information: float
+    #: what a reader of the two optima needs to know (e.g. the truncation deciding them)
+    notes: tuple[str, ...] = ()

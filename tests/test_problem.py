@@ -181,9 +181,11 @@ def test_failed_artefact_solve_falls_back_with_a_note(monkeypatch):
 
 
 def test_truncation_warning(paper_system, paper_channel):
+    """E[tr P] + 60 x rate at N = 5 moves when N doubles (tests/models/test_annotate.py)."""
+    objective = Objective({"estimation_error": 1.0, "transmission_rate": 60.0})
     with pytest.warns(TruncationWarning, match="boundary mass"):
-        r = _p(paper_system, paper_channel).solve("rvi")
-    assert any("boundary mass" in n for n in r.notes)
+        r = _p(paper_system, paper_channel, objective=objective, truncation=5).solve("rvi")
+    assert any("boundary mass" in n and "depends on N" in n for n in r.notes)
 
 
 def test_compare_known(paper_system, channel):
@@ -219,3 +221,41 @@ def test_compare_known_raises_when_unknown_looks_better(paper_system, channel, m
         warnings.simplefilter("ignore", TruncationWarning)
         with pytest.raises(CrosscheckError, match="better than the known-pattern"):
             p.compare_known()
+
+
+def test_compare_known_says_whose_warnings_and_when_the_truncation_decides(
+    paper_system, paper_channel
+):
+    """The known benchmark's warnings are its own, prefixed; the same known problem solved
+    alone (here) raises them unprefixed. At N = 5 with E[tr P] + 60 x rate the known
+    benchmark's answer moves with N (tests/models/test_annotate.py)."""
+    objective = Objective({"estimation_error": 1.0, "transmission_rate": 60.0})
+    p = _p(paper_system, paper_channel, objective=objective, eavesdropper="unknown", truncation=5)
+    with warnings.catch_warnings(record=True) as alone:
+        warnings.simplefilter("always")
+        p.replace(eavesdropper="known").solve("rvi")
+    with warnings.catch_warnings(record=True) as both:
+        warnings.simplefilter("always")
+        c = p.compare_known("rvi")
+    said = [str(w.message) for w in both]
+    assert alone
+    for w in alone:
+        assert f"known-eavesdropper benchmark: {w.message}" in said
+    # a note exactly when the extended known policy looks worse than the unknown optimum
+    looks_worse = c.known.objective > c.unknown.objective * (1 + 1e-9)
+    assert any("the truncation decides this" in n for n in c.notes) == looks_worse
+
+
+def test_compare_known_notes_a_known_benchmark_that_looks_worse():
+    """The paper's unknown eavesdropper at N = 10 (formulations/): the known pattern's
+    truncated optimum is the smaller (it sees more), but its policy extended beyond N has
+    a larger untruncated objective than the unknown optimum's; the note says the
+    truncation decides that."""
+    p = load(FORMULATIONS / "paper-infinite-information-unknown.toml")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncationWarning)
+        c = p.compare_known("rvi")
+    assert c.known.truncated.objective <= c.unknown.truncated.objective
+    assert c.known.objective > c.unknown.objective
+    (note,) = c.notes
+    assert "the truncation decides this" in note and "increase model.truncation" in note

@@ -173,6 +173,7 @@ def _solve(args) -> int:
                 if k in known
             }
             out["value_of_information"] = jsonable_float(cmp.value_of_information)
+            out["comparison_notes"] = list(cmp.notes)
         print_json(out)
         return 0
     title = problem.name + (
@@ -190,6 +191,7 @@ def _solve(args) -> int:
             f"known eavesdropper (benchmark): objective {k.objective:.12g}; truncated optima: "
             f"unknown - known = {cmp.value_of_information:.6g} (value of knowing P_e)"
         )
+        print("".join(f"note: {n}\n" for n in cmp.notes), end="")
     return 0
 
 
