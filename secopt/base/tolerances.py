@@ -35,6 +35,9 @@ name                              value    meaning
 ``TRUNCATION_RTOL``               1e-6     a frontier vertex whose untruncated value differs from
                                            the truncated one by more than this (relative) is
                                            flagged as driven by the truncation
+``CONVERGED_RTOL``                1e-9     an answer with boundary mass has converged in N when
+                                           the optimum solved again at 2N has the same
+                                           untruncated objective to this (relative)
 ``SPD_RTOL``                       1e-13   a positive definite covariance (R) has its smallest
                                            eigenvalue above this times its largest
 ================================  =======  =====================================================
@@ -59,6 +62,7 @@ __all__ = [
     "DUALITY_GAP_TOL",
     "BOUNDARY_WARN",
     "TRUNCATION_RTOL",
+    "CONVERGED_RTOL",
 ]
 
 ROW_SUM_ATOL: float = 1e-12
@@ -77,3 +81,4 @@ DUALITY_GAP_TOL: float = 1e-6
 BOUNDARY_WARN: float = 1e-6
 TRUNCATION_RTOL: float = 1e-6
 SPD_RTOL: float = 1e-13
+CONVERGED_RTOL: float = 1e-9

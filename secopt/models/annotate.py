@@ -19,7 +19,9 @@ here (:mod:`secopt.solvers.finish`), so ``solve_lp``, ``solve_rvi``, ``solve_pi`
 4. notes: a bound met on the truncated model but not by the untruncated value (both
    slacks), several recurrent classes, and a boundary mass above
    :data:`~secopt.base.tolerances.BOUNDARY_WARN`, which also raises a
-   :class:`~secopt.base.errors.TruncationWarning`.
+   :class:`~secopt.base.errors.TruncationWarning` unless the answer has converged in N:
+   solved again at 2N (:func:`_settled`), the optimum's untruncated objective is the
+   same, and the note says so instead.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ import collections
 import math
 
 from secopt.base.errors import SolverError, TruncationWarning, warn
-from secopt.base.tolerances import BOUNDARY_WARN
+from secopt.base.tolerances import BOUNDARY_WARN, CONVERGED_RTOL
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.mdp.objective import Objective
 from secopt.models.extension import EstimationExtension
@@ -145,12 +147,22 @@ def _annotate(ext, model, res, objective, constraints, verdict, notes) -> Statio
             "probabilities"
         )
     if res.boundary_mass > BOUNDARY_WARN and status == "optimal":
-        msg = (
-            f"boundary mass {res.boundary_mass:.3g} exceeds {BOUNDARY_WARN:g} at "
-            f"truncation N={N}: the answer depends on N; increase model.truncation"
-        )
-        notes.append(msg)
-        warn(msg, TruncationWarning)
+        settled = _settled(ext, model, res, objective, constraints)
+        if settled:
+            N2, again = settled
+            notes.append(
+                f"boundary mass {res.boundary_mass:.3g} at truncation N={N}, but the answer "
+                f"has converged in N as far as doubling it shows: solved again at N={N2}, "
+                f"the optimum's untruncated objective is the same ({again:.12g}, a change "
+                f"of {abs(again - res.objective):.2g})"
+            )
+        else:
+            msg = (
+                f"boundary mass {res.boundary_mass:.3g} exceeds {BOUNDARY_WARN:g} at "
+                f"truncation N={N}: the answer depends on N; increase model.truncation"
+            )
+            notes.append(msg)
+            warn(msg, TruncationWarning)
     return res.replace(
         status=status,
         objective=value,
@@ -158,6 +170,34 @@ def _annotate(ext, model, res, objective, constraints, verdict, notes) -> Statio
         artefact=artefact,
         notes=tuple(res.notes) + tuple(notes),
     )
+
+
+#: the convergence check of a boundary-mass answer solves again at 2N on at most this
+#: many states (one RVI; the known eavesdropper without budgets)
+CONVERGENCE_CHECK_STATES = 100_000
+
+
+def _settled(ext, model, res, objective, constraints) -> tuple[int, float] | None:
+    """``(2N, objective)`` when the optimum solved again at ``2N`` has the same untruncated
+    objective as ``res`` (to :data:`~secopt.base.tolerances.CONVERGED_RTOL`): the answer
+    has converged in N although the chain reaches the boundary (a stable plant whose
+    optimum stops transmitting: ``f^n(P_bar)`` converges, so the costs beyond N barely
+    move). ``None`` when it moved, or when the check does not apply: budgets (an LP),
+    the unknown eavesdropper (its beliefs grow with N), or more than
+    :data:`CONVERGENCE_CHECK_STATES` states at ``2N``."""
+    N = model.truncation
+    if constraints or ext.eavesdropper != "known" or not math.isfinite(res.objective):
+        return None
+    N2 = 2 * N
+    if model.n_states * ((N2 + 1) / (N + 1)) ** 2 > CONVERGENCE_CHECK_STATES:
+        return None
+    try:
+        again = solve_rvi(ext.rebuild(N2), objective).objective
+    except SolverError:
+        return None
+    if abs(again - res.objective) <= CONVERGED_RTOL * max(1.0, abs(res.objective)):
+        return N2, again
+    return None
 
 
 def _growth(ext, res, objective, constraints, verdict, N) -> Artefact:

@@ -115,6 +115,15 @@ def test_converged_truncation_is_converged():
     assert a.boundary_mass < 1e-12
 
 
-def test_paper_truncation_warns():
-    with pytest.warns(TruncationWarning, match="boundary mass"):
-        load(ROOT / "formulations" / "paper-infinite-information-known.toml").solve("rvi")
+def test_the_paper_formulation_at_n_10_has_converged_by_doubling():
+    """Its chain reaches the boundary (mass 2.1e-4), but the optimum at N = 20, solved here,
+    has the same untruncated objective: a note says so and no TruncationWarning fires."""
+    path = ROOT / "formulations" / "paper-infinite-information-known.toml"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", TruncationWarning)
+        res = load(path).solve("rvi")
+    doubled = load(path, ["model.truncation=20"]).solve("rvi")
+    assert res.boundary_mass > 1e-6
+    assert doubled.objective == pytest.approx(res.objective, rel=1e-12)
+    (note,) = [n for n in res.notes if "boundary mass" in n]
+    assert "has converged in N as far as doubling it shows" in note and "N=20" in note
