@@ -61,3 +61,16 @@ def test_readme_python_section_imports_only_from_secopt():
         for line in code.splitlines():
             if line.startswith(("from secopt", "import secopt")):
                 assert line.startswith("from secopt import "), line
+
+
+def test_license_and_citation_agree_with_the_package_metadata():
+    """LICENSE is the MIT text pyproject names; CITATION.cff carries pyproject's version
+    and the same arXiv identifier as README's BibTeX entry for the paper."""
+    meta = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert meta["license"] == "MIT" and meta["license-files"] == ["LICENSE"]
+    assert (ROOT / "LICENSE").read_text().startswith("MIT License")
+    cff = (ROOT / "CITATION.cff").read_text()
+    assert re.search(rf"^version: {re.escape(meta['version'])}$", cff, re.M)
+    (arxiv,) = set(re.findall(r"arXiv:(\d{4}\.\d{5})", cff))
+    bibtex = re.search(r"```bibtex\n(.*?)```", README, re.S).group(1)
+    assert f"eprint        = {{{arxiv}}}" in bibtex and arxiv in bibtex

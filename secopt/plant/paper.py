@@ -1,4 +1,4 @@
-"""Citations of the paper (Leong, Quevedo, Dolz, Dey), by number and LaTeX label.
+"""Citations of the paper (Leong, Quevedo, Dolz, Dey; arXiv:1702.02785), by number and LaTeX label.
 
 The paper numbers theorems, lemmas and remarks within sections (``Theorem 3.4``) and
 equations consecutively. Messages and docstrings cite both, e.g. ``cite("stability_condition")``
