@@ -33,8 +33,13 @@ and the Woodbury identity propagates the information matrix
 :math:`Y_m + G \geq G > 0` stays well conditioned when :math:`A` is invertible, so each
 increment is accurate to a few ulps and :math:`\log\det f^n(\bar P) = \log\det\bar P +
 \sum_{m<n}\delta_m` is a sum of positive terms (:math:`f^n(\bar P)` increases in the
-Loewner order). For a singular or ill-conditioned :math:`A`, or a singular :math:`Q`, a
-square-root (QR) propagation of a Cholesky factor takes over, exact to ``slogdet``'s accuracy.
+Loewner order). The recursion needs :math:`Q^{-1}` and loses about :math:`\mathrm{cond}(Q)`
+ulps per increment, so beyond ``WOODBURY_MAX_COND_Q`` = 100, and for a singular or
+ill-conditioned :math:`A` or a singular :math:`Q`, a square-root (QR) propagation of a
+Cholesky factor takes over: :math:`[A L_m,\ Q^{1/2}]^T = Q_m R_m` gives
+:math:`L_{m+1} = R_m^T` and :math:`\log\det X_{m+1} = 2\sum \log|\mathrm{diag}\,R_m|`, no
+inverse of :math:`Q`, accurate to about 100 ulps per increment against 60-digit arithmetic
+for any :math:`\mathrm{cond}(Q)` (1e-12 included) and :math:`n \le 200`.
 """
 
 from __future__ import annotations
@@ -376,6 +381,12 @@ class CovarianceChain:
         return self.matrices.shape[0] - 1
 
 
+#: the Woodbury recursion (with Q^-1) is used up to this condition number of Q; its
+#: increments lose about cond(Q) ulps (1e-12 relative at 1e4, 2e-8 at 1e8 on the paper's
+#: A), the square-root propagation about 100 ulps whatever cond(Q) (tests/plant/test_system.py)
+WOODBURY_MAX_COND_Q = 1e2
+
+
 def _logdet_increments(system: System, X: np.ndarray) -> np.ndarray:
     """``log det X[m+1] - log det X[m]`` for ``m = 0..N-1`` (see module docstring)."""
     A, Q = system.A, system.Q
@@ -385,6 +396,8 @@ def _logdet_increments(system: System, X: np.ndarray) -> np.ndarray:
         return inc
     w = np.linalg.eigvalsh(Q)
     singular_Q = w.min() <= SPD_RTOL * w.max()
+    if not singular_Q and w.max() > WOODBURY_MAX_COND_Q * w.min():
+        return _sqrt_increments(system, X)  # Q^-1 would cost cond(Q) ulps in every increment
     if not singular_Q:
         Qi = np.linalg.inv(Q)
         Qi = (Qi + Qi.T) / 2
@@ -406,6 +419,15 @@ def _logdet_increments(system: System, X: np.ndarray) -> np.ndarray:
         msg = "A^T Q^-1 A is ill-conditioned (A nearly singular): log det f^n(P_bar) falls "
         msg += "back to a square-root propagation and may lose accuracy for large n"
         warnings.warn(msg, RuntimeWarning, stacklevel=3)
+    return _sqrt_increments(system, X)
+
+
+def _sqrt_increments(system: System, X: np.ndarray) -> np.ndarray:
+    """The increments by the square-root (QR) propagation of a Cholesky factor of
+    ``X[m]``: ``[A L_m, Q^(1/2)]^T = Q_m R_m`` gives ``L_{m+1} = R_m^T`` (module docstring)."""
+    A, Q = system.A, system.Q
+    N = X.shape[0] - 1
+    inc = np.empty(N)
     Lq = _sqrt_psd(Q)  # any Lq Lq^T = Q: a singular Q needs no inverse
     L = np.linalg.cholesky(X[0])
     prev = 2.0 * np.sum(np.log(np.abs(np.diag(L))))

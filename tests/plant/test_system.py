@@ -67,6 +67,38 @@ def test_logdet_with_a_singular_process_noise_against_high_precision():
         assert abs(chain.trace[n] - float(tr)) <= 1e-12 * float(tr), n
 
 
+@pytest.mark.parametrize("eps", [1e-2, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12])
+def test_logdet_increments_keep_their_digits_whatever_cond_q(eps):
+    """Q = V diag(1, eps) V^T (V a rotation by 0.5 rad) on the paper's A, C, R: every
+    increment log det f^(n+1)(P_bar) - log det f^n(P_bar), n < 120, against 60-digit
+    arithmetic started from the same double P_bar. The Q^-1 recursion lost cond(Q) ulps
+    (1.9e-8 relative at eps = 1e-8), and blamed a singular A for it below 1e-8."""
+    import warnings
+
+    from secopt.plant.system import _logdet_increments
+
+    V = np.array([[np.cos(0.5), -np.sin(0.5)], [np.sin(0.5), np.cos(0.5)]])
+    Q = V @ np.diag([1.0, eps]) @ V.T
+    Q = (Q + Q.T) / 2
+    s = System(A=PAPER["A"], C=PAPER["C"], Q=Q, R=PAPER["R"])
+    X = [s.P_bar]
+    for _ in range(120):
+        Xn = s.A @ X[-1] @ s.A.T + s.Q
+        X.append((Xn + Xn.T) / 2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        inc = _logdet_increments(s, np.array(X))
+    mp.mp.dps = 60
+    A, Qm, Xm = mp.matrix(s.A.tolist()), mp.matrix(s.Q.tolist()), mp.matrix(s.P_bar.tolist())
+    before = mp.log(mp.det(Xm))
+    for n in range(120):
+        Xm = A * Xm * A.T + Qm
+        after = mp.log(mp.det(Xm))
+        ref = float(after - before)
+        assert abs(inc[n] - ref) <= 2e-13 * abs(ref), (n, inc[n], ref)
+        before = after
+
+
 def test_plain_slogdet_is_not_enough(paper_system):
     """The reason for the increment recursion: slogdet loses digits by n = 60."""
     ref = _mp_chain(60)
