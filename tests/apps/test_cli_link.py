@@ -118,3 +118,31 @@ def test_printed_thresholds_use_the_evaluate_convention():
             visited = mass[:, ne, c] > 0
             want = np.arange(N + 1) >= (N + 1 if t == "never" else int(t))
             assert np.array_equal(grid[visited, ne, c] >= 0.5, want[visited]), (c, ne)
+
+
+def test_solves_printed_thresholds_fed_to_evaluate_give_solves_metrics():
+    """Round trip of the convention: with the own error and the rate only (weight 30) the
+    optimum ignores n_e, so each channel state has one threshold; copied from solve's
+    report into evaluate --policy threshold:T1,T2 they evaluate (exactly, untruncated)
+    to the metrics solve reports for its own policy extended beyond N."""
+    import re
+
+    objective = "objective.minimize={estimation_error = 1.0, transmission_rate = 30.0}"
+    code, out, err = run("solve", GE, "--set", objective)
+    assert code == 0, err
+    per_state = [
+        set(re.search(r"threshold:T\): (.*)$", line).group(1).split())
+        for line in out.splitlines()
+        if "thresholds T(n_e)" in line
+    ]
+    assert all(len(t) == 1 for t in per_state) and len(per_state) == 2
+    thresholds = ",".join(t.pop() for t in per_state)
+    assert thresholds == "2,3"  # two different ones, so the order matters too
+    code, solved, err = run("solve", GE, "--set", objective, "--json")
+    assert code == 0, err
+    code, evaluated, err = run("evaluate", GE, "--policy", f"threshold:{thresholds}", "--json")
+    assert code == 0, err
+    want, got = json.loads(solved)["metrics"], json.loads(evaluated)["metrics"]
+    assert want["eavesdropper_error"] == got["eavesdropper_error"] == "inf"  # so rarely sent
+    for name in ("estimation_error", "information", "transmission_rate"):
+        assert got[name] == pytest.approx(want[name], rel=1e-9), name
