@@ -52,9 +52,10 @@ from secopt.base.errors import InputError
 from secopt.mdp.core import MDP, CounterTail, StateLayout
 from secopt.models.extension import EstimationExtension
 from secopt.plant.channel import Channel
+from secopt.plant.covariance import CovarianceChain
 from secopt.plant.link import MarkovChannel
 from secopt.plant.sequences import InformationSequence, TraceSequence
-from secopt.plant.system import CovarianceChain, System
+from secopt.plant.system import System
 
 __all__ = ["known_model", "counter_tail", "KnownParams", "MAX_KNOWN_STATES", "TWO_ACTIONS"]
 

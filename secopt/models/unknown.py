@@ -45,8 +45,9 @@ from secopt.mdp.core import MDP, CounterTail, StateLayout
 from secopt.models.extension import EstimationExtension
 from secopt.models.known import TWO_ACTIONS, counter_tail
 from secopt.plant.channel import Channel
+from secopt.plant.covariance import CovarianceChain
 from secopt.plant.sequences import InformationSequence, TraceSequence
-from secopt.plant.system import CovarianceChain, System
+from secopt.plant.system import System
 
 __all__ = [
     "BeliefSet",

@@ -26,7 +26,8 @@ import math
 import numpy as np
 import scipy.linalg as sla
 
-from secopt.plant.system import CovarianceChain, System
+from secopt.plant.covariance import CovarianceChain
+from secopt.plant.system import System
 
 __all__ = ["TraceSequence", "InformationSequence"]
 

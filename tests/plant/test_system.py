@@ -75,7 +75,7 @@ def test_logdet_increments_keep_their_digits_whatever_cond_q(eps):
     (1.9e-8 relative at eps = 1e-8), and blamed a singular A for it below 1e-8."""
     import warnings
 
-    from secopt.plant.system import _logdet_increments
+    from secopt.plant.covariance import _logdet_increments
 
     V = np.array([[np.cos(0.5), -np.sin(0.5)], [np.sin(0.5), np.cos(0.5)]])
     Q = V @ np.diag([1.0, eps]) @ V.T
@@ -87,7 +87,7 @@ def test_logdet_increments_keep_their_digits_whatever_cond_q(eps):
         X.append((Xn + Xn.T) / 2)
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
-        inc = _logdet_increments(s, np.array(X))
+        inc = _logdet_increments(s.A, s.Q, np.array(X))
     mp.mp.dps = 60
     A, Qm, Xm = mp.matrix(s.A.tolist()), mp.matrix(s.Q.tolist()), mp.matrix(s.P_bar.tolist())
     before = mp.log(mp.det(Xm))
