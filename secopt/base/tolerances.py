@@ -38,6 +38,9 @@ name                              value    meaning
 ``CONVERGED_RTOL``                1e-9     an answer with boundary mass has converged in N when
                                            the optimum solved again at 2N has the same
                                            untruncated objective to this (relative)
+``CANONICAL_RTOL``                1e-12    a canonical vertex replaces the solver's only if
+                                           its objective is within this of it and it meets
+                                           every bound to this (relative)
 ``SPD_RTOL``                       1e-13   a positive definite covariance (R) has its smallest
                                            eigenvalue above this times its largest
 ================================  =======  =====================================================
@@ -63,6 +66,7 @@ __all__ = [
     "BOUNDARY_WARN",
     "TRUNCATION_RTOL",
     "CONVERGED_RTOL",
+    "CANONICAL_RTOL",
 ]
 
 ROW_SUM_ATOL: float = 1e-12
@@ -82,3 +86,4 @@ BOUNDARY_WARN: float = 1e-6
 TRUNCATION_RTOL: float = 1e-6
 SPD_RTOL: float = 1e-13
 CONVERGED_RTOL: float = 1e-9
+CANONICAL_RTOL: float = 1e-12

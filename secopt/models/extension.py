@@ -13,11 +13,23 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 
+from secopt.mdp.objective import Objective
 from secopt.plant.channel import Channel
 from secopt.plant.link import MarkovChannel
 from secopt.plant.system import System
 
-__all__ = ["EstimationExtension"]
+__all__ = ["EstimationExtension", "TIE_BREAK"]
+
+#: how a degenerate constrained optimum is made canonical (:mod:`secopt.solvers.face`):
+#: among equally good designs, the least own error, then the least leak, then the
+#: largest eavesdropper error, then the fewest transmissions, then the least energy
+TIE_BREAK: tuple[Objective, ...] = (
+    Objective({"estimation_error": 1.0}),
+    Objective({"information": 1.0}),
+    Objective({"eavesdropper_error": -1.0}),
+    Objective({"transmission_rate": 1.0}),
+    Objective({"energy": 1.0}),
+)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -38,6 +50,9 @@ class EstimationExtension:
     kkt_method : str or None
         Solver hint: Clarabel's KKT factorisation for the model (faer where the factors
         fill in, the unknown eavesdropper; :mod:`secopt.solvers.lp`, "Factorisation").
+    tie_break : tuple of Objective
+        Solver hint: the canonical vertex of a degenerate constrained optimum
+        (:data:`TIE_BREAK`).
     """
 
     system: System
@@ -46,6 +61,7 @@ class EstimationExtension:
     rebuild: Callable
     exact_horizon: int | None = None
     kkt_method: str | None = None
+    tie_break: tuple[Objective, ...] = TIE_BREAK
 
     @property
     def markov(self) -> bool:

@@ -6,7 +6,7 @@ Constrained problem (CMDP)
     Its multipliers :math:`\mu_k \ge 0` are *shadow prices*: relaxing bound :math:`k` by
     :math:`\delta` improves the optimum by :math:`\mu_k\delta` to first order.
 
-:func:`certify` solves it in four steps, none of which needs the interior point to be exact:
+:func:`certify` solves it in five steps, none of which needs the interior point to be exact:
 
 1. **Ranges and slack bounds.** Each constrained metric's achievable range comes from two
    exact policy iterations (:func:`metric_range`). A bound outside its range on the wrong
@@ -30,7 +30,11 @@ Constrained problem (CMDP)
    at a corner that absorbs most of the mass), the exact one-state mixture of two
    Lagrangian optima is taken instead (:mod:`secopt.solvers.mixture`, Beutler and Ross
    1985).
-4. **Certificate.** :math:`D(\mu) = \min_\pi [f + \sum_k \sigma_k\mu_k (m_k - b_k)]` by
+4. **A canonical vertex.** When that optimum is degenerate (more states the chain visits
+   have several Lagrangian-optimal actions than there are randomizing states), the
+   model's tie-break order picks one vertex of the optimal face, the same whatever the
+   solver returned (:mod:`secopt.solvers.face`).
+5. **Certificate.** :math:`D(\mu) = \min_\pi [f + \sum_k \sigma_k\mu_k (m_k - b_k)]` by
    multichain policy iteration on the Lagrangian, independently of everything above; weak duality makes
    :math:`f(\pi) - D(\mu)` a bound on the suboptimality of the returned policy. It must be
    below :data:`~secopt.base.tolerances.DUALITY_GAP_TOL` (relative) or a note says so.
@@ -48,6 +52,7 @@ from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.mdp.objective import BoundRow, Constraint, Objective, bound_rows, lagrangian
 from secopt.solvers.dual_ascent import dual_ascent, phase_one
+from secopt.solvers.face import canonical_vertex
 from secopt.solvers.mixture import one_state_mixture
 from secopt.solvers.parts import merge_equalities
 from secopt.solvers.pi import policy_iteration
@@ -241,13 +246,16 @@ def certify(
     objective: Objective,
     constraints: Sequence[Constraint],
     warm_start: Callable[[], StationaryResult | None] | None = None,
+    tie_break: Sequence[Objective] | None = None,
 ) -> StationaryResult:
     """A certified basic optimum of the constrained design (module docstring).
 
     ``warm_start`` returns the LP's interior point after the crossover
     (:func:`secopt.solvers.lp.solve_lp` with ``certify=False``), or ``None``; it is called
     only when some bound binds, and its multipliers only warm-start the dual ascent.
-    Without it the dual ascent starts from zero.
+    Without it the dual ascent starts from zero. ``tie_break`` (default: the model's hint
+    ``"tie_break"``, else none) picks the canonical vertex of a degenerate optimum
+    (:mod:`secopt.solvers.face`).
 
     Raises
     ------
@@ -338,4 +346,24 @@ def certify(
             f"({', '.join(f'{ev.metrics[r.metric]:.12g}' for r in bad)})"
         )
     mu = np.where([_holds(r, ev.metrics[r.metric], rtol=-1e-9) for r in live], 0.0, dual.mu)
-    return _finish(model, objective, rows, live, pol, ev, mu, method, raw, [], solver)
+    if tie_break is None:
+        tie_break = model.hint("tie_break", ())
+    notes = []
+    if tie_break:
+        chosen, ev, why = canonical_vertex(
+            model, objective, live, mu, pol, ev, tie_break, solve=certify
+        )
+        if why:
+            notes.append(why)
+        elif chosen is not pol:
+            pol = chosen
+            method += "; canonical vertex of a degenerate optimum (ties broken by " + (
+                ", then ".join(_describe_objective(t) for t in tie_break) + ")"
+            )
+    return _finish(model, objective, rows, live, pol, ev, mu, method, raw, notes, solver)
+
+
+def _describe_objective(objective: Objective) -> str:
+    """``min information`` / ``max eavesdropper_error`` for a one-metric objective."""
+    parts = [f"{'max' if w < 0 else 'min'} {m}" for m, w in objective.weights.items()]
+    return " + ".join(parts)

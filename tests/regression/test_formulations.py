@@ -61,21 +61,19 @@ def test_every_shipped_formulation_is_pinned_or_newer():
 
 @pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])
 def test_same_answer_as_before_the_redesign(path):
-    """Status, objective, metrics and policy as pinned. A design pinned as degenerate
-    (``repinned``: its optimal face holds several basic optima) is pinned only where the
-    optimum determines the numbers: its objective and its constrained and weighted metrics.
-    Which vertex of the face a simplex returns depends on the HiGHS version (HiGHS 1.16
-    returns E[tr P_e] = 11622.85 on design-energy-budget, the pin says 12882.33; both are
-    optimal), so the other metrics and the policy are not part of the contract."""
+    """Status, objective, metrics and policy as pinned. A degenerate design (its optimal
+    face holds several basic optima) returns the canonical vertex of the estimation
+    domain's tie-break rule (secopt.solvers.face), the same with any HiGHS or Clarabel
+    version: on design-energy-budget that is f87c64f's answer again (HiGHS 1.16's own
+    vertex had E[tr P_e] = 11622.85, another's 12882.33). A design marked
+    ``policy_free`` has the same metrics on its whole face, so the rule fixes the
+    metrics (pinned) but not the decisions."""
     problem = load(path)
     pin = PINS[path.stem]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncationWarning)
         res = problem.solve()
     assert res.status == pin["status"]
-    determined = set(pin["metrics"])
-    if "repinned" in pin:
-        determined = {c.metric for c in problem.constraints} | set(problem.objective.weights)
     # the pins are the truncated model's values (infinite horizons) or exact (finite)
     values = res.truncated if hasattr(res, "truncated") else res
     if math.isinf(pin["objective"]):
@@ -83,16 +81,8 @@ def test_same_answer_as_before_the_redesign(path):
     else:
         assert values.objective == pytest.approx(pin["objective"], rel=1e-12, abs=1e-14)
     for m, v in pin["metrics"].items():
-        if m in determined:
-            assert values.metrics[m] == pytest.approx(v, rel=1e-10, abs=1e-14), m
-    before = pin.get("repinned")
-    if before is not None:  # an equally optimal basic solution: the design's own numbers agree
-        assert values.objective == pytest.approx(before["objective_before"], rel=1e-12, abs=1e-14)
-        for c in load(path).constraints:
-            assert values.metrics[c.metric] == pytest.approx(
-                before["metrics_before"][c.metric], rel=1e-12
-            )
-    if "repinned" in pin:
+        assert values.metrics[m] == pytest.approx(v, rel=1e-10, abs=1e-14), m
+    if "policy_free" in pin:
         return
     stages = _stages(res)
     assert len(stages) == len(pin["policy"])
