@@ -277,3 +277,55 @@ def test_a_rate_floor_mixes_with_the_never_transmit_corner(paper_system, r):
     assert res.truncated.metrics["transmission_rate"] == pytest.approx(r, rel=1e-14)
     assert res.bounds[0].multiplier == pytest.approx(always, rel=1e-6)
     assert res.randomized_states == 1
+
+
+def _check_a_floor(metric, lam, lam_e, N, share):
+    """min (a metric other than ``metric``) s.t. ``metric`` at_least lo + share (hi - lo),
+    its achievable range [lo, hi] on the model: the optimum equals HiGHS on the plain
+    occupation LP (accurate for N <= 8), meets the floor on its exact evaluation, and is
+    basic with a certified duality gap."""
+    from secopt.plant.metrics import PAPER_METRICS
+
+    system = System([[1.2, 0.2], [0.3, 0.8]], [[1.0, 1.0]], np.eye(2), [[1.0]])
+    assume(lam >= system.critical_reception() + 0.05)
+    m = known_model(system, Channel(lam, lam_e), N)
+    lo, hi = metric_range(m, metric)
+    assume(hi - lo > 1e-6 * max(1.0, abs(hi)))
+    floor = Constraint(metric, at_least=lo + share * (hi - lo))
+    goal = "information" if metric != "information" else "estimation_error"
+    obj = Objective({goal: 1.0})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncationWarning)
+        r = solve_lp(m, obj, floor)
+    ref = highs_occupation_lp(m, obj, [(metric, ">=", floor.at_least)], tight=True)
+    assert metric in PAPER_METRICS and r.status == "optimal"
+    assert r.truncated.objective == pytest.approx(ref, rel=1e-6, abs=1e-9)
+    assert floor.holds(r.truncated.metrics[metric], rtol=1e-12)
+    assert r.randomized_states <= 1 and r.basis.basic
+    assert r.certificate.gap <= 1e-9
+
+
+FLOORS = dict(
+    metric=st.sampled_from(
+        ["estimation_error", "eavesdropper_error", "information", "transmission_rate"]
+    ),
+    lam=st.floats(0.35, 0.95),
+    lam_e=st.floats(0.1, 0.95),
+    N=st.integers(3, 8),
+    share=st.floats(0.02, 0.98),
+)
+
+
+@settings(max_examples=12, deadline=None, derandomize=True, database=None)
+@given(**FLOORS)
+def test_an_at_least_budget_on_any_metric(metric, lam, lam_e, N, share):
+    """Issue 25: property draws over (lambda, lambda_e, N, r) for at_least budgets on every
+    paper metric (the corner-mixing failures of item 1 were all at_least floors)."""
+    _check_a_floor(metric, lam, lam_e, N, share)
+
+
+@pytest.mark.slow
+@settings(max_examples=120, deadline=None, derandomize=True, database=None)
+@given(**FLOORS)
+def test_an_at_least_budget_on_any_metric_more_draws(metric, lam, lam_e, N, share):
+    _check_a_floor(metric, lam, lam_e, N, share)
