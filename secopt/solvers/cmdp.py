@@ -37,7 +37,9 @@ Constrained problem (CMDP)
 5. **Certificate.** :math:`D(\mu) = \min_\pi [f + \sum_k \sigma_k\mu_k (m_k - b_k)]` by
    multichain policy iteration on the Lagrangian, independently of everything above; weak duality makes
    :math:`f(\pi) - D(\mu)` a bound on the suboptimality of the returned policy. It must be
-   below :data:`~secopt.base.tolerances.DUALITY_GAP_TOL` (relative) or a note says so.
+   below :data:`~secopt.base.tolerances.DUALITY_GAP_TOL` (relative), else a
+   :class:`~secopt.base.errors.SolverError` says what is known (the design's value and
+   the dual bound): a failed certificate is never ``optimal``.
 """
 
 from __future__ import annotations
@@ -230,9 +232,11 @@ def _finish(model, objective, rows, live, pol, ev, mu_live, method, raw, notes, 
     except SolverError as exc:  # the certificate is a check: report, never hide
         cert = DualityCertificate(np.nan, np.nan, res.truncated.objective, np.nan, str(exc))
     notes = list(res.notes)
-    if not cert.gap <= DUALITY_GAP_TOL:
-        notes.append(
-            f"duality gap {cert.gap:.2g} exceeds {DUALITY_GAP_TOL:g}: multipliers are inaccurate"
+    if not cert.gap <= DUALITY_GAP_TOL:  # a failed certificate is an error, never `optimal`
+        raise SolverError(
+            f"the duality certificate failed: gap {cert.gap:.2g} exceeds {DUALITY_GAP_TOL:g} "
+            f"(the design meets its bounds with objective {res.truncated.objective:.12g}; the "
+            f"Lagrangian dual bound is {cert.dual_value:.12g}){': ' + cert.error if cert.error else ''}"
         )
     if not basis.basic:
         notes.append(f"non-basic solution: {basis.note} (Ross 1989 bound)")

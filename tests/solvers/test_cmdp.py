@@ -323,3 +323,20 @@ def test_constrained_optimum_is_certified_on_random_problems_more_draws(seed, fr
 )
 def test_two_bounds_are_met_and_certified_on_random_problems_more_draws(seed, f1, f2):
     test_two_bounds_are_met_and_certified_on_random_problems.hypothesis.inner_test(seed, f1, f2)
+
+
+def test_a_failed_duality_certificate_is_an_error_not_optimal(paper_system, monkeypatch):
+    """Issue 25: a design whose certificate does not close was returned as `optimal` with
+    a note. With the Lagrangian dual forced 1e-3 below the primal value the solve raises
+    a SolverError that gives what is known: the design's value and the dual bound."""
+    import secopt.solvers.cmdp as cmdp
+    from secopt import Channel, Constraint, Objective, SolverError, known_model, solve_lp
+    from secopt.solvers.parts import DualityCertificate
+
+    def loose(model, objective, rows, primal, mu):
+        return DualityCertificate(primal - 1e-3, primal - 1e-3, primal, 1e-3 / abs(primal))
+
+    monkeypatch.setattr(cmdp, "duality_check", loose)
+    m = known_model(paper_system, Channel(0.6, 0.6), 8)
+    with pytest.raises(SolverError, match="duality certificate failed: gap .* dual bound"):
+        solve_lp(m, Objective({"information": 1.0}), Constraint("estimation_error", at_most=6.0))

@@ -48,7 +48,7 @@ def test_the_certificate_of_a_multichain_lagrangian_is_not_a_false_alarm(b, cost
     """At b = 0 only trap 1 is allowed (cost 3); at b = 1 the free optimum (trap 2, cost
     1) meets the bound. The Lagrangian's optimal gain depends on the state (two traps),
     where RVI stops; the certificate then comes from multichain policy iteration, and a
-    right answer carries no "multipliers are inaccurate" note."""
+    right answer passes it (a failed one would raise)."""
     r = solve(two_traps_with_a_budget(), Objective({"cost": 1.0}), Constraint("bad", at_most=b))
     assert r.objective == pytest.approx(cost, rel=1e-12)
     assert r.certificate.gap <= 1e-12 and not any("inaccurate" in n for n in r.notes)
