@@ -31,7 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from secopt.apps import sweep as sweep_module
-from secopt.apps.sweep import _base, _result_row, _section_key, solve_point, sweep
+from secopt.apps.sweep import _base, _section_key, solve_point, sweep
+from secopt.io.sweep_table import result_row
 from secopt.io.formulation import apply_values, to_problem
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -51,7 +52,7 @@ def main():
     points = len(grid["channel.eavesdrop"]) * len(grid["constraint.0.at_most"])
 
     # per-point overhead in this process: everything solve_point does besides the solve
-    base = _base(FILE, overrides)
+    base, _, _ = _base(FILE, overrides)
     sweep_module._MODELS.clear()
     extra = []
     for lam_e in grid["channel.eavesdrop"]:
@@ -69,7 +70,7 @@ def main():
                 t1 = time.perf_counter()
                 res = problem.solve(model=model)
                 t2 = time.perf_counter()
-                _result_row(res)
+                result_row(res)
                 extra.append(t1 - t0 + time.perf_counter() - t2)
     print(
         f"grid: {points} points (5 lambda_e x 8 budgets), N = {args.N}; per-point overhead in "
