@@ -76,12 +76,17 @@ def _design(seed: int, K: int, N: int = 8):
 
 def _exact_lagrangian(m, obj, cons, x0):
     """The dual max_mu D(mu), found independently: Nelder-Mead over log-multipliers with
-    D(mu) from an exact RVI solve of the Lagrangian (weak duality: D <= the optimum)."""
+    D(mu) from an exact RVI solve of the Lagrangian (weak duality: D <= the optimum). The
+    solves run inside ``inner()``: only the truncated optimum is needed, not the domain's
+    finishing (its convergence check doubles the cost of each of these thousands)."""
+    from secopt.solvers.finish import inner
+
     rows = bound_rows(cons)
 
     def D(z):
         mu = np.exp(z)
-        lag = solve_rvi(m, lagrangian(obj, rows, mu)).truncated.objective
+        with inner():
+            lag = solve_rvi(m, lagrangian(obj, rows, mu)).truncated.objective
         return -(lag - sum(r.sign * u * r.bound for r, u in zip(rows, mu, strict=True)))
 
     res = minimize(
