@@ -73,9 +73,7 @@ def lagrangian_actions(
     if np.ptp(gain) > GAIN_RTOL * max(1.0, float(np.max(np.abs(gain)))):
         return None
     q = cost + model.P @ h
-    best = np.full(model.n_states, np.inf)
-    np.minimum.at(best, model.state_of, q)
-    low = best[model.state_of]
+    low = model.state_min(q)[model.state_of]
     return q - low <= TIE_RTOL * np.maximum(1.0, np.abs(low))
 
 
