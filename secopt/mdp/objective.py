@@ -179,6 +179,10 @@ class BoundRow(NamedTuple):
     def sense(self) -> str:
         return "<=" if self.sign > 0 else ">="
 
+    def holds(self, value: float, rtol: float) -> bool:
+        """Whether ``value`` meets the bound within ``rtol`` relative to ``max(1, |bound|)``."""
+        return self.sign * (value - self.bound) <= rtol * max(1.0, abs(self.bound))
+
 
 def bound_rows(constraints: Iterable[Constraint] | Constraint) -> list[BoundRow]:
     """The bound rows of ``constraints`` (a single :class:`Constraint` is accepted).

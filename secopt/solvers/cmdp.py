@@ -146,7 +146,7 @@ def duality_check(
 
 
 def _holds(row: BoundRow, value: float, rtol: float = ACTIVE_RTOL) -> bool:
-    return row.sign * (value - row.bound) <= rtol * max(1.0, abs(row.bound))
+    return row.holds(value, rtol)
 
 
 def _infeasible(

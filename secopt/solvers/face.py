@@ -147,10 +147,7 @@ def canonical_vertex(
         )
     canonical = evaluate_policy(model, found.policy)
     f0, f1 = objective.value(evaluation.metrics), objective.value(canonical.metrics)
-    met = all(
-        r.sign * (canonical.metrics[r.metric] - r.bound) <= CANONICAL_RTOL * max(1.0, abs(r.bound))
-        for r in rows
-    )
+    met = all(r.holds(canonical.metrics[r.metric], CANONICAL_RTOL) for r in rows)
     if not met or f1 - f0 > CANONICAL_RTOL * max(1.0, abs(f0)):
         return (
             policy,
