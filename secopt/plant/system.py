@@ -241,10 +241,10 @@ class System:
 
     @cached_property
     def largest_counter(self) -> int | None:
-        """Largest ``n`` with :math:`f^n(\bar P)` finite and its trace at most
-        :data:`TRACE_CEILING` in double precision (``None``: no limit, :math:`\rho(A) \\le 1`).
+        r"""Largest ``n`` with :math:`f^n(\bar P)` finite and its trace at most
+        :data:`TRACE_CEILING` in double precision (``None``: no limit, :math:`\rho(A) \le 1`).
 
-        :math:`\\mathrm{tr} f^n` grows like :math:`\rho(A)^{2n}`; beyond this ``n`` the
+        :math:`\mathrm{tr} f^n` grows like :math:`\rho(A)^{2n}`; beyond this ``n`` the
         model's costs overflow, so the model builders refuse larger truncations.
 
         Examples
@@ -265,7 +265,7 @@ class System:
                 X, n = (Xn + Xn.T) / 2, n + 1
 
     def check_counter(self, N: int, name: str) -> int:
-        """``N`` if :math:`f^N(\bar P)` is representable (:attr:`largest_counter`), else an
+        r"""``N`` if :math:`f^N(\bar P)` is representable (:attr:`largest_counter`), else an
         :class:`InputError` naming ``name`` and the largest usable value."""
         top = self.largest_counter
         if top is not None and N > top:

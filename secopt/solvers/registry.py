@@ -1,15 +1,14 @@
 """The solution methods, in one table: what each applies to, its options, how it runs.
 
-============  =====================================  ===========  ==========================
-method        applies to                             constraints  options
-============  =====================================  ===========  ==========================
-``lp``        infinite horizon (default)             yes          :data:`~secopt.solvers.lp.LP_OPTIONS`
-``rvi``       infinite horizon                       no           :data:`~secopt.solvers.rvi.RVI_OPTIONS`
-``pi``        infinite horizon                       no           ``max_iter``
-``dp``        finite horizon (default), registered   no           none
-              model kinds
-``all``       every problem: all methods that apply, cross-checked  none
-============  =====================================  ===========  ==========================
+=======  ====================================================  ===========  =======================================
+method   applies to                                            constraints  options
+=======  ====================================================  ===========  =======================================
+``lp``   infinite horizon (default)                            yes          :data:`~secopt.solvers.lp.LP_OPTIONS`
+``rvi``  infinite horizon                                      no           :data:`~secopt.solvers.rvi.RVI_OPTIONS`
+``pi``   infinite horizon                                      no           ``max_iter``
+``dp``   finite horizon (default), registered model kinds      no           none
+``all``  every problem: the methods that apply, cross-checked  yes          none
+=======  ====================================================  ===========  =======================================
 
 ``all`` on an unconstrained infinite-horizon problem runs LP, RVI and PI and requires
 them to agree (:func:`~secopt.solvers.crosscheck.crosscheck`); with constraints it runs
