@@ -24,13 +24,25 @@ def test_quoted_output_is_what_the_example_prints():
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
         runpy.run_path(str(ROOT / "examples" / "own_cmdp.py"), run_name="__main__")
-    printed = {line.strip() for line in out.getvalue().splitlines()}
-    quoted = [line for block in _fenced(PAGE, "") for line in block if line]
+    printed = {_rounding(line.strip()) for line in out.getvalue().splitlines()}
+    quoted = [_rounding(line) for block in _fenced(PAGE, "") for line in block if line]
     assert quoted
     missing = [line for line in quoted if line not in printed]
     assert not missing, missing
     for number in ("[13.846154, 16.923077, 18.461538, 18.461538]", "5.5"):
         assert number in out.getvalue()
+
+
+_GAP = re.compile(r"gap (-?[0-9.]+(?:e-?[0-9]+)?)")
+
+
+def _rounding(line: str) -> str:
+    """A duality gap below 1e-12 is rounding (its digits vary with the BLAS and numpy
+    build: 2.1e-16 on one install, 4.1e-16 on another), so it is compared as such."""
+    match = _GAP.search(line)
+    if match and abs(float(match.group(1))) < 1e-12:
+        return line[: match.start(1)] + "<rounding>" + line[match.end(1) :]
+    return line
 
 
 def _fenced(text: str, language: str) -> list[list[str]]:
