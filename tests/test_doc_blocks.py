@@ -26,12 +26,20 @@ except ModuleNotFoundError:  # pragma: no cover - tomli is a dependency on 3.10
     import tomli as tomllib
 
 ROOT = Path(__file__).resolve().parents[1]
-PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+PAGES = [
+    ROOT / "README.md",
+    *sorted(
+        p
+        for p in (ROOT / "docs").rglob("*.md")
+        if not {"_build", "generated"} & set(p.relative_to(ROOT / "docs").parts)
+    ),
+]
 
 
 def blocks(page: Path) -> list[tuple[str, str]]:
-    """``(language, text)`` of each fenced block, in order."""
-    return re.findall(r"^```(\w*)\n(.*?)^```", page.read_text(), re.S | re.M)
+    """``(language, text)`` of each fenced block, in order (a MyST directive such as
+    ```` ```{doctest} ```` is a block whose language is ``{doctest}``)."""
+    return re.findall(r"^```(\{[\w-]+\}|\w*)\n(.*?)^```", page.read_text(), re.S | re.M)
 
 
 def commands(text: str) -> list[list[str]]:
