@@ -74,3 +74,24 @@ def test_license_and_citation_agree_with_the_package_metadata():
     (arxiv,) = set(re.findall(r"arXiv:(\d{4}\.\d{5})", cff))
     bibtex = re.search(r"```bibtex\n(.*?)```", README, re.S).group(1)
     assert f"eprint        = {{{arxiv}}}" in bibtex and arxiv in bibtex
+
+
+def test_ci_builds_the_site_as_readme_says():
+    """README's documentation command is what CI runs: the docs extra installed into the
+    fresh venv, Sphinx with warnings as errors, then the page doctests, the link check and
+    the browser tests on the built site."""
+    section = README.split("## Documentation", 1)[1].split("\n## ", 1)[0]
+    command = re.search(r"^python3 -m pip install .*$", section, re.M).group(0)
+    install, build = command.split(" && ")
+    assert install == 'python3 -m pip install -e ".[docs]"'
+    assert build == "python3 -m sphinx -W --keep-going -b html docs docs/_build/html"
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert '"$work/newest/bin/python" -m pip install -q -e ".[docs]"' in ci
+    assert re.search(r'-m sphinx -W --keep-going -b html docs "\$site"', ci)
+    assert re.search(r"-m sphinx -W --keep-going -b doctest docs ", ci)
+    assert 'docs/check_links.py "$site"' in ci
+    assert re.search(r'SECOPT_DOCS_SITE="\$site" .*-m pytest', ci)
+    meta = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    docs = " ".join(meta["optional-dependencies"]["docs"])
+    for package in ("sphinx", "numpydoc", "myst-parser", "sphinx-gallery", "sphinx-argparse"):
+        assert package + ">=" in docs, package

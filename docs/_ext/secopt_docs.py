@@ -8,8 +8,8 @@
     the module's docstring (its mathematics), section titles shown as rubrics, with a link
     to the module's API page: the theory pages quote the code's own statement of it.
 ``.. secopt-exit-codes::``
-    the command line's exit codes, from the ``exit_code`` of each class of
-    :mod:`secopt.base.errors` (and the two codes the CLI returns itself).
+    the command line's exit codes, from the ``exit_code`` of every subclass of
+    :class:`~secopt.base.errors.SecoptError` (and the codes the CLI returns itself).
 """
 
 from __future__ import annotations
@@ -78,15 +78,18 @@ class ExitCodes(_TableDirective):
         lines = [".. list-table::", "   :header-rows: 1", "   :widths: 10 30 60", ""]
         lines += ["   * - exit code", "     - raised as", "     - meaning"]
         lines += ["   * - 0", "     - —", "     - success"]
-        classes = [
-            c
-            for c in vars(errors).values()
-            if inspect.isclass(c) and issubclass(c, errors.SecoptError)
-        ]
+        import secopt.apps.sweep  # noqa: F401  (SweepInterrupted lives with the sweeps)
+
+        def subclasses(cls):
+            for sub in cls.__subclasses__():
+                yield sub
+                yield from subclasses(sub)
+
+        classes = {errors.SecoptError, *subclasses(errors.SecoptError)}
         for cls in sorted(classes, key=lambda c: (c.exit_code, c.__mro__.__len__())):
             lines += [
                 f"   * - {cls.exit_code}",
-                f"     - :exc:`~secopt.base.errors.{cls.__name__}`",
+                f"     - :exc:`~{cls.__module__}.{cls.__name__}`",
                 f"     - {_first_line(cls)}",
             ]
         lines += [
