@@ -152,3 +152,21 @@ def test_browser_renders_a_tutorial_figure(browser):
     assert all(w > 100 for w in widths), widths  # each image loaded and decoded
     text = browser.find_element(By.CSS_SELECTOR, "article[role=main]").text
     assert re.search(r"5\.650021", text)  # Table I's exact own error at T = 1, printed by the run
+
+
+def test_intersphinx_links_reach_each_project():
+    """Types and names link to their own projects' pages (intersphinx), with addresses
+    that are whole (an inventory's '$' expanded)."""
+    hrefs = set()
+    for page in SITE.rglob("*.html"):
+        hrefs.update(re.findall(r'href="(https://[^"]+)"', page.read_text(errors="replace")))
+    for site in (
+        "https://docs.python.org/3/",
+        "https://numpy.org/doc/stable/",
+        "https://docs.scipy.org/doc/scipy/",
+        "https://www.cvxpy.org/",
+        "https://pandas.pydata.org/docs/",
+        "https://distributed.dask.org/en/stable/",
+    ):
+        assert any(h.startswith(site) for h in hrefs), site
+    assert not [h for h in hrefs if "$" in h]

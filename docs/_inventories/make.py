@@ -93,7 +93,10 @@ def write(name: str, project: str, entries: list[tuple[str, str, str]]) -> Path:
         "# Version: \n"
         "# The remainder of this file is compressed using zlib.\n"
     )
-    body = "".join(f"{obj} {role} 1 {uri} -\n" for obj, role, uri in entries)
+    # the format expands a '$' only at the end of an address, so expand the others here
+    body = "".join(
+        f"{obj} {role} 1 {uri[:-1].replace('$', obj) + uri[-1]} -\n" for obj, role, uri in entries
+    )
     path = HERE / f"{name}.inv"
     path.write_bytes(header.encode() + zlib.compress(body.encode()))
     return path

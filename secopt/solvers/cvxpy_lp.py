@@ -1,5 +1,9 @@
 r"""Adapter: the scaled average-cost LP through cvxpy (Clarabel by default), with its status table.
 
+The LP is compiled once per model (and set of bounded metrics) as a :class:`cvxpy.Problem`
+whose right-hand side (the scaled costs) and bounds are :class:`cvxpy.Parameter` values,
+so a new objective or budget on the same model is solved without compiling it again.
+
 Primal (occupation measure :math:`x(s,\nu) \ge 0`, Puterman §8.8):
 
 .. math::
