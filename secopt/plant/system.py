@@ -247,6 +247,15 @@ class System:
         :math:`\mathrm{tr} f^n` grows like :math:`\rho(A)^{2n}`; beyond this ``n`` the
         model's costs overflow, so the model builders refuse larger truncations.
 
+        Computed without stepping through every ``n``: with the augmented Kronecker matrix
+        :math:`M = \begin{bmatrix} A\otimes A & \mathrm{vec}\,Q \\ 0 & 1\end{bmatrix}`,
+        :math:`[\mathrm{vec} f^n(\bar P); 1] = M^n [\mathrm{vec}\,\bar P; 1]` (repeated
+        squaring, :math:`O(\log n)` products of a :math:`(d^2+1)`-square matrix), and
+        :math:`\mathrm{tr} f^n(\bar P)` is non-decreasing in ``n`` (:math:`f(\bar P) \ge
+        \bar P` and ``f`` is monotone), so an exponential then a binary search over ``n``
+        finds the last one below the ceiling: about 40 evaluations instead of ``n`` steps
+        (1,255 on the paper's example, about 10^5 at :math:`\rho(A) = 1.001`).
+
         Examples
         --------
         >>> System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]]).largest_counter
@@ -254,15 +263,27 @@ class System:
         """
         if self.spectral_radius <= 1.0:
             return None
-        A, Q = self.A, self.Q
-        X = np.array(self.P_bar)
-        n = 0
-        with np.errstate(over="ignore", invalid="ignore"):
-            while True:
-                Xn = A @ X @ A.T + Q
-                if not (np.all(np.isfinite(Xn)) and np.trace(Xn) <= TRACE_CEILING):
-                    return n
-                X, n = (Xn + Xn.T) / 2, n + 1
+        d = self.A.shape[0]
+        M = np.zeros((d * d + 1, d * d + 1))
+        M[:-1, :-1] = np.kron(self.A, self.A)
+        M[:-1, -1] = self.Q.ravel()
+        M[-1, -1] = 1.0
+        start = np.r_[np.asarray(self.P_bar, dtype=float).ravel(), 1.0]
+        diagonal = np.arange(d) * (d + 1)  # positions of the diagonal in vec(X)
+
+        def fits(n: int) -> bool:
+            with np.errstate(over="ignore", invalid="ignore"):
+                v = np.linalg.matrix_power(M, n) @ start
+            return bool(np.all(np.isfinite(v)) and v[diagonal].sum() <= TRACE_CEILING)
+
+        hi = 1
+        while fits(hi):
+            hi *= 2
+        lo = hi // 2  # fits(lo) (lo = 0: f^0 = P_bar fits) and not fits(hi)
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            lo, hi = (mid, hi) if fits(mid) else (lo, mid)
+        return lo
 
     def check_counter(self, N: int, name: str) -> int:
         r"""``N`` if :math:`f^N(\bar P)` is representable (:attr:`largest_counter`), else an

@@ -220,3 +220,37 @@ def test_a_nilpotent_A_is_a_model():
     """A = [[0, 1], [0, 0]] (rho = 0): the stability condition holds for every reception."""
     s = System(A=[[0.0, 1.0], [0.0, 0.0]], C=[[1.0, 0.0]], Q=np.eye(2), R=[[1.0]])
     assert s.critical_reception() == -np.inf and not s.is_unstable
+
+
+def _largest_counter_by_steps(system: System) -> int:
+    """The definition, one step at a time: the last n whose f^n(P_bar) is finite with its
+    trace at most 1e300, iterating X -> A X A^T + Q (symmetrised) from P_bar."""
+    from secopt.plant.system import TRACE_CEILING
+
+    X, n = np.array(system.P_bar), 0
+    with np.errstate(over="ignore", invalid="ignore"):
+        while True:
+            Xn = system.A @ X @ system.A.T + system.Q
+            if not (np.all(np.isfinite(Xn)) and np.trace(Xn) <= TRACE_CEILING):
+                return n
+            X, n = (Xn + Xn.T) / 2, n + 1
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_largest_counter_equals_stepping_through_every_n(seed):
+    """The closed form (repeated squaring of the augmented Kronecker matrix, a binary
+    search over n) gives the same n as the step-by-step definition, on random unstable
+    systems of dimension 1 to 3 with spectral radius between 1.02 and 3."""
+    rng = np.random.default_rng(seed)
+    d = 1 + seed % 3
+    A = rng.normal(size=(d, d))
+    A *= rng.uniform(1.02, 3.0) / max(abs(np.linalg.eigvals(A)))
+    B = rng.normal(size=(d, d))
+    system = System(A=A, C=rng.normal(size=(1, d)), Q=B @ B.T + 0.1 * np.eye(d), R=[[1.0]])
+    assert system.largest_counter == _largest_counter_by_steps(system)
+
+
+def test_largest_counter_none_for_a_stable_plant():
+    assert (
+        System(A=[[0.5, 0.1], [0.0, 0.9]], C=[[1, 0]], Q=np.eye(2), R=[[1]]).largest_counter is None
+    )
