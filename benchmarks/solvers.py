@@ -6,6 +6,12 @@ only; "rvi+eval" adds the exact evaluation of its policy), and when installed
 pymdptoolbox's RelativeValueIteration and scipy's HiGHS on the plain occupation LP, with
 their relative errors against secopt's exact value and the time ratio peer / secopt.
 
+A second table, all in the same process and run, puts every method beside a minimal hand
+RVI (sparse numpy, the same span rule: the floor of what any Python RVI can cost) and
+mdpsolver (C++, average reward; modified policy iteration "mpi" and policy iteration
+"pi", tolerance 1e-6: at 1e-10 it does not stop on these models), each as a ratio to the
+hand RVI; a peer's error is that of the exact value of the policy it returns.
+
     python benchmarks/solvers.py [--beta 0.05] [--sizes 10 30 60 100 200] [--no-peers]
 """
 
@@ -45,6 +51,125 @@ def mdptoolbox_rvi(model, cost):
         r = mdptoolbox.mdp.RelativeValueIteration(P, R, epsilon=1e-10, max_iter=20_000)
         r.run()
     return -float(r.average_reward), time.perf_counter() - t, f"{r.iter} it"
+
+
+def hand_rvi(model, cost, tol=1e-11, tau=0.1, max_iter=200_000):
+    """Minimal relative value iteration: the aperiodicity transform, the span rule with each
+    state allowed its own rounding error (as secopt's RVI: far states' values reach 1e47,
+    and a plain span rule never holds there); returns
+    its greedy policy (one action index per state) and the time of the iterations alone."""
+    S = model.n_states
+    starts = np.flatnonzero(np.r_[True, np.diff(model.state_of) != 0])
+    P = sp.csr_array(model.P)
+    h = np.zeros(S)
+    t = time.perf_counter()
+    for _ in range(max_iter):
+        q = cost + P @ h
+        Th = np.minimum.reduceat(q, starts)
+        Th = tau * h + (1 - tau) * Th
+        d = Th - h
+        slack = 64 * np.finfo(float).eps * (np.abs(Th) + np.abs(h))  # each state's rounding
+        h = Th - Th[0]
+        if (d - slack).max() - (d + slack).min() <= tol * max(1.0, abs(d.max())):
+            break
+    elapsed = time.perf_counter() - t
+    q = cost + P @ h
+    best = np.empty(S, dtype=int)
+    for k, (a, b) in enumerate(zip(starts, np.r_[starts[1:], len(q)], strict=True)):
+        best[k] = int(np.argmin(q[a:b]))
+    return best, elapsed
+
+
+MDPSOLVER_TOLERANCE = 1e-6  # at 1e-10 its average-reward MPI never stops on these models
+MDPSOLVER_TIMEOUT_S = 120.0
+
+
+def _mdpsolver_child(queue, probs, cols, rewards, algorithm) -> None:
+    import mdpsolver
+
+    mdl = mdpsolver.model()
+    mdl.mdp(discount=0.99, rewards=rewards, tranMatProbs=probs, tranMatColumns=cols)
+    t = time.perf_counter()
+    mdl.solve(
+        algorithm=algorithm, criterion="average", tolerance=MDPSOLVER_TOLERANCE, verbose=False
+    )
+    queue.put((list(mdl.getPolicy()), time.perf_counter() - t))
+
+
+def mdpsolver_average(model, cost, algorithm):
+    """mdpsolver's average-reward solve (rewards = -cost), sparse input, in a forked child
+    so that a solve that does not stop is cut at MDPSOLVER_TIMEOUT_S; returns its policy and
+    the time of its solve (the model's Python lists built beforehand), or raises
+    TimeoutError."""
+    import multiprocessing
+
+    import mdpsolver  # noqa: F401  (ImportError here: not installed)
+
+    S = model.n_states
+    P = sp.csr_array(model.P)
+    probs, cols, rewards = [[] for _ in range(S)], [[] for _ in range(S)], [[] for _ in range(S)]
+    for l, s in enumerate(model.state_of):
+        row = slice(P.indptr[l], P.indptr[l + 1])
+        probs[s].append(P.data[row].tolist())
+        cols[s].append(P.indices[row].tolist())
+        rewards[s].append(-float(cost[l]))
+    context = multiprocessing.get_context("fork")
+    queue = context.Queue()
+    child = context.Process(target=_mdpsolver_child, args=(queue, probs, cols, rewards, algorithm))
+    child.start()
+    child.join(MDPSOLVER_TIMEOUT_S)
+    if child.is_alive():
+        child.terminate()
+        child.join()
+        raise TimeoutError(f"no answer in {MDPSOLVER_TIMEOUT_S:g} s")
+    policy, elapsed = queue.get(timeout=10)
+    return np.asarray(policy, dtype=int), elapsed
+
+
+def ratios(args, system, obj) -> None:
+    """The second table: everything against the hand RVI, in one process."""
+    from secopt import evaluate_policy, solve_pi
+
+    print()
+    print("ratios to a hand RVI (sparse numpy, same span rule), same process and run")
+    hdr = (
+        f"{'N':>4} {'hand':>8} | {'lp':>6} {'rvi':>6} {'pi':>6} | "
+        f"{'mdps-mpi':>8} {'err':>8} | {'mdps-pi':>8} {'err':>8}"
+    )
+    print(hdr)
+    print("-" * len(hdr))
+    for N in args.sizes:
+        m = known_model(system, Channel(0.6, 0.6), N)
+        c = m.cost(obj)
+        _, t_hand = hand_rvi(m, c)
+        times = {}
+        for name, solve in (("lp", solve_lp), ("rvi", solve_rvi), ("pi", solve_pi)):
+            t = time.perf_counter()
+            r = solve(m, obj)
+            times[name] = time.perf_counter() - t
+        exact = r.truncated.objective
+        row = f"{N:>4} {t_hand:>8.4f} |" + "".join(f" {times[k] / t_hand:>6.1f}" for k in times)
+        row += " |"
+        for algorithm in ("mpi", "pi"):
+            if args.no_peers or N > args.peer_max_n:
+                row += f" {'':>8} {'':>8} |"
+                continue
+            try:
+                policy, tt = mdpsolver_average(m, c, algorithm)
+                onehot = np.zeros((m.n_states, 2))
+                onehot[np.arange(m.n_states), policy] = 1.0
+                value = evaluate_policy(m, onehot, obj).value(obj)
+                err = abs(value - exact) / abs(exact)
+                row += f" {tt / t_hand:>8.1f} {err:>8.1e} |"
+            except ImportError:
+                row += f" {'n/a':>8} {'':>8} |"
+            except TimeoutError:
+                row += f" {'>' + format(MDPSOLVER_TIMEOUT_S, 'g') + 's':>8} {'':>8} |"
+            except Exception as exc:  # a peer's failure is data, not a crash
+                row += f" {'fail':>8} {type(exc).__name__[:8]:>8} |"
+        print(row, flush=True)
+    print("lp, rvi, pi: whole solve (crossover, exact evaluation, untruncated tails) / hand RVI;")
+    print("mdps: mdpsolver's solve time / hand RVI; err: its policy's exact value vs the optimum")
 
 
 def main():
@@ -106,6 +231,7 @@ def main():
         "times in seconds; lp = build + scaled LP + crossover + exact evaluation; rvi = iterations;"
     )
     print("err = relative error against secopt's exact value; x = peer time / secopt time")
+    ratios(args, system, obj)
 
 
 if __name__ == "__main__":
