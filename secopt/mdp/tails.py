@@ -61,8 +61,12 @@ possible; the value shown is the truncated model's).
 
 from __future__ import annotations
 
+import collections
 import dataclasses
+import hashlib
 import math
+import threading
+import weakref
 
 import numpy as np
 import scipy.sparse as sp
@@ -225,7 +229,10 @@ def untruncated(model: MDP, policy: np.ndarray, evaluation: Evaluation) -> Untru
     """Metrics of ``policy`` extended beyond the truncation (module docstring).
 
     ``evaluation`` is the policy's exact evaluation on ``model``
-    (:func:`secopt.mdp.evaluate.evaluate_policy`). A model without tails is exact.
+    (:func:`secopt.mdp.evaluate.evaluate_policy`). A model without tails is exact. The last
+    :data:`CACHE_PER_MODEL` answers are kept per model, keyed by the policy's bytes (the
+    evaluation is a function of the policy), so the methods of a cross-check that return
+    the same policy pay for its tails once; each call returns its own dictionaries.
 
     Examples
     --------
@@ -239,11 +246,39 @@ def untruncated(model: MDP, policy: np.ndarray, evaluation: Evaluation) -> Untru
     >>> bool(abs(u.metrics["eavesdropper_error"] / exact["eavesdropper_error"] - 1) < 1e-12)
     True
     """
+    if not model.tails:
+        metrics = dict(evaluation.metrics)
+        return Untruncated(metrics, {m: "exact" for m in metrics}, {})
+    key = _policy_key(policy)
+    with _CACHE_LOCK:
+        found = _CACHE.get(model, {}).get(key)
+    if found is None:
+        found = _untruncated(model, policy, evaluation)
+        with _CACHE_LOCK:
+            per_model = _CACHE.setdefault(model, collections.OrderedDict())
+            per_model[key] = found
+            while len(per_model) > CACHE_PER_MODEL:
+                per_model.popitem(last=False)
+    return Untruncated(dict(found.metrics), dict(found.status), dict(found.reasons))
+
+
+#: untruncated evaluations kept per model, by policy: the methods of a cross-check (LP, RVI
+#: and PI usually return the same policy) and a report's renderers share one evaluation
+CACHE_PER_MODEL = 8
+_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_CACHE_LOCK = threading.Lock()
+
+
+def _policy_key(policy: np.ndarray) -> bytes:
+    data = np.ascontiguousarray(policy, dtype=float)
+    return hashlib.blake2b(data.tobytes() + repr(data.shape).encode(), digest_size=16).digest()
+
+
+def _untruncated(model: MDP, policy: np.ndarray, evaluation: Evaluation) -> Untruncated:
+    """:func:`untruncated` itself, on a model with tails (no cache)."""
     metrics = dict(evaluation.metrics)
     status = {m: "exact" for m in metrics}
     reasons: dict[str, str] = {}
-    if not model.tails:
-        return Untruncated(metrics, status, reasons)
     weights = policy[model.state_of, model.action_of]
     W = sp.csr_array(
         (weights, (model.state_of, np.arange(model.n_pairs))), shape=(model.n_states, model.n_pairs)

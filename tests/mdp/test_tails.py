@@ -226,3 +226,38 @@ def test_too_large_tail_is_marked_truncation_driven(paper_system, channel, monke
     assert u.status["estimation_error"] == "truncation-driven"
     assert u.metrics["estimation_error"] == ev.metrics["estimation_error"]
     assert "unknowns" in u.reasons["estimation_error"]
+
+
+def test_a_policy_evaluated_again_gets_the_same_answer_in_its_own_dictionaries(paper_system):
+    """The per-model cache returns what a fresh evaluation gives (computed here with the
+    cache bypassed), to the bit; a caller's changes to one answer do not reach the next;
+    another policy is not served the first one's answer."""
+    m = known_model(paper_system, Channel(0.6, 0.8), 12)
+    n = m.layout.coordinate("n")
+    pol = m.deterministic((n >= 2).astype(int))
+    first = _u(m, pol)
+    first.metrics["estimation_error"] = -1.0
+    again = untruncated(m, pol.copy(), evaluate_policy(m, pol))
+    fresh = tails._untruncated(m, pol, evaluate_policy(m, pol))
+    assert again.metrics == fresh.metrics and again.status == fresh.status
+    other = _u(m, m.deterministic((n >= 3).astype(int)))
+    assert other.metrics["estimation_error"] != again.metrics["estimation_error"]
+
+
+def test_a_cross_check_pays_for_each_policys_tails_once(paper_system, monkeypatch):
+    """``method = "all"`` runs LP, RVI and PI, which return the same policy here: its
+    untruncated evaluation is computed once per (model, policy), not once per method."""
+    from secopt import Problem
+
+    seen = []
+    inner = tails._untruncated
+
+    def counted(model, policy, evaluation):
+        seen.append((id(model), tails._policy_key(policy)))
+        return inner(model, policy, evaluation)
+
+    monkeypatch.setattr(tails, "_untruncated", counted)
+    p = Problem(paper_system, Channel(0.6, 0.6), Objective.information_tradeoff(0.3), truncation=20)
+    r = p.replace(method="all").solve()
+    assert r.crosscheck is not None and seen
+    assert len(seen) == len(set(seen)), seen
