@@ -56,8 +56,8 @@ def mdptoolbox_rvi(model, cost):
 def hand_rvi(model, cost, tol=1e-11, tau=0.1, max_iter=200_000):
     """Minimal relative value iteration: the aperiodicity transform, the span rule with each
     state allowed its own rounding error (as secopt's RVI: far states' values reach 1e47,
-    and a plain span rule never holds there); returns
-    its greedy policy (one action index per state) and the time of the iterations alone."""
+    and a plain span rule never holds there). Returns its greedy policy (one action index
+    per state) and the time of the iterations alone."""
     S = model.n_states
     starts = np.flatnonzero(np.r_[True, np.diff(model.state_of) != 0])
     P = sp.csr_array(model.P)
@@ -74,9 +74,9 @@ def hand_rvi(model, cost, tol=1e-11, tau=0.1, max_iter=200_000):
             break
     elapsed = time.perf_counter() - t
     q = cost + P @ h
-    best = np.empty(S, dtype=int)
-    for k, (a, b) in enumerate(zip(starts, np.r_[starts[1:], len(q)], strict=True)):
-        best[k] = int(np.argmin(q[a:b]))
+    order = np.lexsort((q, model.state_of))  # by state, then by Q-value
+    first = order[np.r_[0, np.flatnonzero(np.diff(model.state_of[order])) + 1]]
+    best = first - starts  # the least Q-value's action in each state
     return best, elapsed
 
 
