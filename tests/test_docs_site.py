@@ -13,6 +13,7 @@ build the site). The browser tests need Chromium and its WebDriver
 
 from __future__ import annotations
 
+import importlib
 import os
 import posixpath
 import re
@@ -44,17 +45,24 @@ def test_the_site_was_built():
     assert (SITE / "index.html").is_file(), f"no index.html under {SITE}"
 
 
+def _docs_module(name: str):
+    """A module of docs/ (its extension or scripts), imported from its file."""
+    sys.path[:0] = [str(ROOT / "docs"), str(ROOT / "docs" / "_ext")]
+    try:
+        return importlib.import_module(name)
+    finally:
+        del sys.path[:2]
+
+
 def test_every_public_name_and_module_has_a_page():
-    import importlib
+    import pkgutil
 
     import secopt
 
     documented = _inventory()
+    public_name = _docs_module("secopt_docs").public_name
     for name in secopt.__all__:
-        obj = getattr(importlib.import_module(secopt._EXPORTS[name]), name)
-        module = secopt._EXPORTS[name] if not hasattr(obj, "__qualname__") else obj.__module__
-        assert f"{module}.{name}" in documented, name
-    import pkgutil
+        assert f"{public_name(name)[2]}.{name}" in documented, name
 
     for info in pkgutil.walk_packages(secopt.__path__, "secopt."):
         if not any(part.startswith("_") for part in info.name.split(".")):
@@ -62,12 +70,7 @@ def test_every_public_name_and_module_has_a_page():
 
 
 def test_no_broken_internal_link():
-    sys.path.insert(0, str(ROOT / "docs"))
-    try:
-        from check_links import broken_links
-    finally:
-        sys.path.pop(0)
-    assert broken_links(SITE) == []
+    assert _docs_module("check_links").broken_links(SITE) == []
 
 
 @pytest.mark.parametrize("tutorial", TUTORIALS)

@@ -49,6 +49,18 @@ class _TableDirective(SphinxDirective):
         return container.children
 
 
+def public_name(name: str) -> tuple[object, str, str]:
+    """``(object, kind, module)`` of a name of ``secopt.__all__``: ``module`` is where its
+    page is, the defining module (a re-export has no page); for data, which has no
+    ``__module__``, the module ``secopt._EXPORTS`` names."""
+    import secopt
+
+    module = secopt._EXPORTS[name]
+    obj = getattr(importlib.import_module(module), name)
+    kind = _kind(obj)
+    return obj, kind, (module if kind == "data" else obj.__module__)
+
+
 class PublicNames(_TableDirective):
     def rows(self) -> list[str]:
         import secopt
@@ -56,11 +68,7 @@ class PublicNames(_TableDirective):
         lines = [".. list-table::", "   :header-rows: 1", "   :widths: 20 10 70", ""]
         lines += ["   * - name", "     - kind", "     - what it is"]
         for name in sorted(secopt.__all__, key=str.lower):
-            module = secopt._EXPORTS[name]
-            obj = getattr(importlib.import_module(module), name)
-            kind = _kind(obj)
-            if kind != "data":  # documented where it is defined (a re-export has no page)
-                module = obj.__module__
+            obj, kind, module = public_name(name)
             role = {"class": "class", "exception": "exc", "function": "func"}.get(kind, "data")
             summary = _first_line(obj) if kind != "data" else f"defined in :mod:`{module}`"
             lines += [
