@@ -53,6 +53,9 @@ class EstimationExtension:
     tie_break : tuple of Objective
         Solver hint: the canonical vertex of a degenerate constrained optimum
         (:data:`TIE_BREAK`).
+    coarsen : callable or None
+        Solver hint: ``coarsen(level, mass_tol)``, a smaller truncation of the model for
+        the LP by successive truncations (:mod:`secopt.solvers.successive`), or ``None``.
     """
 
     system: System
@@ -62,6 +65,7 @@ class EstimationExtension:
     exact_horizon: int | None = None
     kkt_method: str | None = None
     tie_break: tuple[Objective, ...] = TIE_BREAK
+    coarsen: Callable | None = None
 
     @property
     def markov(self) -> bool:

@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 
 import numpy as np
 import scipy.sparse as sp
@@ -56,8 +57,16 @@ from secopt.plant.covariance import CovarianceChain
 from secopt.plant.link import MarkovChannel
 from secopt.plant.sequences import InformationSequence, TraceSequence
 from secopt.plant.system import System
+from secopt.solvers.successive import Coarsening
 
-__all__ = ["known_model", "counter_tail", "KnownParams", "MAX_KNOWN_STATES", "TWO_ACTIONS"]
+__all__ = [
+    "known_model",
+    "coarsen_known",
+    "counter_tail",
+    "KnownParams",
+    "MAX_KNOWN_STATES",
+    "TWO_ACTIONS",
+]
 
 #: largest state count built (memory guard)
 MAX_KNOWN_STATES = 4_000_000
@@ -218,9 +227,62 @@ def known_model(
                 "known",
                 functools.partial(known_model, system, channel),
                 exact_horizon=N,
+                coarsen=functools.partial(coarsen_known, system, channel, N, Ne),
             ),
         ),
     )
+
+
+#: the first coarse truncation is this many times the counters' decay length (below),
+#: plus COARSE_MARGIN: the optimal policy waits before it transmits, which shifts the mass
+COARSE_FACTOR = 1.25
+COARSE_MARGIN = 2
+#: each further coarse truncation is this many times the previous one
+COARSE_GROWTH = 1.5
+
+
+def coarsen_known(
+    system: System, channel: Channel | MarkovChannel, N: int, N_e: int, level: int, mass_tol: float
+) -> Coarsening | None:
+    r"""The known-eavesdropper model at a smaller truncation, for the LP by successive
+    truncations (:mod:`secopt.solvers.successive`); ``None`` when it would not be smaller
+    than half the full one.
+
+    A counter survives a transmission at the best level with the failure kernels'
+    spectral radius :math:`\rho` (:meth:`~secopt.plant.link.MarkovChannel.failure_radius`:
+    :math:`1-\lambda` and :math:`1-\lambda_e` on the i.i.d. link), so even always
+    transmitting leaves mass :math:`\rho^k` beyond :math:`k`; the decay length is the
+    :math:`k` at which that reaches ``mass_tol``, :math:`k = \log(\text{mass\_tol})/\log\rho`
+    for the slower of the two counters. Level ``l`` truncates at
+    :math:`\lceil 1.25\,k\rceil + 2` times :math:`1.5^l` (waiting only slows the decay;
+    the successive solve grows the truncation when the mass says so). A state is
+    represented exactly where neither counter is clipped (:math:`n < N_c`,
+    :math:`n_e < N_c`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
+    >>> c = coarsen_known(s, Channel(0.6, 0.5), 200, 200, 0, 1e-9)
+    >>> c.model.truncation, c.model.n_states        # 1.25 log(1e-9)/log(0.5) + 2 -> 40
+    (40, 1681)
+    """
+    link = MarkovChannel.iid(channel) if isinstance(channel, Channel) else channel
+    rho = max(link.failure_radius("reception")[0], link.failure_radius("eavesdrop")[0])
+    if not 0.0 < rho < 1.0:
+        return None
+    decay = math.log(mass_tol) / math.log(rho)
+    Nc = math.ceil((math.ceil(COARSE_FACTOR * decay) + COARSE_MARGIN) * COARSE_GROWTH**level)
+    if 2 * Nc > N:
+        return None
+    Nec = min(N_e, Nc)
+    coarse = known_model(system, channel, Nc, Nec)
+    M = link.n_states
+    counters, o = np.divmod(np.arange((N + 1) * (N_e + 1) * M), M)
+    n, ne = np.divmod(counters, N_e + 1)
+    to_coarse = (np.minimum(n, Nc) * (Nec + 1) + np.minimum(ne, Nec)) * M + o
+    exact = (n < Nc) & ((ne < Nec) | (Nec == N_e))
+    return Coarsening(coarse, to_coarse, exact)
 
 
 def counter_tail(

@@ -12,6 +12,14 @@ completes the policy by the Howard crossover (:mod:`secopt.solvers.crossover`), 
   duality gap; the LP's own value is only a starting point there (on badly truncated
   problems it can be off by 1e-3).
 
+Where the model's extension offers a smaller model of the same problem (a coarser
+truncation), the LP is solved on that one first and the full model only gets the Howard
+steps (:mod:`secopt.solvers.successive`, the default; ``successive=False`` solves the full
+LP): at N = 200 on the paper's model the LP runs on 1,681 states instead of 40,401, and
+the answer is the full LP's, or the full LP runs when the coarse model did not decide it.
+A constrained design's LP only warm-starts the exact dual ascent, so it is solved on the
+coarse model too.
+
 Solver tolerance
 ----------------
 Without metric constraints the crossover, not the interior-point tolerance, is what makes
@@ -66,6 +74,7 @@ from secopt.solvers.crossover import crossover
 from secopt.solvers.cvxpy_lp import DROP_TOL, LP_STATUS, solve_scaled_dual
 from secopt.solvers.finish import finishes, model_objective_constraints
 from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
+from secopt.solvers.successive import coarse_warm_start, solve_successive
 
 __all__ = [
     "solve_lp",
@@ -107,6 +116,7 @@ LP_OPTIONS = {
     "value_rtol": lambda v, n: validate.real(v, n, minimum=0.0, strict_min=True, finite=False),
     "drop_tol": lambda v, n: validate.real(v, n, minimum=0.0, maximum=1e-3),
     "certify": validate.boolean,
+    "successive": validate.boolean,
 }
 
 
@@ -122,6 +132,7 @@ def solve_lp(
     value_rtol: float | None = None,
     drop_tol: float = DROP_TOL,
     certify: bool = True,
+    successive: bool = True,
 ) -> StationaryResult:
     """Solve the (constrained) average-cost problem by the occupation-measure LP.
 
@@ -149,6 +160,11 @@ def solve_lp(
         With constraints: make the answer basic and certify it (default). ``False``
         returns the interior point completed by the crossover, uncertified; it only
         serves to show the truncated artefact of a problem with no finite optimum.
+    successive : bool
+        Without constraints: solve the LP on the coarse model the model's extension
+        offers and finish with Howard steps on the full model
+        (:mod:`secopt.solvers.successive`), falling back to the full LP when the coarse
+        model did not decide the answer (default). ``False``: the full LP only.
 
     Returns
     -------
@@ -177,7 +193,13 @@ def solve_lp(
     validate.instance(model, "model", MDP)
     validate.instance(objective, "objective", Objective)
     opts = validate.options(
-        {"solver": solver, "mass_tol": mass_tol, "drop_tol": drop_tol, "certify": certify}
+        {
+            "solver": solver,
+            "mass_tol": mass_tol,
+            "drop_tol": drop_tol,
+            "certify": certify,
+            "successive": successive,
+        }
         | ({} if settings is None else {"settings": settings})
         | ({} if value_rtol is None else {"value_rtol": value_rtol}),
         LP_OPTIONS,
@@ -186,13 +208,33 @@ def solve_lp(
     constraints = tuple(constraints) if not isinstance(constraints, Constraint) else (constraints,)
     rows = bound_rows(constraints)
 
-    def interior_point():
-        return _interior_point(model, objective, constraints, rows, opts, settings, value_rtol)
+    def interior_point(on=model):
+        return _interior_point(on, objective, constraints, rows, opts, settings, value_rtol)
 
-    if rows and opts["certify"]:
-        return cmdp.certify(
-            model, objective, constraints, warm_start=lambda: _or_none(interior_point)
+    if not rows and opts["successive"]:
+        res, why = solve_successive(model, objective, interior_point, opts["mass_tol"])
+        if res is not None:
+            return res
+        full = interior_point()
+        if model.hint("coarsen") is None:
+            return full
+        info = full.solver
+        stats = dict(info.stats, successive_fallback=why)
+        return full.replace(
+            solver=SolverInfo(info.name, info.status, info.setup_time_s, info.solve_time_s, stats)
         )
+    if rows and opts["certify"]:
+
+        def warm_start():
+            if opts["successive"]:
+                coarse = _or_none(
+                    lambda: coarse_warm_start(model, interior_point, opts["mass_tol"])
+                )
+                if coarse is not None:
+                    return coarse
+            return _or_none(interior_point)
+
+        return cmdp.certify(model, objective, constraints, warm_start=warm_start)
     return interior_point()
 
 

@@ -95,11 +95,12 @@ def test_fast_lp_path_equals_plain_lp_and_rvi(paper_system, paper_channel, beta)
     """The default unconstrained path (tolerance 1e-4, negligible coefficients dropped)
     and the plain one (Clarabel's defaults, every coefficient) both reproduce RVI, an
     independent algorithm. At N = 100 the reset coefficients w(0, n_e)/w(n, n_e) ~
-    rho(A)^(-2n) fall below machine epsilon for n >~ 65, so some are dropped."""
+    rho(A)^(-2n) fall below machine epsilon for n >~ 65, so some are dropped (the full LP:
+    by successive truncations the LP is solved at N = 40)."""
     m = known_model(paper_system, paper_channel, 100)
     obj = Objective.information_tradeoff(beta)
     rvi = solve_rvi(m, obj)
-    fast = solve_lp(m, obj)
+    fast = solve_lp(m, obj, successive=False)
     plain = solve_lp(m, obj, settings=CLARABEL_SETTINGS, drop_tol=0.0)
     assert fast.solver.stats["settings"] == CLARABEL_FAST_SETTINGS
     assert fast.solver.stats["dropped_coefficients"] > 0

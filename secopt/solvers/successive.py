@@ -1,0 +1,171 @@
+r"""Successive truncations: the occupation LP on a coarse model, Howard steps on the full one.
+
+On a model with a decaying mass the LP decides the action only where the optimal
+stationary law exceeds the solver's resolution (:data:`~secopt.base.tolerances.MASS_TOL`);
+the crossover's Howard steps (:func:`secopt.solvers.pi.improve_policy`) decide every other
+state. A model's extension may therefore offer a *coarsening* (:meth:`MDP.hint
+<secopt.mdp.core.MDP.hint>` ``"coarsen"``): a smaller model :math:`\tilde M` of the same
+problem with a map :math:`\kappa` from the states :math:`s` of the full model :math:`M`
+to the states of :math:`\tilde M` that stand for them, and the set :math:`X` of states
+:math:`\tilde M` represents exactly (the same costs and transitions; the others are
+lumped). Without metric constraints, :func:`solve_successive`
+
+1. solves the LP on :math:`\tilde M` (its own value checked against the exact value of
+   its policy, as every LP solve is, :mod:`secopt.solvers.lp`) and extends its policy,
+   :math:`\pi_0(s) = \tilde\pi(\kappa(s))`;
+2. runs Howard's multichain steps from :math:`\pi_0` on :math:`M` until no state
+   improves: the policy then satisfies the optimality equations of :math:`M` in every
+   state (Puterman Theorem 9.2.3; :mod:`secopt.solvers.pi`), which is the certificate of
+   optimality, whatever :math:`\tilde M` was;
+3. accepts the answer as the LP's only if the coarse model decided it: the coarse law
+   and the final law :math:`p` put at most ``mass_tol`` on the lumped states (the first
+   is checked before step 2, which is then skipped),
+   :math:`\sum_{s \notin X} p(s) \le` ``mass_tol``, and no state with :math:`p(s) >`
+   ``mass_tol`` changed its action in step 2. Otherwise the next, larger coarsening is
+   tried, and when none is left :func:`solve_successive` returns ``None``: the caller
+   solves the full LP (:func:`secopt.solvers.lp.solve_lp`), with the reason in
+   ``solver.stats["successive_fallback"]``.
+
+With metric constraints the LP's interior point only warm-starts the exact dual ascent of
+:func:`secopt.solvers.cmdp.certify` (its multipliers), so :func:`coarse_warm_start`
+solves the constrained LP on the first coarse model instead of the full one; its
+answer is certified on the full model as every design is, and a coarse LP that fails or
+calls the bounds infeasible gives way to the full one.
+
+Step 3 is what makes the answer the full LP's: on the states that carry mass both take
+the LP's decisions, and both finish with the same Howard steps elsewhere. A coarsening
+that is too small is caught there (its lumped states carry mass, or the Howard steps
+have to move the recurrent actions), a wrong coarse policy likewise.
+
+The estimation domain offers a coarsening of its counter models (the truncation chosen
+from the counters' decay rates, :func:`secopt.models.known.coarsen_known`); a model
+without one is solved by the full LP.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from secopt.base.errors import SolverError
+from secopt.mdp.core import MDP
+from secopt.mdp.objective import Objective
+from secopt.solvers.pi import improve_policy
+from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
+
+__all__ = ["Coarsening", "solve_successive", "coarse_warm_start", "MAX_COARSENINGS"]
+
+#: the most coarse models tried before the full LP
+MAX_COARSENINGS = 4
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Coarsening:
+    """A smaller model of the same problem (module docstring).
+
+    Attributes
+    ----------
+    model : MDP
+        The coarse model :math:`\\tilde M`, with the same actions and metrics.
+    to_coarse : (S,) int ndarray
+        For every state of the full model, the coarse state standing for it.
+    exact : (S,) bool ndarray
+        The full model's states that the coarse model represents exactly.
+    """
+
+    model: MDP
+    to_coarse: np.ndarray
+    exact: np.ndarray
+
+
+def solve_successive(
+    model: MDP,
+    objective: Objective,
+    solve_coarse: Callable[[MDP], StationaryResult],
+    mass_tol: float,
+) -> tuple[StationaryResult | None, str]:
+    """The answer by successive truncations, or ``(None, reason)`` (module docstring).
+
+    ``solve_coarse(coarse_model)`` is the unconstrained LP solve with its crossover.
+    """
+    coarsen = model.hint("coarsen")
+    if coarsen is None:
+        return None, "the model offers no coarsening"
+    cost = model.cost(objective)
+    t0 = time.perf_counter()
+    reason = "no coarse model is smaller than the full one"
+    for level in range(MAX_COARSENINGS):
+        c = coarsen(level, mass_tol)
+        if c is None:
+            break
+        try:
+            coarse = solve_coarse(c.model)
+        except SolverError as exc:
+            return None, f"the LP on {c.model.n_states:,} coarse states failed: {exc}"
+        lumps = np.unique(c.to_coarse[~c.exact])
+        coarse_lumped = float(coarse.distribution[lumps].sum())
+        if coarse_lumped > mass_tol:  # too small already by its own law: the next one
+            reason = (
+                f"{c.model.n_states:,} coarse states: mass {coarse_lumped:.2g} on lumped states"
+            )
+            continue
+        t1 = time.perf_counter()
+        start = coarse.policy[c.to_coarse]
+        try:
+            pol, ev, h, steps, changed = improve_policy(model, start, cost, objective)
+        except SolverError as exc:
+            return None, f"Howard steps from the coarse policy: {exc}"
+        lumped = float(ev.distribution[~c.exact].sum())
+        moved = int(np.count_nonzero(changed & (ev.distribution > mass_tol)))
+        if lumped > mass_tol or moved:
+            reason = (
+                f"{c.model.n_states:,} coarse states: mass {lumped:.2g} on lumped states, "
+                f"{moved} recurrent state(s) changed by the Howard steps"
+            )
+            continue
+        info = coarse.solver
+        stats = dict(
+            info.stats,
+            coarse_states=c.model.n_states,
+            coarse_level=level,
+            full_howard_steps=steps,
+            full_changed_states=int(changed.sum()),
+            full_howard_time_s=time.perf_counter() - t1,
+            total_time_s=time.perf_counter() - t0,
+        )
+        res = stationary_result(
+            model=model,
+            policy=pol,
+            evaluation=ev,
+            objective=objective,
+            method="lp",
+            solver=SolverInfo(info.name, info.status, info.setup_time_s, info.solve_time_s, stats),
+            converged=True,
+            iterations=coarse.iterations,
+            values=h,
+        )
+        return res, ""
+    return None, reason
+
+
+def coarse_warm_start(
+    model: MDP, solve_coarse: Callable[[MDP], StationaryResult], mass_tol: float
+) -> StationaryResult | None:
+    """The constrained LP's interior point on the first coarse model (its multipliers warm
+    the dual ascent of :func:`secopt.solvers.cmdp.certify`), or ``None`` if the model
+    offers no coarsening; a failing coarse LP raises as the full one would."""
+    coarsen = model.hint("coarsen")
+    c = None if coarsen is None else coarsen(0, mass_tol)
+    if c is None:
+        return None
+    t0 = time.perf_counter()
+    raw = solve_coarse(c.model)
+    info = raw.solver
+    stats = dict(info.stats, coarse_states=c.model.n_states, total_time_s=time.perf_counter() - t0)
+    return raw.replace(
+        occupation=None,
+        solver=SolverInfo(info.name, info.status, info.setup_time_s, info.solve_time_s, stats),
+    )
