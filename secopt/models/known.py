@@ -242,47 +242,87 @@ COARSE_GROWTH = 1.5
 
 
 def coarsen_known(
-    system: System, channel: Channel | MarkovChannel, N: int, N_e: int, level: int, mass_tol: float
+    system: System,
+    channel: Channel | MarkovChannel,
+    N: int,
+    N_e: int,
+    level: int,
+    mass_tol: float,
+    previous: tuple[Coarsening, np.ndarray] | None = None,
 ) -> Coarsening | None:
     r"""The known-eavesdropper model at a smaller truncation, for the LP by successive
-    truncations (:mod:`secopt.solvers.successive`); ``None`` when it would not be smaller
-    than half the full one.
+    truncations (:mod:`secopt.solvers.successive`); ``None`` when it would not have at
+    most half the states of the full one.
 
     A counter survives a transmission at the best level with the failure kernels'
     spectral radius :math:`\rho` (:meth:`~secopt.plant.link.MarkovChannel.failure_radius`:
-    :math:`1-\lambda` and :math:`1-\lambda_e` on the i.i.d. link), so even always
-    transmitting leaves mass :math:`\rho^k` beyond :math:`k`; the decay length is the
-    :math:`k` at which that reaches ``mass_tol``, :math:`k = \log(\text{mass\_tol})/\log\rho`
-    for the slower of the two counters. Level ``l`` truncates at
+    :math:`1-\lambda` for :math:`n` and :math:`1-\lambda_e` for :math:`n_e` on the i.i.d.
+    link), so even always transmitting leaves mass :math:`\rho^k` beyond :math:`k`; the
+    counter's decay length is the :math:`k` at which that reaches ``mass_tol``,
+    :math:`k = \log(\text{mass\_tol})/\log\rho`. Level ``l`` truncates each counter at
     :math:`\lceil 1.25\,k\rceil + 2` times :math:`1.5^l` (waiting only slows the decay;
-    the successive solve grows the truncation when the mass says so). A state is
-    represented exactly where neither counter is clipped (:math:`n < N_c`,
-    :math:`n_e < N_c`).
+    the successive solve grows the truncation when the mass says so), or keeps its full
+    range where that is not smaller; the coarse model must have at most half the states.
+    A state is represented exactly where no counter is clipped (:math:`n < N_c` unless
+    :math:`N_c = N`, likewise :math:`n_e`).
+
+    After a coarse model whose law ``previous = (coarsening, law)`` put mass on its
+    lumped states, each counter is sized from that law instead: where its tail
+    :math:`t(k) = P(\text{counter} \ge k)` exceeds ``mass_tol / 2`` at the coarse
+    boundary :math:`N_c`, the decay per step :math:`\hat\rho = (t(N_c) / t(N_c/2))^{2/N_c}`
+    gives the length still missing, :math:`\log(\text{mass\_tol} / (2 t(N_c))) / \log\hat\rho`,
+    and the counter grows by 1.25 times it plus 2, at least by the factor 1.5.
 
     Examples
     --------
     >>> import numpy as np
     >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
     >>> c = coarsen_known(s, Channel(0.6, 0.5), 200, 200, 0, 1e-9)
-    >>> c.model.truncation, c.model.n_states        # 1.25 log(1e-9)/log(0.5) + 2 -> 40
-    (40, 1681)
+    >>> c.model.layout.shape    # n: 1.25 log(1e-9)/log(0.4) + 2 -> 31; n_e: ... log(0.5) -> 40
+    (32, 41)
     """
     link = MarkovChannel.iid(channel) if isinstance(channel, Channel) else channel
-    rho = max(link.failure_radius("reception")[0], link.failure_radius("eavesdrop")[0])
-    if not 0.0 < rho < 1.0:
+    if previous is None:
+        sizes = []
+        for which, full in (("reception", N), ("eavesdrop", N_e)):
+            rho = link.failure_radius(which)[0]
+            size = full
+            if 0.0 < rho < 1.0:
+                decay = math.log(mass_tol) / math.log(rho)
+                first = math.ceil(COARSE_FACTOR * decay) + COARSE_MARGIN
+                size = min(full, math.ceil(first * COARSE_GROWTH**level))
+            sizes.append(size)
+        Nc, Nec = sizes
+    else:
+        Nc, Nec = (
+            _grown(previous, name, full, mass_tol) for name, full in (("n", N), ("n_e", N_e))
+        )
+    if 2 * (Nc + 1) * (Nec + 1) > (N + 1) * (N_e + 1):
         return None
-    decay = math.log(mass_tol) / math.log(rho)
-    Nc = math.ceil((math.ceil(COARSE_FACTOR * decay) + COARSE_MARGIN) * COARSE_GROWTH**level)
-    if 2 * Nc > N:
-        return None
-    Nec = min(N_e, Nc)
     coarse = known_model(system, channel, Nc, Nec)
     M = link.n_states
     counters, o = np.divmod(np.arange((N + 1) * (N_e + 1) * M), M)
     n, ne = np.divmod(counters, N_e + 1)
     to_coarse = (np.minimum(n, Nc) * (Nec + 1) + np.minimum(ne, Nec)) * M + o
-    exact = (n < Nc) & ((ne < Nec) | (Nec == N_e))
+    exact = ((n < Nc) | (Nc == N)) & ((ne < Nec) | (Nec == N_e))
     return Coarsening(coarse, to_coarse, exact)
+
+
+def _grown(previous: tuple[Coarsening, np.ndarray], name: str, full: int, mass_tol: float) -> int:
+    """The next coarse range of counter ``name`` from the last coarse law (coarsen_known)."""
+    coarse, law = previous
+    layout = coarse.model.layout
+    size = layout.shape[layout.names.index(name)] - 1
+    tail = np.cumsum(np.bincount(layout.coordinate(name), weights=law)[::-1])[::-1]
+    if size >= full or tail[size] <= mass_tol / 2:
+        return size
+    half = size // 2
+    rate = (tail[size] / tail[half]) ** (1.0 / (size - half)) if tail[half] > 0 else 1.0
+    grow = math.ceil(COARSE_GROWTH * size)
+    if 0.0 < rate < 1.0:
+        missing = math.log(mass_tol / (2 * tail[size])) / math.log(rate)
+        grow = max(grow, size + math.ceil(COARSE_FACTOR * missing) + COARSE_MARGIN)
+    return min(full, grow)
 
 
 def counter_tail(

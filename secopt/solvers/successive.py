@@ -8,7 +8,11 @@ state. A model's extension may therefore offer a *coarsening* (:meth:`MDP.hint
 problem with a map :math:`\kappa` from the states :math:`s` of the full model :math:`M`
 to the states of :math:`\tilde M` that stand for them, and the set :math:`X` of states
 :math:`\tilde M` represents exactly (the same costs and transitions; the others are
-lumped). Without metric constraints, :func:`solve_successive`
+lumped). The hint is a callable ``coarsen(level, mass_tol, previous)`` returning a
+:class:`Coarsening` or ``None`` (no smaller model at that level); ``previous`` is
+``(coarsening, law)`` when the last coarse model was rejected by its own stationary law
+``law`` (its lumped states carry mass), so that the next one can be sized from how that
+law decays, else ``None``. Without metric constraints, :func:`solve_successive`
 
 1. solves the LP on :math:`\tilde M` (its own value checked against the exact value of
    its policy, as every LP solve is, :mod:`secopt.solvers.lp`) and extends its policy,
@@ -97,8 +101,9 @@ def solve_successive(
     cost = model.cost(objective)
     t0 = time.perf_counter()
     reason = "no coarse model is smaller than the full one"
+    previous = None
     for level in range(MAX_COARSENINGS):
-        c = coarsen(level, mass_tol)
+        c = coarsen(level, mass_tol, previous)
         if c is None:
             break
         try:
@@ -111,6 +116,7 @@ def solve_successive(
             reason = (
                 f"{c.model.n_states:,} coarse states: mass {coarse_lumped:.2g} on lumped states"
             )
+            previous = (c, coarse.distribution)
             continue
         t1 = time.perf_counter()
         start = coarse.policy[c.to_coarse]
@@ -120,6 +126,10 @@ def solve_successive(
             return None, f"Howard steps from the coarse policy: {exc}"
         lumped = float(ev.distribution[~c.exact].sum())
         moved = int(np.count_nonzero(changed & (ev.distribution > mass_tol)))
+        previous = None
+        if lumped > mass_tol:  # the full law, gathered on the coarse states
+            law = np.bincount(c.to_coarse, weights=ev.distribution, minlength=c.model.n_states)
+            previous = (c, law)
         if lumped > mass_tol or moved:
             reason = (
                 f"{c.model.n_states:,} coarse states: mass {lumped:.2g} on lumped states, "
@@ -158,7 +168,7 @@ def coarse_warm_start(
     the dual ascent of :func:`secopt.solvers.cmdp.certify`), or ``None`` if the model
     offers no coarsening; a failing coarse LP raises as the full one would."""
     coarsen = model.hint("coarsen")
-    c = None if coarsen is None else coarsen(0, mass_tol)
+    c = None if coarsen is None else coarsen(0, mass_tol, None)
     if c is None:
         return None
     t0 = time.perf_counter()

@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from secopt import Channel, Constraint, Objective, known_model, solve_lp, solve_pi
 from secopt.models.known import coarsen_known
 from secopt.plant.link import MarkovChannel
+from secopt.solvers.successive import Coarsening
 
 
 def _same(a, b):
@@ -22,34 +23,55 @@ def _same(a, b):
 
 
 def test_first_coarse_truncation_from_the_decay_rates(paper_system):
-    """lambda = 0.7, lambda_e = 0.4: the slower counter survives with 1 - 0.4 = 0.6, so
-    mass 1e-9 lies log(1e-9)/log(0.6) = 40.57 transmissions out; 1.25 * 40.57 = 50.7 ->
-    51, + 2 = 53; level 1 is 1.5 * 53 = 79.5 -> 80."""
+    """lambda = 0.7, lambda_e = 0.4. The receiver's counter survives a transmission with
+    0.3, so mass 1e-9 lies log(1e-9)/log(0.3) = 17.21 transmissions out: 1.25 * 17.21 =
+    21.5 -> 22, + 2 = 24; the eavesdropper's with 0.6: 40.57 -> 51 + 2 = 53. Level 1 is
+    1.5 times that: 36 and 79.5 -> 80."""
     ch = Channel(0.7, 0.4)
     c0 = coarsen_known(paper_system, ch, 200, 200, 0, 1e-9)
     c1 = coarsen_known(paper_system, ch, 200, 200, 1, 1e-9)
-    assert (c0.model.truncation, c1.model.truncation) == (53, 80)
-    assert coarsen_known(paper_system, ch, 105, 105, 0, 1e-9) is None  # 2 * 53 > 105
-    # a counter that never decays (no reception at all): nothing to coarsen
+    assert (c0.model.layout.shape, c1.model.layout.shape) == ((25, 54), (37, 81))
+    # a counter whose coarse range is not smaller keeps its full one
+    assert coarsen_known(paper_system, ch, 200, 50, 0, 1e-9).model.layout.shape == (25, 51)
+    # at N = 40 the coarse model (25 x 41 states) would have more than half of 41 x 41
+    assert coarsen_known(paper_system, ch, 40, 40, 0, 1e-9) is None
+    # a counter that never decays (no reception at all) is not coarsened
     never = MarkovChannel([[1.0]], [[0.0]], [[0.4]])
-    assert coarsen_known(paper_system, never, 200, 200, 0, 1e-9) is None
+    assert coarsen_known(paper_system, never, 200, 200, 0, 1e-9).model.layout.shape[0] == 201
 
 
 def test_the_map_clips_the_counters_and_marks_the_exact_states(paper_system):
     m = known_model(paper_system, Channel(0.6, 0.5), 100)
     c = coarsen_known(paper_system, Channel(0.6, 0.5), 100, 100, 0, 1e-9)
-    Nc = c.model.truncation
+    Nc, Nec = (e - 1 for e in c.model.layout.shape)
+    assert Nc < Nec < 100  # 1 - 0.6 decays faster than 1 - 0.5
     n, ne = m.layout.coordinate("n"), m.layout.coordinate("n_e")
     cn = c.model.layout.coordinate("n")[c.to_coarse]
     cne = c.model.layout.coordinate("n_e")[c.to_coarse]
     np.testing.assert_array_equal(cn, np.minimum(n, Nc))
-    np.testing.assert_array_equal(cne, np.minimum(ne, Nc))
-    np.testing.assert_array_equal(c.exact, (n < Nc) & (ne < Nc))
+    np.testing.assert_array_equal(cne, np.minimum(ne, Nec))
+    np.testing.assert_array_equal(c.exact, (n < Nc) & (ne < Nec))
     # an exactly represented state has the same metrics in both models
     s = np.flatnonzero(c.exact)
     for name, v in m.metrics.items():
         fine = v.reshape(m.n_states, 2)[s]
         np.testing.assert_array_equal(fine, c.model.metrics[name].reshape(-1, 2)[c.to_coarse[s]])
+
+
+def test_the_next_coarse_model_is_sized_from_the_last_law(paper_system):
+    """A rejected 31 x 31 coarse model whose law has the tail t(k) = P(n >= k) = 0.9^k in n
+    and all its mass at n_e = 0. Decay per step (t(30)/t(15))^(1/15) = 0.9; the length
+    still missing is log(1e-9 / (2 * 0.9^30)) / log(0.9) = 173.3; n grows to
+    30 + ceil(1.25 * 173.3) + 2 = 30 + 217 + 2 = 249 (more than 1.5 * 30), n_e keeps 30."""
+    ch = Channel(0.6, 0.5)
+    last = known_model(paper_system, ch, 30)
+    t = 0.9 ** np.arange(32.0)
+    t[31] = 0.0
+    law = np.zeros((31, 31))
+    law[:, 0] = t[:31] - t[1:]
+    previous = (Coarsening(last, None, None), law.ravel())
+    c = coarsen_known(paper_system, ch, 600, 600, 1, 1e-9, previous)
+    assert c.model.layout.shape == (250, 31)
 
 
 @settings(max_examples=6, deadline=None, derandomize=True, database=None)

@@ -54,7 +54,7 @@ class QueueCoarsening:
     growth: int = 2
     calls: list = dataclasses.field(default_factory=list)
 
-    def coarsen(self, level, mass_tol):
+    def coarsen(self, level, mass_tol, previous=None):
         self.calls.append(level)
         Kc = self.first * self.growth**level
         if 2 * Kc > self.K:
