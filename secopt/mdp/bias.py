@@ -10,6 +10,20 @@ As for the stationary equations (:mod:`secopt.mdp.evaluate`) it is solved in sca
 unknowns :math:`h = w v`, i.e. :math:`v - D^{-1} P_\pi D\, v = (c_\pi - g)/w` with the
 start row replaced by :math:`v(s_0) = 0`. States outside :math:`B` get :math:`h = +\infty`.
 
+:func:`unichain_step` gets the stationary law, the gain and the bias of a unichain policy
+from one factorisation, the one policy iteration makes per step. With the reference row
+:math:`r` replaced, :math:`M = I - D^{-1} K P_\pi D` (:math:`K` zeroes row :math:`r`,
+:math:`D = \mathrm{diag}(w)`) is the bias system; its transpose
+:math:`M^T = I - D P_\pi^T K D^{-1}` lacks exactly the terms :math:`y(r) P_\pi(r, s)
+w(s)/w(r)` of the scaled stationary equations in :math:`y = D p` with :math:`y(r) = 1`,
+so :math:`M^T y = (w(s) P_\pi(r, s) / w(r))_s` gives the stationary law (its row
+:math:`r` is the stationary equation at :math:`r`, and :math:`y(r) = 1` comes out as a
+check). The gain is then :math:`g = p\,c_\pi` and the bias
+:math:`h = D(z_c - g z_1)` from the two right-hand sides :math:`K c_\pi / w` and
+:math:`K 1 / w` of :math:`M z = \cdot`. Where the class is nearly decomposable (the GTH
+law of :mod:`secopt.mdp.evaluate`) or the chain is multichain, it returns ``None`` and the
+two-solve path runs.
+
 :func:`gain_and_bias` solves the multichain evaluation equations instead (a gain and a
 bias in every state, one reference per closed class); policy iteration, and with it the
 LP's crossover, RVI's multichain check and ``secopt.solve``, use it. :func:`bias` is the
@@ -24,10 +38,16 @@ import scipy.sparse.csgraph as csg
 
 from secopt.base.errors import SolverError
 from secopt.mdp.core import MDP
-from secopt.mdp.evaluate import recurrent_classes, stationary_distribution
-from secopt.mdp.linalg import solve_m_matrix
+from secopt.mdp.evaluate import (
+    GTH_MAX_STATES,
+    LIGHT_REFERENCE,
+    NEARLY_DECOMPOSABLE,
+    recurrent_classes,
+    stationary_distribution,
+)
+from secopt.mdp.linalg import factor_m_matrix, solve_m_matrix
 
-__all__ = ["bias", "basin", "gain_and_bias"]
+__all__ = ["bias", "basin", "gain_and_bias", "unichain_step"]
 
 
 def basin(model: MDP, Ppi: sp.sparray) -> tuple[np.ndarray, int]:
@@ -161,3 +181,68 @@ def gain_and_bias(
     ):  # the unichain convention of :func:`bias`: h = 0 at the class's first state
         h -= h[classes[0].min()]
     return g, h
+
+
+def unichain_step(
+    model: MDP, policy: np.ndarray, cost: np.ndarray, weight: np.ndarray, reference=None
+) -> tuple[np.ndarray, float, np.ndarray] | None:
+    """``(law, gain, bias)`` of a unichain ``policy`` from one factorisation (module
+    docstring), or ``None`` where the two-solve path must run (multichain, nearly
+    decomposable, or a reference that turns out light twice).
+
+    ``reference`` (a likely state, e.g. the previous step's likeliest) is eliminated last;
+    default the state of least magnitude in the closed class. ``law`` is the stationary
+    law, zero outside the class; the bias vanishes at the class's smallest state.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from secopt.mdp.core import MDP
+    >>> m = MDP.from_arrays([[[0.5, 0.5], [0.2, 0.8]]], {"c": [[1.0], [0.0]]})
+    >>> p, g, h = unichain_step(m, np.ones((2, 1)), m.metrics["c"], np.ones(2))
+    >>> np.round(p, 12).tolist(), round(g, 12), np.round(h, 12).tolist()
+    ([0.285714285714, 0.714285714286], 0.285714285714, [0.0, -1.428571428571])
+    """
+    Ppi = sp.csr_array(model.policy_matrix(policy))
+    classes = recurrent_classes(Ppi)
+    if len(classes) != 1:
+        return None
+    cls = classes[0]
+    if cls.size <= GTH_MAX_STATES and cls.size > 1:
+        if float(np.min(1.0 - Ppi[cls][:, cls].diagonal())) < NEARLY_DECOMPOSABLE:
+            return None
+    S = model.n_states
+    in_class = np.zeros(S, dtype=bool)
+    in_class[cls] = True
+    w = np.asarray(weight, dtype=float)
+    cpi = model.policy_average(policy, cost)
+    r = int(reference) if reference is not None and in_class[reference] else None
+    if r is None:
+        r = int(cls[np.argmin(w[cls])])
+    for _ in range(2):
+        keep = np.ones(S)
+        keep[r] = 0.0
+        M = sp.eye_array(S) - sp.diags_array(keep / w) @ Ppi @ sp.diags_array(w)
+        try:
+            solve = factor_m_matrix(M, last=r)
+        except RuntimeError:  # SuperLU: "Factor is exactly singular"
+            return None
+        y = solve(w * Ppi[[r]].toarray().ravel() / w[r], "T")
+        if not (np.all(np.isfinite(y)) and abs(y[r] - 1.0) <= 1e-8):
+            return None
+        p = np.where(in_class, y / w, 0.0)
+        if p.min() < -1e-10 * p.max():
+            return None
+        p = np.clip(p, 0.0, None)
+        p /= p.sum()
+        if p[r] >= LIGHT_REFERENCE * p.max():
+            break
+        r = int(np.argmax(p))  # a light reference: again with the likeliest one
+    else:
+        return None
+    g = float(p @ cpi)
+    z = solve(np.column_stack([keep * cpi / w, keep / w]))
+    h = w * (z[:, 0] - g * z[:, 1])
+    if not np.all(np.isfinite(h)):
+        return None
+    return p, g, h - h[cls.min()]

@@ -14,13 +14,44 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-__all__ = ["solve_m_matrix", "spectral_radius", "gth_stationary"]
+__all__ = ["factor_m_matrix", "solve_m_matrix", "spectral_radius", "gth_stationary"]
 
 #: a state with more non-zeros in its row and column than this, and than HUB_FACTOR times
 #: the median state's, is a hub (a Markov channel multiplies every state's degree by its
 #: number of channel states, so the threshold scales with the median)
 HUB_DEGREE = 16
 HUB_FACTOR = 4
+
+
+def factor_m_matrix(M: sp.sparray, last=None):
+    """The sparse LU of a scaled M-matrix ``M``, hub states last (:func:`solve_m_matrix`),
+    as a function ``solve(rhs, trans="N")`` of ``M y = rhs`` (``"T"``: ``M^T y = rhs``).
+
+    Examples
+    --------
+    >>> M = sp.csr_array([[1.0, -0.5], [0.0, 1.0]])
+    >>> solve = factor_m_matrix(M)
+    >>> solve(np.array([1.0, 2.0])).tolist(), solve(np.array([1.0, 2.0]), "T").tolist()
+    ([2.0, 2.0], [1.0, 2.5])
+    """
+    M = sp.csr_array(M)
+    m = M.shape[0]
+    degree = np.diff(M.indptr) + np.diff(sp.csc_array(M).indptr)
+    hub = degree > max(HUB_DEGREE, HUB_FACTOR * float(np.median(degree)))
+    tail = np.zeros(m, dtype=bool)
+    if last is not None:
+        tail[last] = True
+    order = np.lexsort((np.arange(m), hub, tail))
+    Mp = sp.csc_array(M[order][:, order])
+    lu = spla.splu(Mp, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+
+    def solve(rhs: np.ndarray, trans: str = "N") -> np.ndarray:
+        rhs = np.asarray(rhs)
+        y = np.empty(rhs.shape, dtype=np.result_type(rhs.dtype, float))
+        y[order] = lu.solve(rhs[order], trans=trans)
+        return y
+
+    return solve
 
 
 def solve_m_matrix(M: sp.sparray, rhs: np.ndarray, last=None) -> np.ndarray:
@@ -36,20 +67,7 @@ def solve_m_matrix(M: sp.sparray, rhs: np.ndarray, last=None) -> np.ndarray:
     >>> solve_m_matrix(M, np.array([1.0, 2.0])).tolist()
     [2.0, 2.0]
     """
-    M = sp.csr_array(M)
-    m = M.shape[0]
-    degree = np.diff(M.indptr) + np.diff(sp.csc_array(M).indptr)
-    hub = degree > max(HUB_DEGREE, HUB_FACTOR * float(np.median(degree)))
-    tail = np.zeros(m, dtype=bool)
-    if last is not None:
-        tail[last] = True
-    order = np.lexsort((np.arange(m), hub, tail))
-    Mp = sp.csc_array(M[order][:, order])
-    lu = spla.splu(Mp, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
-    rhs = np.asarray(rhs)
-    y = np.empty(rhs.shape, dtype=np.result_type(rhs.dtype, float))
-    y[order] = lu.solve(rhs[order])
-    return y
+    return factor_m_matrix(M, last)(rhs)
 
 
 def spectral_radius(T) -> float:

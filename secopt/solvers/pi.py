@@ -2,7 +2,10 @@ r"""Average-cost policy iteration, multichain (Puterman 1994, §9.2), exact at e
 
 Each step evaluates the current policy exactly in every state: its gain :math:`g` and bias
 :math:`h` from the multichain evaluation equations (:func:`secopt.mdp.bias.gain_and_bias`),
-then improves in two stages,
+or for a unichain policy from one factorisation that gives the stationary law, the gain
+and the bias together (:func:`secopt.mdp.bias.unichain_step`; the policy returned is
+evaluated by :func:`~secopt.mdp.evaluate.evaluate_policy` once more at the end), then
+improves in two stages,
 
 .. math:: \pi'(s) \in \arg\min_{\nu \in G(s)}\; c(s,\nu) + \sum_{s'} P(s'|s,\nu)\, h(s'),
           \qquad G(s) = \arg\min_\nu \sum_{s'} P(s'|s,\nu)\, g(s'),
@@ -29,7 +32,7 @@ import numpy as np
 from secopt.base import validate
 from secopt.base.errors import SolverError
 from secopt.base.tolerances import GAIN_RTOL, IMPROVE_RTOL
-from secopt.mdp.bias import gain_and_bias
+from secopt.mdp.bias import gain_and_bias, unichain_step
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import Evaluation, check_policy, evaluate_policy
 from secopt.mdp.objective import Objective
@@ -65,9 +68,15 @@ def improve_policy(
     pol = np.array(policy, dtype=float)
     weight = model.magnitude(objective)
     changed = np.zeros(model.n_states, dtype=bool)
+    reference = None
     for it in range(1, max_iter + 1):
-        ev = evaluate_policy(model, pol, objective, weight=weight)
-        g, h = gain_and_bias(model, pol, cost, weight, ev)
+        step = unichain_step(model, pol, cost, weight, reference)
+        if step is None:  # multichain, or a law that needs the careful path
+            ev = evaluate_policy(model, pol, objective, weight=weight)
+            g, h = gain_and_bias(model, pol, cost, weight, ev)
+        else:
+            law, gain, h = step
+            ev, g, reference = None, np.full(model.n_states, gain), int(np.argmax(law))
         pg = model.P @ g
         best_g = model.state_min(pg)
         slack_g = GAIN_RTOL * max(1.0, float(np.max(np.abs(g))))
@@ -80,6 +89,8 @@ def improve_policy(
         if frozen is not None:
             better &= ~frozen
         if not np.any(better):
+            if ev is None:  # the returned evaluation is the standard one
+                ev = evaluate_policy(model, pol, objective, weight=weight)
             return pol, ev, h, it, changed
         idx = np.flatnonzero(better)
         first = model.greedy_pairs(q)
