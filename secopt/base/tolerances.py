@@ -41,6 +41,9 @@ name                              value    meaning
 ``CANONICAL_RTOL``                1e-12    a canonical vertex replaces the solver's only if
                                            its objective is within this of it and it meets
                                            every bound to this (relative)
+``LAW_CHECK_RTOL``                1e-8     the one-factorisation stationary law is kept only if
+                                           the reference's own equation gives ``y(r) = 1`` to
+                                           this (else the two-solve path runs)
 ``SPD_RTOL``                       1e-13   a positive definite covariance (R) has its smallest
                                            eigenvalue above this times its largest
 ================================  =======  =====================================================
@@ -67,6 +70,7 @@ __all__ = [
     "TRUNCATION_RTOL",
     "CONVERGED_RTOL",
     "CANONICAL_RTOL",
+    "LAW_CHECK_RTOL",
 ]
 
 ROW_SUM_ATOL: float = 1e-12
@@ -87,3 +91,4 @@ TRUNCATION_RTOL: float = 1e-6
 SPD_RTOL: float = 1e-13
 CONVERGED_RTOL: float = 1e-9
 CANONICAL_RTOL: float = 1e-12
+LAW_CHECK_RTOL: float = 1e-8

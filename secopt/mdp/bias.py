@@ -37,6 +37,7 @@ import scipy.sparse as sp
 import scipy.sparse.csgraph as csg
 
 from secopt.base.errors import SolverError
+from secopt.base.tolerances import LAW_CHECK_RTOL
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import (
     GTH_MAX_STATES,
@@ -228,7 +229,7 @@ def unichain_step(
         except RuntimeError:  # SuperLU: "Factor is exactly singular"
             return None
         y = solve(w * Ppi[[r]].toarray().ravel() / w[r], "T")
-        if not (np.all(np.isfinite(y)) and abs(y[r] - 1.0) <= 1e-8):
+        if not (np.all(np.isfinite(y)) and abs(y[r] - 1.0) <= LAW_CHECK_RTOL):
             return None
         p = np.where(in_class, y / w, 0.0)
         if p.min() < -1e-10 * p.max():

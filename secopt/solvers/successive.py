@@ -21,11 +21,11 @@ law decays, else ``None``. Without metric constraints, :func:`solve_successive`
    improves: the policy then satisfies the optimality equations of :math:`M` in every
    state (Puterman Theorem 9.2.3; :mod:`secopt.solvers.pi`), which is the certificate of
    optimality, whatever :math:`\tilde M` was;
-3. accepts the answer as the LP's only if the coarse model decided it: the coarse law
-   and the final law :math:`p` put at most ``mass_tol`` on the lumped states (the first
-   is checked before step 2, which is then skipped),
-   :math:`\sum_{s \notin X} p(s) \le` ``mass_tol``, and no state with :math:`p(s) >`
-   ``mass_tol`` changed its action in step 2. Otherwise the next, larger coarsening is
+3. accepts the answer as the LP's only if the coarse model decided it: the lumped states
+   carry at most ``mass_tol``, :math:`\sum_{s \notin X} p(s) \le` ``mass_tol``, under
+   the coarse LP's law (checked before step 2, which is skipped if it fails) and under
+   the final law :math:`p`, and no state with :math:`p(s) >` ``mass_tol`` changed its
+   action in step 2. Otherwise the next, larger coarsening is
    tried, and when none is left :func:`solve_successive` returns ``None``: the caller
    solves the full LP (:func:`secopt.solvers.lp.solve_lp`), with the reason in
    ``solver.stats["successive_fallback"]``.
@@ -37,7 +37,9 @@ answer is certified on the full model as every design is, and a coarse LP that f
 calls the bounds infeasible gives way to the full one.
 
 Step 3 is what makes the answer the full LP's: on the states that carry mass both take
-the LP's decisions, and both finish with the same Howard steps elsewhere. A coarsening
+the LP's decisions, and both finish with the same Howard steps elsewhere. It also keeps
+the LP a check independent of policy iteration (``method = "all"``): the actions where
+the mass is were chosen by the LP, not by the Howard steps the two share. A coarsening
 that is too small is caught there (its lumped states carry mass, or the Howard steps
 have to move the recurrent actions), a wrong coarse policy likewise.
 
