@@ -51,13 +51,10 @@ Confidence intervals (batch means)
 
 from __future__ import annotations
 
-import dataclasses
-import math
-import warnings
-
 import numpy as np
 
 from secopt.analysis.along_time import counter_tables, half_logdet, threshold_runs
+from secopt.analysis.batch_means import HeavyTailWarning, SimulationResult, _statistics
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.base.executor import SERIAL
@@ -77,24 +74,6 @@ MAX_RUN_STEPS = 10**12
 #: runs at most for which a threshold policy is simulated event by event, run by run
 #: (:mod:`secopt.analysis.along_time`); more runs step together, vectorised over runs
 FEW_RUNS = 64
-
-
-class HeavyTailWarning(UserWarning):
-    """A metric's Monte Carlo interval is dominated by a few batches."""
-
-
-@dataclasses.dataclass(frozen=True)
-class SimulationResult:
-    """Monte Carlo estimates: ``mean[m]``, ``half_width[m]`` (95%), ``heavy_tail[m]``."""
-
-    mean: dict
-    half_width: dict
-    heavy_tail: dict
-    steps: int
-    runs: int
-    batches: int
-    mode: str
-    seed: int
 
 
 def block_runs(runs: int) -> int:
@@ -371,36 +350,3 @@ def _simulate_blocks(
     if bar is not None:
         bar.close()
     return sums
-
-
-def _statistics(system, channel, sums, per, R, batches, mode, seed) -> SimulationResult:
-    """Batch means, 95% intervals and heavy-tail flags (module docstring)."""
-    lam, lam_e = channel.reception, channel.eavesdrop
-    mean, hw, heavy = {}, {}, {}
-    rho4 = system.spectral_radius**4
-    # per-step variance of tr f^n is infinite for every policy when the counter's tail,
-    # at best (1 - lambda)^n (transmit always), loses against rho(A)^(4n)
-    infinite_var = {
-        "estimation_error": (1 - lam) * rho4 >= 1,
-        "eavesdropper_error": (1 - lam_e) * rho4 >= 1,
-    }
-    for m in PAPER_METRICS:
-        bm = sums[m] / per
-        tot = float(np.sum(sums[m]))
-        mean[m] = float(np.mean(bm))
-        sd = float(np.std(bm, ddof=1)) if bm.size > 1 else math.inf
-        hw[m] = 1.96 * sd / math.sqrt(bm.size)
-        share = float(np.max(np.abs(sums[m]))) / abs(tot) if tot else 0.0
-        heavy[m] = bool(share > 0.1 or not math.isfinite(mean[m]) or infinite_var.get(m, False))
-        if heavy[m]:
-            why = (
-                "its per-step variance is infinite ((1 - p) rho(A)^4 >= 1)"
-                if infinite_var.get(m, False)
-                else f"one batch holds {share:.0%} of the total"
-            )
-            warnings.warn(
-                f"{m}: {why}; the tail dominates and the confidence interval is not reliable",
-                HeavyTailWarning,
-                stacklevel=2,
-            )
-    return SimulationResult(mean, hw, heavy, per * batches, R, batches, mode, int(seed))

@@ -1,0 +1,72 @@
+r"""Batch-means statistics of Monte Carlo runs (:mod:`secopt.analysis.simulate`).
+
+Each run's horizon is cut into ``batches`` equal batches. The mean is that of all batch
+means, and the interval is :math:`\pm 1.96\,s/\sqrt{R B}` (R runs, B batches). If one
+batch holds more than 10% of a metric's total, or the counter's survival rate times
+:math:`\rho(A)^4` reaches 1 (the per-step variance of :math:`\mathrm{tr} f^n(\bar P)` is
+infinite for every policy), the tail dominates and the interval is meaningless: a
+:class:`HeavyTailWarning` flags the metric.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+
+import numpy as np
+
+from secopt.plant.metrics import PAPER_METRICS
+
+__all__ = ["HeavyTailWarning", "SimulationResult"]
+
+
+class HeavyTailWarning(UserWarning):
+    """A metric's Monte Carlo interval is dominated by a few batches."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SimulationResult:
+    """Monte Carlo estimates: ``mean[m]``, ``half_width[m]`` (95%), ``heavy_tail[m]``."""
+
+    mean: dict
+    half_width: dict
+    heavy_tail: dict
+    steps: int
+    runs: int
+    batches: int
+    mode: str
+    seed: int
+
+
+def _statistics(system, channel, sums, per, R, batches, mode, seed) -> SimulationResult:
+    """Batch means, 95% intervals and heavy-tail flags (module docstring)."""
+    lam, lam_e = channel.reception, channel.eavesdrop
+    mean, hw, heavy = {}, {}, {}
+    rho4 = system.spectral_radius**4
+    # per-step variance of tr f^n is infinite for every policy when the counter's tail,
+    # at best (1 - lambda)^n (transmit always), loses against rho(A)^(4n)
+    infinite_var = {
+        "estimation_error": (1 - lam) * rho4 >= 1,
+        "eavesdropper_error": (1 - lam_e) * rho4 >= 1,
+    }
+    for m in PAPER_METRICS:
+        bm = sums[m] / per
+        tot = float(np.sum(sums[m]))
+        mean[m] = float(np.mean(bm))
+        sd = float(np.std(bm, ddof=1)) if bm.size > 1 else math.inf
+        hw[m] = 1.96 * sd / math.sqrt(bm.size)
+        share = float(np.max(np.abs(sums[m]))) / abs(tot) if tot else 0.0
+        heavy[m] = bool(share > 0.1 or not math.isfinite(mean[m]) or infinite_var.get(m, False))
+        if heavy[m]:
+            why = (
+                "its per-step variance is infinite ((1 - p) rho(A)^4 >= 1)"
+                if infinite_var.get(m, False)
+                else f"one batch holds {share:.0%} of the total"
+            )
+            warnings.warn(
+                f"{m}: {why}; the tail dominates and the confidence interval is not reliable",
+                HeavyTailWarning,
+                stacklevel=2,
+            )
+    return SimulationResult(mean, hw, heavy, per * batches, R, batches, mode, int(seed))
