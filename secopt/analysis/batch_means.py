@@ -16,8 +16,6 @@ import warnings
 
 import numpy as np
 
-from secopt.plant.metrics import PAPER_METRICS
-
 __all__ = ["HeavyTailWarning", "SimulationResult"]
 
 
@@ -39,18 +37,19 @@ class SimulationResult:
     seed: int
 
 
-def _statistics(system, channel, sums, per, R, batches, mode, seed) -> SimulationResult:
-    """Batch means, 95% intervals and heavy-tail flags (module docstring)."""
-    lam, lam_e = channel.reception, channel.eavesdrop
+def _statistics(system, fail, sums, per, R, batches, mode, seed) -> SimulationResult:
+    """Batch means, 95% intervals and heavy-tail flags (module docstring); ``fail`` holds
+    the counters' best survival rates (``1 - lambda``, ``1 - lambda_e`` on the i.i.d. link,
+    the failure kernels' spectral radii on a Markov link)."""
     mean, hw, heavy = {}, {}, {}
     rho4 = system.spectral_radius**4
     # per-step variance of tr f^n is infinite for every policy when the counter's tail,
-    # at best (1 - lambda)^n (transmit always), loses against rho(A)^(4n)
+    # at best fail^n (transmit always), loses against rho(A)^(4n)
     infinite_var = {
-        "estimation_error": (1 - lam) * rho4 >= 1,
-        "eavesdropper_error": (1 - lam_e) * rho4 >= 1,
+        "estimation_error": fail[0] * rho4 >= 1,
+        "eavesdropper_error": fail[1] * rho4 >= 1,
     }
-    for m in PAPER_METRICS:
+    for m in sums:
         bm = sums[m] / per
         tot = float(np.sum(sums[m]))
         mean[m] = float(np.mean(bm))
@@ -60,7 +59,7 @@ def _statistics(system, channel, sums, per, R, batches, mode, seed) -> Simulatio
         heavy[m] = bool(share > 0.1 or not math.isfinite(mean[m]) or infinite_var.get(m, False))
         if heavy[m]:
             why = (
-                "its per-step variance is infinite ((1 - p) rho(A)^4 >= 1)"
+                "its per-step variance is infinite (survival rate x rho(A)^4 >= 1)"
                 if infinite_var.get(m, False)
                 else f"one batch holds {share:.0%} of the total"
             )

@@ -55,10 +55,12 @@ import numpy as np
 
 from secopt.analysis.along_time import counter_tables, half_logdet, threshold_runs
 from secopt.analysis.batch_means import HeavyTailWarning, SimulationResult, _statistics
+from secopt.analysis.simulate_link import link_action_grid, simulate_link_blocks
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.base.executor import SERIAL
 from secopt.plant.channel import Channel
+from secopt.plant.link import MarkovChannel
 from secopt.plant.metrics import PAPER_METRICS
 from secopt.plant.system import System
 
@@ -85,7 +87,7 @@ def block_runs(runs: int) -> int:
 
 def simulate(
     system: System,
-    channel: Channel,
+    channel: Channel | MarkovChannel,
     policy,
     *,
     steps: int,
@@ -97,16 +99,25 @@ def simulate(
     progress: bool = False,
     chunk: int | None = None,
     executor=None,
+    levels=None,
 ) -> SimulationResult:
     """Simulate ``runs`` independent runs of ``steps`` steps.
 
     Parameters
     ----------
+    channel : Channel or MarkovChannel
+        An i.i.d. link, or a Markov-modulated one with optional power levels
+        (:mod:`secopt.analysis.simulate_link`; the known eavesdropper).
     policy : int or array
         ``T`` for "transmit iff n >= T", or a transmit-probability grid from a solve
         (``(N+1, N+1)`` over ``(n, n_e)`` for the known pattern; ``(N+1, B)`` over
         ``(n, belief)`` with ``model`` for the unknown pattern). Randomized entries are
-        followed with their probability.
+        followed with their probability. On a :class:`MarkovChannel`: a threshold per
+        channel state (or one for all), or an ``(N+1, N_e+1, M)`` grid of action indices
+        (:func:`~secopt.analysis.simulate_link.link_action_grid`).
+    levels : int or sequence, optional
+        On a :class:`MarkovChannel` with a threshold: the level per channel state (default
+        the best reception).
     mode : ``"counters"`` or ``"full"``
     seed : int
         Required: results are reproducible bit for bit, for any executor.
@@ -133,10 +144,21 @@ def simulate(
     if mode not in ("counters", "full"):
         raise InputError(f"mode must be 'counters' or 'full', found {mode!r}")
     validate.instance(system, "system", System)
-    validate.instance(channel, "channel", Channel)
+    validate.instance(channel, "channel", (Channel, MarkovChannel))
     if chunk is not None:
         chunk = validate.integer(chunk, "chunk", minimum=1)
-    policy = _check_policy(policy, model)
+    markov = isinstance(channel, MarkovChannel)
+    if markov and model is not None and model.family == "unknown":
+        raise InputError(
+            "simulate: the unknown eavesdropper is modelled on the i.i.d. link only "
+            "(docs/conventions.md, 'Not covered')"
+        )
+    if levels is not None and not markov:
+        raise InputError("levels applies to a MarkovChannel (a link with power levels)")
+    if markov:
+        policy = link_action_grid(channel, policy, levels)
+    else:
+        policy = _check_policy(policy, model)
     memory = runs * batches * len(PAPER_METRICS) * 8
     if memory > MAX_BATCH_BYTES:
         raise InputError(
@@ -166,6 +188,25 @@ def simulate(
         ]
     else:
         groups = [tuple(range(n_blocks))]
+    per = steps // batches
+    if markov:
+        parts = ex.map(
+            simulate_link_blocks,
+            groups,
+            system=system,
+            link=channel,
+            grid=policy,
+            steps=int(steps),
+            runs=R,
+            seed=int(seed),
+            mode=mode,
+            batches=int(batches),
+            block_size=size,
+            chunk=chunk,
+        )
+        sums = {m: np.concatenate([p[m] for p in parts], axis=0) for m in parts[0]}
+        fail = (channel.failure_radius("reception")[0], channel.failure_radius("eavesdrop")[0])
+        return _statistics(system, fail, sums, per, R, batches, mode, int(seed))
     parts = ex.map(
         _simulate_blocks,
         groups,
@@ -182,8 +223,8 @@ def simulate(
         progress=progress and ex.workers == 1,
     )
     sums = {m: np.concatenate([p[m] for p in parts], axis=0) for m in PAPER_METRICS}
-    per = steps // batches
-    return _statistics(system, channel, sums, per, R, batches, mode, int(seed))
+    fail = (1.0 - channel.reception, 1.0 - channel.eavesdrop)
+    return _statistics(system, fail, sums, per, R, batches, mode, int(seed))
 
 
 def _check_policy(policy, model):

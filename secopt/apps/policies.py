@@ -150,7 +150,6 @@ def _evaluate_link(args, problem) -> int:
 def simulate(args, executor=None) -> int:
     """``secopt simulate``: Monte Carlo of a threshold or the optimal policy; ``executor``
     runs the blocks of runs (:mod:`secopt.base.executor`)."""
-    pol = parse_policy(args.policy, allow_optimal=True)
     from secopt.analysis.simulate import simulate
     from secopt.io.contract import jsonable_float, print_json
     from secopt.io.formulation import load
@@ -159,10 +158,10 @@ def simulate(args, executor=None) -> int:
     problem = load(args.file, args.overrides)
     if problem.sends != "estimate" or problem.horizon != "infinite":
         raise InputError("simulate applies to sends = 'estimate' with horizon = 'infinite'")
-    if problem.markov:
-        raise InputError(
-            "simulate does not cover Markov channels or power levels; use evaluate (exact)"
-        )
+    link = problem.channel if problem.markov else None
+    pol = parse_policy(
+        args.policy, allow_optimal=True, per_state=0 if link is None else link.n_states
+    )
     model = None
     if pol == "optimal":
         from secopt.apps.progress import working
@@ -172,7 +171,10 @@ def simulate(args, executor=None) -> int:
         if res.status != "optimal":
             raise InputError(f"--policy optimal: the problem's status is {res.status!r}")
         model = res.model
-        grid = res.grid()
+        if link is None:
+            grid = res.grid()
+        else:  # action probabilities over the known model's layout (n, n_e[, c])
+            grid = res.policy.reshape(model.layout.shape + (model.n_actions,))
         ref = res.metrics
         ref_name = (
             "exact, untruncated"
@@ -183,9 +185,14 @@ def simulate(args, executor=None) -> int:
                 + ")"
             )
         )
-    else:
+    elif link is None:
         grid = pol
         ref, ref_name = evaluate_threshold(problem.system, problem.channel, pol).metrics, "exact"
+    else:
+        from secopt.models.link_theory import evaluate_link_threshold
+
+        grid = pol
+        ref, ref_name = evaluate_link_threshold(problem.system, link, pol).metrics, "exact"
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sim = simulate(
@@ -197,7 +204,7 @@ def simulate(args, executor=None) -> int:
             seed=args.seed,
             mode=args.mode,
             batches=args.batches,
-            model=model,
+            model=None if link is not None else model,
             progress=sys.stderr.isatty() and args.steps * args.runs >= 10**7,
             executor=executor,
         )

@@ -74,8 +74,8 @@ def test_evaluate_channel_thresholds_json():
             "--levels applies to a link with power levels",
         ),
         (
-            ("simulate", GE, "--policy", "threshold:1", "--steps", "10", "--seed", "1"),
-            "simulate does not cover Markov channels",
+            ("simulate", GE, "--policy", "threshold:1,2,3", "--steps", "10", "--seed", "1"),
+            "needs 1 or 2 value(s)",
         ),
         (
             ("solve", GE, "--set", "channel.transition=[[0.9, 0.2], [0.3, 0.7]]"),
@@ -146,3 +146,22 @@ def test_solves_printed_thresholds_fed_to_evaluate_give_solves_metrics():
     assert want["eavesdropper_error"] == got["eavesdropper_error"] == "inf"  # so rarely sent
     for name in ("estimation_error", "information", "transmission_rate"):
         assert got[name] == pytest.approx(want[name], rel=1e-9), name
+
+
+@pytest.mark.parametrize("policy", ["optimal", "threshold:1,2"])
+def test_simulate_on_a_markov_link_and_power_levels(policy):
+    """Monte Carlo on a link with two channel states and two power levels: the optimum (a
+    design that randomizes in one state, followed with its probability) or a per-state
+    threshold; every light-tailed mean lies within 5 half-widths of the exact value the
+    JSON gives as reference (exact evaluation, untruncated)."""
+    code, out, err = run(
+        "simulate", POWER, "--policy", policy, "--steps", "20000", "--runs", "40",
+        "--seed", "7", "--json", "--set", "model.truncation=30",
+    )  # fmt: skip
+    assert code == 0, err
+    d = json.loads(out)
+    assert set(d["mean"]) == {*d["reference"]} and "energy" in d["mean"]
+    checked = [m for m in d["mean"] if not d["heavy_tail"][m]]
+    assert {"information", "transmission_rate", "energy"} <= set(checked)
+    for m in checked:
+        assert abs(d["mean"][m] - d["reference"][m]) <= 5 * d["half_width_95"][m], m
