@@ -97,8 +97,9 @@ LINK_METRICS = ("estimation_error", "eavesdropper_error", "information", "transm
 
 
 def _categorical(cdf: np.ndarray, rows: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Draw ``j`` with probability ``cdf[rows, j] - cdf[rows, j-1]`` from uniforms ``u``."""
-    return np.minimum((u[:, None] > cdf[rows]).sum(axis=1), cdf.shape[1] - 1)
+    """Draw ``j`` with probability ``cdf[rows, j] - cdf[rows, j-1]`` from uniforms ``u``
+    (the last column, 1, is never compared)."""
+    return (u[:, None] > cdf[rows, :-1]).sum(axis=1)
 
 
 def simulate_link_blocks(
@@ -121,7 +122,9 @@ def simulate_link_blocks(
     D, E = np.cumsum(link.slot_law, axis=1), np.cumsum(link.next_law, axis=1)
     random_slot = link.observed != "current"
     Nn, Ne = grid.shape[0] - 1, grid.shape[1] - 1
-    act_cdf = np.cumsum(grid, axis=3)
+    deterministic = bool(np.all((grid == 0.0) | (grid == 1.0)))
+    act = np.argmax(grid, axis=3)
+    act_cdf = np.cumsum(grid, axis=3)[..., :-1]
     n = np.zeros(R, dtype=np.int64)
     e = np.zeros(R, dtype=np.int64)
     o = np.full(R, link.initial_index, dtype=np.int64)
@@ -152,8 +155,11 @@ def simulate_link_blocks(
             U[:, :, lo : lo + w] = g.random((m_, 5, w))
             lo += w
         for i in range(m_):
-            cdf = act_cdf[np.minimum(n, Nn), np.minimum(e, Ne), o]
-            nu = np.minimum((U[i, 4][:, None] > cdf).sum(axis=1), cdf.shape[1] - 1)
+            cell = (np.minimum(n, Nn), np.minimum(e, Ne), o)
+            if deterministic:
+                nu = act[cell]
+            else:
+                nu = (U[i, 4][:, None] > act_cdf[cell]).sum(axis=1)
             slot = _categorical(D, o, U[i, 3]) if random_slot else o
             rec = U[i, 0] < rec_p[nu, slot]
             eav = U[i, 1] < eav_p[nu, slot]
