@@ -104,3 +104,23 @@ for b in design.bounds:
 print("randomized states:", [power.model().layout.coordinates(s) for s in design.basis.randomized])
 assert len(design.basis.randomized) <= 2
 assert all(abs(b.truncated_value - b.bound) <= 1e-9 * b.bound for b in design.bounds if b.active)
+
+# %%
+# Monte Carlo of the design
+# -------------------------
+# :func:`secopt.simulate` runs on these links too: the observed channel state picks the
+# action (the randomized states are followed with their probability), the slot's state and
+# the outcomes are drawn from the link. The means must lie within five half-widths of the
+# design's exact values (its untruncated evaluation): an independent check of the model's
+# transition structure. ``eavesdropper_error`` is infinite here (heavy-tailed), so it is
+# left out.
+from secopt.analysis.simulate import HeavyTailWarning  # noqa: E402
+
+grid = design.policy.reshape(design.model.layout.shape + (design.model.n_actions,))
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore", HeavyTailWarning)
+    sim = secopt.simulate(power.system, power.channel, grid, steps=20000, runs=40, seed=3)
+for metric in ("estimation_error", "information", "transmission_rate", "energy"):
+    mean, hw, ref = sim.mean[metric], sim.half_width[metric], design.metrics[metric]
+    print(f"{metric:18} Monte Carlo {mean:.5f} +- {hw:.5f}   exact {ref:.5f}")
+    assert abs(mean - ref) <= 5 * hw, metric
