@@ -34,6 +34,7 @@ _EXPORTS = {
     "Frontier": "secopt.analysis.frontier",
     "frontier": "secopt.analysis.frontier",
     "simulate": "secopt.analysis.simulate",
+    "HeavyTailWarning": "secopt.analysis.batch_means",
     "sweep": "secopt.apps.sweep",  # needs pandas and, to run in parallel, dask
     "CrosscheckError": "secopt.base.errors",
     "InfeasibleError": "secopt.base.errors",
@@ -115,6 +116,7 @@ __all__ = [
     "StationaryResult",
     "System",
     "TruncationWarning",
+    "HeavyTailWarning",
     "evaluate_link_threshold",
     "evaluate_policy",
     "evaluate_threshold",

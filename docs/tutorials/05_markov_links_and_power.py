@@ -114,11 +114,9 @@ assert all(abs(b.truncated_value - b.bound) <= 1e-9 * b.bound for b in design.bo
 # design's exact values (its untruncated evaluation): an independent check of the model's
 # transition structure. ``eavesdropper_error`` is infinite here (heavy-tailed), so it is
 # left out.
-from secopt.analysis.simulate import HeavyTailWarning  # noqa: E402
-
 grid = design.policy.reshape(design.model.layout.shape + (design.model.n_actions,))
 with warnings.catch_warnings():
-    warnings.simplefilter("ignore", HeavyTailWarning)
+    warnings.simplefilter("ignore", secopt.HeavyTailWarning)
     sim = secopt.simulate(power.system, power.channel, grid, steps=20000, runs=40, seed=3)
 for metric in ("estimation_error", "information", "transmission_rate", "energy"):
     mean, hw, ref = sim.mean[metric], sim.half_width[metric], design.metrics[metric]

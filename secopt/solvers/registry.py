@@ -198,7 +198,8 @@ METHODS: dict[str, Method] = {
     for m in (
         Method(
             "lp",
-            "occupation-measure LP (cvxpy + Clarabel) with Howard crossover",
+            "occupation-measure LP (cvxpy + Clarabel), on a coarse truncation where the "
+            "model offers one, with Howard crossover",
             frozenset({"infinite"}),
             True,
             LP_OPTIONS,
