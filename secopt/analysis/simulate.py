@@ -11,6 +11,10 @@ Counter level (default)
     (:math:`\tfrac12(\log\det f^{n_e^-+1} - \log\det\bar P)` when overheard, else 0) and
     :math:`\nu`.
 
+Markov links and power levels
+    The same runs on a :class:`~secopt.plant.link.MarkovChannel`, with the channel state
+    drawn along (:mod:`secopt.analysis.simulate_link`).
+
 Full
     Simulates the plant, the sensor's steady-state Kalman filter and both remote
     estimators on real :math:`x_k, y_k`, and measures the squared errors
@@ -113,7 +117,8 @@ def simulate(
         (``(N+1, N+1)`` over ``(n, n_e)`` for the known pattern; ``(N+1, B)`` over
         ``(n, belief)`` with ``model`` for the unknown pattern). Randomized entries are
         followed with their probability. On a :class:`MarkovChannel`: a threshold per
-        channel state (or one for all), or an ``(N+1, N_e+1, M)`` grid of action indices
+        channel state (or one for all), an ``(N+1, N_e+1, M)`` grid of action indices or
+        an ``(N+1, N_e+1, M, L+1)`` grid of action probabilities
         (:func:`~secopt.analysis.simulate_link.link_action_grid`).
     levels : int or sequence, optional
         On a :class:`MarkovChannel` with a threshold: the level per channel state (default
