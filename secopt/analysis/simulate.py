@@ -59,6 +59,7 @@ import numpy as np
 
 from secopt.analysis.along_time import counter_tables, half_logdet, threshold_runs
 from secopt.analysis.batch_means import HeavyTailWarning, SimulationResult, _statistics
+from secopt.analysis.runs import BlockStreams, PlantRuns
 from secopt.analysis.simulate_link import link_action_grid, simulate_link_blocks
 from secopt.base import validate
 from secopt.base.errors import InputError
@@ -286,13 +287,7 @@ def _simulate_blocks(
     progress,
 ):
     """Per-run batch sums of the blocks in ``group`` (module docstring, "Randomness")."""
-    size = block_runs(runs)
-    n_blocks = -(-runs // size)
-    children = np.random.SeedSequence(seed).spawn(n_blocks)
-    widths = [min(size, runs - b * size) for b in group]
-    streams = [children[b].spawn(2) for b in group]
-    unif = [np.random.default_rng(s[0]) for s in streams]
-    noise = [np.random.default_rng(s[1]) for s in streams]
+    streams = BlockStreams(group, runs, block_runs(runs), seed)
     unknown = beliefs_next is not None
     lam, lam_e = channel.reception, channel.eavesdrop
     tr, half = counter_tables(system, steps)
@@ -300,30 +295,16 @@ def _simulate_blocks(
         T, grid = int(policy), None
     else:
         T, grid = None, policy
-    R = int(sum(widths))
-
-    def normals(dim):
-        return np.concatenate(
-            [g.standard_normal((w, dim)) for g, w in zip(noise, widths, strict=True)]
-        )
-
+    R = streams.runs
     n = np.zeros(R, dtype=np.int64)
     e = np.zeros(R, dtype=np.int64)
     b = np.zeros(R, dtype=np.int64)
-    if mode == "full":
-        A, C = system.A, system.C
-        nx = system.nx
-        Lq = np.linalg.cholesky(system.Q)
-        Lr = np.linalg.cholesky(system.R)
-        Pp = system.P_prior
-        Kg = Pp @ C.T @ np.linalg.inv(C @ Pp @ C.T + system.R)
-        x = normals(nx) @ np.linalg.cholesky(system.P_bar).T
-        xs = np.zeros((R, nx))  # sensor x_hat_{k|k}
-        xr = np.zeros((R, nx))
-        xe = np.zeros((R, nx))
+    plant = PlantRuns(system, streams) if mode == "full" else None
     per = steps // batches
     if T is not None and mode == "counters" and runs <= FEW_RUNS:
-        return threshold_runs(unif, widths, T, channel, per, batches, tr, half, chunk, progress)
+        return threshold_runs(
+            streams.unif, streams.widths, T, channel, per, batches, tr, half, chunk, progress
+        )
     if chunk is None:
         chunk = max(1, (1 << 21) // (3 * R))  # ~50 MB of uniforms per chunk
     sums = {m: np.zeros((R, batches)) for m in PAPER_METRICS}
@@ -336,11 +317,7 @@ def _simulate_blocks(
     k = 0
     while k < per * batches:
         m_ = min(chunk, per * batches - k)
-        U = np.empty((m_, 3, R))
-        lo = 0
-        for g, w in zip(unif, widths, strict=True):
-            U[:, :, lo : lo + w] = g.random((m_, 3, w))
-            lo += w
+        U = streams.uniforms(m_, 3)
         RD = U[:, 0] < lam
         ED = U[:, 1] < lam_e
         for i in range(m_):
@@ -360,26 +337,10 @@ def _simulate_blocks(
             e *= ~eav
             if unknown:
                 b = beliefs_next[b, nu.astype(np.int64)]
-            if mode == "full":
-                w = normals(nx) @ Lq.T
-                v = normals(C.shape[0]) @ Lr.T
-                x = x @ A.T + w
-                y = x @ C.T + v
-                pred = xs @ A.T
-                xs = pred + (y - pred @ C.T) @ Kg.T
-                xr = np.where(rec[:, None], xs, xr @ A.T)
-                xe = np.where(eav[:, None], xs, xe @ A.T)
-                acc["estimation_error"] += np.sum((x - xr) ** 2, axis=1)
-                acc["eavesdropper_error"] += np.sum((x - xe) ** 2, axis=1)
-                # moving frame: shift the state and every estimate by -x_hat^s. All three
-                # estimators are equivariant under a common shift (the shift propagates as
-                # -A d for everyone), so errors are unchanged and x cannot overflow for
-                # unstable A.
-                d = xs.copy()
-                x -= d
-                xs -= d
-                xr -= d
-                xe -= d
+            if plant is not None:
+                err_r, err_e = plant.step(rec, eav)
+                acc["estimation_error"] += err_r
+                acc["eavesdropper_error"] += err_e
             else:
                 acc["estimation_error"] += tr.take(n, mode="clip")
                 acc["eavesdropper_error"] += tr.take(e, mode="clip")

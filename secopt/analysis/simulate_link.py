@@ -32,6 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 from secopt.analysis.along_time import counter_tables, half_logdet
+from secopt.analysis.runs import BlockStreams, PlantRuns
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.plant.link import MarkovChannel
@@ -107,13 +108,8 @@ def simulate_link_blocks(
 ):
     """Per-run batch sums of the blocks in ``group`` (module docstring)."""
     validate.instance(link, "link", MarkovChannel)
-    n_blocks = -(-runs // block_size)
-    children = np.random.SeedSequence(seed).spawn(n_blocks)
-    widths = [min(block_size, runs - b * block_size) for b in group]
-    streams = [children[b].spawn(2) for b in group]
-    unif = [np.random.default_rng(s[0]) for s in streams]
-    noise = [np.random.default_rng(s[1]) for s in streams]
-    R = int(sum(widths))
+    streams = BlockStreams(group, runs, block_size, seed)
+    R = streams.runs
     tr, half = counter_tables(system, steps)
     names = LINK_METRICS + (("energy",) if link.has_energy else ())
     rec_p = np.vstack([np.zeros(link.n_states), link.reception])  # (L+1, M), wait: 0
@@ -128,19 +124,7 @@ def simulate_link_blocks(
     n = np.zeros(R, dtype=np.int64)
     e = np.zeros(R, dtype=np.int64)
     o = np.full(R, link.initial_index, dtype=np.int64)
-
-    def normals(dim):
-        return np.concatenate(
-            [g.standard_normal((w, dim)) for g, w in zip(noise, widths, strict=True)]
-        )
-
-    if mode == "full":
-        A, C = system.A, system.C
-        Lq, Lr = np.linalg.cholesky(system.Q), np.linalg.cholesky(system.R)
-        Pp = system.P_prior
-        Kg = Pp @ C.T @ np.linalg.inv(C @ Pp @ C.T + system.R)
-        x = normals(system.nx) @ np.linalg.cholesky(system.P_bar).T
-        xs, xr, xe = (np.zeros((R, system.nx)) for _ in range(3))
+    plant = PlantRuns(system, streams) if mode == "full" else None
     per = steps // batches
     if chunk is None:
         chunk = max(1, (1 << 21) // (5 * R))
@@ -149,11 +133,7 @@ def simulate_link_blocks(
     k = 0
     while k < per * batches:
         m_ = min(chunk, per * batches - k)
-        U = np.empty((m_, 5, R))
-        lo = 0
-        for g, w in zip(unif, widths, strict=True):
-            U[:, :, lo : lo + w] = g.random((m_, 5, w))
-            lo += w
+        U = streams.uniforms(m_, 5)
         for i in range(m_):
             cell = (np.minimum(n, Nn), np.minimum(e, Ne), o)
             if deterministic:
@@ -169,17 +149,10 @@ def simulate_link_blocks(
             n *= ~rec
             e += 1
             e *= ~eav
-            if mode == "full":
-                x = x @ A.T + normals(system.nx) @ Lq.T
-                y = x @ C.T + normals(C.shape[0]) @ Lr.T
-                pred = xs @ A.T
-                xs = pred + (y - pred @ C.T) @ Kg.T
-                xr = np.where(rec[:, None], xs, xr @ A.T)
-                xe = np.where(eav[:, None], xs, xe @ A.T)
-                acc["estimation_error"] += np.sum((x - xr) ** 2, axis=1)
-                acc["eavesdropper_error"] += np.sum((x - xe) ** 2, axis=1)
-                d = xs.copy()  # the moving frame of simulate.py: errors are shift-invariant
-                x, xs, xr, xe = x - d, xs - d, xr - d, xe - d
+            if plant is not None:
+                err_r, err_e = plant.step(rec, eav)
+                acc["estimation_error"] += err_r
+                acc["eavesdropper_error"] += err_e
             else:
                 acc["estimation_error"] += tr.take(n, mode="clip")
                 acc["eavesdropper_error"] += tr.take(e, mode="clip")
