@@ -25,7 +25,7 @@ import numpy as np
 
 from secopt.plant.system import System
 
-__all__ = ["BlockStreams", "PlantRuns"]
+__all__ = ["BlockStreams", "PlantRuns", "advance"]
 
 
 class BlockStreams:
@@ -87,3 +87,21 @@ class PlantRuns:
         d = self.xs.copy()  # the moving frame (module docstring)
         self.x, self.xs, self.xr, self.xe = self.x - d, self.xs - d, self.xr - d, self.xe - d
         return err_r, err_e
+
+
+def advance(n, e, received, overheard, plant: PlantRuns | None, trace, acc: dict) -> None:
+    """One step of every run, in place: the post-decision counters (0 on a reception, an
+    overheard transmission; +1 otherwise) and the step's two errors added to ``acc``: the
+    plant's squared errors in mode ``"full"``, else ``tr f^n(P̄)`` and ``tr f^{n_e}(P̄)``
+    from the ``trace`` table."""
+    n += 1
+    n *= ~received
+    e += 1
+    e *= ~overheard
+    if plant is not None:
+        err_r, err_e = plant.step(received, overheard)
+        acc["estimation_error"] += err_r
+        acc["eavesdropper_error"] += err_e
+    else:
+        acc["estimation_error"] += trace.take(n, mode="clip")
+        acc["eavesdropper_error"] += trace.take(e, mode="clip")

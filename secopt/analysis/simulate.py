@@ -59,7 +59,7 @@ import numpy as np
 
 from secopt.analysis.along_time import counter_tables, half_logdet, threshold_runs
 from secopt.analysis.batch_means import HeavyTailWarning, SimulationResult, _statistics
-from secopt.analysis.runs import BlockStreams, PlantRuns
+from secopt.analysis.runs import BlockStreams, PlantRuns, advance
 from secopt.analysis.simulate_link import link_action_grid, simulate_link_blocks
 from secopt.base import validate
 from secopt.base.errors import InputError
@@ -331,19 +331,9 @@ def _simulate_blocks(
             rec = nu & RD[i]
             eav = nu & ED[i]
             info = half_logdet(half, e + 1) * eav
-            n += 1
-            n *= ~rec
-            e += 1
-            e *= ~eav
+            advance(n, e, rec, eav, plant, tr, acc)
             if unknown:
                 b = beliefs_next[b, nu.astype(np.int64)]
-            if plant is not None:
-                err_r, err_e = plant.step(rec, eav)
-                acc["estimation_error"] += err_r
-                acc["eavesdropper_error"] += err_e
-            else:
-                acc["estimation_error"] += tr.take(n, mode="clip")
-                acc["eavesdropper_error"] += tr.take(e, mode="clip")
             acc["information"] += info
             acc["transmission_rate"] += nu
             if (step + 1) % per == 0:

@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 from secopt.analysis.along_time import counter_tables, half_logdet
-from secopt.analysis.runs import BlockStreams, PlantRuns
+from secopt.analysis.runs import BlockStreams, PlantRuns, advance
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.plant.link import MarkovChannel
@@ -145,17 +145,7 @@ def simulate_link_blocks(
             eav = U[i, 1] < eav_p[nu, slot]
             o = _categorical(E, slot, U[i, 2]) if not random_slot else slot
             acc["information"] += half_logdet(half, e + 1) * eav
-            n += 1
-            n *= ~rec
-            e += 1
-            e *= ~eav
-            if plant is not None:
-                err_r, err_e = plant.step(rec, eav)
-                acc["estimation_error"] += err_r
-                acc["eavesdropper_error"] += err_e
-            else:
-                acc["estimation_error"] += tr.take(n, mode="clip")
-                acc["eavesdropper_error"] += tr.take(e, mode="clip")
+            advance(n, e, rec, eav, plant, tr, acc)
             acc["transmission_rate"] += nu > 0
             if "energy" in acc:
                 acc["energy"] += power[nu]
