@@ -218,11 +218,7 @@ def solve_lp(
         full = interior_point()
         if model.hint("coarsen") is None:
             return full
-        info = full.solver
-        stats = dict(info.stats, successive_fallback=why)
-        return full.replace(
-            solver=SolverInfo(info.name, info.status, info.setup_time_s, info.solve_time_s, stats)
-        )
+        return full.replace(solver=full.solver.with_stats(successive_fallback=why))
     if rows and opts["certify"]:
 
         def warm_start():
@@ -292,13 +288,9 @@ def _interior_point(
                 raise
             failed.append(str(exc))
             continue
-        stats = dict(res.solver.stats, total_time_s=time.perf_counter() - t_start)
-        if failed:
-            stats["first_attempt_error"] = failed[0]
-        info = res.solver
-        return res.replace(
-            solver=SolverInfo(info.name, info.status, info.setup_time_s, info.solve_time_s, stats)
-        )
+        extra = {"first_attempt_error": failed[0]} if failed else {}
+        total = time.perf_counter() - t_start
+        return res.replace(solver=res.solver.with_stats(total_time_s=total, **extra))
     raise SolverError("no LP attempt was made")  # not reached: attempts is never empty
 
 

@@ -35,6 +35,10 @@ class SolverInfo:
     solve_time_s: float = 0.0
     stats: Mapping[str, object] = dataclasses.field(default_factory=dict)
 
+    def with_stats(self, **extra) -> SolverInfo:
+        """The same record with ``extra`` added to (or replacing entries of) ``stats``."""
+        return dataclasses.replace(self, stats={**self.stats, **extra})
+
 
 @dataclasses.dataclass(frozen=True)
 class Bound:

@@ -60,7 +60,7 @@ from secopt.base.errors import SolverError
 from secopt.mdp.core import MDP
 from secopt.mdp.objective import Objective
 from secopt.solvers.pi import improve_policy
-from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
+from secopt.solvers.result import StationaryResult, stationary_result
 
 __all__ = ["Coarsening", "solve_successive", "coarse_warm_start", "MAX_COARSENINGS"]
 
@@ -138,9 +138,7 @@ def solve_successive(
                 f"{moved} recurrent state(s) changed by the Howard steps"
             )
             continue
-        info = coarse.solver
-        stats = dict(
-            info.stats,
+        info = coarse.solver.with_stats(
             coarse_states=c.model.n_states,
             coarse_level=level,
             full_howard_steps=steps,
@@ -154,7 +152,7 @@ def solve_successive(
             evaluation=ev,
             objective=objective,
             method="lp",
-            solver=SolverInfo(info.name, info.status, info.setup_time_s, info.solve_time_s, stats),
+            solver=info,
             converged=True,
             iterations=coarse.iterations,
             values=h,
@@ -175,9 +173,7 @@ def coarse_warm_start(
         return None
     t0 = time.perf_counter()
     raw = solve_coarse(c.model)
-    info = raw.solver
-    stats = dict(info.stats, coarse_states=c.model.n_states, total_time_s=time.perf_counter() - t0)
-    return raw.replace(
-        occupation=None,
-        solver=SolverInfo(info.name, info.status, info.setup_time_s, info.solve_time_s, stats),
+    info = raw.solver.with_stats(
+        coarse_states=c.model.n_states, total_time_s=time.perf_counter() - t0
     )
+    return raw.replace(occupation=None, solver=info)
