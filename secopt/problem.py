@@ -64,8 +64,8 @@ class Problem:
     ----------
     system : System
     channel : Channel or MarkovChannel
-        An i.i.d. link, or a Markov-modulated one with optional power levels (known
-        eavesdropper, sends = "estimate").
+        An i.i.d. link, or a Markov-modulated one with optional power levels
+        (sends = "estimate").
     objective : Objective
     constraints : Constraint or sequence of Constraint
     sends : ``"estimate"`` or ``"measurement"``
@@ -141,11 +141,6 @@ class Problem:
                 "model.sends = 'measurement' is not available on a Markov channel or with "
                 "power levels (Section VI's model has an i.i.d. link); use sends = 'estimate'"
             )
-        if markov and self.eavesdropper != "known":
-            raise InputError(
-                "model.eavesdropper = 'unknown' is not available on a Markov channel or with "
-                "power levels; use eavesdropper = 'known'"
-            )
         used = set(self.objective.weights) | {c.metric for c in self.constraints}
         if "energy" in used and not (markov and self.channel.has_energy):
             raise InputError(
@@ -196,10 +191,11 @@ class Problem:
 
     def state_count(self) -> int:
         """States of the infinite-horizon model, without building it: (N+1)^2 per channel
-        state with the eavesdropper known, (N+1)(2^(N+1) - 1) unknown."""
+        state with the eavesdropper known, (N+1) B per channel state unknown (B beliefs,
+        :func:`~secopt.models.unknown.unknown_state_count`)."""
         N = self.truncation
         if self.eavesdropper == "unknown":
-            return unknown_state_count(N)
+            return unknown_state_count(N, self.channel)
         return (N + 1) ** 2 * (self.channel.n_states if self.markov else 1)
 
     def classify(self) -> Classification:
@@ -260,10 +256,7 @@ class Problem:
             ), why + "; the truncated values shown come from RVI"
         t = verdict.witness_threshold
         if self.constraints and verdict.status == "unbounded" and t is not None:
-            if self.eavesdropper == "known":
-                pol = threshold_policy(model, t, witness_levels_of(self.channel))
-            else:
-                pol = model.deterministic(model.layout.coordinate("n") >= t)
+            pol = threshold_policy(model, t, witness_levels_of(self.channel))
             res = stationary_result(
                 model=model,
                 policy=pol,

@@ -3,8 +3,10 @@ r"""Exact state spaces of finite-horizon problems (Sections III-A, IV-B, V).
 At decision :math:`k` the counters satisfy :math:`n, n_e \le k-1 \le K-1`. So the
 known-eavesdropper model with truncation :math:`N = K` (:func:`secopt.models.known.known_model`)
 never clips a reachable state, and dynamic programming over it is exact. For the unknown
-eavesdropper the belief after :math:`k-1` decisions is one of the :math:`2^{k-1}` beliefs of
-histories of length :math:`k-1`. :func:`secopt.models.unknown.unknown_model` with
+eavesdropper the belief after :math:`k-1` decisions is one of the :math:`Q^{k-1}` beliefs of
+histories of length :math:`k-1` (:math:`Q = 2` symbols on the i.i.d. link; on a Markov link
+or with power levels one per distinct eavesdrop probability, plus waiting,
+:mod:`secopt.models.unknown`). :func:`secopt.models.unknown.unknown_model` with
 :math:`N = K` holds all of them and never merges mass before stage :math:`K+1`, so it is the
 exact update :math:`\Phi` of eq. (15) (belief_vector). With ``truncation = N < K`` the
 beliefs use :math:`\Phi^N` of Remark 4.1 (belief_discret_remark); the receiver's counter
@@ -13,7 +15,8 @@ still runs to :math:`K`.
 Size limit
     The exact unknown pattern has :math:`(K+1)(2^{K+1}-1)` states: K = 14 is 491,505
     states (DP in well under a second), and K = 16 is the largest under the memory guard
-    :data:`secopt.models.unknown.MAX_UNKNOWN_STATES`. Beyond that, give
+    :data:`secopt.models.unknown.MAX_UNKNOWN_STATES`; a Markov link multiplies the count by
+    its channel states and grows the beliefs as :math:`Q^{K}`. Beyond that, give
     ``model.truncation = N``.
 """
 
@@ -23,7 +26,7 @@ from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.mdp.core import MDP
 from secopt.models.known import known_model
-from secopt.models.unknown import MAX_UNKNOWN_STATES, unknown_model
+from secopt.models.unknown import MAX_UNKNOWN_STATES, unknown_model, unknown_state_count
 from secopt.plant.channel import Channel
 from secopt.plant.link import MarkovChannel
 from secopt.plant.system import System
@@ -59,11 +62,12 @@ def finite_model(
     if truncation is not None:
         truncation = validate.integer(truncation, "model.truncation", minimum=1)
     N = K if truncation is None or truncation >= K else truncation
-    S = (K + 1) * (2 ** (N + 1) - 1)
+    S = unknown_state_count(N, channel, counter_max=K)
     if S > MAX_UNKNOWN_STATES:
+        beliefs = "(K+1)(2^(N+1)-1)" if S == (K + 1) * (2 ** (N + 1) - 1) else "(K+1) B C"
         raise InputError(
-            f"model.horizon = {K} with eavesdropper = 'unknown' needs (K+1)(2^(N+1)-1) = {S:,} "
-            f"states with N = {N} (limit {MAX_UNKNOWN_STATES:,}, i.e. exact up to K = 16); "
-            "set model.truncation = N < K to use the truncated update Phi^N"
+            f"model.horizon = {K} with eavesdropper = 'unknown' needs {beliefs} = {S:,} "
+            f"states with N = {N} (limit {MAX_UNKNOWN_STATES:,}, i.e. exact up to K = 16 on "
+            "the i.i.d. link); set model.truncation = N < K to use the truncated update Phi^N"
         )
     return unknown_model(system, channel, N, counter_max=K)

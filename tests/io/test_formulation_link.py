@@ -138,11 +138,21 @@ eavesdrop = [0.6, 0.1]
             "metric 'energy' needs power levels",
         ),
         (
-            JOINT + "[model]\neavesdropper = 'unknown'\n",
-            "eavesdropper = 'unknown' is not available",
+            JOINT + "[model]\neavesdropper = 'unknown'\nsends = 'measurement'\nhorizon = 4\n",
+            "sends = 'measurement' is not available",
         ),
     ],
 )
 def test_bad_links_name_the_key(text, message):
     with pytest.raises(InputError, match=message):
         problem(text)
+
+
+def test_the_unknown_eavesdropper_on_a_link_builds_its_belief_model():
+    """eavesdropper = 'unknown' with a [channel] transition or a [power] table is the belief
+    model over (n, belief[, c]) (secopt.models.unknown)."""
+    p = problem(JOINT + "[model]\neavesdropper = 'unknown'\ntruncation = 3\n")
+    assert p.model().layout.names == ("n", "belief", "c") and p.state_count() == 4 * 15 * 2
+    iid_levels = "[power]\nlevels = [1, 2]\nreception = [0.7, 0.9]\neavesdrop = [0.4, 0.8]\n"
+    p = problem(iid_levels + "[model]\neavesdropper = 'unknown'\ntruncation = 3\n")
+    assert p.model().layout.names == ("n", "belief") and p.model().actions[2] == "level 2"

@@ -162,9 +162,9 @@ def test_energy_needs_power_levels(paper_system, channel):
 
     with pytest.raises(InputError, match="metric 'energy' needs power levels"):
         Problem(paper_system, channel, Objective({"energy": 1.0}))
-    link = MarkovChannel(GE_T, [0.9, 0.4], 0.5)
-    with pytest.raises(InputError, match="eavesdropper = 'unknown' is not available"):
-        Problem(paper_system, link, Objective({"information": 1.0}), eavesdropper="unknown")
+    link = MarkovChannel(GE_T, [0.9, 0.4], 0.5)  # a link without powers, known or unknown
+    with pytest.raises(InputError, match="metric 'energy' needs power levels"):
+        Problem(paper_system, link, Objective({"energy": 1.0}), eavesdropper="unknown")
 
 
 def test_a_transient_blocked_state_makes_the_error_diverge(paper_system):
