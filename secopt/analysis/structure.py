@@ -143,7 +143,8 @@ def belief_violations(
     grid: np.ndarray, mask: np.ndarray, tol: float = TIE_RTOL
 ) -> list[tuple[int, int]]:
     """Cells ``(n, b)`` after which the next cell of column ``b`` inside ``mask`` transmits
-    less: violations of "transmit iff ``n`` exceeds a threshold" for each belief ``b``.
+    less: violations of "transmit iff ``n`` exceeds a threshold" for each belief ``b``
+    (for each ``(b, c)`` on a Markov link's ``(n, belief, c)`` grid: cells ``(n, b, c)``).
 
     Examples
     --------
@@ -151,7 +152,13 @@ def belief_violations(
     >>> belief_violations(g, np.ones_like(g, dtype=bool))
     [(0, 1)]
     """
-    G = np.asarray(grid, dtype=float)
+    G0 = np.asarray(grid, dtype=float)
+    if G0.ndim > 2:  # one column per (belief, channel state)
+        flat = belief_violations(
+            G0.reshape(G0.shape[0], -1), np.reshape(mask, (G0.shape[0], -1)), tol
+        )
+        return [(n, *map(int, np.unravel_index(j, G0.shape[1:]))) for n, j in flat]
+    G = G0
     M = np.asarray(mask, dtype=bool)
     rows = np.arange(G.shape[0])[:, None]
     idx = np.where(M, rows, -1)

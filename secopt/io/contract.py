@@ -99,6 +99,7 @@ def _layout_json(model) -> dict:
     if beliefs is not None:
         out["beliefs"] = beliefs.vectors.tolist()
         out["histories"] = [beliefs.history(b) for b in range(beliefs.vectors.shape[0])]
+        out["belief_symbols"] = beliefs.alphabet.tolist()
     return out
 
 

@@ -80,33 +80,44 @@ def _grid_lines(cells: np.ndarray, names: tuple[str, str], k: int, legend: str) 
 
 
 def _belief_lines(res: StationaryResult) -> list[str]:
-    """Per-belief thresholds (Theorem 4.2, fixed_Pi_e_thm_partial_CSI_alt's analogue)."""
+    """Per-belief thresholds (Theorem 4.2, fixed_Pi_e_thm_partial_CSI_alt's analogue), per
+    channel state on a Markov link."""
     lay = res.model.layout
     grid = res.grid()
-    mass = lay.grid(res.distribution)
     M = grid.shape[0] - 1
-    visited_b = mass.sum(axis=0) > 0
-    transmits = grid >= 0.5
+    mass = lay.grid(res.distribution).reshape(M + 1, -1)  # columns: belief (x channel state)
+    flat = grid.reshape(M + 1, -1)
+    visited = mass.sum(axis=0) > 0
+    transmits = flat >= 0.5
     thr = np.where(transmits.any(axis=0), np.argmax(transmits, axis=0), M + 1)
+    what = "beliefs" if grid.ndim == 2 else "(belief, channel state) pairs"
     lines = [
-        f"policy: {int(visited_b.sum())} of {grid.shape[1]} beliefs visited; transmit iff "
-        "n >= threshold(belief)"
+        f"policy: {int(visited.sum())} of {flat.shape[1]} {what} visited; transmit iff "
+        "n >= threshold(belief" + ("" if grid.ndim == 2 else ", channel state") + ")"
     ]
-    vals, counts = np.unique(thr[visited_b], return_counts=True)
+    symbols = res.model.params.beliefs.alphabet
+    if symbols.size > 2:  # the histories' symbols are not the decisions
+        lines.append(
+            "  history symbols: 0 wait"
+            + "".join(f", {k} lambda_e = {q:.6g}" for k, q in enumerate(symbols) if k)
+        )
+    vals, counts = np.unique(thr[visited], return_counts=True)
     lines.append(
-        "  thresholds over visited beliefs: "
+        f"  thresholds over visited {what}: "
         + ", ".join(
             f"n*={v if v <= M else 'never'}: {c}" for v, c in zip(vals, counts, strict=True)
         )
     )
-    for b in np.argsort(-mass.sum(axis=0))[:8]:
-        if mass[:, b].sum() <= 0:
+    for j in np.argsort(-mass.sum(axis=0))[:8]:
+        if mass[:, j].sum() <= 0:
             continue
+        b, *c = np.unravel_index(j, grid.shape[1:])
+        where = f"  channel {lay.value_label('c', int(c[0]))}" if c else ""
         lines.append(
-            f"  belief {lay.value_label('belief', b):>32s}  mass {mass[:, b].sum():.3g}  "
-            f"threshold n*={thr[b] if thr[b] <= M else 'never'}"
+            f"  belief {lay.value_label('belief', int(b)):>32s}{where}  mass "
+            f"{mass[:, j].sum():.3g}  threshold n*={thr[j] if thr[j] <= M else 'never'}"
         )
-    viol = belief_violations(grid, mass > 0)
+    viol = belief_violations(flat, mass > 0)
     lines.append(
         "threshold in n for each belief (analogue of Theorem 4.2, fixed_Pi_e_thm_partial_CSI_alt): "
         + ("holds" if not viol else f"{len(viol)} violation(s)")
@@ -269,15 +280,19 @@ def _finite_text(res: FiniteResult, title: str = "", stage: int | None = None) -
         return "\n".join(lines)
     grid = res.stage_grid(k)
     if "belief" in lay.names:
-        mass = lay.grid(res.distribution[k - 1])
+        shape = grid.shape[1:]
+        grid = grid.reshape(grid.shape[0], -1)
+        mass = lay.grid(res.distribution[k - 1]).reshape(grid.shape)
         visited = np.flatnonzero(mass.sum(axis=0) > 0)
         lines.append(f"policy at stage k={k}: transmit iff n >= threshold, per reachable belief:")
-        for b in visited[:16]:
-            col = grid[:, b]
+        for j in visited[:16]:
+            b, *c = np.unravel_index(j, shape)
+            col = grid[:, j]
             t = int(np.argmax(col >= 0.5)) if col.max() >= 0.5 else None
+            where = f"  channel {lay.value_label('c', int(c[0]))}" if c else ""
             lines.append(
-                f"  belief {lay.value_label('belief', b):>32s}  mass {mass[:, b].sum():.3g}  "
-                f"n* = {t if t is not None else 'never'}"
+                f"  belief {lay.value_label('belief', int(b)):>32s}{where}  mass "
+                f"{mass[:, j].sum():.3g}  n* = {t if t is not None else 'never'}"
             )
         if visited.size > 16:
             lines.append(
