@@ -64,6 +64,7 @@ from secopt.analysis.simulate_link import link_action_grid, simulate_link_blocks
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.base.executor import SERIAL
+from secopt.models.beliefs import eavesdrop_alphabet
 from secopt.plant.channel import Channel
 from secopt.plant.link import MarkovChannel
 from secopt.plant.metrics import PAPER_METRICS
@@ -112,7 +113,8 @@ def simulate(
     ----------
     channel : Channel or MarkovChannel
         An i.i.d. link, or a Markov-modulated one with optional power levels
-        (:mod:`secopt.analysis.simulate_link`; the known eavesdropper).
+        (:mod:`secopt.analysis.simulate_link`; with ``model``, the unknown eavesdropper's
+        schedule over ``(n, belief, c)``).
     policy : int or array
         ``T`` for "transmit iff n >= T", or a transmit-probability grid from a solve
         (``(N+1, N+1)`` over ``(n, n_e)`` for the known pattern; ``(N+1, B)`` over
@@ -154,15 +156,12 @@ def simulate(
     if chunk is not None:
         chunk = validate.integer(chunk, "chunk", minimum=1)
     markov = isinstance(channel, MarkovChannel)
-    if markov and model is not None and model.family == "unknown":
-        raise InputError(
-            "simulate: the unknown eavesdropper is modelled on the i.i.d. link only "
-            "(docs/conventions.md, 'Not covered')"
-        )
     if levels is not None and not markov:
         raise InputError("levels applies to a MarkovChannel (a link with power levels)")
+    beliefs = None
     if markov:
         policy = link_action_grid(channel, policy, levels)
+        beliefs = _link_beliefs(model, channel, policy)
     else:
         policy = _check_policy(policy, model)
     memory = runs * batches * len(PAPER_METRICS) * 8
@@ -209,6 +208,7 @@ def simulate(
             batches=int(batches),
             block_size=size,
             chunk=chunk,
+            beliefs=beliefs,
         )
         sums = {m: np.concatenate([p[m] for p in parts], axis=0) for m in parts[0]}
         fail = (channel.failure_radius("reception")[0], channel.failure_radius("eavesdrop")[0])
@@ -231,6 +231,23 @@ def simulate(
     sums = {m: np.concatenate([p[m] for p in parts], axis=0) for m in PAPER_METRICS}
     fail = (1.0 - channel.reception, 1.0 - channel.eavesdrop)
     return _statistics(system, fail, sums, per, R, batches, mode, int(seed))
+
+
+def _link_beliefs(model, link: MarkovChannel, grid: np.ndarray):
+    """``(next, symbol)`` when ``model`` is the unknown eavesdropper's on ``link`` (the
+    grid's second axis is then the belief), else ``None``."""
+    if model is None or getattr(model, "family", None) != "unknown":
+        return None
+    params = model.params
+    if params.channel is not link:
+        raise InputError("model must be the unknown-eavesdropper model built on this channel")
+    B = params.beliefs.next.shape[0]
+    if grid.shape[1] != B:
+        raise InputError(
+            f"policy grid must have {B} beliefs on its second axis (the model's), found "
+            f"shape {grid.shape}"
+        )
+    return params.beliefs.next, eavesdrop_alphabet(link)[1]
 
 
 def _check_policy(policy, model):

@@ -25,6 +25,14 @@ same reception masks. A threshold schedule "transmit at level :math:`\ell(o)` if
 :math:`n \ge T(o)`" becomes the grid with :math:`N = \max T + 1`, :math:`N_e = 0`.
 Runs, blocks, streams and batch-means intervals are those of :mod:`secopt.analysis.simulate`
 (one stream per block, so a seed gives the same numbers on any number of workers).
+
+The unknown eavesdropper
+    A schedule solved on the unknown-eavesdropper model (:mod:`secopt.models.unknown`) acts
+    on :math:`(\min(n, N), b, o)`, the belief :math:`b` in place of :math:`n_e`. Each run
+    tracks its belief index along: after a slot at level :math:`\ell` in state
+    :math:`\sigma`, :math:`b \leftarrow \Phi^N_{\lambda_e(\ell, \sigma)}(b)` (the
+    model's ``next`` table and symbols), while the true :math:`n_e`, which the schedule
+    never sees, moves with the drawn :math:`\gamma_e` and gives the eavesdropper's error.
 """
 
 from __future__ import annotations
@@ -104,9 +112,22 @@ def _categorical(cdf: np.ndarray, rows: np.ndarray, u: np.ndarray) -> np.ndarray
 
 
 def simulate_link_blocks(
-    group, *, system, link, grid, steps, runs, seed, mode, batches, block_size, chunk=None
+    group,
+    *,
+    system,
+    link,
+    grid,
+    steps,
+    runs,
+    seed,
+    mode,
+    batches,
+    block_size,
+    chunk=None,
+    beliefs=None,
 ):
-    """Per-run batch sums of the blocks in ``group`` (module docstring)."""
+    """Per-run batch sums of the blocks in ``group`` (module docstring); ``beliefs`` is
+    ``(next, symbol)`` for a schedule over ``(n, belief, c)`` (the unknown eavesdropper)."""
     validate.instance(link, "link", MarkovChannel)
     streams = BlockStreams(group, runs, block_size, seed)
     R = streams.runs
@@ -124,6 +145,7 @@ def simulate_link_blocks(
     n = np.zeros(R, dtype=np.int64)
     e = np.zeros(R, dtype=np.int64)
     o = np.full(R, link.initial_index, dtype=np.int64)
+    b = np.zeros(R, dtype=np.int64)  # the belief index (e_0), with ``beliefs``
     plant = PlantRuns(system, streams) if mode == "full" else None
     per = steps // batches
     if chunk is None:
@@ -135,7 +157,7 @@ def simulate_link_blocks(
         m_ = min(chunk, per * batches - k)
         U = streams.uniforms(m_, 5)
         for i in range(m_):
-            cell = (np.minimum(n, Nn), np.minimum(e, Ne), o)
+            cell = (np.minimum(n, Nn), b if beliefs else np.minimum(e, Ne), o)
             if deterministic:
                 nu = act[cell]
             else:
@@ -144,6 +166,8 @@ def simulate_link_blocks(
             rec = U[i, 0] < rec_p[nu, slot]
             eav = U[i, 1] < eav_p[nu, slot]
             o = _categorical(E, slot, U[i, 2]) if not random_slot else slot
+            if beliefs:
+                b = beliefs[0][b, beliefs[1][nu, slot]]
             acc["information"] += half_logdet(half, e + 1) * eav
             advance(n, e, rec, eav, plant, tr, acc)
             acc["transmission_rate"] += nu > 0

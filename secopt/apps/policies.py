@@ -173,7 +173,7 @@ def simulate(args, executor=None) -> int:
         model = res.model
         if link is None:
             grid = res.grid()
-        else:  # action probabilities over the known model's layout (n, n_e[, c])
+        else:  # action probabilities over the model's layout (n, n_e or belief[, c])
             grid = res.policy.reshape(model.layout.shape + (model.n_actions,))
         ref = res.metrics
         ref_name = (
@@ -204,7 +204,7 @@ def simulate(args, executor=None) -> int:
             seed=args.seed,
             mode=args.mode,
             batches=args.batches,
-            model=None if link is not None else model,
+            model=model,
             progress=sys.stderr.isatty() and args.steps * args.runs >= 10**7,
             executor=executor,
         )

@@ -90,3 +90,23 @@ def test_bad_link_schedules_name_the_shape_or_values(policy, needle):
 def test_levels_need_a_link():
     with pytest.raises(InputError, match="levels applies to a MarkovChannel"):
         simulate(LIGHT, Channel(0.6, 0.6), 1, steps=20, seed=1, levels=1)
+
+
+@pytest.mark.parametrize("observed", ["current", "previous"])
+def test_unknown_eavesdropper_schedule_tracks_its_belief(observed):
+    """A schedule solved on the unknown-eavesdropper model acts on (n, belief, c); the runs
+    track the belief along and the true n_e apart. Reference: the solve's exact untruncated
+    metrics of the same policy (the model's tails, the hidden counter's included)."""
+    from secopt import Objective, solve_rvi, unknown_model
+
+    link = MarkovChannel(GE_T, [0.95, 0.5], [0.7, 0.4], observed=observed)
+    model = unknown_model(LIGHT, link, 5)
+    res = solve_rvi(model, Objective({"estimation_error": 0.2, "information": 0.8}))
+    grid = res.policy.reshape(model.layout.shape + (model.n_actions,))
+    assert 0.05 < res.metrics["transmission_rate"] < 0.95  # the schedule does wait
+    assert set(res.metric_status.values()) == {"exact"}
+    exact = res.metrics
+    sim = simulate(LIGHT, link, grid, model=model, steps=8000, runs=100, seed=3)
+    _within(sim, exact)
+    with pytest.raises(InputError, match="beliefs on its second axis"):
+        simulate(LIGHT, link, grid[:, :5], model=model, steps=100, seed=1)

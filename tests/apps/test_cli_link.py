@@ -165,3 +165,20 @@ def test_simulate_on_a_markov_link_and_power_levels(policy):
     assert {"information", "transmission_rate", "energy"} <= set(checked)
     for m in checked:
         assert abs(d["mean"][m] - d["reference"][m]) <= 5 * d["half_width_95"][m], m
+
+
+def test_simulate_the_unknown_eavesdropper_on_a_markov_link():
+    """`--policy optimal` on the belief model of a Gilbert-Elliott link: the runs follow the
+    schedule over (n, belief, c), and each light-tailed mean lies within 5 half-widths of
+    the solve's untruncated value (the JSON's reference)."""
+    code, out, err = run(
+        "simulate", FORMULATIONS / "markov-unknown-gilbert-elliott.toml", "--policy",
+        "optimal", "--steps", "20000", "--runs", "40", "--seed", "3", "--json",
+        "--set", "solve.method=rvi",
+    )  # fmt: skip
+    assert code == 0, err
+    d = json.loads(out)
+    checked = [m for m in d["mean"] if not d["heavy_tail"][m] and d["reference"][m] != "inf"]
+    assert {"information", "transmission_rate"} <= set(checked)
+    for m in checked:
+        assert abs(d["mean"][m] - d["reference"][m]) <= 5 * d["half_width_95"][m], m
