@@ -35,7 +35,9 @@ def formulation(sends, eavesdropper, link, horizon, constraint=False) -> str:
     h = '"infinite"' if horizon == "infinite" else "6"
     text += f'[model]\nsends = "{sends}"\neavesdropper = "{eavesdropper}"\nhorizon = {h}\n'
     if horizon == "infinite":
-        text += f"truncation = {6 if eavesdropper == 'unknown' else 20}\n"
+        # the belief model grows as Q^N (Q = 3 symbols on these Markov and power links)
+        N = 20 if eavesdropper == "known" else 6 if link == "i.i.d." else 4
+        text += f"truncation = {N}\n"
     text += "[objective]\nminimize = { estimation_error = 1.0, information = 2.0 }\n"
     if constraint:
         text += '[[constraint]]\nmetric = "estimation_error"\nat_most = 5.0\n'

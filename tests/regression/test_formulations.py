@@ -27,6 +27,9 @@ NEWER = {
     "markov-gilbert-elliott",
     "markov-correlated-blocked",
     "power-two-levels-energy-budget",
+    "markov-unknown-gilbert-elliott",
+    "markov-unknown-finite-trace",
+    "power-unknown-energy-budget",
 }
 FILES = [p for p in ALL_FILES if p.stem not in NEWER]
 
