@@ -64,8 +64,7 @@ class Problem:
     ----------
     system : System
     channel : Channel or MarkovChannel
-        An i.i.d. link, or a Markov-modulated one with optional power levels
-        (sends = "estimate").
+        An i.i.d. link, or a Markov-modulated one with optional power levels.
     objective : Objective
     constraints : Constraint or sequence of Constraint
     sends : ``"estimate"`` or ``"measurement"``
@@ -136,11 +135,6 @@ class Problem:
     def _check_link(self) -> None:
         """What a Markov link or power levels admit (docs/conventions.md, "Markov channels")."""
         markov = isinstance(self.channel, MarkovChannel)
-        if markov and self.sends != "estimate":
-            raise InputError(
-                "model.sends = 'measurement' is not available on a Markov channel or with "
-                "power levels (Section VI's model has an i.i.d. link); use sends = 'estimate'"
-            )
         used = set(self.objective.weights) | {c.metric for c in self.constraints}
         if "energy" in used and not (markov and self.channel.has_energy):
             raise InputError(

@@ -8,6 +8,20 @@ Backward induction runs over :math:`2^{k-1} \times 2^{k-1}` arrays; a word ``i``
 ``L`` extends to ``i`` (g, received) or ``i + 2^L`` (f, not received). Ties go to waiting.
 The forward pass pushes the start mass through the optimal decisions and gives the
 time-averaged ``metrics`` and ``forward_objective``.
+
+On a Markov link or with power levels (:mod:`secopt.models.measurement`, "Markov links
+and power levels") the arrays gain the observed channel state as a last axis and the
+decisions are action indices (0 waits, :math:`\ell` transmits at level :math:`\ell`). With
+:math:`J_{k+1}` over (receiver word, eavesdropper word or symbol history, :math:`o'`),
+
+.. math:: Q_k(\cdot, o, \ell) = c_k(\cdot, o, \ell) + \sum_{c} D_{oc} \sum_{r, e}
+   p_r(\ell, c)\, p_e(\ell, c) \sum_{o'} E_{co'}\, J_{k+1}(\text{extended words}, o'),
+
+where a reception extends the receiver word by g, a miss by f; the eavesdropper's word
+likewise (known pattern) or the history by the slot's symbol (unknown pattern, whose
+eavesdropper costs are belief expectations). Ties go to the smallest action. The
+structure check runs per channel state with "transmits" meaning any level; it compares
+the states a forward pass reaches under *some* decisions (``reachable``).
 """
 
 from __future__ import annotations
@@ -21,6 +35,7 @@ import numpy as np
 from secopt.base import validate
 from secopt.mdp.objective import Objective
 from secopt.models.measurement import MeasurementModel
+from secopt.models.measurement_link import LinkDP, solve_on_link
 from secopt.plant.metrics import PAPER_METRICS
 from secopt.solvers.registry import ModelKind, register_kind
 from secopt.solvers.result import Result, SolverInfo
@@ -45,6 +60,10 @@ class MeasurementResult(Result):
     covariances: list
     stage_metrics: Mapping[str, np.ndarray]
     forward_objective: float
+    #: on a Markov link or with power levels: the link, and per stage the states some
+    #: decisions reach (``None`` on the i.i.d. link, where every word pair is reachable)
+    link: object = None
+    reachable: list | None = None
 
     def _repr_fields(self) -> str:
         return f", horizon={self.horizon}"
@@ -85,6 +104,8 @@ def solve_measurement(model: MeasurementModel, objective: Objective) -> Measurem
     validate.instance(model, "model", MeasurementModel)
     validate.instance(objective, "objective", Objective)
     t0 = time.perf_counter()
+    if model.link is not None:
+        return _result(model, solve_on_link(model, objective.weights), time.perf_counter() - t0)
     K = model.horizon
     lam, lam_e = model.channel.reception, model.channel.eavesdrop
     w = objective.weights
@@ -160,6 +181,29 @@ def solve_measurement(model: MeasurementModel, objective: Objective) -> Measurem
         covariances=model.covariances,
         stage_metrics=stage,
         forward_objective=forward,
+    )
+
+
+def _result(model: MeasurementModel, dp: LinkDP, dp_time: float) -> MeasurementResult:
+    metrics = {m: float(v.mean()) for m, v in dp.stage_metrics.items()}
+    return MeasurementResult(
+        status="optimal",
+        method="dp",
+        objective=dp.objective,
+        metrics=metrics,
+        solver=SolverInfo("dp", "optimal", 0.0, dp_time),
+        converged=True,
+        iterations=model.horizon,
+        horizon=model.horizon,
+        eavesdropper=model.eavesdropper,
+        decisions=dp.decisions,
+        values=dp.values,
+        qgap=dp.qgap,
+        covariances=model.covariances,
+        stage_metrics=dp.stage_metrics,
+        forward_objective=dp.forward_objective,
+        link=model.link,
+        reachable=dp.reachable,
     )
 
 

@@ -137,10 +137,6 @@ eavesdrop = [0.6, 0.1]
             JOINT + "[[constraint]]\nmetric = 'energy'\nat_most = 1.0\n",
             "metric 'energy' needs power levels",
         ),
-        (
-            JOINT + "[model]\neavesdropper = 'unknown'\nsends = 'measurement'\nhorizon = 4\n",
-            "sends = 'measurement' is not available",
-        ),
     ],
 )
 def test_bad_links_name_the_key(text, message):
@@ -150,9 +146,12 @@ def test_bad_links_name_the_key(text, message):
 
 def test_the_unknown_eavesdropper_on_a_link_builds_its_belief_model():
     """eavesdropper = 'unknown' with a [channel] transition or a [power] table is the belief
-    model over (n, belief[, c]) (secopt.models.unknown)."""
+    model over (n, belief[, c]) (secopt.models.unknown); sends = 'measurement' the word
+    model with the link (secopt.models.measurement)."""
     p = problem(JOINT + "[model]\neavesdropper = 'unknown'\ntruncation = 3\n")
     assert p.model().layout.names == ("n", "belief", "c") and p.state_count() == 4 * 15 * 2
     iid_levels = "[power]\nlevels = [1, 2]\nreception = [0.7, 0.9]\neavesdrop = [0.4, 0.8]\n"
     p = problem(iid_levels + "[model]\neavesdropper = 'unknown'\ntruncation = 3\n")
     assert p.model().layout.names == ("n", "belief") and p.model().actions[2] == "level 2"
+    p = problem(JOINT + "[model]\neavesdropper = 'unknown'\nsends = 'measurement'\nhorizon = 4\n")
+    assert p.model().link is p.channel and p.model().symbol.shape == (2, 2)
