@@ -228,7 +228,7 @@ def measurement_violations(res: MeasurementResult, tol: float = TIE_RTOL) -> dic
     """
     out: dict = {"i": [], "ii": [], "pairs": [], "listed_all": True}
 
-    def listed(part: str, k: int, counts: np.ndarray, small: np.ndarray, large: np.ndarray):
+    def listed(part, k, counts, small, large, channel=None):
         """List the pairs (a, b) with counts > 0; ``small[a] & large[b]`` marks the shared
         words where the smaller word and the larger one act against the theorem."""
         for a, b in np.argwhere(counts > 0):
@@ -236,44 +236,76 @@ def measurement_violations(res: MeasurementResult, tol: float = TIE_RTOL) -> dic
                 out["listed_all"] = False
                 return
             c = int(np.flatnonzero(small[a] & large[b])[0])
-            out["pairs"].append(
-                {
-                    "part": part,
-                    "stage": k,
-                    "smaller": covariance_word(int(a), k),
-                    "larger": covariance_word(int(b), k),
-                    "shared": covariance_word(c, k),
-                    "smaller_index": int(a),
-                    "larger_index": int(b),
-                    "shared_index": c,
-                    "shared_count": int(counts[a, b]),
-                }
-            )
+            history = part == "i" and res.eavesdropper == "unknown" and res.link is not None
+            pair = {
+                "part": part,
+                "stage": k,
+                "smaller": covariance_word(int(a), k),
+                "larger": covariance_word(int(b), k),
+                "shared": _symbols(c, k, Q) if history else covariance_word(c, k),
+                "smaller_index": int(a),
+                "larger_index": int(b),
+                "shared_index": c,
+                "shared_count": int(counts[a, b]),
+            }
+            if channel is not None:
+                pair["channel_state"] = res.link.states[channel]
+            out["pairs"].append(pair)
 
+    Q = res.qgap[1].shape[1] if res.horizon > 1 else 2  # columns at stage 2: Q symbols
     for k in range(1, res.horizon + 1):
         X = res.covariances[k - 1]
-        act = res.decisions[k - 1].astype(float)
-        firm = res.qgap[k - 1] > tol
-        T = act * firm  # surely transmit
-        W = (1 - act) * firm  # surely wait
         M = loewner_leq(X).astype(float)
+        for channel, act, firm, reach in _slices(res, k, tol):
+            T = act * firm * reach  # surely transmit
+            W = (1 - act) * firm * reach  # surely wait
+            # (i): P1 <= P2, same column, P1 transmits and P2 waits
+            counts = np.rint(M * (T @ W.T))
+            _add(out["i"], k, int(counts.sum()))
+            listed("i", k, counts, T > 0, W > 0, channel)
+            if res.eavesdropper == "known":
+                # (ii): Pe1 <= Pe2, same row, Pe1 waits and Pe2 transmits
+                counts = np.rint(M * (W.T @ T))
+                _add(out["ii"], k, int(counts.sum()))
+                listed("ii", k, counts, W.T > 0, T.T > 0, channel)
+    return out
+
+
+def _add(counts: list, k: int, value: int) -> None:
+    """Add ``value`` to stage ``k``'s count (the channel states of a stage add up)."""
+    if len(counts) < k:
+        counts.append(0)
+    counts[k - 1] += value
+
+
+def _symbols(index: int, k: int, Q: int) -> str:
+    """A symbol history of stage ``k`` in base ``Q``, oldest first (``"-"`` at k = 1)."""
+    return "".join(str(index // Q**t % Q) for t in range(k - 1)) or "-"
+
+
+def _slices(res: MeasurementResult, k: int, tol: float):
+    """``(channel state or None, transmits, firm, reachable)`` 0/1 arrays over (receiver
+    word, column) at stage ``k``: one slice on the i.i.d. link, one per channel state on a
+    Markov link or with power levels ("transmits" = any level)."""
+    act, gap = res.decisions[k - 1], res.qgap[k - 1]
+    if res.link is None:
+        reach = np.ones(act.shape)
         if res.eavesdropper == "unknown":
             # reachable (receiver word, history): positions with nu = 0 must carry f
-            n = X.shape[0]
+            n = act.shape[0]
             i = np.arange(n)[:, None]
             h = np.arange(n)[None, :]
-            reach = ((~h) & (n - 1) & ~i) == 0
-            T, W = T * reach, W * reach
-        # (i): P1 <= P2, same column, P1 transmits and P2 waits
-        counts = np.rint(M * (T @ W.T))
-        out["i"].append(int(counts.sum()))
-        listed("i", k, counts, T > 0, W > 0)
-        if res.eavesdropper == "known":
-            # (ii): Pe1 <= Pe2, same row, Pe1 waits and Pe2 transmits
-            counts = np.rint(M * (W.T @ T))
-            out["ii"].append(int(counts.sum()))
-            listed("ii", k, counts, W.T > 0, T.T > 0)
-    return out
+            reach = (((~h) & (n - 1) & ~i) == 0).astype(float)
+        return [(None, act.astype(float), (gap > tol).astype(float), reach)]
+    return [
+        (
+            c,
+            (act[..., c] > 0).astype(float),
+            (gap[..., c] > tol).astype(float),
+            res.reachable[k - 1][..., c].astype(float),
+        )
+        for c in range(act.shape[-1])
+    ]
 
 
 def final_stage_check(system: System, channel: Channel, beta: float, P1, P2, Pe) -> dict:

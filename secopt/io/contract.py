@@ -16,6 +16,7 @@ import numpy as np
 
 from secopt.analysis.structure import measurement_violations
 from secopt.mdp.structure import MAX_CHAIN_STATES, chain_structure
+from secopt.models.beliefs import eavesdrop_alphabet
 from secopt.models.measurement_dp import MeasurementResult
 from secopt.solvers.result import (
     FiniteResult,
@@ -234,12 +235,30 @@ def _finite_dict(res: FiniteResult) -> dict:
 
 @render_dict.register
 def _measurement_dict(res: MeasurementResult) -> dict:
-    policy = {
-        "transmit_probability": [p.tolist() for p in res.decisions],
-        "indexing": "stage k: rows = receiver word i of F_{k-1}^i(P_bar+), columns = "
-        + ("eavesdropper word j" if res.eavesdropper == "known" else "decision history h")
-        + "; bit t = t-th map applied, g -> 0, f -> 1",
-    }
+    if res.link is None:
+        policy = {
+            "transmit_probability": [p.tolist() for p in res.decisions],
+            "indexing": "stage k: rows = receiver word i of F_{k-1}^i(P_bar+), columns = "
+            + ("eavesdropper word j" if res.eavesdropper == "known" else "decision history h")
+            + "; bit t = t-th map applied, g -> 0, f -> 1",
+        }
+    else:  # a Markov link or power levels: action indices, the channel state last
+        column = (
+            "eavesdropper word j (bit t = t-th map, g -> 0, f -> 1)"
+            if res.eavesdropper == "known"
+            else "symbol history h (digit t in base Q = step t's symbol, belief_symbols)"
+        )
+        policy = {
+            "transmit_probability": [(p > 0).astype(float).tolist() for p in res.decisions],
+            "actions": [p.tolist() for p in res.decisions],
+            "action_names": list(res.link.action_names),
+            "channel_states": list(res.link.states),
+            "indexing": "stage k: [receiver word i of F_{k-1}^i(P_bar+)]["
+            + column
+            + "][observed channel state]; actions: 0 waits, l transmits at level l",
+        }
+        if res.eavesdropper == "unknown":
+            policy["belief_symbols"] = eavesdrop_alphabet(res.link)[0].tolist()
     return _finite_head(res) | {
         "policy": policy,
         "structure_violations": measurement_violations(res),

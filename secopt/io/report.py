@@ -356,9 +356,29 @@ def _measurement_text(res: MeasurementResult, title: str = "", stage: int | None
         + (f", part (ii) {v['ii']}" if v["ii"] else "")
     )
     lines += _violating_pairs(v, res.eavesdropper)
+    if res.link is not None:
+        lines += _link_decisions(res)
     lines.append(f"solver dp: {res.solver.solve_time_s:.4f} s")
     lines += [f"note: {n}" for n in res.notes]
     return "\n".join(lines)
+
+
+def _link_decisions(res: MeasurementResult) -> list[str]:
+    """Per stage and channel state, how the reachable states act (a Markov link or power
+    levels: the decision arrays have a channel axis and hold action indices)."""
+    names = res.link.action_names
+    lines = ["decisions on the reachable states (per stage k, then per channel state):"]
+    for k in range(1, res.horizon + 1):
+        parts = []
+        for c, state in enumerate(res.link.states):
+            reach = res.reachable[k - 1][..., c]
+            if not reach.any():
+                continue
+            counts = np.bincount(res.decisions[k - 1][..., c][reach], minlength=len(names))
+            what = ", ".join(f"{n} {int(m)}" for n, m in zip(names, counts, strict=True) if m)
+            parts.append(f"{state}: {what}")
+        lines.append(f"  k={k}: " + "; ".join(parts))
+    return lines
 
 
 #: violating pairs a report lists (``--json`` lists up to ``MAX_LISTED_PAIRS``)
