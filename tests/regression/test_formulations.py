@@ -30,6 +30,8 @@ NEWER = {
     "markov-unknown-gilbert-elliott",
     "markov-unknown-finite-trace",
     "power-unknown-energy-budget",
+    "markov-measurement-known",
+    "power-measurement-unknown",
 }
 FILES = [p for p in ALL_FILES if p.stem not in NEWER]
 

@@ -114,6 +114,24 @@ def test_unknown_eavesdropper_finite_horizon_on_a_markov_link_by_forward_evaluat
     assert not any(check_finite_belief_thresholds(res))
 
 
+@pytest.mark.parametrize("name", ["markov-measurement-known", "power-measurement-unknown"])
+def test_measurement_on_a_link_forward_evaluation_and_the_other_pattern(name):
+    """The DP's value equals the forward evaluation of its decisions, the stage metrics'
+    averages are the reported metrics, and the unknown pattern is never better than the
+    known one on the same link (tests/models/test_measurement_link.py checks the DP itself
+    against a recursion over decision trees)."""
+    p, res = _solve(name)
+    assert res.link is p.channel and res.forward_objective == pytest.approx(
+        res.objective, rel=1e-12
+    )
+    for m, v in res.stage_metrics.items():
+        assert res.metrics[m] == pytest.approx(v.mean(), rel=1e-14)
+    other = "unknown" if p.eavesdropper == "known" else "known"
+    alt = p.replace(eavesdropper=other).solve()
+    known, unknown = (res, alt) if other == "unknown" else (alt, res)
+    assert unknown.objective >= known.objective - 1e-12 * max(1.0, abs(known.objective))
+
+
 def test_every_newer_formulation_is_checked_here():
     assert NEWER == {
         "markov-gilbert-elliott",
@@ -122,4 +140,6 @@ def test_every_newer_formulation_is_checked_here():
         "markov-unknown-gilbert-elliott",
         "markov-unknown-finite-trace",
         "power-unknown-energy-budget",
+        "markov-measurement-known",
+        "power-measurement-unknown",
     }
