@@ -24,7 +24,10 @@ a link with powers; ``mode = "full"`` simulates the plant and the Kalman filter 
 same reception masks. A threshold schedule "transmit at level :math:`\ell(o)` iff
 :math:`n \ge T(o)`" becomes the grid with :math:`N = \max T + 1`, :math:`N_e = 0`.
 Runs, blocks, streams and batch-means intervals are those of :mod:`secopt.analysis.simulate`
-(one stream per block, so a seed gives the same numbers on any number of workers).
+(one stream per block, so a seed gives the same numbers on any number of workers). The
+event-by-event path of :mod:`secopt.analysis.along_time` (few runs of a threshold policy
+on the i.i.d. link) does not apply here: the gaps between receptions are not geometric
+on a Markov link (each depends on the channel's path), so every run steps.
 
 The unknown eavesdropper
     A schedule solved on the unknown-eavesdropper model (:mod:`secopt.models.unknown`) acts

@@ -92,16 +92,26 @@ def test_levels_need_a_link():
         simulate(LIGHT, Channel(0.6, 0.6), 1, steps=20, seed=1, levels=1)
 
 
-@pytest.mark.parametrize("observed", ["current", "previous"])
-def test_unknown_eavesdropper_schedule_tracks_its_belief(observed):
+UNKNOWN_LINKS = {
+    "current": MarkovChannel(GE_T, [0.95, 0.5], [0.7, 0.4], observed="current"),
+    "previous": MarkovChannel(GE_T, [0.95, 0.5], [0.7, 0.4], observed="previous"),
+    "levels": MarkovChannel.iid([0.6, 0.9], [0.3, 0.7], powers=[1.0, 3.0]),
+}
+
+
+@pytest.mark.parametrize("which", list(UNKNOWN_LINKS))
+def test_unknown_eavesdropper_schedule_tracks_its_belief(which):
     """A schedule solved on the unknown-eavesdropper model acts on (n, belief, c); the runs
     track the belief along and the true n_e apart. Reference: the solve's exact untruncated
     metrics of the same policy (the model's tails, the hidden counter's included)."""
     from secopt import Objective, solve_rvi, unknown_model
 
-    link = MarkovChannel(GE_T, [0.95, 0.5], [0.7, 0.4], observed=observed)
+    link = UNKNOWN_LINKS[which]
     model = unknown_model(LIGHT, link, 5)
-    res = solve_rvi(model, Objective({"estimation_error": 0.2, "information": 0.8}))
+    w = {"estimation_error": 0.2, "information": 0.8} | (
+        {"energy": 0.1} if which == "levels" else {}
+    )
+    res = solve_rvi(model, Objective(w))
     grid = res.policy.reshape(model.layout.shape + (model.n_actions,))
     assert 0.05 < res.metrics["transmission_rate"] < 0.95  # the schedule does wait
     assert set(res.metric_status.values()) == {"exact"}
