@@ -29,6 +29,8 @@ from __future__ import annotations
 import collections
 import math
 
+import numpy as np
+
 from secopt.base.errors import SolverError, TruncationWarning, warn
 from secopt.base.tolerances import BOUNDARY_WARN, CONVERGED_RTOL
 from secopt.mdp.evaluate import evaluate_policy
@@ -39,6 +41,7 @@ from secopt.models.link_theory import classify_link, threshold_policy, witness_l
 from secopt.plant.link import MarkovChannel
 from secopt.plant.theory import Classification, classify
 from secopt.solvers.finish import finish_with
+from secopt.solvers.pi import is_optimal
 from secopt.solvers.result import Artefact, StationaryResult
 from secopt.solvers.rvi import solve_rvi
 
@@ -178,12 +181,18 @@ CONVERGENCE_CHECK_STATES = 100_000
 
 
 def _settled(ext, model, res, objective, constraints) -> tuple[int, float] | None:
-    """``(2N, objective)`` when the optimum solved again at ``2N`` has the same untruncated
-    objective as ``res`` (to :data:`~secopt.base.tolerances.CONVERGED_RTOL`): the answer
-    has converged in N although the chain reaches the boundary (a stable plant whose
-    optimum stops transmitting: ``f^n(P_bar)`` converges, so the costs beyond N barely
-    move). ``None`` when it moved, or when the check does not apply: budgets (an LP),
-    the unknown eavesdropper (its beliefs grow with N), or more than
+    """``(2N, objective)`` when the optimum at ``2N`` has the same untruncated objective as
+    ``res`` (to :data:`~secopt.base.tolerances.CONVERGED_RTOL`): the answer has converged
+    in N although the chain reaches the boundary (a stable plant whose optimum stops
+    transmitting: ``f^n(P_bar)`` converges, so the costs beyond N barely move).
+
+    First, the certificate: ``res``'s policy extended to ``2N`` (each state takes the
+    action of its counters clipped at N, as the untruncated evaluation extends it) is
+    optimal there if one Howard step improves no state (:func:`~secopt.solvers.pi.is_optimal`:
+    the optimality equations hold in every state); it is then the same policy extended,
+    with the same untruncated objective, and nothing else is solved. Otherwise RVI solves
+    the ``2N`` model. ``None`` when the objective moved, or when the check does not apply:
+    budgets (an LP), the unknown eavesdropper (its beliefs grow with N), or more than
     :data:`CONVERGENCE_CHECK_STATES` states at ``2N``."""
     N = model.truncation
     if constraints or ext.eavesdropper != "known" or not math.isfinite(res.objective):
@@ -191,13 +200,29 @@ def _settled(ext, model, res, objective, constraints) -> tuple[int, float] | Non
     N2 = 2 * N
     if model.n_states * ((N2 + 1) / (N + 1)) ** 2 > CONVERGENCE_CHECK_STATES:
         return None
+    big = ext.rebuild(N2)
+    likeliest = model.layout.coordinates(int(np.argmax(res.distribution)))
+    reference = big.layout.index(**likeliest)
+    if is_optimal(big, _extended(res.policy, model, big), objective, reference=reference):
+        return N2, res.objective
     try:
-        again = solve_rvi(ext.rebuild(N2), objective).objective
+        again = solve_rvi(big, objective).objective
     except SolverError:
         return None
     if abs(again - res.objective) <= CONVERGED_RTOL * max(1.0, abs(res.objective)):
         return N2, again
     return None
+
+
+def _extended(policy: np.ndarray, small, large) -> np.ndarray:
+    """``policy`` of ``small`` on the larger truncation ``large`` of the same model: each
+    state takes the action of the state with its coordinates clipped to ``small``'s."""
+    shape = small.layout.shape
+    coords = [
+        np.minimum(large.layout.coordinate(name), size - 1)
+        for name, size in zip(small.layout.names, shape, strict=True)
+    ]
+    return np.asarray(policy)[np.ravel_multi_index(coords, shape)]
 
 
 def _growth(ext, res, objective, constraints, verdict, N) -> Artefact:

@@ -39,7 +39,7 @@ from secopt.mdp.objective import Objective
 from secopt.solvers.finish import finishes, model_objective_constraints
 from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
 
-__all__ = ["improve_policy", "policy_iteration", "solve_pi"]
+__all__ = ["improve_policy", "is_optimal", "policy_iteration", "solve_pi"]
 
 
 def improve_policy(
@@ -77,15 +77,7 @@ def improve_policy(
         else:
             law, gain, h = step
             ev, g, reference = None, np.full(model.n_states, gain), int(np.argmax(law))
-        pg = model.P @ g
-        best_g = model.state_min(pg)
-        slack_g = GAIN_RTOL * max(1.0, float(np.max(np.abs(g))))
-        better = best_g < model.policy_average(pol, pg) - slack_g
-        q = np.where(pg <= best_g[model.state_of] + slack_g, cost + model.P @ h, np.inf)
-        cur = model.policy_average(pol, np.where(np.isfinite(q), q, 0.0))
-        best = model.state_min(q)
-        scale = np.maximum(np.abs(cur), np.maximum(np.abs(best), 1.0))
-        better |= best < cur - tie_tol * scale
+        better, q = _improvable(model, pol, cost, g, h, tie_tol)
         if frozen is not None:
             better &= ~frozen
         if not np.any(better):
@@ -98,6 +90,55 @@ def improve_policy(
         pol[idx, model.action_of[first[idx]]] = 1.0
         changed[idx] = True
     raise SolverError(f"policy iteration did not terminate within {max_iter} iterations")
+
+
+def _improvable(model: MDP, pol, cost, g, h, tie_tol: float):
+    """The states a Howard step improves (Puterman §9.2: first the gain, then among the
+    gain-optimal actions the bias), and the pair Q-values of the bias step."""
+    pg = model.P @ g
+    best_g = model.state_min(pg)
+    slack_g = GAIN_RTOL * max(1.0, float(np.max(np.abs(g))))
+    better = best_g < model.policy_average(pol, pg) - slack_g
+    q = np.where(pg <= best_g[model.state_of] + slack_g, cost + model.P @ h, np.inf)
+    cur = model.policy_average(pol, np.where(np.isfinite(q), q, 0.0))
+    best = model.state_min(q)
+    scale = np.maximum(np.abs(cur), np.maximum(np.abs(best), 1.0))
+    return better | (best < cur - tie_tol * scale), q
+
+
+def is_optimal(
+    model: MDP,
+    policy: np.ndarray,
+    objective: Objective,
+    *,
+    reference: int | None = None,
+    tie_tol: float = IMPROVE_RTOL,
+) -> bool:
+    """Whether ``policy`` satisfies the average-cost optimality equations in every state:
+    one Howard step (:func:`improve_policy`'s test) improves no state. One factorisation
+    for a unichain policy (``reference``, a likely state, is eliminated last:
+    :func:`~secopt.mdp.bias.unichain_step`); no evaluation of the untruncated model.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from secopt import System, Channel, known_model, Objective
+    >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
+    >>> m, obj = known_model(s, Channel(0.6, 0.5), N=6), Objective.information_tradeoff(0.7)
+    >>> is_optimal(m, solve_pi(m, obj).policy, obj), is_optimal(m, m.deterministic(np.zeros(m.n_states, int)), obj)
+    (True, False)
+    """
+    pol = check_policy(model, policy)
+    cost = model.cost(objective)
+    weight = model.magnitude(objective)
+    step = unichain_step(model, pol, cost, weight, reference)
+    if step is None:
+        g, h = gain_and_bias(
+            model, pol, cost, weight, evaluate_policy(model, pol, objective, weight=weight)
+        )
+    else:
+        g, h = np.full(model.n_states, step[1]), step[2]
+    return not np.any(_improvable(model, pol, cost, g, h, tie_tol)[0])
 
 
 def policy_iteration(

@@ -25,3 +25,55 @@ def test_initial_policy_and_budget(paper_system, channel):
         solve_pi(m, obj, initial=waits, max_iter=1)
     with pytest.raises(InputError, match="initial must have shape"):
         solve_pi(m, obj, initial=np.ones(3))
+
+
+def test_is_optimal_against_every_deterministic_policy():
+    """On random 4-state, 2-action models with full-support rows (unichain), every
+    deterministic policy's gain is computed here from its stationary law (numpy's
+    eigenvector); a policy is_optimal certifies has the least gain, the least-gain
+    policies PI finds are certified, and a policy with a larger gain never is."""
+    import itertools
+
+    from secopt import MDP
+    from secopt.solvers.pi import is_optimal
+
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        P = rng.dirichlet(np.ones(4), size=(2, 4))
+        cost = rng.uniform(0, 1, (4, 2))
+        m = MDP.from_arrays(P, {"cost": cost})
+        obj = Objective({"cost": 1.0})
+        gains = {}
+        for acts in itertools.product(range(2), repeat=4):
+            Pp = np.array([P[a, s] for s, a in enumerate(acts)])
+            w, v = np.linalg.eig(Pp.T)
+            law = np.real(v[:, np.argmin(abs(w - 1))])
+            law /= law.sum()
+            gains[acts] = float(law @ cost[np.arange(4), acts])
+        best = min(gains.values())
+        for acts, g in gains.items():
+            certified = is_optimal(m, m.deterministic(np.array(acts)), obj)
+            if certified:
+                assert g == pytest.approx(best, rel=1e-12, abs=1e-14)
+            if g > best + 1e-9:
+                assert not certified
+        assert is_optimal(m, solve_pi(m, obj).policy, obj)
+
+
+def test_the_convergence_note_comes_from_the_certificate(paper_system, paper_channel):
+    """The paper's N = 10 optimum (boundary mass 2e-4), extended to N = 20, satisfies the
+    optimality equations there (checked here by is_optimal), so the note reports the same
+    untruncated objective, a change of exactly 0; RVI solved at N = 20 agrees."""
+    from secopt.solvers.pi import is_optimal
+
+    obj = Objective.information_tradeoff(0.7)
+    res = solve_rvi(known_model(paper_system, paper_channel, 10), obj)
+    big = known_model(paper_system, paper_channel, 20)
+    lay = big.layout
+    small = np.ravel_multi_index(
+        (np.minimum(lay.coordinate("n"), 10), np.minimum(lay.coordinate("n_e"), 10)), (11, 11)
+    )
+    assert is_optimal(big, res.policy[small], obj)
+    (note,) = [n for n in res.notes if "boundary mass" in n]
+    assert "a change of 0)" in note
+    assert solve_rvi(big, obj).objective == pytest.approx(res.objective, rel=1e-12)
