@@ -116,7 +116,8 @@ def test_unknown_eavesdropper_schedule_tracks_its_belief(which):
     assert 0.05 < res.metrics["transmission_rate"] < 0.95  # the schedule does wait
     assert set(res.metric_status.values()) == {"exact"}
     exact = res.metrics
-    sim = simulate(LIGHT, link, grid, model=model, steps=8000, runs=100, seed=3)
+    mode = "full" if which == "previous" else "counters"  # the plant and Kalman filter too
+    sim = simulate(LIGHT, link, grid, model=model, steps=8000, runs=100, seed=3, mode=mode)
     _within(sim, exact)
     with pytest.raises(InputError, match="beliefs on its second axis"):
         simulate(LIGHT, link, grid[:, :5], model=model, steps=100, seed=1)
