@@ -4,7 +4,8 @@ bad one).
 
 python benchmarks/simulate.py
 
-The second table runs the same i.i.d. threshold schedule through a minimal numpy loop
+Each row is the second of two identical runs (the first also builds the system's
+counter tables, a one-time cost per system and horizon). The second table runs the same i.i.d. threshold schedule through a minimal numpy loop
 (counters vectorised over runs, one uniform draw per outcome, running sums of the four
 metrics; no batches, streams or intervals) in the same process, and prints secopt's
 throughput as a ratio of it.
@@ -34,11 +35,12 @@ def main():
         ("Markov", ge, (1, 2), 100_000, 500, "counters"),
         ("Markov", ge, (1, 2), 1_000, 2_000, "full"),
     ):
-        t = time.perf_counter()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", HeavyTailWarning)
-            simulate(s, ch, policy, steps=steps, runs=runs, seed=1, mode=mode)
-        dt = time.perf_counter() - t
+        for _ in range(2):  # the second run: the first also builds the system's tables
+            t = time.perf_counter()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", HeavyTailWarning)
+                simulate(s, ch, policy, steps=steps, runs=runs, seed=1, mode=mode)
+            dt = time.perf_counter() - t
         print(f"{name:>7} {runs:>8} {steps:>9} {mode:>9} {dt:>8.2f} {runs * steps / dt:>10.3g}")
     print()
     print(f"{'runs':>8} {'steps':>7} {'secopt steps/s':>15} {'minimal numpy':>14} {'ratio':>6}")
