@@ -200,7 +200,7 @@ def _settled(ext, model, res, objective, constraints) -> tuple[int, float] | Non
     N2 = 2 * N
     if model.n_states * ((N2 + 1) / (N + 1)) ** 2 > CONVERGENCE_CHECK_STATES:
         return None
-    big = ext.rebuild(N2)
+    big = ext.rebuilt(N2)
     likeliest = model.layout.coordinates(int(np.argmax(res.distribution)))
     reference = big.layout.index(**likeliest)
     if is_optimal(big, _extended(res.policy, model, big), objective, reference=reference):
@@ -238,7 +238,7 @@ def _growth(ext, res, objective, constraints, verdict, N) -> Artefact:
         return Artefact(res.truncated.objective, {}, t, witness)
     N2 = N + 2 if ext.eavesdropper == "unknown" else 2 * N
     try:  # only shows the value moving with N: the fast exact method suffices
-        larger = {N2: solve_rvi(ext.rebuild(N2), objective).truncated.objective}
+        larger = {N2: solve_rvi(ext.rebuilt(N2), objective).truncated.objective}
     except SolverError:
         larger = {N2: math.nan}
     return Artefact(res.truncated.objective, larger, t, {})

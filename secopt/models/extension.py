@@ -18,7 +18,10 @@ from secopt.plant.channel import Channel
 from secopt.plant.link import MarkovChannel
 from secopt.plant.system import System
 
-__all__ = ["EstimationExtension", "TIE_BREAK"]
+__all__ = ["EstimationExtension", "TIE_BREAK", "REBUILT_KEPT_STATES"]
+
+#: largest model :meth:`EstimationExtension.rebuilt` keeps (a few MB)
+REBUILT_KEPT_STATES = 20_000
 
 #: how a degenerate constrained optimum is made canonical (:mod:`secopt.solvers.face`):
 #: among equally good designs, the least own error, then the least leak, then the
@@ -66,6 +69,19 @@ class EstimationExtension:
     kkt_method: str | None = None
     tie_break: tuple[Objective, ...] = TIE_BREAK
     coarsen: Callable | None = None
+    #: models rebuilt at another truncation, kept while small (:meth:`rebuilt`)
+    _rebuilt: dict = dataclasses.field(default_factory=dict, compare=False, repr=False)
+
+    def rebuilt(self, N: int):
+        """``rebuild(N)``, kept for the next call while it has at most
+        :data:`REBUILT_KEPT_STATES` states (a sweep solves one model many times, and a
+        boundary-mass answer is checked at 2N each time)."""
+        model = self._rebuilt.get(N)
+        if model is None:
+            model = self.rebuild(N)
+            if model.n_states <= REBUILT_KEPT_STATES:
+                self._rebuilt[N] = model
+        return model
 
     @property
     def markov(self) -> bool:

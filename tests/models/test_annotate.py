@@ -49,3 +49,14 @@ def test_an_answer_that_moves_with_n_still_warns(paper_system, paper_channel):
     assert small.boundary_mass > BOUNDARY_WARN
     with pytest.warns(TruncationWarning, match="the answer depends on N"):
         solve_rvi(known_model(paper_system, paper_channel, 5), objective)
+
+
+def test_rebuilt_models_are_kept_while_small(paper_system, paper_channel):
+    """The 2N model of a convergence check is built once per model (a sweep solves one model
+    many times); a model above REBUILT_KEPT_STATES is built anew each time."""
+    from secopt.models.extension import REBUILT_KEPT_STATES
+
+    ext = known_model(paper_system, paper_channel, 10).extensions[0]
+    assert ext.rebuilt(20) is ext.rebuilt(20) and ext.rebuilt(20).truncation == 20
+    big = int(REBUILT_KEPT_STATES**0.5)  # (big + 1)^2 states > the limit
+    assert ext.rebuilt(big) is not ext.rebuilt(big)
