@@ -312,3 +312,18 @@ def lumped_threshold_reference(system, channel, T):
         p = p @ Pbar
     out["information"] = float(lam_e * total)
     return out
+
+
+def two_level_link():
+    """Two power levels on a two-state link learnt one slot late, whose eavesdrop
+    probabilities repeat one value (0.3 at level 1 in state 0 and at level 2 in state 1):
+    three distinct values, four belief symbols with waiting."""
+    from secopt import MarkovChannel
+
+    return MarkovChannel(
+        [[0.8, 0.2], [0.4, 0.6]],
+        [[0.6, 0.2], [0.9, 0.5]],
+        [[0.3, 0.1], [0.7, 0.3]],
+        observed="previous",
+        powers=[1.0, 2.5],
+    )

@@ -35,7 +35,7 @@ import numpy as np
 from secopt.base import validate
 from secopt.mdp.objective import Objective
 from secopt.models.measurement import MeasurementModel
-from secopt.models.measurement_link import LinkDP, solve_on_link
+from secopt.models.measurement_link import DPAnswer, solve_on_link
 from secopt.plant.metrics import PAPER_METRICS
 from secopt.solvers.registry import ModelKind, register_kind
 from secopt.solvers.result import Result, SolverInfo
@@ -163,28 +163,14 @@ def solve_measurement(model: MeasurementModel, objective: Objective) -> Measurem
             nd[:h, h:] += d * act * lam
             nd[h:, h:] += d * act * (1 - lam)
         d = nd
-    metrics = {m: float(stage[m].mean()) for m in PAPER_METRICS}
     forward = float(sum(wt * stage[m].sum() for m, wt in w.items()))
-    return MeasurementResult(
-        status="optimal",
-        method="dp",
-        objective=float(values[0][0, 0]),
-        metrics=metrics,
-        solver=SolverInfo("dp", "optimal", 0.0, dp_time),
-        converged=True,
-        iterations=K,
-        horizon=K,
-        eavesdropper=model.eavesdropper,
-        decisions=pols,
-        values=values,
-        qgap=gaps,
-        covariances=model.covariances,
-        stage_metrics=stage,
-        forward_objective=forward,
+    return _result(
+        model, DPAnswer(float(values[0][0, 0]), pols, values, gaps, stage, forward, None), dp_time
     )
 
 
-def _result(model: MeasurementModel, dp: LinkDP, dp_time: float) -> MeasurementResult:
+def _result(model: MeasurementModel, dp: DPAnswer, dp_time: float) -> MeasurementResult:
+    """The result of a DP's answer: its metrics are the time averages of its stage metrics."""
     metrics = {m: float(v.mean()) for m, v in dp.stage_metrics.items()}
     return MeasurementResult(
         status="optimal",

@@ -28,12 +28,14 @@ import numpy as np
 
 from secopt.models.measurement import MeasurementModel
 
-__all__ = ["LinkDP", "solve_on_link"]
+__all__ = ["DPAnswer", "solve_on_link"]
 
 
 @dataclasses.dataclass(frozen=True)
-class LinkDP:
-    """What :func:`solve_on_link` computes (wrapped as a ``MeasurementResult``)."""
+class DPAnswer:
+    """What a measurement DP computes (wrapped as a ``MeasurementResult`` by
+    :func:`secopt.models.measurement_dp.solve_measurement`); ``reachable`` is ``None`` on
+    the i.i.d. link, where every word pair is reachable."""
 
     objective: float
     decisions: list
@@ -41,7 +43,7 @@ class LinkDP:
     qgap: list
     stage_metrics: dict
     forward_objective: float
-    reachable: list
+    reachable: list | None
 
 
 def _stage_parts(model: MeasurementModel, k: int) -> dict:
@@ -97,7 +99,7 @@ def _moves(model: MeasurementModel, a: int, h: int, nh: int):
     return out
 
 
-def solve_on_link(model: MeasurementModel, weights: dict) -> LinkDP:
+def solve_on_link(model: MeasurementModel, weights: dict) -> DPAnswer:
     """Backward induction and forward evaluation (module docstring)."""
     link = model.link
     K, M, A = model.horizon, link.n_states, link.n_levels + 1
@@ -144,7 +146,7 @@ def solve_on_link(model: MeasurementModel, weights: dict) -> LinkDP:
                 nr[rows, col] |= (reach.astype(float) @ (kernel > 0)) > 0
         reach = nr
     forward = float(sum(w * stage[m].sum() for m, w in weights.items()))
-    return LinkDP(
+    return DPAnswer(
         objective=float(values[0][0, 0, link.initial_index]),
         decisions=decisions,
         values=values,

@@ -14,6 +14,7 @@ import pytest
 from secopt import Channel, InputError, MarkovChannel, Objective, Problem
 from secopt.models.measurement import MAX_MEASUREMENT_STATES, measurement_model
 from secopt.models.measurement_dp import solve_measurement
+from tests.helpers import two_level_link
 
 GE = dict(transition=[[0.9, 0.1], [0.3, 0.7]], reception=[0.9, 0.4], eavesdrop=[0.6, 0.2])
 
@@ -115,13 +116,7 @@ def test_dp_on_a_gilbert_elliott_link_matches_the_tree_recursion(
 @pytest.mark.parametrize("pattern", ["known", "unknown"])
 def test_power_levels_match_the_tree_recursion(paper_system, pattern):
     """Two levels with energy on a two-state link learnt one slot late (four symbols)."""
-    link = MarkovChannel(
-        [[0.8, 0.2], [0.4, 0.6]],
-        [[0.6, 0.2], [0.9, 0.5]],
-        [[0.3, 0.1], [0.7, 0.3]],
-        observed="previous",
-        powers=[1.0, 2.5],
-    )
+    link = two_level_link()
     weights = {"estimation_error": 0.5, "information": 0.5, "energy": 0.3}
     res = solve_measurement(measurement_model(paper_system, link, 4, pattern), Objective(weights))
     assert res.objective == pytest.approx(

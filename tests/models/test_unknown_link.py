@@ -28,6 +28,7 @@ from secopt import (
     unknown_model,
 )
 from secopt.models.unknown import belief_set, eavesdrop_alphabet, unknown_state_count
+from tests.helpers import two_level_link
 
 GE = dict(transition=[[0.9, 0.1], [0.3, 0.7]], reception=[0.9, 0.4], eavesdrop=[0.6, 0.2])
 OBJECTIVES = [
@@ -228,13 +229,7 @@ def test_power_levels_against_a_brute_force_belief_mdp(paper_system):
     """Two power levels on a Gilbert-Elliott link, sensor one slot behind: three distinct
     eavesdrop probabilities (0.3 at level 1 in state 0 and at level 2 in state 1) and
     waiting give four symbols; the truncated optimum matches brute force."""
-    link = MarkovChannel(
-        [[0.8, 0.2], [0.4, 0.6]],
-        [[0.6, 0.2], [0.9, 0.5]],
-        [[0.3, 0.1], [0.7, 0.3]],
-        observed="previous",
-        powers=[1.0, 2.5],
-    )
+    link = two_level_link()
     brute = _brute_force_belief_mdp(paper_system, link, 2)
     model = unknown_model(paper_system, link, 2)
     assert model.params.beliefs.alphabet.tolist() == [0.0, 0.1, 0.3, 0.7]
