@@ -6,8 +6,9 @@ Real links are bursty: a Gilbert–Elliott channel (Gilbert 1960, Elliott 1963) 
 between a good and a bad state, and the receiver and the eavesdropper hear differently in
 each. Sensors often have several power levels too. secopt models both, beyond the paper's
 i.i.d. link: the state is :math:`(n, n_e, c)` with the channel state c, and the decision
-may depend on what the sensor knows of c (``observed``: ``"current"``, ``"previous"`` or
-``"none"``). The docs' :doc:`conventions page </conventions>` gives the timing.
+may depend on what the sensor knows of c (``observed``: ``"current"`` or ``"previous"``).
+The eavesdropper may be known or unknown (the last section). The docs'
+:doc:`conventions page </conventions>` gives the timing.
 """
 
 # %%
@@ -122,3 +123,33 @@ for metric in ("estimation_error", "information", "transmission_rate", "energy")
     mean, hw, ref = sim.mean[metric], sim.half_width[metric], design.metrics[metric]
     print(f"{metric:18} Monte Carlo {mean:.5f} +- {hw:.5f}   exact {ref:.5f}")
     assert abs(mean - ref) <= 5 * hw, metric
+
+# %%
+# The eavesdropper unknown on this link
+# -------------------------------------
+# When the sensor cannot tell what the eavesdropper heard, it tracks a belief over the
+# eavesdropper's counter, moved at each slot by that slot's eavesdrop probability
+# :math:`\lambda_e(\ell, c)` (:mod:`secopt.models.unknown`). The state is then
+# (n, belief, channel state), and the beliefs are the histories of the distinct eavesdrop
+# probabilities: ``(Q^{N+1} - 1)/(Q - 1)`` of them with ``Q - 1`` distinct values. Two
+# checks: knowing the eavesdropper's counter can only help (the known optimum is never
+# worse, to rounding), and the unknown model on a link with identical states is the i.i.d.
+# unknown model.
+gilbert = secopt.load(ROOT / "formulations" / "markov-unknown-gilbert-elliott.toml")
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore", secopt.TruncationWarning)
+    comparison = gilbert.compare_known("rvi")
+    same_unknown = secopt.solve_rvi(secopt.unknown_model(system, same, 6), objective)
+    iid_unknown = secopt.solve_rvi(
+        secopt.unknown_model(system, secopt.Channel(0.6, 0.6), 6), objective
+    )
+beliefs = gilbert.model().params.beliefs
+print(f"{beliefs.vectors.shape[0]} beliefs over symbols {beliefs.alphabet.tolist()}")
+print(f"unknown - known = {comparison.value_of_information:.3g} (value of knowing P_e)")
+assert beliefs.vectors.shape[0] == (3**6 - 1) // 2 and comparison.value_of_information >= 0
+print(
+    f"identical states {same_unknown.truncated.objective:.14f}, i.i.d. {iid_unknown.truncated.objective:.14f}"
+)
+assert abs(same_unknown.truncated.objective - iid_unknown.truncated.objective) <= 1e-12 * abs(
+    iid_unknown.truncated.objective
+)
