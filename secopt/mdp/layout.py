@@ -92,6 +92,24 @@ class StateLayout:
             )
         return int(np.ravel_multi_index(tuple(coords[n] for n in self.names), self.shape))
 
+    def clipped(self, larger: StateLayout) -> np.ndarray:
+        """For each state of ``larger`` (the same coordinates, each range at least this
+        one's), the index here of the state with its coordinates clipped to this layout's
+        ranges: how a truncated model's states stand for a larger truncation's.
+
+        Examples
+        --------
+        >>> StateLayout(("n",), (3,)).clipped(StateLayout(("n",), (5,))).tolist()
+        [0, 1, 2, 2, 2]
+        """
+        if larger.names != self.names:
+            raise InputError(f"larger must have the coordinates {self.names}, found {larger.names}")
+        coords = [
+            np.minimum(larger.coordinate(name), size - 1)
+            for name, size in zip(self.names, self.shape, strict=True)
+        ]
+        return np.ravel_multi_index(coords, self.shape)
+
     def value_label(self, name: str, value: int) -> str:
         """Rendering of one coordinate value (``value_labels`` or the integer)."""
         f = self.value_labels.get(name)

@@ -203,7 +203,8 @@ def _settled(ext, model, res, objective, constraints) -> tuple[int, float] | Non
     big = ext.rebuilt(N2)
     likeliest = model.layout.coordinates(int(np.argmax(res.distribution)))
     reference = big.layout.index(**likeliest)
-    if is_optimal(big, _extended(res.policy, model, big), objective, reference=reference):
+    extended = res.policy[model.layout.clipped(big.layout)]
+    if is_optimal(big, extended, objective, reference=reference):
         return N2, res.objective
     try:
         again = solve_rvi(big, objective).objective
@@ -212,17 +213,6 @@ def _settled(ext, model, res, objective, constraints) -> tuple[int, float] | Non
     if abs(again - res.objective) <= CONVERGED_RTOL * max(1.0, abs(res.objective)):
         return N2, again
     return None
-
-
-def _extended(policy: np.ndarray, small, large) -> np.ndarray:
-    """``policy`` of ``small`` on the larger truncation ``large`` of the same model: each
-    state takes the action of the state with its coordinates clipped to ``small``'s."""
-    shape = small.layout.shape
-    coords = [
-        np.minimum(large.layout.coordinate(name), size - 1)
-        for name, size in zip(small.layout.names, shape, strict=True)
-    ]
-    return np.asarray(policy)[np.ravel_multi_index(coords, shape)]
 
 
 def _growth(ext, res, objective, constraints, verdict, N) -> Artefact:

@@ -300,10 +300,9 @@ def coarsen_known(
     if 2 * (Nc + 1) * (Nec + 1) > (N + 1) * (N_e + 1):
         return None
     coarse = known_model(system, channel, Nc, Nec)
-    M = link.n_states
-    counters, o = np.divmod(np.arange((N + 1) * (N_e + 1) * M), M)
-    n, ne = np.divmod(counters, N_e + 1)
-    to_coarse = (np.minimum(n, Nc) * (Nec + 1) + np.minimum(ne, Nec)) * M + o
+    full = StateLayout(coarse.layout.names, (N + 1, N_e + 1) + coarse.layout.shape[2:])
+    to_coarse = coarse.layout.clipped(full)
+    n, ne = full.coordinate("n"), full.coordinate("n_e")
     exact = ((n < Nc) | (Nc == N)) & ((ne < Nec) | (Nec == N_e))
     return Coarsening(coarse, to_coarse, exact)
 
