@@ -26,7 +26,12 @@ from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.mdp.core import MDP
 from secopt.models.known import known_model
-from secopt.models.unknown import MAX_UNKNOWN_STATES, unknown_model, unknown_state_count
+from secopt.models.unknown import (
+    MAX_UNKNOWN_STATES,
+    unknown_model,
+    unknown_state_count,
+    unknown_state_formula,
+)
 from secopt.plant.channel import Channel
 from secopt.plant.link import MarkovChannel
 from secopt.plant.system import System
@@ -64,9 +69,9 @@ def finite_model(
     N = K if truncation is None or truncation >= K else truncation
     S = unknown_state_count(N, channel, counter_max=K)
     if S > MAX_UNKNOWN_STATES:
-        beliefs = "(K+1)(2^(N+1)-1)" if S == (K + 1) * (2 ** (N + 1) - 1) else "(K+1) B C"
         raise InputError(
-            f"model.horizon = {K} with eavesdropper = 'unknown' needs {beliefs} = {S:,} "
+            f"model.horizon = {K} with eavesdropper = 'unknown' needs "
+            f"{unknown_state_formula(N, channel, K)} = {S:,} "
             f"states with N = {N} (limit {MAX_UNKNOWN_STATES:,}, i.e. exact up to K = 16 on "
             "the i.i.d. link); set model.truncation = N < K to use the truncated update Phi^N"
         )

@@ -96,6 +96,7 @@ __all__ = [
     "MAX_UNKNOWN_STATES",
     "MAX_UNKNOWN_ENTRIES",
     "unknown_state_count",
+    "unknown_state_formula",
 ]
 
 #: largest state count built (about 1 GiB of model data)
@@ -125,6 +126,20 @@ def unknown_state_count(
         Q = len(eavesdrop_alphabet(channel)[0])
         C = getattr(channel, "n_states", 1)
     return ((N if counter_max is None else counter_max) + 1) * _belief_count(N, Q) * C
+
+
+def unknown_state_formula(
+    N: int, channel: Channel | MarkovChannel | None = None, counter_max: int | None = None
+) -> str:
+    """:func:`unknown_state_count` written out, for messages: ``"(10+1)(2^(10+1)-1)"``,
+    ``"(4+1)((3^(4+1)-1)/2)(2 channel states)"``."""
+    Q, C = 2, 1
+    if channel is not None:
+        Q = len(eavesdrop_alphabet(channel)[0])
+        C = getattr(channel, "n_states", 1)
+    beliefs = f"2^({N}+1)-1" if Q == 2 else f"({Q}^({N}+1)-1)/{Q - 1}"
+    M = N if counter_max is None else counter_max
+    return f"({M}+1)({beliefs})" + (f"({C} channel states)" if C > 1 else "")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -182,11 +197,9 @@ def unknown_model(
     Q, C, A = alphabet.size, link.n_states, link.n_levels + 1
     S = unknown_state_count(N, link, M)  # Python integers: exact however large
     if S > MAX_UNKNOWN_STATES:
-        beliefs = f"2^({N}+1)-1" if Q == 2 else f"({Q}^({N}+1)-1)/{Q - 1}"
         raise InputError(
-            f"model.truncation = {N} with eavesdropper = 'unknown' gives ({M}+1)({beliefs})"
-            + (f"({C} channel states)" if C > 1 else "")
-            + f" = {S:,} states (about {S * 250 / 2**30:.1f} GiB of model data), more than "
+            f"model.truncation = {N} with eavesdropper = 'unknown' gives "
+            f"{unknown_state_formula(N, link, M)} = {S:,} states (about {S * 250 / 2**30:.1f} GiB of model data), more than "
             f"the limit {MAX_UNKNOWN_STATES:,}; lower model.truncation"
             + (
                 f" (the beliefs grow as {Q}^N: {Q - 1} distinct eavesdrop probabilities of a "
