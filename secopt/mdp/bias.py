@@ -103,7 +103,7 @@ def bias(
     keep[r] = 0.0
     M = sp.eye_array(B.size) - sp.diags_array(keep / w) @ PB @ sp.diags_array(w)
     rhs = keep * (cpi[B] - gain) / w
-    h[B] = w * solve_m_matrix(M, rhs)
+    h[B] = w * solve_m_matrix(M, rhs, ordering=model.hint("lu_ordering", "natural"))
     return h
 
 
@@ -142,6 +142,7 @@ def gain_and_bias(
     >>> g.tolist(), h.tolist()
     ([3.0, 1.0], [0.0, 0.0])
     """
+    ordering = model.hint("lu_ordering", "natural")
     Ppi = sp.csr_array(model.policy_matrix(policy))
     cpi = model.policy_average(policy, cost)
     S = model.n_states
@@ -157,7 +158,7 @@ def gain_and_bias(
     for k, cls in enumerate(classes):
         p = known.get(int(cls.min()))
         if p is None or p.size != cls.size:
-            p = stationary_distribution(Ppi, cls, weight)
+            p = stationary_distribution(Ppi, cls, weight, ordering)
         g[cls] = float(p @ cpi[cls])
         in_class[cls] = True
         refs[k] = cls[np.argmax(p)]
@@ -167,12 +168,12 @@ def gain_and_bias(
     elif T.size:
         R = np.flatnonzero(in_class)
         PTT = Ppi[T][:, T]
-        g[T] = solve_m_matrix(sp.eye_array(T.size) - PTT, Ppi[T][:, R] @ g[R])
+        g[T] = solve_m_matrix(sp.eye_array(T.size) - PTT, Ppi[T][:, R] @ g[R], ordering=ordering)
     keep = np.ones(S)
     keep[refs] = 0.0
     M = sp.eye_array(S) - sp.diags_array(keep / weight) @ Ppi @ sp.diags_array(weight)
     try:
-        h = weight * solve_m_matrix(M, keep * (cpi - g) / weight, last=refs)
+        h = weight * solve_m_matrix(M, keep * (cpi - g) / weight, last=refs, ordering=ordering)
     except RuntimeError:  # SuperLU: "Factor is exactly singular"
         h = np.full(S, np.nan)
     if not (np.all(np.isfinite(g)) and np.all(np.isfinite(h))):
@@ -225,7 +226,7 @@ def unichain_step(
         keep[r] = 0.0
         M = sp.eye_array(S) - sp.diags_array(keep / w) @ Ppi @ sp.diags_array(w)
         try:
-            solve = factor_m_matrix(M, last=r)
+            solve = factor_m_matrix(M, last=r, ordering=model.hint("lu_ordering", "natural"))
         except RuntimeError:  # SuperLU: "Factor is exactly singular"
             return None
         y = solve(w * Ppi[[r]].toarray().ravel() / w[r], "T")

@@ -347,8 +347,9 @@ class MDP:
 
     def hint(self, name: str, default=None):
         """The first extension's attribute ``name``, else ``default``: ``"kkt_method"``
-        (:mod:`secopt.solvers.lp`), ``"exact_horizon"`` (:func:`~secopt.solvers.dp.solve_dp`)
-        or ``"tie_break"`` (:mod:`secopt.solvers.face`).
+        (:mod:`secopt.solvers.lp`), ``"exact_horizon"`` (:func:`~secopt.solvers.dp.solve_dp`),
+        ``"tie_break"`` (:mod:`secopt.solvers.face`) or ``"lu_ordering"``
+        (:mod:`secopt.mdp.linalg`, "Orderings").
         """
         values = (getattr(e, name, None) for e in self.extensions)
         return next((v for v in values if v is not None), default)

@@ -159,7 +159,7 @@ def reachable(P: sp.sparray, start) -> np.ndarray:
 
 
 def stationary_distribution(
-    P: sp.sparray, cls: np.ndarray, weight: np.ndarray | None = None
+    P: sp.sparray, cls: np.ndarray, weight: np.ndarray | None = None, ordering: str = "natural"
 ) -> np.ndarray:
     """Stationary distribution of ``P`` restricted to the closed class ``cls``.
 
@@ -171,6 +171,8 @@ def stationary_distribution(
         States of one closed class.
     weight : (S,) array, optional
         Per-state magnitudes ``w >= 1`` for the scaled solve (module docstring).
+    ordering : str
+        Elimination order of the sparse solve (:mod:`secopt.mdp.linalg`, "Orderings").
 
     Returns
     -------
@@ -193,13 +195,13 @@ def stationary_distribution(
     if m <= GTH_MAX_STATES and float(np.min(1.0 - Pc.diagonal())) < NEARLY_DECOMPOSABLE:
         return gth_stationary(Pc)  # a state left with tiny probability (module docstring)
     r = int(np.argmin(w))
-    p = _scaled_stationary(Pc, w, r)
+    p = _scaled_stationary(Pc, w, r, ordering=ordering)
     if p is None or p.min() < -1e-10 * p[r] or p[r] < LIGHT_REFERENCE * p.max():
         # the reference state is light (or the solve failed): the last pivots are
         # escape probabilities to it, lost to cancellation. Solve again with the
         # likeliest state as the reference, eliminated last (module docstring).
         guess = p if p is not None and np.all(p >= 0) else _pivoted_stationary(Pc)
-        p = _scaled_stationary(Pc, w, int(np.argmax(guess)), last=True)
+        p = _scaled_stationary(Pc, w, int(np.argmax(guess)), last=True, ordering=ordering)
     if p is None:
         raise SolverError("stationary distribution: singular system (class not closed?)")
     neg = p.min()
@@ -219,7 +221,9 @@ GTH_MAX_STATES = 2_000
 LIGHT_REFERENCE = 1e-3
 
 
-def _scaled_stationary(Pc, w: np.ndarray, r: int, last: bool = False) -> np.ndarray | None:
+def _scaled_stationary(
+    Pc, w: np.ndarray, r: int, last: bool = False, ordering: str = "natural"
+) -> np.ndarray | None:
     """``p`` from the scaled stationary equations with ``y(r) = 1`` (``None`` if singular)."""
     m = w.size
     # M = I - D Pc^T D^{-1}; one (redundant) equation is replaced by y(r) = 1, which
@@ -231,7 +235,7 @@ def _scaled_stationary(Pc, w: np.ndarray, r: int, last: bool = False) -> np.ndar
     rhs = np.zeros(m)
     rhs[r] = 1.0
     try:
-        y = solve_m_matrix(M, rhs, last=r if last else None)
+        y = solve_m_matrix(M, rhs, last=r if last else None, ordering=ordering)
     except RuntimeError:  # SuperLU: "Factor is exactly singular"
         return None
     if not np.all(np.isfinite(y)):
@@ -338,7 +342,9 @@ def evaluate_policy(
         absorption = _absorption(Ppi, classes, model.start_distribution)
     for a_k, cls in zip(absorption, classes, strict=True):
         if a_k > 0:
-            dist[cls] += a_k * stationary_distribution(Ppi, cls, w)
+            dist[cls] += a_k * stationary_distribution(
+                Ppi, cls, w, model.hint("lu_ordering", "natural")
+            )
     metrics = {m: float(dist @ model.policy_average(pol, v)) for m, v in model.metrics.items()}
     return Evaluation(
         distribution=dist,

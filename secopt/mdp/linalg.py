@@ -6,6 +6,16 @@ is stable for them, and the ordering decides the fill: reset targets such as ``(
 have a predecessor in every row of the grid, so eliminating them first fills the factors
 (COLAMD: 7.5e7 non-zeros at N = 200). Ordering these "hub" states last, with the rest in
 index order, leaves an almost triangular factor (4e5 non-zeros).
+
+Orderings
+    ``"natural"`` (the default): the states in index order, hubs last. ``"rcm"``: the
+    non-hub states in reverse Cuthill-McKee order of the symmetrised pattern, then the
+    hubs. A model says which suits it (:meth:`secopt.mdp.core.MDP.hint`
+    ``"lu_ordering"``): a counter grid's index order already follows its moves, while the
+    states of a belief chain jump across the index (the belief's successor is its history
+    shifted), where index order fills the factors (an unknown-eavesdropper model on a
+    Gilbert-Elliott link, 15,302 states: fill 275 and 4.2 s against 1.1 s). Either way the
+    ``last`` states are eliminated last.
 """
 
 from __future__ import annotations
@@ -13,8 +23,20 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-__all__ = ["factor_m_matrix", "solve_m_matrix", "spectral_radius", "gth_stationary"]
+from secopt.base.errors import InputError
+
+__all__ = [
+    "factor_m_matrix",
+    "solve_m_matrix",
+    "spectral_radius",
+    "gth_stationary",
+    "ORDERINGS",
+]
+
+#: the elimination orders of :func:`factor_m_matrix` (module docstring, "Orderings")
+ORDERINGS = ("natural", "rcm")
 
 #: a state with more non-zeros in its row and column than this, and than HUB_FACTOR times
 #: the median state's, is a hub (a Markov channel multiplies every state's degree by its
@@ -23,9 +45,10 @@ HUB_DEGREE = 16
 HUB_FACTOR = 4
 
 
-def factor_m_matrix(M: sp.sparray, last=None):
+def factor_m_matrix(M: sp.sparray, last=None, ordering: str = "natural"):
     """The sparse LU of a scaled M-matrix ``M``, hub states last (:func:`solve_m_matrix`),
-    as a function ``solve(rhs, trans="N")`` of ``M y = rhs`` (``"T"``: ``M^T y = rhs``).
+    as a function ``solve(rhs, trans="N")`` of ``M y = rhs`` (``"T"``: ``M^T y = rhs``),
+    the states in ``ordering`` (module docstring).
 
     Examples
     --------
@@ -41,7 +64,19 @@ def factor_m_matrix(M: sp.sparray, last=None):
     tail = np.zeros(m, dtype=bool)
     if last is not None:
         tail[last] = True
-    order = np.lexsort((np.arange(m), hub, tail))
+    if ordering == "rcm":
+        body = np.flatnonzero(~hub & ~tail)
+        pattern = sp.csr_array(abs(M) + abs(M.T))[body][:, body]
+        rank = np.empty(m, dtype=np.int64)
+        rank[body[reverse_cuthill_mckee(sp.csr_array(pattern), symmetric_mode=True)]] = np.arange(
+            body.size
+        )
+        rank[~(~hub & ~tail)] = body.size  # hubs, then ``last``, by index below
+        order = np.lexsort((np.arange(m), rank, hub, tail))
+    elif ordering == "natural":
+        order = np.lexsort((np.arange(m), hub, tail))
+    else:
+        raise InputError(f"ordering must be one of {', '.join(ORDERINGS)}, found {ordering!r}")
     Mp = sp.csc_array(M[order][:, order])
     lu = spla.splu(Mp, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
 
@@ -54,7 +89,9 @@ def factor_m_matrix(M: sp.sparray, last=None):
     return solve
 
 
-def solve_m_matrix(M: sp.sparray, rhs: np.ndarray, last=None) -> np.ndarray:
+def solve_m_matrix(
+    M: sp.sparray, rhs: np.ndarray, last=None, ordering: str = "natural"
+) -> np.ndarray:
     """Solve ``M y = rhs`` for a scaled M-matrix ``M`` by sparse LU, hub states last.
 
     ``rhs`` may be ``(m,)`` or ``(m, k)`` (several right-hand sides, one factorisation).
@@ -67,7 +104,7 @@ def solve_m_matrix(M: sp.sparray, rhs: np.ndarray, last=None) -> np.ndarray:
     >>> solve_m_matrix(M, np.array([1.0, 2.0])).tolist()
     [2.0, 2.0]
     """
-    return factor_m_matrix(M, last)(rhs)
+    return factor_m_matrix(M, last, ordering)(rhs)
 
 
 def spectral_radius(T) -> float:

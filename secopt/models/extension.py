@@ -59,6 +59,9 @@ class EstimationExtension:
     coarsen : callable or None
         Solver hint: ``coarsen(level, mass_tol)``, a smaller truncation of the model for
         the LP by successive truncations (:mod:`secopt.solvers.successive`), or ``None``.
+    lu_ordering : str or None
+        Solver hint: the elimination order of the sparse solves (:mod:`secopt.mdp.linalg`,
+        "Orderings"; ``"rcm"`` for belief models, whose states jump across the index).
     """
 
     system: System
@@ -69,6 +72,7 @@ class EstimationExtension:
     kkt_method: str | None = None
     tie_break: tuple[Objective, ...] = TIE_BREAK
     coarsen: Callable | None = None
+    lu_ordering: str | None = None
     #: models rebuilt at another truncation, kept while small (:meth:`rebuilt`)
     _rebuilt: dict = dataclasses.field(default_factory=dict, compare=False, repr=False)
 

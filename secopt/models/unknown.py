@@ -315,6 +315,7 @@ def unknown_model(
                 functools.partial(unknown_model, system, channel),
                 exact_horizon=M,
                 kkt_method="faer",
+                lu_ordering="rcm",
             ),
         ),
     )

@@ -31,3 +31,62 @@ def test_gth_keeps_relative_accuracy_on_a_nearly_decomposable_birth_death_chain(
 def test_gth_refuses_a_reducible_chain():
     with pytest.raises(ValueError, match="not irreducible"):
         gth_stationary(np.eye(2))
+
+
+@pytest.mark.parametrize("ordering", ["natural", "rcm"])
+def test_both_orderings_solve_scaled_m_matrices_as_a_dense_solve_does(ordering):
+    """Random sparse substochastic P (with a hub column every row reaches, and a replaced
+    reference row given as ``last``): M = I - P solved both ways, transposed too, equals
+    numpy's dense solve to 1e-12."""
+    import scipy.sparse as sp
+
+    from secopt.mdp.linalg import factor_m_matrix
+
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        m = 300
+        P = sp.random_array((m, m), density=0.01, random_state=rng, format="lil")
+        P[:, 0] = 0.05  # a hub: every state can move to state 0
+        P = sp.csr_array(P)
+        P = sp.diags_array(0.98 / np.asarray(P.sum(axis=1)).ravel()) @ P
+        M = sp.csr_array(sp.eye_array(m) - P)
+        rhs = rng.standard_normal(m)
+        solve = factor_m_matrix(M, last=7, ordering=ordering)
+        dense = M.toarray()
+        np.testing.assert_allclose(solve(rhs), np.linalg.solve(dense, rhs), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            solve(rhs, "T"), np.linalg.solve(dense.T, rhs), rtol=1e-12, atol=1e-12
+        )
+
+
+def test_an_unknown_ordering_is_named():
+    import scipy.sparse as sp
+
+    from secopt.base.errors import InputError
+    from secopt.mdp.linalg import factor_m_matrix
+
+    with pytest.raises(InputError, match="ordering must be one of natural, rcm, found 'amd'"):
+        factor_m_matrix(sp.eye_array(3), ordering="amd")
+
+
+def test_a_belief_model_on_a_markov_link_asks_for_rcm_and_both_give_one_answer(paper_system):
+    """The unknown eavesdropper's model hints "rcm"; a Howard step's law, gain and bias
+    are the same (1e-12) under the natural order the counter grids use."""
+    import dataclasses
+
+    from secopt import MarkovChannel, Objective, solve_rvi, unknown_model
+    from secopt.mdp.bias import unichain_step
+
+    link = MarkovChannel([[0.9, 0.1], [0.3, 0.7]], [0.9, 0.4], [0.6, 0.2])
+    model = unknown_model(paper_system, link, 4)
+    assert model.hint("lu_ordering") == "rcm"
+    obj = Objective({"estimation_error": 0.3, "information": 0.7})
+    pol = solve_rvi(model, obj).policy
+    natural = dataclasses.replace(
+        model, extensions=(dataclasses.replace(model.extensions[0], lu_ordering="natural"),)
+    )
+    c, w = model.cost(obj), model.magnitude(obj)
+    a, b = unichain_step(model, pol, c, w), unichain_step(natural, pol, c, w)
+    np.testing.assert_allclose(a[0], b[0], rtol=1e-12, atol=1e-15)
+    assert a[1] == pytest.approx(b[1], rel=1e-12)
+    np.testing.assert_allclose(a[2], b[2], rtol=1e-10, atol=1e-10)
