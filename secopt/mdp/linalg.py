@@ -64,14 +64,11 @@ def factor_m_matrix(M: sp.sparray, last=None, ordering: str = "natural"):
     tail = np.zeros(m, dtype=bool)
     if last is not None:
         tail[last] = True
-    if ordering == "rcm":
-        body = np.flatnonzero(~hub & ~tail)
-        pattern = sp.csr_array(abs(M) + abs(M.T))[body][:, body]
-        rank = np.empty(m, dtype=np.int64)
-        rank[body[reverse_cuthill_mckee(sp.csr_array(pattern), symmetric_mode=True)]] = np.arange(
-            body.size
-        )
-        rank[~(~hub & ~tail)] = body.size  # hubs, then ``last``, by index below
+    if ordering == "rcm":  # the body in RCM order, then the hubs, then ``last``
+        body = np.flatnonzero(~(hub | tail))
+        pattern = sp.csr_array(sp.csr_array(abs(M) + abs(M.T))[body][:, body])
+        rank = np.full(m, body.size)
+        rank[body[reverse_cuthill_mckee(pattern, symmetric_mode=True)]] = np.arange(body.size)
         order = np.lexsort((np.arange(m), rank, hub, tail))
     elif ordering == "natural":
         order = np.lexsort((np.arange(m), hub, tail))
