@@ -70,13 +70,7 @@ def improve_policy(
     changed = np.zeros(model.n_states, dtype=bool)
     reference = None
     for it in range(1, max_iter + 1):
-        step = unichain_step(model, pol, cost, weight, reference)
-        if step is None:  # multichain, or a law that needs the careful path
-            ev = evaluate_policy(model, pol, objective, weight=weight)
-            g, h = gain_and_bias(model, pol, cost, weight, ev)
-        else:
-            law, gain, h = step
-            ev, g, reference = None, np.full(model.n_states, gain), int(np.argmax(law))
+        g, h, ev, reference = _gain_and_bias(model, pol, cost, objective, weight, reference)
         better, q = _improvable(model, pol, cost, g, h, tie_tol)
         if frozen is not None:
             better &= ~frozen
@@ -90,6 +84,19 @@ def improve_policy(
         pol[idx, model.action_of[first[idx]]] = 1.0
         changed[idx] = True
     raise SolverError(f"policy iteration did not terminate within {max_iter} iterations")
+
+
+def _gain_and_bias(model: MDP, pol, cost, objective: Objective, weight, reference):
+    """``(gain, bias, evaluation or None, likeliest state)`` of ``pol``: one factorisation
+    for a unichain policy (:func:`~secopt.mdp.bias.unichain_step`, ``reference`` eliminated
+    last), else the multichain equations with the standard evaluation."""
+    step = unichain_step(model, pol, cost, weight, reference)
+    if step is None:  # multichain, or a law that needs the careful path
+        ev = evaluate_policy(model, pol, objective, weight=weight)
+        g, h = gain_and_bias(model, pol, cost, weight, ev)
+        return g, h, ev, reference
+    law, gain, h = step
+    return np.full(model.n_states, gain), h, None, int(np.argmax(law))
 
 
 def _improvable(model: MDP, pol, cost, g, h, tie_tol: float):
@@ -130,14 +137,7 @@ def is_optimal(
     """
     pol = check_policy(model, policy)
     cost = model.cost(objective)
-    weight = model.magnitude(objective)
-    step = unichain_step(model, pol, cost, weight, reference)
-    if step is None:
-        g, h = gain_and_bias(
-            model, pol, cost, weight, evaluate_policy(model, pol, objective, weight=weight)
-        )
-    else:
-        g, h = np.full(model.n_states, step[1]), step[2]
+    g, h, _, _ = _gain_and_bias(model, pol, cost, objective, model.magnitude(objective), reference)
     return not np.any(_improvable(model, pol, cost, g, h, tie_tol)[0])
 
 
