@@ -103,7 +103,7 @@ def bias(
     keep[r] = 0.0
     M = sp.eye_array(B.size) - sp.diags_array(keep / w) @ PB @ sp.diags_array(w)
     rhs = keep * (cpi[B] - gain) / w
-    h[B] = w * solve_m_matrix(M, rhs, ordering=model.hint("lu_ordering", "natural"))
+    h[B] = w * solve_m_matrix(M, rhs, ordering=model.lu_ordering)
     return h
 
 
@@ -142,7 +142,7 @@ def gain_and_bias(
     >>> g.tolist(), h.tolist()
     ([3.0, 1.0], [0.0, 0.0])
     """
-    ordering = model.hint("lu_ordering", "natural")
+    ordering = model.lu_ordering
     Ppi = sp.csr_array(model.policy_matrix(policy))
     cpi = model.policy_average(policy, cost)
     S = model.n_states
@@ -226,7 +226,7 @@ def unichain_step(
         keep[r] = 0.0
         M = sp.eye_array(S) - sp.diags_array(keep / w) @ Ppi @ sp.diags_array(w)
         try:
-            solve = factor_m_matrix(M, last=r, ordering=model.hint("lu_ordering", "natural"))
+            solve = factor_m_matrix(M, last=r, ordering=model.lu_ordering)
         except RuntimeError:  # SuperLU: "Factor is exactly singular"
             return None
         y = solve(w * Ppi[[r]].toarray().ravel() / w[r], "T")

@@ -354,6 +354,12 @@ class MDP:
         values = (getattr(e, name, None) for e in self.extensions)
         return next((v for v in values if v is not None), default)
 
+    @property
+    def lu_ordering(self) -> str:
+        """The elimination order of this model's sparse solves: its hint ``"lu_ordering"``,
+        else ``"natural"`` (:mod:`secopt.mdp.linalg`, "Orderings")."""
+        return self.hint("lu_ordering", "natural")
+
     # -------------------------------------------------------------- policies
     def deterministic(self, actions: np.ndarray) -> np.ndarray:
         """``(S, A)`` policy taking ``actions[s]`` in state ``s``."""

@@ -342,9 +342,7 @@ def evaluate_policy(
         absorption = _absorption(Ppi, classes, model.start_distribution)
     for a_k, cls in zip(absorption, classes, strict=True):
         if a_k > 0:
-            dist[cls] += a_k * stationary_distribution(
-                Ppi, cls, w, model.hint("lu_ordering", "natural")
-            )
+            dist[cls] += a_k * stationary_distribution(Ppi, cls, w, model.lu_ordering)
     metrics = {m: float(dist @ model.policy_average(pol, v)) for m, v in model.metrics.items()}
     return Evaluation(
         distribution=dist,
