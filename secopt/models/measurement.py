@@ -215,6 +215,7 @@ def measurement_model(
     validate.instance(system, "system", System)
     validate.instance(channel, "channel", (Channel, MarkovChannel))
     K = validate.integer(horizon, "model.horizon", minimum=1)
+    validate.choice(eavesdropper, "model.eavesdropper", ("known", "unknown"))
     if isinstance(channel, MarkovChannel):
         return _link_model(system, channel, K, eavesdropper)
     if K > MAX_MEASUREMENT_HORIZON:
@@ -222,7 +223,6 @@ def measurement_model(
             f"model.horizon = {K} with sends = 'measurement' needs 4^(K-1) = {4 ** (K - 1):,} "
             f"covariance pairs at the last stage; the limit is K = {MAX_MEASUREMENT_HORIZON}"
         )
-    validate.choice(eavesdropper, "model.eavesdropper", ("known", "unknown"))
     covs = [word_covariances(system, k - 1) for k in range(1, K + 1)]
     parts = [stage_costs(system, channel, X) for X in covs]
     beliefs = None
@@ -233,7 +233,6 @@ def measurement_model(
 
 def _link_model(system: System, link: MarkovChannel, K: int, eavesdropper: str) -> MeasurementModel:
     """The word arrays on a Markov link or with power levels (module docstring)."""
-    validate.choice(eavesdropper, "model.eavesdropper", ("known", "unknown"))
     alphabet, symbol = eavesdrop_alphabet(link)
     Q = 2 if eavesdropper == "known" else alphabet.size
     last = 2 ** (K - 1) * Q ** (K - 1) * link.n_states
