@@ -33,6 +33,7 @@ import numpy as np
 
 from secopt.base.errors import InputError
 from secopt.base.tolerances import TIE_RTOL
+from secopt.models.beliefs import eavesdrop_alphabet
 from secopt.models.measurement import stage_costs
 from secopt.models.measurement_dp import MeasurementResult
 from secopt.plant.channel import Channel
@@ -252,7 +253,7 @@ def measurement_violations(res: MeasurementResult, tol: float = TIE_RTOL) -> dic
                 pair["channel_state"] = res.link.states[channel]
             out["pairs"].append(pair)
 
-    Q = res.qgap[1].shape[1] if res.horizon > 1 else 2  # columns at stage 2: Q symbols
+    Q = 2 if res.link is None else eavesdrop_alphabet(res.link)[0].size  # history symbols
     for k in range(1, res.horizon + 1):
         X = res.covariances[k - 1]
         M = loewner_leq(X).astype(float)
