@@ -26,6 +26,7 @@ import dataclasses
 
 import numpy as np
 
+from secopt.models.beliefs import eavesdrop_alphabet
 from secopt.models.measurement import MeasurementModel
 
 __all__ = ["DPAnswer", "solve_on_link"]
@@ -104,7 +105,7 @@ def solve_on_link(model: MeasurementModel, weights: dict) -> DPAnswer:
     link = model.link
     K, M, A = model.horizon, link.n_states, link.n_levels + 1
     # columns grow by the eavesdropper's two words, or by the Q symbols of a history
-    Q = 2 if model.eavesdropper == "known" else int(model.symbol.max()) + 1
+    Q = 2 if model.eavesdropper == "known" else eavesdrop_alphabet(link)[0].size
     parts = [_stage_parts(model, k) for k in range(1, K + 1)]
     J = None  # the value after stage K is zero
     values, decisions, gaps = [None] * K, [None] * K, [None] * K
