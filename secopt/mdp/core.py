@@ -348,16 +348,13 @@ class MDP:
     def hint(self, name: str, default=None):
         """The first extension's attribute ``name``, else ``default``: ``"kkt_method"``
         (:mod:`secopt.solvers.lp`), ``"exact_horizon"`` (:func:`~secopt.solvers.dp.solve_dp`),
-        ``"tie_break"`` (:mod:`secopt.solvers.face`) or ``"lu_ordering"``
-        (:mod:`secopt.mdp.linalg`, "Orderings").
-        """
-        values = (getattr(e, name, None) for e in self.extensions)
-        return next((v for v in values if v is not None), default)
+        ``"tie_break"`` (:mod:`secopt.solvers.face`), ``"lu_ordering"`` (:attr:`lu_ordering`)."""
+        found = (v for e in self.extensions if (v := getattr(e, name, None)) is not None)
+        return next(found, default)
 
     @property
     def lu_ordering(self) -> str:
-        """The elimination order of this model's sparse solves: its hint ``"lu_ordering"``,
-        else ``"natural"`` (:mod:`secopt.mdp.linalg`, "Orderings")."""
+        """Order of the sparse solves (:mod:`secopt.mdp.linalg`): hint or ``"natural"``."""
         return self.hint("lu_ordering", "natural")
 
     # -------------------------------------------------------------- policies
@@ -405,8 +402,7 @@ class MDP:
         ``max_a |m(s,a)|`` of each metric the objective weighs and each constrained metric,
         each normalised by its value at the start state; floored at 1. It depends on which
         metrics matter, not on the weights, so the objectives of a trade-off (a beta sweep)
-        share one scaling and one compiled LP (:mod:`secopt.solvers.cvxpy_lp`).
-        """
+        share one scaling and one compiled LP (:mod:`secopt.solvers.cvxpy_lp`)."""
         names = [m for m, w in objective.weights.items() if w != 0]
         names += [c.metric for c in constraints if c.metric not in names]
         self.check_metrics(names)
