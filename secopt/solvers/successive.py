@@ -43,9 +43,20 @@ the mass is were chosen by the LP, not by the Howard steps the two share. A coar
 that is too small is caught there (its lumped states carry mass, or the Howard steps
 have to move the recurrent actions), a wrong coarse policy likewise.
 
+Aggregations
+    A coarsening may lump states whose dynamics agree exactly while their costs do not
+    (``Coarsening.aggregated``: every transition of :math:`M` maps by :math:`\kappa` onto
+    one of :math:`\tilde M` with the same probability; the costs differ by terms the
+    coarse model approximates). Then no state is lumped in the sense of step 3 (the mass
+    test does not apply), and the coarse model decided the answer when the Howard steps
+    change no action of a state with :math:`p(s) >` ``mass_tol``: on the states that carry
+    mass the actions are the coarse LP's, and step 2 proves them optimal for :math:`M`.
+
 The estimation domain offers a coarsening of its counter models (the truncation chosen
-from the counters' decay rates, :func:`secopt.models.known.coarsen_known`); a model
-without one is solved by the full LP.
+from the counters' decay rates, :func:`secopt.models.known.coarsen_known`) and an
+aggregation of its belief models (the beliefs of a shorter symbol window,
+:func:`secopt.models.unknown.coarsen_unknown`); a model without one is solved by the full
+LP.
 """
 
 from __future__ import annotations
@@ -80,11 +91,17 @@ class Coarsening:
         For every state of the full model, the coarse state standing for it.
     exact : (S,) bool ndarray
         The full model's states that the coarse model represents exactly.
+    aggregated : bool
+        The full model's transitions lump exactly onto the coarse model's
+        (:math:`\\sum_{s' \\in \\kappa^{-1}(t)} P(s' \\mid s, a) = \\tilde P(t \\mid \\kappa(s), a)`)
+        and only costs differ off ``exact``: an aggregation, decided by the Howard steps
+        alone (module docstring, "Aggregations").
     """
 
     model: MDP
     to_coarse: np.ndarray
     exact: np.ndarray
+    aggregated: bool = False
 
 
 def solve_successive(
@@ -113,7 +130,7 @@ def solve_successive(
         except SolverError as exc:
             return None, f"the LP on {c.model.n_states:,} coarse states failed: {exc}"
         lumps = np.unique(c.to_coarse[~c.exact])
-        coarse_lumped = float(coarse.distribution[lumps].sum())
+        coarse_lumped = 0.0 if c.aggregated else float(coarse.distribution[lumps].sum())
         if coarse_lumped > mass_tol:  # too small already by its own law: the next one
             reason = (
                 f"{c.model.n_states:,} coarse states: mass {coarse_lumped:.2g} on lumped states"
@@ -126,15 +143,16 @@ def solve_successive(
             pol, ev, h, steps, changed = improve_policy(model, start, cost, objective)
         except SolverError as exc:
             return None, f"Howard steps from the coarse policy: {exc}"
-        lumped = float(ev.distribution[~c.exact].sum())
+        lumped = 0.0 if c.aggregated else float(ev.distribution[~c.exact].sum())
         moved = int(np.count_nonzero(changed & (ev.distribution > mass_tol)))
         previous = None
         if lumped > mass_tol:  # the full law, gathered on the coarse states
             law = np.bincount(c.to_coarse, weights=ev.distribution, minlength=c.model.n_states)
             previous = (c, law)
         if lumped > mass_tol or moved:
+            mass = "" if c.aggregated else f"mass {lumped:.2g} on lumped states, "
             reason = (
-                f"{c.model.n_states:,} coarse states: mass {lumped:.2g} on lumped states, "
+                f"{c.model.n_states:,} coarse states: {mass}"
                 f"{moved} recurrent state(s) changed by the Howard steps"
             )
             continue

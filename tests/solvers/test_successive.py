@@ -124,3 +124,46 @@ def test_a_coarsening_that_never_grows_is_tried_a_bounded_number_of_times():
     assert ext.calls == list(range(MAX_COARSENINGS))
     assert "mass" in r.solver.stats["successive_fallback"]
     _same(r, solve_pi(m, OBJECTIVE))
+
+
+def _identity_aggregation(model: MDP, coarse_effort: float | None = None, aggregated: bool = True):
+    """The queue as its own aggregation (every state mapped to itself, none marked exact):
+    the transitions lump trivially; ``coarse_effort`` changes the coarse costs."""
+
+    @dataclasses.dataclass(frozen=True)
+    class Identity:
+        def coarsen(self, level, mass_tol, previous=None):
+            if level:
+                return None
+            coarse = queue(model.n_states - 1, 2.0 if coarse_effort is None else coarse_effort)
+            coarse = dataclasses.replace(coarse, extensions=())
+            S = model.n_states
+            return Coarsening(coarse, np.arange(S), np.zeros(S, bool), aggregated=aggregated)
+
+    finish_with.register(Identity)(_unchanged)
+    return dataclasses.replace(model, extensions=(Identity(),))
+
+
+def test_an_aggregation_is_decided_by_the_howard_steps_alone():
+    """No state is marked exact, so as a truncation the coarse model would be rejected by
+    its lumped mass (all of it); as an aggregation its policy stands when the Howard steps
+    keep every recurrent action, and the answer is the full LP's and PI's."""
+    m = _identity_aggregation(queue(60, coarse=None))
+    succ = solve_lp(m, OBJECTIVE)
+    assert succ.solver.stats["coarse_states"] == 61
+    _same(succ, solve_lp(m, OBJECTIVE, successive=False))
+    _same(succ, solve_pi(m, OBJECTIVE))
+    as_truncation = solve_lp(
+        _identity_aggregation(queue(60, coarse=None), aggregated=False), OBJECTIVE
+    )
+    assert "mass 1 on lumped states" in as_truncation.solver.stats["successive_fallback"]
+
+
+def test_an_aggregation_with_wrong_costs_is_rejected():
+    """Free fast service in the coarse model (test_the_certificate_rejects_a_wrong_coarse_
+    policy): the Howard steps move recurrent actions and the reason names no lumped mass."""
+    m = _identity_aggregation(queue(60, coarse=None), coarse_effort=0.0)
+    succ = solve_lp(m, OBJECTIVE)
+    why = succ.solver.stats["successive_fallback"]
+    assert "changed by the Howard steps" in why and "mass" not in why
+    _same(succ, solve_pi(m, OBJECTIVE))
