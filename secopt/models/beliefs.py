@@ -86,6 +86,31 @@ class BeliefSet:
         """``"1177 [history ...0110]"``: the belief's index and decision history."""
         return f"{int(b)} [history {self.history(b) or 'empty'}]"
 
+    def window_in(self, shorter: BeliefSet) -> np.ndarray:
+        """For every belief, the index in ``shorter`` (a truncation :math:`N_c \\le N` over
+        the same alphabet) of the belief that the last :math:`\\min(L, N_c)` symbols give.
+
+        The map commutes with the updates, ``shorter.next[w[b], k] == w[next[b, k]]`` (the
+        last :math:`N_c` symbols of a history followed by ``k`` are those of the window
+        followed by ``k``), and the two vectors agree on indices below :math:`N_c`, where
+        ``shorter`` holds the rest of the mass.
+
+        Examples
+        --------
+        >>> long, short = belief_set(3, 0.6), belief_set(2, 0.6)
+        >>> w = long.window_in(short)
+        >>> long.history(14), short.history(int(w[14]))
+        ('...111', '...11')
+        """
+        if not np.array_equal(shorter.alphabet, self.alphabet) or shorter.N > self.N:
+            raise InputError(
+                f"shorter must have the alphabet {self.alphabet.tolist()} and a truncation "
+                f"of at most {self.N}, found {shorter.alphabet.tolist()} at {shorter.N}"
+            )
+        Q, Nc = self.alphabet.size, shorter.N
+        L = np.minimum(self.length, Nc)
+        return _offsets(Nc, Q)[L] + self.bits % Q**L
+
 
 def belief_set(N: int, alphabet) -> BeliefSet:
     """Enumerate the beliefs reachable from ``e_0`` (module docstring, "Reachable beliefs").
@@ -113,9 +138,7 @@ def belief_set(N: int, alphabet) -> BeliefSet:
     if q.size == 0 or q[0] != 0.0:
         raise InputError(f"alphabet must start with 0 (no transmission), found {q.tolist()}")
     Q = q.size
-    # index layout: histories of length L < N occupy offset(L) .. offset(L) + Q^L - 1,
-    # offset(L) = sum_{j<L} Q^j; the Q^N windows of length N follow.
-    offset = np.concatenate([[0], np.cumsum([Q**L for L in range(N + 1)])])
+    offset = _offsets(N, Q)
     lengths = np.concatenate([np.full(Q**L, L) for L in range(N + 1)])
     bits = np.concatenate([np.arange(Q**L) for L in range(N + 1)])
     B = lengths.size
@@ -139,3 +162,10 @@ def belief_set(N: int, alphabet) -> BeliefSet:
     for a in (V, lengths, bits, nxt, q):
         a.setflags(write=False)
     return BeliefSet(V, lengths, bits, nxt, q)
+
+
+def _offsets(N: int, Q: int) -> np.ndarray:
+    """Index layout of :func:`belief_set`: histories of length ``L < N`` occupy
+    ``offset[L] .. offset[L] + Q^L - 1``, ``offset[L] = sum_{j<L} Q^j``; the ``Q^N``
+    windows of length ``N`` follow."""
+    return np.concatenate([[0], np.cumsum([Q**L for L in range(N + 1)])])

@@ -57,8 +57,9 @@ class EstimationExtension:
         Solver hint: the canonical vertex of a degenerate constrained optimum
         (:data:`TIE_BREAK`).
     coarsen : callable or None
-        Solver hint: ``coarsen(level, mass_tol)``, a smaller truncation of the model for
-        the LP by successive truncations (:mod:`secopt.solvers.successive`), or ``None``.
+        Solver hint: ``coarsen(level, mass_tol, previous)``, a smaller truncation of the
+        model (an aggregation for belief models) for the LP by successive truncations
+        (:mod:`secopt.solvers.successive`), or ``None``.
     lu_ordering : str or None
         Solver hint: the elimination order of the sparse solves (:mod:`secopt.mdp.linalg`,
         "Orderings"; ``"rcm"`` for belief models, whose states jump across the index).

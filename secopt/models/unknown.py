@@ -71,6 +71,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 
 import numpy as np
 import scipy.sparse as sp
@@ -86,6 +87,7 @@ from secopt.plant.covariance import CovarianceChain
 from secopt.plant.link import MarkovChannel
 from secopt.plant.sequences import InformationSequence, TraceSequence
 from secopt.plant.system import System
+from secopt.solvers.successive import Coarsening
 
 __all__ = [
     "BeliefSet",
@@ -97,6 +99,8 @@ __all__ = [
     "MAX_UNKNOWN_ENTRIES",
     "unknown_state_count",
     "unknown_state_formula",
+    "coarsen_unknown",
+    "COARSE_BELIEF_RATIO",
 ]
 
 #: largest state count built (about 1 GiB of model data)
@@ -316,6 +320,59 @@ def unknown_model(
                 exact_horizon=M,
                 kkt_method="faer",
                 lu_ordering="rcm",
+                coarsen=functools.partial(coarsen_unknown, system, channel, N, M),
             ),
         ),
     )
+
+
+#: the aggregated belief model has at most this fraction of the full model's beliefs
+COARSE_BELIEF_RATIO = 1 / 8
+
+
+def coarsen_unknown(
+    system: System,
+    channel: Channel | MarkovChannel,
+    N: int,
+    M: int,
+    level: int,
+    mass_tol: float,
+    previous: tuple[Coarsening, np.ndarray] | None = None,
+) -> Coarsening | None:
+    r"""The belief model over a shorter symbol window, for the LP by successive truncations
+    (:mod:`secopt.solvers.successive`, "Aggregations"); ``None`` beyond level 0 or when
+    the window would be shorter than 2.
+
+    The truncation :math:`N_c` is the largest with at most :data:`COARSE_BELIEF_RATIO`
+    of the beliefs (:math:`N - 3` on the i.i.d. link, :math:`N - 2` with three symbols);
+    the receiver's counter keeps its range ``M``. A state :math:`(n, b, o)` stands for
+    :math:`(n, w(b), o)`, :math:`w` the belief of the last :math:`N_c` symbols
+    (:meth:`~secopt.models.beliefs.BeliefSet.window_in`), which commutes with the belief
+    updates: the dynamics lump exactly, and the costs differ by the belief's mass at
+    :math:`n_e \ge N_c` (``exact``: histories shorter than :math:`N_c`). One level only:
+    where the coarse policy is rejected, the objective weighs the beliefs' tails (an
+    eavesdropper's error rewarded, a Markov link at a short window), and a window one
+    or two symbols longer was rejected as well in every case measured.
+
+    Examples
+    --------
+    >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
+    >>> c = coarsen_unknown(s, Channel(0.6, 0.6), 12, 12, 0, 1e-9)
+    >>> c.model.truncation, c.model.layout.shape, c.aggregated
+    (9, (13, 1023), True)
+    """
+    link = MarkovChannel.iid(channel) if isinstance(channel, Channel) else channel
+    Q = eavesdrop_alphabet(link)[0].size
+    Nc = N - max(1, math.ceil(math.log(1 / COARSE_BELIEF_RATIO) / math.log(Q) - 1e-12))
+    if level > 0 or Nc < 2:
+        return None
+    coarse = unknown_model(system, channel, Nc, counter_max=M)
+    full_set = belief_set(N, coarse.params.beliefs.alphabet)
+    shape = coarse.layout.shape
+    full = StateLayout(coarse.layout.names, (M + 1, full_set.length.size) + shape[2:])
+    window = full_set.window_in(coarse.params.beliefs)
+    coords = [full.coordinate(name) for name in full.names]
+    b = coords[1]
+    coords[1] = window[b]
+    to_coarse = np.ravel_multi_index(coords, shape)
+    return Coarsening(coarse, to_coarse, full_set.length[b] < Nc, aggregated=True)
