@@ -1,5 +1,9 @@
 """Unknown-eavesdropper belief MDP: enumeration, build, RVI, PI and LP times by N.
 
+"lp states" are the LP's (on the aggregated model of a shorter window when it decided the
+answer, secopt.models.unknown.coarsen_unknown); "full lp s" is the LP on the full model
+(successive=False), whose policy must be the same.
+
 python benchmarks/unknown.py [--sizes 8 10 12] [--beta 0.05] [--lp-max 12] [--link-sizes 4 5 6]
 
 The second table: the same objective on a Gilbert-Elliott link (three symbols).
@@ -25,8 +29,9 @@ def main():
     obj = Objective.information_tradeoff(args.beta)
     print(
         f"{'N':>3} {'states':>8} {'lp states':>9} {'enum s':>7} {'build s':>7} {'rvi s':>7} "
-        f"{'pi s':>7} {'lp s':>7} {'objective':>18} {'lp-rvi':>8}"
+        f"{'pi s':>7} {'lp s':>7} {'full lp s':>9} {'objective':>18} {'lp-rvi':>8}"
     )
+    solve_lp(unknown_model(system, Channel(0.6, 0.6), 4), obj)  # imports and first calls
     for N in args.sizes:
         t = time.perf_counter()
         belief_set(N, 0.6)
@@ -40,16 +45,21 @@ def main():
         t = time.perf_counter()
         solve_pi(m, obj)
         t_pi = time.perf_counter() - t
-        lp_s, lp_t, diff = "-", "-", "-"
+        lp_s, lp_t, full_t, diff = "-", "-", "-", "-"
         if N <= args.lp_max:
             t = time.perf_counter()
             lp = solve_lp(m, obj)
             lp_t = f"{time.perf_counter() - t:.2f}"
             lp_s = lp.solver.stats["lp_states"]
             diff = f"{abs(lp.objective - rvi.objective) / abs(rvi.objective):.1e}"
+            t = time.perf_counter()
+            full = solve_lp(m, obj, successive=False)
+            full_t = f"{time.perf_counter() - t:.2f}"
+            if not np.array_equal(full.policy, lp.policy):
+                raise SystemExit(f"N = {N}: the full LP's policy differs")
         print(
             f"{N:>3} {m.n_states:>8} {lp_s:>9} {t_enum:>7.3f} {t_build:>7.3f} {t_rvi:>7.3f} "
-            f"{t_pi:>7.3f} {lp_t:>7} {rvi.objective:>18.15f} {diff:>8}",
+            f"{t_pi:>7.3f} {lp_t:>7} {full_t:>9} {rvi.objective:>18.15f} {diff:>8}",
             flush=True,
         )
     link_table(system, obj, args.link_sizes)
