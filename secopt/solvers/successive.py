@@ -125,8 +125,8 @@ def solve_successive(
         c = coarsen(level, mass_tol, previous)
         if c is None:
             break
-        try:
-            coarse = solve_coarse(c.model)
+        try:  # only its policy and law are used: no tails to evaluate beyond it
+            coarse = solve_coarse(dataclasses.replace(c.model, tails=()))
         except SolverError as exc:
             return None, f"the LP on {c.model.n_states:,} coarse states failed: {exc}"
         lumps = np.unique(c.to_coarse[~c.exact])
