@@ -1,4 +1,4 @@
-"""Sparse solves for the chains of counter models (stationary laws, biases, passage sums).
+r"""Sparse solves for the chains of counter models (stationary laws, biases, passage sums).
 
 The matrices solved here are diagonally scaled non-singular M-matrices ``I - D P D^{-1}``
 (``P`` substochastic or stochastic with one row replaced). Elimination without pivoting
@@ -16,6 +16,18 @@ Orderings
     shifted), where index order fills the factors (an unknown-eavesdropper model on a
     Gilbert-Elliott link, 15,302 states: fill 275 and 4.2 s against 1.1 s). Either way the
     ``last`` states are eliminated last.
+
+Spectral radius tests
+    Whether a counter's tail is finite asks whether :math:`\rho(T) < \ell` for a
+    non-negative survival matrix :math:`T` (:mod:`secopt.mdp.tails`), and a bracket often
+    decides it without the eigenvalues (:func:`spectral_radius_below`): for
+    :math:`y_k = T^k \mathbf 1`, :math:`\rho(T) \le \|T^k\|_\infty^{1/k} =
+    (\max_i y_{k,i})^{1/k}`, and the Collatz-Wielandt bounds
+    :math:`\min_{y_i > 0} (Ty)_i / y_i \le \rho(T)`, and :math:`\rho(T) \le
+    \max_i (Ty)_i / y_i` when :math:`y > 0` (Horn and Johnson, Theorem 8.1.26 and
+    Corollary 8.1.29). Up to :data:`RADIUS_BRACKET_STEPS` products decide when the
+    bracket clears :math:`\ell` by :data:`RADIUS_MARGIN` relative; otherwise the
+    eigenvalues do (:func:`spectral_radius`).
 """
 
 from __future__ import annotations
@@ -31,6 +43,7 @@ __all__ = [
     "factor_m_matrix",
     "solve_m_matrix",
     "spectral_radius",
+    "spectral_radius_below",
     "gth_stationary",
     "ORDERINGS",
 ]
@@ -129,6 +142,47 @@ def spectral_radius(T) -> float:
             r = np.abs(y).sum()
             x = y / r
         return float(r)
+
+
+#: matrix-vector products of the bracket in :func:`spectral_radius_below`
+RADIUS_BRACKET_STEPS = 60
+#: the bracket decides when it clears the limit by this much, relative (rounding of the
+#: products stays far below it; the eigenvalues decide closer cases)
+RADIUS_MARGIN = 1e-6
+
+
+def spectral_radius_below(T, limit: float) -> bool:
+    """``spectral_radius(T) < limit`` for a non-negative square ``T``, by the bracket of
+    the module docstring ("Spectral radius tests") where it decides.
+
+    Examples
+    --------
+    >>> T = sp.csr_array([[0.5, 0.5], [0.0, 0.9]])
+    >>> spectral_radius_below(T, 0.95), spectral_radius_below(T, 0.85)
+    (True, False)
+    """
+    T = sp.csr_array(T, dtype=float)
+    n = T.shape[0]
+    if n == 0:
+        return 0.0 < limit
+    y, log_norm = np.ones(n), 0.0
+    for k in range(1, RADIUS_BRACKET_STEPS + 1):
+        z = T @ y
+        top = float(z.max())
+        if top <= 0.0:  # T^k = 0: nilpotent, rho = 0
+            return 0.0 < limit
+        pos = y > 0.0
+        ratio = z[pos] / y[pos]
+        lower = float(ratio.min())
+        upper = float(ratio.max()) if pos.all() else np.inf
+        log_norm += np.log(top)  # y is scaled to max 1, so max(T^k 1) = prod of the tops
+        upper = min(upper, float(np.exp(log_norm / k)))
+        if upper < limit * (1.0 - RADIUS_MARGIN):
+            return True
+        if lower > limit * (1.0 + RADIUS_MARGIN):
+            return False
+        y = z / top
+    return spectral_radius(T) < limit
 
 
 def gth_stationary(P) -> np.ndarray:

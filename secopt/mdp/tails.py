@@ -75,7 +75,7 @@ import scipy.sparse.linalg as spla
 
 from secopt.mdp.core import MDP, CounterTail
 from secopt.mdp.evaluate import Evaluation, reachable
-from secopt.mdp.linalg import solve_m_matrix, spectral_radius
+from secopt.mdp.linalg import solve_m_matrix, spectral_radius, spectral_radius_below
 
 __all__ = ["Untruncated", "untruncated", "METRIC_STATUSES", "EXACT_RTOL", "CONVERGED_RTOL"]
 
@@ -183,9 +183,9 @@ def _class_correction(tail: CounterTail, name: str, kappa_pi: np.ndarray, cls, p
                 True
             )
     TR, qR, kR = TK[reach][:, reach], q0[reach], k[reach]
-    rho = spectral_radius(TR)
     if seq.linear:
-        if rho * seq.growth >= 1.0:
+        if not spectral_radius_below(TR, 1.0 / seq.growth):
+            rho = spectral_radius(TR)
             return (
                 math.inf,
                 "inf",
@@ -206,7 +206,8 @@ def _class_correction(tail: CounterTail, name: str, kappa_pi: np.ndarray, cls, p
         total = _trace_sum(TR, qR, kR, seq, N)
         corr = total - seq.value(N) * float(qR @ _solve(TR, kR))
         return max(corr, 0.0), "exact", ""
-    if rho >= 1.0 - 1e-12:
+    if not spectral_radius_below(TR, 1.0 - 1e-12):
+        rho = spectral_radius(TR)
         return (
             math.inf,
             "inf",
@@ -334,9 +335,10 @@ def _transient_blowup(tail: CounterTail, seq, Tpi: sp.csr_array, transient: np.n
     starts = np.flatnonzero(entry)
     reach = np.zeros(transient.size, dtype=bool)
     reach[reachable(TT, starts)] = True
-    rho = spectral_radius(sp.csr_array(TT[reach][:, reach]))
-    if rho * seq.growth < 1.0:
+    TR = sp.csr_array(TT[reach][:, reach])
+    if spectral_radius_below(TR, 1.0 / seq.growth):
         return ""
+    rho = spectral_radius(TR)
     return (
         f"beyond N = {tail.N} the counter {tail.counter} survives on transient states the "
         f"start reaches with spectral radius rho(T) = {rho:.6g} per step and rho(T) "

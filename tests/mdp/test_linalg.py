@@ -2,8 +2,12 @@
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from secopt.mdp.linalg import gth_stationary
+import secopt.mdp.linalg as linalg
+from secopt.mdp.linalg import gth_stationary, spectral_radius_below
 
 
 def test_gth_keeps_relative_accuracy_on_a_nearly_decomposable_birth_death_chain():
@@ -90,3 +94,52 @@ def test_a_belief_model_on_a_markov_link_asks_for_rcm_and_both_give_one_answer(p
     np.testing.assert_allclose(a[0], b[0], rtol=1e-12, atol=1e-15)
     assert a[1] == pytest.approx(b[1], rel=1e-12)
     np.testing.assert_allclose(a[2], b[2], rtol=1e-10, atol=1e-10)
+
+
+def _dense_radius(T) -> float:
+    return float(np.max(np.abs(np.linalg.eigvals(np.asarray(T, dtype=float)))))
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(1, 30),
+    density=st.sampled_from([0.05, 0.2, 0.6]),
+    offset=st.sampled_from([-0.3, -1e-3, -1e-5, 1e-5, 1e-3, 0.3]),
+)
+def test_the_radius_test_agrees_with_dense_eigenvalues(seed, n, density, offset):
+    """Sparse non-negative matrices (reducible, with zero rows, or nilpotent at low
+    density): the test's answer is numpy's eigenvalues' at limits on either side."""
+    rng = np.random.default_rng(seed)
+    T = rng.random((n, n)) * (rng.random((n, n)) < density)
+    rho = _dense_radius(T)
+    limit = rho * (1 + offset) if rho > 0 else abs(offset)
+    assert spectral_radius_below(sp.csr_array(T), limit) == (rho < limit)
+
+
+def test_the_bracket_decides_without_eigenvalues_far_from_the_limit(monkeypatch):
+    """A substochastic survival chain (the counter survives with 0.4, waits with 1 twice):
+    rho = 0.4^(1/3) = 0.7368 (T^3 = 0.4 I on the cycle), so ||T^k|| <= 0.4^(k/3 - 1)
+    and the norm bound decides 0.8 alone; a permutation (rho = 1, every power of norm 1,
+    T 1 = 1) is decided on both sides."""
+    calls = []
+    monkeypatch.setattr(linalg, "spectral_radius", lambda T: calls.append(T) or 0.0)
+    cycle = sp.csr_array(np.array([[0, 1, 0], [0, 0, 1], [0.4, 0, 0]]))
+    assert spectral_radius_below(cycle, 0.8)
+    perm = sp.csr_array(np.eye(4)[[1, 2, 3, 0]])
+    assert spectral_radius_below(perm, 1.01) and not spectral_radius_below(perm, 0.99)
+    assert calls == []
+    nilpotent = sp.csr_array(np.triu(np.ones((5, 5)), 1))
+    assert spectral_radius_below(nilpotent, 1e-300) and calls == []
+
+
+def test_a_close_call_goes_to_the_eigenvalues(monkeypatch):
+    """Within the margin, or below the limit where the Collatz-Wielandt lower bound of a
+    periodic chain stays at 0.4 (the cycle's ratios repeat), the eigenvalues decide."""
+    calls = []
+    real = linalg.spectral_radius
+    monkeypatch.setattr(linalg, "spectral_radius", lambda T: calls.append(1) or real(T))
+    cycle = sp.csr_array(np.array([[0, 1, 0], [0, 0, 1], [0.4, 0, 0]]))
+    rho = 0.4 ** (1 / 3)
+    assert spectral_radius_below(cycle, rho * (1 + 1e-9)) and calls == [1]
+    assert not spectral_radius_below(cycle, 0.7) and calls == [1, 1]
