@@ -53,9 +53,12 @@ ORDERINGS = ("natural", "rcm")
 
 #: a state with more non-zeros in its row and column than this, and than HUB_FACTOR times
 #: the median state's, is a hub (a Markov channel multiplies every state's degree by its
-#: number of channel states, so the threshold scales with the median)
+#: number of channel states, so the threshold scales with the median). On a 21 x 21 grid
+#: (the convergence check of N = 10) a reset target has 25 non-zeros against a median of
+#: 7: at 4 times the median it was no hub and the factor filled in completely (98,001
+#: non-zeros, 1.8 ms; 4,691 and 0.7 ms at 3 times)
 HUB_DEGREE = 16
-HUB_FACTOR = 4
+HUB_FACTOR = 3
 
 
 def factor_m_matrix(M: sp.sparray, last=None, ordering: str = "natural"):

@@ -31,7 +31,9 @@ Level process
       :math:`y_s = \sum_\ell q_\ell(s) X^\ell v_{N+1}` solve
       :math:`(I - T_\pi^T \otimes X)\,y = q_0 \otimes v_{N+1}`, one sparse solve; the series
       converges iff :math:`\rho(T_\pi)\,\max(1, \rho(A)^2) < 1` on the part reachable from
-      :math:`q_0`, and otherwise the metric is ``inf`` with that product as its certificate;
+      :math:`q_0`, and otherwise the metric is ``inf`` with that product as its certificate
+      (the side of the limit is decided by a bracket of :math:`\rho`,
+      :func:`secopt.mdp.linalg.spectral_radius_below`, the eigenvalues only name it);
     * *information* (increments :math:`d_m = \varphi(m+1) - \varphi(m)` non-increasing to
       :math:`d_\infty`): :math:`\Delta = \sum_i d_{N+i} A_i` with
       :math:`A_i = q_i (I - T_\pi)^{-1}\kappa_\pi`; after :math:`I` terms the rest lies in
