@@ -281,11 +281,14 @@ def coarsen_known(
     >>> c.model.layout.shape    # n: 1.25 log(1e-9)/log(0.4) + 2 -> 31; n_e: ... log(0.5) -> 40
     (32, 41)
     """
-    link = MarkovChannel.iid(channel) if isinstance(channel, Channel) else channel
     if previous is None:
         sizes = []
         for which, full in (("reception", N), ("eavesdrop", N_e)):
-            rho = link.failure_radius(which)[0]
+            rho = (  # the i.i.d. link's kernel is 1 - lambda (no link built for it)
+                1.0 - getattr(channel, which)
+                if isinstance(channel, Channel)
+                else channel.failure_radius(which)[0]
+            )
             size = full
             if 0.0 < rho < 1.0:
                 decay = math.log(mass_tol) / math.log(rho)

@@ -358,7 +358,15 @@ class MarkovChannel:
         probability :math:`\rho(F)^k`, so :math:`\rho(A)^2 \rho(F) \ge 1` there makes
         :math:`E[\mathrm{tr}\,P_k]` unbounded even though the class is left for good.
         Within a class the rows vary independently: a level whose failure row is entrywise
-        smallest is taken directly; otherwise the undominated rules are enumerated."""
+        smallest is taken directly; otherwise the undominated rules are enumerated. The
+        answer is kept on the (immutable) link for the next call."""
+        kept = self.__dict__.setdefault("_kept_failure_radius", {})
+        if which not in kept:
+            kept[which] = self._failure_radius(which)
+        return kept[which]
+
+    def _failure_radius(self, which: str) -> tuple[float, tuple[int, ...]]:
+        """:meth:`failure_radius`, computed."""
         probs = self.reception if which == "reception" else self.eavesdrop
         M, L = self.n_states, self.n_levels
         D = self.slot_law

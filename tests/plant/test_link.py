@@ -155,3 +155,22 @@ def test_failure_radius_of_one_state_is_eq_13():
     ch = MarkovChannel.iid(Channel(0.6, 0.3))
     assert ch.failure_radius()[0] == pytest.approx(0.4, rel=1e-14)
     assert ch.failure_radius("eavesdrop")[0] == pytest.approx(0.7, rel=1e-14)
+
+
+def test_failure_radius_is_kept_per_link_and_per_party(monkeypatch):
+    """The second call returns the first answer without recomputing; the other party and a
+    replaced link (new probabilities) compute their own (against eq. (13), one state)."""
+    import dataclasses
+
+    ch = MarkovChannel.iid(Channel(0.6, 0.3))
+    first = ch.failure_radius()
+    calls = []
+    real = MarkovChannel._failure_radius
+    monkeypatch.setattr(
+        MarkovChannel, "_failure_radius", lambda self, w: calls.append(w) or real(self, w)
+    )
+    assert ch.failure_radius() == first and calls == []
+    assert ch.failure_radius("eavesdrop")[0] == pytest.approx(0.7, rel=1e-14)
+    other = dataclasses.replace(ch, reception=[[0.9]])
+    assert other.failure_radius()[0] == pytest.approx(0.1, rel=1e-14)
+    assert calls == ["eavesdrop", "reception"]
