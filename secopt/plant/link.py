@@ -358,12 +358,9 @@ class MarkovChannel:
         probability :math:`\rho(F)^k`, so :math:`\rho(A)^2 \rho(F) \ge 1` there makes
         :math:`E[\mathrm{tr}\,P_k]` unbounded even though the class is left for good.
         Within a class the rows vary independently: a level whose failure row is entrywise
-        smallest is taken directly; otherwise the undominated rules are enumerated. The
-        answer is kept on the (immutable) link for the next call."""
+        smallest is taken directly; otherwise the undominated rules are enumerated (once)."""
         kept = self.__dict__.setdefault("_kept_failure_radius", {})
-        if which not in kept:
-            kept[which] = self._failure_radius(which)
-        return kept[which]
+        return kept[which] if which in kept else kept.setdefault(which, self._failure_radius(which))
 
     def _failure_radius(self, which: str) -> tuple[float, tuple[int, ...]]:
         """:meth:`failure_radius`, computed."""
@@ -418,9 +415,6 @@ class MarkovChannel:
 
     def describe(self) -> str:
         """One line: states, observation and levels."""
-        lv = (
-            ""
-            if self.n_levels == 1 and self.powers is None
-            else f", {self.n_levels} power level(s)"
-        )
+        plain = self.n_levels == 1 and self.powers is None
+        lv = "" if plain else f", {self.n_levels} power level(s)"
         return f"Markov channel with states {', '.join(self.states)} (observed {self.observed}){lv}"
