@@ -402,7 +402,7 @@ class MDP:
         ``max_a |m(s,a)|`` of each metric the objective weighs and each constrained metric,
         each normalised by its value at the start state; floored at 1. It depends on which
         metrics matter, not on the weights, so the objectives of a trade-off (a beta sweep)
-        share one scaling and one compiled LP (:mod:`secopt.solvers.cvxpy_lp`)."""
+        share one scaling and one compiled LP (:mod:`secopt.solvers.scaled_lp`)."""
         names = [m for m, w in objective.weights.items() if w != 0]
         names += [c.metric for c in constraints if c.metric not in names]
         self.check_metrics(names)

@@ -30,8 +30,8 @@ from secopt.base.tolerances import MASS_TOL
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import Evaluation, recurrent_classes
 from secopt.mdp.objective import BoundRow, Objective, lagrangian
-from secopt.solvers.cvxpy_lp import LPSolution
 from secopt.solvers.pi import improve_policy
+from secopt.solvers.scaled_lp import LPSolution
 
 __all__ = ["Crossover", "extract_policy", "crossover"]
 

@@ -71,9 +71,10 @@ from secopt.mdp.core import MDP
 from secopt.mdp.objective import BoundRow, Constraint, Objective, bound_rows
 from secopt.solvers import cmdp
 from secopt.solvers.crossover import crossover
-from secopt.solvers.cvxpy_lp import DROP_TOL, LP_STATUS, solve_scaled_dual
+from secopt.solvers.cvxpy_lp import LP_STATUS, solve_scaled_dual
 from secopt.solvers.finish import finishes, model_objective_constraints
 from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
+from secopt.solvers.scaled_lp import DROP_TOL
 from secopt.solvers.successive import coarse_warm_start, solve_successive
 
 __all__ = [
