@@ -1,7 +1,8 @@
 r"""Average-cost problems by the occupation-measure LP: one call, an exact or certified answer.
 
-:func:`solve_lp` runs the scaled LP (:mod:`secopt.solvers.cvxpy_lp`), extracts and
-completes the policy by the Howard crossover (:mod:`secopt.solvers.crossover`), and
+:func:`solve_lp` runs the scaled LP (:mod:`secopt.solvers.scaled_lp`: Clarabel directly,
+other solvers through cvxpy), extracts and completes the policy by the Howard crossover
+(:mod:`secopt.solvers.crossover`), and
 
 * without constraints, checks the LP's own value against the exact value of the returned
   policy (:func:`secopt.mdp.evaluate.evaluate_policy`), which is the ``objective``: the
@@ -70,11 +71,11 @@ from secopt.base.tolerances import MASS_TOL
 from secopt.mdp.core import MDP
 from secopt.mdp.objective import BoundRow, Constraint, Objective, bound_rows
 from secopt.solvers import cmdp
+from secopt.solvers.adapters import solve_scaled_dual
 from secopt.solvers.crossover import crossover
-from secopt.solvers.cvxpy_lp import LP_STATUS, solve_scaled_dual
 from secopt.solvers.finish import finishes, model_objective_constraints
 from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
-from secopt.solvers.scaled_lp import DROP_TOL
+from secopt.solvers.scaled_lp import DROP_TOL, LP_STATUS
 from secopt.solvers.successive import coarse_warm_start, solve_successive
 
 __all__ = [

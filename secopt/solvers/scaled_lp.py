@@ -50,18 +50,52 @@ do (HiGHS treats entries below ``small_matrix_value`` = 1e-9 as zero). At N = 20
 removes a quarter of the non-zeros and halves the factorization work (about 84 to 45
 Mflop per iteration) with the same iterations and the same solution; the exact
 evaluation and the crossover use the model as it is.
+
+Adapters
+--------
+:func:`secopt.solvers.adapters.solve_scaled_dual` builds the LP once per model (:func:`scaled_dual`: the matrix
+does not depend on the costs or the bounds) and hands it to one adapter per route:
+Clarabel directly (:mod:`secopt.solvers.clarabel_lp`, ``solver = "CLARABEL"``, the
+default) and any other cvxpy solver through cvxpy (:mod:`secopt.solvers.cvxpy_lp`). Each
+reports the dual's status in cvxpy's words, which :data:`LP_STATUS` maps to the original
+problem; anything but ``optimal`` is returned to the caller, which raises.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import weakref
+from collections.abc import Sequence
 
 import numpy as np
 import scipy.sparse as sp
 
 from secopt.mdp.core import MDP
+from secopt.mdp.objective import BoundRow
 
-__all__ = ["DROP_TOL", "LPSolution", "stationary_support", "drop_negligible"]
+__all__ = [
+    "DROP_TOL",
+    "LP_STATUS",
+    "LPSolution",
+    "RawLP",
+    "ScaledDual",
+    "scaled_dual",
+    "stationary_support",
+    "drop_negligible",
+]
+
+#: status of the *dual* LP, in cvxpy's words (every adapter reports these) -> meaning for
+#: the original problem
+LP_STATUS = {
+    "optimal": "optimal",
+    "unbounded": "infeasible",  # dual unbounded <=> primal (constraints) infeasible
+    "infeasible": "unbounded",  # cannot happen for a finite MDP
+    "optimal_inaccurate": "inaccurate",
+    "unbounded_inaccurate": "infeasible_inaccurate",
+    "infeasible_inaccurate": "unbounded_inaccurate",
+    "user_limit": "iteration limit",
+    "solver_error": "solver error",
+}
 
 #: entries of a scaled LP row below this fraction of the row's largest are dropped
 DROP_TOL: float = float(np.finfo(float).eps)
@@ -74,7 +108,7 @@ class LPSolution:
     Attributes
     ----------
     status : str
-        cvxpy's status of the dual.
+        The status of the dual (:data:`LP_STATUS`).
     x : (L,) ndarray
         Occupation measure over pairs (clipped at zero).
     h : (S,) ndarray
@@ -142,3 +176,89 @@ def drop_negligible(A: sp.csr_array, drop_tol: float) -> tuple[sp.csr_array, int
         A.data[small] = 0.0
         A.eliminate_zeros()
     return A, n_small
+
+
+@dataclasses.dataclass(eq=False)
+class ScaledDual:
+    """The scaled dual of one model, weight and set of bound rows (module docstring):
+    maximise :math:`g - b^T \\mu` over :math:`z = (u, g, \\mu)` subject to
+    ``A @ z <= rhs`` (one row per pair of the stationary support) and :math:`\\mu \\ge 0`;
+    the costs (``rhs``) and bounds (``b``) change per solve, ``A`` does not.
+
+    Attributes
+    ----------
+    A : (m, nu + 1 + K) csr_array
+        The pair rows ``[G, 1/w, -M]``, negligible coefficients dropped.
+    support, keep : (S,) bool ndarray
+        The stationary support; its states other than the reference (the unknowns ``u``).
+    pair_ok : (L,) bool ndarray
+        The pairs of the support (the rows).
+    ws : (m,) ndarray
+        The rows' magnitudes :math:`w(s)`.
+    nu, K, n_dropped : int
+        Number of ``u`` unknowns, of bound rows, of dropped coefficients.
+    compiled : dict
+        Each adapter's own compiled form of the LP, by adapter name.
+    """
+
+    A: sp.csr_array
+    support: np.ndarray
+    keep: np.ndarray
+    pair_ok: np.ndarray
+    ws: np.ndarray
+    nu: int
+    K: int
+    n_dropped: int
+    compiled: dict = dataclasses.field(default_factory=dict)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class RawLP:
+    """An adapter's answer: ``status`` (:data:`LP_STATUS`), the unknowns ``z``, the
+    multipliers ``y`` of the pair rows, the LP's value, the solver's own time and
+    iterations (``z`` and ``y`` are ``None`` without a solution)."""
+
+    status: str
+    z: np.ndarray | None
+    y: np.ndarray | None
+    value: float
+    solve_time: float | None
+    iterations: int
+
+
+#: scaled duals per model (dropped with the model), at most :data:`DUALS_PER_MODEL` each
+_DUALS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+DUALS_PER_MODEL = 4
+
+
+def scaled_dual(
+    model: MDP, rows: Sequence[BoundRow], weight: np.ndarray, drop_tol: float = DROP_TOL
+) -> ScaledDual:
+    """The scaled dual of ``model`` (module docstring), built once per model, bounded
+    metrics, weight and ``drop_tol``, so that a new objective or budget reuses it and the
+    adapters' compiled forms."""
+    key = (tuple((r.metric, r.sign) for r in rows), weight.tobytes(), float(drop_tol))
+    per_model = _DUALS.setdefault(model, {})
+    if key in per_model:
+        return per_model[key]
+    S, L = model.n_states, model.n_pairs
+    support = stationary_support(model)
+    ref = model.start if support[model.start] else int(np.flatnonzero(support)[0])
+    pair_ok = support[model.state_of]
+    ws_all = weight[model.state_of]
+    E = sp.csr_array((np.ones(L), (np.arange(L), model.state_of)), shape=(L, S))
+    G = sp.diags_array(1.0 / ws_all) @ (E - model.P) @ sp.diags_array(weight)
+    keep = support & (np.arange(S) != ref)
+    G = sp.csc_array(sp.csr_array(G)[pair_ok])[:, keep]
+    ws = ws_all[pair_ok]
+    # one matrix [G, 1/w, -M] for the unknowns z = (u, g, mu)
+    blocks = [G, sp.csc_array((1.0 / ws)[:, None])]
+    if rows:
+        Mk = np.column_stack([r.sign * model.metrics[r.metric][pair_ok] / ws for r in rows])
+        blocks.append(sp.csc_array(-Mk))
+    A, n_dropped = drop_negligible(sp.csr_array(sp.hstack(blocks)), drop_tol)
+    dual = ScaledDual(A, support, keep, pair_ok, ws, int(keep.sum()), len(rows), n_dropped)
+    if len(per_model) >= DUALS_PER_MODEL:
+        per_model.pop(next(iter(per_model)))
+    per_model[key] = dual
+    return dual

@@ -1,10 +1,13 @@
-"""The scaled LP (secopt.solvers.scaled_lp): negligible coefficients, stationary support."""
+"""The scaled LP (secopt.solvers.scaled_lp): negligible coefficients, stationary support,
+the status table, the dual built once per model."""
 
 import numpy as np
+import pytest
 import scipy.sparse as sp
 
 from secopt import Channel, unknown_model
-from secopt.solvers.scaled_lp import drop_negligible, stationary_support
+from secopt.solvers import scaled_lp
+from secopt.solvers.scaled_lp import LP_STATUS, drop_negligible, stationary_support
 
 
 def test_drop_negligible_by_hand():
@@ -33,3 +36,21 @@ def test_stationary_support_by_hand(paper_system):
     waited = (n < 3) & (((bs.bits[b] >> np.minimum(n, 2)) & 1) == 0)
     np.testing.assert_array_equal(~alive, short | waited)
     assert int((~alive).sum()) == 40
+
+
+def test_status_table_maps_dual_status_to_the_problem():
+    assert LP_STATUS["unbounded"] == "infeasible" and LP_STATUS["optimal"] == "optimal"
+
+
+def test_the_scaled_dual_is_reused_and_gives_the_cold_answer(paper_system):
+    """Three objectives on one model share one scaled dual (the costs are its right-hand
+    side); each answer equals the solve on a freshly built one (cache cleared first)."""
+    from secopt import Objective, known_model, solve_lp
+
+    model = known_model(paper_system, Channel(0.6, 0.5), 20)
+    objectives = [Objective.information_tradeoff(beta) for beta in (0.3, 0.5, 0.7)]
+    warm = [solve_lp(model, obj).truncated.objective for obj in objectives]
+    assert len(scaled_lp._DUALS[model]) == 1
+    for obj, value in zip(objectives, warm, strict=True):
+        scaled_lp._DUALS.pop(model, None)
+        assert solve_lp(model, obj).truncated.objective == pytest.approx(value, rel=1e-12)
