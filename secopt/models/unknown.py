@@ -371,8 +371,7 @@ def coarsen_unknown(
     shape = coarse.layout.shape
     full = StateLayout(coarse.layout.names, (M + 1, full_set.length.size) + shape[2:])
     window = full_set.window_in(coarse.params.beliefs)
-    coords = [full.coordinate(name) for name in full.names]
-    b = coords[1]
-    coords[1] = window[b]
+    b = full.coordinate("belief")
+    coords = [window[b] if name == "belief" else full.coordinate(name) for name in full.names]
     to_coarse = np.ravel_multi_index(coords, shape)
     return Coarsening(coarse, to_coarse, full_set.length[b] < Nc, aggregated=True)

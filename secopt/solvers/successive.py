@@ -15,8 +15,9 @@ lumped). The hint is a callable ``coarsen(level, mass_tol, previous)`` returning
 law decays, else ``None``. Without metric constraints, :func:`solve_successive`
 
 1. solves the LP on :math:`\tilde M` (its own value checked against the exact value of
-   its policy, as every LP solve is, :mod:`secopt.solvers.lp`) and extends its policy,
-   :math:`\pi_0(s) = \tilde\pi(\kappa(s))`;
+   its policy, as every LP solve is, :mod:`secopt.solvers.lp`; only the coarse policy and
+   law are used, so its tails beyond the coarse truncation are not evaluated) and extends
+   its policy, :math:`\pi_0(s) = \tilde\pi(\kappa(s))`;
 2. runs Howard's multichain steps from :math:`\pi_0` on :math:`M` until no state
    improves: the policy then satisfies the optimality equations of :math:`M` in every
    state (Puterman Theorem 9.2.3; :mod:`secopt.solvers.pi`), which is the certificate of
@@ -92,10 +93,10 @@ class Coarsening:
     exact : (S,) bool ndarray
         The full model's states that the coarse model represents exactly.
     aggregated : bool
-        The full model's transitions lump exactly onto the coarse model's
-        (:math:`\\sum_{s' \\in \\kappa^{-1}(t)} P(s' \\mid s, a) = \\tilde P(t \\mid \\kappa(s), a)`)
-        and only costs differ off ``exact``: an aggregation, decided by the Howard steps
-        alone (module docstring, "Aggregations").
+        The full model's transitions lump exactly onto the coarse model's,
+        :math:`\\sum_{s' \\in \\kappa^{-1}(t)} P(s' \\mid s, a) =
+        \\tilde P(t \\mid \\kappa(s), a)`, and only costs differ off ``exact``: an
+        aggregation, decided by the Howard steps alone (module docstring, "Aggregations").
     """
 
     model: MDP
