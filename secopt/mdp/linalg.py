@@ -22,12 +22,13 @@ Spectral radius tests
     non-negative survival matrix :math:`T` (:mod:`secopt.mdp.tails`), and a bracket often
     decides it without the eigenvalues (:func:`spectral_radius_below`): for
     :math:`y_k = T^k \mathbf 1`, :math:`\rho(T) \le \|T^k\|_\infty^{1/k} =
-    (\max_i y_{k,i})^{1/k}`, and the Collatz-Wielandt bounds
-    :math:`\min_{y_i > 0} (Ty)_i / y_i \le \rho(T)`, and :math:`\rho(T) \le
-    \max_i (Ty)_i / y_i` when :math:`y > 0` (Horn and Johnson, Theorem 8.1.26 and
-    Corollary 8.1.29). Up to :data:`RADIUS_BRACKET_STEPS` products decide when the
-    bracket clears :math:`\ell` by :data:`RADIUS_MARGIN` relative; otherwise the
-    eigenvalues do (:func:`spectral_radius`).
+    (\max_i y_{k,i})^{1/k}` (an induced norm bounds the spectral radius), and the
+    Collatz-Wielandt bounds: :math:`\rho(T) \ge \alpha` whenever :math:`Ty \ge \alpha y`
+    for some :math:`y \ge 0`, :math:`y \ne 0`, so :math:`\min_{y_i > 0} (Ty)_i / y_i \le
+    \rho(T)`, and :math:`\rho(T) \le \max_i (Ty)_i / y_i` when :math:`y > 0` (Horn and
+    Johnson, *Matrix Analysis*, ch. 8). Up to :data:`RADIUS_BRACKET_STEPS` products
+    decide when the bracket clears :math:`\ell` by :data:`RADIUS_MARGIN` relative;
+    otherwise the eigenvalues do (:func:`spectral_radius`).
 """
 
 from __future__ import annotations
