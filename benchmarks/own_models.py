@@ -11,6 +11,7 @@ criterion. Not a test: numbers depend on the machine.
 
 from __future__ import annotations
 
+import functools
 import sys
 import time
 from pathlib import Path
@@ -56,7 +57,8 @@ def main() -> None:
                 continue
             values = []
             for method in methods if not cons else ("lp",):
-                t, r = best_of(lambda m=method: solve(model, obj, cons, method=m, **kw))
+                run = functools.partial(solve, model, obj, cons, method=method, **kw)
+                t, r = best_of(run)
                 values.append(r.objective)
                 print(f"{name:<30s} {crit:<16s} {method:<6s} {t * 1e3:8.1f} ms  {r.objective:.15g}")
             spread = np.ptp(values) / max(1.0, abs(values[0]))

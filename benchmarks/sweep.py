@@ -32,8 +32,8 @@ import numpy as np
 
 from secopt.apps import sweep as sweep_module
 from secopt.apps.sweep import _base, _section_key, solve_point, sweep
-from secopt.io.sweep_table import result_row
 from secopt.io.formulation import apply_values, to_problem
+from secopt.io.sweep_table import result_row
 
 ROOT = Path(__file__).resolve().parents[1]
 FILE = ROOT / "formulations" / "design-min-information-error-budget.toml"
