@@ -14,7 +14,12 @@ from secopt.solvers.scaled_lp import scaled_dual
 
 def test_highs_through_cvxpy_gives_the_same_policy_and_value(paper_system):
     """HiGHS's simplex and Clarabel's interior point, two independent LP algorithms, end
-    (after the same crossover) on the same policy and exact value."""
+    (after the same crossover) on the same policy and exact value. (cvxpy's oldest allowed
+    release has no HiGHS interface: skipped there.)"""
+    import cvxpy as cp
+
+    if "HIGHS" not in cp.installed_solvers():
+        pytest.skip("cvxpy has no HiGHS interface here")
     m = known_model(paper_system, Channel(0.6, 0.5), 20)
     obj = Objective.information_tradeoff(0.3)
     highs = solve_lp(m, obj, solver="HIGHS", settings={}, successive=False)
