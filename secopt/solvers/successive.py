@@ -130,8 +130,9 @@ def solve_successive(
             coarse = solve_coarse(dataclasses.replace(c.model, tails=()))
         except SolverError as exc:
             return None, f"the LP on {c.model.n_states:,} coarse states failed: {exc}"
-        lumps = np.unique(c.to_coarse[~c.exact])
-        coarse_lumped = 0.0 if c.aggregated else float(coarse.distribution[lumps].sum())
+        coarse_lumped = 0.0  # an aggregation lumps no state (module docstring)
+        if not c.aggregated:
+            coarse_lumped = float(coarse.distribution[np.unique(c.to_coarse[~c.exact])].sum())
         if coarse_lumped > mass_tol:  # too small already by its own law: the next one
             reason = (
                 f"{c.model.n_states:,} coarse states: mass {coarse_lumped:.2g} on lumped states"
