@@ -137,8 +137,10 @@ def half_logdet(half: np.ndarray, g: np.ndarray) -> np.ndarray:
     part otherwise), and :func:`secopt.analysis.simulate.simulate` builds a table long enough
     that they have (it refuses otherwise)."""
     last = half.size - 1
-    slope = half[last] - half[last - 1] if last >= 1 else 0.0
     g = np.asarray(g)
+    if g.size and g.max() <= last:  # inside the table: one gather, no continuation
+        return half.take(g)
+    slope = half[last] - half[last - 1] if last >= 1 else 0.0
     return np.where(g <= last, half[np.minimum(g, last)], half[last] + (g - last) * slope)
 
 

@@ -39,7 +39,9 @@ Randomness
     uniforms, one for the plant noise). Blocks are what an executor spreads over workers
     (:mod:`secopt.base.executor`), and the uniforms of a block are drawn in step order
     whatever the chunking, so a seed gives the same numbers, bit for bit, on one process or
-    on any number of workers. A threshold policy with at most :data:`FEW_RUNS` runs is
+    on any number of workers. Each step draws two uniforms per run (reception,
+    eavesdropping), and a third only when the policy grid randomises somewhere, so a
+    threshold and the 0/1 grid that spells it draw the same numbers. A threshold policy with at most :data:`FEW_RUNS` runs is
     simulated event by event (:mod:`secopt.analysis.along_time`): each block's stream
     draws the events of its runs one run after the other, chunk by chunk, so the numbers
     do not depend on the workers either (they do on ``chunk``, whose chunks restart
@@ -312,6 +314,8 @@ def _simulate_blocks(
         T, grid = int(policy), None
     else:
         T, grid = None, policy
+    # the third uniform decides a randomised action; a deterministic policy draws two
+    randomised = grid is not None and bool(((grid > 0.0) & (grid < 1.0)).any())
     R = streams.runs
     n = np.zeros(R, dtype=np.int64)
     e = np.zeros(R, dtype=np.int64)
@@ -323,7 +327,7 @@ def _simulate_blocks(
             streams.unif, streams.widths, T, channel, per, batches, tr, half, chunk, progress
         )
     if chunk is None:
-        chunk = max(1, (1 << 21) // (3 * R))  # ~50 MB of uniforms per chunk
+        chunk = max(1, (1 << 21) // (3 * R))  # at most 16 MB of uniforms per chunk
     sums = {m: np.zeros((R, batches)) for m in PAPER_METRICS}
     acc = {m: np.zeros(R) for m in PAPER_METRICS}  # contiguous per-run sums of the current batch
     bar = None
@@ -334,7 +338,7 @@ def _simulate_blocks(
     k = 0
     while k < per * batches:
         m_ = min(chunk, per * batches - k)
-        U = streams.uniforms(m_, 3)
+        U = streams.uniforms(m_, 3 if randomised else 2)
         RD = U[:, 0] < lam
         ED = U[:, 1] < lam_e
         for i in range(m_):
@@ -344,7 +348,7 @@ def _simulate_blocks(
             else:
                 col = b if unknown else np.minimum(e, grid.shape[1] - 1)
                 p = grid[np.minimum(n, grid.shape[0] - 1), col]
-                nu = U[i, 2] < p
+                nu = U[i, 2] < p if randomised else p > 0.5
             rec = nu & RD[i]
             eav = nu & ED[i]
             info = half_logdet(half, e + 1) * eav

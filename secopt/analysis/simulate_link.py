@@ -151,6 +151,9 @@ def simulate_link_blocks(
     b = np.zeros(R, dtype=np.int64)  # the belief index (e_0), with ``beliefs``
     plant = PlantRuns(system, streams) if mode == "full" else None
     per = steps // batches
+    # uniforms per run and step: reception, eavesdropping, then the slot's channel state
+    # (drawn from the last one, or the next one after the slot), then a randomised action
+    draws = 3 + (not deterministic)
     if chunk is None:
         chunk = max(1, (1 << 21) // (5 * R))
     sums = {m: np.zeros((R, batches)) for m in names}
@@ -158,14 +161,14 @@ def simulate_link_blocks(
     k = 0
     while k < per * batches:
         m_ = min(chunk, per * batches - k)
-        U = streams.uniforms(m_, 5)
+        U = streams.uniforms(m_, draws)
         for i in range(m_):
             cell = (np.minimum(n, Nn), b if beliefs else np.minimum(e, Ne), o)
             if deterministic:
                 nu = act[cell]
             else:
-                nu = (U[i, 4][:, None] > act_cdf[cell]).sum(axis=1)
-            slot = _categorical(D, o, U[i, 3]) if random_slot else o
+                nu = (U[i, 3][:, None] > act_cdf[cell]).sum(axis=1)
+            slot = _categorical(D, o, U[i, 2]) if random_slot else o
             rec = U[i, 0] < rec_p[nu, slot]
             eav = U[i, 1] < eav_p[nu, slot]
             o = _categorical(E, slot, U[i, 2]) if not random_slot else slot

@@ -60,3 +60,41 @@ def test_tables_cover_every_reachable_counter(paper_system):
     slow = System(A=[[1.001]], C=[[1.0]], Q=[[1.0]], R=[[1.0]])
     with pytest.raises(InputError, match=f"counters can pass {TABLE_CAP + 1:,}"):
         simulate(slow, Channel(0.6, 0.5), 2, steps=10 * TABLE_CAP, seed=1)
+
+
+def test_threshold_and_its_zero_one_grid_draw_the_same_numbers():
+    """A deterministic grid draws the same two uniforms per step as the threshold it spells
+    (the third uniform is drawn only for a randomised action), so a seed gives both the same
+    runs, bit for bit. 100 runs: more than FEW_RUNS, the vectorised loop."""
+    s = System([[0.9, 0.2], [0.0, 0.7]], [[1, 1]], np.eye(2), [[1]])
+    ch = Channel(0.7, 0.5)
+    grid = np.zeros((6, 6))
+    grid[2:, :] = 1.0  # transmit iff n >= 2
+    a = simulate(s, ch, 2, steps=300, runs=100, seed=3)
+    b = simulate(s, ch, grid, steps=300, runs=100, seed=3)
+    assert a.mean == b.mean and a.half_width == b.half_width
+
+
+def test_randomised_grid_matches_its_geometric_closed_form():
+    """Transmit with probability q at every state. A transmission is received with
+    probability p = q*lam each step, independently of the past, so the post-decision counter
+    n is geometric in steady state: P(n = k) = p (1 - p)^k, and E tr f^n = sum_k p (1-p)^k
+    tr_k; the same with p_e = q*lam_e for n_e. The information of a step is
+    1/2 (log det f^{n_e^- + 1} - log det P_bar) when it is overheard (probability q*lam_e),
+    where the pre-decision n_e^- is the previous step's post-decision counter, independent
+    of this step's draws: E I = q lam_e sum_k p_e (1 - p_e)^k half_{k+1}."""
+    s = System([[0.9, 0.2], [0.0, 0.7]], [[1, 1]], np.eye(2), [[1]])
+    lam, lam_e, q = 0.7, 0.5, 0.5
+    chain = s.chain(400)
+    k = np.arange(400)
+    law, law_e = (q * x * (1 - q * x) ** k for x in (lam, lam_e))
+    half = 0.5 * (chain.logdet - chain.logdet[0])
+    exact = {
+        "estimation_error": law @ chain.trace[:400],
+        "eavesdropper_error": law_e @ chain.trace[:400],
+        "information": q * lam_e * (law_e @ half[1:401]),
+        "transmission_rate": q,
+    }
+    sim = simulate(s, Channel(lam, lam_e), np.full((6, 6), q), steps=2000, runs=200, seed=8)
+    for key, value in exact.items():
+        assert abs(sim.mean[key] - value) <= 4 * sim.half_width[key] + 1e-12, key
