@@ -46,7 +46,7 @@ from secopt.mdp.evaluate import (
     recurrent_classes,
     stationary_distribution,
 )
-from secopt.mdp.linalg import factor_m_matrix, solve_m_matrix
+from secopt.mdp.linalg import factor_m_matrix, scaled_m_matrix, solve_m_matrix
 
 __all__ = ["bias", "basin", "gain_and_bias", "unichain_step"]
 
@@ -101,7 +101,7 @@ def bias(
     r = int(np.searchsorted(B, s0))
     keep = np.ones(B.size)
     keep[r] = 0.0
-    M = sp.eye_array(B.size) - sp.diags_array(keep / w) @ PB @ sp.diags_array(w)
+    M = scaled_m_matrix(PB, keep / w, w)
     rhs = keep * (cpi[B] - gain) / w
     h[B] = w * solve_m_matrix(M, rhs, ordering=model.lu_ordering)
     return h
@@ -171,7 +171,7 @@ def gain_and_bias(
         g[T] = solve_m_matrix(sp.eye_array(T.size) - PTT, Ppi[T][:, R] @ g[R], ordering=ordering)
     keep = np.ones(S)
     keep[refs] = 0.0
-    M = sp.eye_array(S) - sp.diags_array(keep / weight) @ Ppi @ sp.diags_array(weight)
+    M = scaled_m_matrix(Ppi, keep / weight, weight)
     try:
         h = weight * solve_m_matrix(M, keep * (cpi - g) / weight, last=refs, ordering=ordering)
     except RuntimeError:  # SuperLU: "Factor is exactly singular"
@@ -211,7 +211,7 @@ def unichain_step(
         return None
     cls = classes[0]
     if cls.size <= GTH_MAX_STATES and cls.size > 1:
-        if float(np.min(1.0 - Ppi[cls][:, cls].diagonal())) < NEARLY_DECOMPOSABLE:
+        if float(np.min(1.0 - Ppi.diagonal()[cls])) < NEARLY_DECOMPOSABLE:
             return None
     S = model.n_states
     in_class = np.zeros(S, dtype=bool)
@@ -224,12 +224,15 @@ def unichain_step(
     for _ in range(2):
         keep = np.ones(S)
         keep[r] = 0.0
-        M = sp.eye_array(S) - sp.diags_array(keep / w) @ Ppi @ sp.diags_array(w)
+        M = scaled_m_matrix(Ppi, keep / w, w)
         try:
             solve = factor_m_matrix(M, last=r, ordering=model.lu_ordering)
         except RuntimeError:  # SuperLU: "Factor is exactly singular"
             return None
-        y = solve(w * Ppi[[r]].toarray().ravel() / w[r], "T")
+        row_r = np.zeros(S)  # P(r, .), without a sparse row extraction
+        at = slice(Ppi.indptr[r], Ppi.indptr[r + 1])
+        np.add.at(row_r, Ppi.indices[at], Ppi.data[at])
+        y = solve(w * row_r / w[r], "T")
         if not (np.all(np.isfinite(y)) and abs(y[r] - 1.0) <= LAW_CHECK_RTOL):
             return None
         p = np.where(in_class, y / w, 0.0)

@@ -52,7 +52,7 @@ from secopt.base import validate
 from secopt.base.errors import InputError, SolverError
 from secopt.base.tolerances import POLICY_ATOL
 from secopt.mdp.core import MDP
-from secopt.mdp.linalg import gth_stationary, solve_m_matrix
+from secopt.mdp.linalg import gth_stationary, scaled_m_matrix, solve_m_matrix
 from secopt.mdp.objective import Objective
 
 __all__ = [
@@ -191,7 +191,9 @@ def stationary_distribution(
     if m == 1:
         return np.ones(1)
     w = np.ones(m) if weight is None else np.asarray(weight, dtype=float)[cls]
-    Pc = sp.csr_array(P)[cls][:, cls]
+    Pc = sp.csr_array(P)
+    if m < Pc.shape[0]:  # a class is sorted: all states are the class in index order
+        Pc = Pc[cls][:, cls]
     if m <= GTH_MAX_STATES and float(np.min(1.0 - Pc.diagonal())) < NEARLY_DECOMPOSABLE:
         return gth_stationary(Pc)  # a state left with tiny probability (module docstring)
     r = int(np.argmin(w))
@@ -230,8 +232,7 @@ def _scaled_stationary(
     # keeps M sparse (a dense normalisation row would fill the LU factors).
     keep = np.ones(m)
     keep[r] = 0.0
-    K = sp.diags_array(keep)
-    M = sp.eye_array(m) - K @ sp.diags_array(w) @ Pc.T @ sp.diags_array(1.0 / w)
+    M = scaled_m_matrix(Pc.T, keep * w, 1.0 / w)
     rhs = np.zeros(m)
     rhs[r] = 1.0
     try:

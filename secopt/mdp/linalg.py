@@ -42,6 +42,7 @@ from secopt.base.errors import InputError
 
 __all__ = [
     "factor_m_matrix",
+    "scaled_m_matrix",
     "solve_m_matrix",
     "spectral_radius",
     "spectral_radius_below",
@@ -62,6 +63,38 @@ HUB_DEGREE = 16
 HUB_FACTOR = 3
 
 
+def scaled_m_matrix(P: sp.sparray, left: np.ndarray, right: np.ndarray) -> sp.csr_array:
+    """``I - diag(left) P diag(right)`` as canonical CSR, with its exact zeros dropped: the
+    same matrix, bit for bit, as ``sp.eye_array(m) - sp.diags_array(left) @ P @
+    sp.diags_array(right)``, from one construction instead of five (a small solve's fixed
+    cost is mostly scipy.sparse's constructions).
+
+    Examples
+    --------
+    >>> P = sp.csr_array([[0.5, 0.5], [0.2, 0.8]])
+    >>> scaled_m_matrix(P, np.array([1.0, 0.0]), np.ones(2)).toarray().tolist()
+    [[0.5, -0.5], [0.0, 1.0]]
+    """
+    P = sp.csr_array(P)
+    m = P.shape[0]
+    rows = np.repeat(np.arange(m), np.diff(P.indptr))
+    scaled = (np.asarray(left, dtype=float)[rows] * P.data) * np.asarray(right, dtype=float)[
+        P.indices
+    ]
+    diagonal = np.arange(m)
+    # the diagonal's duplicates sum to 1 + (-x), which is 1 - x exactly
+    M = sp.csr_array(
+        (
+            np.concatenate([-scaled, np.ones(m)]),
+            (np.concatenate([rows, diagonal]), np.concatenate([P.indices, diagonal])),
+        ),
+        shape=(m, m),
+    )
+    M.sum_duplicates()
+    M.eliminate_zeros()
+    return M
+
+
 def factor_m_matrix(M: sp.sparray, last=None, ordering: str = "natural"):
     """The sparse LU of a scaled M-matrix ``M``, hub states last (:func:`solve_m_matrix`),
     as a function ``solve(rhs, trans="N")`` of ``M y = rhs`` (``"T"``: ``M^T y = rhs``),
@@ -76,7 +109,7 @@ def factor_m_matrix(M: sp.sparray, last=None, ordering: str = "natural"):
     """
     M = sp.csr_array(M)
     m = M.shape[0]
-    degree = np.diff(M.indptr) + np.diff(sp.csc_array(M).indptr)
+    degree = np.diff(M.indptr) + np.bincount(M.indices, minlength=m)
     hub = degree > max(HUB_DEGREE, HUB_FACTOR * float(np.median(degree)))
     tail = np.zeros(m, dtype=bool)
     if last is not None:
@@ -91,7 +124,10 @@ def factor_m_matrix(M: sp.sparray, last=None, ordering: str = "natural"):
         order = np.lexsort((np.arange(m), hub, tail))
     else:
         raise InputError(f"ordering must be one of {', '.join(ORDERINGS)}, found {ordering!r}")
-    Mp = sp.csc_array(M[order][:, order])
+    position = np.empty(m, dtype=np.int64)
+    position[order] = np.arange(m)  # M[order][:, order] from one construction
+    rows = np.repeat(position, np.diff(M.indptr))
+    Mp = sp.csc_array((M.data, (rows, position[M.indices])), shape=(m, m))
     lu = spla.splu(Mp, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
 
     def solve(rhs: np.ndarray, trans: str = "N") -> np.ndarray:

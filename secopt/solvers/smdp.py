@@ -39,7 +39,7 @@ import scipy.sparse.csgraph as csg
 from secopt.base.errors import SolverError
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import Evaluation, evaluate_policy
-from secopt.mdp.linalg import solve_m_matrix
+from secopt.mdp.linalg import scaled_m_matrix, solve_m_matrix
 from secopt.mdp.objective import BoundRow, Objective
 
 __all__ = ["RestrictedSolution", "restricted_optimum", "polish"]
@@ -79,7 +79,7 @@ def _semi_markov(
     tpos[T] = np.arange(T.size)
     PH = sp.csr_array(Pb[Hr][:, Hr])
     w = weight[Hr]
-    M = sp.eye_array(Hr.size) - sp.diags_array(1.0 / w) @ PH @ sp.diags_array(w)
+    M = scaled_m_matrix(PH, 1.0 / w, w)
     pol_b = model.deterministic(base)
     rhs = [np.ones(Hr.size)] + [model.policy_average(pol_b, v)[Hr] for v in metrics.values()]
     rhs.append(sp.csr_array(Pb[Hr][:, T]).toarray())

@@ -63,6 +63,32 @@ def test_both_orderings_solve_scaled_m_matrices_as_a_dense_solve_does(ordering):
         )
 
 
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    m=st.integers(1, 60),
+    density=st.floats(0.02, 0.5),
+    self_loops=st.booleans(),
+)
+def test_scaled_m_matrix_is_scipys_composition_bit_for_bit(seed, m, density, self_loops):
+    """``I - diag(l) P diag(r)`` from one construction equals scipy's own composition of
+    the same operators (the reference), entry for entry and with the same stored pattern:
+    a zero row (``l = 0`` at the replaced reference row) stores only its diagonal, and a
+    self-loop's 1 - x is the composition's."""
+    rng = np.random.default_rng(seed)
+    P = sp.random_array((m, m), density=density, random_state=rng, format="csr")
+    if self_loops:
+        P = sp.csr_array(P + sp.diags_array(rng.random(m)))
+    left, right = rng.random(m) + 0.5, rng.random(m) * 3 + 1
+    left[rng.integers(m)] = 0.0
+    reference = sp.csr_array(sp.eye_array(m) - sp.diags_array(left) @ P @ sp.diags_array(right))
+    reference.sum_duplicates()
+    M = linalg.scaled_m_matrix(P, left, right)
+    assert np.array_equal(M.indptr, reference.indptr)
+    assert np.array_equal(M.indices, reference.indices)
+    assert np.array_equal(M.data, reference.data)
+
+
 def test_an_unknown_ordering_is_named():
     import scipy.sparse as sp
 
