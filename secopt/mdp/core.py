@@ -382,11 +382,9 @@ class MDP:
 
     def policy_matrix(self, policy: np.ndarray) -> sp.csr_array:
         """Transition matrix ``(S, S)`` of a stationary ``(S, n_actions)`` policy."""
-        weights = policy[self.state_of, self.action_of]
-        W = sp.csr_array(
-            (weights, (self.state_of, np.arange(self.n_pairs))),
-            shape=(self.n_states, self.n_pairs),
-        )
+        weights = policy[self.state_of, self.action_of]  # CSR by rows: pairs sorted by state
+        indptr = np.append(self.state_starts, self.n_pairs)
+        W = sp.csr_array((weights, np.arange(self.n_pairs), indptr), (self.n_states, self.n_pairs))
         return sp.csr_array(W @ self.P)
 
     def policy_average(self, policy: np.ndarray, values: np.ndarray) -> np.ndarray:

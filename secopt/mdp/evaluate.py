@@ -120,13 +120,15 @@ def recurrent_classes(P: sp.sparray, start=None) -> list[np.ndarray]:
     when no transition leaves it.
     """
     P = sp.csr_array(P)
-    P.eliminate_zeros()
+    if P.nnz and not np.all(P.data != 0):
+        P = P.copy()  # the caller's matrix keeps its stored zeros
+        P.eliminate_zeros()
     P = graph(P)
     n_comp, label = csg.connected_components(P, directed=True, connection="strong")
-    coo = P.tocoo()
+    row = np.repeat(np.arange(P.shape[0]), np.diff(P.indptr))
     leaving = np.zeros(n_comp, dtype=bool)
-    cross = label[coo.row] != label[coo.col]
-    leaving[label[coo.row[cross]]] = True
+    cross = label[row] != label[P.indices]
+    leaving[label[row[cross]]] = True
     closed = ~leaving
     if start is not None:
         reach = reachable(P, start)

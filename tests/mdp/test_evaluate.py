@@ -34,6 +34,28 @@ def test_recurrent_classes_match_networkx():
     assert ours == ref == [[1, 2], [3, 4]]
 
 
+def test_a_stored_zero_is_no_move_and_the_callers_matrix_keeps_it():
+    """State 0 is absorbing; the stored 0.0 at (0, 1) is no edge, so {0} is the only
+    closed class and state 1 (which moves to 0 half the time) is transient. Counted as an
+    edge, {0, 1} would be one closed class. The caller's matrix is left as it was."""
+    P = sp.csr_array((np.array([1.0, 0.0, 0.5, 0.5]), np.array([0, 1, 0, 1]), [0, 2, 4]))
+    classes = recurrent_classes(P)
+    assert [c.tolist() for c in classes] == [[0]]
+    assert P.nnz == 4 and P.data.tolist() == [1.0, 0.0, 0.5, 0.5]
+
+
+def test_policy_matrix_is_the_policy_weighted_sum_of_the_action_rows():
+    """Reference built by hand in the test: row s of P_pi is sum_a pi(a|s) P[pair(s, a)],
+    on a model with unequal action sets (state 1 has one action)."""
+    from secopt.mdp.core import MDP
+
+    P = np.array([[0.2, 0.5, 0.3], [1.0, 0.0, 0.0], [0.0, 0.4, 0.6], [0.1, 0.1, 0.8]])
+    m = MDP.from_pairs([0, 0, 1, 2], [0, 1, 0, 1], P, {"c": np.zeros(4)})
+    pol = np.array([[0.25, 0.75], [1.0, 0.0], [0.0, 1.0]])
+    want = np.array([0.25 * P[0] + 0.75 * P[1], P[2], P[3]])
+    np.testing.assert_array_equal(m.policy_matrix(pol).toarray(), want)
+
+
 def test_stiff_birth_death_chain():
     """Birth-death chain with ratio 1e-3 per step: masses span 1e-57 to 1. Detailed
     balance gives p(k) proportional to r^k (hand derivation), compared relatively."""
