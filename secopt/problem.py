@@ -209,7 +209,8 @@ class Problem:
         select(self.kind, self.finite_horizon, bool(self.constraints), method, options)
         if model is None:
             if self.kind == "infinite":  # refuse an LP that cannot fit before building
-                lp_too_large(self.state_count(), method, method, bool(self.constraints))
+                # (both counter models offer a coarsening: secopt.solvers.successive)
+                lp_too_large(self.state_count(), method, method, bool(self.constraints), True)
             model = self.model()
         else:
             self._check_model(model)

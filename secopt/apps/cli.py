@@ -130,7 +130,9 @@ def _working(problem, method):
     infinite = problem.kind == "infinite"
     n = problem.state_count() if infinite else 0
     asked = method or problem.method
-    what = method_name(problem.kind, problem.finite_horizon, bool(problem.constraints), asked, n)
+    what = method_name(  # the infinite-horizon models offer a coarsening
+        problem.kind, problem.finite_horizon, bool(problem.constraints), asked, n, infinite
+    )
     size = f", {n:,} states" if infinite else ""
     return working(f"secopt: solving ({what}{size})", True)
 

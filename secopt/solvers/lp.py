@@ -56,6 +56,18 @@ known eavesdropper with an i.i.d. or two-state link they are within 10 %. Unless
 ``settings`` are given, QDLDL is used, or the factorisation a model's extension suggests
 (:meth:`secopt.mdp.core.MDP.hint` ``"kkt_method"``: the unknown eavesdropper's models
 suggest faer).
+
+Size
+----
+The factorisation grows much faster than the model: 35 s and 1 GB at 106,483 states
+(unknown eavesdropper, N = 12), more than 400 s and 2.2 GB at 229,362 (N = 13). The LP
+is therefore never run on more than :data:`LP_MAX_STATES` states: a larger model is
+solved on its coarse model (:mod:`secopt.solvers.successive`), and where the coarse
+model does not decide the answer, or the model offers none, :func:`solve_lp` raises an
+:class:`~secopt.base.errors.InputError` naming RVI instead of starting the full LP. The
+registry (:mod:`secopt.solvers.registry`, "Size") runs an explicit ``lp`` on a model that
+offers a coarsening up to :data:`SUCCESSIVE_LP_MAX_STATES` states (the unknown
+eavesdropper at N = 13 in 2.6-4.1 s and at N = 14, 491,505 states, in 18 s and 0.8 GB).
 """
 
 from __future__ import annotations
@@ -83,7 +95,14 @@ __all__ = [
     "LP_OPTIONS",
     "CLARABEL_SETTINGS",
     "CLARABEL_FAST_SETTINGS",
+    "LP_MAX_STATES",
+    "SUCCESSIVE_LP_MAX_STATES",
 ]
+
+#: the most states the LP is run on (module docstring, "Size")
+LP_MAX_STATES = 150_000
+#: the most states of a model that offers a coarsening on which an explicit ``lp`` runs
+SUCCESSIVE_LP_MAX_STATES = 500_000
 
 #: Clarabel settings with metric constraints, and the fallback: Clarabel's own defaults
 #: (gap and feasibility tolerances 1e-8, iterative refinement on) with the QDLDL
@@ -210,14 +229,16 @@ def solve_lp(
     constraints = tuple(constraints) if not isinstance(constraints, Constraint) else (constraints,)
     rows = bound_rows(constraints)
 
-    def interior_point(on=model):
+    def interior_point(on=model, why: str | None = None):
+        if on.n_states > LP_MAX_STATES:
+            raise InputError(_past_the_limit(on.n_states, on is not model, why))
         return _interior_point(on, objective, constraints, rows, opts, settings, value_rtol)
 
     if not rows and opts["successive"]:
         res, why = solve_successive(model, objective, interior_point, opts["mass_tol"])
         if res is not None:
             return res
-        full = interior_point()
+        full = interior_point(why=why)
         if model.hint("coarsen") is None:
             return full
         return full.replace(solver=full.solver.with_stats(successive_fallback=why))
@@ -234,6 +255,17 @@ def solve_lp(
 
         return cmdp.certify(model, objective, constraints, warm_start=warm_start)
     return interior_point()
+
+
+def _past_the_limit(n_states: int, coarse: bool, why: str | None) -> str:
+    """Why the LP is not started (module docstring, "Size")."""
+    reason = f"; the coarse model did not decide the answer ({why})" if why else ""
+    return (
+        f"the {'coarse' if coarse else 'full'} LP on {n_states:,} states is past the LP's "
+        f"limit of {LP_MAX_STATES:,} "
+        f"(its factorisation would take many minutes and GB){reason}; use method 'rvi' "
+        "(exact on the truncated model) or a smaller truncation"
+    )
 
 
 def _or_none(run):

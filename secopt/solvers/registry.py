@@ -18,12 +18,15 @@ method: an unknown or ill-typed option is an :class:`~secopt.base.errors.InputEr
 it.
 
 Size
-    The LP's interior-point factorisation grows much faster than the model: 35 s and
-    1 GB at 106,483 states (unknown eavesdropper, N = 12), more than 400 s and 2.2 GB at
-    229,362 (N = 13), 8.7 GB at N = 14. Above :data:`LP_MAX_STATES` states the default
-    method of an unconstrained problem is RVI (exact on the truncated model; the result
-    says so in its notes); an explicit ``lp`` or ``all``, or a constrained problem, is
-    refused with that advice before anything is solved.
+    The LP's interior-point factorisation grows much faster than the model
+    (:mod:`secopt.solvers.lp`, "Size"). Above :data:`~secopt.solvers.lp.LP_MAX_STATES`
+    states the default method of an unconstrained problem is RVI (exact on the truncated
+    model; the result says so in its notes). An explicit ``lp`` on an unconstrained model
+    that offers a coarsening (:mod:`secopt.solvers.successive`) runs up to
+    :data:`~secopt.solvers.lp.SUCCESSIVE_LP_MAX_STATES` states: the LP is solved on the
+    coarse model, and if that does not decide the answer the LP refuses the full model
+    with the advice to use RVI. Otherwise an explicit ``lp`` or ``all``, or a constrained
+    problem, is refused with that advice before anything is solved.
 
 Model kinds
     A task's model is an :class:`~secopt.mdp.core.MDP` (kind ``"infinite"`` without a
@@ -46,7 +49,7 @@ from secopt.mdp.objective import Constraint, Objective
 from secopt.solvers.crosscheck import check_forward, crosscheck
 from secopt.solvers.dp import solve_dp
 from secopt.solvers.finish import finishes
-from secopt.solvers.lp import LP_OPTIONS, solve_lp
+from secopt.solvers.lp import LP_MAX_STATES, LP_OPTIONS, SUCCESSIVE_LP_MAX_STATES, solve_lp
 from secopt.solvers.pi import solve_pi
 from secopt.solvers.result import Result
 from secopt.solvers.rvi import RVI_OPTIONS, solve_rvi
@@ -63,9 +66,6 @@ __all__ = [
     "lp_too_large",
     "LP_MAX_STATES",
 ]
-
-#: the largest model the LP is run on (module docstring, "Size")
-LP_MAX_STATES = 150_000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -277,16 +277,26 @@ def select(
     return method, validate.options(dict(options or {}), method.options, f"solve.method {name!r}")
 
 
-def _beyond_lp(n_states: int) -> str:
-    return f"the model has {n_states:,} states, more than the LP's limit of {LP_MAX_STATES:,}"
+def _beyond_lp(n_states: int, limit: int) -> str:
+    return f"the model has {n_states:,} states, more than the LP's limit of {limit:,}"
 
 
-def lp_too_large(n_states: int, method: str | None, requested: str | None, constrained: bool):
+def lp_too_large(
+    n_states: int,
+    method: str | None,
+    requested: str | None,
+    constrained: bool,
+    coarsened: bool = False,
+):
     """Whether ``n_states`` is too many for the LP (module docstring, "Size"): ``True`` if
-    the default method should become RVI; raises if the LP was asked for or is needed."""
-    if method not in ("lp", "all", None) or n_states <= LP_MAX_STATES:
+    the default method should become RVI; raises if the LP was asked for or is needed.
+    ``coarsened``: the model offers a coarsening (an explicit unconstrained ``lp`` may then
+    run on its coarse model)."""
+    successive = coarsened and not constrained and requested == "lp"
+    limit = SUCCESSIVE_LP_MAX_STATES if successive else LP_MAX_STATES
+    if method not in ("lp", "all", None) or n_states <= limit:
         return False
-    what = _beyond_lp(n_states)
+    what = _beyond_lp(n_states, limit)
     if constrained:
         raise InputError(
             f"{what} (its factorisation would take hours and many GB); constrained designs "
@@ -302,13 +312,18 @@ def lp_too_large(n_states: int, method: str | None, requested: str | None, const
 
 
 def method_name(
-    kind: str, horizon: int | None, constrained: bool, name: str | None, n_states: int
+    kind: str,
+    horizon: int | None,
+    constrained: bool,
+    name: str | None,
+    n_states: int,
+    coarsened: bool = False,
 ) -> str:
-    """The method :func:`run` executes for ``name`` on a model of ``n_states`` states: the
-    selected one (:func:`select`), or RVI past the LP's limit (module docstring, "Size");
-    raises as :func:`run` would."""
+    """The method :func:`run` executes for ``name`` on a model of ``n_states`` states
+    (``coarsened``: one that offers a coarsening): the selected one (:func:`select`), or
+    RVI past the LP's limit (module docstring, "Size"); raises as :func:`run` would."""
     method, _ = select(kind, horizon, constrained, name)
-    if kind == "infinite" and lp_too_large(n_states, method.name, name, constrained):
+    if kind == "infinite" and lp_too_large(n_states, method.name, name, constrained, coarsened):
         return "rvi"
     return method.name
 
@@ -326,10 +341,13 @@ def run(task: Task, name: str | None = None, **options) -> Result:
     ['lp', 'pi', 'rvi']
     """
     method, opts = select(task.kind, task.horizon, bool(task.constraints), name, options)
-    size = task.model.n_states if isinstance(task.model, MDP) else 0
-    planned = method_name(task.kind, task.horizon, bool(task.constraints), name, size)
+    mdp = isinstance(task.model, MDP)
+    size = task.model.n_states if mdp else 0
+    coarsened = mdp and task.model.hint("coarsen") is not None
+    planned = method_name(task.kind, task.horizon, bool(task.constraints), name, size, coarsened)
     if planned != method.name:  # past the LP's limit
         res = solve_rvi(task.model, task.objective)
-        note = f"solved by RVI: {_beyond_lp(size)}; RVI is exact on the truncated model"
+        why = _beyond_lp(size, LP_MAX_STATES)
+        note = f"solved by RVI: {why}; RVI is exact on the truncated model"
         return res.replace(notes=res.notes + (note,))
     return method.run(task, **opts)

@@ -139,3 +139,29 @@ def test_random_problems_same_answer_as_the_full_lp_and_rvi(seed, N):
     m = unknown_model(base.params.system, base.params.channel, N)
     succ = solve_lp(m, obj)
     crosscheck(succ, solve_lp(m, obj, successive=False), solve_rvi(m, obj))
+
+
+@pytest.mark.slow
+@pytest.mark.filterwarnings("ignore::secopt.TruncationWarning")
+def test_an_explicit_lp_at_n_13_runs_on_the_shorter_window_and_is_rvis_answer(paper_system):
+    """N = 13: 229,362 states, past the LP's limit of 150,000 (the full LP would take more
+    than 400 s and 2.2 GB), so the default method is RVI; an explicit ``lp`` runs on the
+    window three symbols shorter (28,658 states, an eighth) and the Howard steps on the
+    full model, and returns RVI's policy and objective (RVI on the full model, an
+    independent method)."""
+    from secopt import Problem
+
+    problem = Problem(
+        paper_system,
+        Channel(0.6, 0.6),
+        Objective.information_tradeoff(0.7),
+        eavesdropper="unknown",
+        truncation=13,
+    )
+    model = problem.model()
+    lp, rvi = problem.solve("lp", model=model), problem.solve(model=model)
+    assert rvi.method == "rvi" and lp.method == "lp"
+    assert lp.solver.stats["coarse_states"] == 28_658
+    on = lp.distribution > 1e-9
+    np.testing.assert_array_equal(lp.policy[on], rvi.policy[on])
+    assert lp.objective == pytest.approx(rvi.objective, rel=1e-12)
