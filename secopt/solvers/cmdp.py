@@ -53,7 +53,7 @@ from secopt.base.tolerances import ACTIVE_RTOL, DUALITY_GAP_TOL, MULTIPLIER_NOIS
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.mdp.objective import BoundRow, Constraint, Objective, bound_rows, lagrangian
-from secopt.solvers.dual_ascent import dual_ascent, phase_one
+from secopt.solvers.dual_ascent import DUAL_RTOL, dual_ascent, phase_one
 from secopt.solvers.face import canonical_vertex
 from secopt.solvers.mixture import one_state_mixture
 from secopt.solvers.parts import merge_equalities
@@ -337,11 +337,13 @@ def certify(
             pol, ev = base, evaluate_policy(model, base)
             method = "dual ascent: a deterministic Lagrangian optimum meets the bounds"
     bad = [r for r in live if not _holds(r, ev.metrics[r.metric], rtol=1e-9)]
-    if bad and len(live) == 1 and len(active) > 1:
+    short = ev.value(objective) - dual.value > DUAL_RTOL * max(1.0, abs(dual.value))
+    if (bad or short) and len(live) == 1 and len(active) > 1:
         # one bound: the exact one-state mixture of two Lagrangian optima (mixture.py),
-        # which keeps a mixing probability of 1e-10 that the restricted LP rounds away
+        # which keeps a mixing probability of 1e-10 that the restricted LP rounds away, and
+        # reaches the dual value where the restricted LP's vertex stops short of it
         found = one_state_mixture(model, objective, live[0], [c.policy for c in active], dual.value)
-        if found is not None:
+        if found is not None and (bad or found[1].value(objective) < ev.value(objective)):
             (pol, ev), bad = found, []
             method = "dual ascent + exact one-state mixture (Beutler-Ross)"
     if bad:

@@ -22,6 +22,26 @@ refinement on the exact evaluations at :math:`q = 0, 1` and the first :math:`q` 
 values fix the Möbius function) removes the rounding of the regeneration quantities.
 The answer is checked on the exact evaluation: it must meet the bound and reach the dual
 value.
+
+Order
+    The hybrids are Lagrangian-optimal when both policies are greedy for the same
+    relative values, which a multichain pair need not be: "never transmit" absorbed in a
+    corner beside "always transmit", where the mixture that meets the bound leaves the
+    corner. The states are switched in index order first; if that mixture stops short of
+    the dual value (by more than :data:`EXACT_RTOL`), again with the violating policy's
+    recurrent states first (the corner), and the better mixture is kept.
+
+Long returns
+    A return time to :math:`s` beyond about :math:`10^{16}` steps (a corner left with
+    probability 1e-19 at N = 14) is lost to rounding in the regeneration solve (it can come
+    out negative). Then :math:`q` is fitted to exact evaluations alone: in the odds
+    :math:`x = q/(1-q)` the metric is :math:`m(x) = (m_0 + m_1 \rho x)/(1 + \rho x)`, so
+    one evaluation strictly between the hybrids' values gives :math:`\rho` and the next
+    odds :math:`x^* = (b - m_0)/(\rho\,(m_1 - b))`; a value that rounds to a hybrid's
+    moves the probe by :data:`FIT_STEP` towards the other, for at most
+    :data:`FIT_PROBES` evaluations. Both probabilities are formed without a subtraction,
+    :math:`x/(1+x)` and :math:`1/(1+x)`, and the chain's stationary law keeps its relative
+    accuracy (GTH, :mod:`secopt.mdp.evaluate`).
 """
 
 from __future__ import annotations
@@ -73,19 +93,42 @@ def one_state_mixture(
     evals = [evaluate_policy(model, p) for p in policies]
     feasible = [i for i, ev in enumerate(evals) if _excess(row, ev) <= 0]
     violating = [i for i, ev in enumerate(evals) if _excess(row, ev) > 0]
+    best = None
     for i in feasible:
         for j in violating:
-            found = _mix(model, objective, row, policies[i], policies[j], dual_value, rtol)
-            if found is not None:
-                return found
-    return None
+            for first in _switch_first(evals[j]):
+                found = _mix(
+                    model, objective, row, policies[i], policies[j], dual_value, rtol, first
+                )
+                if found is None:
+                    continue
+                value = found[1].value(objective)
+                if best is None or value < best[1].value(objective):
+                    best = found
+                if value - dual_value <= EXACT_RTOL * max(1.0, abs(dual_value)):
+                    return best
+    return best
 
 
-def _mix(model, objective, row, pol0, pol1, dual_value, rtol):
+#: a mixture within this (relative) of the dual value is the optimum: no other order is tried
+EXACT_RTOL = 1e-12
+
+
+def _switch_first(violating: Evaluation) -> list[np.ndarray]:
+    """Orders in which to switch the differing states (module docstring, "Order"): the
+    index order, then the violating policy's recurrent states first."""
+    recurrent = np.zeros(violating.distribution.size, dtype=bool)
+    for cls in violating.recurrent_classes:
+        recurrent[cls] = True
+    return [np.zeros_like(recurrent), recurrent]
+
+
+def _mix(model, objective, row, pol0, pol1, dual_value, rtol, first):
     a0, a1 = pol0.argmax(axis=1), pol1.argmax(axis=1)
     differ = np.flatnonzero(a0 != a1)
     if differ.size == 0:
         return None
+    differ = differ[np.argsort(~first[differ], kind="stable")]  # ``first`` states first
 
     def hybrid(k: int) -> np.ndarray:
         acts = a0.copy()
@@ -107,13 +150,42 @@ def _mix(model, objective, row, pol0, pol1, dual_value, rtol):
         else:
             hi = mid
     base, s = hybrid(lo), int(differ[lo])
+    ends = (hybrid_eval(lo), hybrid_eval(lo + 1))
+    scale = max(1.0, abs(row.bound))
+    # the closed form, else (no sound regeneration sums: a return time past 1/eps, say)
+    # the fit to exact evaluations (module docstring, "Long returns")
+    for attempt in (
+        lambda: _closed_form(model, objective, row, base, s, a0, a1, ends),
+        lambda: _fitted(model, row, base, s, a0, a1, ends),
+    ):
+        found = attempt()
+        if found is None:
+            continue
+        value = found[1].value(objective)
+        if _excess(row, found[1]) <= rtol * scale and abs(value - dual_value) <= rtol * max(
+            1.0, abs(value)
+        ):
+            return found
+    return None
+
+
+#: exact evaluations at most for the mixture fitted without regeneration sums
+FIT_PROBES = 12
+#: a probe whose value rounds to a hybrid's moves its odds by this factor
+FIT_STEP = 1e8
+
+
+def _closed_form(model, objective, row, base, s, a0, a1, ends):
+    """The mixture from the regeneration quantities at ``s`` with one refinement (module
+    docstring), or ``None`` when they are not sound: no return to ``s``, a return time
+    that is not positive and finite, or the bound not between the two actions."""
     pidx = model.pair_index()
     pairs = np.array([pidx[s, a0[s]], pidx[s, a1[s]]], dtype=np.int64)
     metrics = {row.metric: model.metrics[row.metric]}
     weight = model.magnitude(objective, (row,))
     ok, tau, R, _ = _semi_markov(model, base, np.array([s]), pairs, metrics, weight)
-    if not np.all(ok):
-        return None  # the chain need not return to s: no regeneration there
+    if not (np.all(ok) and np.all(np.isfinite(tau)) and np.all(tau > 0)):
+        return None
     f = row.sign * (R[row.metric] - row.bound * tau)
     if not (f[0] <= 0 < f[1]):
         return None
@@ -132,8 +204,6 @@ def _mix(model, objective, row, pol0, pol1, dual_value, rtol):
     pol, ev = mixed(u)
     # one refinement on the exact evaluations: m(u) is a Moebius function of u, fixed by
     # its values at u = 0, 1 and u (the regeneration quantities carry the LU's rounding)
-    # u = 0 and u = 1 are the two hybrids (evaluated once, in the bisection or here)
-    ends = (hybrid_eval(lo), hybrid_eval(lo + 1))
     m0, m1 = (e.metrics[row.metric] for e in (ends if small == a1[s] else ends[::-1]))
     mu_ = ev.metrics[row.metric]
     if 0.0 < u < 1.0 and mu_ != m1:
@@ -144,8 +214,34 @@ def _mix(model, objective, row, pol0, pol1, dual_value, rtol):
             pol2, ev2 = mixed(u2)
             if abs(_excess(row, ev2)) < abs(_excess(row, ev)):
                 pol, ev = pol2, ev2
-    scale = max(1.0, abs(row.bound))
-    value = ev.value(objective)
-    if _excess(row, ev) > rtol * scale or abs(value - dual_value) > rtol * max(1.0, abs(value)):
-        return None
     return pol, ev
+
+
+def _fitted(model, row, base, s, a0, a1, ends):
+    """The mixture fitted to exact evaluations alone (module docstring, "Long returns"),
+    or ``None`` if no probe lies between the hybrids' values."""
+    m0, m1 = (e.metrics[row.metric] for e in ends)  # odds 0 (a0) and infinity (a1)
+
+    def mixed(odds: float):
+        pol = model.deterministic(base)
+        pol[s] = 0.0
+        pol[s, a1[s]], pol[s, a0[s]] = odds / (1.0 + odds), 1.0 / (1.0 + odds)
+        return pol, evaluate_policy(model, pol)
+
+    odds, best = 1.0, None
+    for _ in range(FIT_PROBES):
+        pol, ev = mixed(odds)
+        value = ev.metrics[row.metric]
+        if not (min(m0, m1) < value < max(m0, m1)):  # rounded to a hybrid's value
+            odds = odds / FIT_STEP if abs(value - m1) <= abs(value - m0) else odds * FIT_STEP
+            continue
+        if best is None or abs(_excess(row, ev)) < abs(_excess(row, best[1])):
+            best = (pol, ev)
+        if value == row.bound:
+            break
+        rho = (value - m0) / (odds * (m1 - value))  # m(x) = (m0 + m1 rho x) / (1 + rho x)
+        new = (row.bound - m0) / (rho * (m1 - row.bound))
+        if not (np.isfinite(new) and new > 0.0) or new == odds:
+            break
+        odds = new
+    return best

@@ -261,8 +261,11 @@ def test_an_information_cap_that_conflicts_with_the_error_budget_is_infeasible(
     assert "cannot hold together" in str(exc.value)
 
 
-@pytest.mark.parametrize("r", [0.3, 0.5, 0.671359, 0.9])
-def test_a_rate_floor_mixes_with_the_never_transmit_corner(paper_system, r):
+@pytest.mark.parametrize(
+    "N, r",
+    [(12, 0.3), (12, 0.5), (12, 0.671359), (12, 0.9), (14, 0.1), (14, 0.2), (14, 0.6), (14, 0.95)],
+)
+def test_a_rate_floor_mixes_with_the_never_transmit_corner(paper_system, N, r):
     """Issue 25, item 1 (lambda = 0.7843, lambda_e = 0.7867, N = 12): min information s.t.
     rate >= r exited 4. "Never transmit" ends in the corner (N, N) with information and
     rate 0; "always transmit" has rate 1 and information I (its exact evaluation on the
@@ -270,18 +273,28 @@ def test_a_rate_floor_mixes_with_the_never_transmit_corner(paper_system, r):
     optimum is the mixture r * I (0.46454969029478 at r = 0.671359, the issue's
     reference, from column generation). A stationary policy reaches it by leaving the
     corner with probability ~1e-8, which the exact one-state mixture keeps to the last
-    digit (GTH evaluates the nearly decomposable chain)."""
+    digit (GTH evaluates the nearly decomposable chain).
+
+    At N = 14 the corner is reached from "always transmit" with probability about
+    (0.2157 x 0.2133)^14 ~ 1e-19 per step, so the mixture leaves it with probability
+    ~1e-19: the return time to the corner (~1e18 steps) is past what a linear solve in
+    double precision resolves (it came out negative), and the mixture is fitted to exact
+    (GTH) evaluations instead. Before, r = 0.2 returned 2.2e-9 above r * I as optimal, and
+    r = 0.1, 0.6 and 0.95 failed: a restricted-LP vertex short of the dual value, a
+    bisection order that mixed at a state where the hybrids are not Lagrangian-optimal."""
     from secopt import Channel, evaluate_policy
 
     ch = Channel(0.7843, 0.7867)
-    m = known_model(paper_system, ch, 12)
+    m = known_model(paper_system, ch, N)
     always = evaluate_policy(m, m.deterministic(m.reset_action)).metrics["information"]
     res = solve_lp(m, Objective({"information": 1.0}), Constraint("transmission_rate", at_least=r))
     assert res.status == "optimal"
     assert res.truncated.objective == pytest.approx(r * always, rel=1e-13)
     assert res.truncated.metrics["transmission_rate"] == pytest.approx(r, rel=1e-14)
     assert res.bounds[0].multiplier == pytest.approx(always, rel=1e-6)
-    assert res.randomized_states == 1
+    assert np.count_nonzero((res.policy > 0).sum(axis=1) > 1) == 1  # one state mixes
+    if N == 12:  # with probability ~1e-8; at N = 14 ~1e-19, below RANDOMIZED_TOL
+        assert res.randomized_states == 1
 
 
 def _check_a_floor(metric, lam, lam_e, N, share):
@@ -337,3 +350,26 @@ def test_an_at_least_budget_on_any_metric(metric, lam, lam_e, N, share):
 @given(**FLOORS)
 def test_an_at_least_budget_on_any_metric_more_draws(metric, lam, lam_e, N, share):
     _check_a_floor(metric, lam, lam_e, N, share)
+
+
+@pytest.mark.slow
+@pytest.mark.filterwarnings("ignore::secopt.TruncationWarning")
+@pytest.mark.parametrize("lam, lam_e", [(0.7843, 0.7867), (0.7843, 0.9), (0.9, 0.7867), (0.9, 0.9)])
+@pytest.mark.parametrize("r", [0.1, 0.5, 0.9])
+def test_rate_floors_next_to_a_corner_left_with_probability_1e_19_are_certified(
+    paper_system, lam, lam_e, r
+):
+    """N = 14 on reliable links: the optimum mixes with the never-transmit corner, which
+    "always transmit" reaches with probability ((1 - lam)(1 - lam_e))^14 <= 1e-18 per step.
+    Before, 11 of these 12 designs failed (a bound "violated" at rate 0, or a duality
+    certificate 0.62 off) or came back up to 8.7e-10 from the dual. Each answer must meet
+    its bound to ACTIVE_RTOL and close the duality gap, D(mu) from multichain policy
+    iteration on the Lagrangian (independent of the design's construction), to 1e-10."""
+    from secopt import Channel
+    from secopt.base.tolerances import ACTIVE_RTOL
+
+    m = known_model(paper_system, Channel(lam, lam_e), 14)
+    res = solve_lp(m, Objective({"information": 1.0}), Constraint("transmission_rate", at_least=r))
+    assert res.status == "optimal"
+    assert res.truncated.metrics["transmission_rate"] >= r * (1 - ACTIVE_RTOL)
+    assert res.certificate.gap <= 1e-10

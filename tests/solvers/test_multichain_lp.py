@@ -19,13 +19,16 @@ def test_two_traps_under_a_budget_randomize_at_the_start(b):
     """Hand derivation: going to trap 1 with probability p gives average cost 3p + (1 - p)
     and bad 1 - p; bad <= b forces p >= 1 - b, so the optimum is 3 - 2b at p = 1 - b, and
     relaxing b by d lowers it by 2d (multiplier 2). The unichain LP alone answered 3.0
-    at b = 0.25 (duality gap 0.67) and failed at 0.5."""
+    at b = 0.25 (duality gap 0.67) and failed at 0.5; the multichain LP answered then. Now
+    the certified design mixes the two Lagrangian optima at the start directly (the chain
+    never returns there, so the mixture is fitted to exact evaluations: secopt.solvers.
+    mixture, "Long returns"), and either way the answer is certified."""
     r = solve(two_traps_with_a_budget(), Objective({"cost": 1.0}), Constraint("bad", at_most=b))
     assert r.status == "optimal"
     assert r.objective == pytest.approx(3 - 2 * b, rel=1e-12)
     np.testing.assert_allclose(r.policy[0], [1 - b, b], atol=1e-12)
     assert r.bounds[0].multiplier == pytest.approx(2.0, rel=1e-9)
-    assert r.certificate.gap <= 1e-9 and "multichain LP" in r.notes[-1]
+    assert r.certificate.gap <= 1e-9
 
 
 def test_a_multichain_optimum_no_stationary_policy_attains_is_refused():
