@@ -39,7 +39,9 @@ Long returns
     one evaluation strictly between the hybrids' values gives :math:`\rho` and the next
     odds :math:`x^* = (b - m_0)/(\rho\,(m_1 - b))`; a value that rounds to a hybrid's
     moves the probe by :data:`FIT_STEP` towards the other, for at most
-    :data:`FIT_PROBES` evaluations. Both probabilities are formed without a subtraction,
+    :data:`FIT_PROBES` evaluations. The same fit, started from the closed form's odds,
+    refines a closed-form mixture that still misses its bound by more than
+    :data:`FIT_RTOL` after its one correction. Both probabilities are formed without a subtraction,
     :math:`x/(1+x)` and :math:`1/(1+x)`, and the chain's stationary law keeps its relative
     accuracy (GTH, :mod:`secopt.mdp.evaluate`).
 """
@@ -152,10 +154,22 @@ def _mix(model, objective, row, pol0, pol1, dual_value, rtol, first):
     base, s = hybrid(lo), int(differ[lo])
     ends = (hybrid_eval(lo), hybrid_eval(lo + 1))
     scale = max(1.0, abs(row.bound))
+
     # the closed form, else (no sound regeneration sums: a return time past 1/eps, say)
     # the fit to exact evaluations (module docstring, "Long returns")
+    def refined(found):  # the closed form, its bound met to rounding by the fit
+        if found is None or abs(_excess(row, found[1])) <= FIT_RTOL * scale:
+            return found
+        odds = found[0][s, a1[s]] / found[0][s, a0[s]]
+        fit = _fitted(model, row, base, s, a0, a1, ends, odds)
+        return (
+            fit
+            if fit is not None and abs(_excess(row, fit[1])) < abs(_excess(row, found[1]))
+            else found
+        )
+
     for attempt in (
-        lambda: _closed_form(model, objective, row, base, s, a0, a1, ends),
+        lambda: refined(_closed_form(model, objective, row, base, s, a0, a1, ends)),
         lambda: _fitted(model, row, base, s, a0, a1, ends),
     ):
         found = attempt()
@@ -173,6 +187,9 @@ def _mix(model, objective, row, pol0, pol1, dual_value, rtol, first):
 FIT_PROBES = 12
 #: a probe whose value rounds to a hybrid's moves its odds by this factor
 FIT_STEP = 1e8
+#: a closed-form mixture that misses its bound by more than this (relative) is refined
+#: by the fit (its regeneration sums carried the LU's rounding beyond one correction)
+FIT_RTOL = 1e-14
 
 
 def _closed_form(model, objective, row, base, s, a0, a1, ends):
@@ -217,9 +234,9 @@ def _closed_form(model, objective, row, base, s, a0, a1, ends):
     return pol, ev
 
 
-def _fitted(model, row, base, s, a0, a1, ends):
-    """The mixture fitted to exact evaluations alone (module docstring, "Long returns"),
-    or ``None`` if no probe lies between the hybrids' values."""
+def _fitted(model, row, base, s, a0, a1, ends, odds: float = 1.0):
+    """The mixture fitted to exact evaluations alone from ``odds`` (module docstring,
+    "Long returns"), or ``None`` if no probe lies between the hybrids' values."""
     m0, m1 = (e.metrics[row.metric] for e in ends)  # odds 0 (a0) and infinity (a1)
 
     def mixed(odds: float):
@@ -228,7 +245,7 @@ def _fitted(model, row, base, s, a0, a1, ends):
         pol[s, a1[s]], pol[s, a0[s]] = odds / (1.0 + odds), 1.0 / (1.0 + odds)
         return pol, evaluate_policy(model, pol)
 
-    odds, best = 1.0, None
+    best = None
     for _ in range(FIT_PROBES):
         pol, ev = mixed(odds)
         value = ev.metrics[row.metric]
