@@ -41,7 +41,8 @@ Randomness
     whatever the chunking, so a seed gives the same numbers, bit for bit, on one process or
     on any number of workers. Each step draws two uniforms per run (reception,
     eavesdropping), and a third only when the policy grid randomises somewhere, so a
-    threshold and the 0/1 grid that spells it draw the same numbers. A threshold policy with at most :data:`FEW_RUNS` runs is
+    threshold and the 0/1 grid that spells it draw the same numbers. A threshold policy
+    with at most :data:`FEW_RUNS` runs is
     simulated event by event (:mod:`secopt.analysis.along_time`): each block's stream
     draws the events of its runs one run after the other, chunk by chunk, so the numbers
     do not depend on the workers either (they do on ``chunk``, whose chunks restart

@@ -39,11 +39,11 @@ Long returns
     one evaluation strictly between the hybrids' values gives :math:`\rho` and the next
     odds :math:`x^* = (b - m_0)/(\rho\,(m_1 - b))`; a value that rounds to a hybrid's
     moves the probe by :data:`FIT_STEP` towards the other, for at most
-    :data:`FIT_PROBES` evaluations. The same fit, started from the closed form's odds,
-    refines a closed-form mixture that still misses its bound by more than
-    :data:`FIT_RTOL` after its one correction. Both probabilities are formed without a subtraction,
-    :math:`x/(1+x)` and :math:`1/(1+x)`, and the chain's stationary law keeps its relative
-    accuracy (GTH, :mod:`secopt.mdp.evaluate`).
+    :data:`FIT_PROBES` evaluations. Both probabilities are formed without a
+    subtraction, :math:`x/(1+x)` and :math:`1/(1+x)`, and the chain's stationary law keeps
+    its relative accuracy (GTH, :mod:`secopt.mdp.evaluate`). The same fit, started from
+    the closed form's odds, refines a closed-form mixture that still misses its bound by
+    more than :data:`FIT_RTOL` after its one correction.
 """
 
 from __future__ import annotations
@@ -155,8 +155,6 @@ def _mix(model, objective, row, pol0, pol1, dual_value, rtol, first):
     ends = (hybrid_eval(lo), hybrid_eval(lo + 1))
     scale = max(1.0, abs(row.bound))
 
-    # the closed form, else (no sound regeneration sums: a return time past 1/eps, say)
-    # the fit to exact evaluations (module docstring, "Long returns")
     def refined(found):  # the closed form, its bound met to rounding by the fit
         if found is None or abs(_excess(row, found[1])) <= FIT_RTOL * scale:
             return found
@@ -168,6 +166,8 @@ def _mix(model, objective, row, pol0, pol1, dual_value, rtol, first):
             else found
         )
 
+    # the closed form, else (no sound regeneration sums: a return time past 1/eps, say)
+    # the fit to exact evaluations (module docstring, "Long returns")
     for attempt in (
         lambda: refined(_closed_form(model, objective, row, base, s, a0, a1, ends)),
         lambda: _fitted(model, row, base, s, a0, a1, ends),
