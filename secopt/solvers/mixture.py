@@ -13,15 +13,14 @@ They differ in one state :math:`s`; randomizing there with probability :math:`q`
 
 with :math:`\tau_a` the expected return time to :math:`s` after action :math:`a` and
 :math:`R_a` the metric accumulated until then (:mod:`secopt.solvers.smdp`). The bound
-holds with equality at :math:`q = -f_0/(f_1 - f_0)`, :math:`f_a = \sigma (R_a - b\,\tau_a)`
-(and :math:`1 - q = f_1/(f_1 - f_0)`): closed forms that keep full relative precision when
-either probability is tiny (a corner that absorbs almost all the mass, left with
-probability 1e-8, say), where an LP's tolerances (1e-10 absolute) would round it to 0;
-the smaller of the two is stored as computed and the larger as one minus it. One
-refinement on the exact evaluations at :math:`q = 0, 1` and the first :math:`q` (three
-values fix the Möbius function) removes the rounding of the regeneration quantities.
-The answer is checked on the exact evaluation: it must meet the bound and reach the dual
-value.
+holds with equality at odds :math:`q/(1-q) = -f_0/f_1`, :math:`f_a = \sigma (R_a -
+b\,\tau_a)`: a closed form that keeps full relative precision when either probability is
+tiny (a corner that absorbs almost all the mass, left with probability 1e-8, say), where
+an LP's tolerances (1e-10 absolute) would round it to 0. The odds are then refined on the
+exact evaluations (the metric is a Möbius function of them, fixed by its values at the
+two hybrids and one more: "Long returns" below), which removes the rounding of the
+regeneration quantities. The answer is checked on the exact evaluation: it must meet the
+bound and reach the dual value.
 
 Order
     The hybrids are Lagrangian-optimal when both policies are greedy for the same
@@ -34,16 +33,17 @@ Order
 Long returns
     A return time to :math:`s` beyond about :math:`10^{16}` steps (a corner left with
     probability 1e-19 at N = 14) is lost to rounding in the regeneration solve (it can come
-    out negative). Then :math:`q` is fitted to exact evaluations alone: in the odds
-    :math:`x = q/(1-q)` the metric is :math:`m(x) = (m_0 + m_1 \rho x)/(1 + \rho x)`, so
-    one evaluation strictly between the hybrids' values gives :math:`\rho` and the next
-    odds :math:`x^* = (b - m_0)/(\rho\,(m_1 - b))`; a value that rounds to a hybrid's
+    out negative). Then the fit below starts from odds 1, on exact evaluations alone.
+    In the odds :math:`x = q/(1-q)` the metric is
+    :math:`m(x) = (m_0 + m_1 \rho x)/(1 + \rho x)`, so one evaluation strictly between
+    the hybrids' values gives :math:`\rho` and the next odds
+    :math:`x^* = (b - m_0)/(\rho\,(m_1 - b))`; a value that rounds to a hybrid's
     moves the probe by :data:`FIT_STEP` towards the other, for at most
     :data:`FIT_PROBES` evaluations. Both probabilities are formed without a
     subtraction, :math:`x/(1+x)` and :math:`1/(1+x)`, and the chain's stationary law keeps
-    its relative accuracy (GTH, :mod:`secopt.mdp.evaluate`). The same fit, started from
-    the closed form's odds, refines a closed-form mixture that still misses its bound by
-    more than :data:`FIT_RTOL` after its one correction.
+    its relative accuracy (GTH, :mod:`secopt.mdp.evaluate`). Where the regeneration
+    sums are sound the fit starts from their odds and usually ends after two
+    evaluations, the bound met to :data:`FIT_RTOL`.
 """
 
 from __future__ import annotations
@@ -153,49 +153,34 @@ def _mix(model, objective, row, pol0, pol1, dual_value, rtol, first):
             hi = mid
     base, s = hybrid(lo), int(differ[lo])
     ends = (hybrid_eval(lo), hybrid_eval(lo + 1))
+    # the odds from the regeneration sums, else (a return time past 1/eps, say) from 1,
+    # fitted to the exact evaluations (module docstring, "Long returns")
+    odds = _regeneration_odds(model, objective, row, base, s, a0, a1)
+    found = _fitted(model, row, base, s, a0, a1, ends, 1.0 if odds is None else odds)
+    if found is None:
+        return None
+    value = found[1].value(objective)
     scale = max(1.0, abs(row.bound))
-
-    def refined(found):  # the closed form, its bound met to rounding by the fit
-        if found is None or abs(_excess(row, found[1])) <= FIT_RTOL * scale:
-            return found
-        odds = found[0][s, a1[s]] / found[0][s, a0[s]]
-        fit = _fitted(model, row, base, s, a0, a1, ends, odds)
-        return (
-            fit
-            if fit is not None and abs(_excess(row, fit[1])) < abs(_excess(row, found[1]))
-            else found
-        )
-
-    # the closed form, else (no sound regeneration sums: a return time past 1/eps, say)
-    # the fit to exact evaluations (module docstring, "Long returns")
-    for attempt in (
-        lambda: refined(_closed_form(model, objective, row, base, s, a0, a1, ends)),
-        lambda: _fitted(model, row, base, s, a0, a1, ends),
+    if _excess(row, found[1]) > rtol * scale or abs(value - dual_value) > rtol * max(
+        1.0, abs(value)
     ):
-        found = attempt()
-        if found is None:
-            continue
-        value = found[1].value(objective)
-        if _excess(row, found[1]) <= rtol * scale and abs(value - dual_value) <= rtol * max(
-            1.0, abs(value)
-        ):
-            return found
-    return None
+        return None
+    return found
 
 
-#: exact evaluations at most for the mixture fitted without regeneration sums
+#: exact evaluations at most for the fitted mixture
 FIT_PROBES = 12
 #: a probe whose value rounds to a hybrid's moves its odds by this factor
 FIT_STEP = 1e8
-#: a closed-form mixture that misses its bound by more than this (relative) is refined
-#: by the fit (its regeneration sums carried the LU's rounding beyond one correction)
-FIT_RTOL = 1e-14
+#: the fit stops when the bound is met to this (relative)
+FIT_RTOL = 1e-15
 
 
-def _closed_form(model, objective, row, base, s, a0, a1, ends):
-    """The mixture from the regeneration quantities at ``s`` with one refinement (module
-    docstring), or ``None`` when they are not sound: no return to ``s``, a return time
-    that is not positive and finite, or the bound not between the two actions."""
+def _regeneration_odds(model, objective, row, base, s, a0, a1) -> float | None:
+    """``a1``'s odds against ``a0`` at ``s`` that meet the bound, from the regeneration
+    quantities (module docstring), or ``None`` when they are not sound: no return to
+    ``s``, a return time that is not positive and finite, or the bound not between the two
+    actions."""
     pidx = model.pair_index()
     pairs = np.array([pidx[s, a0[s]], pidx[s, a1[s]]], dtype=np.int64)
     metrics = {row.metric: model.metrics[row.metric]}
@@ -206,38 +191,14 @@ def _closed_form(model, objective, row, base, s, a0, a1, ends):
     f = row.sign * (R[row.metric] - row.bound * tau)
     if not (f[0] <= 0 < f[1]):
         return None
-    # the mixing probabilities of a1 and of a0, each without a subtraction (f0 <= 0 < f1)
-    q, cq = -f[0] / (f[1] - f[0]), f[1] / (f[1] - f[0])
-    # parametrize by the smaller one, u: the action it belongs to gets u, the other 1 - u
-    small, large = (a1[s], a0[s]) if q <= cq else (a0[s], a1[s])
-    u = min(q, cq)
-
-    def mixed(u):
-        pol = model.deterministic(base)
-        pol[s] = 0.0
-        pol[s, small], pol[s, large] = u, 1.0 - u
-        return pol, evaluate_policy(model, pol)
-
-    pol, ev = mixed(u)
-    # one refinement on the exact evaluations: m(u) is a Moebius function of u, fixed by
-    # its values at u = 0, 1 and u (the regeneration quantities carry the LU's rounding)
-    m0, m1 = (e.metrics[row.metric] for e in (ends if small == a1[s] else ends[::-1]))
-    mu_ = ev.metrics[row.metric]
-    if 0.0 < u < 1.0 and mu_ != m1:
-        d = (m0 * (1.0 - u) + m1 * u - mu_) / (u * (mu_ - m1))
-        denom = m1 * (1.0 + d) - m0 - row.bound * d
-        u2 = (row.bound - m0) / denom if denom != 0.0 else u
-        if 0.0 < u2 < 1.0:
-            pol2, ev2 = mixed(u2)
-            if abs(_excess(row, ev2)) < abs(_excess(row, ev)):
-                pol, ev = pol2, ev2
-    return pol, ev
+    return float(-f[0] / f[1])  # q / (1 - q), without a subtraction (f0 <= 0 < f1)
 
 
-def _fitted(model, row, base, s, a0, a1, ends, odds: float = 1.0):
-    """The mixture fitted to exact evaluations alone from ``odds`` (module docstring,
-    "Long returns"), or ``None`` if no probe lies between the hybrids' values."""
+def _fitted(model, row, base, s, a0, a1, ends, odds: float):
+    """The mixture fitted to exact evaluations from ``odds`` (module docstring, "Long
+    returns"), or ``None`` if no probe lies between the hybrids' values."""
     m0, m1 = (e.metrics[row.metric] for e in ends)  # odds 0 (a0) and infinity (a1)
+    scale = max(1.0, abs(row.bound))
 
     def mixed(odds: float):
         pol = model.deterministic(base)
@@ -254,7 +215,7 @@ def _fitted(model, row, base, s, a0, a1, ends, odds: float = 1.0):
             continue
         if best is None or abs(_excess(row, ev)) < abs(_excess(row, best[1])):
             best = (pol, ev)
-        if value == row.bound:
+        if abs(_excess(row, ev)) <= FIT_RTOL * scale:
             break
         rho = (value - m0) / (odds * (m1 - value))  # m(x) = (m0 + m1 rho x) / (1 + rho x)
         new = (row.bound - m0) / (rho * (m1 - row.bound))
