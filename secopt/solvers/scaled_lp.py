@@ -138,12 +138,7 @@ def stationary_support(model: MDP) -> np.ndarray:
     peeled off layer by layer (repeatedly removing states without predecessors).
     """
     S = model.n_states
-    A = sp.csr_array((np.ones(model.P.nnz), model.P.indices, model.P.indptr), shape=model.P.shape)
-    E = sp.csr_array(
-        (np.ones(model.n_pairs), (model.state_of, np.arange(model.n_pairs))),
-        shape=(S, model.n_pairs),
-    )
-    G = sp.csr_array(E @ A)  # state -> state support graph
+    G = model.P_states.copy()  # state -> state: the moves some action allows (cached)
     G.data[:] = 1.0
     alive = np.ones(S, dtype=bool)
     indeg = np.asarray(G.sum(axis=0)).ravel()
