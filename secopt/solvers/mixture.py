@@ -33,17 +33,11 @@ Order
 Long returns
     A return time to :math:`s` beyond about :math:`10^{16}` steps (a corner left with
     probability 1e-19 at N = 14) is lost to rounding in the regeneration solve (it can come
-    out negative). Then the fit below starts from odds 1, on exact evaluations alone.
-    In the odds :math:`x = q/(1-q)` the metric is
-    :math:`m(x) = (m_0 + m_1 \rho x)/(1 + \rho x)`, so one evaluation strictly between
-    the hybrids' values gives :math:`\rho` and the next odds
-    :math:`x^* = (b - m_0)/(\rho\,(m_1 - b))`; a value that rounds to a hybrid's
-    moves the probe by :data:`FIT_STEP` towards the other, for at most
-    :data:`FIT_PROBES` evaluations. Both probabilities are formed without a
-    subtraction, :math:`x/(1+x)` and :math:`1/(1+x)`, and the chain's stationary law keeps
-    its relative accuracy (GTH, :mod:`secopt.mdp.evaluate`). Where the regeneration
-    sums are sound the fit starts from their odds and usually ends after two
-    evaluations, the bound met to :data:`FIT_RTOL`.
+    out negative). Then the fit (:func:`secopt.solvers.mobius.fit_odds`: the metric is a
+    Möbius function of the odds :math:`x = q/(1-q)`, fixed by the hybrids' values and one
+    more evaluation) starts from odds 1, on exact evaluations alone. Where the
+    regeneration sums are sound the fit starts from their odds and usually ends after two
+    evaluations.
 """
 
 from __future__ import annotations
@@ -53,14 +47,10 @@ import numpy as np
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import Evaluation, evaluate_policy
 from secopt.mdp.objective import BoundRow, Objective
+from secopt.solvers.mobius import excess, fit_odds
 from secopt.solvers.smdp import _semi_markov
 
 __all__ = ["one_state_mixture"]
-
-
-def _excess(row: BoundRow, ev: Evaluation) -> float:
-    """``sign * (m - b)``: positive where the bound is violated."""
-    return row.sign * (ev.metrics[row.metric] - row.bound)
 
 
 def one_state_mixture(
@@ -93,8 +83,8 @@ def one_state_mixture(
     ([0.666666666667, 0.333333333333], 0.25, 0.75)
     """
     evals = [evaluate_policy(model, p) for p in policies]
-    feasible = [i for i, ev in enumerate(evals) if _excess(row, ev) <= 0]
-    violating = [i for i, ev in enumerate(evals) if _excess(row, ev) > 0]
+    feasible = [i for i, ev in enumerate(evals) if excess(row, ev) <= 0]
+    violating = [i for i, ev in enumerate(evals) if excess(row, ev) > 0]
     best = None
     for i in feasible:
         for j in violating:
@@ -147,7 +137,7 @@ def _mix(model, objective, row, pol0, pol1, dual_value, rtol, first):
     lo, hi = 0, differ.size  # hybrid(lo) meets the bound, hybrid(hi) violates it
     while hi - lo > 1:
         mid = (lo + hi) // 2
-        if _excess(row, hybrid_eval(mid)) <= 0:
+        if excess(row, hybrid_eval(mid)) <= 0:
             lo = mid
         else:
             hi = mid
@@ -156,24 +146,16 @@ def _mix(model, objective, row, pol0, pol1, dual_value, rtol, first):
     # the odds from the regeneration sums, else (a return time past 1/eps, say) from 1,
     # fitted to the exact evaluations (module docstring, "Long returns")
     odds = _regeneration_odds(model, objective, row, base, s, a0, a1)
-    found = _fitted(model, row, base, s, a0, a1, ends, 1.0 if odds is None else odds)
+    found = fit_odds(model, row, base, s, a0, a1, ends, 1.0 if odds is None else odds)
     if found is None:
         return None
     value = found[1].value(objective)
     scale = max(1.0, abs(row.bound))
-    if _excess(row, found[1]) > rtol * scale or abs(value - dual_value) > rtol * max(
+    if excess(row, found[1]) > rtol * scale or abs(value - dual_value) > rtol * max(
         1.0, abs(value)
     ):
         return None
     return found
-
-
-#: exact evaluations at most for the fitted mixture
-FIT_PROBES = 12
-#: a probe whose value rounds to a hybrid's moves its odds by this factor
-FIT_STEP = 1e8
-#: the fit stops when the bound is met to this (relative)
-FIT_RTOL = 1e-15
 
 
 def _regeneration_odds(model, objective, row, base, s, a0, a1) -> float | None:
@@ -192,34 +174,3 @@ def _regeneration_odds(model, objective, row, base, s, a0, a1) -> float | None:
     if not (f[0] <= 0 < f[1]):
         return None
     return float(-f[0] / f[1])  # q / (1 - q), without a subtraction (f0 <= 0 < f1)
-
-
-def _fitted(model, row, base, s, a0, a1, ends, odds: float):
-    """The mixture fitted to exact evaluations from ``odds`` (module docstring, "Long
-    returns"), or ``None`` if no probe lies between the hybrids' values."""
-    m0, m1 = (e.metrics[row.metric] for e in ends)  # odds 0 (a0) and infinity (a1)
-    scale = max(1.0, abs(row.bound))
-
-    def mixed(odds: float):
-        pol = model.deterministic(base)
-        pol[s] = 0.0
-        pol[s, a1[s]], pol[s, a0[s]] = odds / (1.0 + odds), 1.0 / (1.0 + odds)
-        return pol, evaluate_policy(model, pol)
-
-    best = None
-    for _ in range(FIT_PROBES):
-        pol, ev = mixed(odds)
-        value = ev.metrics[row.metric]
-        if not (min(m0, m1) < value < max(m0, m1)):  # rounded to a hybrid's value
-            odds = odds / FIT_STEP if abs(value - m1) <= abs(value - m0) else odds * FIT_STEP
-            continue
-        if best is None or abs(_excess(row, ev)) < abs(_excess(row, best[1])):
-            best = (pol, ev)
-        if abs(_excess(row, ev)) <= FIT_RTOL * scale:
-            break
-        rho = (value - m0) / (odds * (m1 - value))  # m(x) = (m0 + m1 rho x) / (1 + rho x)
-        new = (row.bound - m0) / (rho * (m1 - row.bound))
-        if not (np.isfinite(new) and new > 0.0) or new == odds:
-            break
-        odds = new
-    return best
