@@ -23,8 +23,11 @@ unknowns :math:`u/w` of :mod:`secopt.mdp.bias`). The long-run value of metric :m
 which has :math:`|T|` + 1 + K rows. HiGHS's dual simplex returns a vertex: at most
 :math:`|T|` + K variables are positive, so the policy :math:`\pi(a|s) = y(s,a)/\sum_a y(s,a)`
 randomizes in at most as many states as there are tight bounds. Its row duals are the
-multipliers. The randomization is then polished by Newton's method on the exact
-evaluation (:func:`polish`) so that every tight bound holds to about 1e-13.
+multipliers. The randomization is then polished on the exact evaluation (:func:`polish`)
+so that every tight bound holds to about 1e-13: by Newton's method, and where one state
+randomizes for one tight bound first by the Möbius fit of :mod:`secopt.solvers.mobius`
+(the metric is a ratio of affine functions of that state's odds), which does not depend on
+a finite-difference step (a mixing probability of 2e-8 is smaller than Newton's step).
 """
 
 from __future__ import annotations
@@ -41,6 +44,7 @@ from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import Evaluation, evaluate_policy
 from secopt.mdp.linalg import scaled_m_matrix, solve_m_matrix
 from secopt.mdp.objective import BoundRow, Objective
+from secopt.solvers.mobius import fit_odds
 
 __all__ = ["RestrictedSolution", "restricted_optimum", "polish"]
 
@@ -190,7 +194,8 @@ def polish(
 ) -> tuple[np.ndarray, Evaluation]:
     """Newton's method on the randomized states' probabilities so that the tight bounds
     hold exactly on the exact evaluation (a square system when the vertex randomizes in as
-    many states as there are distinct tight bounds; otherwise the policy is kept)."""
+    many states as there are distinct tight bounds; otherwise the policy is kept). One
+    state and one bound start from the Möbius fit (module docstring)."""
     pol = np.array(policy, dtype=float)
     ev = evaluate_policy(model, pol)
     eqs, seen = [], set()
@@ -209,6 +214,11 @@ def polish(
         return np.array([(p_ev.metrics[r.metric] - r.bound) / max(1.0, abs(r.bound)) for r in eqs])
 
     res = residual(ev)
+    if len(params) == 1:  # one state, one bound: the Möbius fit (secopt.solvers.mobius)
+        fitted = _fitted_polish(model, pol, params[0], eqs[0])
+        if fitted is not None and abs(residual(fitted[1])[0]) <= abs(res[0]):
+            pol, ev = fitted
+            res = residual(ev)
     for _ in range(max_iter):
         if np.max(np.abs(res)) <= 1e-15:
             break
@@ -235,3 +245,17 @@ def polish(
             break
         pol, ev, res = new, new_ev, new_res
     return pol, ev
+
+
+def _fitted_polish(model: MDP, pol: np.ndarray, param: tuple[int, int, int], row: BoundRow):
+    """The one randomized state's odds fitted to exact evaluations so that ``row`` holds
+    with equality (:func:`secopt.solvers.mobius.fit_odds`), or ``None``."""
+    s, up, down = param
+    base = pol.argmax(axis=1)
+    a0, a1 = base.copy(), base.copy()
+    a0[s], a1[s] = down, up
+    ends = (
+        evaluate_policy(model, model.deterministic(a0)),
+        evaluate_policy(model, model.deterministic(a1)),
+    )
+    return fit_odds(model, row, a0, s, a0, a1, ends, float(pol[s, up] / pol[s, down]))

@@ -272,8 +272,10 @@ def test_a_rate_floor_mixes_with_the_never_transmit_corner(paper_system, N, r):
     same truncated model). At the multiplier mu = I both are Lagrangian-optimal, so the
     optimum is the mixture r * I (0.46454969029478 at r = 0.671359, the issue's
     reference, from column generation). A stationary policy reaches it by leaving the
-    corner with probability ~1e-8, which the exact one-state mixture keeps to the last
-    digit (GTH evaluates the nearly decomposable chain).
+    corner with probability 1e-12 to 1e-8 (the optimal face has several vertices, which
+    differ in the other states), which the Möbius fit of the odds keeps to the last digit
+    (GTH evaluates the nearly decomposable chain). Finite-difference Newton, with its
+    step of 1e-7 larger than the probability, had met the bound only to 3e-11.
 
     At N = 14 the corner is reached from "always transmit" with probability about
     (0.2157 x 0.2133)^14 ~ 1e-19 per step, so the mixture leaves it with probability
@@ -292,9 +294,8 @@ def test_a_rate_floor_mixes_with_the_never_transmit_corner(paper_system, N, r):
     assert res.truncated.objective == pytest.approx(r * always, rel=1e-13)
     assert res.truncated.metrics["transmission_rate"] == pytest.approx(r, rel=1e-14)
     assert res.bounds[0].multiplier == pytest.approx(always, rel=1e-6)
-    assert np.count_nonzero((res.policy > 0).sum(axis=1) > 1) == 1  # one state mixes
-    if N == 12:  # with probability ~1e-8; at N = 14 ~1e-19, below RANDOMIZED_TOL
-        assert res.randomized_states == 1
+    (mixing,) = np.flatnonzero((res.policy > 0).sum(axis=1) > 1)  # one state mixes:
+    assert m.layout.coordinates(int(mixing)) == {"n": N, "n_e": N}  # it leaves the corner
 
 
 def _check_a_floor(metric, lam, lam_e, N, share):

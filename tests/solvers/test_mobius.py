@@ -1,0 +1,54 @@
+"""The one-state Möbius fit (secopt.solvers.mobius) and the polish that starts from it
+(secopt.solvers.smdp.polish), on a chain whose mixing probability has a closed form."""
+
+import numpy as np
+import pytest
+
+from secopt.mdp.core import MDP
+from secopt.mdp.evaluate import evaluate_policy
+from secopt.mdp.objective import Constraint, bound_rows
+from secopt.solvers.mobius import fit_odds
+from secopt.solvers.smdp import polish
+
+
+def _excursion(eps: float) -> MDP:
+    """State 0 (home) stays under action 0 and leaves under action 1; state 1 (away,
+    "bad" 1) returns home with probability ``eps`` per step under either action."""
+    stay = [[1.0, 0.0], [eps, 1.0 - eps]]
+    leave = [[0.0, 1.0], [eps, 1.0 - eps]]
+    return MDP.from_arrays([stay, leave], {"bad": [[0.0, 0.0], [1.0, 1.0]]})
+
+
+def _closed_form(b: float, eps: float) -> float:
+    """Leaving home with probability q spends 1/q steps home and 1/eps away per cycle,
+    so the time away is (1/eps) / (1/q + 1/eps) = q / (q + eps), which equals b at
+    q = b eps / (1 - b)."""
+    return b * eps / (1.0 - b)
+
+
+@pytest.mark.parametrize("b, eps", [(0.25, 0.5), (1e-6, 1e-3), (1e-9, 0.1)])
+def test_the_fit_meets_the_bound_at_the_closed_form_probability(b, eps):
+    m = _excursion(eps)
+    (row,) = bound_rows(Constraint("bad", at_most=b))
+    a0, a1 = np.array([0, 0]), np.array([1, 0])
+    ends = tuple(evaluate_policy(m, m.deterministic(a)) for a in (a0, a1))
+    pol, ev = fit_odds(m, row, a0, 0, a0, a1, ends, odds=1.0)
+    assert pol[0, 1] == pytest.approx(_closed_form(b, eps), rel=1e-12)
+    assert ev.metrics["bad"] == pytest.approx(b, rel=1e-14)
+
+
+@pytest.mark.parametrize("b, eps", [(0.5, 1e-8), (0.3, 1e-9), (1e-3, 1e-7)])
+@pytest.mark.parametrize("start", [0.5, 2.0, 10.0])
+def test_polish_meets_a_bound_whose_probability_is_below_newtons_step(b, eps, start):
+    """A return probability ``eps`` of 1e-9 to 1e-7 puts the mixing probability (the
+    closed form, 1e-10 to 1e-8) and the curvature of the metric below the
+    finite-difference step of Newton's method (1e-7), which left these vertices 30-100 %
+    off the bound; the polish starts from a vertex ``start`` times off and ends at the
+    closed form."""
+    m = _excursion(eps)
+    rows = bound_rows(Constraint("bad", at_most=b))
+    q = start * _closed_form(b, eps)
+    vertex = np.array([[1.0 - q, q], [1.0, 0.0]])
+    pol, ev = polish(m, vertex, np.array([0]), rows, np.array([True]))
+    assert pol[0, 1] == pytest.approx(_closed_form(b, eps), rel=1e-12)
+    assert ev.metrics["bad"] == pytest.approx(b, rel=1e-14)
