@@ -17,6 +17,15 @@ Orderings
     Gilbert-Elliott link, 15,302 states: fill 275 and 4.2 s against 1.1 s). Either way the
     ``last`` states are eliminated last.
 
+Supernodes
+    SuperLU groups columns into supernodes (dense blocks for BLAS), and by default also
+    *relaxes* them, merging small neighbouring subtrees into one block. The factors of
+    these nearly triangular orderings have few wide blocks, and relaxed blocks only add
+    work: with ``relax = 1`` and ``panel_size = 1`` the same factors (the same non-zeros)
+    take 18.6 ms against 34.0 ms at 40,401 states (the paper's model at N = 200), 17.0
+    against 23.5 ms on a Gilbert-Elliott link at N = 100, and 0.15 against 0.25 ms at 441
+    states (the convergence check of N = 10).
+
 Spectral radius tests
     Whether a counter's tail is finite asks whether :math:`\rho(T) < \ell` for a
     non-negative survival matrix :math:`T` (:mod:`secopt.mdp.tails`), and a bracket often
@@ -128,7 +137,14 @@ def factor_m_matrix(M: sp.sparray, last=None, ordering: str = "natural"):
     position[order] = np.arange(m)  # M[order][:, order] from one construction
     rows = np.repeat(position, np.diff(M.indptr))
     Mp = sp.csc_array((M.data, (rows, position[M.indices])), shape=(m, m))
-    lu = spla.splu(Mp, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    lu = spla.splu(
+        Mp,
+        permc_spec="NATURAL",
+        diag_pivot_thresh=0.0,
+        relax=1,  # no relaxed supernodes (module docstring, "Supernodes")
+        panel_size=1,
+        options={"SymmetricMode": True},
+    )
 
     def solve(rhs: np.ndarray, trans: str = "N") -> np.ndarray:
         rhs = np.asarray(rhs)
