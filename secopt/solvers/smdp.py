@@ -24,10 +24,13 @@ which has :math:`|T|` + 1 + K rows. HiGHS's dual simplex returns a vertex: at mo
 :math:`|T|` + K variables are positive, so the policy :math:`\pi(a|s) = y(s,a)/\sum_a y(s,a)`
 randomizes in at most as many states as there are tight bounds. Its row duals are the
 multipliers. The randomization is then polished on the exact evaluation (:func:`polish`)
-so that every tight bound holds to about 1e-13: by Newton's method, and where one state
-randomizes for one tight bound first by the Möbius fit of :mod:`secopt.solvers.mobius`
-(the metric is a ratio of affine functions of that state's odds), which does not depend on
-a finite-difference step (a mixing probability of 2e-8 is smaller than Newton's step).
+so that every tight bound holds to about 1e-13: by Newton's method in the randomized
+states' log-odds :math:`\log(\pi(a_1|s)/\pi(a_0|s))`, with finite differences of
+:data:`ODDS_STEP` (relative to the odds: a mixing probability of 1e-9 is resolved as well
+as one of 0.5, where a step of 1e-7 in the probability left such a vertex 30-100 % off its
+bounds), and where one state randomizes for one tight bound first by the Möbius fit of
+:mod:`secopt.solvers.mobius` (the metric is a ratio of affine functions of that state's
+odds), which needs no step at all.
 """
 
 from __future__ import annotations
@@ -192,8 +195,8 @@ def polish(
     tight: np.ndarray,
     max_iter: int = 8,
 ) -> tuple[np.ndarray, Evaluation]:
-    """Newton's method on the randomized states' probabilities so that the tight bounds
-    hold exactly on the exact evaluation (a square system when the vertex randomizes in as
+    """Newton's method on the randomized states' log-odds so that the tight bounds hold
+    exactly on the exact evaluation (a square system when the vertex randomizes in as
     many states as there are distinct tight bounds; otherwise the policy is kept). One
     state and one bound start from the Möbius fit (module docstring)."""
     pol = np.array(policy, dtype=float)
@@ -222,29 +225,42 @@ def polish(
     for _ in range(max_iter):
         if np.max(np.abs(res)) <= 1e-15:
             break
-        J = np.empty((len(eqs), len(params)))
-        h = 1e-7
-        for i, (s, up, down) in enumerate(params):
-            trial = pol.copy()
-            step = h if trial[s, down] > h else -h
-            trial[s, up] += step
-            trial[s, down] -= step
-            J[:, i] = (residual(evaluate_policy(model, trial)) - res) / step
+        J = np.empty((len(eqs), len(params)))  # d residual / d log-odds, by differences
+        for i, param in enumerate(params):
+            trial = _at_log_odds(pol, [param], [ODDS_STEP])
+            J[:, i] = (residual(evaluate_policy(model, trial)) - res) / ODDS_STEP
         try:
             delta = np.linalg.solve(J, -res)
         except np.linalg.LinAlgError:
             break
-        new = pol.copy()
-        for (s, up, down), d in zip(params, delta, strict=True):
-            d = float(np.clip(d, -new[s, up], new[s, down]))
-            new[s, up] += d
-            new[s, down] -= d
+        if not np.all(np.isfinite(delta)):
+            break
+        new = _at_log_odds(pol, params, np.clip(delta, -MAX_ODDS_MOVE, MAX_ODDS_MOVE))
         new_ev = evaluate_policy(model, new)
         new_res = residual(new_ev)
         if np.max(np.abs(new_res)) >= np.max(np.abs(res)):
             break
         pol, ev, res = new, new_ev, new_res
     return pol, ev
+
+
+#: the polish's finite-difference step in a randomized state's log-odds (relative to the
+#: odds, so a mixing probability of 1e-9 is resolved as well as one of 0.5)
+ODDS_STEP = 1e-6
+#: the most a Newton step moves a log-odds (a factor e^20 in the odds)
+MAX_ODDS_MOVE = 20.0
+
+
+def _at_log_odds(pol: np.ndarray, params, moves) -> np.ndarray:
+    """``pol`` with each ``(state, up, down)`` pair's log-odds ``log(p_up / p_down)`` moved
+    by ``moves``, their total probability kept; each probability is formed without a
+    subtraction, ``x/(1+x)`` and ``1/(1+x)``."""
+    out = pol.copy()
+    for (s, up, down), move in zip(params, moves, strict=True):
+        total = pol[s, up] + pol[s, down]
+        odds = pol[s, up] / pol[s, down] * float(np.exp(move))
+        out[s, up], out[s, down] = total * odds / (1.0 + odds), total / (1.0 + odds)
+    return out
 
 
 def _fitted_polish(model: MDP, pol: np.ndarray, param: tuple[int, int, int], row: BoundRow):

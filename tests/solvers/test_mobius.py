@@ -52,3 +52,36 @@ def test_polish_meets_a_bound_whose_probability_is_below_newtons_step(b, eps, st
     pol, ev = polish(m, vertex, np.array([0]), rows, np.array([True]))
     assert pol[0, 1] == pytest.approx(_closed_form(b, eps), rel=1e-12)
     assert ev.metrics["bad"] == pytest.approx(b, rel=1e-14)
+
+
+def _two_excursions(eps1: float, eps2: float) -> MDP:
+    """Homes A (state 0) and B (state 2) alternate; under action 1 a home leaves instead
+    for its excursion (state 1 from A, 3 from B, "bad1" and "bad2" 1 there), which ends
+    with probability ``eps`` per step at the other home."""
+    P0 = np.zeros((4, 4))  # action 0: A -> B, B -> A
+    P0[0, 2] = P0[2, 0] = 1.0
+    P0[1, 1], P0[1, 2] = 1.0 - eps1, eps1
+    P0[3, 3], P0[3, 0] = 1.0 - eps2, eps2
+    P1 = P0.copy()  # action 1: the homes leave
+    P1[0], P1[2] = np.eye(4)[1], np.eye(4)[3]
+    bad1 = np.repeat([[0.0], [1.0], [0.0], [0.0]], 2, axis=1)
+    bad2 = np.repeat([[0.0], [0.0], [0.0], [1.0]], 2, axis=1)
+    return MDP.from_arrays([P0, P1], {"bad1": bad1, "bad2": bad2})
+
+
+@pytest.mark.parametrize("eps", [1e-8, 1e-3])
+def test_polish_meets_two_bounds_whose_probabilities_are_below_newtons_step(eps):
+    """Leaving A with probability q1 and B with q2, a cycle A -> B -> A lasts
+    T = 2 + u1 + u2 steps, u_i = q_i / eps the expected time on excursion i, so
+    bad_i = u_i / T. Both bounds bad_i = b_i hold at T = 2 / (1 - b1 - b2),
+    u_i = b_i T: q_i = 2 b_i eps / (1 - b1 - b2). At eps = 1e-8 that is about 1e-8, below
+    Newton's finite-difference step on the probabilities (1e-7), not on the odds."""
+    b1, b2 = 0.3, 0.2
+    m = _two_excursions(eps, eps)
+    rows = bound_rows([Constraint("bad1", at_most=b1), Constraint("bad2", at_most=b2)])
+    q = [2 * b * eps / (1 - b1 - b2) for b in (b1, b2)]
+    start = [2.0 * q[0], 0.5 * q[1]]
+    vertex = np.array([[1 - start[0], start[0]], [1, 0], [1 - start[1], start[1]], [1, 0]])
+    pol, ev = polish(m, vertex, np.array([0, 2]), rows, np.array([True, True]))
+    assert pol[[0, 2], 1] == pytest.approx(q, rel=1e-12)
+    assert [ev.metrics["bad1"], ev.metrics["bad2"]] == pytest.approx([b1, b2], rel=1e-14)
