@@ -39,14 +39,14 @@ import scipy.sparse.csgraph as csg
 from secopt.base.errors import SolverError
 from secopt.base.tolerances import LAW_CHECK_RTOL
 from secopt.mdp.core import MDP
-from secopt.mdp.evaluate import (
+from secopt.mdp.evaluate import recurrent_classes
+from secopt.mdp.linalg import factor_m_matrix, scaled_m_matrix, solve_m_matrix
+from secopt.mdp.stationary import (
     GTH_MAX_STATES,
     LIGHT_REFERENCE,
     NEARLY_DECOMPOSABLE,
-    recurrent_classes,
     stationary_distribution,
 )
-from secopt.mdp.linalg import factor_m_matrix, scaled_m_matrix, solve_m_matrix
 
 __all__ = ["bias", "basin", "gain_and_bias", "unichain_step"]
 

@@ -1,0 +1,131 @@
+r"""The stationary law of a closed class of a finite Markov chain, to full relative precision.
+
+Scaled stationary equations
+---------------------------
+Costs grow like :math:`\rho(A)^{2n}` while masses fall like :math:`(1-\lambda)^n`, so an
+unscaled solve of :math:`p = p P_\pi` loses the tail (absolute errors of 1e-16 in a mass
+multiply costs of 1e40). With the per-state magnitude :math:`w(s) \ge 1` of
+:meth:`secopt.mdp.core.MDP.magnitude` we solve for the cost-weighted masses
+:math:`y(s) = w(s)\,p(s)`:
+
+.. math:: y(s') - \sum_s \frac{w(s')}{w(s)}\,P_\pi(s, s')\, y(s) = 0, \qquad \sum_s y(s)/w(s) = 1,
+
+whose entries stay moderate (ratios of neighbouring magnitudes), so a backward-stable
+sparse LU gives each cost contribution :math:`c(s)p(s)` to full relative precision.
+
+Nearly decomposable chains
+--------------------------
+Where a state of a class is left with probability below :data:`NEARLY_DECOMPOSABLE`
+(a truncation corner that a randomized policy leaves with probability 1e-10), the LU
+solve loses the digits of that escape probability; such classes up to
+:data:`GTH_MAX_STATES` states are solved by GTH state reduction
+(:func:`secopt.mdp.linalg.gth_stationary`), which has no subtractions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from secopt.base.errors import SolverError
+from secopt.mdp.linalg import gth_stationary, scaled_m_matrix, solve_m_matrix
+
+__all__ = ["stationary_distribution", "NEARLY_DECOMPOSABLE", "GTH_MAX_STATES", "LIGHT_REFERENCE"]
+
+
+def stationary_distribution(
+    P: sp.sparray, cls: np.ndarray, weight: np.ndarray | None = None, ordering: str = "natural"
+) -> np.ndarray:
+    """Stationary distribution of ``P`` restricted to the closed class ``cls``.
+
+    Parameters
+    ----------
+    P : (S, S) sparse
+        Row-stochastic matrix.
+    cls : int array
+        States of one closed class.
+    weight : (S,) array, optional
+        Per-state magnitudes ``w >= 1`` for the scaled solve (module docstring).
+    ordering : str
+        Elimination order of the sparse solve (:mod:`secopt.mdp.linalg`, "Orderings").
+
+    Returns
+    -------
+    (len(cls),) ndarray
+        Probabilities summing to one.
+
+    Examples
+    --------
+    >>> import scipy.sparse as sp
+    >>> P = sp.csr_array([[0.5, 0.5], [0.2, 0.8]])
+    >>> stationary_distribution(P, np.array([0, 1])).round(6).tolist()
+    [0.285714, 0.714286]
+    """
+    cls = np.asarray(cls)
+    m = cls.size
+    if m == 1:
+        return np.ones(1)
+    w = np.ones(m) if weight is None else np.asarray(weight, dtype=float)[cls]
+    Pc = sp.csr_array(P)
+    if m < Pc.shape[0]:  # a class is sorted: all states are the class in index order
+        Pc = Pc[cls][:, cls]
+    if m <= GTH_MAX_STATES and float(np.min(1.0 - Pc.diagonal())) < NEARLY_DECOMPOSABLE:
+        return gth_stationary(Pc)  # a state left with tiny probability (module docstring)
+    r = int(np.argmin(w))
+    p = _scaled_stationary(Pc, w, r, ordering=ordering)
+    if p is None or p.min() < -1e-10 * p[r] or p[r] < LIGHT_REFERENCE * p.max():
+        # the reference state is light (or the solve failed): the last pivots are
+        # escape probabilities to it, lost to cancellation. Solve again with the
+        # likeliest state as the reference, eliminated last (module docstring).
+        guess = p if p is not None and np.all(p >= 0) else _pivoted_stationary(Pc)
+        p = _scaled_stationary(Pc, w, int(np.argmax(guess)), last=True, ordering=ordering)
+    if p is None:
+        raise SolverError("stationary distribution: singular system (class not closed?)")
+    neg = p.min()
+    if neg < -1e-10:
+        raise SolverError(f"stationary distribution has negative mass {neg:.3g}")
+    p = np.clip(p, 0.0, None)
+    return p / p.sum()
+
+
+#: a class with a state left with probability below this is nearly decomposable: its law
+#: comes from GTH state reduction (module docstring, "Nearly decomposable chains")
+NEARLY_DECOMPOSABLE = 1e-6
+#: the largest such class solved densely by GTH (O(n^3): about 0.3 s at 1,000 states)
+GTH_MAX_STATES = 2_000
+#: the stationary solve is repeated with another reference state when the first one
+#: carries less than this fraction of the largest mass
+LIGHT_REFERENCE = 1e-3
+
+
+def _scaled_stationary(
+    Pc, w: np.ndarray, r: int, last: bool = False, ordering: str = "natural"
+) -> np.ndarray | None:
+    """``p`` from the scaled stationary equations with ``y(r) = 1`` (``None`` if singular)."""
+    m = w.size
+    # M = I - D Pc^T D^{-1}; one (redundant) equation is replaced by y(r) = 1, which
+    # keeps M sparse (a dense normalisation row would fill the LU factors).
+    keep = np.ones(m)
+    keep[r] = 0.0
+    M = scaled_m_matrix(Pc.T, keep * w, 1.0 / w)
+    rhs = np.zeros(m)
+    rhs[r] = 1.0
+    try:
+        y = solve_m_matrix(M, rhs, last=r if last else None, ordering=ordering)
+    except RuntimeError:  # SuperLU: "Factor is exactly singular"
+        return None
+    if not np.all(np.isfinite(y)):
+        return None
+    return y / w
+
+
+def _pivoted_stationary(Pc) -> np.ndarray:
+    """A rough stationary law by LU with partial pivoting (to locate the likeliest state)."""
+    m = Pc.shape[0]
+    M = sp.lil_array(sp.eye_array(m) - Pc.T)
+    M[0, :] = np.ones(m)
+    rhs = np.zeros(m)
+    rhs[0] = 1.0
+    p = spla.spsolve(sp.csc_array(M), rhs)
+    return np.where(np.isfinite(p), np.abs(p), 0.0)
