@@ -42,9 +42,8 @@ from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import recurrent_classes
 from secopt.mdp.linalg import factor_m_matrix, scaled_m_matrix, solve_m_matrix
 from secopt.mdp.stationary import (
-    GTH_MAX_STATES,
     LIGHT_REFERENCE,
-    NEARLY_DECOMPOSABLE,
+    solved_by_gth,
     stationary_distribution,
 )
 
@@ -210,9 +209,8 @@ def unichain_step(
     if len(classes) != 1:
         return None
     cls = classes[0]
-    if cls.size <= GTH_MAX_STATES and cls.size > 1:
-        if float(np.min(1.0 - Ppi.diagonal()[cls])) < NEARLY_DECOMPOSABLE:
-            return None
+    if solved_by_gth(float(np.min(1.0 - Ppi.diagonal()[cls])), cls.size):
+        return None  # the law needs GTH (secopt.mdp.stationary)
     S = model.n_states
     in_class = np.zeros(S, dtype=bool)
     in_class[cls] = True

@@ -19,7 +19,13 @@ Where a state of a class is left with probability below :data:`NEARLY_DECOMPOSAB
 (a truncation corner that a randomized policy leaves with probability 1e-10), the LU
 solve loses the digits of that escape probability; such classes up to
 :data:`GTH_MAX_STATES` states are solved by GTH state reduction
-(:func:`secopt.mdp.linalg.gth_stationary`), which has no subtractions.
+(:func:`secopt.mdp.linalg.gth_stationary`), which has no subtractions. A state left
+with a probability :math:`e` below :data:`STICKY_ESCAPE` still costs the LU about
+:math:`u/e` of relative accuracy where the rest of the chain also reaches it rarely
+(nearly decomposable both ways: on the paper's model at N = 8, always transmitting but
+at the corner, which transmits with probability 2e-6, every metric came out 1.3e-10
+off), so sticky classes up to :data:`STICKY_GTH_MAX_STATES` states are solved by GTH
+too (:func:`solved_by_gth`); a larger one keeps the LU and its :math:`u/e`.
 """
 
 from __future__ import annotations
@@ -31,7 +37,15 @@ import scipy.sparse.linalg as spla
 from secopt.base.errors import SolverError
 from secopt.mdp.linalg import gth_stationary, scaled_m_matrix, solve_m_matrix
 
-__all__ = ["stationary_distribution", "NEARLY_DECOMPOSABLE", "GTH_MAX_STATES", "LIGHT_REFERENCE"]
+__all__ = [
+    "stationary_distribution",
+    "solved_by_gth",
+    "NEARLY_DECOMPOSABLE",
+    "GTH_MAX_STATES",
+    "STICKY_ESCAPE",
+    "STICKY_GTH_MAX_STATES",
+    "LIGHT_REFERENCE",
+]
 
 
 def stationary_distribution(
@@ -70,7 +84,7 @@ def stationary_distribution(
     Pc = sp.csr_array(P)
     if m < Pc.shape[0]:  # a class is sorted: all states are the class in index order
         Pc = Pc[cls][:, cls]
-    if m <= GTH_MAX_STATES and float(np.min(1.0 - Pc.diagonal())) < NEARLY_DECOMPOSABLE:
+    if solved_by_gth(float(np.min(1.0 - Pc.diagonal())), m):
         return gth_stationary(Pc)  # a state left with tiny probability (module docstring)
     r = int(np.argmin(w))
     p = _scaled_stationary(Pc, w, r, ordering=ordering)
@@ -94,6 +108,31 @@ def stationary_distribution(
 NEARLY_DECOMPOSABLE = 1e-6
 #: the largest such class solved densely by GTH (O(n^3): about 0.3 s at 1,000 states)
 GTH_MAX_STATES = 2_000
+#: a class with a state left with probability below this is *sticky*: where the rest of
+#: the chain also reaches that state rarely, the LU keeps about ``u`` / (that probability)
+#: of relative accuracy (module docstring)
+STICKY_ESCAPE = 1e-3
+#: the largest sticky class solved by GTH (about 20 ms at 300 states)
+STICKY_GTH_MAX_STATES = 300
+
+
+def solved_by_gth(escape: float, size: int) -> bool:
+    """Whether a closed class of ``size`` states whose stickiest state is left with
+    probability ``escape`` gets its law from GTH rather than the LU (module docstring,
+    "Nearly decomposable chains").
+
+    Examples
+    --------
+    >>> solved_by_gth(1e-8, 1_500), solved_by_gth(1e-4, 200), solved_by_gth(1e-4, 1_500)
+    (True, True, False)
+    """
+    if size <= 1:
+        return False
+    if escape < NEARLY_DECOMPOSABLE:
+        return size <= GTH_MAX_STATES
+    return escape < STICKY_ESCAPE and size <= STICKY_GTH_MAX_STATES
+
+
 #: the stationary solve is repeated with another reference state when the first one
 #: carries less than this fraction of the largest mass
 LIGHT_REFERENCE = 1e-3

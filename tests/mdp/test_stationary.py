@@ -2,6 +2,7 @@
 and GTH references."""
 
 import numpy as np
+import pytest
 import scipy.sparse as sp
 
 from secopt.mdp.evaluate import recurrent_classes
@@ -68,3 +69,34 @@ def test_stationary_vs_gth_on_stiff_chain():
     np.testing.assert_allclose(
         stationary_distribution(sp.csr_array(P), np.arange(n)), ref, rtol=1e-9
     )
+
+
+def test_a_sticky_corner_reached_rarely_keeps_every_digit(paper_system):
+    """Always transmit, but at the corner (N, N) transmit with probability 2e-6 only: the
+    corner is left with probability 2e-6 * (1 - 0.4 * 0.7) and reached about once in
+    (0.4 * 0.7)^-8 steps, nearly decomposable both ways. The LU lost 1.3e-10 in every
+    metric. The reference solves the stationary system in 40-digit mpmath, each diagonal
+    entry one minus its row's other probabilities (the float diagonal, 1 - 1.4e-6
+    rounded, fixes the escape probability only to 1e-10)."""
+    import mpmath as mp
+
+    from secopt import Channel, evaluate_policy, known_model
+
+    m = known_model(paper_system, Channel(0.6, 0.3), 8)
+    pol = m.deterministic(m.reset_action)
+    corner = m.layout.index(n=8, n_e=8)
+    pol[corner] = [1.0 - 2e-6, 2e-6]
+    ev = evaluate_policy(m, pol)
+    (cls,) = ev.recurrent_classes
+    P = m.policy_matrix(pol).toarray()[np.ix_(cls, cls)]
+    with mp.workdps(40):
+        A = mp.matrix(P.T.tolist())
+        for i in range(cls.size):  # P(i, i) = 1 - the row's other entries, exactly
+            A[i, i] = -mp.fsum(A[j, i] for j in range(cls.size) if j != i)
+        A[0, :] = mp.matrix([[1] * cls.size])  # one balance equation -> normalisation
+        rhs = mp.matrix([1] + [0] * (cls.size - 1))
+        p = mp.lu_solve(A, rhs)
+        for name, values in m.metrics.items():
+            per_state = m.policy_average(pol, values)[cls]
+            exact = mp.fsum(p[i] * mp.mpf(float(per_state[i])) for i in range(cls.size))
+            assert ev.metrics[name] == pytest.approx(float(exact), rel=1e-14, abs=1e-300), name
