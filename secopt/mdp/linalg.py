@@ -67,9 +67,12 @@ ORDERINGS = ("natural", "rcm")
 #: number of channel states, so the threshold scales with the median). On a 21 x 21 grid
 #: (the convergence check of N = 10) a reset target has 25 non-zeros against a median of
 #: 7: at 4 times the median it was no hub and the factor filled in completely (98,001
-#: non-zeros, 1.8 ms; 4,691 and 0.7 ms at 3 times)
-HUB_DEGREE = 16
-HUB_FACTOR = 3
+#: non-zeros, 1.8 ms; 4,691 and 0.7 ms at 3 times). On the 11 x 11 grid of N = 10 itself
+#: it has 15 against 7, and the stationary law's factor held 6,307 non-zeros of 14,641
+#: at 3 times the median and 16 (0.30 ms); 1,079 at twice the median and 10 (0.06 ms),
+#: the same factors from N = 20 on and on a Gilbert-Elliott link at N = 60
+HUB_DEGREE = 10
+HUB_FACTOR = 2
 
 
 def scaled_m_matrix(P: sp.sparray, left: np.ndarray, right: np.ndarray) -> sp.csr_array:
