@@ -106,7 +106,7 @@ def stationary_distribution(
 #: a class with a state left with probability below this is nearly decomposable: its law
 #: comes from GTH state reduction (module docstring, "Nearly decomposable chains")
 NEARLY_DECOMPOSABLE = 1e-6
-#: the largest such class solved densely by GTH (O(n^3): about 0.3 s at 1,000 states)
+#: the largest such class solved densely by GTH (O(n^3): about 0.5 s at 1,000 states)
 GTH_MAX_STATES = 2_000
 #: a class with a state left with probability below this is *sticky*: where the rest of
 #: the chain also reaches that state rarely, the LU keeps about ``u`` / (that probability)
