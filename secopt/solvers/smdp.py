@@ -217,13 +217,13 @@ def polish(
         return np.array([(p_ev.metrics[r.metric] - r.bound) / max(1.0, abs(r.bound)) for r in eqs])
 
     res = residual(ev)
-    if len(params) == 1:  # one state, one bound: the Möbius fit (secopt.solvers.mobius)
+    if len(params) == 1 and np.max(np.abs(res)) > POLISH_RTOL:  # the Möbius fit (mobius.py)
         fitted = _fitted_polish(model, pol, params[0], eqs[0])
         if fitted is not None and abs(residual(fitted[1])[0]) <= abs(res[0]):
             pol, ev = fitted
             res = residual(ev)
     for _ in range(max_iter):
-        if np.max(np.abs(res)) <= 1e-15:
+        if np.max(np.abs(res)) <= POLISH_RTOL:
             break
         J = np.empty((len(eqs), len(params)))  # d residual / d log-odds, by differences
         for i, param in enumerate(params):
@@ -244,6 +244,8 @@ def polish(
     return pol, ev
 
 
+#: the polish stops when every tight bound holds to this (relative to max(1, |bound|))
+POLISH_RTOL = 1e-15
 #: the polish's finite-difference step in a randomized state's log-odds (relative to the
 #: odds, so a mixing probability of 1e-9 is resolved as well as one of 0.5)
 ODDS_STEP = 1e-6
