@@ -244,7 +244,7 @@ def polish(
     return pol, ev
 
 
-#: the polish stops when every tight bound holds to this (relative to max(1, |bound|))
+#: the polish stops when every tight bound holds to this (relative to ``max(1, abs(bound))``)
 POLISH_RTOL = 1e-15
 #: the polish's finite-difference step in a randomized state's log-odds (relative to the
 #: odds, so a mixing probability of 1e-9 is resolved as well as one of 0.5)
