@@ -30,6 +30,7 @@ from secopt.base.errors import InputError
 from secopt.base.tolerances import ROW_SUM_ATOL
 from secopt.mdp import arrays
 from secopt.mdp.layout import StateLayout
+from secopt.mdp.linalg import policy_rows
 from secopt.mdp.objective import Constraint, Objective
 
 __all__ = ["MDP", "StateLayout", "CounterTail"]
@@ -381,11 +382,9 @@ class MDP:
         return sp.csr_array(E @ self.P)
 
     def policy_matrix(self, policy: np.ndarray) -> sp.csr_array:
-        """Transition matrix ``(S, S)`` of a stationary ``(S, n_actions)`` policy."""
-        weights = policy[self.state_of, self.action_of]  # CSR by rows: pairs sorted by state
-        indptr = np.append(self.state_starts, self.n_pairs)
-        W = sp.csr_array((weights, np.arange(self.n_pairs), indptr), (self.n_states, self.n_pairs))
-        return sp.csr_array(W @ self.P)
+        """Transition matrix ``(S, S)`` of a stationary ``(S, n_actions)`` policy, canonical
+        CSR (:func:`~secopt.mdp.linalg.policy_rows`)."""
+        return policy_rows(self.P, self.state_starts, policy[self.state_of, self.action_of])
 
     def policy_average(self, policy: np.ndarray, values: np.ndarray) -> np.ndarray:
         """Per-state average ``Σ_a π(a|s) values[pair(s, a)]``."""

@@ -85,7 +85,7 @@ class Evaluation:
 def graph(P) -> sp.csr_array:
     """``P`` as CSR with 32-bit indices, which scipy.sparse.csgraph needs before scipy 1.13
     ("Buffer dtype mismatch, expected 'const int' but got 'long'" on 64-bit indices)."""
-    G = sp.csr_array(P)
+    G = P if isinstance(P, sp.csr_array) else sp.csr_array(P)
     if G.indices.dtype != np.int32 and G.nnz < 2**31 and G.shape[0] < 2**31:
         G = sp.csr_array(
             (G.data, G.indices.astype(np.int32), G.indptr.astype(np.int32)), shape=G.shape
@@ -100,7 +100,7 @@ def recurrent_classes(P: sp.sparray, start=None) -> list[np.ndarray]:
     Uses strongly connected components (``scipy.sparse.csgraph``); a component is closed
     when no transition leaves it.
     """
-    P = sp.csr_array(P)
+    P = P if isinstance(P, sp.csr_array) else sp.csr_array(P)
     if P.nnz and not np.all(P.data != 0):
         P = P.copy()  # the caller's matrix keeps its stored zeros
         P.eliminate_zeros()

@@ -26,6 +26,15 @@ Supernodes
     against 23.5 ms on a Gilbert-Elliott link at N = 100, and 0.15 against 0.25 ms at 441
     states (the convergence check of N = 10).
 
+Transposed factors
+    SuperLU factors a matrix in CSC. A CSR matrix's arrays are the CSC arrays of its
+    transpose, so :func:`factor_m_matrix` factors :math:`M^T` for a CSR :math:`M` (no
+    conversion, which costs more than the factorisation at a few hundred states) and
+    solves :math:`M y = b` as :math:`(M^T)^T y = b`. The pivots are the same: the LU of
+    :math:`M^T` in the same order is :math:`(U^T D^{-1})(D L^T)`, and its rounding is
+    that of the same elimination of a diagonally dominant M-matrix, by columns instead
+    of rows.
+
 Spectral radius tests
     Whether a counter's tail is finite asks whether :math:`\rho(T) < \ell` for a
     non-negative survival matrix :math:`T` (:mod:`secopt.mdp.tails`), and a bracket often
@@ -51,6 +60,7 @@ from secopt.base.errors import InputError
 
 __all__ = [
     "factor_m_matrix",
+    "policy_rows",
     "scaled_m_matrix",
     "solve_m_matrix",
     "spectral_radius",
@@ -75,11 +85,13 @@ HUB_DEGREE = 10
 HUB_FACTOR = 2
 
 
-def scaled_m_matrix(P: sp.sparray, left: np.ndarray, right: np.ndarray) -> sp.csr_array:
-    """``I - diag(left) P diag(right)`` as canonical CSR, with its exact zeros dropped: the
-    same matrix, bit for bit, as ``sp.eye_array(m) - sp.diags_array(left) @ P @
-    sp.diags_array(right)``, from one construction instead of five (a small solve's fixed
-    cost is mostly scipy.sparse's constructions).
+def scaled_m_matrix(P: sp.sparray, left: np.ndarray, right: np.ndarray) -> sp.sparray:
+    """``I - diag(left) P diag(right)`` in ``P``'s compressed format (CSC for a CSC ``P``,
+    such as the transpose of a CSR matrix; else CSR), canonical, its exact zeros dropped:
+    the same matrix, bit for bit, as ``sp.eye_array(m) - sp.diags_array(left) @ P @
+    sp.diags_array(right)``, from the compressed arrays directly (a small solve's fixed
+    cost is mostly scipy.sparse's constructions; a COO conversion costs 0.1 ms at 121
+    states).
 
     Examples
     --------
@@ -87,24 +99,35 @@ def scaled_m_matrix(P: sp.sparray, left: np.ndarray, right: np.ndarray) -> sp.cs
     >>> scaled_m_matrix(P, np.array([1.0, 0.0]), np.ones(2)).toarray().tolist()
     [[0.5, -0.5], [0.0, 1.0]]
     """
-    P = sp.csr_array(P)
+    by_column = sp.issparse(P) and P.format == "csc"
+    P = P if by_column else sp.csr_array(P)
+    if not P.has_canonical_format:
+        P = P.copy()
+        P.sum_duplicates()
     m = P.shape[0]
-    rows = np.repeat(np.arange(m), np.diff(P.indptr))
-    scaled = (np.asarray(left, dtype=float)[rows] * P.data) * np.asarray(right, dtype=float)[
-        P.indices
-    ]
-    diagonal = np.arange(m)
-    # the diagonal's duplicates sum to 1 + (-x), which is 1 - x exactly
-    M = sp.csr_array(
-        (
-            np.concatenate([-scaled, np.ones(m)]),
-            (np.concatenate([rows, diagonal]), np.concatenate([P.indices, diagonal])),
-        ),
-        shape=(m, m),
-    )
-    M.sum_duplicates()
-    M.eliminate_zeros()
-    return M
+    indptr, minor = P.indptr, P.indices  # compressed rows (CSR) or columns (CSC)
+    major = np.repeat(np.arange(m, dtype=minor.dtype), np.diff(indptr))
+    rows, cols = (minor, major) if by_column else (major, minor)
+    scaled = (np.asarray(left, dtype=float)[rows] * P.data) * np.asarray(right, dtype=float)[cols]
+    on_diagonal = minor == major
+    value = -scaled
+    value[on_diagonal] = 1.0 - scaled[on_diagonal]
+    kept = value != 0.0
+    # each missing diagonal entry goes before the first entry past the diagonal in its
+    # row (column): at old index ``at``; then one scatter of the kept and the new entries
+    missing = np.ones(m, dtype=bool)
+    missing[major[on_diagonal]] = False
+    at = (indptr[:-1] + np.bincount(major[minor < major], minlength=m))[missing]
+    kept_before = np.concatenate(([0], np.cumsum(kept)))
+    old_slot = (kept_before[:-1] + np.searchsorted(at, np.arange(minor.size), side="right"))[kept]
+    new_slot = kept_before[at] + np.arange(at.size)
+    size = int(kept_before[-1]) + at.size
+    data, index = np.empty(size), np.empty(size, dtype=minor.dtype)
+    data[old_slot], data[new_slot] = value[kept], 1.0
+    index[old_slot], index[new_slot] = minor[kept], np.flatnonzero(missing)
+    indptr = (kept_before[indptr] + np.concatenate(([0], np.cumsum(missing)))).astype(indptr.dtype)
+    build = sp.csc_array if by_column else sp.csr_array
+    return build((data, index, indptr), shape=(m, m))
 
 
 def factor_m_matrix(M: sp.sparray, last=None, ordering: str = "natural"):
@@ -119,10 +142,16 @@ def factor_m_matrix(M: sp.sparray, last=None, ordering: str = "natural"):
     >>> solve(np.array([1.0, 2.0])).tolist(), solve(np.array([1.0, 2.0]), "T").tolist()
     ([2.0, 2.0], [1.0, 2.5])
     """
-    M = sp.csr_array(M)
+    if not (sp.issparse(M) and M.format in ("csr", "csc")):
+        M = sp.csr_array(M)
+    # SuperLU takes CSC: a CSR M's arrays are the CSC of M^T, so M^T is factored (no
+    # conversion) and each solve transposed (module docstring, "Transposed factors")
+    transposed = M.format == "csr"
+    if transposed:
+        M = M.T
     m = M.shape[0]
     degree = np.diff(M.indptr) + np.bincount(M.indices, minlength=m)
-    hub = degree > max(HUB_DEGREE, HUB_FACTOR * float(np.median(degree)))
+    hub = degree > max(HUB_DEGREE, HUB_FACTOR * _median(degree))
     tail = np.zeros(m, dtype=bool)
     if last is not None:
         tail[last] = True
@@ -136,12 +165,8 @@ def factor_m_matrix(M: sp.sparray, last=None, ordering: str = "natural"):
         order = np.lexsort((np.arange(m), hub, tail))
     else:
         raise InputError(f"ordering must be one of {', '.join(ORDERINGS)}, found {ordering!r}")
-    position = np.empty(m, dtype=np.int64)
-    position[order] = np.arange(m)  # M[order][:, order] from one construction
-    rows = np.repeat(position, np.diff(M.indptr))
-    Mp = sp.csc_array((M.data, (rows, position[M.indices])), shape=(m, m))
     lu = spla.splu(
-        Mp,
+        _permuted_csc(M, order),
         permc_spec="NATURAL",
         diag_pivot_thresh=0.0,
         relax=1,  # no relaxed supernodes (module docstring, "Supernodes")
@@ -152,10 +177,83 @@ def factor_m_matrix(M: sp.sparray, last=None, ordering: str = "natural"):
     def solve(rhs: np.ndarray, trans: str = "N") -> np.ndarray:
         rhs = np.asarray(rhs)
         y = np.empty(rhs.shape, dtype=np.result_type(rhs.dtype, float))
+        if transposed:
+            trans = {"N": "T", "T": "N"}[trans]
         y[order] = lu.solve(rhs[order], trans=trans)
         return y
 
     return solve
+
+
+def policy_rows(P: sp.csr_array, starts: np.ndarray, weights: np.ndarray) -> sp.csr_array:
+    """The ``(S, S)`` transition matrix ``Σ_a π(a|s) P(pair(s, a), ·)`` of a stationary
+    policy, canonical CSR: ``P`` is ``(pairs, S)`` CSR with the pairs sorted by state
+    (state ``s``'s from ``starts[s]``) and ``weights`` each pair's probability. A
+    deterministic policy's rows are gathered from ``P`` (a tenth of the time of the
+    product, which a randomized policy takes); either way the matrix of ``W @ P``.
+
+    Examples
+    --------
+    >>> P = sp.csr_array([[1.0, 0.0], [0.5, 0.5], [0.0, 1.0]])   # state 0: pairs 0, 1
+    >>> starts = np.array([0, 2])
+    >>> policy_rows(P, starts, np.array([0.0, 1.0, 1.0])).toarray().tolist()
+    [[0.5, 0.5], [0.0, 1.0]]
+    >>> policy_rows(P, starts, np.array([0.5, 0.5, 1.0])).toarray().tolist()
+    [[0.75, 0.25], [0.0, 1.0]]
+    """
+    S, n_pairs = starts.size, P.shape[0]
+    chosen = np.flatnonzero(weights)
+    if (
+        chosen.size == S
+        and P.has_canonical_format
+        and np.all(weights[chosen] == 1.0)
+        and np.all(chosen < np.append(starts[1:], n_pairs))
+        and np.all(chosen >= starts)
+    ):  # one pair per state, with probability one: its row of P
+        lo = P.indptr[chosen]
+        lengths = P.indptr[chosen + 1] - lo
+        indptr = np.zeros(S + 1, dtype=P.indptr.dtype)
+        np.cumsum(lengths, out=indptr[1:])
+        source = np.repeat(lo - indptr[:-1], lengths) + np.arange(indptr[-1], dtype=lo.dtype)
+        Ppi = sp.csr_array((P.data[source], P.indices[source], indptr), shape=(S, P.shape[1]))
+        if not np.all(Ppi.data != 0.0):
+            Ppi.eliminate_zeros()  # as the product drops them
+    else:
+        W = sp.csr_array(
+            (weights, np.arange(n_pairs), np.append(starts, n_pairs)), shape=(S, n_pairs)
+        )
+        Ppi = sp.csr_array(W @ P)
+        Ppi.sort_indices()
+    if Ppi.indices.dtype != np.int32 and max(Ppi.nnz, S, P.shape[1]) < 2**31:
+        # 32-bit indices, which scipy.sparse.csgraph takes without a copy
+        Ppi.indices, Ppi.indptr = Ppi.indices.astype(np.int32), Ppi.indptr.astype(np.int32)
+    return Ppi
+
+
+def _median(values: np.ndarray) -> float:
+    """``np.median`` of a non-empty 1-D array, without its dispatch (a tenth of the time)."""
+    ordered = np.sort(values)
+    half = ordered.size // 2
+    return (
+        float(ordered[half]) if ordered.size % 2 else 0.5 * float(ordered[half - 1] + ordered[half])
+    )
+
+
+def _permuted_csc(M: sp.csc_array, order: np.ndarray) -> sp.csc_array:
+    """``M[order][:, order]`` as canonical CSC from ``M``'s CSC arrays: the columns
+    gathered in ``order``, the rows relabelled and sorted in place; no COO. The same
+    arrays as scipy's indexing."""
+    m = M.shape[0]
+    position = np.empty(m, dtype=M.indices.dtype)
+    position[order] = np.arange(m, dtype=M.indices.dtype)
+    lo = M.indptr[order]
+    lengths = M.indptr[order + 1] - lo
+    indptr = np.zeros(m + 1, dtype=M.indptr.dtype)
+    np.cumsum(lengths, out=indptr[1:])
+    source = np.repeat(lo - indptr[:-1], lengths) + np.arange(indptr[-1], dtype=lo.dtype)
+    Mp = sp.csc_array((M.data[source], position[M.indices[source]], indptr), shape=(m, m))
+    Mp.sort_indices()
+    return Mp
 
 
 def solve_m_matrix(

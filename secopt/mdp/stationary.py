@@ -81,7 +81,7 @@ def stationary_distribution(
     if m == 1:
         return np.ones(1)
     w = np.ones(m) if weight is None else np.asarray(weight, dtype=float)[cls]
-    Pc = sp.csr_array(P)
+    Pc = P if isinstance(P, sp.csr_array) else sp.csr_array(P)
     if m < Pc.shape[0]:  # a class is sorted: all states are the class in index order
         Pc = Pc[cls][:, cls]
     if solved_by_gth(float(np.min(1.0 - Pc.diagonal())), m):

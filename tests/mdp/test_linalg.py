@@ -63,27 +63,35 @@ def test_both_orderings_solve_scaled_m_matrices_as_a_dense_solve_does(ordering):
         )
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=80, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
     m=st.integers(1, 60),
     density=st.floats(0.02, 0.5),
     self_loops=st.booleans(),
+    transposed=st.booleans(),
 )
-def test_scaled_m_matrix_is_scipys_composition_bit_for_bit(seed, m, density, self_loops):
+def test_scaled_m_matrix_is_scipys_composition_bit_for_bit(
+    seed, m, density, self_loops, transposed
+):
     """``I - diag(l) P diag(r)`` from one construction equals scipy's own composition of
     the same operators (the reference), entry for entry and with the same stored pattern:
     a zero row (``l = 0`` at the replaced reference row) stores only its diagonal, and a
-    self-loop's 1 - x is the composition's."""
+    self-loop's 1 - x is the composition's. A CSC ``P`` (a CSR matrix's transpose, as the
+    stationary equations pass it) gives the same matrix in CSC."""
     rng = np.random.default_rng(seed)
     P = sp.random_array((m, m), density=density, random_state=rng, format="csr")
     if self_loops:
         P = sp.csr_array(P + sp.diags_array(rng.random(m)))
+    if transposed:
+        P = P.T
     left, right = rng.random(m) + 0.5, rng.random(m) * 3 + 1
     left[rng.integers(m)] = 0.0
-    reference = sp.csr_array(sp.eye_array(m) - sp.diags_array(left) @ P @ sp.diags_array(right))
+    composed = sp.eye_array(m) - sp.diags_array(left) @ P @ sp.diags_array(right)
+    reference = sp.csc_array(composed) if transposed else sp.csr_array(composed)
     reference.sum_duplicates()
     M = linalg.scaled_m_matrix(P, left, right)
+    assert M.format == ("csc" if transposed else "csr")
     assert np.array_equal(M.indptr, reference.indptr)
     assert np.array_equal(M.indices, reference.indices)
     assert np.array_equal(M.data, reference.data)
@@ -169,3 +177,75 @@ def test_a_close_call_goes_to_the_eigenvalues(monkeypatch):
     rho = 0.4 ** (1 / 3)
     assert spectral_radius_below(cycle, rho * (1 + 1e-9)) and calls == [1]
     assert not spectral_radius_below(cycle, 0.7) and calls == [1, 1]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n_states=st.integers(1, 30),
+    n_actions=st.integers(1, 4),
+    deterministic=st.booleans(),
+    stored_zeros=st.booleans(),
+)
+def test_policy_rows_is_the_weighted_sum_of_the_chosen_rows(
+    seed, n_states, n_actions, deterministic, stored_zeros
+):
+    """``policy_rows`` equals the dense ``Σ_a π(a|s) P(pair(s, a), ·)`` written out in
+    the test (a loop over states and their pairs), for deterministic policies (the row
+    gather) and randomized ones (the product), on a model where some states miss some
+    actions and ``P`` may store explicit zeros: canonical CSR with no stored zero, 32-bit
+    indices."""
+    rng = np.random.default_rng(seed)
+    counts = rng.integers(1, n_actions + 1, size=n_states)
+    starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    n_pairs = int(counts.sum())
+    dense = rng.random((n_pairs, n_states)) * (rng.random((n_pairs, n_states)) < 0.4)
+    dense[np.arange(n_pairs), rng.integers(n_states, size=n_pairs)] += 1.0
+    dense /= dense.sum(axis=1, keepdims=True)
+    P = sp.csr_array(dense)
+    if stored_zeros:  # an explicit zero stored in P's pattern
+        P = sp.csr_array((np.where(P.data < 0.2, 0.0, P.data), P.indices, P.indptr), P.shape)
+        dense = P.toarray()
+    weights = np.zeros(n_pairs)
+    for s in range(n_states):
+        if deterministic:
+            weights[starts[s] + rng.integers(counts[s])] = 1.0
+        else:
+            weights[starts[s] : starts[s] + counts[s]] = rng.dirichlet(np.ones(counts[s]))
+    want = np.zeros((n_states, n_states))
+    for s in range(n_states):
+        for k in range(starts[s], starts[s] + counts[s]):
+            want[s] += weights[k] * dense[k]
+    got = linalg.policy_rows(P, starts, weights)
+    np.testing.assert_allclose(got.toarray(), want, rtol=1e-15, atol=0)
+    assert got.has_canonical_format and np.all(got.data != 0)
+    assert got.indices.dtype == np.int32
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 50))
+def test_a_permuted_m_matrix_is_scipys_indexing_and_factors_either_format(seed, m):
+    """``_permuted_csc`` gives scipy's ``M[order][:, order]`` in canonical CSC, array for
+    array; and ``factor_m_matrix`` of a CSR ``M`` (which factors ``M^T`` from the same
+    arrays) solves both ``M y = b`` and ``M^T y = b`` as the CSC ``M`` does and as
+    numpy's dense solve does (1e-12)."""
+    rng = np.random.default_rng(seed)
+    P = sp.random_array((m, m), density=0.2, random_state=rng, format="csr")
+    P = sp.csr_array(P + sp.diags_array(rng.random(m)))
+    P = sp.diags_array(0.9 / np.asarray(P.sum(axis=1)).ravel()) @ P
+    M = sp.csr_array(sp.eye_array(m) - P)
+    order = rng.permutation(m)
+    want = sp.csc_array(M[order][:, order])
+    want.sum_duplicates()
+    got = linalg._permuted_csc(sp.csc_array(M), order)
+    assert np.array_equal(got.indptr, want.indptr)
+    assert np.array_equal(got.indices, want.indices)
+    assert np.array_equal(got.data, want.data)
+    b = rng.standard_normal(m)
+    dense = M.toarray()
+    for form in (M, sp.csc_array(M)):
+        solve = linalg.factor_m_matrix(form, last=int(order[0]))
+        np.testing.assert_allclose(solve(b), np.linalg.solve(dense, b), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            solve(b, "T"), np.linalg.solve(dense.T, b), rtol=1e-12, atol=1e-12
+        )
