@@ -142,7 +142,7 @@ def gain_and_bias(
     ([3.0, 1.0], [0.0, 0.0])
     """
     ordering = model.lu_ordering
-    Ppi = sp.csr_array(model.policy_matrix(policy))
+    Ppi = model.policy_matrix(policy)
     cpi = model.policy_average(policy, cost)
     S = model.n_states
     classes = recurrent_classes(Ppi)
@@ -204,7 +204,7 @@ def unichain_step(
     >>> np.round(p, 12).tolist(), round(g, 12), np.round(h, 12).tolist()
     ([0.285714285714, 0.714285714286], 0.285714285714, [0.0, -1.428571428571])
     """
-    Ppi = sp.csr_array(model.policy_matrix(policy))
+    Ppi = model.policy_matrix(policy)
     classes = recurrent_classes(Ppi)
     if len(classes) != 1:
         return None

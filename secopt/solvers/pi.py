@@ -102,11 +102,17 @@ def _gain_and_bias(model: MDP, pol, cost, objective: Objective, weight, referenc
 def _improvable(model: MDP, pol, cost, g, h, tie_tol: float):
     """The states a Howard step improves (Puterman §9.2: first the gain, then among the
     gain-optimal actions the bias), and the pair Q-values of the bias step."""
-    pg = model.P @ g
-    best_g = model.state_min(pg)
-    slack_g = GAIN_RTOL * max(1.0, float(np.max(np.abs(g))))
-    better = best_g < model.policy_average(pol, pg) - slack_g
-    q = np.where(pg <= best_g[model.state_of] + slack_g, cost + model.P @ h, np.inf)
+    q = cost + model.P @ h
+    if np.ptp(g) == 0.0:
+        # one gain g (a unichain policy): every row of P sums to one within ROW_SUM_ATOL,
+        # far inside GAIN_RTOL, so P g = g for every action and the gain test passes all
+        better = np.zeros(model.n_states, dtype=bool)
+    else:
+        pg = model.P @ g
+        best_g = model.state_min(pg)
+        slack_g = GAIN_RTOL * max(1.0, float(np.max(np.abs(g))))
+        better = best_g < model.policy_average(pol, pg) - slack_g
+        q = np.where(pg <= best_g[model.state_of] + slack_g, q, np.inf)
     cur = model.policy_average(pol, np.where(np.isfinite(q), q, 0.0))
     best = model.state_min(q)
     scale = np.maximum(np.abs(cur), np.maximum(np.abs(best), 1.0))
