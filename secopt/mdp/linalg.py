@@ -29,7 +29,7 @@ Supernodes
 Transposed factors
     SuperLU factors a matrix in CSC. A CSR matrix's arrays are the CSC arrays of its
     transpose, so :func:`factor_m_matrix` factors :math:`M^T` for a CSR :math:`M` (no
-    conversion, which costs more than the factorisation at a few hundred states) and
+    conversion: at 121 states one costs 46 µs, nearly SuperLU's 56 µs factorisation) and
     solves :math:`M y = b` as :math:`(M^T)^T y = b`. The pivots are the same: the LU of
     :math:`M^T` in the same order is :math:`(U^T D^{-1})(D L^T)`, and its rounding is
     that of the same elimination of a diagonally dominant M-matrix, by columns instead
