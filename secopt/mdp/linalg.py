@@ -210,11 +210,7 @@ def policy_rows(P: sp.csr_array, starts: np.ndarray, weights: np.ndarray) -> sp.
         and np.all(chosen < np.append(starts[1:], n_pairs))
         and np.all(chosen >= starts)
     ):  # one pair per state, with probability one: its row of P
-        lo = P.indptr[chosen]
-        lengths = P.indptr[chosen + 1] - lo
-        indptr = np.zeros(S + 1, dtype=P.indptr.dtype)
-        np.cumsum(lengths, out=indptr[1:])
-        source = np.repeat(lo - indptr[:-1], lengths) + np.arange(indptr[-1], dtype=lo.dtype)
+        indptr, source = _gathered(P.indptr, chosen)
         Ppi = sp.csr_array((P.data[source], P.indices[source], indptr), shape=(S, P.shape[1]))
         if not np.all(Ppi.data != 0.0):
             Ppi.eliminate_zeros()  # as the product drops them
@@ -228,6 +224,18 @@ def policy_rows(P: sp.csr_array, starts: np.ndarray, weights: np.ndarray) -> sp.
         # 32-bit indices, which scipy.sparse.csgraph takes without a copy
         Ppi.indices, Ppi.indptr = Ppi.indices.astype(np.int32), Ppi.indptr.astype(np.int32)
     return Ppi
+
+
+def _gathered(indptr: np.ndarray, chosen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The compressed rows (or columns) ``chosen`` of a matrix with pointers ``indptr``,
+    in that order: the new pointers and, for each stored entry, its index in the old
+    arrays (``data[source]``, ``indices[source]``)."""
+    lo = indptr[chosen]
+    lengths = indptr[chosen + 1] - lo
+    gathered = np.zeros(chosen.size + 1, dtype=indptr.dtype)
+    np.cumsum(lengths, out=gathered[1:])
+    source = np.repeat(lo - gathered[:-1], lengths) + np.arange(gathered[-1], dtype=lo.dtype)
+    return gathered, source
 
 
 def _median(values: np.ndarray) -> float:
@@ -246,11 +254,7 @@ def _permuted_csc(M: sp.csc_array, order: np.ndarray) -> sp.csc_array:
     m = M.shape[0]
     position = np.empty(m, dtype=M.indices.dtype)
     position[order] = np.arange(m, dtype=M.indices.dtype)
-    lo = M.indptr[order]
-    lengths = M.indptr[order + 1] - lo
-    indptr = np.zeros(m + 1, dtype=M.indptr.dtype)
-    np.cumsum(lengths, out=indptr[1:])
-    source = np.repeat(lo - indptr[:-1], lengths) + np.arange(indptr[-1], dtype=lo.dtype)
+    indptr, source = _gathered(M.indptr, order)
     Mp = sp.csc_array((M.data[source], position[M.indices[source]], indptr), shape=(m, m))
     Mp.sort_indices()
     return Mp
