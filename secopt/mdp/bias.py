@@ -6,7 +6,7 @@ probability one), with :math:`s_0` the smallest state of that class,
 
 .. math:: h(s) = c_\pi(s) - g + \sum_{s'} P_\pi(s, s')\, h(s'), \qquad h(s_0) = 0.
 
-As for the stationary equations (:mod:`secopt.mdp.evaluate`) it is solved in scaled
+As for the stationary equations (:mod:`secopt.mdp.stationary`) it is solved in scaled
 unknowns :math:`h = w v`, i.e. :math:`v - D^{-1} P_\pi D\, v = (c_\pi - g)/w` with the
 start row replaced by :math:`v(s_0) = 0`. States outside :math:`B` get :math:`h = +\infty`.
 
@@ -21,7 +21,7 @@ so :math:`M^T y = (w(s) P_\pi(r, s) / w(r))_s` gives the stationary law (its row
 check). The gain is then :math:`g = p\,c_\pi` and the bias
 :math:`h = D(z_c - g z_1)` from the two right-hand sides :math:`K c_\pi / w` and
 :math:`K 1 / w` of :math:`M z = \cdot`. Where the class is nearly decomposable (the GTH
-law of :mod:`secopt.mdp.evaluate`) or the chain is multichain, it returns ``None`` and the
+law of :mod:`secopt.mdp.stationary`) or the chain is multichain, it returns ``None`` and the
 two-solve path runs.
 
 :func:`gain_and_bias` solves the multichain evaluation equations instead (a gain and a

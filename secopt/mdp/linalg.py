@@ -267,7 +267,7 @@ def solve_m_matrix(
 
     ``rhs`` may be ``(m,)`` or ``(m, k)`` (several right-hand sides, one factorisation).
     ``last`` (an index or indices) is eliminated after all others: replaced reference rows,
-    whose states should be likely ones (:mod:`secopt.mdp.evaluate`).
+    whose states should be likely ones (:mod:`secopt.mdp.stationary`).
 
     Examples
     --------

@@ -15,7 +15,7 @@ gives :math:`\rho` and the odds that meet a bound :math:`b` with equality,
 guess; a value that rounds to a pure action's moves the probe by :data:`FIT_STEP` towards
 the other, for at most :data:`FIT_PROBES` evaluations. Both probabilities are formed
 without a subtraction, :math:`x/(1+x)` and :math:`1/(1+x)`, and the chain's stationary law
-keeps its relative accuracy (GTH, :mod:`secopt.mdp.evaluate`). From a good start it ends
+keeps its relative accuracy (GTH, :mod:`secopt.mdp.stationary`). From a good start it ends
 after one or two evaluations, the bound met to :data:`FIT_RTOL`.
 """
 
