@@ -211,3 +211,60 @@ def admission_control(B=10, arrival=0.5, service=0.6):
             thr[q, a] = admit
     queue = np.repeat(np.arange(S, dtype=float)[:, None], 2, axis=1)
     return MDP.from_arrays(P, {"queue": queue, "throughput": thr}, actions=("reject", "admit"))
+
+
+def rate_queue(B, w, arrival=0.45, rates=(0.0, 0.4, 0.8), power=(0.0, 1.0, 4.0)):
+    """The service-rate queue of issue 37: buffer 0..B, an arrival with probability
+    ``arrival``, a service completion with the chosen rate (0, 0.4 or 0.8 at power 0, 1
+    or 4), arrival and service independent within a step; cost ``queue + w * power``.
+    The greedy start "never serve" drains into the full buffer through B transient
+    states (Bertsekas 2012, §5.6.1-style service-rate control)."""
+    return service_queue(n=B + 1, rates=rates, power=power, arrival=arrival, w=w)
+
+
+def highs_average(model, cost):
+    """The optimal gain by the unichain occupation-measure LP, solved by HiGHS's dual
+    simplex (scipy), tight tolerances: ``min c x, sum_a x(j, a) = sum P(j | s, a)
+    x(s, a), sum x = 1, x >= 0``. Its value is accurate to the simplex tolerances (about
+    1e-7 relative on the queues: a vertex cannot resolve masses of 1e-9 that move the
+    gain by 3e-7), so it checks an exact answer loosely; :func:`average_bracket` checks
+    it tightly. Communicating models (the LP's value is then the optimum from every
+    start)."""
+    import scipy.sparse as sp
+    from scipy.optimize import linprog
+
+    S, L = model.n_states, model.n_pairs
+    E = sp.csr_array((np.ones(L), (model.state_of, np.arange(L))), shape=(S, L))
+    res = linprog(
+        cost,
+        A_eq=sp.vstack([E - model.P.T, np.ones((1, L))]),
+        b_eq=np.r_[np.zeros(S), 1.0],
+        bounds=(0, None),
+        method="highs-ds",
+        options={"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10},
+    )
+    assert res.status == 0, res.message
+    return float(res.fun)
+
+
+def average_bracket(model, cost, policy):
+    """Odoni's bracket on the optimal gain from a deterministic ``policy`` (a vector of
+    actions), by dense algebra independent of secopt's sparse solves: the policy's bias
+    ``h`` (``(I - P_pi) h = c_pi - g``, ``h`` zero at its recurrent class's first state)
+    and ``D = min_a (c + P h) - h``; then ``min D <= g* <= g`` where the optimal gain is
+    constant (a weakly communicating model; Puterman Theorem 8.5.5). Returns
+    ``(lower, gain)``: the policy is optimal to ``gain - lower``. Unichain policies."""
+    S = model.n_states
+    pair = model.pair_index()[np.arange(S), policy]
+    Ppi = model.P[pair].toarray()
+    g = cesaro_gain(Ppi, cost[pair])
+    ref = int(np.argmax(np.abs(np.linalg.svd(np.eye(S) - Ppi.T)[2][-1])))
+    M = np.eye(S) - Ppi
+    M[ref] = 0.0
+    M[ref, ref] = 1.0
+    rhs = cost[pair] - g
+    rhs[ref] = 0.0
+    h = np.linalg.solve(M, rhs)
+    q = cost + model.P @ h
+    D = np.minimum.reduceat(q, model.state_starts) - h
+    return float(D.min()), float(g[model.start])

@@ -26,6 +26,9 @@ name                              value    meaning
                                            relative to ``max(1, max |g|)``; actions within it
                                            are gain-optimal
 ``RVI_TOL``                       1e-11    relative span of the RVI stopping rule
+``ROUNDING_KAPPA``                64       a sum of non-negative terms of size ``t`` is known
+                                           to ``ROUNDING_KAPPA * UNIT_ROUNDOFF * t``
+``UNIT_ROUNDOFF``                 1.1e-16  the unit roundoff of double precision, ``eps / 2``
 ``CROSSCHECK_RTOL``               1e-8     independent methods must agree to this (relative)
 ``FORWARD_RTOL``                  1e-10    a DP value must equal the forward evaluation of its
                                            own policy to this (relative)
@@ -63,6 +66,8 @@ __all__ = [
     "IMPROVE_RTOL",
     "GAIN_RTOL",
     "RVI_TOL",
+    "ROUNDING_KAPPA",
+    "UNIT_ROUNDOFF",
     "CROSSCHECK_RTOL",
     "FORWARD_RTOL",
     "DUALITY_GAP_TOL",
@@ -83,6 +88,8 @@ MASS_TOL: float = 1e-9
 IMPROVE_RTOL: float = 1e-10
 GAIN_RTOL: float = 1e-9
 RVI_TOL: float = 1e-11
+ROUNDING_KAPPA: float = 64.0
+UNIT_ROUNDOFF: float = 2.0**-53
 CROSSCHECK_RTOL: float = 1e-8
 FORWARD_RTOL: float = 1e-10
 DUALITY_GAP_TOL: float = 1e-6

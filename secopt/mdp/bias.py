@@ -28,6 +28,16 @@ two-solve path runs.
 bias in every state, one reference per closed class); policy iteration, and with it the
 LP's crossover, RVI's multichain check and ``secopt.solve``, use it. :func:`bias` is the
 unichain special case on the start's basin.
+
+Long passages
+    Both solves also give the expected time to reach a reference state (the right-hand
+    side ``keep``). Where it exceeds :data:`~secopt.mdp.gth.CAREFUL_TIME`, or comes out
+    negative or non-finite, the LU's pivots have lost that many digits (a queue that
+    leaves its low states once in 1e18 steps has biases of 1e18, and the LU's were off by
+    their own size, sign included): the gain of the transient states and the bias are
+    then solved again by subtraction-free elimination (:mod:`secopt.mdp.gth`), on the
+    states other than the references, each left towards a reference with the
+    probability of its moves there. :func:`unichain_step` returns ``None`` instead.
 """
 
 from __future__ import annotations
@@ -40,6 +50,7 @@ from secopt.base.errors import SolverError
 from secopt.base.tolerances import LAW_CHECK_RTOL
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import recurrent_classes
+from secopt.mdp.gth import CAREFUL_TIME, gth_solve
 from secopt.mdp.linalg import factor_m_matrix, scaled_m_matrix, solve_m_matrix
 from secopt.mdp.stationary import (
     LIGHT_REFERENCE,
@@ -162,25 +173,68 @@ def gain_and_bias(
         in_class[cls] = True
         refs[k] = cls[np.argmax(p)]
     T = np.flatnonzero(~in_class)
+    times_T = None
     if T.size and len(classes) == 1:
         g[T] = g[refs[0]]
     elif T.size:
         R = np.flatnonzero(in_class)
-        PTT = Ppi[T][:, T]
-        g[T] = solve_m_matrix(sp.eye_array(T.size) - PTT, Ppi[T][:, R] @ g[R], ordering=ordering)
+        PT = Ppi[T]
+        rhs = np.column_stack([PT[:, R] @ g[R], np.ones(T.size)])
+        z = solve_m_matrix(sp.eye_array(T.size) - PT[:, T], rhs, ordering=ordering)
+        g[T], times_T = z[:, 0], z[:, 1]
     keep = np.ones(S)
     keep[refs] = 0.0
     M = scaled_m_matrix(Ppi, keep / weight, weight)
     try:
-        h = weight * solve_m_matrix(M, keep * (cpi - g) / weight, last=refs, ordering=ordering)
+        z = solve_m_matrix(
+            M,
+            np.column_stack([keep * (cpi - g), keep]) / weight[:, None],
+            last=refs,
+            ordering=ordering,
+        )
+        h, times = weight * z[:, 0], weight * z[:, 1]
     except RuntimeError:  # SuperLU: "Factor is exactly singular"
-        h = np.full(S, np.nan)
+        h = times = np.full(S, np.nan)
+    if _needs_care(times) or (times_T is not None and _needs_care(times_T)):
+        g, h = _careful(Ppi, cpi, classes, refs, g, h)
     if not (np.all(np.isfinite(g)) and np.all(np.isfinite(h))):
         raise SolverError("multichain evaluation: singular system")
     if (
         len(classes) == 1
     ):  # the unichain convention of :func:`bias`: h = 0 at the class's first state
         h -= h[classes[0].min()]
+    return g, h
+
+
+def _needs_care(times: np.ndarray) -> bool:
+    """Whether expected passage times ``times`` (from the LU) say the LU lost digits: one
+    past :data:`~secopt.mdp.gth.CAREFUL_TIME`, or one that came out non-finite or
+    negative (module docstring, "Long passages")."""
+    return not (np.all(np.isfinite(times)) and times.min() >= 0.0) or times.max() > CAREFUL_TIME
+
+
+def _careful(Ppi, cpi, classes, refs, g, h):
+    """Gain on the transient states and bias everywhere by subtraction-free elimination
+    (:func:`~secopt.mdp.gth.gth_solve`): the class gains ``g`` (from the stationary laws)
+    are kept; ``(g, h)`` from the LU where a system is past GTH's size."""
+    S = Ppi.shape[0]
+    g, h = g.copy(), h.copy()
+    in_class = np.zeros(S, dtype=bool)
+    for cls in classes:
+        in_class[cls] = True
+    T, R = np.flatnonzero(~in_class), np.flatnonzero(in_class)
+    if T.size and len(classes) > 1:
+        PT = Ppi[T]
+        g_T = gth_solve(PT[:, T], np.asarray(PT[:, R].sum(axis=1)).ravel(), PT[:, R] @ g[R])
+        if g_T is not None:
+            g[T] = g_T
+    free = np.ones(S, dtype=bool)
+    free[refs] = False
+    U = np.flatnonzero(free)
+    PU = Ppi[U]
+    h_U = gth_solve(PU[:, U], np.asarray(PU[:, refs].sum(axis=1)).ravel(), cpi[U] - g[U])
+    if h_U is not None:
+        h[U], h[refs] = h_U, 0.0
     return g, h
 
 
@@ -245,6 +299,8 @@ def unichain_step(
         return None
     g = float(p @ cpi)
     z = solve(np.column_stack([keep * cpi / w, keep / w]))
+    if _needs_care(w * z[:, 1]):  # z[:, 1] holds the scaled times to reach r
+        return None
     h = w * (z[:, 0] - g * z[:, 1])
     if not np.all(np.isfinite(h)):
         return None

@@ -34,6 +34,7 @@ from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.base.tolerances import POLICY_ATOL
 from secopt.mdp.core import MDP
+from secopt.mdp.gth import CAREFUL_TIME, gth_solve
 from secopt.mdp.objective import Objective
 from secopt.mdp.stationary import stationary_distribution
 
@@ -243,7 +244,9 @@ def evaluate_policy(
 def _absorption(P: sp.sparray, classes: list[np.ndarray], p0: np.ndarray) -> np.ndarray:
     r"""Probability that the chain started with law ``p0`` ends in each closed class: the mass
     already in a class plus :math:`p_0(T)\, (I - P_{TT})^{-1} P_{T,C_k} 1` from the
-    transient states ``T`` reachable from the start."""
+    transient states ``T`` reachable from the start; by subtraction-free elimination
+    (:mod:`secopt.mdp.gth`) where the expected time to absorption exceeds
+    :data:`~secopt.mdp.gth.CAREFUL_TIME`."""
     P = sp.csr_array(P)
     S, K = P.shape[0], len(classes)
     in_class = -np.ones(S, dtype=np.int64)
@@ -259,9 +262,16 @@ def _absorption(P: sp.sparray, classes: list[np.ndarray], p0: np.ndarray) -> np.
             (np.ones(member.sum()), (np.flatnonzero(member), in_class[member])), shape=(S, K)
         )
         PT = P[T]
+        rhs = np.column_stack([(PT @ onehot).toarray(), np.ones(T.size)])
         A = sp.csc_array(sp.eye_array(T.size) - PT[:, T])
-        X = np.asarray(spla.spsolve(A, (PT @ onehot).toarray())).reshape(T.size, K)
-        a += p0[T] @ X
+        X = np.asarray(spla.spsolve(A, rhs)).reshape(T.size, K + 1)
+        times = X[:, K]  # expected steps to absorption: past CAREFUL_TIME the LU lost digits
+        if not (np.all(np.isfinite(times)) and times.min() >= 0 and times.max() <= CAREFUL_TIME):
+            exits = np.asarray(PT[:, np.flatnonzero(member)].sum(axis=1)).ravel()
+            careful = gth_solve(PT[:, T], exits, rhs[:, :K])
+            if careful is not None:
+                X[:, :K] = careful
+        a += p0[T] @ X[:, :K]
     a = np.clip(a, 0.0, 1.0)
     return a / max(a.sum(), 1e-300)
 

@@ -54,8 +54,16 @@ import scipy.sparse.linalg as spla
 
 from secopt.base import validate
 from secopt.base.errors import InfeasibleError, InputError, SolverError
-from secopt.base.tolerances import ACTIVE_RTOL, DUALITY_GAP_TOL, IMPROVE_RTOL, MASS_TOL
+from secopt.base.tolerances import (
+    ACTIVE_RTOL,
+    DUALITY_GAP_TOL,
+    IMPROVE_RTOL,
+    MASS_TOL,
+    ROUNDING_KAPPA,
+    UNIT_ROUNDOFF,
+)
 from secopt.mdp.core import MDP
+from secopt.mdp.gth import CAREFUL_TIME, gth_solve
 from secopt.mdp.objective import BoundRow, Constraint, Objective, bound_rows, lagrangian
 from secopt.solvers.parts import Bound, DualityCertificate, SolverInfo, merge_equalities
 from secopt.solvers.result import DiscountedResult
@@ -67,10 +75,21 @@ DISCOUNTED_METHODS = ("lp", "pi", "vi")
 #: value iteration's iteration budget and its first accuracy (relative to the costs)
 VI_MAX_ITER = 1_000_000
 VI_EPSILON = 1e-10
+#: the longest horizon 1/(1 - discount) the discounted LP is run at: its constraint
+#: matrix E - discount P is about as ill-conditioned, and HiGHS's dual simplex (1e-7
+#: feasibility tolerance) solves a 4-state model at 1e9 and calls it infeasible at 1e10
+LP_MAX_HORIZON = 2e9
 
 
 def discounted_values(model: MDP, policy: np.ndarray, cost: np.ndarray, beta: float) -> np.ndarray:
     """Exact :math:`v_\\pi = (I - \\beta P_\\pi)^{-1} c_\\pi` of a stationary policy.
+
+    One sparse LU where the horizon :math:`1/(1-\\beta)` is at most
+    :data:`~secopt.mdp.gth.CAREFUL_TIME`; past it the LU's pivots
+    :math:`1 - \\beta P_{ss} - \\ldots` lose about :math:`u/(1-\\beta)` of relative
+    accuracy (1e-4 at :math:`\\beta = 1 - 10^{-12}`), so the values come from
+    subtraction-free elimination (:func:`~secopt.mdp.gth.gth_solve`, each state left with
+    probability :math:`1 - \\beta`, exact in floating point for :math:`\\beta \\ge 1/2`).
 
     Examples
     --------
@@ -78,20 +97,44 @@ def discounted_values(model: MDP, policy: np.ndarray, cost: np.ndarray, beta: fl
     >>> discounted_values(m, np.ones((1, 1)), m.metrics["c"], 0.5).tolist()
     [2.0]
     """
-    M = sp.csc_array(sp.eye_array(model.n_states) - beta * model.policy_matrix(policy))
-    v = spla.spsolve(M, model.policy_average(policy, cost))
+    Ppi = model.policy_matrix(policy)
+    c = model.policy_average(policy, cost)
+    if beta > 0.0 and 1.0 / (1.0 - beta) > CAREFUL_TIME:
+        v = gth_solve(beta * Ppi, np.full(model.n_states, 1.0 - beta), c)
+        if v is not None:
+            return v
+    M = sp.csc_array(sp.eye_array(model.n_states) - beta * Ppi)
+    v = spla.spsolve(M, c)
     return np.atleast_1d(np.asarray(v, dtype=float))
 
 
-def _greedy(model: MDP, q: np.ndarray, policy: np.ndarray | None) -> tuple[np.ndarray, bool]:
+def _slack(model: MDP, cost: np.ndarray, beta: float, v: np.ndarray) -> np.ndarray:
+    """Per state, how much better than the current action another must be to replace it:
+    :data:`~secopt.base.tolerances.IMPROVE_RTOL` of the state's largest cost, plus the
+    rounding error of its Q-values (:data:`~secopt.base.tolerances.ROUNDING_KAPPA` ulps
+    of :math:`|c| + \\beta P|v|`, times the horizon where the LU evaluated ``v``). A
+    relative tolerance on the Q-values themselves, which are about :math:`c/(1-\\beta)`,
+    would hide every improvement at :math:`\\beta = 1 - 10^{-12}`."""
+    horizon = 1.0 / (1.0 - beta)
+    lu_error = horizon if horizon <= CAREFUL_TIME else 1.0
+    size = np.abs(cost) + beta * (model.P @ np.abs(v))
+    per_state = model.state_max(np.abs(cost))
+    rounding = ROUNDING_KAPPA * UNIT_ROUNDOFF * max(1.0, lu_error) * model.state_max(size)
+    return IMPROVE_RTOL * per_state + rounding
+
+
+def _greedy(
+    model: MDP, q: np.ndarray, policy: np.ndarray | None, slack: np.ndarray | None = None
+) -> tuple[np.ndarray, bool]:
     """Deterministic greedy policy of pair values ``q``, keeping ``policy``'s action unless
-    another is better by ``IMPROVE_RTOL`` (relative); and whether any state changed."""
+    another is better by ``slack`` (per state, :func:`_slack`); and whether any state
+    changed."""
     best = model.state_min(q)
     first = model.greedy_pairs(q)
     if policy is None:
         return model.deterministic(model.action_of[first]), True
     cur = model.policy_average(policy, q)
-    better = best < cur - IMPROVE_RTOL * np.maximum(np.maximum(np.abs(cur), np.abs(best)), 1.0)
+    better = best < cur - slack
     pol = policy.copy()
     idx = np.flatnonzero(better)
     pol[idx] = 0.0
@@ -105,7 +148,8 @@ def _pi(model, cost, beta, initial=None, max_iter=1000):
         pol, _ = _greedy(model, cost, None)
     for it in range(1, max_iter + 1):
         v = discounted_values(model, pol, cost, beta)
-        pol, changed = _greedy(model, cost + beta * (model.P @ v), pol)
+        slack = _slack(model, cost, beta, v)
+        pol, changed = _greedy(model, cost + beta * (model.P @ v), pol, slack)
         if not changed:
             return pol, v, it
     raise SolverError(f"discounted policy iteration did not terminate within {max_iter} steps")
@@ -122,7 +166,8 @@ def _vi(model, cost, beta, max_iter=VI_MAX_ITER):
         if beta == 0.0 or np.ptp(diff) < eps * (1.0 - beta) / beta:
             pol, _ = _greedy(model, cost + beta * (model.P @ v), None)
             exact = discounted_values(model, pol, cost, beta)
-            _, changed = _greedy(model, cost + beta * (model.P @ exact), pol)
+            slack = _slack(model, cost, beta, exact)
+            _, changed = _greedy(model, cost + beta * (model.P @ exact), pol, slack)
             if not changed:
                 return pol, exact, it
             eps *= 1e-2  # the greedy policy is eps-optimal but not optimal: go on
@@ -211,7 +256,24 @@ def solve_discounted(
     elif method == "vi":
         pol, v, it = _vi(model, cost, beta)
     else:
+        horizon = 1.0 / (1.0 - beta)
+        if horizon > LP_MAX_HORIZON:
+            raise SolverError(
+                f"the discounted LP at discount {beta!r} has horizon 1/(1 - discount) = "
+                f"{horizon:.3g}, past the {LP_MAX_HORIZON:.0e} its simplex resolves (the "
+                "constraint matrix's condition number grows with the horizon); "
+                + (
+                    "constraints need the LP: use a smaller discount"
+                    if rows
+                    else "use method 'pi' or 'vi' (exact, by subtraction-free evaluation)"
+                )
+            )
         out = _lp(model, cost, beta, rows, alpha)
+        if out is None and not rows:  # an unconstrained discounted LP is always feasible
+            raise SolverError(
+                f"discounted LP: HiGHS reports infeasible at discount {beta!r}, which an "
+                "unconstrained problem never is (its conditioning); use method 'pi' or 'vi'"
+            )
         if out is None:
             raise InfeasibleError(*_infeasible(model, rows, beta, alpha))
         x, values, mu = out

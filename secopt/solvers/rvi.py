@@ -19,7 +19,8 @@ Stopping rule (span)
     values of far truncated states reach :math:`\rho(A)^{2N}` (1e47 at N = 200) and
     :math:`D_l(s)` there is only known to about :math:`u\,|h_l(s)|` (``u`` the unit
     roundoff); each state's deviation is therefore allowed its own rounding error
-    :math:`\kappa u (|T h_l(s)| + |h_l(s)|)`, ``kappa = 64``. Such states carry a
+    :math:`\kappa u (|T h_l(s)| + |h_l(s)|)`, :math:`\kappa` =
+    :data:`~secopt.base.tolerances.ROUNDING_KAPPA`. Such states carry a
     long-run mass far below :math:`u`, so they cannot move the gain. The reported
     ``objective`` is the exact value (:func:`secopt.mdp.evaluate.evaluate_policy`) of the
     greedy policy; it must lie within the final bracket (else :class:`SolverError`).
@@ -45,7 +46,7 @@ import numpy as np
 
 from secopt.base import validate
 from secopt.base.errors import SolverError
-from secopt.base.tolerances import RVI_TOL, TIE_RTOL
+from secopt.base.tolerances import ROUNDING_KAPPA, RVI_TOL, TIE_RTOL, UNIT_ROUNDOFF
 from secopt.mdp.bias import gain_and_bias
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
@@ -64,10 +65,8 @@ RVI_OPTIONS = {
     "tie_tol": lambda v, n: validate.real(v, n, minimum=0.0),
 }
 
-KAPPA = 64.0
 #: iterations between checks for a span that stopped shrinking (module docstring)
 STALL_WINDOW = 1000
-UNIT_ROUNDOFF = np.finfo(float).eps / 2
 
 
 def bellman_q(model: MDP, cost: np.ndarray, h: np.ndarray) -> np.ndarray:
@@ -166,7 +165,7 @@ def solve_rvi(
             D = Th - h
             slack = np.abs(Th)
             slack += np.abs(h)
-            slack *= KAPPA * UNIT_ROUNDOFF
+            slack *= ROUNDING_KAPPA * UNIT_ROUNDOFF
             lo = float((D + slack).min())
             hi = float((D - slack).max())
             if hi - lo <= tol * max(1.0, abs(lo), abs(hi)):

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from secopt import InputError, evaluate_policy, known_model
+from secopt import MDP, InputError, evaluate_policy, known_model
 from secopt.mdp.evaluate import check_policy, recurrent_classes
 
 
@@ -107,3 +107,25 @@ def test_transient_average_is_the_mean_of_the_first_distributions(paper_system, 
     assert transient_average(m, pol, 20_000)["transmission_rate"] == pytest.approx(
         long_run, rel=1e-3
     )
+
+
+def test_absorption_after_a_passage_of_1e11_steps():
+    """The start (state 4) moves to state 0 or to state 5 with probability 1/2 each; state 5
+    falls into trap B. States 0 and 1 swap with probability 1 - eps and 1 - 2 eps, and
+    leave to trap A (from 0, eps) or trap B (from 1, 2 eps). From state 0,
+    a_A = eps + (1 - eps) (1 - 2 eps) a_A, so a_A = 1 / (3 - 2 eps), and from the start
+    half of it (a hand derivation). The passage takes about 1/(3 eps) = 3e11 steps: an
+    LU's pivot 1 - (1 - eps)(1 - 2 eps) keeps four digits (3e-5 off here; a normalisation
+    would hide it without the second branch), the subtraction-free solve
+    (secopt.mdp.gth) all of them."""
+    eps = 1e-12
+    P = np.zeros((6, 6))
+    P[0, 1], P[0, 2] = 1.0 - eps, eps
+    P[1, 0], P[1, 3] = 1.0 - 2 * eps, 2 * eps
+    P[2, 2] = P[3, 3] = P[5, 3] = 1.0
+    P[4, 0] = P[4, 5] = 0.5
+    m = MDP.from_arrays([P], {"in_B": [[0.0], [0.0], [0.0], [1.0], [0.0], [0.0]]}, start=4)
+    ev = evaluate_policy(m, np.ones((6, 1)))
+    a_A = 0.5 / (3.0 - 2.0 * eps)
+    assert ev.metrics["in_B"] == pytest.approx(1.0 - a_A, rel=1e-12)
+    np.testing.assert_allclose(ev.absorption, [a_A, 1.0 - a_A], rtol=1e-12)

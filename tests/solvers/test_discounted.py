@@ -193,3 +193,53 @@ def test_discounted_report_and_json_speak_the_models_language():
     assert d["criterion"] == "discounted" and d["policy"]["actions"] == ["keep", "repair"]
     assert d["values"] == pytest.approx(list(r.values), rel=1e-15)
     assert r.to_json()
+
+
+def _exact_discounted_optimum(P, C, beta):
+    """The least value from state 0 over all deterministic policies, each solved in exact
+    rational arithmetic (the discount as the float it is): no conditioning at all."""
+    import itertools
+    from fractions import Fraction
+
+    A, S, _ = P.shape
+    best = None
+    for pol in itertools.product(range(A), repeat=S):
+        M = [
+            [Fraction(int(i == j)) - Fraction(beta) * Fraction(P[pol[i], i, j]) for j in range(S)]
+            + [Fraction(C[i, pol[i]])]
+            for i in range(S)
+        ]
+        for k in range(S):
+            M[k] = [v / M[k][k] for v in M[k]]
+            for i in range(S):
+                if i != k:
+                    f = M[i][k]
+                    M[i] = [a - f * b for a, b in zip(M[i], M[k], strict=True)]
+        if best is None or M[0][S] < best:
+            best = M[0][S]
+    return float(best)
+
+
+@pytest.mark.parametrize("gap", [1e-6, 1e-9, 1e-12])
+@pytest.mark.parametrize("method", ["pi", "vi"])
+def test_a_discount_next_to_one_gives_the_optimum(gap, method):
+    """Issue 37: at discount 1 - 1e-12 a 4-state replacement model returned a policy worth
+    2.29e12 against 1.60e12 (an LU of I - beta P_pi loses u/(1 - beta), and a Q-value
+    tolerance relative to values of c/(1 - beta) hid every improvement). Reference: every
+    deterministic policy in exact rationals."""
+    m = machine_replacement(wear=4, repair=2.5)
+    P = np.array([m.P[m.pair_index()[:, a]].toarray() for a in range(2)])
+    C = np.column_stack([m.metrics["cost"][m.pair_index()[:, a]] for a in range(2)])
+    beta = 1.0 - gap
+    res = solve(m, Objective({"cost": 1.0}), discount=beta, method=method)
+    assert res.objective == pytest.approx(_exact_discounted_optimum(P, C, beta), rel=1e-12)
+
+
+def test_the_discounted_lp_refuses_a_horizon_past_its_conditioning():
+    """Past LP_MAX_HORIZON HiGHS called an unconstrained problem infeasible; it is refused
+    with the horizon named, and an unconstrained LP is never reported infeasible."""
+    from secopt import SolverError
+
+    m = machine_replacement(wear=4, repair=2.5)
+    with pytest.raises(SolverError, match=r"horizon 1/\(1 - discount\) = 1e\+12.*'pi' or 'vi'"):
+        solve(m, Objective({"cost": 1.0}), discount=1.0 - 1e-12, method="lp")

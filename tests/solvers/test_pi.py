@@ -77,3 +77,22 @@ def test_the_convergence_note_comes_from_the_certificate(paper_system, paper_cha
     (note,) = [n for n in res.notes if "boundary mass" in n]
     assert "a change of 0)" in note
     assert solve_rvi(big, obj).objective == pytest.approx(res.objective, rel=1e-12)
+
+
+@pytest.mark.parametrize("B", [50, 100])
+def test_the_service_rate_queue_terminates_at_every_weight(B):
+    """Issue 37: from the greedy start "never serve", Howard's steps pass through policies
+    whose biases reach 1e18 (a queue that leaves its low states once in 4.9^B steps); an
+    LU's bias was off by its own size and PI never ended. References, at each weight where
+    PI used to loop: Odoni's bracket of the returned policy by dense algebra (its exact
+    gain, and a lower bound on the optimum to 1e-9) and, loosely, HiGHS's LP value."""
+    from tests.textbook import average_bracket, highs_average, rate_queue
+
+    for w in (13.0, 18.0, 22.0, 28.0, 31.0, 37.0):
+        m = rate_queue(B, w)
+        obj = Objective({"cost": 1.0})
+        res = solve_pi(m, obj)
+        lower, gain = average_bracket(m, m.cost(obj), res.policy.argmax(axis=1))
+        assert res.objective == pytest.approx(gain, rel=1e-12), w
+        assert gain - lower <= 1e-9 * max(1.0, abs(gain)), w
+        assert highs_average(m, m.cost(obj)) == pytest.approx(gain, rel=1e-6), w

@@ -1,0 +1,108 @@
+"""Subtraction-free solves of (I - Q) x = b against exact rational arithmetic and closed forms."""
+
+from fractions import Fraction
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from secopt.mdp import gth
+from secopt.mdp.gth import gth_solve
+
+
+def _birth_death(n, up, down):
+    """Q of a birth-death chain on 0..n-1 that is left only upwards from n - 1."""
+    rows, cols, vals = [], [], []
+    for s in range(n):
+        if s + 1 < n:
+            rows.append(s), cols.append(s + 1), vals.append(up)
+        if s > 0:
+            rows.append(s), cols.append(s - 1), vals.append(down)
+    exits = np.zeros(n)
+    exits[-1] = up
+    return sp.csr_array((vals, (rows, cols)), shape=(n, n)), exits
+
+
+def _exact(Q, exits, b):
+    """The solution in exact rationals (Gauss-Jordan over fractions), the diagonal written
+    as exit + off-diagonal row sum, as the model means it."""
+    Qd = Q.toarray()
+    n = Qd.shape[0]
+    M = [[Fraction(0)] * n + [Fraction(b[i])] for i in range(n)]
+    for i in range(n):
+        for j in range(n):
+            if i != j:
+                M[i][j] = -Fraction(Qd[i, j])
+        M[i][i] = Fraction(exits[i]) + sum(Fraction(Qd[i, j]) for j in range(n) if j != i)
+    for k in range(n):
+        p = M[k][k]
+        M[k] = [v / p for v in M[k]]
+        for i in range(n):
+            if i != k and M[i][k] != 0:
+                f = M[i][k]
+                M[i] = [a - f * c for a, c in zip(M[i], M[k], strict=True)]
+    return np.array([float(M[i][n]) for i in range(n)])
+
+
+def test_a_queue_that_is_left_once_in_1e21_steps():
+    """A birth-death chain of 30 states drifting down (0.44) against a rare step up (0.09):
+    leaving from the top takes about 1.7e21 steps. The LU of I - Q loses every digit (its
+    answer is off by 100 %); the GTH solve matches exact rational arithmetic to 1e-14."""
+    Q, exits = _birth_death(30, 0.09, 0.44)
+    b = np.ones(30)
+    exact = _exact(Q, exits, b)
+    assert exact[0] > 1e21
+    np.testing.assert_allclose(gth_solve(Q, exits, b), exact, rtol=1e-14)
+    lu = spla.spsolve(sp.csc_array(sp.eye_array(30) - Q), b)
+    assert np.max(np.abs(lu / exact - 1)) > 1e-2  # what the careful path is for
+
+
+def test_a_right_hand_side_of_both_signs_and_several_columns():
+    """Costs of both signs (the c - g of a bias) and two right-hand sides at once."""
+    Q, exits = _birth_death(12, 0.2, 0.7)
+    b = np.column_stack([np.linspace(-3, 5, 12), np.cos(np.arange(12.0))])
+    x = gth_solve(Q, exits, b)
+    for k in range(2):
+        np.testing.assert_allclose(x[:, k], _exact(Q, exits, b[:, k]), rtol=1e-12, atol=1e-12)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10**6), n=st.integers(2, 9), dense=st.booleans())
+def test_random_substochastic_matrices_match_exact_arithmetic(seed, n, dense):
+    """Random sparse or dense Q (the wide-band path and the band path), exits of 1e-12 to
+    0.5 in some rows, rows whose diagonal holds what is not left: entrywise accurate."""
+    rng = np.random.default_rng(seed)
+    A = rng.random((n, n)) * (rng.random((n, n)) < (1.0 if dense else 0.35))
+    A[np.arange(n), (np.arange(n) + 1) % n] += 0.1  # a cycle through every state
+    exits = np.zeros(n)
+    exits[-1] = 10.0 ** rng.uniform(-12, np.log10(0.5))
+    A *= ((1.0 - exits) / A.sum(axis=1))[:, None]
+    b = rng.normal(size=n)
+    np.testing.assert_allclose(
+        gth_solve(sp.csr_array(A), exits, b),
+        _exact(sp.csr_array(A), exits, b),
+        rtol=1e-9,
+        atol=1e-9 * np.abs(_exact(sp.csr_array(A), exits, np.abs(b))).max(),
+    )
+
+
+def test_a_closed_set_gives_inf_and_a_large_band_is_declined(monkeypatch):
+    """A state that is never left: the pivot is zero, the answer inf (the caller reports
+    it). Past GTH_SOLVE_MAX_WORK the solve declines (None) and the caller keeps its LU."""
+    Q = sp.csr_array([[0.0, 1.0], [1.0, 0.0]])
+    assert np.all(np.isinf(gth_solve(Q, np.zeros(2), np.ones(2))))
+    monkeypatch.setattr(gth, "GTH_SOLVE_MAX_WORK", 1)
+    Q, exits = _birth_death(10, 0.3, 0.3)
+    assert gth_solve(Q, exits, np.ones(10)) is None
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_tiny_systems(n):
+    """One state left with probability 1/4: x = 4 b; a diagonal Q is ignored (self-loops)."""
+    Q = sp.csr_array(np.diag(np.full(n, 0.75)))
+    np.testing.assert_allclose(
+        gth_solve(Q, np.full(n, 0.25), np.arange(1.0, n + 1)), 4 * np.arange(1.0, n + 1)
+    )
