@@ -16,7 +16,7 @@ import warnings
 import numpy as np
 
 from secopt import Channel, Constraint, Objective, System, known_model, solve_lp
-from secopt.solvers import dual_ascent
+from secopt.solvers.average.cmdp import dual_ascent
 
 
 def _timed(f, *a, **k):

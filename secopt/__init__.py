@@ -59,18 +59,18 @@ _EXPORTS = {
     "evaluate_threshold": "secopt.plant.threshold",
     "Problem": "secopt.problem",
     "solve": "secopt.solvers.criteria",
-    "solve_discounted": "secopt.solvers.discounted",
+    "solve_discounted": "secopt.solvers.discounted.methods",
     "DiscountedResult": "secopt.solvers.result",
     "InfeasibleResult": "secopt.solvers.result",
-    "solve_dp": "secopt.solvers.dp",
-    "solve_lp": "secopt.solvers.lp",
-    "solve_pi": "secopt.solvers.pi",
+    "solve_dp": "secopt.solvers.finite.dp",
+    "solve_lp": "secopt.solvers.average.lp",
+    "solve_pi": "secopt.solvers.average.pi",
     "STATUSES": "secopt.solvers.result",
     "FiniteResult": "secopt.solvers.result",
     "MeasurementResult": "secopt.models.measurement_dp",
     "Result": "secopt.solvers.result",
     "StationaryResult": "secopt.solvers.result",
-    "solve_rvi": "secopt.solvers.rvi",
+    "solve_rvi": "secopt.solvers.average.rvi",
 }
 
 # results are shown by the io layer's renderers, imported on the first summary()/to_dict()

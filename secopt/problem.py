@@ -45,10 +45,10 @@ from secopt.plant.link import MarkovChannel
 from secopt.plant.metrics import check_metric
 from secopt.plant.system import System
 from secopt.plant.theory import Classification
+from secopt.solvers.average.rvi import solve_rvi
 from secopt.solvers.finish import finish, inner
 from secopt.solvers.registry import Task, lp_too_large, run, select
 from secopt.solvers.result import Result, SolverInfo, StationaryResult, stationary_result
-from secopt.solvers.rvi import solve_rvi
 
 __all__ = ["Problem", "Comparison", "DEFAULT_TRUNCATION"]
 
@@ -209,7 +209,7 @@ class Problem:
         select(self.kind, self.finite_horizon, bool(self.constraints), method, options)
         if model is None:
             if self.kind == "infinite":  # refuse an LP that cannot fit before building
-                # (both counter models offer a coarsening: secopt.solvers.successive)
+                # (both counter models offer a coarsening: secopt.solvers.average.successive)
                 lp_too_large(self.state_count(), method, method, bool(self.constraints), True)
             model = self.model()
         else:

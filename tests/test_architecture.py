@@ -74,7 +74,7 @@ def test_a_result_renders_without_importing_io_first():
     code = (
         "from secopt.plant.system import System\nfrom secopt.plant.channel import Channel\n"
         "from secopt.mdp.objective import Objective\n"
-        "from secopt.models.known import known_model\nfrom secopt.solvers.rvi import solve_rvi\n"
+        "from secopt.models.known import known_model\nfrom secopt.solvers.average.rvi import solve_rvi\n"
         "m = known_model(System([[1.2]], [[1.0]], [[1.0]], [[1.0]]), Channel(0.6, 0.5), 6)\n"
         "r = solve_rvi(m, Objective.information_tradeoff(0.3))\n"
         "before = 'secopt.io.report' in sys.modules\n"

@@ -140,7 +140,7 @@ def test_browser_search_finds_a_function(browser):
         return items or False
 
     found = _wait(browser, results)
-    assert any("solve_lp" in a.text or "secopt.solvers.lp" in a.text for a in found)
+    assert any("solve_lp" in a.text or "secopt.solvers.average.lp" in a.text for a in found)
 
 
 def test_browser_renders_a_tutorial_figure(browser):

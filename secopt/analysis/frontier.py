@@ -27,8 +27,8 @@ from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.mdp.objective import Constraint, Objective, bound_rows
 from secopt.mdp.tails import untruncated
-from secopt.solvers.cmdp import certify
-from secopt.solvers.pi import policy_iteration
+from secopt.solvers.average.cmdp.certify import certify
+from secopt.solvers.average.pi import policy_iteration
 
 __all__ = ["Frontier", "frontier", "MAXIMIZED"]
 
@@ -132,7 +132,7 @@ class Frontier:
 
 def _optimum(model, weights, constraints, initial=None):
     """The optimum of a weighted objective: policy iteration, or the certified basic
-    optimum when there are budgets (:func:`secopt.solvers.cmdp.certify`)."""
+    optimum when there are budgets (:func:`secopt.solvers.average.cmdp.certify.certify`)."""
     obj = Objective.from_weights(weights)
     if not constraints:
         pol, ev, _, _ = policy_iteration(model, obj, initial=initial)

@@ -36,7 +36,7 @@ from secopt.models.finite import finite_model
 from secopt.plant.bounds import information_bounds
 from secopt.plant.channel import Channel
 from secopt.plant.threshold import evaluate_threshold
-from secopt.solvers.dp import solve_dp
+from secopt.solvers.finite.dp import solve_dp
 
 __all__ = ["reproduce", "PAPER_TABLE"]
 

@@ -348,8 +348,8 @@ class MDP:
 
     def hint(self, name: str, default=None):
         """The first extension's attribute ``name``, else ``default``: ``"kkt_method"``
-        (:mod:`secopt.solvers.lp`), ``"exact_horizon"`` (:func:`~secopt.solvers.dp.solve_dp`),
-        ``"tie_break"`` (:mod:`secopt.solvers.face`), ``"lu_ordering"`` (:attr:`lu_ordering`)."""
+        (:mod:`secopt.solvers.average.lp`), ``"exact_horizon"`` (:func:`~secopt.solvers.finite.dp.solve_dp`),
+        ``"tie_break"`` (:mod:`secopt.solvers.average.cmdp.face`), ``"lu_ordering"`` (:attr:`lu_ordering`)."""
         found = (v for e in self.extensions if (v := getattr(e, name, None)) is not None)
         return next(found, default)
 
@@ -399,7 +399,7 @@ class MDP:
         ``max_a |m(s,a)|`` of each metric the objective weighs and each constrained metric,
         each normalised by its value at the start state; floored at 1. It depends on which
         metrics matter, not on the weights, so the objectives of a trade-off (a beta sweep)
-        share one scaling and one compiled LP (:mod:`secopt.solvers.scaled_lp`)."""
+        share one scaling and one compiled LP (:mod:`secopt.solvers.backends.scaled_lp`)."""
         names = [m for m, w in objective.weights.items() if w != 0]
         names += [c.metric for c in constraints if c.metric not in names]
         self.check_metrics(names)

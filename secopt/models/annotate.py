@@ -40,10 +40,10 @@ from secopt.models.known import known_model
 from secopt.models.link_theory import classify_link, threshold_policy, witness_levels
 from secopt.plant.link import MarkovChannel
 from secopt.plant.theory import Classification, classify
+from secopt.solvers.average.pi import is_optimal
+from secopt.solvers.average.rvi import solve_rvi
 from secopt.solvers.finish import finish_with
-from secopt.solvers.pi import is_optimal
 from secopt.solvers.result import Artefact, StationaryResult
-from secopt.solvers.rvi import solve_rvi
 
 __all__ = ["classify_problem", "witness_levels_of"]
 
@@ -188,7 +188,7 @@ def _settled(ext, model, res, objective, constraints) -> tuple[int, float] | Non
 
     First, the certificate: ``res``'s policy extended to ``2N`` (each state takes the
     action of its counters clipped at N, as the untruncated evaluation extends it) is
-    optimal there if one Howard step improves no state (:func:`~secopt.solvers.pi.is_optimal`:
+    optimal there if one Howard step improves no state (:func:`~secopt.solvers.average.pi.is_optimal`:
     the optimality equations hold in every state); it is then the same policy extended,
     with the same untruncated objective, and nothing else is solved. Otherwise RVI solves
     the ``2N`` model. ``None`` when the objective moved, or when the check does not apply:

@@ -23,7 +23,7 @@ __all__ = ["EstimationExtension", "TIE_BREAK", "REBUILT_KEPT_STATES"]
 #: largest model :meth:`EstimationExtension.rebuilt` keeps (a few MB)
 REBUILT_KEPT_STATES = 20_000
 
-#: how a degenerate constrained optimum is made canonical (:mod:`secopt.solvers.face`):
+#: how a degenerate constrained optimum is made canonical (:mod:`secopt.solvers.average.cmdp.face`):
 #: among equally good designs, the least own error, then the least leak, then the
 #: largest eavesdropper error, then the fewest transmissions, then the least energy
 TIE_BREAK: tuple[Objective, ...] = (
@@ -52,14 +52,14 @@ class EstimationExtension:
         that no counter is clipped in (the receiver's counter range).
     kkt_method : str or None
         Solver hint: Clarabel's KKT factorisation for the model (faer where the factors
-        fill in, the unknown eavesdropper; :mod:`secopt.solvers.lp`, "Factorisation").
+        fill in, the unknown eavesdropper; :mod:`secopt.solvers.average.lp`, "Factorisation").
     tie_break : tuple of Objective
         Solver hint: the canonical vertex of a degenerate constrained optimum
         (:data:`TIE_BREAK`).
     coarsen : callable or None
         Solver hint: ``coarsen(level, mass_tol, previous)``, a smaller truncation of the
         model (an aggregation for belief models) for the LP by successive truncations
-        (:mod:`secopt.solvers.successive`), or ``None``.
+        (:mod:`secopt.solvers.average.successive`), or ``None``.
     lu_ordering : str or None
         Solver hint: the elimination order of the sparse solves (:mod:`secopt.mdp.linalg`,
         "Orderings"; ``"rcm"`` for belief models, whose states jump across the index).

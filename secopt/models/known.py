@@ -57,7 +57,7 @@ from secopt.plant.covariance import CovarianceChain
 from secopt.plant.link import MarkovChannel
 from secopt.plant.sequences import InformationSequence, TraceSequence
 from secopt.plant.system import System
-from secopt.solvers.successive import Coarsening
+from secopt.solvers.average.successive import Coarsening
 
 __all__ = [
     "known_model",
@@ -251,7 +251,7 @@ def coarsen_known(
     previous: tuple[Coarsening, np.ndarray] | None = None,
 ) -> Coarsening | None:
     r"""The known-eavesdropper model at a smaller truncation, for the LP by successive
-    truncations (:mod:`secopt.solvers.successive`); ``None`` when it would not have at
+    truncations (:mod:`secopt.solvers.average.successive`); ``None`` when it would not have at
     most half the states of the full one.
 
     A counter survives a transmission at the best level with the failure kernels'

@@ -87,7 +87,7 @@ from secopt.plant.covariance import CovarianceChain
 from secopt.plant.link import MarkovChannel
 from secopt.plant.sequences import InformationSequence, TraceSequence
 from secopt.plant.system import System
-from secopt.solvers.successive import Coarsening
+from secopt.solvers.average.successive import Coarsening
 
 __all__ = [
     "BeliefSet",
@@ -340,7 +340,7 @@ def coarsen_unknown(
     previous: tuple[Coarsening, np.ndarray] | None = None,
 ) -> Coarsening | None:
     r"""The belief model over a shorter symbol window, for the LP by successive truncations
-    (:mod:`secopt.solvers.successive`, "Aggregations"); ``None`` beyond level 0 or when
+    (:mod:`secopt.solvers.average.successive`, "Aggregations"); ``None`` beyond level 0 or when
     the window would be shorter than 2.
 
     The truncation :math:`N_c` is the largest with at most :data:`COARSE_BELIEF_RATIO`

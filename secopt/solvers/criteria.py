@@ -10,19 +10,19 @@ finite horizon     ``horizon=K``                 ``dp``                      no
 =================  ============================  ==========================  ==============
 
 Average cost
-    The default is multichain policy iteration (:mod:`secopt.solvers.pi`), exact on any
+    The default is multichain policy iteration (:mod:`secopt.solvers.average.pi`), exact on any
     model, multichain included: the result's ``gain`` holds the optimal gain of every state
     (different across states when the model is multichain) and ``objective`` the gain from
     the initial distribution. ``lp`` is the occupation-measure LP with Howard crossover
-    (:mod:`secopt.solvers.lp`), restricted to the states the initial distribution can reach
+    (:mod:`secopt.solvers.average.lp`), restricted to the states the initial distribution can reach
     (where its value is the optimal gain from the start); with constraints it is the only
     method, giving the basic constrained optimum with its multipliers and duality
     certificate. ``rvi`` needs a constant optimal gain and says so otherwise. ``all`` runs
     LP, RVI and PI and requires them to agree (multichain models: LP and PI).
 Discounted
-    :mod:`secopt.solvers.discounted`: discounted totals from the initial distribution.
+    :mod:`secopt.solvers.discounted.methods`: discounted totals from the initial distribution.
 Finite horizon
-    Backward induction over ``K`` decisions (:mod:`secopt.solvers.dp`), any action sets.
+    Backward induction over ``K`` decisions (:mod:`secopt.solvers.finite.dp`), any action sets.
 """
 
 from __future__ import annotations
@@ -38,17 +38,17 @@ from secopt.mdp.bias import gain_and_bias
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import reachable
 from secopt.mdp.objective import Constraint, Objective, bound_rows
-from secopt.solvers.cmdp import bounds_of, duality_check
+from secopt.solvers.average.cmdp.certify import bounds_of, duality_check
+from secopt.solvers.average.lp import solve_lp
+from secopt.solvers.average.multichain_lp import solve_multichain_lp
+from secopt.solvers.average.pi import improve_policy, solve_pi
+from secopt.solvers.average.rvi import solve_rvi
 from secopt.solvers.crosscheck import check_forward, crosscheck
-from secopt.solvers.discounted import DISCOUNTED_METHODS, solve_discounted
-from secopt.solvers.dp import solve_dp
+from secopt.solvers.discounted.methods import DISCOUNTED_METHODS, solve_discounted
 from secopt.solvers.finish import finishes, model_objective_constraints
-from secopt.solvers.lp import solve_lp
-from secopt.solvers.multichain_lp import solve_multichain_lp
+from secopt.solvers.finite.dp import solve_dp
 from secopt.solvers.parts import merge_equalities
-from secopt.solvers.pi import improve_policy, solve_pi
 from secopt.solvers.result import InfeasibleResult, Result, StationaryResult, stationary_result
-from secopt.solvers.rvi import solve_rvi
 
 __all__ = ["solve", "AVERAGE_METHODS"]
 
@@ -195,7 +195,7 @@ def _lp_on_reachable(model: MDP, objective: Objective, cons, options) -> Station
 def _constrained_lp(model: MDP, objective: Objective, cons, options) -> StationaryResult:
     """The occupation LP; with bounds, where its answer fails or its duality certificate
     does (a start that reaches several closed classes), the multichain LP
-    (:mod:`secopt.solvers.multichain_lp`)."""
+    (:mod:`secopt.solvers.average.multichain_lp`)."""
     try:
         res = solve_lp(model, objective, cons, **options)
         if not cons or model.tails or res.certificate is None:

@@ -3,8 +3,8 @@
 =======  ====================================================  ===========  =======================================
 method   applies to                                            constraints  options
 =======  ====================================================  ===========  =======================================
-``lp``   infinite horizon (default)                            yes          :data:`~secopt.solvers.lp.LP_OPTIONS`
-``rvi``  infinite horizon                                      no           :data:`~secopt.solvers.rvi.RVI_OPTIONS`
+``lp``   infinite horizon (default)                            yes          :data:`~secopt.solvers.average.lp.LP_OPTIONS`
+``rvi``  infinite horizon                                      no           :data:`~secopt.solvers.average.rvi.RVI_OPTIONS`
 ``pi``   infinite horizon                                      no           ``max_iter``
 ``dp``   finite horizon (default), registered model kinds      no           none
 ``all``  every problem: the methods that apply, cross-checked  yes          none
@@ -19,11 +19,11 @@ it.
 
 Size
     The LP's interior-point factorisation grows much faster than the model
-    (:mod:`secopt.solvers.lp`, "Size"). Above :data:`~secopt.solvers.lp.LP_MAX_STATES`
+    (:mod:`secopt.solvers.average.lp`, "Size"). Above :data:`~secopt.solvers.average.lp.LP_MAX_STATES`
     states the default method of an unconstrained problem is RVI (exact on the truncated
     model; the result says so in its notes). An explicit ``lp`` on an unconstrained model
-    that offers a coarsening (:mod:`secopt.solvers.successive`) runs up to
-    :data:`~secopt.solvers.lp.SUCCESSIVE_LP_MAX_STATES` states: the LP is solved on the
+    that offers a coarsening (:mod:`secopt.solvers.average.successive`) runs up to
+    :data:`~secopt.solvers.average.lp.SUCCESSIVE_LP_MAX_STATES` states: the LP is solved on the
     coarse model, and if that does not decide the answer the LP refuses the full model
     with the advice to use RVI. Otherwise an explicit ``lp`` or ``all``, or a constrained
     problem, is refused with that advice before anything is solved.
@@ -46,13 +46,13 @@ from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.mdp.core import MDP
 from secopt.mdp.objective import Constraint, Objective
+from secopt.solvers.average.lp import LP_MAX_STATES, LP_OPTIONS, SUCCESSIVE_LP_MAX_STATES, solve_lp
+from secopt.solvers.average.pi import solve_pi
+from secopt.solvers.average.rvi import RVI_OPTIONS, solve_rvi
 from secopt.solvers.crosscheck import check_forward, crosscheck
-from secopt.solvers.dp import solve_dp
 from secopt.solvers.finish import finishes
-from secopt.solvers.lp import LP_MAX_STATES, LP_OPTIONS, SUCCESSIVE_LP_MAX_STATES, solve_lp
-from secopt.solvers.pi import solve_pi
+from secopt.solvers.finite.dp import solve_dp
 from secopt.solvers.result import Result
-from secopt.solvers.rvi import RVI_OPTIONS, solve_rvi
 
 __all__ = [
     "Task",

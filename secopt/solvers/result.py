@@ -18,7 +18,7 @@ of their problem:
 * a domain's own finite-horizon results (the estimation domain's ``MeasurementResult``,
   Section VI, lives with the DP that returns it);
 * :class:`DiscountedResult` (discounted criterion, any model): ``policy[s, a]`` and the
-  discounted ``values`` of every state (:mod:`secopt.solvers.discounted`).
+  discounted ``values`` of every state (:mod:`secopt.solvers.discounted.methods`).
 
 ``summary()`` is the human report and ``to_dict()``/``to_json()`` the JSON contract of
 docs/output.md. Both dispatch on the result type through :func:`render_text` and
@@ -197,7 +197,7 @@ class StationaryResult(Result):
     occupation : (L,) ndarray or None
         The LP's occupation measure over state-action pairs: the interior point, accurate
         to the solver's feasibility tolerance (1e-4 without constraints, 1e-8 with them;
-        :mod:`secopt.solvers.lp`). ``distribution`` is the exact one of ``policy``.
+        :mod:`secopt.solvers.average.lp`). ``distribution`` is the exact one of ``policy``.
     bounds : tuple of Bound
         One per constraint bound row (empty without constraints).
     basis, certificate, crosscheck : typed parts or None

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from secopt import Channel, Constraint, Objective, known_model, solve_lp, solve_pi
 from secopt.models.known import coarsen_known
 from secopt.plant.link import MarkovChannel
-from secopt.solvers.successive import Coarsening
+from secopt.solvers.average.successive import Coarsening
 
 
 def _same(a, b):

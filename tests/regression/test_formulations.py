@@ -68,7 +68,7 @@ def test_every_shipped_formulation_is_pinned_or_newer():
 def test_same_answer_as_before_the_redesign(path):
     """Status, objective, metrics and policy as pinned. A degenerate design (its optimal
     face holds several basic optima) returns the canonical vertex of the estimation
-    domain's tie-break rule (secopt.solvers.face), the same with any HiGHS or Clarabel
+    domain's tie-break rule (secopt.solvers.average.cmdp.face), the same with any HiGHS or Clarabel
     version: on design-energy-budget that is f87c64f's answer again (HiGHS 1.16's own
     vertex had E[tr P_e] = 11622.85, another's 12882.33). A design marked
     ``policy_free`` has the same metrics on its whole face, so the rule fixes the

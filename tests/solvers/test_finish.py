@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from secopt import MDP, Channel, Objective, Problem, System, known_model, solve
+from secopt.solvers.average.lp import solve_lp
+from secopt.solvers.average.pi import solve_pi
+from secopt.solvers.average.rvi import solve_rvi
 from secopt.solvers.finish import finish, finish_with, inner
-from secopt.solvers.lp import solve_lp
-from secopt.solvers.pi import solve_pi
-from secopt.solvers.rvi import solve_rvi
 
 SOLVERS = [solve_lp, solve_rvi, solve_pi]
 

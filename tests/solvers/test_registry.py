@@ -71,8 +71,8 @@ def test_models_beyond_the_lp_limit_default_to_rvi_or_are_refused(monkeypatch, p
     full LP could answer) and a constrained design before the model is built, naming the
     truncation."""
     from secopt import Channel, Problem
-    from secopt.solvers import lp as lp_module
     from secopt.solvers import registry
+    from secopt.solvers.average import lp as lp_module
 
     problem = Problem(
         paper_system, Channel(0.6, 0.5), Objective.information_tradeoff(0.3), truncation=12
@@ -114,8 +114,8 @@ def test_an_explicit_lp_past_the_limit_runs_on_the_coarse_model_or_refuses_the_f
     model is built; and a model whose coarse model cannot decide (N = 44: 2,025 states,
     none smaller) is refused by the LP itself instead of starting the full LP."""
     from secopt import Channel, Problem
-    from secopt.solvers import lp as lp_module
     from secopt.solvers import registry
+    from secopt.solvers.average import lp as lp_module
 
     def problem(N):
         obj = Objective.information_tradeoff(0.3)
@@ -142,7 +142,7 @@ def test_solve_lp_refuses_the_full_lp_past_its_limit(monkeypatch):
     """A user's model offers no coarsening: past the (lowered) limit the LP is refused with
     the advice to use RVI, and nothing is solved."""
     from secopt.mdp.core import MDP
-    from secopt.solvers import lp as lp_module
+    from secopt.solvers.average import lp as lp_module
 
     m = MDP.from_arrays(np.full((2, 3, 3), 1 / 3), {"c": np.arange(6.0).reshape(3, 2)})
     monkeypatch.setattr(lp_module, "LP_MAX_STATES", 2)

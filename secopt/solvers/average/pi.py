@@ -1,0 +1,210 @@
+r"""Average-cost policy iteration, multichain (Puterman 1994, §9.2), exact at every step.
+
+Each step evaluates the current policy exactly in every state: its gain :math:`g` and bias
+:math:`h` from the multichain evaluation equations (:func:`secopt.mdp.bias.gain_and_bias`),
+or for a unichain policy from one factorisation that gives the stationary law, the gain
+and the bias together (:func:`secopt.mdp.bias.unichain_step`; the policy returned is
+evaluated by :func:`~secopt.mdp.evaluate.evaluate_policy` once more at the end), then
+improves in two stages,
+
+.. math:: \pi'(s) \in \arg\min_{\nu \in G(s)}\; c(s,\nu) + \sum_{s'} P(s'|s,\nu)\, h(s'),
+          \qquad G(s) = \arg\min_\nu \sum_{s'} P(s'|s,\nu)\, g(s'),
+
+switching a state's action only if its gain term :math:`Pg` improves by more than
+:data:`~secopt.base.tolerances.GAIN_RTOL` or, among the gain-optimal actions :math:`G(s)`,
+its bias term by more than ``tie_tol`` (:data:`~secopt.base.tolerances.IMPROVE_RTOL`),
+both relative. Keeping the current action otherwise makes the sequence of policies
+lexicographically monotone in :math:`(g, h)` and guarantees termination (Puterman
+Theorem 9.2.3); with a constant gain (a unichain policy) the first stage never switches
+and this is Howard's algorithm. It stops when no state improves: the policy then
+satisfies the multichain optimality equations :math:`\min_\nu Pg = g`,
+:math:`\min_{\nu \in G} c + Ph = g + h` in every state, so its gain is optimal from every
+start (eq. (24), Bellman_eqn, where the optimal gain is constant).
+:func:`improve_policy` is also the LP's crossover step (:mod:`secopt.solvers.average.crossover`).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from secopt.base import validate
+from secopt.base.errors import SolverError
+from secopt.base.tolerances import GAIN_RTOL, IMPROVE_RTOL
+from secopt.mdp.bias import gain_and_bias, unichain_step
+from secopt.mdp.core import MDP
+from secopt.mdp.evaluate import Evaluation, check_policy, evaluate_policy
+from secopt.mdp.objective import Objective
+from secopt.solvers.finish import finishes, model_objective_constraints
+from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
+
+__all__ = ["improve_policy", "is_optimal", "policy_iteration", "solve_pi"]
+
+
+def improve_policy(
+    model: MDP,
+    policy: np.ndarray,
+    cost: np.ndarray,
+    objective: Objective,
+    *,
+    frozen: np.ndarray | None = None,
+    tie_tol: float = IMPROVE_RTOL,
+    max_iter: int = 200,
+) -> tuple[np.ndarray, Evaluation, np.ndarray, int, np.ndarray]:
+    """Howard iterations from ``policy`` until no state improves.
+
+    Parameters
+    ----------
+    cost : (L,) ndarray
+        Pair costs to minimise (e.g. a Lagrangian); ``objective`` only scales the solves.
+    frozen : (S,) bool array, optional
+        States whose action distribution must not change.
+
+    Returns
+    -------
+    policy, evaluation, h, iterations, changed_states
+    """
+    pol = np.array(policy, dtype=float)
+    weight = model.magnitude(objective)
+    changed = np.zeros(model.n_states, dtype=bool)
+    reference = None
+    for it in range(1, max_iter + 1):
+        g, h, ev, reference = _gain_and_bias(model, pol, cost, objective, weight, reference)
+        better, q = _improvable(model, pol, cost, g, h, tie_tol)
+        if frozen is not None:
+            better &= ~frozen
+        if not np.any(better):
+            if ev is None:  # the returned evaluation is the standard one
+                ev = evaluate_policy(model, pol, objective, weight=weight)
+            return pol, ev, h, it, changed
+        idx = np.flatnonzero(better)
+        first = model.greedy_pairs(q)
+        pol[idx] = 0.0
+        pol[idx, model.action_of[first[idx]]] = 1.0
+        changed[idx] = True
+    raise SolverError(f"policy iteration did not terminate within {max_iter} iterations")
+
+
+def _gain_and_bias(model: MDP, pol, cost, objective: Objective, weight, reference):
+    """``(gain, bias, evaluation or None, likeliest state)`` of ``pol``: one factorisation
+    for a unichain policy (:func:`~secopt.mdp.bias.unichain_step`, ``reference`` eliminated
+    last), else the multichain equations with the standard evaluation."""
+    step = unichain_step(model, pol, cost, weight, reference)
+    if step is None:  # multichain, or a law that needs the careful path
+        ev = evaluate_policy(model, pol, objective, weight=weight)
+        g, h = gain_and_bias(model, pol, cost, weight, ev)
+        return g, h, ev, reference
+    law, gain, h = step
+    return np.full(model.n_states, gain), h, None, int(np.argmax(law))
+
+
+def _improvable(model: MDP, pol, cost, g, h, tie_tol: float):
+    """The states a Howard step improves (Puterman §9.2: first the gain, then among the
+    gain-optimal actions the bias), and the pair Q-values of the bias step."""
+    q = cost + model.P @ h
+    if np.ptp(g) == 0.0:
+        # one gain g (a unichain policy): every row of P sums to one within ROW_SUM_ATOL,
+        # far inside GAIN_RTOL, so P g = g for every action and the gain test passes all
+        better = np.zeros(model.n_states, dtype=bool)
+    else:
+        pg = model.P @ g
+        best_g = model.state_min(pg)
+        slack_g = GAIN_RTOL * max(1.0, float(np.max(np.abs(g))))
+        better = best_g < model.policy_average(pol, pg) - slack_g
+        q = np.where(pg <= best_g[model.state_of] + slack_g, q, np.inf)
+    cur = model.policy_average(pol, np.where(np.isfinite(q), q, 0.0))
+    best = model.state_min(q)
+    scale = np.maximum(np.abs(cur), np.maximum(np.abs(best), 1.0))
+    return better | (best < cur - tie_tol * scale), q
+
+
+def is_optimal(
+    model: MDP,
+    policy: np.ndarray,
+    objective: Objective,
+    *,
+    reference: int | None = None,
+    tie_tol: float = IMPROVE_RTOL,
+) -> bool:
+    """Whether ``policy`` satisfies the average-cost optimality equations in every state:
+    one Howard step (:func:`improve_policy`'s test) improves no state. One factorisation
+    for a unichain policy (``reference``, a likely state, is eliminated last:
+    :func:`~secopt.mdp.bias.unichain_step`); no evaluation of the untruncated model.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from secopt import System, Channel, known_model, Objective
+    >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
+    >>> m, obj = known_model(s, Channel(0.6, 0.5), N=6), Objective.information_tradeoff(0.7)
+    >>> is_optimal(m, solve_pi(m, obj).policy, obj), is_optimal(m, m.deterministic(np.zeros(m.n_states, int)), obj)
+    (True, False)
+    """
+    pol = check_policy(model, policy)
+    cost = model.cost(objective)
+    g, h, _, _ = _gain_and_bias(model, pol, cost, objective, model.magnitude(objective), reference)
+    return not np.any(_improvable(model, pol, cost, g, h, tie_tol)[0])
+
+
+def policy_iteration(
+    model: MDP, objective: Objective, *, initial: np.ndarray | None = None, max_iter: int = 200
+) -> tuple[np.ndarray, Evaluation, np.ndarray, int]:
+    """Howard policy iteration on the truncated model: ``(policy, evaluation, bias, steps)``.
+
+    The building block of :func:`solve_pi` and of the loops that need many optima
+    (frontiers, multiplier searches); it does not evaluate the untruncated model.
+    ``initial`` defaults to the model's ``reset_action`` everywhere (always transmit,
+    which is unichain) or, for a model without one, to the greedy policy of the costs.
+    """
+    if initial is None and model.reset_action is None:
+        cost = model.cost(objective)
+        start = model.deterministic(model.action_of[model.greedy_pairs(cost)])
+    elif initial is None:
+        start = model.deterministic(model.reset_action)
+    else:
+        start = check_policy(model, initial, "initial")
+    pol, ev, h, it, _ = improve_policy(
+        model, start, model.cost(objective), objective, max_iter=max_iter
+    )
+    return pol, ev, h, it
+
+
+@finishes(model_objective_constraints)
+def solve_pi(
+    model: MDP, objective: Objective, *, initial: np.ndarray | None = None, max_iter: int = 200
+) -> StationaryResult:
+    """Solve the average-cost problem by policy iteration (:func:`policy_iteration`).
+
+    Parameters
+    ----------
+    initial : (S, n_actions) array, optional
+        Starting policy (default: always transmit).
+    max_iter : int
+        Howard-step budget; exceeding it raises :class:`SolverError`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from secopt import System, Channel, known_model, Objective
+    >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
+    >>> r = solve_pi(known_model(s, Channel(0.6, 0.5), N=10), Objective.information_tradeoff(0.7))
+    >>> r.status, r.converged
+    ('optimal', True)
+    """
+    validate.instance(model, "model", MDP)
+    validate.instance(objective, "objective", Objective)
+    max_iter = validate.integer(max_iter, "max_iter", minimum=1)
+    t0 = time.perf_counter()
+    pol, ev, h, it = policy_iteration(model, objective, initial=initial, max_iter=max_iter)
+    return stationary_result(
+        model=model,
+        policy=pol,
+        evaluation=ev,
+        objective=objective,
+        method="pi",
+        solver=SolverInfo("pi", "converged", 0.0, time.perf_counter() - t0),
+        converged=True,
+        iterations=it,
+        values=h,
+    )

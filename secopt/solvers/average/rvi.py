@@ -1,0 +1,220 @@
+r"""Relative value iteration for the average-cost Bellman equation, eq. (24) (Bellman_eqn).
+
+On a finite model the Bellman equation is
+:math:`\rho + h(s) = \min_\nu \{ c(s,\nu) + \sum_{s'} P(s'|s,\nu)\, h(s') \}`.
+
+Aperiodicity transform
+    Replace :math:`P` by :math:`\tilde P = \tau I + (1-\tau) P` (``tau`` in ``[0, 1)``).
+    The gain and the optimal policies are unchanged, :math:`h = (1-\tau)\tilde h`, and
+    value iteration converges for periodic optimal chains too (Puterman §8.5.4).
+
+Iteration
+    :math:`V_{l+1} = T V_l`, :math:`h_{l+1} = V_{l+1} - V_{l+1}(s_0)` with the reference
+    state :math:`s_0` the start state (the paper's ``(P^f, P_e^f) = (\bar P, \bar P)``).
+
+Stopping rule (span)
+    With :math:`D_l = T h_l - h_l`, Odoni's bounds give
+    :math:`\min_s D_l(s) \le \rho^* \le \max_s D_l(s)`. We stop when
+    :math:`\mathrm{sp}(D_l) \le \varepsilon \max(1, |\rho|)` (``tol``). In floating point the
+    values of far truncated states reach :math:`\rho(A)^{2N}` (1e47 at N = 200) and
+    :math:`D_l(s)` there is only known to about :math:`u\,|h_l(s)|` (``u`` the unit
+    roundoff); each state's deviation is therefore allowed its own rounding error
+    :math:`\kappa u (|T h_l(s)| + |h_l(s)|)`, :math:`\kappa` =
+    :data:`~secopt.base.tolerances.ROUNDING_KAPPA`. Such states carry a
+    long-run mass far below :math:`u`, so they cannot move the gain. The reported
+    ``objective`` is the exact value (:func:`secopt.mdp.evaluate.evaluate_policy`) of the
+    greedy policy; it must lie within the final bracket (else :class:`SolverError`).
+    The default ``tol`` is :data:`~secopt.base.tolerances.RVI_TOL`.
+
+Multichain models
+    RVI needs a constant optimal gain. Where the optimal gain depends on the start (two
+    absorbing traps, say), :math:`D_l` converges to :math:`g^*(s)` and its span stops
+    shrinking. Every :data:`STALL_WINDOW` iterations whose span has not halved, the greedy
+    policy is completed by multichain policy iteration (:mod:`secopt.solvers.average.pi`); if the
+    optimal gain it finds is not constant, RVI stops with a :class:`SolverError` naming the
+    gains and advising ``pi`` or ``lp``, instead of running out its budget.
+
+An iteration budget exhausted without meeting the rule raises :class:`SolverError`
+(never a silent max-iteration result).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from secopt.base import validate
+from secopt.base.errors import SolverError
+from secopt.base.tolerances import ROUNDING_KAPPA, RVI_TOL, TIE_RTOL, UNIT_ROUNDOFF
+from secopt.mdp.bias import gain_and_bias
+from secopt.mdp.core import MDP
+from secopt.mdp.evaluate import evaluate_policy
+from secopt.mdp.objective import Objective
+from secopt.solvers.average.pi import improve_policy
+from secopt.solvers.finish import finishes, model_objective_constraints
+from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
+
+__all__ = ["solve_rvi", "bellman_q", "RVI_OPTIONS"]
+
+#: the keyword options of :func:`solve_rvi` and their checks (also used by the registry)
+RVI_OPTIONS = {
+    "tol": lambda v, n: validate.real(v, n, minimum=0.0, strict_min=True),
+    "tau": lambda v, n: validate.real(v, n, minimum=0.0, maximum=1.0, strict_max=True),
+    "max_iter": lambda v, n: validate.integer(v, n, minimum=1),
+    "tie_tol": lambda v, n: validate.real(v, n, minimum=0.0),
+}
+
+#: iterations between checks for a span that stopped shrinking (module docstring)
+STALL_WINDOW = 1000
+
+
+def bellman_q(model: MDP, cost: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """State-action values ``c(s,ν) + Σ_s' P(s'|s,ν) h(s')`` (untransformed)."""
+    return cost + model.P @ h
+
+
+def _refuse_multichain(model, objective, cost, h, tol) -> None:
+    """Raise if the optimal gain is not constant (module docstring, "Multichain models")."""
+    pol = model.deterministic(model.action_of[model.greedy_pairs(bellman_q(model, cost, h))])
+    pol, *_ = improve_policy(model, pol, cost, objective)
+    g, _ = gain_and_bias(model, pol, cost, model.magnitude(objective))
+    if np.ptp(g) > tol * max(1.0, float(np.max(np.abs(g)))):
+        lo, hi = int(np.argmin(g)), int(np.argmax(g))
+        raise SolverError(
+            "RVI needs a constant optimal gain, but this model's depends on the start "
+            f"(multichain): {g[lo]:.12g} from {model.layout.label(lo)}, {g[hi]:.12g} from "
+            f"{model.layout.label(hi)}; use method 'pi' (multichain policy iteration) or 'lp'"
+        )
+
+
+@finishes(model_objective_constraints)
+def solve_rvi(
+    model: MDP,
+    objective: Objective,
+    *,
+    tol: float = RVI_TOL,
+    tau: float = 0.1,
+    max_iter: int = 100_000,
+    tie_tol: float = TIE_RTOL,
+) -> StationaryResult:
+    """Solve the average-cost problem by relative value iteration.
+
+    Parameters
+    ----------
+    model : MDP
+    objective : Objective
+    tol : float
+        Relative span tolerance ε of the stopping rule.
+    tau : float
+        Aperiodicity-transform weight, ``0 <= tau < 1``.
+    max_iter : int
+        Iteration budget; exceeding it raises :class:`SolverError`.
+    tie_tol : float
+        Relative gap under which two actions count as tied (reported, not a mismatch).
+
+    Returns
+    -------
+    StationaryResult
+        ``values`` are the relative values ``h`` (``h(start) = 0``) and ``tied_states``
+        the states whose best actions are tied.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from secopt import System, Channel, known_model, Objective
+    >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
+    >>> m = known_model(s, Channel(0.6, 0.6), N=10)
+    >>> r = solve_rvi(m, Objective.information_tradeoff(0.7))
+    >>> r.converged
+    True
+    """
+    validate.instance(model, "model", MDP)
+    validate.instance(objective, "objective", Objective)
+    opts = validate.options(
+        {"tol": tol, "tau": tau, "max_iter": max_iter, "tie_tol": tie_tol}, RVI_OPTIONS, "solve_rvi"
+    )
+    tol, tau, max_iter, tie_tol = opts["tol"], opts["tau"], opts["max_iter"], opts["tie_tol"]
+    t0 = time.perf_counter()
+    c = model.cost(objective)
+    P = model.P
+    starts = model.state_starts
+    s0 = model.start
+    S = model.n_states
+    regular = model.regular
+    n_act = model.n_actions
+    Pa = (1.0 - tau) * P  # transformed transitions, scaled once
+    h = np.zeros(S)
+    lo = hi = np.nan
+    converged = False
+    it = 0
+    check_every = 4
+    last_span = np.inf
+    for it in range(1, max_iter + 1):
+        q = Pa @ h
+        q += c
+        if regular:  # strided np.minimum: ~50x faster than reshape(...).min(axis=1)
+            Th = q[0::n_act].copy()
+            for j in range(1, n_act):
+                np.minimum(Th, q[j::n_act], out=Th)
+        else:
+            Th = np.minimum.reduceat(q, starts)
+        if tau:
+            Th += tau * h
+        if it % check_every == 0 or it == max_iter:
+            D = Th - h
+            slack = np.abs(Th)
+            slack += np.abs(h)
+            slack *= ROUNDING_KAPPA * UNIT_ROUNDOFF
+            lo = float((D + slack).min())
+            hi = float((D - slack).max())
+            if hi - lo <= tol * max(1.0, abs(lo), abs(hi)):
+                converged = True
+                h = Th - Th[s0]
+                break
+            if it % STALL_WINDOW == 0:
+                if hi - lo > 0.5 * last_span:
+                    _refuse_multichain(model, objective, c, (1.0 - tau) * (Th - Th[s0]), tol)
+                last_span = hi - lo
+        Th -= Th[s0]
+        h = Th
+    solve_time = time.perf_counter() - t0
+    if not converged:
+        raise SolverError(
+            f"RVI did not meet the span rule within max_iter={max_iter} iterations "
+            f"(gain bracket [{lo:.12g}, {hi:.12g}])"
+        )
+    # greedy policy and ties on the untransformed Q-values: the transformed fixed point
+    # g + h~ = min(c + (1-tau) P h~) + tau h~ is the Bellman equation for h = (1-tau) h~
+    hq = (1.0 - tau) * h
+    q = bellman_q(model, c, hq)
+    best = np.minimum.reduceat(q, starts)
+    gap = q - best[model.state_of]
+    scale = np.maximum.reduceat(np.abs(q), starts)[model.state_of]
+    tied = gap <= tie_tol * np.maximum(scale, 1.0)
+    greedy_pair = model.greedy_pairs(q)
+    policy = model.deterministic(model.action_of[greedy_pair])
+    n_tied_states = np.bincount(
+        model.state_of, weights=tied.astype(float), minlength=model.n_states
+    )
+    ev = evaluate_policy(model, policy, objective)
+    value = ev.value(objective)
+    width = max(abs(value), 1.0) * 1e-9
+    if not (min(lo, hi) - width <= value <= max(lo, hi) + width):
+        raise SolverError(
+            f"RVI: exact value {value:.15g} of the greedy policy lies outside the gain "
+            f"bracket [{lo:.15g}, {hi:.15g}]"
+        )
+    stats = {"gain_bracket": [min(lo, hi), max(lo, hi)], "tol": tol, "tau": tau}
+    return stationary_result(
+        model=model,
+        policy=policy,
+        evaluation=ev,
+        objective=objective,
+        method="rvi",
+        solver=SolverInfo("rvi", "converged", 0.0, solve_time, stats),
+        converged=True,
+        iterations=it,
+        values=hq,
+        tied_states=np.flatnonzero(n_tied_states > 1),
+    )

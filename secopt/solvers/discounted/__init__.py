@@ -1,0 +1,1 @@
+"""The discounted criterion: policy iteration, value iteration, the LP and CMDPs."""

@@ -1,0 +1,1 @@
+"""The finite-horizon criterion: backward induction."""
