@@ -8,8 +8,9 @@ r"""A complete problem (system, channel, model options, objective, constraints) 
    ``unbounded`` (Theorem 3.4, infinite_horizon_unbounded_thm) or ordinary; a
    constrained problem with no finite optimum is solved uncertified (its truncated
    optimum is an artefact);
-2. **dispatch** to the method through the registry (:mod:`secopt.solvers.registry`): the
-   default is the exact method that applies (LP for infinite horizons, DP for finite
+2. **dispatch** to the method through the one door, :func:`secopt.solve` (the method
+   table, :mod:`secopt.solvers.table`): the default is the exact method that applies
+   (the LP for infinite horizons, which the counter models prefer, DP for finite
    horizons and measurement transmission);
 3. the result is **finished** by the model's extension (:mod:`secopt.models.annotate`,
    through :mod:`secopt.solvers.finish`), as any solve on the model is: the status
@@ -45,10 +46,11 @@ from secopt.plant.link import MarkovChannel
 from secopt.plant.metrics import check_metric
 from secopt.plant.system import System
 from secopt.plant.theory import Classification
-from secopt.solvers.average.rvi import solve_rvi
+from secopt.solvers.average.rvi import rvi_result
 from secopt.solvers.finish import finish, inner
-from secopt.solvers.registry import Task, lp_too_large, run, select
 from secopt.solvers.result import Result, SolverInfo, StationaryResult, stationary_result
+from secopt.solvers.solve import solve
+from secopt.solvers.table import planned_method, row_of
 
 __all__ = ["Problem", "Comparison", "DEFAULT_TRUNCATION"]
 
@@ -130,7 +132,7 @@ class Problem:
         object.__setattr__(self, "truncation", N)
         validate.instance(self.name, "name", str)
         validate.instance(self.description, "description", str)
-        select(self.kind, self.finite_horizon, bool(self.constraints), self.method)
+        self._check_method(self.method)
 
     def _check_link(self) -> None:
         """What a Markov link or power levels admit (docs/conventions.md, "Markov channels")."""
@@ -146,6 +148,30 @@ class Problem:
     def markov(self) -> bool:
         """Whether the link is a :class:`MarkovChannel` (Markov states or power levels)."""
         return isinstance(self.channel, MarkovChannel)
+
+    @property
+    def criterion(self) -> str:
+        """The criterion of the method table (:mod:`secopt.solvers.table`): ``average``
+        for an infinite horizon, ``finite`` otherwise."""
+        return "average" if self.kind == "infinite" else "finite"
+
+    def _check_method(self, method: str | None, options=None) -> dict:
+        """``method`` (``None``: the default) and its ``options`` against the method table,
+        before anything is built; the validated options."""
+        if self.constraints and self.kind != "infinite":
+            raise InputError(
+                "[[constraint]] is supported with an infinite horizon only "
+                f"(model.horizon = 'infinite'), found a {self.kind} problem"
+            )
+        if method is None:
+            return dict(options or {})
+        what = {
+            "infinite": "an infinite horizon (model.horizon = 'infinite')",
+            "finite": f"a finite horizon (model.horizon = {self.horizon})",
+            "measurement": "sends = 'measurement' (a finite horizon)",
+        }[self.kind]
+        row = row_of(self.criterion, method, bool(self.constraints), what, "solve.method")
+        return validate.options(dict(options or {}), row.options, f"solve.method {method!r}")
 
     @property
     def kind(self) -> str:
@@ -206,11 +232,13 @@ class Problem:
         many problems that differ only in the objective or the budgets); it must be the
         model of this problem (its size and truncation are checked)."""
         method = method or self.method
-        select(self.kind, self.finite_horizon, bool(self.constraints), method, options)
+        self._check_method(method, options)
         if model is None:
             if self.kind == "infinite":  # refuse an LP that cannot fit before building
                 # (both counter models offer a coarsening: secopt.solvers.average.successive)
-                lp_too_large(self.state_count(), method, method, bool(self.constraints), True)
+                n = self.state_count()
+                smaller = "a smaller model.truncation"
+                planned_method("average", bool(self.constraints), method, n, "lp", True, smaller)
             model = self.model()
         else:
             self._check_model(model)
@@ -218,15 +246,17 @@ class Problem:
         if not verdict.ordinary and self.constraints and method in (None, "lp", "all"):
             # no finite optimum: the truncated LP optimum is shown as an artefact, not certified
             method, options = "lp", {**options, "certify": False}
-        task = Task(model, self.objective, self.constraints, self.finite_horizon)
-        try:
-            return run(task, method, **options)  # finished by the model's extension
+        horizon = self.finite_horizon if self.kind == "finite" else None
+        try:  # finished by the model's extension
+            return solve(
+                model, self.objective, self.constraints, horizon=horizon, method=method, **options
+            )
         except (SolverError, CrosscheckError) as exc:
             if verdict.ordinary:
                 raise
             with inner():
-                res, note = self._artefact_fallback(task.model, method or "lp", exc, verdict)
-            return finish(task.model, res, self.objective, self.constraints, (note,))
+                res, note = self._artefact_fallback(model, method or "lp", exc, verdict)
+            return finish(model, res, self.objective, self.constraints, (note,))
 
     def _check_model(self, model) -> None:
         """A reused model must be this problem's: same kind, system and truncation."""
@@ -246,9 +276,8 @@ class Problem:
         threshold policy of eq. (14) (lambda_e_condition_infinite_horizon)."""
         why = f"{method} could not solve the truncated problem ({exc})"
         if not self.constraints and method != "rvi":
-            return solve_rvi(
-                model, self.objective
-            ), why + "; the truncated values shown come from RVI"
+            res = rvi_result(model, self.objective)
+            return res, why + "; the truncated values shown come from RVI"
         t = verdict.witness_threshold
         if self.constraints and verdict.status == "unbounded" and t is not None:
             pol = threshold_policy(model, t, witness_levels_of(self.channel))

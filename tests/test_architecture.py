@@ -56,7 +56,7 @@ def _loaded(code: str, modules: tuple[str, ...]) -> dict[str, bool]:
 def test_the_package_and_the_parser_load_no_scipy():
     """``import secopt`` and ``secopt --help`` import neither scipy nor any model or solver
     (the names load on first use); ``secopt.System`` then loads its own module."""
-    modules = ("scipy", "secopt.mdp.core", "secopt.solvers.registry", "secopt.io.contract")
+    modules = ("scipy", "secopt.mdp.core", "secopt.solvers.table", "secopt.io.contract")
     assert not any(_loaded("import secopt", modules).values())
     help_code = (
         "import contextlib, io\nfrom secopt.apps.cli import main\n"
@@ -74,7 +74,7 @@ def test_a_result_renders_without_importing_io_first():
     code = (
         "from secopt.plant.system import System\nfrom secopt.plant.channel import Channel\n"
         "from secopt.mdp.objective import Objective\n"
-        "from secopt.models.known import known_model\nfrom secopt.solvers.average.rvi import solve_rvi\n"
+        "from secopt.models.known import known_model\nfrom secopt.solvers.solve import solve_rvi\n"
         "m = known_model(System([[1.2]], [[1.0]], [[1.0]], [[1.0]]), Channel(0.6, 0.5), 6)\n"
         "r = solve_rvi(m, Objective.information_tradeoff(0.3))\n"
         "before = 'secopt.io.report' in sys.modules\n"

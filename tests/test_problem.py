@@ -53,8 +53,8 @@ def test_single_constraint_and_numpy_integers(paper_system, channel):
         (dict(truncation=0), "model.truncation"),
         (dict(sends="measurement"), "finite horizon only"),
         (dict(method="simplex"), "solve.method"),
-        (dict(method="dp"), "does not apply to an infinite horizon"),
-        (dict(horizon=5, method="lp"), "does not apply to a finite horizon"),
+        (dict(method="dp"), "one of .pi., .lp., .rvi., .all. for an infinite horizon"),
+        (dict(horizon=5, method="lp"), "one of .dp., .all. for a finite horizon"),
     ],
 )
 def test_bad_problems_name_the_key(paper_system, channel, kwargs, message):
@@ -151,12 +151,12 @@ def test_failed_artefact_solve_falls_back_with_a_note(monkeypatch):
     closed-form threshold values; its truncated E[tr P] at N = 30 differs from them by the
     tail, about ((1 - lambda) rho(A)^2)^N = 0.69^30 = 1.5e-5 relative. A problem with a
     finite answer still raises."""
-    import secopt.solvers.registry as registry
+    import secopt.solvers.average.routes as routes
 
     def broken(*a, **k):
         raise SolverError("forced failure")
 
-    monkeypatch.setattr(registry, "solve_lp", broken)
+    monkeypatch.setattr(routes, "lp_result", broken)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncationWarning)
         p = load(FORMULATIONS / "paper-infinite-trace-known.toml")

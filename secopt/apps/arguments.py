@@ -51,13 +51,14 @@ _METHOD_HELP = "override solve.method: %(choices)s"
 
 
 class _MethodNames:
-    """The names of :data:`secopt.solvers.registry.METHODS`, for ``--method``'s choices;
-    imported when argparse first checks or lists them (the registry imports every solver)."""
+    """Every method name of the method table (:mod:`secopt.solvers.table`), for
+    ``--method``'s choices; read when argparse first checks or lists them. The solve
+    checks the name against the file's criterion and names that criterion's methods."""
 
     def __iter__(self):
-        from secopt.solvers.registry import METHODS
+        from secopt.solvers.table import all_method_names
 
-        return iter(list(METHODS))
+        return iter(all_method_names())
 
     def __contains__(self, name) -> bool:
         return name in list(self)

@@ -121,17 +121,17 @@ def _heatmap(args) -> int:
 
 def _working(problem, method):
     """An elapsed-time indicator on a terminal while ``problem`` solves (apps.progress),
-    naming the method the registry will run."""
+    naming the method the method table will run."""
     from secopt.apps.progress import working
-    from secopt.solvers.registry import method_name
+    from secopt.solvers.table import planned_method
 
     if not sys.stderr.isatty():
         return working("", False)
     infinite = problem.kind == "infinite"
     n = problem.state_count() if infinite else 0
     asked = method or problem.method
-    what = method_name(  # the infinite-horizon models offer a coarsening
-        problem.kind, problem.finite_horizon, bool(problem.constraints), asked, n, infinite
+    what = planned_method(  # the counter models prefer, and offer a coarsening for, the LP
+        problem.criterion, bool(problem.constraints), asked, n, "lp", infinite
     )
     size = f", {n:,} states" if infinite else ""
     return working(f"secopt: solving ({what}{size})", True)
@@ -163,6 +163,10 @@ def _solve(args) -> int:
     for w in caught:
         if not any(str(w.message) in n for n in res.notes):
             sys.stderr.write(f"secopt: warning: {w.category.__name__}: {w.message}\n")
+    if res.status == "infeasible":
+        from secopt.apps.outcome import infeasible_exit
+
+        return infeasible_exit(res, args.json)
     if args.json:
         from secopt.io.contract import jsonable_float, print_json
 

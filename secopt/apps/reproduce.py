@@ -36,7 +36,7 @@ from secopt.models.finite import finite_model
 from secopt.plant.bounds import information_bounds
 from secopt.plant.channel import Channel
 from secopt.plant.threshold import evaluate_threshold
-from secopt.solvers.finite.dp import solve_dp
+from secopt.solvers.finite.dp import run_dp
 
 __all__ = ["reproduce", "PAPER_TABLE"]
 
@@ -295,7 +295,7 @@ def reproduce(
 
 def _dp_point(beta, *, model, obj_name, K) -> dict:
     """One beta of the finite-horizon sweep (a task of the executor)."""
-    return solve_dp(model, getattr(Objective, f"{obj_name}_tradeoff")(beta), K).metrics
+    return run_dp(model, getattr(Objective, f"{obj_name}_tradeoff")(beta), K).metrics
 
 
 def _fmt(v: float) -> str:

@@ -132,6 +132,8 @@ def solve_point(point: dict, *, base: dict, method: str | None = None, folder: s
             warnings.simplefilter("ignore", TruncationWarning)
             res = problem.solve(method, model=model)
         row |= result_row(res)
+        if res.status == "infeasible":
+            row |= {"error_class": "InfeasibleError", "error_message": res.message}
     except InfeasibleError as exc:
         row |= {
             "status": "infeasible",

@@ -10,10 +10,9 @@ trade-off of two of the model's metrics under the file's constraints
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
-from secopt.base.errors import InfeasibleError, InputError
+from secopt.base.errors import InputError
 
 __all__ = ["solve_user", "frontier_inputs"]
 
@@ -28,12 +27,9 @@ def solve_user(args, data) -> int:
     form = to_user_formulation(data, Path(args.file).parent)
     res = form.solve(args.method)
     if res.status == "infeasible":  # returned by secopt.solve; exit code 3 as for the paper
-        if args.json:
-            from secopt.io.contract import print_json
+        from secopt.apps.outcome import infeasible_exit
 
-            print_json(res.to_dict(), allow_nan=True)
-        sys.stderr.write(f"secopt: infeasible: {res.message}\n")
-        return InfeasibleError.exit_code
+        return infeasible_exit(res, args.json)
     if args.json:
         from secopt.io.contract import print_json
 

@@ -1,4 +1,4 @@
-"""Every numerical tolerance of secopt, defined once.
+"""Every numerical tolerance (and iteration budget) of secopt, defined once.
 
 Each constant is what the code uses; the docstring of the module that applies it says why
 the value is right there. Tests refer to these names rather than repeating the numbers.
@@ -26,6 +26,9 @@ name                              value    meaning
                                            relative to ``max(1, max |g|)``; actions within it
                                            are gain-optimal
 ``RVI_TOL``                       1e-11    relative span of the RVI stopping rule
+``PI_MAX_ITER``                   1000     the Howard steps policy iteration takes at most (the
+                                           service-rate queue with a buffer of 250 takes 55
+                                           from the greedy start; exact steps never cycle)
 ``ROUNDING_KAPPA``                64       a sum of non-negative terms of size ``t`` is known
                                            to ``ROUNDING_KAPPA * UNIT_ROUNDOFF * t``
 ``UNIT_ROUNDOFF``                 1.1e-16  the unit roundoff of double precision, ``eps / 2``
@@ -66,6 +69,7 @@ __all__ = [
     "IMPROVE_RTOL",
     "GAIN_RTOL",
     "RVI_TOL",
+    "PI_MAX_ITER",
     "ROUNDING_KAPPA",
     "UNIT_ROUNDOFF",
     "CROSSCHECK_RTOL",
@@ -88,6 +92,7 @@ MASS_TOL: float = 1e-9
 IMPROVE_RTOL: float = 1e-10
 GAIN_RTOL: float = 1e-9
 RVI_TOL: float = 1e-11
+PI_MAX_ITER: int = 1000
 ROUNDING_KAPPA: float = 64.0
 UNIT_ROUNDOFF: float = 2.0**-53
 CROSSCHECK_RTOL: float = 1e-8

@@ -38,7 +38,7 @@ from secopt.base.errors import InputError, UnknownKeyError
 from secopt.io.formulation import check_keys
 from secopt.mdp.core import MDP
 from secopt.mdp.objective import Constraint, Objective
-from secopt.solvers.criteria import solve
+from secopt.solvers.solve import solve
 
 __all__ = ["is_builder", "UserFormulation", "to_user_formulation", "check_sweep_key"]
 

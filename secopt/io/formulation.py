@@ -200,10 +200,6 @@ def to_problem(data: dict, system: System | None = None) -> Problem:
     channel = _channel(data)
 
     from secopt.problem import Problem
-    from secopt.solvers.registry import METHODS
-
-    if method is not None and method not in METHODS:
-        raise InputError(f"solve.method must be one of {', '.join(METHODS)}, found {method!r}")
 
     return Problem(
         system=system,

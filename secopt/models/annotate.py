@@ -41,7 +41,7 @@ from secopt.models.link_theory import classify_link, threshold_policy, witness_l
 from secopt.plant.link import MarkovChannel
 from secopt.plant.theory import Classification, classify
 from secopt.solvers.average.pi import is_optimal
-from secopt.solvers.average.rvi import solve_rvi
+from secopt.solvers.average.rvi import rvi_result
 from secopt.solvers.finish import finish_with
 from secopt.solvers.result import Artefact, StationaryResult
 
@@ -207,7 +207,7 @@ def _settled(ext, model, res, objective, constraints) -> tuple[int, float] | Non
     if is_optimal(big, extended, objective, reference=reference):
         return N2, res.objective
     try:
-        again = solve_rvi(big, objective).objective
+        again = rvi_result(big, objective).objective
     except SolverError:
         return None
     if abs(again - res.objective) <= CONVERGED_RTOL * max(1.0, abs(res.objective)):
@@ -228,7 +228,7 @@ def _growth(ext, res, objective, constraints, verdict, N) -> Artefact:
         return Artefact(res.truncated.objective, {}, t, witness)
     N2 = N + 2 if ext.eavesdropper == "unknown" else 2 * N
     try:  # only shows the value moving with N: the fast exact method suffices
-        larger = {N2: solve_rvi(ext.rebuilt(N2), objective).truncated.objective}
+        larger = {N2: rvi_result(ext.rebuilt(N2), objective).truncated.objective}
     except SolverError:
         larger = {N2: math.nan}
     return Artefact(res.truncated.objective, larger, t, {})

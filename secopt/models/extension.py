@@ -63,6 +63,13 @@ class EstimationExtension:
     lu_ordering : str or None
         Solver hint: the elimination order of the sparse solves (:mod:`secopt.mdp.linalg`,
         "Orderings"; ``"rcm"`` for belief models, whose states jump across the index).
+    preferred_method : str
+        Solver hint: the default average-cost method (:func:`secopt.solvers.table.default_method`):
+        ``"lp"``, whose successive truncations are the fast exact route at large N.
+    multichain_lp : bool
+        Solver hint: whether the LP may fall back to the multichain LP
+        (:mod:`secopt.solvers.average.routes`): not on these models, whose costs span
+        1e40, which that unscaled LP cannot resolve.
     """
 
     system: System
@@ -74,6 +81,8 @@ class EstimationExtension:
     tie_break: tuple[Objective, ...] = TIE_BREAK
     coarsen: Callable | None = None
     lu_ordering: str | None = None
+    preferred_method: str = "lp"
+    multichain_lp: bool = False
     #: models rebuilt at another truncation, kept while small (:meth:`rebuilt`)
     _rebuilt: dict = dataclasses.field(default_factory=dict, compare=False, repr=False)
 

@@ -37,8 +37,8 @@ from secopt.mdp.objective import Objective
 from secopt.models.measurement import MeasurementModel
 from secopt.models.measurement_link import DPAnswer, solve_on_link
 from secopt.plant.metrics import PAPER_METRICS
-from secopt.solvers.registry import ModelKind, register_kind
 from secopt.solvers.result import Result, SolverInfo
+from secopt.solvers.table import ModelKind, register_kind
 
 __all__ = ["MeasurementResult", "solve_measurement"]
 

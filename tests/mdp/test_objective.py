@@ -61,7 +61,7 @@ def test_any_metric_name_is_accepted_and_the_model_names_its_own():
     """An objective or constraint takes any metric name ("downtime" is a user's metric);
     the model it meets checks that it has it, and the message lists the ones it has."""
     from secopt import MDP
-    from secopt.solvers.average.lp import solve_lp
+    from secopt.solvers.solve import solve_lp
 
     assert Constraint("downtime", at_most=0.2).metric == "downtime"
     m = MDP.from_arrays([np.eye(1)], {"cost": [[1.0]]})

@@ -7,8 +7,7 @@ import pytest
 
 from secopt import Constraint, Objective, known_model, solve_lp, solve_rvi
 from secopt.plant.link import MarkovChannel
-from secopt.solvers.average.pi import solve_pi
-from secopt.solvers.finite.dp import solve_dp
+from secopt.solvers.solve import solve_dp, solve_pi
 from tests.helpers import dense_occupation_lp, dense_policy_iteration, reference_markov
 
 GE_T = [[0.9, 0.1], [0.3, 0.7]]

@@ -13,8 +13,7 @@ from secopt.analysis.structure import (
     check_thresholds,
 )
 from secopt.base.tolerances import DUALITY_GAP_TOL
-from secopt.solvers.average.pi import solve_pi
-from secopt.solvers.average.rvi import solve_rvi
+from secopt.solvers.solve import solve_pi, solve_rvi
 from tests.helpers import FORMULATIONS, highs_occupation_lp
 from tests.regression.test_formulations import NEWER
 

@@ -47,7 +47,7 @@ def test_exact_ties_are_ties_and_a_worse_action_is_still_a_mismatch(paper_system
     do differ (the good state at n = 3: transmitting resets the receiver's counter) is
     still a mismatch."""
     from secopt import MarkovChannel
-    from secopt.solvers.average.pi import solve_pi
+    from secopt.solvers.solve import solve_pi
 
     link = MarkovChannel(
         [[0.8, 0.2], [0.5, 0.5]], [0.9, 0.0], [0.5, 0.0], states=("good", "blocked")

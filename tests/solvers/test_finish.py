@@ -8,10 +8,8 @@ import numpy as np
 import pytest
 
 from secopt import MDP, Channel, Objective, Problem, System, known_model, solve
-from secopt.solvers.average.lp import solve_lp
-from secopt.solvers.average.pi import solve_pi
-from secopt.solvers.average.rvi import solve_rvi
 from secopt.solvers.finish import finish, finish_with, inner
+from secopt.solvers.solve import solve_lp, solve_pi, solve_rvi
 
 SOLVERS = [solve_lp, solve_rvi, solve_pi]
 

@@ -12,10 +12,11 @@ state first takes the action carrying its mass (an interior point leaves residua
 randomization of order its tolerance), and then every state is polished: the returned
 policy is deterministic and satisfies the Bellman optimality conditions everywhere.
 
-If the greedy completion makes the chain multichain (waiting where the LP has no mass can
-reach a closed set of its own, e.g. the truncation corner where waiting stays put), the
-unresolved states take the model's ``reset_action`` (transmit) instead, which resets the
-counters with positive probability.
+If the greedy completion makes the chain multichain (an unresolved state's greedy action
+can reach a closed set of its own, e.g. a truncation corner where waiting stays put), the
+unresolved states steer into the LP's support instead: each takes an action that moves
+one step closer to it (:func:`secopt.mdp.structure.attractor`, the least Q-value among
+them), so that from every state the support is reached with probability one.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from secopt.base.tolerances import MASS_TOL
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import Evaluation, recurrent_classes
 from secopt.mdp.objective import BoundRow, Objective, lagrangian
+from secopt.mdp.structure import attractor
 from secopt.solvers.average.pi import improve_policy
 from secopt.solvers.backends.scaled_lp import LPSolution
 
@@ -88,8 +90,10 @@ def extract_policy(
     pol[~resolved] = 0.0
     pol[~resolved, greedy[~resolved]] = 1.0
     if len(recurrent_classes(model.policy_matrix(pol), model.start)) > 1:
-        pol[~resolved] = 0.0
-        pol[np.flatnonzero(~resolved), model.reset_action[~resolved]] = 1.0
+        _, toward = attractor(model, resolved, q)  # steer into the LP's support
+        steer = np.flatnonzero(toward >= 0)
+        pol[steer] = 0.0
+        pol[steer, toward[steer]] = 1.0
     return pol, resolved, lag
 
 

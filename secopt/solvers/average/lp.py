@@ -1,6 +1,6 @@
 r"""Average-cost problems by the occupation-measure LP: one call, an exact or certified answer.
 
-:func:`solve_lp` runs the scaled LP (:mod:`secopt.solvers.backends.scaled_lp`: Clarabel directly,
+:func:`lp_result` runs the scaled LP (:mod:`secopt.solvers.backends.scaled_lp`: Clarabel directly,
 other solvers through cvxpy), extracts and completes the policy by the Howard crossover
 (:mod:`secopt.solvers.average.crossover`), and
 
@@ -63,9 +63,9 @@ The factorisation grows much faster than the model: 35 s and 1 GB at 106,483 sta
 (unknown eavesdropper, N = 12), more than 400 s and 2.2 GB at 229,362 (N = 13). The LP
 is therefore never run on more than :data:`LP_MAX_STATES` states: a larger model is
 solved on its coarse model (:mod:`secopt.solvers.average.successive`), and where the coarse
-model does not decide the answer, or the model offers none, :func:`solve_lp` raises an
+model does not decide the answer, or the model offers none, :func:`lp_result` raises an
 :class:`~secopt.base.errors.InputError` naming RVI instead of starting the full LP. The
-registry (:mod:`secopt.solvers.registry`, "Size") runs an explicit ``lp`` on a model that
+method table (:func:`secopt.solvers.table.lp_too_large`) runs an explicit ``lp`` on a model that
 offers a coarsening up to :data:`SUCCESSIVE_LP_MAX_STATES` states (the unknown
 eavesdropper at N = 13 in 2.6-4.1 s and at N = 14, 491,505 states, in 18 s and 0.8 GB).
 """
@@ -87,17 +87,22 @@ from secopt.solvers.average.crossover import crossover
 from secopt.solvers.average.successive import coarse_warm_start, solve_successive
 from secopt.solvers.backends.adapters import solve_scaled_dual
 from secopt.solvers.backends.scaled_lp import DROP_TOL, LP_STATUS
-from secopt.solvers.finish import finishes, model_objective_constraints
 from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
 
 __all__ = [
-    "solve_lp",
+    "lp_result",
+    "UnattainedValue",
     "LP_OPTIONS",
     "CLARABEL_SETTINGS",
     "CLARABEL_FAST_SETTINGS",
     "LP_MAX_STATES",
     "SUCCESSIVE_LP_MAX_STATES",
 ]
+
+
+class UnattainedValue(SolverError):
+    """The unichain LP's value is not attained from the start (:func:`lp_result`)."""
+
 
 #: the most states the LP is run on (module docstring, "Size")
 LP_MAX_STATES = 150_000
@@ -129,7 +134,7 @@ def _settings(value, name):
     return dict(value)
 
 
-#: the keyword options of :func:`solve_lp` and their checks (also used by the registry)
+#: the keyword options of :func:`lp_result` and their checks (the method table's ``lp`` row)
 LP_OPTIONS = {
     "solver": lambda v, n: validate.instance(v, n, str).upper(),
     "settings": _settings,
@@ -141,8 +146,7 @@ LP_OPTIONS = {
 }
 
 
-@finishes(model_objective_constraints)
-def solve_lp(
+def lp_result(
     model: MDP,
     objective: Objective,
     constraints: Sequence[Constraint] | Constraint = (),
@@ -155,7 +159,10 @@ def solve_lp(
     certify: bool = True,
     successive: bool = True,
 ) -> StationaryResult:
-    """Solve the (constrained) average-cost problem by the occupation-measure LP.
+    """The (constrained) average-cost answer of the occupation-measure LP, on the model
+    as it is (the ``lp`` method of :mod:`secopt.solvers.table` restricts it to the states
+    the start reaches and handles multichain models:
+    :func:`secopt.solvers.average.routes.run_lp`).
 
     Parameters
     ----------
@@ -197,6 +204,10 @@ def solve_lp(
     ------
     InfeasibleError
         No policy meets the constraints; ``ranges`` gives each metric's achievable range.
+    UnattainedValue
+        Without constraints: the exact value of the crossed-over policy, optimal from
+        every state, lies above the LP's value: the start cannot reach the LP's best
+        class with probability one (a multichain model).
     SolverError
         The solver did not reach ``optimal``, its value disagrees with its policy, or a
         constrained answer could not be certified.
@@ -204,15 +215,13 @@ def solve_lp(
     Examples
     --------
     >>> import numpy as np
-    >>> from secopt import System, Channel, known_model, Objective, solve_rvi
+    >>> from secopt import System, Channel, known_model, Objective
     >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
     >>> m = known_model(s, Channel(0.6, 0.5), N=10)
     >>> o = Objective.information_tradeoff(0.7)
-    >>> abs(solve_lp(m, o).objective - solve_rvi(m, o).objective) < 1e-12
+    >>> abs(lp_result(m, o).objective - lp_result(m, o, successive=False).objective) < 1e-12
     True
     """
-    validate.instance(model, "model", MDP)
-    validate.instance(objective, "objective", Objective)
     opts = validate.options(
         {
             "solver": solver,
@@ -224,7 +233,7 @@ def solve_lp(
         | ({} if settings is None else {"settings": settings})
         | ({} if value_rtol is None else {"value_rtol": value_rtol}),
         LP_OPTIONS,
-        "solve_lp",
+        "method 'lp'",
     )
     constraints = tuple(constraints) if not isinstance(constraints, Constraint) else (constraints,)
     rows = bound_rows(constraints)
@@ -314,6 +323,8 @@ def _interior_point(
                 dtol,
             )
         except SolverError as exc:
+            if isinstance(exc, UnattainedValue) and model.hint("multichain_lp", True):
+                raise  # not the tolerances: the model (the caller solves the multichain LP)
             if k + 1 == len(attempts):
                 if failed:
                     raise SolverError(
@@ -362,9 +373,13 @@ def _solve_once(
     value = ev.value(objective)
     raw_obj = float(cost @ sol.x) if rows else sol.value
     scale = max(1.0, abs(value))
-    if not rows and (
-        value > raw_obj + value_rtol * scale or raw_obj - value > 1e3 * value_rtol * scale
-    ):
+    if not rows and value > raw_obj + value_rtol * scale:
+        raise UnattainedValue(
+            f"LP value {raw_obj:.12g} lies below the exact value {value:.12g} of its "
+            "crossed-over policy, which is optimal from every state: the start cannot reach "
+            "the LP's best closed class with probability one"
+        )
+    if not rows and raw_obj - value > 1e3 * value_rtol * scale:
         raise SolverError(
             f"LP value {raw_obj:.12g} and the exact value {value:.12g} of its policy differ "
             f"by more than the solver accuracy allows ({value_rtol:g} relative)"

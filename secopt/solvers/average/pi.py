@@ -20,26 +20,33 @@ and this is Howard's algorithm. It stops when no state improves: the policy then
 satisfies the multichain optimality equations :math:`\min_\nu Pg = g`,
 :math:`\min_{\nu \in G} c + Ph = g + h` in every state, so its gain is optimal from every
 start (eq. (24), Bellman_eqn, where the optimal gain is constant).
+
+Termination in floating point
+    The argument needs exact evaluations: where an LU's biases are off by their own size
+    (a queue that leaves its low states once in 1e18 steps) the steps cycled. The
+    evaluations are therefore accurate where a passage is long (:mod:`secopt.mdp.bias`,
+    "Long passages"); and should a step return to a policy it left all the same, the
+    loop stops with a :class:`~secopt.base.errors.SolverError` instead of cycling to
+    its budget :data:`~secopt.base.tolerances.PI_MAX_ITER`.
 :func:`improve_policy` is also the LP's crossover step (:mod:`secopt.solvers.average.crossover`).
 """
 
 from __future__ import annotations
 
+import hashlib
 import time
 
 import numpy as np
 
-from secopt.base import validate
 from secopt.base.errors import SolverError
-from secopt.base.tolerances import GAIN_RTOL, IMPROVE_RTOL
+from secopt.base.tolerances import GAIN_RTOL, IMPROVE_RTOL, PI_MAX_ITER
 from secopt.mdp.bias import gain_and_bias, unichain_step
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import Evaluation, check_policy, evaluate_policy
 from secopt.mdp.objective import Objective
-from secopt.solvers.finish import finishes, model_objective_constraints
 from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
 
-__all__ = ["improve_policy", "is_optimal", "policy_iteration", "solve_pi"]
+__all__ = ["improve_policy", "is_optimal", "policy_iteration", "pi_result"]
 
 
 def improve_policy(
@@ -50,7 +57,7 @@ def improve_policy(
     *,
     frozen: np.ndarray | None = None,
     tie_tol: float = IMPROVE_RTOL,
-    max_iter: int = 200,
+    max_iter: int = PI_MAX_ITER,
 ) -> tuple[np.ndarray, Evaluation, np.ndarray, int, np.ndarray]:
     """Howard iterations from ``policy`` until no state improves.
 
@@ -69,6 +76,7 @@ def improve_policy(
     weight = model.magnitude(objective)
     changed = np.zeros(model.n_states, dtype=bool)
     reference = None
+    seen: set[bytes] = set()
     for it in range(1, max_iter + 1):
         g, h, ev, reference = _gain_and_bias(model, pol, cost, objective, weight, reference)
         better, q = _improvable(model, pol, cost, g, h, tie_tol)
@@ -83,6 +91,14 @@ def improve_policy(
         pol[idx] = 0.0
         pol[idx, model.action_of[first[idx]]] = 1.0
         changed[idx] = True
+        key = hashlib.blake2b(pol.tobytes(), digest_size=16).digest()
+        if key in seen:  # exact steps never return to a policy (module docstring)
+            raise SolverError(
+                f"policy iteration returned to a policy it had left (step {it}): the "
+                "evaluations of this model are not accurate enough to order its policies; "
+                "use method 'lp'"
+            )
+        seen.add(key)
     raise SolverError(f"policy iteration did not terminate within {max_iter} iterations")
 
 
@@ -138,7 +154,7 @@ def is_optimal(
     >>> from secopt import System, Channel, known_model, Objective
     >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
     >>> m, obj = known_model(s, Channel(0.6, 0.5), N=6), Objective.information_tradeoff(0.7)
-    >>> is_optimal(m, solve_pi(m, obj).policy, obj), is_optimal(m, m.deterministic(np.zeros(m.n_states, int)), obj)
+    >>> is_optimal(m, pi_result(m, obj).policy, obj), is_optimal(m, m.deterministic(np.zeros(m.n_states, int)), obj)
     (True, False)
     """
     pol = check_policy(model, policy)
@@ -148,11 +164,15 @@ def is_optimal(
 
 
 def policy_iteration(
-    model: MDP, objective: Objective, *, initial: np.ndarray | None = None, max_iter: int = 200
+    model: MDP,
+    objective: Objective,
+    *,
+    initial: np.ndarray | None = None,
+    max_iter: int = PI_MAX_ITER,
 ) -> tuple[np.ndarray, Evaluation, np.ndarray, int]:
     """Howard policy iteration on the truncated model: ``(policy, evaluation, bias, steps)``.
 
-    The building block of :func:`solve_pi` and of the loops that need many optima
+    The building block of :func:`pi_result` and of the loops that need many optima
     (frontiers, multiplier searches); it does not evaluate the untruncated model.
     ``initial`` defaults to the model's ``reset_action`` everywhere (always transmit,
     which is unichain) or, for a model without one, to the greedy policy of the costs.
@@ -170,31 +190,34 @@ def policy_iteration(
     return pol, ev, h, it
 
 
-@finishes(model_objective_constraints)
-def solve_pi(
-    model: MDP, objective: Objective, *, initial: np.ndarray | None = None, max_iter: int = 200
+def pi_result(
+    model: MDP,
+    objective: Objective,
+    *,
+    initial: np.ndarray | None = None,
+    max_iter: int = PI_MAX_ITER,
 ) -> StationaryResult:
-    """Solve the average-cost problem by policy iteration (:func:`policy_iteration`).
+    """The average-cost answer of policy iteration (:func:`policy_iteration`): the
+    ``pi`` method of :mod:`secopt.solvers.table`.
 
     Parameters
     ----------
     initial : (S, n_actions) array, optional
-        Starting policy (default: always transmit).
+        Starting policy (default: the model's hint ``initial_actions`` where it offers
+        one, else the greedy policy of the costs).
     max_iter : int
-        Howard-step budget; exceeding it raises :class:`SolverError`.
+        Howard-step budget (default :data:`~secopt.base.tolerances.PI_MAX_ITER`); exceeding it raises
+        :class:`SolverError`.
 
     Examples
     --------
     >>> import numpy as np
     >>> from secopt import System, Channel, known_model, Objective
     >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
-    >>> r = solve_pi(known_model(s, Channel(0.6, 0.5), N=10), Objective.information_tradeoff(0.7))
+    >>> r = pi_result(known_model(s, Channel(0.6, 0.5), N=10), Objective.information_tradeoff(0.7))
     >>> r.status, r.converged
     ('optimal', True)
     """
-    validate.instance(model, "model", MDP)
-    validate.instance(objective, "objective", Objective)
-    max_iter = validate.integer(max_iter, "max_iter", minimum=1)
     t0 = time.perf_counter()
     pol, ev, h, it = policy_iteration(model, objective, initial=initial, max_iter=max_iter)
     return stationary_result(

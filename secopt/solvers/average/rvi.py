@@ -34,6 +34,13 @@ Multichain models
     optimal gain it finds is not constant, RVI stops with a :class:`SolverError` naming the
     gains and advising ``pi`` or ``lp``, instead of running out its budget.
 
+Slow mixing
+    At each such check the span's rate of decrease over the window gives the iterations
+    the rule still needs; where they exceed the budget (a nearly decomposable chain, with
+    classes coupled by 1e-9, contracts by about that much per iteration), RVI stops at
+    once with a :class:`SolverError` naming the rate and the methods that evaluate exactly,
+    instead of running out its budget.
+
 An iteration budget exhausted without meeting the rule raises :class:`SolverError`
 (never a silent max-iteration result).
 """
@@ -52,26 +59,36 @@ from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.mdp.objective import Objective
 from secopt.solvers.average.pi import improve_policy
-from secopt.solvers.finish import finishes, model_objective_constraints
 from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
 
-__all__ = ["solve_rvi", "bellman_q", "RVI_OPTIONS"]
-
-#: the keyword options of :func:`solve_rvi` and their checks (also used by the registry)
-RVI_OPTIONS = {
-    "tol": lambda v, n: validate.real(v, n, minimum=0.0, strict_min=True),
-    "tau": lambda v, n: validate.real(v, n, minimum=0.0, maximum=1.0, strict_max=True),
-    "max_iter": lambda v, n: validate.integer(v, n, minimum=1),
-    "tie_tol": lambda v, n: validate.real(v, n, minimum=0.0),
-}
+__all__ = ["rvi_result", "bellman_q", "RVI_MAX_ITER"]
 
 #: iterations between checks for a span that stopped shrinking (module docstring)
 STALL_WINDOW = 1000
+#: the iterations RVI takes at most
+RVI_MAX_ITER = 100_000
 
 
 def bellman_q(model: MDP, cost: np.ndarray, h: np.ndarray) -> np.ndarray:
     """State-action values ``c(s,ν) + Σ_s' P(s'|s,ν) h(s')`` (untransformed)."""
     return cost + model.P @ h
+
+
+def _refuse_slow(span: float, before: float, target: float, it: int, max_iter: int) -> None:
+    """Raise if the span, shrinking as it did over the last :data:`STALL_WINDOW`
+    iterations, would not meet the rule within ``max_iter`` (module docstring, "Slow
+    mixing")."""
+    if not (np.isfinite(before) and 0.0 < span < before):
+        return
+    rate = (span / before) ** (1.0 / STALL_WINDOW)
+    needed = np.log(target / span) / np.log(rate) if rate < 1.0 else np.inf
+    if it + needed > max_iter:
+        raise SolverError(
+            f"RVI's span shrinks by a factor {rate:.9f} per iteration (the chain mixes "
+            f"slowly: nearly decomposable): meeting its rule would take about "
+            f"{it + needed:.3g} iterations, more than max_iter={max_iter}; use method 'pi' "
+            "or 'lp' (exact evaluation), or raise max_iter"
+        )
 
 
 def _refuse_multichain(model, objective, cost, h, tol) -> None:
@@ -88,17 +105,18 @@ def _refuse_multichain(model, objective, cost, h, tol) -> None:
         )
 
 
-@finishes(model_objective_constraints)
-def solve_rvi(
+def rvi_result(
     model: MDP,
     objective: Objective,
     *,
     tol: float = RVI_TOL,
     tau: float = 0.1,
-    max_iter: int = 100_000,
+    max_iter: int = RVI_MAX_ITER,
     tie_tol: float = TIE_RTOL,
+    initial: np.ndarray | None = None,
 ) -> StationaryResult:
-    """Solve the average-cost problem by relative value iteration.
+    """The average-cost answer of relative value iteration: the ``rvi`` method of
+    :mod:`secopt.solvers.table`.
 
     Parameters
     ----------
@@ -109,9 +127,12 @@ def solve_rvi(
     tau : float
         Aperiodicity-transform weight, ``0 <= tau < 1``.
     max_iter : int
-        Iteration budget; exceeding it raises :class:`SolverError`.
+        Iteration budget (default :data:`RVI_MAX_ITER`); exceeding it, or a span that
+        shrinks too slowly to meet the rule within it, raises :class:`SolverError`.
     tie_tol : float
         Relative gap under which two actions count as tied (reported, not a mismatch).
+    initial : (S,) array, optional
+        Starting relative values ``h_0`` (default zero), e.g. a previous solve's.
 
     Returns
     -------
@@ -125,16 +146,10 @@ def solve_rvi(
     >>> from secopt import System, Channel, known_model, Objective
     >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
     >>> m = known_model(s, Channel(0.6, 0.6), N=10)
-    >>> r = solve_rvi(m, Objective.information_tradeoff(0.7))
+    >>> r = rvi_result(m, Objective.information_tradeoff(0.7))
     >>> r.converged
     True
     """
-    validate.instance(model, "model", MDP)
-    validate.instance(objective, "objective", Objective)
-    opts = validate.options(
-        {"tol": tol, "tau": tau, "max_iter": max_iter, "tie_tol": tie_tol}, RVI_OPTIONS, "solve_rvi"
-    )
-    tol, tau, max_iter, tie_tol = opts["tol"], opts["tau"], opts["max_iter"], opts["tie_tol"]
     t0 = time.perf_counter()
     c = model.cost(objective)
     P = model.P
@@ -144,7 +159,11 @@ def solve_rvi(
     regular = model.regular
     n_act = model.n_actions
     Pa = (1.0 - tau) * P  # transformed transitions, scaled once
-    h = np.zeros(S)
+    if initial is None:
+        h = np.zeros(S)
+    else:
+        h = validate.array(initial, "initial", shape=(S,))
+        h = h / (1.0 - tau) - h[s0] / (1.0 - tau)  # the transformed chain's relative values
     lo = hi = np.nan
     converged = False
     it = 0
@@ -173,9 +192,11 @@ def solve_rvi(
                 h = Th - Th[s0]
                 break
             if it % STALL_WINDOW == 0:
-                if hi - lo > 0.5 * last_span:
+                span = hi - lo
+                if span > 0.5 * last_span:
                     _refuse_multichain(model, objective, c, (1.0 - tau) * (Th - Th[s0]), tol)
-                last_span = hi - lo
+                _refuse_slow(span, last_span, tol * max(1.0, abs(lo), abs(hi)), it, max_iter)
+                last_span = span
         Th -= Th[s0]
         h = Th
     solve_time = time.perf_counter() - t0

@@ -53,25 +53,26 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from secopt.base import validate
-from secopt.base.errors import InfeasibleError, InputError, SolverError
+from secopt.base.errors import CrosscheckError, InfeasibleError, SolverError
 from secopt.base.tolerances import (
     ACTIVE_RTOL,
+    CROSSCHECK_RTOL,
     DUALITY_GAP_TOL,
     IMPROVE_RTOL,
     MASS_TOL,
+    PI_MAX_ITER,
     ROUNDING_KAPPA,
     UNIT_ROUNDOFF,
 )
 from secopt.mdp.core import MDP
+from secopt.mdp.evaluate import check_policy
 from secopt.mdp.gth import CAREFUL_TIME, gth_solve
 from secopt.mdp.objective import BoundRow, Constraint, Objective, bound_rows, lagrangian
-from secopt.solvers.parts import Bound, DualityCertificate, SolverInfo, merge_equalities
+from secopt.solvers.parts import Bound, Crosscheck, DualityCertificate, SolverInfo, merge_equalities
 from secopt.solvers.result import DiscountedResult
 
-__all__ = ["solve_discounted", "discounted_values", "DISCOUNTED_METHODS"]
+__all__ = ["run_pi", "run_vi", "run_lp", "run_all", "discounted_values"]
 
-#: the methods of the discounted criterion; only the LP takes constraints
-DISCOUNTED_METHODS = ("lp", "pi", "vi")
 #: value iteration's iteration budget and its first accuracy (relative to the costs)
 VI_MAX_ITER = 1_000_000
 VI_EPSILON = 1e-10
@@ -142,7 +143,7 @@ def _greedy(
     return pol, bool(idx.size)
 
 
-def _pi(model, cost, beta, initial=None, max_iter=1000):
+def _pi(model, cost, beta, initial=None, max_iter=PI_MAX_ITER):
     pol = initial
     if pol is None:
         pol, _ = _greedy(model, cost, None)
@@ -155,10 +156,11 @@ def _pi(model, cost, beta, initial=None, max_iter=1000):
     raise SolverError(f"discounted policy iteration did not terminate within {max_iter} steps")
 
 
-def _vi(model, cost, beta, max_iter=VI_MAX_ITER):
+def _vi(model, cost, beta, tol=VI_EPSILON, max_iter=VI_MAX_ITER, initial=None):
     scale = max(1.0, float(np.max(np.abs(cost))))
-    eps = VI_EPSILON * scale / (1.0 - beta)
-    v = np.zeros(model.n_states)
+    eps = tol * scale / (1.0 - beta)
+    v = np.zeros(model.n_states) if initial is None else initial.copy()
+    it = 0
     for it in range(1, max_iter + 1):
         new = model.state_min(cost + beta * (model.P @ v))
         diff = new - v
@@ -175,7 +177,7 @@ def _vi(model, cost, beta, max_iter=VI_MAX_ITER):
                 break
     raise SolverError(
         f"value iteration did not reach an optimal policy within {it} iterations "
-        f"(discount {beta}); use method 'pi' or 'lp'"
+        f"(discount {beta}); use method 'pi' or 'lp', or raise max_iter"
     )
 
 
@@ -212,101 +214,127 @@ def _policy_of(model: MDP, x: np.ndarray, q: np.ndarray) -> np.ndarray:
     return pol / pol.sum(axis=1, keepdims=True)
 
 
-def solve_discounted(
+def run_pi(
     model: MDP,
     objective: Objective,
-    constraints: Sequence[Constraint] | Constraint = (),
+    constraints: Sequence[Constraint] = (),
     *,
     discount: float,
-    method: str | None = None,
+    initial=None,
+    max_iter: int = PI_MAX_ITER,
 ) -> DiscountedResult:
-    """Minimise the discounted total of ``objective`` (module docstring).
+    """The discounted ``pi`` method (module docstring): from ``initial`` (a policy;
+    default the greedy policy of the costs), at most ``max_iter`` steps."""
+    t0 = time.perf_counter()
+    start = None if initial is None else check_policy(model, initial, "initial")
+    pol, v, it = _pi(model, model.cost(objective), discount, start, max_iter)
+    return _result(model, objective, discount, "pi", pol, v, it, t0)
 
-    Parameters
-    ----------
-    discount : float in [0, 1)
-        0 is the myopic problem (one stage).
-    method : {"lp", "pi", "vi"}, optional
-        Default: ``"pi"`` without constraints, ``"lp"`` with them (the only one that takes them).
 
-    Examples
-    --------
-    Action 0 moves to state 1, action 1 to state 0; state 0 with action 1 costs nothing,
-    so v(0) = 0 and v(1) = 2 + 0.5 v(0) = 2 (action 1 in both states):
+def run_vi(
+    model: MDP,
+    objective: Objective,
+    constraints: Sequence[Constraint] = (),
+    *,
+    discount: float,
+    tol: float = VI_EPSILON,
+    max_iter: int = VI_MAX_ITER,
+    initial=None,
+) -> DiscountedResult:
+    """The discounted ``vi`` method (module docstring): accuracy ``tol`` relative to the
+    costs (tightened until the greedy policy is optimal), at most ``max_iter`` sweeps,
+    from ``initial`` values (default zero)."""
+    t0 = time.perf_counter()
+    v0 = None if initial is None else validate.array(initial, "initial", shape=(model.n_states,))
+    pol, v, it = _vi(model, model.cost(objective), discount, tol, max_iter, v0)
+    return _result(model, objective, discount, "vi", pol, v, it, t0)
 
-    >>> m = MDP.from_arrays([[[0, 1], [0, 1]], [[1, 0], [1, 0]]], {"c": [[1, 0], [2, 2]]})
-    >>> r = solve_discounted(m, Objective({"c": 1.0}), discount=0.5)
-    >>> r.values.tolist(), r.policy.argmax(axis=1).tolist()
-    ([0.0, 2.0], [1, 1])
-    """
-    validate.instance(model, "model", MDP)
-    validate.instance(objective, "objective", Objective)
-    beta = validate.real(discount, "discount", minimum=0.0, maximum=1.0, strict_max=True)
-    rows = bound_rows(constraints)
-    method = validate.choice(method or ("lp" if rows else "pi"), "method", DISCOUNTED_METHODS)
-    if rows and method != "lp":
-        raise InputError(f"method {method!r} cannot handle constraints; use 'lp'")
-    model.check_metrics([r.metric for r in rows])
+
+def run_lp(
+    model: MDP, objective: Objective, constraints: Sequence[Constraint] = (), *, discount: float
+) -> DiscountedResult:
+    """The discounted ``lp`` method (module docstring), the one with constraints."""
+    t0 = time.perf_counter()
+    beta, rows = discount, bound_rows(constraints)
     cost = model.cost(objective)
     alpha = model.start_distribution
-    t0 = time.perf_counter()
-    x, bounds, cert, notes = None, (), None, ()
-    if method == "pi":
-        pol, v, it = _pi(model, cost, beta)
-    elif method == "vi":
-        pol, v, it = _vi(model, cost, beta)
+    horizon = 1.0 / (1.0 - beta)
+    if horizon > LP_MAX_HORIZON:
+        raise SolverError(
+            f"the discounted LP at discount {beta!r} has horizon 1/(1 - discount) = "
+            f"{horizon:.3g}, past the {LP_MAX_HORIZON:.0e} its simplex resolves (the "
+            "constraint matrix's condition number grows with the horizon); "
+            + (
+                "constraints need the LP: use a smaller discount"
+                if rows
+                else "use method 'pi' or 'vi' (exact, by subtraction-free evaluation)"
+            )
+        )
+    out = _lp(model, cost, beta, rows, alpha)
+    if out is None and not rows:  # an unconstrained discounted LP is always feasible
+        raise SolverError(
+            f"discounted LP: HiGHS reports infeasible at discount {beta!r}, which an "
+            "unconstrained problem never is (its conditioning); use method 'pi' or 'vi'"
+        )
+    if out is None:
+        raise InfeasibleError(*_infeasible(model, rows, beta, alpha))
+    x, values, mu = out
+    pol = _policy_of(model, x, cost + beta * (model.P @ values))
+    bounds, cert = (), None
+    if not rows:
+        pol, v, steps = _pi(model, cost, beta, initial=pol)
     else:
-        horizon = 1.0 / (1.0 - beta)
-        if horizon > LP_MAX_HORIZON:
-            raise SolverError(
-                f"the discounted LP at discount {beta!r} has horizon 1/(1 - discount) = "
-                f"{horizon:.3g}, past the {LP_MAX_HORIZON:.0e} its simplex resolves (the "
-                "constraint matrix's condition number grows with the horizon); "
-                + (
-                    "constraints need the LP: use a smaller discount"
-                    if rows
-                    else "use method 'pi' or 'vi' (exact, by subtraction-free evaluation)"
-                )
+        v, steps = discounted_values(model, pol, cost, beta), 0
+        bounds, cert = _bounds_and_certificate(model, objective, rows, mu, pol, beta, alpha)
+    res = _result(model, objective, beta, "lp", pol, v, 1 + steps, t0, solver="highs-ds")
+    return res.replace(occupation=x, bounds=bounds, certificate=cert)
+
+
+def run_all(
+    model: MDP, objective: Objective, constraints: Sequence[Constraint] = (), *, discount: float
+) -> DiscountedResult:
+    """The discounted ``all`` method: the LP, PI and VI, whose values must agree to
+    :data:`~secopt.base.tolerances.CROSSCHECK_RTOL` in every state; with constraints the
+    LP, whose duality certificate is the check."""
+    lp = run_lp(model, objective, constraints, discount=discount)
+    if constraints:
+        note = "PI and VI do not apply to constraints; the duality certificate is the check"
+        return lp.replace(method="all", notes=lp.notes + (note,))
+    others = (
+        run_pi(model, objective, discount=discount),
+        run_vi(model, objective, discount=discount),
+    )
+    scale = np.maximum(1.0, np.abs(lp.values))
+    for other in others:
+        rel = float(np.max(np.abs(other.values - lp.values) / scale))
+        if rel > CROSSCHECK_RTOL:
+            raise CrosscheckError(
+                f"cross-check failed: the discounted values of lp and {other.method} differ "
+                f"by {rel:.3g} (relative, tolerance {CROSSCHECK_RTOL:g})"
             )
-        out = _lp(model, cost, beta, rows, alpha)
-        if out is None and not rows:  # an unconstrained discounted LP is always feasible
-            raise SolverError(
-                f"discounted LP: HiGHS reports infeasible at discount {beta!r}, which an "
-                "unconstrained problem never is (its conditioning); use method 'pi' or 'vi'"
-            )
-        if out is None:
-            raise InfeasibleError(*_infeasible(model, rows, beta, alpha))
-        x, values, mu = out
-        pol = _policy_of(model, x, cost + beta * (model.P @ values))
-        it = 1
-        if not rows:
-            pol, v, steps = _pi(model, cost, beta, initial=pol)
-            it += steps
-        else:
-            v = discounted_values(model, pol, cost, beta)
-            bounds, cert = _bounds_and_certificate(model, objective, rows, mu, pol, beta, alpha)
+    objectives = {r.method: r.objective for r in (lp, *others)}
+    worst = max(abs(r.objective - lp.objective) / max(1.0, abs(lp.objective)) for r in others)
+    return lp.replace(method="all", crosscheck=Crosscheck(objectives, 0, 0, worst))
+
+
+def _result(model, objective, beta, method, pol, v, it, t0, solver=None) -> DiscountedResult:
+    """The :class:`DiscountedResult` of ``pol`` with its exact values ``v``."""
+    alpha = model.start_distribution
     metrics = {
         m: float(alpha @ discounted_values(model, pol, val, beta))
         for m, val in model.metrics.items()
     }
-    value = float(alpha @ v)
     return DiscountedResult(
         status="optimal",
         method=method,
-        objective=value,
+        objective=float(alpha @ v),
         metrics=metrics,
-        solver=SolverInfo(
-            "highs-ds" if method == "lp" else method, "optimal", 0.0, time.perf_counter() - t0
-        ),
+        solver=SolverInfo(solver or method, "optimal", 0.0, time.perf_counter() - t0),
         iterations=it,
-        notes=notes,
         model=model,
         discount=beta,
         policy=pol,
         values=v,
-        occupation=x,
-        bounds=bounds,
-        certificate=cert,
     )
 
 

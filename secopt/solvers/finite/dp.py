@@ -12,7 +12,7 @@ over each state's admissible actions (state-dependent action sets, as in a user'
 :meth:`~secopt.mdp.core.MDP.from_arrays` model). Ties go to the first action (waiting). ``metrics`` are time averages
 :math:`\frac1K\sum_{k=1}^K E[m_k]`, computed by pushing the start distribution forward
 under the optimal Markov policy; the forward objective must equal :math:`J_1(s_0)` to
-:data:`~secopt.base.tolerances.FORWARD_RTOL` (checked by the registry's ``dp`` method).
+:data:`~secopt.base.tolerances.FORWARD_RTOL` (checked by the method table's ``dp`` row, :mod:`secopt.solvers.table`).
 The exact state spaces are built by :func:`secopt.models.finite.finite_model`.
 """
 
@@ -28,10 +28,10 @@ from secopt.mdp.core import MDP
 from secopt.mdp.objective import Objective
 from secopt.solvers.result import FiniteResult, SolverInfo
 
-__all__ = ["solve_dp"]
+__all__ = ["run_dp"]
 
 
-def solve_dp(model: MDP, objective: Objective, K: int) -> FiniteResult:
+def run_dp(model: MDP, objective: Objective, K: int) -> FiniteResult:
     """Backward induction over ``K`` stages on ``model`` (module docstring).
 
     ``K`` may not exceed the most decisions the model holds exactly from its start (its
@@ -44,7 +44,7 @@ def solve_dp(model: MDP, objective: Objective, K: int) -> FiniteResult:
     >>> from secopt import System, Channel, Objective
     >>> from secopt.models.finite import finite_model
     >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
-    >>> r = solve_dp(finite_model(s, Channel(0.6, 0.5), 10), Objective.trace_tradeoff(0.7), 10)
+    >>> r = run_dp(finite_model(s, Channel(0.6, 0.5), 10), Objective.trace_tradeoff(0.7), 10)
     >>> r.decisions.shape
     (10, 121)
     """

@@ -16,8 +16,8 @@ from secopt import (
     unknown_model,
 )
 from secopt.solvers.average.lp import CLARABEL_FAST_SETTINGS, CLARABEL_SETTINGS
-from secopt.solvers.average.pi import solve_pi
 from secopt.solvers.crosscheck import crosscheck
+from secopt.solvers.solve import solve_pi
 from tests.helpers import brute_force_known, random_problem
 
 OBJECTIVES = (
@@ -162,7 +162,7 @@ def test_bad_arguments(paper_system, channel):
     m = known_model(paper_system, channel, 4)
     with pytest.raises(InputError, match="objective must be a Objective"):
         solve_lp(m, {"information": 1.0})
-    with pytest.raises(InputError, match="model must be a MDP"):
+    with pytest.raises(InputError, match="model must be a secopt.MDP"):
         solve_lp("model", Objective({"information": 1.0}))
 
 

@@ -156,18 +156,17 @@ def test_constrained_discounted_cmdp_is_basic_and_meets_the_dual():
 
 
 def test_infeasible_discounted_budget_names_the_range():
-    """secopt.solve returns the infeasible status; solve_discounted raises it."""
-    from secopt import InfeasibleError
-    from secopt.solvers.discounted.methods import solve_discounted
+    """secopt.solve and solve_discounted return the infeasible status (every door does)."""
+    from secopt.solvers.solve import solve_discounted
 
     m = machine_replacement()
     r = solve(m, Objective({"cost": 1.0}), Constraint("downtime", at_most=-1.0), discount=0.9)
     assert r.status == "infeasible"
     assert re.search(r"downtime <= -1.*achievable range", r.message)
-    with pytest.raises(InfeasibleError, match=r"downtime <= -1.*achievable range"):
-        solve_discounted(
-            m, Objective({"cost": 1.0}), Constraint("downtime", at_most=-1.0), discount=0.9
-        )
+    d = solve_discounted(
+        m, Objective({"cost": 1.0}), Constraint("downtime", at_most=-1.0), discount=0.9
+    )
+    assert d.status == "infeasible" and d.message == r.message
 
 
 def test_discount_must_be_in_the_unit_interval():

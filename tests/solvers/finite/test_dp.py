@@ -116,5 +116,5 @@ def test_horizon_beyond_the_model_is_refused(paper_system, channel):
     """K = 7 on a model built for K = 5 would clip reachable counters."""
     with pytest.raises(InputError, match="exceeds the model's counter range 5"):
         solve_dp(known_model(paper_system, channel, 5), Objective.trace_tradeoff(0.7), 7)
-    with pytest.raises(InputError, match="K must be an integer >= 1"):
+    with pytest.raises(InputError, match="horizon must be an integer >= 1"):
         solve_dp(known_model(paper_system, channel, 5), Objective.trace_tradeoff(0.7), -1)

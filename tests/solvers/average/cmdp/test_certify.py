@@ -11,7 +11,6 @@ from hypothesis import strategies as st
 from secopt import (
     MDP,
     Constraint,
-    InfeasibleError,
     Objective,
     Problem,
     StateLayout,
@@ -127,11 +126,11 @@ def test_infeasible_budget_reports_range(paper_system, channel):
     m = known_model(paper_system, channel, 10)
     lo, hi = metric_range(m, "transmission_rate")
     assert lo == pytest.approx(0.0, abs=1e-7) and hi == pytest.approx(1.0, abs=1e-7)
-    with pytest.raises(InfeasibleError) as exc:
-        solve_lp(
-            m, Objective({"information": 1.0}), [Constraint("transmission_rate", at_least=1.5)]
-        )
-    assert exc.value.ranges["transmission_rate"][1] == pytest.approx(1.0, abs=1e-7)
+    res = solve_lp(
+        m, Objective({"information": 1.0}), [Constraint("transmission_rate", at_least=1.5)]
+    )
+    assert res.status == "infeasible"
+    assert res.ranges["transmission_rate"][1] == pytest.approx(1.0, abs=1e-7)
 
 
 def test_slack_constraint_has_zero_multiplier(paper_system, channel):
@@ -272,9 +271,8 @@ def test_two_bounds_are_met_and_certified_on_random_problems(seed, f1, f2):
     p = Problem(m.params.system, m.params.channel, obj, cons, truncation=m.truncation)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncationWarning)
-        try:
-            r = p.solve()
-        except InfeasibleError:
+        r = p.solve()
+        if r.status == "infeasible":
             # independently: HiGHS's least k1 under the eavesdropper bound alone exceeds
             # the k1 bound (a one-bound LP, which plain HiGHS solves on these models)
             least = highs_occupation_lp(

@@ -11,7 +11,6 @@ from scipy.optimize import minimize
 from secopt import (
     Channel,
     Constraint,
-    InfeasibleError,
     Objective,
     System,
     TruncationWarning,
@@ -53,20 +52,20 @@ def _design(seed: int, K: int, N: int = 8):
     if hi - lo < 1e-6:
         return None
     cons = [Constraint("information", at_most=lo + 0.5 * (hi - lo))]
-    try:
-        r = solve_lp(m, obj, cons)
+    r = solve_lp(m, obj, cons)
+    if r.status != "infeasible":
         cons.append(
             Constraint("transmission_rate", at_most=0.95 * r.truncated.metrics["transmission_rate"])
         )
-        if K == 3:
-            r = solve_lp(m, obj, cons)
-            cons.append(
-                Constraint(
-                    "eavesdropper_error", at_least=1.05 * r.truncated.metrics["eavesdropper_error"]
-                )
+        r = solve_lp(m, obj, cons)
+    if K == 3 and r.status != "infeasible":
+        cons.append(
+            Constraint(
+                "eavesdropper_error", at_least=1.05 * r.truncated.metrics["eavesdropper_error"]
             )
-        solve_lp(m, obj, cons)
-    except InfeasibleError:
+        )
+        r = solve_lp(m, obj, cons)
+    if r.status == "infeasible":
         # a draw whose last bound cannot hold: HiGHS (accurate at N = 8) must agree
         bounds = [(c.metric, s, b) for c in cons for s, b in c.bounds()]
         assert highs_occupation_lp(m, obj, bounds, tight=True) is None
@@ -230,14 +229,13 @@ def test_joint_infeasibility_names_the_conflict_and_its_least_value(paper_system
         "estimation_error"
     ]
     assert least > 6.0
-    with pytest.raises(InfeasibleError) as exc:
-        solve_lp(m, obj, cons)
-    err = exc.value
+    err = solve_lp(m, obj, cons)
+    assert err.status == "infeasible"
     assert err.conflict == ["estimation_error <= 6", "transmission_rate <= 0.45"]
     assert err.least == pytest.approx(least, rel=1e-10)
     assert (
         "cannot hold together: with transmission_rate <= 0.45 the least estimation_error is"
-        in str(err)
+        in err.message
     )
 
 
@@ -247,7 +245,7 @@ def test_an_information_cap_that_conflicts_with_the_error_budget_is_infeasible(
     """Issue 25, item 6: the shipped error-budget design (N = 60) with a second budget
     information <= 0.4 exited 4 ("the master LP failed"). Each bound holds alone; the
     least E[tr P] under information <= 0.4, solved here separately, is above 6, so the
-    two cannot hold together: InfeasibleError naming that least value."""
+    two cannot hold together: an infeasible result naming that least value."""
     m = known_model(paper_system, paper_channel, 60)
     obj = Objective({"information": 1.0})
     cap = Constraint("information", at_most=0.4)
@@ -255,10 +253,9 @@ def test_an_information_cap_that_conflicts_with_the_error_budget_is_infeasible(
         "estimation_error"
     ]
     assert least > 6.0
-    with pytest.raises(InfeasibleError) as exc:
-        solve_lp(m, obj, [Constraint("estimation_error", at_most=6.0), cap])
-    assert exc.value.least == pytest.approx(least, rel=1e-9)
-    assert "cannot hold together" in str(exc.value)
+    res = solve_lp(m, obj, [Constraint("estimation_error", at_most=6.0), cap])
+    assert res.status == "infeasible" and res.least == pytest.approx(least, rel=1e-9)
+    assert "cannot hold together" in res.message
 
 
 @pytest.mark.parametrize(

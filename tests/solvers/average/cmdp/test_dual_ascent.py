@@ -7,7 +7,7 @@ import pytest
 
 from secopt import Objective
 from secopt.io.formulation import load
-from secopt.solvers.average.rvi import solve_rvi
+from secopt.solvers.solve import solve_rvi
 from tests.helpers import FORMULATIONS
 
 

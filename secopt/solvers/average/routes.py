@@ -1,0 +1,203 @@
+r"""How each average-cost method answers any finite model: the runs of the method table.
+
+``pi``
+    Multichain Howard policy iteration (:mod:`secopt.solvers.average.pi`), exact on every
+    model, multichain included.
+``rvi``
+    Relative value iteration (:mod:`secopt.solvers.average.rvi`); it needs a constant
+    optimal gain and refuses a model whose gain depends on the start, naming ``pi`` and
+    ``lp``.
+``lp``
+    The unichain occupation LP (:mod:`secopt.solvers.average.lp`) minimises over every
+    stationary occupation measure, so a closed set the start cannot reach (an absorbing
+    corner) would give a value no policy attains from the start. Where some policy has a
+    recurrent class among the states the start cannot reach
+    (:func:`secopt.mdp.structure.closed_core`), it therefore runs on the states the start
+    can reach under some policy, and its policy is extended to the others by multichain
+    policy iteration with the reached states frozen. Where even
+    there the exact value of its crossed-over policy lies above the LP's value (the
+    start reaches several closed classes and cannot choose the best: two absorbing
+    states it falls into with probability 1/2 each), the multichain LP of Puterman
+    §9.3 answers instead (:mod:`secopt.solvers.average.multichain_lp`, its policy
+    polished by multichain policy iteration), and so it does for a constrained design
+    whose unichain answer fails or whose duality certificate does. A model whose
+    extension says no (hint ``multichain_lp = False``: the paper's counter models, whose
+    costs span 1e40, which the unscaled multichain LP cannot resolve) keeps the unichain
+    LP's error.
+``all``
+    The LP, policy iteration and, where the optimal gain is constant, RVI, required to
+    agree (:func:`secopt.solvers.crosscheck.crosscheck`); with constraints the certified
+    LP, whose duality certificate is the independent check.
+
+Every answer carries the gain of its policy in every state (``gain``), which differs
+across states where the optimal gain does.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from secopt.base.errors import SolverError
+from secopt.base.tolerances import DUALITY_GAP_TOL
+from secopt.mdp.bias import gain_and_bias
+from secopt.mdp.core import MDP
+from secopt.mdp.evaluate import reachable, recurrent_classes
+from secopt.mdp.objective import Objective, bound_rows
+from secopt.mdp.structure import closed_core
+from secopt.solvers.average.cmdp.certify import bounds_of, duality_check
+from secopt.solvers.average.lp import UnattainedValue, lp_result
+from secopt.solvers.average.multichain_lp import solve_multichain_lp
+from secopt.solvers.average.pi import improve_policy, pi_result
+from secopt.solvers.average.rvi import rvi_result
+from secopt.solvers.crosscheck import crosscheck
+from secopt.solvers.parts import merge_equalities
+from secopt.solvers.result import StationaryResult, stationary_result
+
+__all__ = ["run_pi", "run_rvi", "run_lp", "run_all", "with_gain"]
+
+
+def run_pi(model: MDP, objective: Objective, constraints=(), **options) -> StationaryResult:
+    """The ``pi`` method (module docstring)."""
+    return with_gain(pi_result(model, objective, **options), objective)
+
+
+def run_rvi(model: MDP, objective: Objective, constraints=(), **options) -> StationaryResult:
+    """The ``rvi`` method (module docstring): its optimal gain is constant."""
+    res = rvi_result(model, objective, **options)
+    return res.replace(gain=np.full(model.n_states, res.truncated.objective))
+
+
+def run_lp(model: MDP, objective: Objective, constraints=(), **options) -> StationaryResult:
+    """The ``lp`` method (module docstring)."""
+    support = model.start if model.initial is None else np.flatnonzero(model.initial > 0)
+    seen = np.zeros(model.n_states, dtype=bool)
+    seen[reachable(model.P_states, support)] = True
+    if seen.all() or not closed_core(model, ~seen).any():  # no class the start cannot reach
+        return with_gain(_lp(model, objective, constraints, options), objective)
+    res = _lp(_restricted(model, seen), objective, constraints, options)
+    pol = np.zeros((model.n_states, model.n_actions))
+    pol[seen] = res.policy
+    cost = model.cost(objective)
+    greedy = model.deterministic(model.action_of[model.greedy_pairs(cost)])
+    pol[~seen] = greedy[~seen]
+    pol, ev, h, steps, _ = improve_policy(model, pol, cost, objective, frozen=seen)
+    note = (
+        f"the LP ran on the {int(seen.sum())} of {model.n_states} states the start can reach; "
+        "the others take the actions of multichain policy iteration"
+    )
+    full = stationary_result(
+        model=model,
+        policy=pol,
+        evaluation=ev,
+        objective=objective,
+        method=res.method,
+        solver=res.solver,
+        status=res.status,
+        iterations=res.iterations + steps,
+        values=h,
+        bounds=res.bounds,
+        basis=res.basis,
+        certificate=res.certificate,
+        notes=res.notes + (note,),
+    )
+    return with_gain(full, objective)
+
+
+def _lp(model: MDP, objective: Objective, cons, options) -> StationaryResult:
+    """The unichain LP, or the multichain LP where its answer is not attained from the
+    start or (with bounds) fails or is not certified (module docstring)."""
+    allowed = model.hint("multichain_lp", True)
+    try:
+        res = lp_result(model, objective, cons, **options)
+        if not cons or not allowed or res.certificate is None:
+            return res
+        if res.certificate.gap <= DUALITY_GAP_TOL:
+            return res
+        why = f"its duality gap is {res.certificate.gap:.2g}"
+    except UnattainedValue as exc:
+        if not allowed:
+            raise
+        return _multichain(model, objective, str(exc))
+    except SolverError as exc:
+        if not cons or not allowed:
+            raise
+        why = str(exc)
+    rows = bound_rows(cons)
+    try:
+        res, mu = solve_multichain_lp(model, objective, rows)
+    except SolverError as exc:
+        raise SolverError(f"{exc} (the unichain LP: {why})") from None
+    cert = duality_check(model, objective, rows, res.truncated.objective, mu)
+    bounds = bounds_of(rows, mu, res.truncated.metrics, res.metrics, res.truncated.objective)
+    return res.replace(bounds=merge_equalities(bounds), certificate=cert)
+
+
+def _multichain(model: MDP, objective: Objective, why: str) -> StationaryResult:
+    """The unconstrained multichain LP's policy, polished by multichain PI."""
+    lp, _ = solve_multichain_lp(model, objective, ())
+    pol, ev, h, steps, changed = improve_policy(model, lp.policy, model.cost(objective), objective)
+    note = f"the unichain LP's value is not attained from the start ({why})"
+    return stationary_result(
+        model=model,
+        policy=pol,
+        evaluation=ev,
+        objective=objective,
+        method="lp",
+        solver=lp.solver.with_stats(
+            crossover_iterations=steps, crossover_changed_states=int(changed.sum())
+        ),
+        iterations=lp.iterations + steps,
+        values=h,
+        occupation=lp.occupation,
+        notes=lp.notes + (note,),
+    )
+
+
+def _restricted(model: MDP, keep: np.ndarray) -> MDP:
+    """The model on the states ``keep`` (closed under every action), renumbered."""
+    index = -np.ones(model.n_states, dtype=np.int64)
+    index[keep] = np.arange(int(keep.sum()))
+    pairs = keep[model.state_of]
+    P = model.P[np.flatnonzero(pairs)][:, np.flatnonzero(keep)]
+    initial = None if model.initial is None else model.initial[keep]
+    return MDP(
+        n_states=int(keep.sum()),
+        state_of=index[model.state_of[pairs]],
+        action_of=model.action_of[pairs],
+        P=P,
+        metrics={m: v[pairs] for m, v in model.metrics.items()},
+        start=int(index[model.start]),
+        actions=model.actions,
+        initial=initial,
+    )
+
+
+def run_all(model: MDP, objective: Objective, constraints=()) -> StationaryResult:
+    """The ``all`` method (module docstring)."""
+    lp = run_lp(model, objective, constraints)
+    if constraints:
+        note = "RVI and PI do not apply to constraints; the duality certificate is the check"
+        return lp.replace(method="all", notes=lp.notes + (note,))
+    pi = run_pi(model, objective)
+    multichain = np.ptp(pi.gain) > 1e-9 * max(1.0, float(np.max(np.abs(pi.gain))))
+    others = (pi,) if multichain else (run_rvi(model, objective), pi)
+    note = ("the optimal gain depends on the start (multichain): RVI does not apply",)
+    return lp.replace(
+        method="all",
+        crosscheck=crosscheck(lp, *others, objective=objective),
+        notes=lp.notes + (note if multichain else ()),
+    )
+
+
+def with_gain(res: StationaryResult, objective: Objective) -> StationaryResult:
+    """``res`` with the gain of its policy in every state: one number where the policy's
+    chain has one closed class, else the multichain evaluation equations. A randomized
+    constrained policy keeps its gain from the start (its ``objective``)."""
+    if res.bounds:
+        return res
+    model = res.model
+    if len(recurrent_classes(model.policy_matrix(res.policy))) == 1:
+        return res.replace(gain=np.full(model.n_states, res.truncated.objective))
+    cost, weight = model.cost(objective), model.magnitude(objective)
+    g, _ = gain_and_bias(model, res.policy, cost, weight)
+    return res.replace(gain=g)
