@@ -44,7 +44,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-__all__ = ["gth_solve", "GTH_SOLVE_MAX_WORK", "CAREFUL_TIME"]
+__all__ = ["gth_solve", "gth_factor", "gth_law", "GTH_SOLVE_MAX_WORK", "CAREFUL_TIME"]
 
 #: the most band operations (states x lower x upper bandwidth) :func:`gth_solve` takes on
 #: (a few seconds); past it the caller's LU stands
@@ -86,13 +86,17 @@ def gth_solve(Q: sp.sparray, exits: np.ndarray, rhs: np.ndarray) -> np.ndarray |
     >>> [float(v / (2 / eps)) for v in t]  # relative to the exact times, to rounding
     [1.0, 1.0]
     """
+    solve = gth_factor(Q, exits)
+    return None if solve is None else solve(rhs)
+
+
+def gth_factor(Q: sp.sparray, exits: np.ndarray):
+    r"""The subtraction-free factors of :math:`I - Q` (:func:`gth_solve`), as a function
+    ``solve(rhs, trans=False)`` of :math:`(I - Q)\,x = b` (``trans``: of
+    :math:`(I - Q)^T x = b`, by the same factors transposed, again adding non-negative
+    terms only); ``None`` past :data:`GTH_SOLVE_MAX_WORK`."""
     Q = sp.csr_array(Q)
     n = Q.shape[0]
-    b = np.asarray(rhs, dtype=float)
-    vector = b.ndim == 1
-    B = b.reshape(n, -1)
-    if n == 0:
-        return b.copy()
     Qc = sp.coo_array(Q)
     off = (Qc.row != Qc.col) & (Qc.data != 0.0)
     rows, cols, vals = Qc.row[off], Qc.col[off], Qc.data[off]
@@ -106,22 +110,65 @@ def gth_solve(Q: sp.sparray, exits: np.ndarray, rhs: np.ndarray) -> np.ndarray |
     dense = 4 * (lower + upper) > n  # a wide band: eliminate on the dense matrix
     if (n**3 / 3 if dense else n * max(lower, 1) * max(upper, 1)) > GTH_SOLVE_MAX_WORK:
         return None
-    if dense:
-        L, U = _dense_factors(n, r, c, vals, np.asarray(exits, dtype=float)[order])
+    e = np.asarray(exits, dtype=float)[order]
+    if n == 0:
+        L = U = None
+    elif dense:
+        L, U = _dense_factors(n, r, c, vals, e)
     else:
-        L, U = _band_factors(n, lower, upper, r, c, vals, np.asarray(exits, dtype=float)[order])
-    if L is None:  # a closed set (or a time to leave past the floating-point range)
-        return np.full(b.shape, np.inf)
-    Bp = B[order]
-    pos, neg = np.maximum(Bp, 0.0), np.maximum(-Bp, 0.0)
-    both = np.hstack([pos, neg])
-    y = spla.spsolve_triangular(L, both, lower=True, unit_diagonal=True)
-    x2 = spla.spsolve_triangular(U, y, lower=False)
-    m = B.shape[1]
-    xp = x2[:, :m] - x2[:, m:]
-    out = np.empty_like(xp)
-    out[order] = xp
-    return out[:, 0] if vector else out
+        L, U = _band_factors(n, lower, upper, r, c, vals, e)
+
+    def solve(rhs: np.ndarray, trans: bool = False) -> np.ndarray:
+        b = np.asarray(rhs, dtype=float)
+        if n == 0:
+            return b.copy()
+        if L is None:  # a closed set (or a time to leave past the floating-point range)
+            return np.full(b.shape, np.inf)
+        B = b.reshape(n, -1)[order]
+        both = np.hstack([np.maximum(B, 0.0), np.maximum(-B, 0.0)])
+        if trans:  # M^T = U^T L^T
+            y = spla.spsolve_triangular(sp.csr_array(U.T), both, lower=True)
+            x2 = spla.spsolve_triangular(sp.csr_array(L.T), y, lower=False, unit_diagonal=True)
+        else:
+            y = spla.spsolve_triangular(L, both, lower=True, unit_diagonal=True)
+            x2 = spla.spsolve_triangular(U, y, lower=False)
+        m = B.shape[1]
+        out = np.empty((n, m))
+        out[order] = x2[:, :m] - x2[:, m:]
+        return out.reshape(b.shape)
+
+    return solve
+
+
+def gth_law(P: sp.sparray, reference: int) -> np.ndarray | None:
+    r"""The stationary law of an irreducible stochastic ``P`` to entrywise accuracy: with
+    :math:`Q` the chain without ``reference`` and each state's exit its probability of a
+    move to ``reference``, the expected visits between two visits to ``reference`` solve
+    :math:`(I - Q)^T x = P(r, \cdot)` (:func:`gth_factor`), and :math:`p \propto (1, x)`.
+    ``None`` past :data:`GTH_SOLVE_MAX_WORK`.
+
+    Examples
+    --------
+    Two blocks coupled by 1e-12 each way: the law is one half in each, exactly.
+
+    >>> eps = 1e-12
+    >>> P = sp.csr_array([[1 - eps, eps], [eps, 1 - eps]])
+    >>> gth_law(P, 0).tolist()
+    [0.5, 0.5]
+    """
+    P = sp.csr_array(P)
+    n = P.shape[0]
+    rest = np.flatnonzero(np.arange(n) != reference)
+    Pr = P[rest]
+    solve = gth_factor(Pr[:, rest], np.asarray(Pr[:, [reference]].sum(axis=1)).ravel())
+    if solve is None:
+        return None
+    x = solve(P[[reference]][:, rest].toarray().ravel(), trans=True)
+    p = np.empty(n)
+    p[reference], p[rest] = 1.0, x
+    if not np.all(np.isfinite(p)):
+        return None
+    return p / p.sum()
 
 
 def _band_factors(n, lower, upper, r, c, vals, e_in):

@@ -24,6 +24,7 @@ __all__ = [
     "Constraint",
     "BoundRow",
     "bound_rows",
+    "merged_constraints",
     "lagrangian",
     "metric_name",
 ]
@@ -204,6 +205,45 @@ def bound_rows(constraints: Iterable[Constraint] | Constraint) -> list[BoundRow]
         for sense, b in c.bounds():
             rows.append(BoundRow(c.metric, 1.0 if sense == "<=" else -1.0, b))
     return rows
+
+
+def merged_constraints(constraints) -> tuple[tuple[Constraint, ...], str | None]:
+    """The same feasible set with one bound per metric and sense: the tightest
+    ``at_most`` and the tightest ``at_least`` of each metric (a budget given twice, or 50
+    times, is one row of the LP, not a degenerate basis), and a note saying what was
+    merged (``None`` where nothing was). A metric whose tightest bounds contradict each
+    other keeps both, as two constraints: the solve calls them infeasible.
+
+    Examples
+    --------
+    >>> cons, note = merged_constraints([Constraint("d", at_most=5), Constraint("d", at_most=4),
+    ...                                  Constraint("e", at_least=1)])
+    >>> cons, note
+    ((Constraint(metric='d', at_most=4.0, at_least=None), Constraint(metric='e', at_most=None, at_least=1.0)), 'the 3 constraints are merged into 2: one bound per metric and sense, the tightest')
+    """
+    rows = bound_rows(constraints)
+    given = len((constraints,) if isinstance(constraints, Constraint) else tuple(constraints))
+    tightest: dict[str, dict[float, float]] = {}
+    for r in rows:
+        per = tightest.setdefault(r.metric, {})
+        old = per.get(r.sign)
+        tighter = min if r.sign > 0 else max  # the least at_most, the largest at_least
+        per[r.sign] = r.bound if old is None else tighter(old, r.bound)
+    merged = []
+    for metric, per in tightest.items():
+        hi, lo = per.get(1.0), per.get(-1.0)
+        if hi is not None and lo is not None and lo > hi:
+            merged += [Constraint(metric, at_most=hi), Constraint(metric, at_least=lo)]
+        else:
+            merged.append(Constraint(metric, at_most=hi, at_least=lo))
+    if len(bound_rows(merged)) == len(rows):
+        cons = (constraints,) if isinstance(constraints, Constraint) else tuple(constraints)
+        return cons, None
+    note = (
+        f"the {given} constraints are merged into {len(merged)}: one bound per metric and "
+        "sense, the tightest"
+    )
+    return tuple(merged), note
 
 
 def lagrangian(objective: Objective, rows: Sequence[BoundRow], mu: Sequence[float]) -> Objective:

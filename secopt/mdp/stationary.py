@@ -26,6 +26,18 @@ with a probability :math:`e` below :data:`STICKY_ESCAPE` still costs the LU abou
 at the corner, which transmits with probability 2e-6, every metric came out 1.3e-10
 off), so sticky classes up to :data:`STICKY_GTH_MAX_STATES` states are solved by GTH
 too (:func:`solved_by_gth`); a larger one keeps the LU and its :math:`u/e`.
+
+Slowly mixing classes
+---------------------
+A class may have no sticky state and still mix slowly: two blocks coupled by 1e-9 each
+way leave every state with probability about one half, yet the LU pivots of the coupling
+lose about :math:`u\,\tau` of relative accuracy, with :math:`\tau` the expected time to
+reach the reference state. The same factors give :math:`\tau` (one more solve,
+:math:`(I - Q)\,\tau = 1` with the transposed factors); past
+:data:`~secopt.mdp.gth.CAREFUL_TIME` the law is taken from the subtraction-free
+elimination of :func:`secopt.mdp.gth.gth_law` (the expected visits between two returns
+to the reference), or from dense GTH where the band is too wide; past both sizes the LU
+stands.
 """
 
 from __future__ import annotations
@@ -35,7 +47,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from secopt.base.errors import SolverError
-from secopt.mdp.linalg import gth_stationary, scaled_m_matrix, solve_m_matrix
+from secopt.mdp.gth import CAREFUL_TIME, gth_law
+from secopt.mdp.linalg import factor_m_matrix, gth_stationary, scaled_m_matrix
 
 __all__ = [
     "stationary_distribution",
@@ -141,7 +154,9 @@ LIGHT_REFERENCE = 1e-3
 def _scaled_stationary(
     Pc, w: np.ndarray, r: int, last: bool = False, ordering: str = "natural"
 ) -> np.ndarray | None:
-    """``p`` from the scaled stationary equations with ``y(r) = 1`` (``None`` if singular)."""
+    """``p`` from the scaled stationary equations with ``y(r) = 1`` (``None`` if singular);
+    by subtraction-free elimination where the time to reach ``r`` is long (module
+    docstring, "Slowly mixing classes")."""
     m = w.size
     # M = I - D Pc^T D^{-1}; one (redundant) equation is replaced by y(r) = 1, which
     # keeps M sparse (a dense normalisation row would fill the LU factors).
@@ -151,9 +166,19 @@ def _scaled_stationary(
     rhs = np.zeros(m)
     rhs[r] = 1.0
     try:
-        y = solve_m_matrix(M, rhs, last=r if last else None, ordering=ordering)
+        solve = factor_m_matrix(M, last=r if last else None, ordering=ordering)
+        y = solve(rhs)
+        # M^T x = 1/w  <=>  t = w x solves t(s) = 1 + sum_{s' != r} P(s, s') t(s'):
+        # the expected time to reach r
+        times = w * solve(1.0 / w, "T")
     except RuntimeError:  # SuperLU: "Factor is exactly singular"
         return None
+    if not (np.all(np.isfinite(times)) and times.min() >= 0.0) or times.max() > CAREFUL_TIME:
+        p = gth_law(Pc, r)
+        if p is None and m <= GTH_MAX_STATES:
+            p = gth_stationary(Pc)
+        if p is not None:
+            return p
     if not np.all(np.isfinite(y)):
         return None
     return y / w

@@ -4,7 +4,9 @@ r"""One door to every solve: :func:`solve`, and the named doors that are exactly
 
 1. checks its arguments: the model (an :class:`~secopt.mdp.core.MDP`, or a registered
    finite-horizon kind), the objective and constraints and the metrics they name, and the
-   criterion's keyword (``discount=`` or ``horizon=``, not both);
+   criterion's keyword (``discount=`` or ``horizon=``, not both); constraints repeated or
+   nested on one metric become one bound per metric and sense, the tightest (a note says
+   so);
 2. looks the method up in the method table (:mod:`secopt.solvers.table`): the
    criterion's default where none is named; a method the criterion lacks, or one that
    takes no constraints, is refused naming the methods that apply;
@@ -42,7 +44,7 @@ from collections.abc import Sequence
 from secopt.base import validate
 from secopt.base.errors import InfeasibleError, InputError
 from secopt.mdp.core import MDP
-from secopt.mdp.objective import Constraint, Objective, bound_rows
+from secopt.mdp.objective import Constraint, Objective, bound_rows, merged_constraints
 from secopt.solvers.finish import finishes, model_objective_constraints
 from secopt.solvers.result import InfeasibleResult, Result
 from secopt.solvers.table import Task, lookup
@@ -104,20 +106,23 @@ def solve(
     >>> r.status, round(r.objective, 12), [m.actions[a] for a in r.policy.argmax(axis=1)]
     ('optimal', 0.833333333333, ['keep', 'repair', 'repair'])
     """
-    task = _task(model, objective, constraints, discount, horizon)
+    task, merged = _task(model, objective, constraints, discount, horizon)
     row = lookup(task, method)
     opts = validate.options(options, row.options, f"method {row.name!r}")
     try:
-        return row.run(task, **opts)
+        res = row.run(task, **opts)
     except InfeasibleError as exc:
-        return InfeasibleResult.of(exc, row.name)
+        res = InfeasibleResult.of(exc, row.name)
+    return res if merged is None else res.replace(notes=res.notes + (merged,))
 
 
-def _task(model, objective, constraints, discount, horizon) -> Task:
-    """The checked arguments of :func:`solve` (module docstring, step 1)."""
+def _task(model, objective, constraints, discount, horizon) -> tuple[Task, str | None]:
+    """The checked arguments of :func:`solve` (module docstring, step 1), with the
+    constraints merged to one bound per metric and sense
+    (:func:`~secopt.mdp.objective.merged_constraints`) and the note saying so."""
     validate.instance(objective, "objective", Objective)
-    rows = bound_rows(constraints)  # checks that each entry is a Constraint
-    cons = (constraints,) if isinstance(constraints, Constraint) else tuple(constraints)
+    cons, merged = merged_constraints(constraints)  # checks that each entry is a Constraint
+    rows = bound_rows(cons)
     if discount is not None and horizon is not None:
         raise InputError("give discount or horizon, not both (found both)")
     if discount is not None:
@@ -135,7 +140,7 @@ def _task(model, objective, constraints, discount, horizon) -> Task:
             f"horizon must be the model's own ({model.horizon}) for {kind.description}, "
             f"found {horizon}"
         )
-    return task
+    return task, merged
 
 
 def solve_lp(

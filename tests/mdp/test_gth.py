@@ -26,9 +26,10 @@ def _birth_death(n, up, down):
     return sp.csr_array((vals, (rows, cols)), shape=(n, n)), exits
 
 
-def _exact(Q, exits, b):
+def _exact(Q, exits, b, transpose=False):
     """The solution in exact rationals (Gauss-Jordan over fractions), the diagonal written
-    as exit + off-diagonal row sum, as the model means it."""
+    as exit + off-diagonal row sum, as the model means it (``transpose``: of the
+    transposed system, that same matrix transposed)."""
     Qd = Q.toarray()
     n = Qd.shape[0]
     M = [[Fraction(0)] * n + [Fraction(b[i])] for i in range(n)]
@@ -37,6 +38,8 @@ def _exact(Q, exits, b):
             if i != j:
                 M[i][j] = -Fraction(Qd[i, j])
         M[i][i] = Fraction(exits[i]) + sum(Fraction(Qd[i, j]) for j in range(n) if j != i)
+    if transpose:
+        M = [[M[j][i] for j in range(n)] + [M[i][n]] for i in range(n)]
     for k in range(n):
         p = M[k][k]
         M[k] = [v / p for v in M[k]]
@@ -106,3 +109,30 @@ def test_tiny_systems(n):
     np.testing.assert_allclose(
         gth_solve(Q, np.full(n, 0.25), np.arange(1.0, n + 1)), 4 * np.arange(1.0, n + 1)
     )
+
+
+def test_the_transposed_factors_solve_the_transposed_system():
+    """``gth_factor(...)(b, trans=True)`` solves ``(I - Q)^T x = b``: against exact
+    rationals on the transposed matrix (the diagonal is the original's: each state's exit
+    plus its off-diagonal row sum)."""
+    Q, exits = _birth_death(12, 0.09, 0.44)
+    b = np.linspace(1.0, 2.0, 12)
+    solve = gth.gth_factor(Q, exits)
+    exact = _exact(Q, exits, b, transpose=True)
+    assert exact[0] > 1e9  # a long passage: the LU's pivots would lose digits
+    np.testing.assert_allclose(solve(b, trans=True), exact, rtol=1e-13)
+
+
+def test_the_law_of_two_blocks_coupled_by_1e_12():
+    """Two 3-state cycles, each left once in 1e12 steps, into the other: by symmetry each
+    state carries 1/6 exactly; each block's states share its mass by the cycle's balance
+    (a deterministic cycle: equal). GTH's law matches to rounding."""
+    eps = 1e-12
+    P = np.zeros((6, 6))
+    for blk in (0, 3):
+        for i in range(3):
+            P[blk + i, blk + (i + 1) % 3] = 1.0
+    P[2, 2 - 2], P[2, 3] = 1 - eps, eps  # state 2 goes on to 0, or rarely to 3
+    P[5, 3], P[5, 0] = 1 - eps, eps
+    law = gth.gth_law(sp.csr_array(P), 0)
+    np.testing.assert_allclose(law, np.full(6, 1 / 6), rtol=1e-14)

@@ -100,3 +100,21 @@ def test_a_zero_weight_ignores_an_infinite_metric():
     the value of its information (0 * inf was NaN)."""
     o = Objective({"estimation_error": 0.0, "information": 1.0})
     assert o.value({"estimation_error": math.inf, "information": 2.0}) == 2.0
+
+
+def test_merged_constraints_keep_the_tightest_bound_per_metric_and_sense():
+    """Repeated and nested bounds become one per metric and sense; a metric whose
+    tightest bounds contradict keeps both (the solve then calls it infeasible)."""
+    from secopt.mdp.objective import merged_constraints
+
+    cons = [Constraint("d", at_most=3), Constraint("d", at_most=2), Constraint("d", at_least=1)]
+    cons += [Constraint("e", at_least=4), Constraint("e", at_least=5)]
+    merged, note = merged_constraints(cons)
+    assert merged == (Constraint("d", at_most=2, at_least=1), Constraint("e", at_least=5))
+    assert "5 constraints" in note
+    crossed, _ = merged_constraints(
+        [Constraint("d", at_most=1), Constraint("d", at_least=2), Constraint("d", at_least=3)]
+    )
+    assert crossed == (Constraint("d", at_most=1), Constraint("d", at_least=3))
+    single = [Constraint("d", at_most=1)]
+    assert merged_constraints(single) == (tuple(single), None)

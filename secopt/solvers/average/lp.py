@@ -101,7 +101,13 @@ __all__ = [
 
 
 class UnattainedValue(SolverError):
-    """The unichain LP's value is not attained from the start (:func:`lp_result`)."""
+    """The unichain LP's value lies below the exact value of its polished policy
+    (:func:`lp_result`); ``result`` holds that policy's answer, which satisfies the
+    multichain optimality equations in every state."""
+
+    def __init__(self, message: str, result: StationaryResult | None = None):
+        super().__init__(message)
+        self.result = result
 
 
 #: the most states the LP is run on (module docstring, "Size")
@@ -373,12 +379,6 @@ def _solve_once(
     value = ev.value(objective)
     raw_obj = float(cost @ sol.x) if rows else sol.value
     scale = max(1.0, abs(value))
-    if not rows and value > raw_obj + value_rtol * scale:
-        raise UnattainedValue(
-            f"LP value {raw_obj:.12g} lies below the exact value {value:.12g} of its "
-            "crossed-over policy, which is optimal from every state: the start cannot reach "
-            "the LP's best closed class with probability one"
-        )
     if not rows and raw_obj - value > 1e3 * value_rtol * scale:
         raise SolverError(
             f"LP value {raw_obj:.12g} and the exact value {value:.12g} of its policy differ "
@@ -405,4 +405,13 @@ def _solve_once(
         values=cx.bias,
         occupation=sol.x,
     )
-    return res.replace(bounds=cmdp.bounds_of(rows, sol.mu, ev.metrics, res.metrics, value))
+    res = res.replace(bounds=cmdp.bounds_of(rows, sol.mu, ev.metrics, res.metrics, value))
+    if not rows and value > raw_obj + value_rtol * scale:
+        raise UnattainedValue(
+            f"LP value {raw_obj:.12g} lies below the exact value {value:.12g} of its "
+            "crossed-over policy, which is optimal from every state: the start cannot reach "
+            "the LP's best closed class with probability one, or the LP cannot resolve the "
+            "chain's slowest passages",
+            result=res,
+        )
+    return res

@@ -14,20 +14,23 @@ r"""How each average-cost method answers any finite model: the runs of the metho
     recurrent class among the states the start cannot reach
     (:func:`secopt.mdp.structure.closed_core`), it therefore runs on the states the start
     can reach under some policy, and its policy is extended to the others by multichain
-    policy iteration with the reached states frozen. Where even
-    there the exact value of its crossed-over policy lies above the LP's value (the
-    start reaches several closed classes and cannot choose the best: two absorbing
-    states it falls into with probability 1/2 each), the multichain LP of Puterman
-    §9.3 answers instead (:mod:`secopt.solvers.average.multichain_lp`, its policy
-    polished by multichain policy iteration), and so it does for a constrained design
-    whose unichain answer fails or whose duality certificate does. A model whose
+    policy iteration with the reached states frozen. Where even there the exact value
+    of its crossed-over policy lies above the LP's value (the start reaches several
+    closed classes and cannot choose the best: two absorbing states it falls into with
+    probability 1/2 each; or the LP's tolerance hides a coupling of 1e-9), that policy is
+    the answer: the crossover polishes it by multichain policy iteration, so it satisfies
+    the multichain optimality equations in every state and is optimal from the start
+    (Puterman Theorem 9.2.6), and a note gives the LP's value. A constrained design
+    whose unichain answer fails or whose duality certificate does goes to the multichain
+    LP of Puterman §9.3 (:mod:`secopt.solvers.average.multichain_lp`). A model whose
     extension says no (hint ``multichain_lp = False``: the paper's counter models, whose
     costs span 1e40, which the unscaled multichain LP cannot resolve) keeps the unichain
     LP's error.
 ``all``
     The LP, policy iteration and, where the optimal gain is constant, RVI, required to
-    agree (:func:`secopt.solvers.crosscheck.crosscheck`); with constraints the certified
-    LP, whose duality certificate is the independent check.
+    agree (:func:`secopt.solvers.crosscheck.crosscheck`); where RVI refuses (a chain that
+    mixes too slowly for its rule) the LP and PI, with RVI's reason in a note; with
+    constraints the certified LP, whose duality certificate is the independent check.
 
 Every answer carries the gain of its policy in every state (``gain``), which differs
 across states where the optimal gain does.
@@ -115,9 +118,9 @@ def _lp(model: MDP, objective: Objective, cons, options) -> StationaryResult:
             return res
         why = f"its duality gap is {res.certificate.gap:.2g}"
     except UnattainedValue as exc:
-        if not allowed:
+        if not allowed or exc.result is None:
             raise
-        return _multichain(model, objective, str(exc))
+        return _unattained(exc)
     except SolverError as exc:
         if not cons or not allowed:
             raise
@@ -132,25 +135,13 @@ def _lp(model: MDP, objective: Objective, cons, options) -> StationaryResult:
     return res.replace(bounds=merge_equalities(bounds), certificate=cert)
 
 
-def _multichain(model: MDP, objective: Objective, why: str) -> StationaryResult:
-    """The unconstrained multichain LP's policy, polished by multichain PI."""
-    lp, _ = solve_multichain_lp(model, objective, ())
-    pol, ev, h, steps, changed = improve_policy(model, lp.policy, model.cost(objective), objective)
-    note = f"the unichain LP's value is not attained from the start ({why})"
-    return stationary_result(
-        model=model,
-        policy=pol,
-        evaluation=ev,
-        objective=objective,
-        method="lp",
-        solver=lp.solver.with_stats(
-            crossover_iterations=steps, crossover_changed_states=int(changed.sum())
-        ),
-        iterations=lp.iterations + steps,
-        values=h,
-        occupation=lp.occupation,
-        notes=lp.notes + (note,),
-    )
+def _unattained(exc: UnattainedValue) -> StationaryResult:
+    """The crossed-over policy when the unichain LP's value lies below it: that policy
+    satisfies the multichain optimality equations in every state (the crossover polishes
+    by multichain PI), so it is optimal from the start; the LP's value was the least gain
+    over the classes, or its tolerance on the slowest passages."""
+    note = f"{exc}; that policy, polished by multichain PI, is the answer"
+    return exc.result.replace(notes=exc.result.notes + (note,))
 
 
 def _restricted(model: MDP, keep: np.ndarray) -> MDP:
@@ -179,13 +170,18 @@ def run_all(model: MDP, objective: Objective, constraints=()) -> StationaryResul
         note = "RVI and PI do not apply to constraints; the duality certificate is the check"
         return lp.replace(method="all", notes=lp.notes + (note,))
     pi = run_pi(model, objective)
-    multichain = np.ptp(pi.gain) > 1e-9 * max(1.0, float(np.max(np.abs(pi.gain))))
-    others = (pi,) if multichain else (run_rvi(model, objective), pi)
-    note = ("the optimal gain depends on the start (multichain): RVI does not apply",)
+    others, notes = (pi,), ()
+    if np.ptp(pi.gain) > 1e-9 * max(1.0, float(np.max(np.abs(pi.gain)))):
+        notes = ("the optimal gain depends on the start (multichain): RVI does not apply",)
+    else:
+        try:
+            others = (run_rvi(model, objective), pi)
+        except SolverError as exc:  # a chain too slow for its rule: it says why
+            notes = (f"RVI refused, so LP and PI are cross-checked: {exc}",)
     return lp.replace(
         method="all",
         crosscheck=crosscheck(lp, *others, objective=objective),
-        notes=lp.notes + (note if multichain else ()),
+        notes=lp.notes + notes,
     )
 
 
