@@ -225,14 +225,8 @@ def result_row(res) -> dict:
 
 def _randomized(res) -> str:
     """``"(n, n_e) = (3, 1): transmit 0.42; ..."`` for the randomized states."""
-    from secopt.solvers.result import randomized_states
-
     lay, model = res.model.layout, res.model
-    states = (
-        res.basis.randomized
-        if res.basis is not None
-        else np.flatnonzero(randomized_states(res.policy, res.distribution))
-    )
+    states = res.basis.randomized if res.basis is not None else res.randomized()
     parts = []
     for s in states[:8]:
         probs = ", ".join(

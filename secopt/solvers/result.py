@@ -41,7 +41,7 @@ import numpy as np
 from secopt.base import providers, validate
 from secopt.base.tolerances import RANDOMIZED_TOL
 from secopt.mdp.core import MDP
-from secopt.mdp.evaluate import Evaluation
+from secopt.mdp.evaluate import Evaluation, reachable
 from secopt.mdp.objective import Objective
 from secopt.mdp.tails import untruncated
 from secopt.solvers.parts import (
@@ -100,11 +100,19 @@ def objective_value(objective: Objective, metrics: Mapping[str, float]) -> float
     return objective.value(metrics)
 
 
-def randomized_states(policy: np.ndarray, distribution: np.ndarray) -> np.ndarray:
-    """Recurrent states (positive long-run mass) whose likeliest action has probability
-    below ``1 - RANDOMIZED_TOL``."""
+def randomized_states(
+    policy: np.ndarray, distribution: np.ndarray, model: MDP | None = None
+) -> np.ndarray:
+    """States whose likeliest action has probability below ``1 - RANDOMIZED_TOL`` among
+    those with positive long-run mass and, given the ``model``, those the start reaches
+    under the policy (a transient start that randomizes counts too)."""
     top = np.max(policy, axis=1)
-    return np.flatnonzero((distribution > 0) & (top < 1.0 - RANDOMIZED_TOL))
+    mixed = top < 1.0 - RANDOMIZED_TOL
+    seen = distribution > 0
+    if model is not None and np.any(mixed & ~seen):
+        support = np.flatnonzero(model.start_distribution > 0)
+        seen[reachable(model.policy_matrix(policy), support)] = True
+    return np.flatnonzero(seen & mixed)
 
 
 @functools.singledispatch
@@ -191,7 +199,8 @@ class StationaryResult(Result):
         Long-run state distribution under ``policy`` from the start (truncated model).
     truncation : Truncation
     randomized_states : int
-        Recurrent states where the policy randomizes.
+        States where the policy randomizes: recurrent ones, and transient ones the start
+        reaches under it.
     values : (S,) ndarray or None
         Relative values (RVI) or bias (LP crossover, PI), ``values[start] = 0``.
     occupation : (L,) ndarray or None
@@ -246,8 +255,9 @@ class StationaryResult(Result):
         return self.model.layout.grid(self.transmit_probability)
 
     def randomized(self) -> np.ndarray:
-        """Indices of the recurrent states where the policy randomizes."""
-        return randomized_states(self.policy, self.distribution)
+        """Indices of the states where the policy randomizes: recurrent ones, and the
+        transient ones the start reaches."""
+        return randomized_states(self.policy, self.distribution, self.model)
 
     def _repr_fields(self) -> str:
         return f", N={self.truncation.N}, randomized_states={self.randomized_states}"
@@ -404,7 +414,7 @@ def stationary_result(
         policy=policy,
         distribution=evaluation.distribution,
         truncation=Truncation(model.truncation, evaluation.boundary_mass),
-        randomized_states=int(randomized_states(policy, evaluation.distribution).size),
+        randomized_states=int(randomized_states(policy, evaluation.distribution, model).size),
         recurrent_classes=len(evaluation.recurrent_classes),
         **fields,
     )
