@@ -36,6 +36,7 @@ from secopt.mdp.evaluate import evaluate_policy
 from secopt.mdp.objective import Constraint, Objective, bound_rows
 from secopt.models import measurement_dp as _measurement  # noqa: F401 (registers its kind)
 from secopt.models.annotate import classify_problem, witness_levels_of
+from secopt.models.extension import estimation
 from secopt.models.finite import finite_model
 from secopt.models.known import known_model
 from secopt.models.link_theory import threshold_policy
@@ -262,8 +263,11 @@ class Problem:
         """A reused model must be this problem's: same kind, system and truncation."""
         measurement = self.kind == "measurement"
         validate.instance(model, "model", MeasurementModel if measurement else MDP)
-        system = model.system if measurement else getattr(model.params, "system", None)
-        truncation_ok = self.kind != "infinite" or model.truncation == self.truncation
+        ext = None if measurement else estimation(model)
+        system = model.system if measurement else getattr(ext, "system", None)
+        truncation_ok = (
+            self.kind != "infinite" or getattr(ext, "truncation", None) == self.truncation
+        )
         if system is not self.system or not truncation_ok:
             raise InputError(
                 "model must be this problem's model (Problem.model()), found one built for "

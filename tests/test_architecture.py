@@ -85,3 +85,53 @@ def test_a_result_renders_without_importing_io_first():
         "secopt.io.contract": True,
         "secopt.io.report": True,
     }
+
+
+#: the estimation model's data (issue 37): they live in its extension, never in the core
+ESTIMATION_FIELDS = {
+    "boundary",
+    "transmitting",
+    "reset_action",
+    "family",
+    "truncation",
+    "params",
+    "tails",
+    "boundary_mass",
+    "transmit_probability",
+    "transmit_decisions",
+}
+
+
+def test_the_core_names_no_field_of_the_estimation_model():
+    """No attribute of that name is read or defined in the core's code (base, mdp,
+    solvers; docstrings may explain what a domain does with a hook), the core MDP has none
+    of them, and a user's result has no truncation, transmit probabilities or grid."""
+    import ast
+    import dataclasses
+
+    import numpy as np
+
+    import secopt
+    from secopt.mdp.core import MDP
+
+    found = []
+    for pkg in ("base", "mdp", "solvers"):
+        for path in (ROOT / "secopt" / pkg).rglob("*.py"):
+            if path.name == "tails.py":  # the counters' own module, moving to the domain
+                continue
+            for node in ast.walk(ast.parse(path.read_text())):
+                name = None
+                if isinstance(node, ast.Attribute):
+                    name = node.attr
+                elif isinstance(node, (ast.FunctionDef, ast.arg)):
+                    name = getattr(node, "name", None) or getattr(node, "arg", None)
+                elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
+                    name = node.target.id
+                if name in ESTIMATION_FIELDS:
+                    found.append(f"{path.relative_to(ROOT)}:{node.lineno} {name}")
+    assert not found, found
+    assert not ESTIMATION_FIELDS & {f.name for f in dataclasses.fields(MDP)}
+    m = MDP.from_arrays(np.ones((2, 2, 2)) / 2, {"c": [[1.0, 2.0], [3.0, 4.0]]})
+    res = secopt.solve(m, secopt.Objective({"c": 1.0}))
+    for attr in ("truncation", "transmit_probability", "grid", "boundary_mass"):
+        assert not hasattr(res, attr), attr

@@ -20,6 +20,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import secopt
+from secopt.models.extension import estimation
 
 system = secopt.System([[1.2, 0.2], [0.3, 0.8]], [[1, 1]], [[1, 0], [0, 1]], [[1]])
 link = secopt.MarkovChannel(
@@ -143,7 +144,7 @@ with warnings.catch_warnings():
     iid_unknown = secopt.solve_rvi(
         secopt.unknown_model(system, secopt.Channel(0.6, 0.6), 6), objective
     )
-beliefs = gilbert.model().params.beliefs
+beliefs = estimation(gilbert.model()).params.beliefs  # the counter model's own data
 print(f"{beliefs.vectors.shape[0]} beliefs over symbols {beliefs.alphabet.tolist()}")
 print(f"unknown - known = {comparison.value_of_information:.3g} (value of knowing P_e)")
 assert beliefs.vectors.shape[0] == (3**6 - 1) // 2 and comparison.value_of_information >= 0

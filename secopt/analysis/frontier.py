@@ -27,6 +27,7 @@ from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.mdp.objective import Constraint, Objective, bound_rows
 from secopt.mdp.tails import untruncated
+from secopt.models.extension import estimation
 from secopt.solvers.average.cmdp.certify import certify
 from secopt.solvers.average.pi import policy_iteration
 
@@ -297,7 +298,8 @@ def frontier(
         ysign=ys,
         constraints=constraints,
     )
-    unt = [untruncated(model, verts[k], evaluate_policy(model, verts[k])) for k in keys]
+    tails = () if estimation(model) is None else estimation(model).tails
+    unt = [untruncated(model, verts[k], evaluate_policy(model, verts[k]), tails) for k in keys]
     return Frontier(
         x_metric, y_metric, sense, V, T, pols, np.array(pts), pids, np.array(pmult), sweep, unt
     )

@@ -67,7 +67,9 @@ from secopt.analysis.simulate_link import link_action_grid, simulate_link_blocks
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.base.executor import SERIAL
+from secopt.mdp.core import MDP
 from secopt.models.beliefs import eavesdrop_alphabet
+from secopt.models.extension import estimation
 from secopt.plant.channel import Channel
 from secopt.plant.link import MarkovChannel
 from secopt.plant.metrics import PAPER_METRICS
@@ -185,7 +187,7 @@ def simulate(
             "executor must be an executor (secopt.base.executor; e.g. secopt.apps.executor."
             f"executor(workers=2)), found {validate.describe(executor)}"
         )
-    unknown = model is not None and model.family == "unknown"
+    unknown = model is not None and getattr(estimation(model), "family", None) == "unknown"
     R = int(runs)
     size = block_runs(R)
     n_blocks = -(-R // size)
@@ -222,7 +224,7 @@ def simulate(
         system=system,
         channel=channel,
         policy=policy if isinstance(policy, (int, np.integer)) else np.asarray(policy, float),
-        beliefs_next=model.params.beliefs.next if unknown else None,
+        beliefs_next=estimation(model).params.beliefs.next if unknown else None,
         steps=int(steps),
         runs=R,
         seed=int(seed),
@@ -239,9 +241,10 @@ def simulate(
 def _link_beliefs(model, link: MarkovChannel, grid: np.ndarray):
     """``(next, symbol)`` when ``model`` is the unknown eavesdropper's on ``link`` (the
     grid's second axis is then the belief), else ``None``."""
-    if model is None or getattr(model, "family", None) != "unknown":
+    ext = estimation(model) if isinstance(model, MDP) else None
+    if ext is None or ext.family != "unknown":
         return None
-    params = model.params
+    params = ext.params
     if params.channel is not link:
         raise InputError("model must be the unknown-eavesdropper model built on this channel")
     B = params.beliefs.next.shape[0]
@@ -272,8 +275,9 @@ def _check_policy(policy, model):
             )
         return validate.integer(int(policy), "policy (threshold T)", minimum=0)
     grid = validate.array(policy, "policy grid")
-    if model is not None and model.family == "unknown":
-        want = (model.truncation + 1, len(model.params.beliefs.length))
+    ext = estimation(model) if isinstance(model, MDP) else None
+    if ext is not None and ext.family == "unknown":
+        want = (ext.truncation + 1, len(ext.params.beliefs.length))
         shape_text = f"{want} over (n, belief)"
     else:
         n = grid.shape[0] if grid.ndim == 2 else 0

@@ -71,10 +71,12 @@ def _frontier(args) -> int:
         )
     driven = fr.driven_by_truncation()
     if driven:
+        from secopt.models.extension import estimation
+
         worst = {fr.vertex_status(j) for j in driven}
         sys.stderr.write(
             f"secopt: warning: truncation: the frontier is the truncated model's (N = "
-            f"{model.truncation}); at {len(driven)} of its {len(fr.vertices)} vertices the "
+            f"{estimation(model).truncation}); at {len(driven)} of its {len(fr.vertices)} vertices the "
             f"policy's untruncated {fr.x_metric} or {fr.y_metric} is not the curve's "
             f"({', '.join(sorted(worst))}; see the CSV's status column); increase "
             "model.truncation\n"

@@ -10,6 +10,8 @@ import sys
 import warnings
 
 from secopt.base.errors import InputError
+from secopt.models.extension import estimation
+from secopt.models.results import as_estimation
 
 __all__ = ["evaluate", "simulate", "parse_policy"]
 
@@ -72,7 +74,7 @@ def evaluate(args) -> int:
         "metrics": {m: jsonable_float(v) for m, v in ex.metrics.items()},
         "infinite": ex.reasons,
         "paper_condition": ex.paper_condition,
-        "truncated": _truncated(problem, tr),
+        "truncated": _truncated(problem, model, tr),
     }
     if args.json:
         print_json(out)
@@ -93,12 +95,12 @@ def evaluate(args) -> int:
     return 0
 
 
-def _truncated(problem, evaluation) -> dict:
+def _truncated(problem, model, evaluation) -> dict:
     """The ``truncated`` block of ``evaluate --json``: the policy on the file's model."""
     return {
         "N": problem.truncation,
         "metrics": evaluation.metrics,
-        "boundary_mass": evaluation.boundary_mass,
+        "boundary_mass": estimation(model).boundary_mass(evaluation.distribution),
     }
 
 
@@ -126,7 +128,7 @@ def _evaluate_link(args, problem) -> int:
         "metrics": {m: jsonable_float(v) for m, v in ex.metrics.items()},
         "metric_status": ex.status,
         "infinite": ex.reasons,
-        "truncated": _truncated(problem, tr),
+        "truncated": _truncated(problem, model, tr),
     }
     if args.json:
         print_json(out)
@@ -172,7 +174,7 @@ def simulate(args, executor=None) -> int:
             raise InputError(f"--policy optimal: the problem's status is {res.status!r}")
         model = res.model
         if link is None:
-            grid = res.grid()
+            grid = as_estimation(res).grid()
         else:  # action probabilities over the model's layout (n, n_e or belief[, c])
             grid = res.policy.reshape(model.layout.shape + (model.n_actions,))
         ref = res.metrics
@@ -275,7 +277,7 @@ def _transient_reference(problem, pol, model, policy, steps: int) -> dict | None
     from secopt.mdp.evaluate import transient_average
 
     if pol == "optimal":
-        exact = model.hint("exact_horizon", model.truncation)
+        exact = model.hint("exact_horizon")
         if exact is None or steps > exact:
             return None
         return transient_average(model, policy, steps)

@@ -17,7 +17,9 @@ import numpy as np
 from secopt.analysis.structure import measurement_violations
 from secopt.mdp.structure import MAX_CHAIN_STATES, chain_structure
 from secopt.models.beliefs import eavesdrop_alphabet
+from secopt.models.extension import estimation
 from secopt.models.measurement_dp import MeasurementResult
+from secopt.models.results import as_estimation
 from secopt.solvers.result import (
     FiniteResult,
     StationaryResult,
@@ -93,10 +95,11 @@ def _layout_json(model) -> dict:
         out["channel_states"] = [
             model.layout.value_label("c", c) for c in range(model.layout.shape[-1])
         ]
-    link = getattr(model.params, "link", None)
+    params = getattr(estimation(model), "params", None)
+    link = getattr(params, "link", None)
     if link is not None and link.has_energy:
         out["powers"] = list(link.power)
-    beliefs = getattr(model.params, "beliefs", None)
+    beliefs = getattr(params, "beliefs", None)
     if beliefs is not None:
         out["beliefs"] = beliefs.vectors.tolist()
         out["histories"] = [beliefs.history(b) for b in range(beliefs.vectors.shape[0])]
@@ -140,12 +143,12 @@ def chain_of(res: StationaryResult):
 
 @render_dict.register
 def _stationary_dict(res: StationaryResult) -> dict:
-    model = res.model
-    if not model.transmitting:  # a user's model: actions by name (secopt.io.generic)
+    model, est = res.model, as_estimation(res)
+    if est is None:  # a user's model: actions by name (secopt.io.generic)
         policy = policy_json(model, res.policy)
     else:
-        policy = {"transmit_probability": np.round(res.grid(), 15).tolist(), **_layout_json(model)}
-    if model.transmitting and model.n_actions > 2:
+        policy = {"transmit_probability": np.round(est.grid(), 15).tolist(), **_layout_json(model)}
+    if est is not None and model.n_actions > 2:
         policy["action_probabilities"] = np.round(model.layout.grid(res.policy), 15).tolist()
     out = _head(res) | {
         "metric_status": dict(res.metric_status),
@@ -156,13 +159,14 @@ def _stationary_dict(res: StationaryResult) -> dict:
         },
         "policy": policy,
         "randomized_states": int(res.randomized_states),
-        "truncation": {"N": res.truncation.N, "boundary_mass": float(res.truncation.boundary_mass)},
         "solver": _solver_json(res),
         "method": res.method,
         "converged": bool(res.converged),
         "iterations": int(res.iterations),
         "notes": list(res.notes),
     }
+    if est is not None:
+        out["truncation"] = {"N": est.truncation.N, "boundary_mass": float(est.boundary_mass)}
     cc = res.crosscheck
     if cc is not None:
         out["crosscheck"] = (
@@ -221,13 +225,13 @@ def _finite_head(res) -> dict:
 
 @render_dict.register
 def _finite_dict(res: FiniteResult) -> dict:
-    lay = res.model.layout
-    if not res.model.transmitting:  # a user's model: [k-1][state...][action]
+    lay, est = res.model.layout, as_estimation(res)
+    if est is None:  # a user's model: [k-1][state...][action]
         policy = policy_json(res.model, res.policy[0])
         policy["action_probabilities"] = [lay.grid(p).tolist() for p in res.policy]
         values = [[jsonable_float(v) for v in row] for row in res.values]
         return _finite_head(res) | {"policy": policy, "values": values}
-    tp = np.stack([lay.grid(d) for d in res.transmit_decisions()])
+    tp = np.stack([lay.grid(d) for d in est.transmit_decisions()])
     return _finite_head(res) | {
         "policy": {"transmit_probability": tp.tolist(), **_layout_json(res.model)}
     }

@@ -1,7 +1,7 @@
 """Reports and JSON for any model: a user's states, actions and metrics, no paper concepts.
 
 :mod:`secopt.io.report` calls :func:`policy_lines` (and :mod:`secopt.io.contract` its
-``policy_json``) for a model without transmitting actions (``MDP.transmitting`` empty),
+``policy_json``) for a model without the estimation extension (a user's model),
 and this module registers the renderers of :class:`~secopt.solvers.result.DiscountedResult`
 and :class:`~secopt.solvers.result.InfeasibleResult`.
 Every state is named through the model's :class:`~secopt.mdp.layout.StateLayout` (any

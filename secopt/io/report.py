@@ -1,9 +1,9 @@
 """The human report of every result: ``result.summary()`` (what ``secopt solve`` prints).
 
 This module registers :func:`secopt.solvers.result.render_text` for each result type. It
-shows the untruncated values of the returned policy and marks every metric whose value is
-not ``exact`` or ``converged``, with the truncated model's number labelled as such. Every
-state is named through the model's :class:`~secopt.mdp.core.StateLayout`.
+shows the untruncated values of the returned policy and marks every metric not ``exact``
+or ``converged``, with the truncated model's number labelled as such; states are named
+through the model's :class:`~secopt.mdp.core.StateLayout`.
 """
 
 from __future__ import annotations
@@ -20,7 +20,9 @@ from secopt.analysis.structure import (
 from secopt.base.tolerances import RANDOMIZED_TOL
 from secopt.io.contract import chain_of
 from secopt.io.generic import action_text, policy_lines
+from secopt.models.extension import estimation
 from secopt.models.measurement_dp import MeasurementResult
+from secopt.models.results import EstimationFiniteResult, EstimationResult, as_estimation
 from secopt.solvers.result import (
     FiniteResult,
     StationaryResult,
@@ -48,7 +50,7 @@ def _cells(model, policy: np.ndarray) -> np.ndarray:
     """Per state, the character shown: ``0``/``1`` (wait/transmit), the level, or ``p``."""
     policy = np.asarray(policy, dtype=float)
     if model.n_actions == 2:
-        return np.array([_cell(p) for p in model.transmit_probability(policy)])
+        return np.array([_cell(p) for p in estimation(model).transmit_probability(policy)])
     best = np.argmax(policy, axis=1)
     out = best.astype(str)
     out[policy.max(axis=1) < 1 - RANDOMIZED_TOL] = "p"
@@ -57,11 +59,10 @@ def _cells(model, policy: np.ndarray) -> np.ndarray:
 
 def _mix(model, row: np.ndarray) -> str:
     """How a randomized state mixes: its transmit probability, or each action's."""
-    if not model.transmitting:
+    if (est := estimation(model)) is None:
         return action_text(model, row)
     if model.n_actions == 2:
-        transmit = float(model.transmit_probability(row))
-        return f"transmit probability {transmit:.12g}"
+        return f"transmit probability {float(est.transmit_probability(row)):.12g}"
     return ", ".join(f"{a} {p:.12g}" for a, p in zip(model.actions, row, strict=True) if p > 0)
 
 
@@ -79,7 +80,7 @@ def _grid_lines(cells: np.ndarray, names: tuple[str, str], k: int, legend: str) 
     return lines
 
 
-def _belief_lines(res: StationaryResult) -> list[str]:
+def _belief_lines(res: EstimationResult) -> list[str]:
     """Per-belief thresholds (Theorem 4.2, fixed_Pi_e_thm_partial_CSI_alt's analogue), per
     channel state on a Markov link."""
     lay = res.model.layout
@@ -95,7 +96,7 @@ def _belief_lines(res: StationaryResult) -> list[str]:
         f"policy: {int(visited.sum())} of {flat.shape[1]} {what} visited; transmit iff "
         "n >= threshold(belief" + ("" if grid.ndim == 2 else ", channel state") + ")"
     ]
-    symbols = res.model.params.beliefs.alphabet
+    symbols = res.extension.params.beliefs.alphabet
     if symbols.size > 2:  # the histories' symbols are not the decisions
         lines.append(
             "  history symbols: 0 wait"
@@ -126,7 +127,7 @@ def _belief_lines(res: StationaryResult) -> list[str]:
 
 
 def _policy_lines(res: StationaryResult, max_grid: int) -> list[str]:
-    if not res.model.transmitting:  # a user's model (secopt.io.generic)
+    if not isinstance(res, EstimationResult):  # a user's model (secopt.io.generic)
         label = "gain per state" if res.gain is not None else ""
         return policy_lines(res.model, res.policy, res.distribution, res.gain, label)
     lay = res.model.layout
@@ -164,9 +165,10 @@ def _policy_lines(res: StationaryResult, max_grid: int) -> list[str]:
 
 @render_text.register
 def _stationary_text(res: StationaryResult, title: str = "", max_grid: int = 30) -> str:
+    res = as_estimation(res) or res  # a counter model's truncation and transmissions
     lines = [title] if title else []
     lines.append(f"status     {res.status}   (method {res.method})")
-    N = res.truncation.N
+    N = res.truncation.N if isinstance(res, EstimationResult) else None
     lines.append(
         f"objective  {res.objective:.12g}"
         + (
@@ -184,14 +186,14 @@ def _stationary_text(res: StationaryResult, title: str = "", max_grid: int = 30)
         elif st == "converged":
             mark = "   (converged)"
         lines.append(f"  {m:<20s} {v:.12g}{mark}")
-    if res.model.tails:
+    if N is not None and res.extension.tails:
         lines.append(
             "(objective and metrics: the policy extended beyond N by its boundary action, "
             "evaluated without truncation)"
         )
-    if res.truncation.N is not None:
+    if N is not None:
         lines.append(
-            f"truncation N={res.truncation.N}, boundary mass {res.boundary_mass:.3g}; "
+            f"truncation N={N}, boundary mass {res.boundary_mass:.3g}; "
             f"randomized states {res.randomized_states}"
         )
     else:
@@ -258,6 +260,7 @@ def _stationary_text(res: StationaryResult, title: str = "", max_grid: int = 30)
 
 @render_text.register
 def _finite_text(res: FiniteResult, title: str = "", stage: int | None = None) -> str:
+    res = as_estimation(res) or res
     K = res.horizon
     lines = [title] if title else []
     lines.append(f"status     {res.status}   (method {res.method}, horizon K={K})")
@@ -266,7 +269,7 @@ def _finite_text(res: FiniteResult, title: str = "", stage: int | None = None) -
         lines.append(f"  {m:<20s} {v:.12g}   (time average)")
     k = stage or max(1, min(K, 4))
     lay = res.model.layout
-    if not res.model.transmitting:  # a user's model (secopt.io.generic)
+    if not isinstance(res, EstimationFiniteResult):  # a user's model (secopt.io.generic)
         lines += policy_lines(
             res.model,
             res.policy[k - 1],

@@ -216,10 +216,13 @@ def result_row(res) -> dict:
         row[f"{m}_status"] = status.get(m, "exact")
     truncated = getattr(res, "truncated", None)
     if truncated is not None:
+        from secopt.models.results import as_estimation
+
+        est = as_estimation(res)
         row["truncated_objective"] = _num(truncated.objective)
-        row["boundary_mass"] = float(res.boundary_mass)
+        row["boundary_mass"] = float(est.boundary_mass) if est is not None else 0.0
         row["randomized"] = _randomized(res)
-        row["thresholds"] = _thresholds(res)
+        row["thresholds"] = _thresholds(est) if est is not None else ""
     return row
 
 

@@ -33,38 +33,7 @@ from secopt.mdp.layout import StateLayout
 from secopt.mdp.linalg import policy_rows
 from secopt.mdp.objective import Constraint, Objective
 
-__all__ = ["MDP", "StateLayout", "CounterTail"]
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class CounterTail:
-    """How a truncated counter continues beyond its truncation level ``N``.
-
-    Used by :func:`secopt.mdp.tails.untruncated` to evaluate a policy on the untruncated
-    model (docs/conventions.md, "Untruncated metrics").
-
-    Attributes
-    ----------
-    counter : str
-        Name of the counter (``"n"``, ``"n_e"``).
-    N : int
-        Its truncation level: the model's states hold ``min(counter, N)``.
-    entry : (S,) float array
-        Probability that the counter equals ``N - 1`` exactly, given the state.
-    survive : (L, S) sparse array
-        ``survive[l, s']``: probability of moving to ``s'`` from pair ``l`` with the counter
-        incremented (no reset), restricted to the moves that leave it ``>= N``.
-    costs : mapping of metric name to ``(kappa, sequence)``
-        The metric's cost at a state whose counter is ``c`` is ``kappa[l] * phi(c + 1)`` plus
-        a part that does not depend on ``c``; the model charges ``phi(min(c + 1, N))``.
-        ``sequence`` gives ``phi`` (:mod:`secopt.plant.sequences`).
-    """
-
-    counter: str
-    N: int
-    entry: np.ndarray
-    survive: sp.csr_array
-    costs: Mapping[str, tuple]
+__all__ = ["MDP", "StateLayout"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -87,30 +56,6 @@ class MDP:
         Action names; ``action_of`` indexes into it.
     layout : StateLayout, optional
         Coordinates of the states (default: one coordinate ``"state"``).
-
-    The remaining fields are optional; a user's model leaves them at their defaults. The
-    paper's models (:mod:`secopt.models`) set them:
-
-    boundary : (S,) float array, optional
-        Weight of each state on the truncation boundary (``n = N`` or ``n_e = N``; for
-        beliefs, the mass on the last component); ``boundary_mass`` is its average.
-        Default: zeros (no truncation).
-    transmitting : tuple of bool, optional
-        Whether each action transmits (for the transmit probability of a policy); empty
-        for a model without transmissions.
-    reset_action : (S,) int array, optional
-        In each state, an action that resets the counters with positive probability: a
-        policy taking it wherever a solver knows nothing is unichain. ``None``: no such
-        action is known (the solvers then start from the greedy policy of the costs).
-    family : str
-        Model family (``"known"``, ``"unknown"``, ...; ``"user"`` by default).
-    truncation : int or None
-        Truncation level ``N`` of the counters (``None`` for an untruncated model).
-    params : object
-        The builder's parameters (system, channel, covariance chain, ...), a frozen
-        dataclass documented by the builder.
-    tails : tuple of CounterTail
-        How each truncated counter continues beyond ``N`` (empty: the model is exact).
     extensions : tuple
         A domain's typed additions, each finishing the results solved on the model
         (:mod:`secopt.solvers.finish`; empty: the core's answer is the answer); an
@@ -128,13 +73,6 @@ class MDP:
     start: int
     actions: tuple[str, ...]
     layout: StateLayout | None = None
-    boundary: np.ndarray | None = None
-    transmitting: tuple[bool, ...] = ()
-    reset_action: np.ndarray | None = None
-    family: str = "user"
-    truncation: int | None = None
-    params: object = None
-    tails: tuple = ()
     initial: np.ndarray | None = None
     extensions: tuple = ()
 
@@ -150,10 +88,6 @@ class MDP:
             )
         object.__setattr__(self, "actions", tuple(str(a) for a in self.actions))
         A = len(self.actions)
-        if self.transmitting and len(self.transmitting) != A:
-            raise InputError(
-                f"MDP.transmitting must have {A} entries, found {len(self.transmitting)}"
-            )
         if state_of.min() < 0 or state_of.max() >= S or action_of.min() < 0 or action_of.max() >= A:
             raise InputError(f"MDP pairs must have states in 0..{S - 1} and actions in 0..{A - 1}")
         step = np.diff(state_of)
@@ -182,12 +116,6 @@ class MDP:
             object.__setattr__(self, "layout", StateLayout(("state",), (S,)))
         if self.layout.n_states != S:
             raise InputError(f"MDP.layout covers {self.layout.n_states} states, the model has {S}")
-        if self.boundary is None:
-            object.__setattr__(self, "boundary", np.zeros(S))
-        if np.shape(self.boundary) != (S,):
-            raise InputError(f"MDP.boundary must have shape ({S},)")
-        if self.reset_action is not None and np.shape(self.reset_action) != (S,):
-            raise InputError(f"MDP.reset_action must have shape ({S},)")
         if self.initial is not None:
             p0 = np.asarray(self.initial, dtype=float)
             if p0.shape != (S,) or not np.all(np.isfinite(p0)) or p0.min() < 0:
@@ -197,16 +125,6 @@ class MDP:
             object.__setattr__(self, "initial", p0)
         validate.integer(self.start, "MDP.start", minimum=0, maximum=S - 1)
         validate.instance(self.extensions, "MDP.extensions", tuple)
-        for tail in self.tails:
-            if tail.entry.shape != (S,) or tail.survive.shape != (L, S):
-                raise InputError(
-                    f"MDP tail {tail.counter!r} must have entry ({S},) and survive ({L}, {S})"
-                )
-            for name, (kappa, _) in tail.costs.items():
-                if name not in self.metrics or np.shape(kappa) != (L,):
-                    raise InputError(
-                        f"MDP tail {tail.counter!r}: cost {name!r} needs a metric and ({L},) weights"
-                    )
 
     # ---------------------------------------------------------- constructors
     @classmethod
@@ -348,8 +266,12 @@ class MDP:
 
     def hint(self, name: str, default=None):
         """The first extension's attribute ``name``, else ``default``: ``"kkt_method"``
-        (:mod:`secopt.solvers.average.lp`), ``"exact_horizon"`` (:func:`~secopt.solvers.finite.dp.solve_dp`),
-        ``"tie_break"`` (:mod:`secopt.solvers.average.cmdp.face`), ``"lu_ordering"`` (:attr:`lu_ordering`)."""
+        (:mod:`secopt.solvers.average.lp`), ``"exact_horizon"``
+        (:func:`~secopt.solvers.finite.dp.solve_dp`), ``"tie_break"``
+        (:mod:`secopt.solvers.average.cmdp.face`), ``"lu_ordering"`` (:attr:`lu_ordering`),
+        ``"initial_actions"`` (:func:`~secopt.solvers.average.pi.pi_result`),
+        ``"metric_values"`` (:func:`~secopt.solvers.result.stationary_result`),
+        ``"preferred_method"`` and ``"multichain_lp"`` (:mod:`secopt.solvers.table`)."""
         found = (v for e in self.extensions if (v := getattr(e, name, None)) is not None)
         return next(found, default)
 
@@ -364,13 +286,6 @@ class MDP:
         pol = np.zeros((self.n_states, self.n_actions))
         pol[np.arange(self.n_states), np.asarray(actions, dtype=np.int64)] = 1.0
         return pol
-
-    def transmit_probability(self, policy: np.ndarray) -> np.ndarray:
-        """Per state (and leading axes), the probability of a transmitting action."""
-        if not self.transmitting:
-            raise InputError(f"this model ({self.family}) has no transmitting actions")
-        mask = np.asarray(self.transmitting, dtype=float)
-        return np.asarray(policy, dtype=float) @ mask
 
     @cached_property
     def P_states(self) -> sp.csr_array:

@@ -64,15 +64,12 @@ class Evaluation:
         Closed classes reachable from the start.
     absorption : ndarray
         Probability of ending in each class.
-    boundary_mass : float
-        Long-run mass of the truncation boundary.
     """
 
     distribution: np.ndarray
     metrics: dict
     recurrent_classes: list
     absorption: np.ndarray
-    boundary_mass: float
 
     def value(self, objective: Objective) -> float:
         """Long-run average of ``objective``."""
@@ -237,7 +234,6 @@ def evaluate_policy(
         metrics=metrics,
         recurrent_classes=classes,
         absorption=absorption,
-        boundary_mass=float(dist @ np.asarray(model.boundary, dtype=float)),
     )
 
 

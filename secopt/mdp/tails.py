@@ -12,7 +12,7 @@ Exact lumping
     value depend on the clipped value only. So the truncated chain's long-run law
     :math:`p` is the exact law of the clipped states, and only the *costs* beyond
     :math:`N` differ: the model charges :math:`\kappa\,\varphi(N)` where the untruncated
-    chain pays :math:`\kappa\,\varphi(c + 1)` (:class:`~secopt.mdp.core.CounterTail`).
+    chain pays :math:`\kappa\,\varphi(c + 1)` (:class:`CounterTail`).
 
 Level process
     Let :math:`q_\ell(s)` be the long-run probability of the truncated state :math:`s` with
@@ -69,17 +69,57 @@ import hashlib
 import math
 import threading
 import weakref
+from collections.abc import Mapping
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csg
 import scipy.sparse.linalg as spla
 
-from secopt.mdp.core import MDP, CounterTail
+from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import Evaluation, reachable
 from secopt.mdp.linalg import solve_m_matrix, spectral_radius, spectral_radius_below
 
-__all__ = ["Untruncated", "untruncated", "METRIC_STATUSES", "EXACT_RTOL", "CONVERGED_RTOL"]
+__all__ = [
+    "CounterTail",
+    "Untruncated",
+    "untruncated",
+    "METRIC_STATUSES",
+    "EXACT_RTOL",
+    "CONVERGED_RTOL",
+]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class CounterTail:
+    """How a truncated counter continues beyond its truncation level ``N``.
+
+    Used by :func:`untruncated` to evaluate a policy on the untruncated
+    model (docs/conventions.md, "Untruncated metrics").
+
+    Attributes
+    ----------
+    counter : str
+        Name of the counter (``"n"``, ``"n_e"``).
+    N : int
+        Its truncation level: the model's states hold ``min(counter, N)``.
+    entry : (S,) float array
+        Probability that the counter equals ``N - 1`` exactly, given the state.
+    survive : (L, S) sparse array
+        ``survive[l, s']``: probability of moving to ``s'`` from pair ``l`` with the counter
+        incremented (no reset), restricted to the moves that leave it ``>= N``.
+    costs : mapping of metric name to ``(kappa, sequence)``
+        The metric's cost at a state whose counter is ``c`` is ``kappa[l] * phi(c + 1)`` plus
+        a part that does not depend on ``c``; the model charges ``phi(min(c + 1, N))``.
+        ``sequence`` gives ``phi`` (:mod:`secopt.plant.sequences`).
+    """
+
+    counter: str
+    N: int
+    entry: np.ndarray
+    survive: sp.csr_array
+    costs: Mapping[str, tuple]
+
 
 #: the per-metric statuses of an untruncated value
 METRIC_STATUSES = ("exact", "converged", "inf", "truncation-driven")
@@ -228,11 +268,14 @@ def _class_correction(tail: CounterTail, name: str, kappa_pi: np.ndarray, cls, p
     )
 
 
-def untruncated(model: MDP, policy: np.ndarray, evaluation: Evaluation) -> Untruncated:
+def untruncated(
+    model: MDP, policy: np.ndarray, evaluation: Evaluation, tails: tuple = ()
+) -> Untruncated:
     """Metrics of ``policy`` extended beyond the truncation (module docstring).
 
     ``evaluation`` is the policy's exact evaluation on ``model``
-    (:func:`secopt.mdp.evaluate.evaluate_policy`). A model without tails is exact. The last
+    (:func:`secopt.mdp.evaluate.evaluate_policy`), ``tails`` the counters'
+    :class:`CounterTail` (no tails: the model is exact). The last
     :data:`CACHE_PER_MODEL` answers are kept per model, keyed by the policy's bytes (the
     evaluation is a function of the policy), so the methods of a cross-check that return
     the same policy pay for its tails once; each call returns its own dictionaries.
@@ -244,19 +287,21 @@ def untruncated(model: MDP, policy: np.ndarray, evaluation: Evaluation) -> Untru
     >>> s = System([[1.2, 0.2], [0.3, 0.8]], [[1, 1]], np.eye(2), [[1]])
     >>> m = known_model(s, Channel(0.6, 0.8), N=8)
     >>> pol = m.layout.coordinate("n") >= 2        # transmit iff n >= 2
-    >>> u = untruncated(m, m.deterministic(pol), evaluate_policy(m, pol))
+    >>> from secopt.models.extension import estimation
+    >>> tails = estimation(m).tails                 # the counters n and n_e
+    >>> u = untruncated(m, m.deterministic(pol), evaluate_policy(m, pol), tails)
     >>> exact = evaluate_threshold(s, Channel(0.6, 0.8), 2).metrics
     >>> bool(abs(u.metrics["eavesdropper_error"] / exact["eavesdropper_error"] - 1) < 1e-12)
     True
     """
-    if not model.tails:
+    if not tails:
         metrics = dict(evaluation.metrics)
         return Untruncated(metrics, {m: "exact" for m in metrics}, {})
     key = _policy_key(policy)
     with _CACHE_LOCK:
         found = _CACHE.get(model, {}).get(key)
     if found is None:
-        found = _untruncated(model, policy, evaluation)
+        found = _untruncated(model, policy, evaluation, tails)
         with _CACHE_LOCK:
             per_model = _CACHE.setdefault(model, collections.OrderedDict())
             per_model[key] = found
@@ -277,7 +322,7 @@ def _policy_key(policy: np.ndarray) -> bytes:
     return hashlib.blake2b(data.tobytes() + repr(data.shape).encode(), digest_size=16).digest()
 
 
-def _untruncated(model: MDP, policy: np.ndarray, evaluation: Evaluation) -> Untruncated:
+def _untruncated(model: MDP, policy: np.ndarray, evaluation: Evaluation, tails) -> Untruncated:
     """:func:`untruncated` itself, on a model with tails (no cache)."""
     metrics = dict(evaluation.metrics)
     status = {m: "exact" for m in metrics}
@@ -288,7 +333,7 @@ def _untruncated(model: MDP, policy: np.ndarray, evaluation: Evaluation) -> Untr
     )
     rank = {"exact": 0, "converged": 1, "truncation-driven": 2, "inf": 3}
     transient = _transient_states(model, policy, evaluation)
-    for tail in model.tails:
+    for tail in tails:
         Tpi = sp.csr_array(W @ tail.survive)
         for name, (_, seq) in tail.costs.items():
             why = _transient_blowup(tail, seq, Tpi, transient) if seq.linear else ""

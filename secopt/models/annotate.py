@@ -38,6 +38,7 @@ from secopt.mdp.objective import Objective
 from secopt.models.extension import EstimationExtension
 from secopt.models.known import known_model
 from secopt.models.link_theory import classify_link, threshold_policy, witness_levels
+from secopt.models.results import EstimationResult, estimation_result
 from secopt.plant.link import MarkovChannel
 from secopt.plant.theory import Classification, classify
 from secopt.solvers.average.pi import is_optimal
@@ -86,14 +87,15 @@ def witness_levels_of(channel):
 
 @finish_with.register(EstimationExtension)
 def _finish(ext: EstimationExtension, model, res, objective, constraints, notes):
-    if not isinstance(res, StationaryResult) or model.truncation is None:
+    res = estimation_result(res, ext)  # the truncation and transmissions, read off
+    if not isinstance(res, StationaryResult) or ext.truncation is None:
         return res  # finite horizons are ordinary; a model without counters has no theory
     verdict = classify_problem(ext.system, ext.channel, objective, constraints)
     return _annotate(ext, model, res, objective, constraints, verdict, list(notes))
 
 
-def _annotate(ext, model, res, objective, constraints, verdict, notes) -> StationaryResult:
-    N = model.truncation
+def _annotate(ext, model, res, objective, constraints, verdict, notes) -> EstimationResult:
+    N = ext.truncation
     rewarded_inf = [m for m, w in objective.weights.items() if w < 0 and math.isinf(res.metrics[m])]
     if (
         verdict.ordinary
@@ -194,7 +196,7 @@ def _settled(ext, model, res, objective, constraints) -> tuple[int, float] | Non
     the ``2N`` model. ``None`` when the objective moved, or when the check does not apply:
     budgets (an LP), the unknown eavesdropper (its beliefs grow with N), or more than
     :data:`CONVERGENCE_CHECK_STATES` states at ``2N``."""
-    N = model.truncation
+    N = ext.truncation
     if constraints or ext.eavesdropper != "known" or not math.isfinite(res.objective):
         return None
     N2 = 2 * N

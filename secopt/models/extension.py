@@ -2,10 +2,21 @@
 
 :func:`~secopt.models.known.known_model` and :func:`~secopt.models.unknown.unknown_model`
 attach an :class:`EstimationExtension` (:attr:`secopt.mdp.core.MDP.extensions`): the
-system and the link the model was built from, the eavesdropper's information pattern
-and how to build the same model at another truncation. Its finisher
-(:mod:`secopt.models.annotate`) gives the answers of the core's solvers the paper's
-statuses (:mod:`secopt.solvers.finish`).
+system and the link the model was built from, the eavesdropper's information pattern,
+how to build the same model at another truncation, and the counters' data the core does
+not know: the truncation level, its boundary, which actions transmit, a resetting action
+per state and how each counter continues beyond the truncation (the tails,
+:mod:`secopt.mdp.tails`). Its finisher (:mod:`secopt.models.annotate`) gives the answers
+of the core's solvers the paper's statuses and the estimation result
+(:class:`secopt.models.results.EstimationResult`, :mod:`secopt.solvers.finish`).
+
+Hooks the core calls (by name, :meth:`secopt.mdp.core.MDP.hint`)
+    ``metric_values(model, policy, evaluation)``
+        the policy's metrics on the untruncated model, with a status per metric
+        (:func:`secopt.mdp.tails.untruncated`);
+    ``initial_actions``
+        the start of policy iteration: in each state an action that resets the counters,
+        so the first policy is unichain.
 """
 
 from __future__ import annotations
@@ -13,12 +24,17 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 
+import numpy as np
+
+from secopt.base.errors import InputError
+from secopt.mdp.core import MDP
 from secopt.mdp.objective import Objective
+from secopt.mdp.tails import untruncated
 from secopt.plant.channel import Channel
 from secopt.plant.link import MarkovChannel
 from secopt.plant.system import System
 
-__all__ = ["EstimationExtension", "TIE_BREAK", "REBUILT_KEPT_STATES"]
+__all__ = ["EstimationExtension", "estimation", "without_tails", "TIE_BREAK", "REBUILT_KEPT_STATES"]
 
 #: largest model :meth:`EstimationExtension.rebuilt` keeps (a few MB)
 REBUILT_KEPT_STATES = 20_000
@@ -70,6 +86,22 @@ class EstimationExtension:
         Solver hint: whether the LP may fall back to the multichain LP
         (:mod:`secopt.solvers.average.routes`): not on these models, whose costs span
         1e40, which that unscaled LP cannot resolve.
+    truncation : int
+        Truncation level ``N`` of the counters.
+    boundary : (S,) float array
+        Weight of each state on the truncation boundary (``n = N`` or ``n_e = N``; for
+        beliefs, the mass on the last component); :meth:`boundary_mass` is its average.
+    transmitting : tuple of bool
+        Whether each action transmits (:meth:`transmit_probability`).
+    reset_action : (S,) int array
+        In each state, an action that resets the counters with positive probability: a
+        policy taking it everywhere is unichain (the hint ``initial_actions``).
+    params : object
+        The builder's parameters (system, channel, covariance chain, beliefs ...), a
+        frozen dataclass documented by the builder.
+    tails : tuple of CounterTail
+        How each truncated counter continues beyond ``N`` (:mod:`secopt.mdp.tails`;
+        empty: the model's own metrics are the answer).
     """
 
     system: System
@@ -83,6 +115,12 @@ class EstimationExtension:
     lu_ordering: str | None = None
     preferred_method: str = "lp"
     multichain_lp: bool = False
+    truncation: int | None = None
+    boundary: np.ndarray | None = None
+    transmitting: tuple[bool, ...] = ()
+    reset_action: np.ndarray | None = None
+    params: object = None
+    tails: tuple = ()
     #: models rebuilt at another truncation, kept while small (:meth:`rebuilt`)
     _rebuilt: dict = dataclasses.field(default_factory=dict, compare=False, repr=False)
 
@@ -97,7 +135,61 @@ class EstimationExtension:
                 self._rebuilt[N] = model
         return model
 
+    def __post_init__(self):
+        S = None if self.boundary is None else np.shape(self.boundary)[0]
+        if self.reset_action is not None and np.shape(self.reset_action) != (S,):
+            raise InputError(
+                f"EstimationExtension.reset_action must have shape ({S},) like the boundary, "
+                f"found {np.shape(self.reset_action)}"
+            )
+
+    @property
+    def family(self) -> str:
+        """The model family: the eavesdropper's pattern (``"known"``, ``"unknown"``)."""
+        return self.eavesdropper
+
+    @property
+    def initial_actions(self) -> np.ndarray | None:
+        """Hint: policy iteration starts from the resetting actions (module docstring)."""
+        return self.reset_action
+
+    def metric_values(self, model: MDP, policy: np.ndarray, evaluation):
+        """Hint: the policy's metrics on the untruncated model, each with its status
+        (:func:`secopt.mdp.tails.untruncated`)."""
+        return untruncated(model, policy, evaluation, self.tails)
+
+    def transmit_probability(self, policy: np.ndarray) -> np.ndarray:
+        """Per state (and leading axes), the probability of a transmitting action."""
+        return np.asarray(policy, dtype=float) @ np.asarray(self.transmitting, dtype=float)
+
+    def boundary_mass(self, distribution: np.ndarray) -> float:
+        """Long-run mass of the truncation boundary under ``distribution``."""
+        return float(np.asarray(distribution, dtype=float) @ self.boundary)
+
     @property
     def markov(self) -> bool:
         """Whether the link is a :class:`MarkovChannel` (Markov states or power levels)."""
         return isinstance(self.channel, MarkovChannel)
+
+
+def estimation(model: MDP) -> EstimationExtension | None:
+    """The :class:`EstimationExtension` of ``model``, ``None`` for a user's model.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from secopt import MDP
+    >>> estimation(MDP.from_arrays(np.ones((1, 2, 2)) / 2, {"c": [[1.0], [2.0]]})) is None
+    True
+    """
+    return next((e for e in model.extensions if isinstance(e, EstimationExtension)), None)
+
+
+def without_tails(model: MDP) -> MDP:
+    """``model`` whose metrics need no evaluation beyond its truncation (a coarse model of
+    successive truncations: only its policy and law are used)."""
+    exts = tuple(
+        dataclasses.replace(e, tails=()) if isinstance(e, EstimationExtension) else e
+        for e in model.extensions
+    )
+    return dataclasses.replace(model, extensions=exts)

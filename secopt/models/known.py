@@ -33,7 +33,7 @@ State :math:`(n, n_e, o)` has index :math:`(n (N_e+1) + n_e) M + o` (:math:`N_e 
 given; layout ``("n", "n_e")``
 for :math:`M = 1`, ``("n", "n_e", "c")`` otherwise); pair ``(L+1) s + ν`` with actions
 ``("wait", "transmit")`` or ``("wait", "level 1", ..., "level L")``. Both counters carry a
-:class:`~secopt.mdp.core.CounterTail` for the exact evaluation beyond N
+:class:`~secopt.mdp.tails.CounterTail` for the exact evaluation beyond N
 (:mod:`secopt.mdp.tails`): ``n`` with ``estimation_error`` (weight :math:`1-\bar\lambda` on
 :math:`\mathrm{tr} f^{n+1}`), ``n_e`` with ``eavesdropper_error`` (:math:`1-\bar\lambda_e`)
 and ``information`` (:math:`\bar\lambda_e` on :math:`\tfrac12(\log\det f^{n_e+1} - \log\det\bar P)`).
@@ -50,8 +50,9 @@ import scipy.sparse as sp
 
 from secopt.base import validate
 from secopt.base.errors import InputError
-from secopt.mdp.core import MDP, CounterTail, StateLayout
-from secopt.models.extension import EstimationExtension
+from secopt.mdp.core import MDP, StateLayout
+from secopt.mdp.tails import CounterTail
+from secopt.models.extension import EstimationExtension, without_tails
 from secopt.plant.channel import Channel
 from secopt.plant.covariance import CovarianceChain
 from secopt.plant.link import MarkovChannel
@@ -79,7 +80,7 @@ TWO_ACTIONS = ("wait", "transmit")
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class KnownParams:
-    """Parameters of a known-eavesdropper model (``MDP.params``).
+    """Parameters of a known-eavesdropper model (``EstimationExtension.params``).
 
     ``channel`` is what the model was built from (a :class:`Channel` or a
     :class:`MarkovChannel`); ``link`` is it as a Markov channel (one state for i.i.d.).
@@ -211,15 +212,8 @@ def known_model(
         P=P,
         metrics=metrics,
         start=link.initial_index,
-        boundary=((n == N) | (ne == Ne)).astype(float),
         layout=layout,
         actions=link.action_names,
-        transmitting=(False,) + (True,) * link.n_levels,
-        reset_action=best[o].astype(np.int64),
-        family="known",
-        truncation=N,
-        params=KnownParams(system, channel, N, chain, link),
-        tails=tails,
         extensions=(
             EstimationExtension(
                 system,
@@ -228,6 +222,12 @@ def known_model(
                 functools.partial(known_model, system, channel),
                 exact_horizon=N,
                 coarsen=functools.partial(coarsen_known, system, channel, N, Ne),
+                truncation=N,
+                boundary=((n == N) | (ne == Ne)).astype(float),
+                transmitting=(False,) + (True,) * link.n_levels,
+                reset_action=best[o].astype(np.int64),
+                params=KnownParams(system, channel, N, chain, link),
+                tails=tails,
             ),
         ),
     )
@@ -307,7 +307,7 @@ def coarsen_known(
     to_coarse = coarse.layout.clipped(full)
     n, ne = full.coordinate("n"), full.coordinate("n_e")
     exact = ((n < Nc) | (Nc == N)) & ((ne < Nec) | (Nec == N_e))
-    return Coarsening(coarse, to_coarse, exact)
+    return Coarsening(without_tails(coarse), to_coarse, exact)
 
 
 def _grown(previous: tuple[Coarsening, np.ndarray], name: str, full: int, mass_tol: float) -> int:

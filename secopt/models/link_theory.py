@@ -58,6 +58,7 @@ from secopt.mdp.evaluate import evaluate_policy
 from secopt.mdp.linalg import spectral_radius
 from secopt.mdp.objective import Constraint, Objective
 from secopt.mdp.tails import untruncated
+from secopt.models.extension import estimation
 from secopt.models.known import MAX_KNOWN_STATES, known_model
 from secopt.plant.link import MarkovChannel
 from secopt.plant.paper import cite
@@ -229,7 +230,7 @@ def threshold_policy(model: MDP, thresholds, levels=None, counter: str = "n") ->
     >>> threshold_policy(m, 2)[m.layout.index(n=2, n_e=0)].tolist()
     [0.0, 1.0]
     """
-    link = model.params.link
+    link = estimation(model).params.link
     T = _per_state(thresholds, "thresholds", link.n_states, 0)
     L = _levels(link, levels)
     o = model.layout.coordinate("c") if "c" in model.layout.names else np.zeros(model.n_states, int)
@@ -272,7 +273,7 @@ def evaluate_link_threshold(
         )
     model = known_model(system, channel, N, N_e=1)  # the policy ignores n_e: its tail is exact
     pol = threshold_policy(model, T, L)
-    u = untruncated(model, pol, evaluate_policy(model, pol))
+    u = untruncated(model, pol, evaluate_policy(model, pol), estimation(model).tails)
     return LinkThresholdEvaluation(T, L, dict(u.metrics), dict(u.status), dict(u.reasons), N)
 
 

@@ -57,7 +57,7 @@ MDP
     ``transmission_rate``, and ``energy`` on links with powers. The boundary weight of a
     state is 1 if :math:`n = N`, else :math:`\pi^{(N)}`; its long-run average is
     ``boundary_mass``. The eavesdropper's counter is hidden, so its
-    :class:`~secopt.mdp.core.CounterTail` enters with the belief's mass at :math:`N-1`
+    :class:`~secopt.mdp.tails.CounterTail` enters with the belief's mass at :math:`N-1`
     and survives on the transitions in which the eavesdropper misses (each weighted by
     :math:`1 - \lambda_e(\ell, c)`).
 
@@ -78,9 +78,10 @@ import scipy.sparse as sp
 
 from secopt.base import validate
 from secopt.base.errors import InputError
-from secopt.mdp.core import MDP, CounterTail, StateLayout
+from secopt.mdp.core import MDP, StateLayout
+from secopt.mdp.tails import CounterTail
 from secopt.models.beliefs import BeliefSet, belief_set, eavesdrop_alphabet
-from secopt.models.extension import EstimationExtension
+from secopt.models.extension import EstimationExtension, estimation, without_tails
 from secopt.models.known import counter_tail
 from secopt.plant.channel import Channel
 from secopt.plant.covariance import CovarianceChain
@@ -148,7 +149,7 @@ def unknown_state_formula(
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class UnknownParams:
-    """Parameters of an unknown-eavesdropper model (``MDP.params``): ``channel`` as given,
+    """Parameters of an unknown-eavesdropper model (``EstimationExtension.params``): ``channel`` as given,
     ``link`` it as a Markov channel (one state for i.i.d.), ``M`` the counter range."""
 
     system: System
@@ -302,15 +303,8 @@ def unknown_model(
         P=P,
         metrics=metrics,
         start=link.initial_index,  # n = 0, empty history (belief e_0)
-        boundary=boundary,
         layout=layout,
         actions=link.action_names,
-        transmitting=(False,) + (True,) * link.n_levels,
-        reset_action=link.best_levels("reception")[o].astype(np.int64),
-        family="unknown",
-        truncation=N,
-        params=UnknownParams(system, channel, N, M, chain, bs, link),
-        tails=tails,
         extensions=(
             EstimationExtension(
                 system,
@@ -321,6 +315,12 @@ def unknown_model(
                 kkt_method="faer",
                 lu_ordering="rcm",
                 coarsen=functools.partial(coarsen_unknown, system, channel, N, M),
+                truncation=N,
+                boundary=boundary,
+                transmitting=(False,) + (True,) * link.n_levels,
+                reset_action=link.best_levels("reception")[o].astype(np.int64),
+                params=UnknownParams(system, channel, N, M, chain, bs, link),
+                tails=tails,
             ),
         ),
     )
@@ -358,7 +358,7 @@ def coarsen_unknown(
     --------
     >>> s = System(A=[[1.2, 0.2], [0.3, 0.8]], C=[[1, 1]], Q=np.eye(2), R=[[1]])
     >>> c = coarsen_unknown(s, Channel(0.6, 0.6), 12, 12, 0, 1e-9)
-    >>> c.model.truncation, c.model.layout.shape, c.aggregated
+    >>> estimation(c.model).truncation, c.model.layout.shape, c.aggregated
     (9, (13, 1023), True)
     """
     link = MarkovChannel.iid(channel) if isinstance(channel, Channel) else channel
@@ -367,11 +367,11 @@ def coarsen_unknown(
     if level > 0 or Nc < 2:
         return None
     coarse = unknown_model(system, channel, Nc, counter_max=M)
-    full_set = belief_set(N, coarse.params.beliefs.alphabet)
+    full_set = belief_set(N, estimation(coarse).params.beliefs.alphabet)
     shape = coarse.layout.shape
     full = StateLayout(coarse.layout.names, (M + 1, full_set.length.size) + shape[2:])
-    window = full_set.window_in(coarse.params.beliefs)
+    window = full_set.window_in(estimation(coarse).params.beliefs)
     b = full.coordinate("belief")
     coords = [window[b] if name == "belief" else full.coordinate(name) for name in full.names]
     to_coarse = np.ravel_multi_index(coords, shape)
-    return Coarsening(coarse, to_coarse, full_set.length[b] < Nc, aggregated=True)
+    return Coarsening(without_tails(coarse), to_coarse, full_set.length[b] < Nc, aggregated=True)

@@ -15,7 +15,6 @@ __all__ = [
     "BasicSolution",
     "DualityCertificate",
     "Crosscheck",
-    "Truncation",
     "Artefact",
     "TruncatedValues",
 ]
@@ -143,14 +142,6 @@ class Crosscheck:
     policy_mismatches: int
     ties: int
     relative_difference: float
-
-
-@dataclasses.dataclass(frozen=True)
-class Truncation:
-    """Truncation level and the long-run mass on its boundary (docs/conventions.md)."""
-
-    N: int
-    boundary_mass: float
 
 
 @dataclasses.dataclass(frozen=True)

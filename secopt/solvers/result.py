@@ -5,14 +5,16 @@
 ``converged``/``iterations`` and ``notes``. Its three kinds add the policy in the shape
 of their problem:
 
-* :class:`StationaryResult` (infinite horizon): ``policy[s, a]`` action probabilities on
-  the truncated model. Its ``objective`` and ``metrics`` are the values of that policy on
-  the *untruncated* model (extended beyond N by keeping the boundary action,
-  :mod:`secopt.mdp.tails`), with a ``metric_status`` per metric; ``truncated`` holds the
-  truncated model's own values, which the solvers certify and cross-check. Typed parts
-  hold constraints (:class:`Bound`), the basic solution (:class:`BasicSolution`), the
-  duality certificate (:class:`DualityCertificate`), the cross-check
-  (:class:`Crosscheck`) and the truncation (:class:`Truncation`);
+* :class:`StationaryResult` (infinite horizon): ``policy[s, a]`` action probabilities.
+  Its ``objective`` and ``metrics`` are the values of that policy on what the model
+  stands for: the model's own values, unless an extension of the model gives others by
+  its hook ``metric_values`` (a truncated model's policy on the untruncated one), with a
+  ``metric_status`` per metric; ``truncated`` holds the model's own values, which the
+  solvers certify and cross-check. Typed parts hold constraints (:class:`Bound`), the
+  basic solution (:class:`BasicSolution`), the duality certificate
+  (:class:`DualityCertificate`) and the cross-check (:class:`Crosscheck`); a domain's
+  finisher may return a subclass with its own reading (the estimation domain's
+  ``EstimationResult``: truncation, transmit probabilities);
 * :class:`FiniteResult` (finite horizon on an MDP): ``decisions[k-1, s]``, the action at
   decision ``k``; ``policy`` gives the same as probabilities ``[k-1, s, a]``;
 * a domain's own finite-horizon results (the estimation domain's ``MeasurementResult``,
@@ -34,6 +36,7 @@ import dataclasses
 import functools
 import json
 import math
+import typing
 from collections.abc import Mapping
 
 import numpy as np
@@ -43,7 +46,6 @@ from secopt.base.tolerances import RANDOMIZED_TOL
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import Evaluation, reachable
 from secopt.mdp.objective import Objective
-from secopt.mdp.tails import untruncated
 from secopt.solvers.parts import (
     Artefact,
     BasicSolution,
@@ -52,7 +54,6 @@ from secopt.solvers.parts import (
     DualityCertificate,
     SolverInfo,
     TruncatedValues,
-    Truncation,
 )
 
 __all__ = [
@@ -62,7 +63,6 @@ __all__ = [
     "BasicSolution",
     "DualityCertificate",
     "Crosscheck",
-    "Truncation",
     "Artefact",
     "TruncatedValues",
     "Result",
@@ -179,25 +179,25 @@ class Result:
 
 @dataclasses.dataclass(frozen=True, eq=False, kw_only=True, repr=False)
 class StationaryResult(Result):
-    """Average-cost answer on a truncated model (infinite horizon).
+    """Average-cost answer (infinite horizon).
 
     Attributes
     ----------
     objective, metrics
-        The values of ``policy`` on the untruncated model (``inf`` where infinite); for
-        ``unbounded``/``diverges`` the objective is ``-inf``/``inf``.
+        The values of ``policy`` (module docstring: on what the model stands for;
+        ``inf`` where infinite); for ``unbounded``/``diverges`` the objective is
+        ``-inf``/``inf``.
     metric_status : mapping
-        ``exact``, ``converged``, ``inf`` or ``truncation-driven`` per metric
-        (:data:`secopt.mdp.tails.METRIC_STATUSES`); ``metric_reasons`` explains the last
-        two.
+        ``exact`` per metric on a model that is its own answer; an extension's
+        ``metric_values`` may give others (``converged``, ``inf``, ``truncation-driven``,
+        :data:`secopt.mdp.tails.METRIC_STATUSES`); ``metric_reasons`` explains them.
     truncated : TruncatedValues
-        The truncated model's own objective and metrics.
+        The model's own objective and metrics.
     model : MDP
     policy : (S, n_actions) ndarray
         Stationary action probabilities.
     distribution : (S,) ndarray
-        Long-run state distribution under ``policy`` from the start (truncated model).
-    truncation : Truncation
+        Long-run state distribution under ``policy`` from the start.
     randomized_states : int
         States where the policy randomizes: recurrent ones, and transient ones the start
         reaches under it.
@@ -224,7 +224,6 @@ class StationaryResult(Result):
     model: MDP = dataclasses.field(repr=False)
     policy: np.ndarray
     distribution: np.ndarray
-    truncation: Truncation
     truncated: TruncatedValues
     metric_status: Mapping[str, str]
     metric_reasons: Mapping[str, str] = dataclasses.field(default_factory=dict)
@@ -240,27 +239,13 @@ class StationaryResult(Result):
     gain: np.ndarray | None = None
     artefact: Artefact | None = None
 
-    @property
-    def boundary_mass(self) -> float:
-        """Long-run mass of the truncation boundary."""
-        return self.truncation.boundary_mass
-
-    @property
-    def transmit_probability(self) -> np.ndarray:
-        """Probability of a transmitting action in each state, shape ``(S,)``."""
-        return self.model.transmit_probability(self.policy)
-
-    def grid(self) -> np.ndarray:
-        """Transmit probabilities on the model's state layout (e.g. ``[n, n_e]``)."""
-        return self.model.layout.grid(self.transmit_probability)
-
     def randomized(self) -> np.ndarray:
         """Indices of the states where the policy randomizes: recurrent ones, and the
         transient ones the start reaches."""
         return randomized_states(self.policy, self.distribution, self.model)
 
     def _repr_fields(self) -> str:
-        return f", N={self.truncation.N}, randomized_states={self.randomized_states}"
+        return f", randomized_states={self.randomized_states}"
 
 
 @dataclasses.dataclass(frozen=True, eq=False, kw_only=True, repr=False)
@@ -302,14 +287,10 @@ class FiniteResult(Result):
         np.put_along_axis(out, self.decisions[..., None].astype(np.int64), 1.0, axis=-1)
         return out
 
-    def transmit_decisions(self) -> np.ndarray:
-        """``(K, S)`` 0/1: whether the action at decision ``k`` transmits."""
-        return np.asarray(self.model.transmitting, dtype=np.int8)[self.decisions]
-
     def stage_grid(self, k: int) -> np.ndarray:
-        """Transmit decisions at stage ``k`` on the state layout (e.g. ``[n, n_e]``)."""
+        """The actions at stage ``k`` on the state layout."""
         k = validate.integer(k, "stage", minimum=1, maximum=self.horizon)
-        return self.model.layout.grid(self.transmit_decisions()[k - 1])
+        return self.model.layout.grid(self.decisions[k - 1])
 
     def _repr_fields(self) -> str:
         return f", horizon={self.horizon}"
@@ -388,6 +369,14 @@ class DiscountedResult(Result):
         return f", discount={self.discount}"
 
 
+class _OwnValues(typing.NamedTuple):
+    """The values of a model that is its own answer (no ``metric_values`` hook)."""
+
+    metrics: dict
+    status: dict
+    reasons: dict
+
+
 def stationary_result(
     *,
     model: MDP,
@@ -398,9 +387,14 @@ def stationary_result(
     solver: SolverInfo,
     **fields,
 ) -> StationaryResult:
-    """A :class:`StationaryResult` of ``policy``: truncated values from ``evaluation``, and
-    the untruncated ones of the extended policy (:func:`secopt.mdp.tails.untruncated`)."""
-    unt = untruncated(model, policy, evaluation)
+    """A :class:`StationaryResult` of ``policy``: the model's own values from
+    ``evaluation``, and those the model's extension gives by its hook ``metric_values``
+    (module docstring; the model's own, all ``exact``, without one)."""
+    hook = model.hint("metric_values")
+    if hook is None:
+        unt = _OwnValues(dict(evaluation.metrics), dict.fromkeys(evaluation.metrics, "exact"), {})
+    else:
+        unt = hook(model, policy, evaluation)
     return StationaryResult(
         status=fields.pop("status", "optimal"),
         method=method,
@@ -413,7 +407,6 @@ def stationary_result(
         model=model,
         policy=policy,
         distribution=evaluation.distribution,
-        truncation=Truncation(model.truncation, evaluation.boundary_mass),
         randomized_states=int(randomized_states(policy, evaluation.distribution, model).size),
         recurrent_classes=len(evaluation.recurrent_classes),
         **fields,

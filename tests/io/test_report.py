@@ -18,6 +18,7 @@ from secopt import (
     solve_rvi,
     unknown_model,
 )
+from secopt.models.extension import estimation
 from secopt.models.measurement import measurement_model
 from secopt.models.measurement_dp import solve_measurement
 from tests.helpers import FORMULATIONS
@@ -47,7 +48,7 @@ def test_unknown_constrained_report_names_the_right_state():
     lay = r.model.layout
     c = lay.coordinates(s)
     assert 0 <= c["n"] <= 10 and c["n"] * 2047 + c["belief"] == s
-    hist = r.model.params.beliefs.history(c["belief"])
+    hist = estimation(r.model).params.beliefs.history(c["belief"])
     assert (
         f"randomizes only at (n, belief) = ({c['n']}, {c['belief']} [history {hist}])"
         in r.summary()

@@ -5,6 +5,7 @@ import pytest
 import scipy.sparse as sp
 
 from secopt import MDP, InputError, StateLayout
+from secopt.models.extension import estimation
 
 KEEP = [[0.5, 0.5], [0.0, 1.0]]
 REPAIR = [[1.0, 0.0], [1.0, 0.0]]
@@ -22,7 +23,7 @@ def test_dense_sparse_and_pairs_forms_give_the_same_model():
         np.testing.assert_array_equal(m.P.toarray(), a.P.toarray())
         np.testing.assert_array_equal(m.metrics["cost"], a.metrics["cost"])
         assert m.state_of.tolist() == [0, 0, 1, 1] and m.action_of.tolist() == [0, 1, 0, 1]
-    assert a.actions == ("0", "1") and a.layout.names == ("state",) and a.family == "user"
+    assert a.actions == ("0", "1") and a.layout.names == ("state",) and estimation(a) is None
 
 
 def test_admissible_mask_layout_and_start_distribution():

@@ -42,13 +42,8 @@ def test_multichain_policy_is_refused():
         P=sp.csr_array(np.array([[1.0, 0, 0], [0, 0.5, 0.5], [0, 1.0, 0], [0, 0, 1.0]])),
         metrics={"c": np.zeros(4)},
         start=0,
-        boundary=np.zeros(3),
         layout=StateLayout(("s",), (3,)),
         actions=("a", "b"),
-        transmitting=(False, True),
-        reset_action=np.zeros(3, dtype=int),
-        family="test",
-        truncation=None,
     )
     p = np.array([[0.0, 1.0], [1.0, 0.0], [1.0, 0.0]])
     with pytest.raises(SolverError, match="multichain"):

@@ -16,13 +16,8 @@ def _mdp(**change):
         P=sp.csr_array(np.array([[1.0, 0.0], [0.0, 1.0], [0.5, 0.5], [1.0, 0.0]])),
         metrics={"cost": np.array([1.0, 2.0, 3.0, 4.0])},
         start=0,
-        boundary=np.zeros(2),
         layout=StateLayout(("n",), (2,)),
         actions=("a", "b", "c"),
-        transmitting=(False, True, True),
-        reset_action=np.zeros(2, dtype=int),
-        family="test",
-        truncation=None,
     )
     return MDP(**(base | change))
 
@@ -34,7 +29,6 @@ def test_general_state_action_form():
     np.testing.assert_array_equal(m.state_min(np.array([5.0, 1.0, 3.0, 2.0])), [1.0, 2.0])
     np.testing.assert_array_equal(m.greedy_pairs(np.array([5.0, 1.0, 1.0, 2.0])), [1, 3])
     pol = np.array([[0.5, 0.25, 0.25], [1.0, 0.0, 0.0]])
-    np.testing.assert_allclose(m.transmit_probability(pol), [0.5, 0.0])
     np.testing.assert_allclose(m.policy_matrix(pol).toarray(), [[0.625, 0.375], [1.0, 0.0]])
     np.testing.assert_allclose(m.policy_average(pol, m.metrics["cost"]), [1.75, 4.0])
 
@@ -50,8 +44,6 @@ def test_general_state_action_form():
                 state_of=np.array([0, 0, 0, 2]),
                 P=sp.csr_array(np.eye(3)[[0, 1, 2, 0]]),
                 layout=StateLayout(("n",), (3,)),
-                boundary=np.zeros(3),
-                reset_action=np.zeros(3, dtype=int),
             ),
             "at least one admissible action",
         ),
@@ -59,7 +51,6 @@ def test_general_state_action_form():
         (dict(P=sp.csr_array(np.ones((3, 2)) / 2)), "shape"),
         (dict(metrics={"cost": np.array([1.0, np.inf, 0.0, 0.0])}), "finite"),
         (dict(layout=StateLayout(("n",), (3,))), "layout covers 3 states"),
-        (dict(transmitting=(True,)), "transmitting"),
         (dict(start=2), "MDP.start"),
     ],
 )

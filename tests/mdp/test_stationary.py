@@ -7,6 +7,7 @@ import scipy.sparse as sp
 
 from secopt.mdp.evaluate import recurrent_classes
 from secopt.mdp.stationary import stationary_distribution
+from secopt.models.extension import estimation
 
 
 def test_stationary_matches_dense_solve():
@@ -83,7 +84,7 @@ def test_a_sticky_corner_reached_rarely_keeps_every_digit(paper_system):
     from secopt import Channel, evaluate_policy, known_model
 
     m = known_model(paper_system, Channel(0.6, 0.3), 8)
-    pol = m.deterministic(m.reset_action)
+    pol = m.deterministic(estimation(m).reset_action)
     corner = m.layout.index(n=8, n_e=8)
     pol[corner] = [1.0 - 2e-6, 2e-6]
     ev = evaluate_policy(m, pol)

@@ -20,11 +20,12 @@ from secopt import (
 )
 from secopt.mdp import tails
 from secopt.mdp.tails import untruncated
+from secopt.models.extension import estimation
 
 
 def _u(model, pol):
     pol = model.deterministic(np.asarray(pol, dtype=int)) if np.ndim(pol) == 1 else pol
-    return untruncated(model, pol, evaluate_policy(model, pol))
+    return untruncated(model, pol, evaluate_policy(model, pol), estimation(model).tails)
 
 
 @pytest.mark.parametrize("lams", [(0.6, 0.6), (0.6, 0.8), (0.9, 0.35)])
@@ -78,7 +79,9 @@ def test_truncated_values_of_the_extension_converge_at_the_predicted_rate(paper_
     grid = r.grid()
     assert 0 < grid.sum() < grid.size
     u = _u(m, r.policy)
-    rate = (_survival_radius(m, r.policy, m.tails[1]) * paper_system.spectral_radius**2) ** 12
+    rate = (
+        _survival_radius(m, r.policy, estimation(m).tails[1]) * paper_system.spectral_radius**2
+    ) ** 12
     vals = []
     for N2 in (24, 36, 48):
         m2 = known_model(paper_system, Channel(0.65, lam_e), N2)
@@ -123,11 +126,11 @@ def test_unknown_model_extension_converges(paper_system):
     m = unknown_model(paper_system, ch, N)
     r = solve_rvi(m, Objective.information_tradeoff(0.2))
     u = _u(m, r.policy)
-    bsN = m.params.beliefs
+    bsN = estimation(m).params.beliefs
     errs = []
     for N2 in (5, 7, 9, 11):
         m2 = unknown_model(paper_system, ch, N2)
-        bs = m2.params.beliefs
+        bs = estimation(m2).params.beliefs
         L = np.minimum(bs.length, N)
         small = (2**L - 1) + (bs.bits & ((1 << L) - 1))
         assert np.all(bsN.length[small] == L)
@@ -237,8 +240,9 @@ def test_a_policy_evaluated_again_gets_the_same_answer_in_its_own_dictionaries(p
     pol = m.deterministic((n >= 2).astype(int))
     first = _u(m, pol)
     first.metrics["estimation_error"] = -1.0
-    again = untruncated(m, pol.copy(), evaluate_policy(m, pol))
-    fresh = tails._untruncated(m, pol, evaluate_policy(m, pol))
+    ts = estimation(m).tails
+    again = untruncated(m, pol.copy(), evaluate_policy(m, pol), ts)
+    fresh = tails._untruncated(m, pol, evaluate_policy(m, pol), ts)
     assert again.metrics == fresh.metrics and again.status == fresh.status
     other = _u(m, m.deterministic((n >= 3).astype(int)))
     assert other.metrics["estimation_error"] != again.metrics["estimation_error"]
@@ -252,9 +256,9 @@ def test_a_cross_check_pays_for_each_policys_tails_once(paper_system, monkeypatc
     seen = []
     inner = tails._untruncated
 
-    def counted(model, policy, evaluation):
+    def counted(model, policy, evaluation, tails_):
         seen.append((id(model), tails._policy_key(policy)))
-        return inner(model, policy, evaluation)
+        return inner(model, policy, evaluation, tails_)
 
     monkeypatch.setattr(tails, "_untruncated", counted)
     p = Problem(paper_system, Channel(0.6, 0.6), Objective.information_tradeoff(0.3), truncation=20)

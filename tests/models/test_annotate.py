@@ -9,6 +9,7 @@ from scipy.linalg import solve_discrete_lyapunov
 from secopt import Channel, Objective, System, known_model, solve_lp, solve_rvi
 from secopt.base.errors import TruncationWarning
 from secopt.base.tolerances import BOUNDARY_WARN
+from secopt.models.extension import estimation
 
 
 @pytest.mark.parametrize("N", [20, 60])
@@ -57,6 +58,6 @@ def test_rebuilt_models_are_kept_while_small(paper_system, paper_channel):
     from secopt.models.extension import REBUILT_KEPT_STATES
 
     ext = known_model(paper_system, paper_channel, 10).extensions[0]
-    assert ext.rebuilt(20) is ext.rebuilt(20) and ext.rebuilt(20).truncation == 20
+    assert ext.rebuilt(20) is ext.rebuilt(20) and estimation(ext.rebuilt(20)).truncation == 20
     big = int(REBUILT_KEPT_STATES**0.5)  # (big + 1)^2 states > the limit
     assert ext.rebuilt(big) is not ext.rebuilt(big)

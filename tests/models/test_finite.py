@@ -3,11 +3,12 @@
 import pytest
 
 from secopt import InputError, finite_model
+from secopt.models.extension import estimation
 
 
 def test_known_pattern_is_the_known_model_at_N_equal_K(paper_system, channel):
     m = finite_model(paper_system, channel, 6)
-    assert m.family == "known" and m.truncation == 6 and m.n_states == 49
+    assert estimation(m).family == "known" and estimation(m).truncation == 6 and m.n_states == 49
 
 
 def test_truncated_belief_update_sizes(paper_system, channel):
@@ -15,7 +16,11 @@ def test_truncated_belief_update_sizes(paper_system, channel):
     with the receiver's counter still reaching K; N >= K is the exact update."""
     K = 8
     m = finite_model(paper_system, channel, K, "unknown", truncation=4)
-    assert m.n_states == (K + 1) * (2**5 - 1) and m.params.M == K and m.params.N == 4
+    assert (
+        m.n_states == (K + 1) * (2**5 - 1)
+        and estimation(m).params.M == K
+        and estimation(m).params.N == 4
+    )
     exact = finite_model(paper_system, channel, K, "unknown", truncation=12)
     assert exact.n_states == (K + 1) * (2 ** (K + 1) - 1)
 

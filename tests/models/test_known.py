@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from secopt import Channel, InputError, evaluate_policy, known_model
+from secopt.models.extension import estimation
 from tests.helpers import geometric_trace
 
 
@@ -12,9 +13,9 @@ def test_rows_stochastic_and_shapes(paper_system, channel):
     m = known_model(paper_system, channel, N=7)
     assert m.n_states == 64 and m.n_pairs == 128
     np.testing.assert_allclose(m.P.sum(axis=1), 1.0, atol=1e-15)
-    assert m.boundary.sum() == 2 * 8 - 1
+    assert estimation(m).boundary.sum() == 2 * 8 - 1
     assert m.layout.names == ("n", "n_e") and m.layout.shape == (8, 8)
-    assert m.actions == ("wait", "transmit") and m.truncation == 7
+    assert m.actions == ("wait", "transmit") and estimation(m).truncation == 7
     assert m.layout.coordinates(2 * 8 + 5) == {"n": 2, "n_e": 5}
 
 

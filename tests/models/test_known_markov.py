@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from secopt import Constraint, Objective, known_model, solve_lp, solve_rvi
+from secopt.models.extension import estimation
 from secopt.plant.link import MarkovChannel
 from secopt.solvers.solve import solve_dp, solve_pi
 from tests.helpers import dense_occupation_lp, dense_policy_iteration, reference_markov
@@ -188,7 +189,9 @@ def test_a_transient_blocked_state_makes_the_error_diverge(paper_system):
     averages = {}
     for K in (10, 20, 40):
         m = known_model(paper_system, link, K)
-        averages[K] = transient_average(m, m.deterministic(m.reset_action), K)["estimation_error"]
+        averages[K] = transient_average(m, m.deterministic(estimation(m).reset_action), K)[
+            "estimation_error"
+        ]
     for K in (10, 20):
         assert averages[2 * K] / averages[K] > 0.25 * rate**K
     res = Problem(paper_system, link, Objective.information_tradeoff(0.7), truncation=20).solve()

@@ -17,6 +17,7 @@ from secopt import (
     solve_rvi,
     unknown_model,
 )
+from secopt.models.extension import estimation
 from secopt.models.unknown import belief_set
 
 
@@ -68,7 +69,7 @@ def test_state_count_and_layout(paper_system, channel):
     m = unknown_model(paper_system, channel, 10)
     assert m.n_states == 22_517 == 11 * (2**11 - 1)
     assert m.layout.names == ("n", "belief") and m.layout.shape == (11, 2047)
-    bs = m.params.beliefs
+    bs = estimation(m).params.beliefs
     s = m.layout.index(n=1, belief=1177)
     assert m.layout.label(s) == f"(n, belief) = (1, 1177 [history {bs.history(1177)}])"
 

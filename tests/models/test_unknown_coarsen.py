@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from secopt import Channel, MarkovChannel, Objective, System, solve_lp, solve_pi, solve_rvi
 from secopt.models.beliefs import belief_set
+from secopt.models.extension import estimation
 from secopt.models.unknown import coarsen_unknown, unknown_model
 from secopt.solvers.crosscheck import crosscheck
 from tests.helpers import random_problem, two_level_link
@@ -30,9 +31,9 @@ def test_the_window_is_shortened_to_an_eighth_of_the_beliefs(paper_system):
     shorter; with Q = 3 (Gilbert-Elliott, two eavesdrop probabilities) 3^-2 = 1/9 <= 1/8 <
     3^-1, two shorter. The receiver's counter keeps its range M."""
     c = coarsen_unknown(paper_system, Channel(0.6, 0.6), 12, 12, 0, 1e-9)
-    assert (c.model.truncation, c.model.layout.shape) == (9, (13, 2**10 - 1))
+    assert (estimation(c.model).truncation, c.model.layout.shape) == (9, (13, 2**10 - 1))
     c = coarsen_unknown(paper_system, GILBERT_ELLIOTT, 6, 6, 0, 1e-9)
-    assert (c.model.truncation, c.model.layout.shape) == (4, (7, (3**5 - 1) // 2, 2))
+    assert (estimation(c.model).truncation, c.model.layout.shape) == (4, (7, (3**5 - 1) // 2, 2))
     c = coarsen_unknown(paper_system, Channel(0.6, 0.6), 8, 20, 0, 1e-9)  # finite horizon
     assert c.model.layout.shape == (21, 2**6 - 1)
     # one level only, and no window shorter than 2
@@ -136,7 +137,7 @@ def test_random_problems_same_answer_as_the_full_lp_and_rvi(seed, N):
     prob = random_problem(seed)
     assume(prob is not None)
     base, obj = prob
-    m = unknown_model(base.params.system, base.params.channel, N)
+    m = unknown_model(estimation(base).params.system, estimation(base).params.channel, N)
     succ = solve_lp(m, obj)
     crosscheck(succ, solve_lp(m, obj, successive=False), solve_rvi(m, obj))
 

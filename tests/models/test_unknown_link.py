@@ -27,6 +27,7 @@ from secopt import (
     solve_rvi,
     unknown_model,
 )
+from secopt.models.extension import estimation
 from secopt.models.unknown import belief_set, eavesdrop_alphabet, unknown_state_count
 from tests.helpers import two_level_link
 
@@ -94,8 +95,8 @@ def test_one_state_chain_is_the_iid_model(paper_system, channel):
     assert (iid.P != one.P).nnz == 0 and iid.layout.shape == one.layout.shape
     for m in iid.metrics:
         assert np.array_equal(iid.metrics[m], one.metrics[m])
-    assert np.array_equal(iid.boundary, one.boundary)
-    for a, b in zip(iid.tails, one.tails, strict=True):
+    assert np.array_equal(estimation(iid).boundary, estimation(one).boundary)
+    for a, b in zip(estimation(iid).tails, estimation(one).tails, strict=True):
         assert np.array_equal(a.entry, b.entry) and abs(a.survive - b.survive).max() == 0
 
 
@@ -232,7 +233,7 @@ def test_power_levels_against_a_brute_force_belief_mdp(paper_system):
     link = two_level_link()
     brute = _brute_force_belief_mdp(paper_system, link, 2)
     model = unknown_model(paper_system, link, 2)
-    assert model.params.beliefs.alphabet.tolist() == [0.0, 0.1, 0.3, 0.7]
+    assert estimation(model).params.beliefs.alphabet.tolist() == [0.0, 0.1, 0.3, 0.7]
     obj = Objective({"estimation_error": 0.5, "eavesdropper_error": -0.5, "transmission_rate": 1.0})
     ref = solve(brute, obj, method="lp")
     assert _quiet(solve_rvi, model, obj).truncated.objective == pytest.approx(

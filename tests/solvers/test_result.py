@@ -14,13 +14,15 @@ from secopt import (
     solve_dp,
     solve_rvi,
 )
+from secopt.models.results import EstimationResult
 
 
 def test_stationary_result_api(paper_system, channel):
     r = solve_rvi(known_model(paper_system, channel, 8), Objective.information_tradeoff(0.3))
     assert isinstance(r, StationaryResult) and r.success and r.status == "optimal"
+    assert isinstance(r, EstimationResult)  # the counter model's finisher reads it
     assert r.grid().shape == (9, 9) and r.truncation.N == 8
-    assert repr(r).startswith("StationaryResult(status='optimal', method='rvi', objective=")
+    assert repr(r).startswith("EstimationResult(status='optimal', method='rvi', objective=")
     assert len(repr(r)) < 150
     with pytest.raises(dataclasses.FrozenInstanceError):
         r.status = "infeasible"

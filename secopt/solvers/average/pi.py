@@ -170,18 +170,20 @@ def policy_iteration(
     initial: np.ndarray | None = None,
     max_iter: int = PI_MAX_ITER,
 ) -> tuple[np.ndarray, Evaluation, np.ndarray, int]:
-    """Howard policy iteration on the truncated model: ``(policy, evaluation, bias, steps)``.
+    """Howard policy iteration on the model: ``(policy, evaluation, bias, steps)``.
 
     The building block of :func:`pi_result` and of the loops that need many optima
-    (frontiers, multiplier searches); it does not evaluate the untruncated model.
-    ``initial`` defaults to the model's ``reset_action`` everywhere (always transmit,
-    which is unichain) or, for a model without one, to the greedy policy of the costs.
+    (frontiers, multiplier searches); it asks no extension for the model's values.
+    ``initial`` defaults to the actions of the model's hint ``initial_actions`` (a
+    domain's unichain start) or, for a model without one, to the greedy policy of the
+    costs.
     """
-    if initial is None and model.reset_action is None:
+    hinted = model.hint("initial_actions") if initial is None else None
+    if initial is None and hinted is None:
         cost = model.cost(objective)
         start = model.deterministic(model.action_of[model.greedy_pairs(cost)])
     elif initial is None:
-        start = model.deterministic(model.reset_action)
+        start = model.deterministic(hinted)
     else:
         start = check_policy(model, initial, "initial")
     pol, ev, h, it, _ = improve_policy(

@@ -126,8 +126,8 @@ def solve_successive(
         c = coarsen(level, mass_tol, previous)
         if c is None:
             break
-        try:  # only its policy and law are used: no tails to evaluate beyond it
-            coarse = solve_coarse(dataclasses.replace(c.model, tails=()))
+        try:  # only its policy and law are used (the coarsening asks no values beyond it)
+            coarse = solve_coarse(c.model)
         except SolverError as exc:
             return None, f"the LP on {c.model.n_states:,} coarse states failed: {exc}"
         coarse_lumped = 0.0  # an aggregation lumps no state (module docstring)

@@ -35,8 +35,8 @@ def run_dp(model: MDP, objective: Objective, K: int) -> FiniteResult:
     """Backward induction over ``K`` stages on ``model`` (module docstring).
 
     ``K`` may not exceed the most decisions the model holds exactly from its start (its
-    extension's ``exact_horizon`` hint, else its truncation): beyond it a truncated
-    counter is clipped.
+    extension's ``exact_horizon`` hint): beyond it the model is not exact (a truncated
+    counter would be clipped).
 
     Examples
     --------
@@ -51,7 +51,7 @@ def run_dp(model: MDP, objective: Objective, K: int) -> FiniteResult:
     validate.instance(model, "model", MDP)
     validate.instance(objective, "objective", Objective)
     K = validate.integer(K, "K", minimum=1)
-    limit = model.hint("exact_horizon", model.truncation)
+    limit = model.hint("exact_horizon")
     if limit is not None and K > limit:
         raise InputError(
             f"K = {K} exceeds the model's counter range {limit}: build the model with "

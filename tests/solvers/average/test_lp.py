@@ -15,6 +15,7 @@ from secopt import (
     solve_rvi,
     unknown_model,
 )
+from secopt.models.extension import estimation
 from secopt.solvers.average.lp import CLARABEL_FAST_SETTINGS, CLARABEL_SETTINGS
 from secopt.solvers.crosscheck import crosscheck
 from secopt.solvers.solve import solve_pi
@@ -129,7 +130,7 @@ def test_lp_crossover_start_is_unichain():
     refused the multichain start. Completing them by transmitting instead, the LP and RVI
     (independent) agree."""
     m, obj = random_problem(2045921456)
-    um = unknown_model(m.params.system, m.params.channel, 8)
+    um = unknown_model(estimation(m).params.system, estimation(m).params.channel, 8)
     crosscheck(solve_lp(um, obj), solve_rvi(um, obj))
 
 
@@ -186,7 +187,7 @@ def test_unknown_lp_equals_rvi_on_random_problems(seed, N):
     prob = random_problem(seed)
     assume(prob is not None)
     m, obj = prob
-    um = unknown_model(m.params.system, m.params.channel, N)
+    um = unknown_model(estimation(m).params.system, estimation(m).params.channel, N)
     crosscheck(solve_lp(um, obj), solve_rvi(um, obj))
 
 

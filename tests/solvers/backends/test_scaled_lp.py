@@ -6,6 +6,7 @@ import pytest
 import scipy.sparse as sp
 
 from secopt import Channel, unknown_model
+from secopt.models.extension import estimation
 from secopt.solvers.backends import scaled_lp
 from secopt.solvers.backends.scaled_lp import LP_STATUS, drop_negligible, stationary_support
 
@@ -30,7 +31,7 @@ def test_stationary_support_by_hand(paper_system):
     Together 28 + 12 = 40 states carry no stationary mass under any policy."""
     m = unknown_model(paper_system, Channel(0.6, 0.4), 3)
     alive = stationary_support(m)
-    bs = m.params.beliefs
+    bs = estimation(m).params.beliefs
     b, n = m.layout.coordinate("belief"), m.layout.coordinate("n")
     short = bs.length[b] < 3
     waited = (n < 3) & (((bs.bits[b] >> np.minimum(n, 2)) & 1) == 0)

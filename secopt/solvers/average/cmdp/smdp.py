@@ -206,27 +206,27 @@ def polish(
         if t and (r.metric, r.bound) not in seen:
             seen.add((r.metric, r.bound))
             eqs.append(r)
-    params = []  # (state, action increased, action decreased)
+    mixed_pairs = []  # (state, action increased, action decreased)
     for s in randomized:
         acts = np.flatnonzero(pol[s] > 0)
-        params.append((int(s), int(acts[1]), int(acts[0])))
-    if not params or len(params) != len(eqs):
+        mixed_pairs.append((int(s), int(acts[1]), int(acts[0])))
+    if not mixed_pairs or len(mixed_pairs) != len(eqs):
         return pol, ev
 
     def residual(p_ev):
         return np.array([(p_ev.metrics[r.metric] - r.bound) / max(1.0, abs(r.bound)) for r in eqs])
 
     res = residual(ev)
-    if len(params) == 1 and np.max(np.abs(res)) > POLISH_RTOL:  # the Möbius fit (mobius.py)
-        fitted = _fitted_polish(model, pol, params[0], eqs[0])
+    if len(mixed_pairs) == 1 and np.max(np.abs(res)) > POLISH_RTOL:  # the Möbius fit (mobius.py)
+        fitted = _fitted_polish(model, pol, mixed_pairs[0], eqs[0])
         if fitted is not None and abs(residual(fitted[1])[0]) <= abs(res[0]):
             pol, ev = fitted
             res = residual(ev)
     for _ in range(max_iter):
         if np.max(np.abs(res)) <= POLISH_RTOL:
             break
-        J = np.empty((len(eqs), len(params)))  # d residual / d log-odds, by differences
-        for i, param in enumerate(params):
+        J = np.empty((len(eqs), len(mixed_pairs)))  # d residual / d log-odds, by differences
+        for i, param in enumerate(mixed_pairs):
             trial = _at_log_odds(pol, [param], [ODDS_STEP])
             J[:, i] = (residual(evaluate_policy(model, trial)) - res) / ODDS_STEP
         try:
@@ -235,7 +235,7 @@ def polish(
             break
         if not np.all(np.isfinite(delta)):
             break
-        new = _at_log_odds(pol, params, np.clip(delta, -MAX_ODDS_MOVE, MAX_ODDS_MOVE))
+        new = _at_log_odds(pol, mixed_pairs, np.clip(delta, -MAX_ODDS_MOVE, MAX_ODDS_MOVE))
         new_ev = evaluate_policy(model, new)
         new_res = residual(new_ev)
         if np.max(np.abs(new_res)) >= np.max(np.abs(res)):
@@ -253,12 +253,12 @@ ODDS_STEP = 1e-6
 MAX_ODDS_MOVE = 20.0
 
 
-def _at_log_odds(pol: np.ndarray, params, moves) -> np.ndarray:
+def _at_log_odds(pol: np.ndarray, mixed_pairs, moves) -> np.ndarray:
     """``pol`` with each ``(state, up, down)`` pair's log-odds ``log(p_up / p_down)`` moved
     by ``moves``, their total probability kept; each probability is formed without a
     subtraction, ``x/(1+x)`` and ``1/(1+x)``."""
     out = pol.copy()
-    for (s, up, down), move in zip(params, moves, strict=True):
+    for (s, up, down), move in zip(mixed_pairs, moves, strict=True):
         total = pol[s, up] + pol[s, down]
         odds = pol[s, up] / pol[s, down] * float(np.exp(move))
         out[s, up], out[s, down] = total * odds / (1.0 + odds), total / (1.0 + odds)

@@ -20,6 +20,7 @@ from secopt import (
     solve_lp,
     solve_rvi,
 )
+from secopt.models.extension import estimation
 from secopt.solvers.average.cmdp.certify import duality_check, metric_range
 from tests.helpers import FORMULATIONS, dense_metrics, highs_occupation_lp, random_problem
 
@@ -42,13 +43,8 @@ def _one_state_cmdp():
         P=sp.csr_array(np.ones((2, 1))),
         metrics=metrics,
         start=0,
-        boundary=np.zeros(1),
         layout=StateLayout(("s",), (1,)),
         actions=("wait", "transmit"),
-        transmitting=(False, True),
-        reset_action=np.ones(1, dtype=int),
-        family="test",
-        truncation=None,
     )
 
 
@@ -197,11 +193,11 @@ def _budget_problem(m, obj, frac):
         return None, metric, None
     b = lo + frac * (hi - lo)
     p = Problem(
-        m.params.system,
-        m.params.channel,
+        estimation(m).params.system,
+        estimation(m).params.channel,
         obj,
         (Constraint(metric, at_most=b),),
-        truncation=m.truncation,
+        truncation=estimation(m).truncation,
     )
     return p, metric, b
 
@@ -268,7 +264,13 @@ def test_two_bounds_are_met_and_certified_on_random_problems(seed, f1, f2):
         Constraint(k1, at_most=lo1 + f1 * (hi1 - lo1)),
         Constraint("eavesdropper_error", at_least=lo2 + f2 * (hi2 - lo2)),
     )
-    p = Problem(m.params.system, m.params.channel, obj, cons, truncation=m.truncation)
+    p = Problem(
+        estimation(m).params.system,
+        estimation(m).params.channel,
+        obj,
+        cons,
+        truncation=estimation(m).truncation,
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncationWarning)
         r = p.solve()

@@ -20,6 +20,7 @@ from secopt import (
     solve_rvi,
 )
 from secopt.mdp.objective import bound_rows, lagrangian
+from secopt.models.extension import estimation
 from secopt.solvers.average import lp as lp_module
 from secopt.solvers.average.cmdp.certify import metric_range
 from tests.helpers import FORMULATIONS, highs_occupation_lp
@@ -285,7 +286,7 @@ def test_a_rate_floor_mixes_with_the_never_transmit_corner(paper_system, N, r):
 
     ch = Channel(0.7843, 0.7867)
     m = known_model(paper_system, ch, N)
-    always = evaluate_policy(m, m.deterministic(m.reset_action)).metrics["information"]
+    always = evaluate_policy(m, m.deterministic(estimation(m).reset_action)).metrics["information"]
     res = solve_lp(m, Objective({"information": 1.0}), Constraint("transmission_rate", at_least=r))
     assert res.status == "optimal"
     assert res.truncated.objective == pytest.approx(r * always, rel=1e-13)
