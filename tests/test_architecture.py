@@ -117,8 +117,6 @@ def test_the_core_names_no_field_of_the_estimation_model():
     found = []
     for pkg in ("base", "mdp", "solvers"):
         for path in (ROOT / "secopt" / pkg).rglob("*.py"):
-            if path.name == "tails.py":  # the counters' own module, moving to the domain
-                continue
             for node in ast.walk(ast.parse(path.read_text())):
                 name = None
                 if isinstance(node, ast.Attribute):

@@ -26,8 +26,8 @@ from secopt.base.tolerances import TRUNCATION_RTOL
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.mdp.objective import Constraint, Objective, bound_rows
-from secopt.mdp.tails import untruncated
 from secopt.models.extension import estimation
+from secopt.models.tails import untruncated
 from secopt.solvers.average.cmdp.certify import certify
 from secopt.solvers.average.pi import policy_iteration
 
@@ -60,7 +60,7 @@ class Frontier:
         The beta-sweep points of the paper's weighted objective.
     untruncated : list of Untruncated
         For each vertex, its policy's metrics on the untruncated model (extended beyond N,
-        :mod:`secopt.mdp.tails`) with a status per metric. The frontier itself is the
+        :mod:`secopt.models.tails`) with a status per metric. The frontier itself is the
         truncated model's; where a vertex's untruncated value differs, the truncation
         drives that part of the curve.
     """

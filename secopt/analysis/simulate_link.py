@@ -9,7 +9,7 @@ at each step
 1. the schedule draws the action :math:`\nu` from its action probabilities at
    :math:`(\min(n, N), \min(n_e, N_e), o)` (0 waits, :math:`\ell \ge 1` transmits at
    level :math:`\ell`; beyond the grid the boundary's action is kept, as the exact
-   evaluation does, :mod:`secopt.mdp.tails`);
+   evaluation does, :mod:`secopt.models.tails`);
 2. the slot's state :math:`\sigma \sim D(o, \cdot)` is drawn (:math:`D` the slot law:
    :math:`I` for ``"current"``, :math:`T` for ``"previous"``), then
    :math:`\gamma \sim B(\lambda(\ell, \sigma))` and :math:`\gamma_e \sim B(\lambda_e(\ell,

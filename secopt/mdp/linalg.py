@@ -37,7 +37,7 @@ Transposed factors
 
 Spectral radius tests
     Whether a counter's tail is finite asks whether :math:`\rho(T) < \ell` for a
-    non-negative survival matrix :math:`T` (:mod:`secopt.mdp.tails`), and a bracket often
+    non-negative survival matrix :math:`T` (:mod:`secopt.models.tails`), and a bracket often
     decides it without the eigenvalues (:func:`spectral_radius_below`): for
     :math:`y_k = T^k \mathbf 1`, :math:`\rho(T) \le \|T^k\|_\infty^{1/k} =
     (\max_i y_{k,i})^{1/k}` (an induced norm bounds the spectral radius), and the

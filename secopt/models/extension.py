@@ -6,14 +6,14 @@ system and the link the model was built from, the eavesdropper's information pat
 how to build the same model at another truncation, and the counters' data the core does
 not know: the truncation level, its boundary, which actions transmit, a resetting action
 per state and how each counter continues beyond the truncation (the tails,
-:mod:`secopt.mdp.tails`). Its finisher (:mod:`secopt.models.annotate`) gives the answers
+:mod:`secopt.models.tails`). Its finisher (:mod:`secopt.models.annotate`) gives the answers
 of the core's solvers the paper's statuses and the estimation result
 (:class:`secopt.models.results.EstimationResult`, :mod:`secopt.solvers.finish`).
 
 Hooks the core calls (by name, :meth:`secopt.mdp.core.MDP.hint`)
     ``metric_values(model, policy, evaluation)``
         the policy's metrics on the untruncated model, with a status per metric
-        (:func:`secopt.mdp.tails.untruncated`);
+        (:func:`secopt.models.tails.untruncated`);
     ``initial_actions``
         the start of policy iteration: in each state an action that resets the counters,
         so the first policy is unichain.
@@ -29,7 +29,7 @@ import numpy as np
 from secopt.base.errors import InputError
 from secopt.mdp.core import MDP
 from secopt.mdp.objective import Objective
-from secopt.mdp.tails import untruncated
+from secopt.models.tails import untruncated
 from secopt.plant.channel import Channel
 from secopt.plant.link import MarkovChannel
 from secopt.plant.system import System
@@ -100,7 +100,7 @@ class EstimationExtension:
         The builder's parameters (system, channel, covariance chain, beliefs ...), a
         frozen dataclass documented by the builder.
     tails : tuple of CounterTail
-        How each truncated counter continues beyond ``N`` (:mod:`secopt.mdp.tails`;
+        How each truncated counter continues beyond ``N`` (:mod:`secopt.models.tails`;
         empty: the model's own metrics are the answer).
     """
 
@@ -155,7 +155,7 @@ class EstimationExtension:
 
     def metric_values(self, model: MDP, policy: np.ndarray, evaluation):
         """Hint: the policy's metrics on the untruncated model, each with its status
-        (:func:`secopt.mdp.tails.untruncated`)."""
+        (:func:`secopt.models.tails.untruncated`)."""
         return untruncated(model, policy, evaluation, self.tails)
 
     def transmit_probability(self, policy: np.ndarray) -> np.ndarray:

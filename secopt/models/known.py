@@ -33,8 +33,8 @@ State :math:`(n, n_e, o)` has index :math:`(n (N_e+1) + n_e) M + o` (:math:`N_e 
 given; layout ``("n", "n_e")``
 for :math:`M = 1`, ``("n", "n_e", "c")`` otherwise); pair ``(L+1) s + ν`` with actions
 ``("wait", "transmit")`` or ``("wait", "level 1", ..., "level L")``. Both counters carry a
-:class:`~secopt.mdp.tails.CounterTail` for the exact evaluation beyond N
-(:mod:`secopt.mdp.tails`): ``n`` with ``estimation_error`` (weight :math:`1-\bar\lambda` on
+:class:`~secopt.models.tails.CounterTail` for the exact evaluation beyond N
+(:mod:`secopt.models.tails`): ``n`` with ``estimation_error`` (weight :math:`1-\bar\lambda` on
 :math:`\mathrm{tr} f^{n+1}`), ``n_e`` with ``eavesdropper_error`` (:math:`1-\bar\lambda_e`)
 and ``information`` (:math:`\bar\lambda_e` on :math:`\tfrac12(\log\det f^{n_e+1} - \log\det\bar P)`).
 """
@@ -51,8 +51,8 @@ import scipy.sparse as sp
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.mdp.core import MDP, StateLayout
-from secopt.mdp.tails import CounterTail
 from secopt.models.extension import EstimationExtension, without_tails
+from secopt.models.tails import CounterTail
 from secopt.plant.channel import Channel
 from secopt.plant.covariance import CovarianceChain
 from secopt.plant.link import MarkovChannel

@@ -39,7 +39,7 @@ Exact threshold evaluation
     :func:`evaluate_link_threshold` evaluates "transmit at level :math:`\ell(o)` iff
     :math:`n \ge T(o)`" on the model truncated at :math:`N = \max T + 1` and
     :math:`N_e = 1`: the policy's boundary action is its action beyond :math:`N` and it
-    ignores :math:`n_e`, so the untruncated evaluation of :mod:`secopt.mdp.tails` is the
+    ignores :math:`n_e`, so the untruncated evaluation of :mod:`secopt.models.tails` is the
     policy's exact value, ``inf`` with its certificate where infinite.
 """
 
@@ -57,9 +57,9 @@ from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.mdp.linalg import spectral_radius
 from secopt.mdp.objective import Constraint, Objective
-from secopt.mdp.tails import untruncated
 from secopt.models.extension import estimation
 from secopt.models.known import MAX_KNOWN_STATES, known_model
+from secopt.models.tails import untruncated
 from secopt.plant.link import MarkovChannel
 from secopt.plant.paper import cite
 from secopt.plant.system import System
@@ -189,7 +189,7 @@ class LinkThresholdEvaluation:
     metrics : dict
         ``math.inf`` where infinite.
     status : dict
-        Per metric: ``exact``, ``converged`` or ``inf`` (:mod:`secopt.mdp.tails`).
+        Per metric: ``exact``, ``converged`` or ``inf`` (:mod:`secopt.models.tails`).
     reasons : dict
         For each infinite metric, the certificate.
     N : int

@@ -57,7 +57,7 @@ MDP
     ``transmission_rate``, and ``energy`` on links with powers. The boundary weight of a
     state is 1 if :math:`n = N`, else :math:`\pi^{(N)}`; its long-run average is
     ``boundary_mass``. The eavesdropper's counter is hidden, so its
-    :class:`~secopt.mdp.tails.CounterTail` enters with the belief's mass at :math:`N-1`
+    :class:`~secopt.models.tails.CounterTail` enters with the belief's mass at :math:`N-1`
     and survives on the transitions in which the eavesdropper misses (each weighted by
     :math:`1 - \lambda_e(\ell, c)`).
 
@@ -79,10 +79,10 @@ import scipy.sparse as sp
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.mdp.core import MDP, StateLayout
-from secopt.mdp.tails import CounterTail
 from secopt.models.beliefs import BeliefSet, belief_set, eavesdrop_alphabet
 from secopt.models.extension import EstimationExtension, estimation, without_tails
 from secopt.models.known import counter_tail
+from secopt.models.tails import CounterTail
 from secopt.plant.channel import Channel
 from secopt.plant.covariance import CovarianceChain
 from secopt.plant.link import MarkovChannel

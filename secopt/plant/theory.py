@@ -41,7 +41,7 @@ Unboundedness under budgets
     (:data:`WITNESS_MARGIN`), the problem is unbounded too.
 
 Otherwise the status is ``"optimal"``: whether a truncated model approximates the optimum
-is for the untruncated evaluation of the returned policy to say (:mod:`secopt.mdp.tails`);
+is for the untruncated evaluation of the returned policy to say (:mod:`secopt.models.tails`);
 :class:`secopt.problem.Problem` also reports ``unbounded`` when the returned policy itself,
 extended beyond N, has objective ``-inf`` and meets every constraint.
 """

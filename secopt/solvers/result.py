@@ -190,7 +190,7 @@ class StationaryResult(Result):
     metric_status : mapping
         ``exact`` per metric on a model that is its own answer; an extension's
         ``metric_values`` may give others (``converged``, ``inf``, ``truncation-driven``,
-        :data:`secopt.mdp.tails.METRIC_STATUSES`); ``metric_reasons`` explains them.
+        :data:`secopt.models.tails.METRIC_STATUSES`); ``metric_reasons`` explains them.
     truncated : TruncatedValues
         The model's own objective and metrics.
     model : MDP

@@ -18,9 +18,9 @@ from secopt import (
     solve_rvi,
     unknown_model,
 )
-from secopt.mdp import tails
-from secopt.mdp.tails import untruncated
+from secopt.models import tails
 from secopt.models.extension import estimation
+from secopt.models.tails import untruncated
 
 
 def _u(model, pol):
