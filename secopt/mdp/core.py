@@ -33,7 +33,12 @@ from secopt.mdp.layout import StateLayout
 from secopt.mdp.linalg import policy_rows
 from secopt.mdp.objective import Constraint, Objective
 
-__all__ = ["MDP", "StateLayout"]
+__all__ = ["MDP", "StateLayout", "SMALLEST_PROBABILITY"]
+
+#: the least positive transition probability a model may hold: the smallest normal double
+#: (a subnormal one, 5e-324, has no digits left, and the expected time to take it, 1e323,
+#: overflows with the first cost it multiplies)
+SMALLEST_PROBABILITY = float(np.finfo(float).tiny)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -109,6 +114,14 @@ class MDP:
             raise InputError(f"MDP.P row {l} sums to {float(rows[l])!r}, expected 1")
         if self.P.nnz and self.P.data.min() < 0:
             raise InputError("MDP.P must have non-negative entries")
+        subnormal = (self.P.data > 0) & (self.P.data < SMALLEST_PROBABILITY)
+        if np.any(subnormal):
+            l = int(np.searchsorted(self.P.indptr, np.flatnonzero(subnormal)[0], side="right") - 1)
+            raise InputError(
+                f"MDP.P row {l} has a probability {float(self.P.data[subnormal][0])!r} below the "
+                f"smallest normal double {SMALLEST_PROBABILITY:.3g}: a passage that rare "
+                "overflows every expected time; make it 0, or at least that"
+            )
         for name, v in self.metrics.items():
             if np.shape(v) != (L,) or not np.all(np.isfinite(v)):
                 raise InputError(f"MDP.metrics[{name!r}] must be a finite array of shape ({L},)")

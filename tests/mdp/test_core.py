@@ -79,3 +79,13 @@ def test_state_layout_coordinates_labels_and_grids():
         lay.coordinate("n_e")
     with pytest.raises(InputError, match="state"):
         lay.coordinates(12)
+
+
+def test_a_subnormal_probability_is_refused_naming_its_row():
+    """5e-324 has no significant digits left, and the expected time to take it (1e323)
+    overflows: refused at the boundary (hypothesis found it breaking the class solves)."""
+    P = np.array([[[1.0, 5e-324], [0.0, 1.0]]])
+    with pytest.raises(InputError, match=r"row 0 has a probability 5e-324 below the smallest"):
+        MDP.from_arrays(P, {"c": [[0.0], [0.0]]})
+    ok = np.array([[[1.0 - 1e-300, 1e-300], [0.0, 1.0]]])  # normal: kept
+    assert MDP.from_arrays(ok, {"c": [[0.0], [0.0]]}).P.nnz == 3
