@@ -107,27 +107,44 @@ def _coupled_blocks(eps):
     return P, c
 
 
-def test_all_on_a_nearly_decomposable_chain_cross_checks_lp_and_pi_when_rvi_refuses():
-    """Coupling 1e-9: RVI's span rule would need about 1e9 sweeps, so it refuses saying
-    why; ``all`` then cross-checks LP and PI and says so. The optimum, by hand: under
-    action 0 the balance of state 1 is ``0.5 p0 = (0.5 + eps) p1`` and of 3 likewise, and
-    the flows between the blocks give ``eps p1 = eps p3``: the law is symmetric, the gain
-    (the mass of {2, 3}) exactly 1/2. Action 1 in state 1 sends the chain to {2, 3} at
-    once, where it stays ``1/eps`` steps: a gain near 1. (Dense least squares, the brute
-    force of the other tests, is 5.7e-8 off here.) The unichain LP's interior point
-    cannot see the coupling (its value is -1.5e-5); its crossed-over policy is the answer."""
+def test_every_method_on_a_nearly_decomposable_chain_gives_the_hand_value():
+    """Coupling 1e-9: RVI's span would shrink by about 1e-9 a sweep, so at its first
+    stall it restarts from the bias of the policy PI completes, and Odoni's bracket then
+    certifies the answer (module docstring of ``secopt.solvers.average.rvi``). The
+    optimum, by hand: under action 0 the balance of state 1 is ``0.5 p0 = (0.5 + eps) p1``
+    and of 3 likewise, and the flows between the blocks give ``eps p1 = eps p3``: the law
+    is symmetric, the gain (the mass of {2, 3}) exactly 1/2. Action 1 in state 1 sends the
+    chain to {2, 3} at once, where it stays ``1/eps`` steps: a gain near 1. (Dense least
+    squares, the brute force of the other tests, is 5.7e-8 off here.) The unichain LP's
+    interior point cannot see the coupling (its value is -1.5e-5); its crossed-over policy
+    is the answer."""
     P, c = _coupled_blocks(1e-9)
     m = MDP.from_arrays(P, {"cost": c})
     ref = 0.5
-    with pytest.raises(secopt.SolverError, match="RVI"):
-        secopt.solve(m, Objective({"cost": 1.0}), method="rvi")
-    res = secopt.solve(m, Objective({"cost": 1.0}), method="all")
-    assert res.objective == pytest.approx(ref, rel=1e-12)
-    assert any("RVI refused" in n for n in res.notes)
-    for method in (None, "pi", "lp"):
+    for method in (None, "pi", "lp", "rvi", "all"):
         got = secopt.solve(m, Objective({"cost": 1.0}), method=method)
         assert got.objective == pytest.approx(ref, rel=1e-12), method
         np.testing.assert_array_equal(got.policy.argmax(axis=1), [0, 0, 0, 0])
+    rvi = secopt.solve(m, Objective({"cost": 1.0}), method="rvi")
+    low, high = rvi.solver.stats["gain_bracket"]
+    assert low <= ref <= high and high - low <= 1e-9
+
+
+def test_all_cross_checks_lp_and_pi_where_the_gain_depends_on_the_start():
+    """Two traps of costs 1 and 3 reached from a start whose actions both split 1/2-1/2:
+    the optimal gain is 1 in one trap and 3 in the other, not constant, so RVI refuses
+    naming both gains, and ``all`` cross-checks LP and PI, saying why; the gain from the
+    start is (1 + 3) / 2 = 2 by hand."""
+    P = np.zeros((2, 3, 3))
+    P[:, 0, 1] = P[:, 0, 2] = 0.5
+    P[:, 1, 1] = P[:, 2, 2] = 1.0
+    m = MDP.from_arrays(P, {"cost": np.array([[0.0, 5.0], [1.0, 1.0], [3.0, 3.0]])})
+    with pytest.raises(secopt.SolverError, match="constant optimal gain.*'pi'"):
+        secopt.solve(m, Objective({"cost": 1.0}), method="rvi")
+    res = secopt.solve(m, Objective({"cost": 1.0}), method="all")
+    assert res.objective == pytest.approx(2.0, rel=1e-12)
+    assert any("depends on the start (multichain): RVI does not apply" in n for n in res.notes)
+    assert res.crosscheck is not None
 
 
 def test_the_law_of_a_slowly_mixing_class_is_exact():

@@ -28,8 +28,8 @@ r"""How each average-cost method answers any finite model: the runs of the metho
     LP's error.
 ``all``
     The LP, policy iteration and, where the optimal gain is constant, RVI, required to
-    agree (:func:`secopt.solvers.crosscheck.crosscheck`); where RVI refuses (a chain that
-    mixes too slowly for its rule) the LP and PI, with RVI's reason in a note; with
+    agree (:func:`secopt.solvers.crosscheck.crosscheck`); where RVI refuses (a span still
+    shrinking too slowly for its rule after its restart) the LP and PI, with RVI's reason in a note; with
     constraints the certified LP, whose duality certificate is the independent check.
 
 Every answer carries the gain of its policy in every state (``gain``), which differs

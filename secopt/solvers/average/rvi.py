@@ -26,20 +26,25 @@ Stopping rule (span)
     greedy policy; it must lie within the final bracket (else :class:`SolverError`).
     The default ``tol`` is :data:`~secopt.base.tolerances.RVI_TOL`.
 
-Multichain models
+Stalls and multichain models
     RVI needs a constant optimal gain. Where the optimal gain depends on the start (two
     absorbing traps, say), :math:`D_l` converges to :math:`g^*(s)` and its span stops
-    shrinking. Every :data:`STALL_WINDOW` iterations whose span has not halved, the greedy
-    policy is completed by multichain policy iteration (:mod:`secopt.solvers.average.pi`); if the
-    optimal gain it finds is not constant, RVI stops with a :class:`SolverError` naming the
-    gains and advising ``pi`` or ``lp``, instead of running out its budget.
+    shrinking; a span also rests on a plateau while the values learn a far region one state
+    at a time (a service-rate queue whose greedy start never serves waits for the full
+    buffer's cost to reach down). Every :data:`STALL_WINDOW` iterations whose span has not
+    halved, the greedy policy is completed by multichain policy iteration
+    (:mod:`secopt.solvers.average.pi`). If the optimal gain it finds is not constant, RVI
+    stops with a :class:`SolverError` naming the gains and advising ``pi`` or ``lp``,
+    instead of running out its budget; otherwise, once, the iteration restarts from that
+    policy's bias (transformed, :math:`\tilde h = h / (1 - \tau)`). Odoni's bracket holds
+    for any :math:`h`, so the answer is certified by the same span rule however the
+    values were reached; an optimal policy's bias meets it within a few sweeps.
 
 Slow mixing
-    At each such check the span's rate of decrease over the window gives the iterations
-    the rule still needs; where they exceed the budget (a nearly decomposable chain, with
-    classes coupled by 1e-9, contracts by about that much per iteration), RVI stops at
-    once with a :class:`SolverError` naming the rate and the methods that evaluate exactly,
-    instead of running out its budget.
+    At each later check the span's rate of decrease over the window gives the iterations
+    the rule still needs; where they exceed the budget, RVI stops at once with a
+    :class:`SolverError` naming the rate and the methods that evaluate exactly, instead of
+    running out its budget.
 
 An iteration budget exhausted without meeting the rule raises :class:`SolverError`
 (never a silent max-iteration result).
@@ -91,11 +96,13 @@ def _refuse_slow(span: float, before: float, target: float, it: int, max_iter: i
         )
 
 
-def _refuse_multichain(model, objective, cost, h, tol) -> None:
-    """Raise if the optimal gain is not constant (module docstring, "Multichain models")."""
+def _restart(model, objective, cost, h, tol, tau, s0) -> np.ndarray:
+    """The transformed relative values to restart from after a stall: the bias of the
+    greedy policy completed by policy iteration; raise if the optimal gain is not
+    constant (module docstring, "Stalls and multichain models")."""
     pol = model.deterministic(model.action_of[model.greedy_pairs(bellman_q(model, cost, h))])
-    pol, *_ = improve_policy(model, pol, cost, objective)
-    g, _ = gain_and_bias(model, pol, cost, model.magnitude(objective))
+    pol, ev, *_ = improve_policy(model, pol, cost, objective)
+    g, bias = gain_and_bias(model, pol, cost, model.magnitude(objective), evaluation=ev)
     if np.ptp(g) > tol * max(1.0, float(np.max(np.abs(g)))):
         lo, hi = int(np.argmin(g)), int(np.argmax(g))
         raise SolverError(
@@ -103,6 +110,7 @@ def _refuse_multichain(model, objective, cost, h, tol) -> None:
             f"(multichain): {g[lo]:.12g} from {model.layout.label(lo)}, {g[hi]:.12g} from "
             f"{model.layout.label(hi)}; use method 'pi' (multichain policy iteration) or 'lp'"
         )
+    return (bias - bias[s0]) / (1.0 - tau)
 
 
 def rvi_result(
@@ -169,6 +177,7 @@ def rvi_result(
     it = 0
     check_every = 4
     last_span = np.inf
+    restarted = False
     for it in range(1, max_iter + 1):
         q = Pa @ h
         q += c
@@ -193,8 +202,10 @@ def rvi_result(
                 break
             if it % STALL_WINDOW == 0:
                 span = hi - lo
-                if span > 0.5 * last_span:
-                    _refuse_multichain(model, objective, c, (1.0 - tau) * (Th - Th[s0]), tol)
+                if span > 0.5 * last_span and not restarted:
+                    h = _restart(model, objective, c, (1.0 - tau) * (Th - Th[s0]), tol, tau, s0)
+                    restarted, last_span = True, np.inf
+                    continue
                 _refuse_slow(span, last_span, tol * max(1.0, abs(lo), abs(hi)), it, max_iter)
                 last_span = span
         Th -= Th[s0]
