@@ -27,7 +27,7 @@ import scipy.sparse as sp
 
 from secopt.base import validate
 from secopt.base.errors import InputError
-from secopt.base.tolerances import ROW_SUM_ATOL
+from secopt.base.tolerances import ROW_SUM_ATOL, UNIT_ROUNDOFF
 from secopt.mdp import arrays
 from secopt.mdp.layout import StateLayout
 from secopt.mdp.linalg import policy_rows
@@ -325,7 +325,10 @@ class MDP:
         """Per-state magnitude of the costs that matter, ``>= 1`` (for scaling).
 
         ``max_a |m(s,a)|`` of each metric the objective weighs and each constrained metric,
-        each normalised by its value at the start state; floored at 1. It depends on which
+        each normalised by its value at the start state (by the median of its positive
+        values where the start's is 0, or negligible against that median: below the unit
+        roundoff times it, where dividing by it would only overflow); floored at 1. It
+        depends on which
         metrics matter, not on the weights, so the objectives of a trade-off (a beta sweep)
         share one scaling and one compiled LP (:mod:`secopt.solvers.backends.scaled_lp`)."""
         names = [m for m, w in objective.weights.items() if w != 0]
@@ -336,10 +339,10 @@ class MDP:
         for v in parts:
             per_state = self.state_max(v)
             ref = per_state[self.start]
-            if ref <= 0:
-                ref = max(
-                    float(np.median(per_state[per_state > 0])) if np.any(per_state > 0) else 1.0,
-                    1e-300,
-                )
+            if ref <= UNIT_ROUNDOFF * per_state.max():  # the median can only be larger
+                positive = per_state[per_state > 0]
+                typical = float(np.median(positive)) if positive.size else 1.0
+                if ref <= UNIT_ROUNDOFF * typical:
+                    ref = max(typical, 1e-300)
             mag = np.maximum(mag, per_state / ref)
         return mag

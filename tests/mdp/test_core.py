@@ -89,3 +89,21 @@ def test_a_subnormal_probability_is_refused_naming_its_row():
         MDP.from_arrays(P, {"c": [[0.0], [0.0]]})
     ok = np.array([[[1.0 - 1e-300, 1e-300], [0.0, 1.0]]])  # normal: kept
     assert MDP.from_arrays(ok, {"c": [[0.0], [0.0]]}).P.nnz == 3
+
+
+@pytest.mark.parametrize("start_cost", [1e-38, 2.2250738585072014e-308])
+def test_a_negligible_start_cost_does_not_scale_the_model_to_overflow(start_cost):
+    """The scaling divides each metric by its start state's value; a start cost below
+    the unit roundoff times the typical one is treated as 0 (the median scales instead).
+    By hand: state 0 (cost ``start_cost``) moves to the absorbing state 1 (cost 1) w.p.
+    1/4 a step, so every policy's gain from 0 is 1 (hypothesis found the LP infeasible
+    and the scaling weights infinite here)."""
+    from secopt import Objective, solve
+
+    P = np.array([[[0.75, 0.25, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]])
+    m = MDP.from_arrays(P, {"cost": [[start_cost], [1.0], [4.0]]})
+    assert np.all(np.isfinite(m.magnitude(Objective({"cost": 1.0}))))
+    for method in (None, "pi", "lp"):
+        assert solve(m, Objective({"cost": 1.0}), method=method).objective == pytest.approx(
+            1.0, rel=1e-12
+        )
