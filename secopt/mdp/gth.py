@@ -53,6 +53,10 @@ GTH_SOLVE_MAX_WORK = 5 * 10**8
 #: LU's pivots lose more than ``CAREFUL_TIME * u`` (about 1e-10) of relative accuracy:
 #: the solve is then done by :func:`gth_solve`
 CAREFUL_TIME = 1e5
+#: up to this many states the elimination runs on the dense matrix and the triangular
+#: solves substitute row by row on the dense factors (the same additions of non-negative
+#: terms, without the sparse factors' construction, which costs more at this size)
+DENSE_TRIANGLES = 200
 
 
 def gth_solve(Q: sp.sparray, exits: np.ndarray, rhs: np.ndarray) -> np.ndarray | None:
@@ -107,7 +111,8 @@ def gth_factor(Q: sp.sparray, exits: np.ndarray):
     r, c = position[rows], position[cols]
     lower = int(np.max(r - c, initial=0))
     upper = int(np.max(c - r, initial=0))
-    dense = 4 * (lower + upper) > n  # a wide band: eliminate on the dense matrix
+    # a wide band, or a small matrix: eliminate on the dense matrix
+    dense = 4 * (lower + upper) > n or n <= DENSE_TRIANGLES
     if (n**3 / 3 if dense else n * max(lower, 1) * max(upper, 1)) > GTH_SOLVE_MAX_WORK:
         return None
     e = np.asarray(exits, dtype=float)[order]
@@ -118,6 +123,9 @@ def gth_factor(Q: sp.sparray, exits: np.ndarray):
     else:
         L, U = _band_factors(n, lower, upper, r, c, vals, e)
 
+    small = L is not None and n <= DENSE_TRIANGLES
+    Ld, Ud = L, U
+
     def solve(rhs: np.ndarray, trans: bool = False) -> np.ndarray:
         b = np.asarray(rhs, dtype=float)
         if n == 0:
@@ -126,7 +134,11 @@ def gth_factor(Q: sp.sparray, exits: np.ndarray):
             return np.full(b.shape, np.inf)
         B = b.reshape(n, -1)[order]
         both = np.hstack([np.maximum(B, 0.0), np.maximum(-B, 0.0)])
-        if trans:  # M^T = U^T L^T
+        if small and trans:  # M^T = U^T L^T: U^T lower, L^T unit upper
+            x2 = _substitute(Ld.T, _substitute(Ud.T, both, lower=True), lower=False, unit=True)
+        elif small:
+            x2 = _substitute(Ud, _substitute(Ld, both, lower=True, unit=True), lower=False)
+        elif trans:  # M^T = U^T L^T
             y = spla.spsolve_triangular(sp.csr_array(U.T), both, lower=True)
             x2 = spla.spsolve_triangular(sp.csr_array(L.T), y, lower=False, unit_diagonal=True)
         else:
@@ -171,6 +183,18 @@ def gth_law(P: sp.sparray, reference: int) -> np.ndarray | None:
     return p / p.sum()
 
 
+def _substitute(T: np.ndarray, b: np.ndarray, lower: bool, unit: bool = False) -> np.ndarray:
+    """``T^{-1} b`` for a dense triangular ``T`` whose off-diagonal entries are
+    non-positive: each row adds non-negative terms only (module docstring)."""
+    n = T.shape[0]
+    x = np.empty_like(b)
+    for i in range(n) if lower else range(n - 1, -1, -1):
+        known = slice(0, i) if lower else slice(i + 1, n)
+        row = b[i] - T[i, known] @ x[known]
+        x[i] = row if unit else row / T[i, i]
+    return x
+
+
 def _band_factors(n, lower, upper, r, c, vals, e_in):
     """GTH elimination on the band (module docstring): the sparse factors ``(L, U)``, or
     ``(None, None)`` if a pivot is zero."""
@@ -205,7 +229,8 @@ def _band_factors(n, lower, upper, r, c, vals, e_in):
 
 
 def _dense_factors(n, r, c, vals, e):
-    """GTH elimination on the dense matrix (a wide band): ``(L, U)`` or ``(None, None)``."""
+    """GTH elimination on the dense matrix (a wide band or a small matrix): ``(L, U)``,
+    dense arrays up to :data:`DENSE_TRIANGLES` states, else sparse, or ``(None, None)``."""
     A = np.zeros((n, n))
     np.add.at(A, (r, c), vals)
     e = e.copy()
@@ -219,6 +244,12 @@ def _dense_factors(n, r, c, vals, e):
             e[k + 1 :] += col * e[k]
     if not np.all(d > 0.0):
         return None, None
+    if n <= DENSE_TRIANGLES:  # kept dense for the row substitutions
+        L = -np.tril(A, -1)
+        L[np.diag_indices(n)] = 1.0
+        U = -np.triu(A, 1)
+        U[np.diag_indices(n)] = d
+        return L, U
     rows, cols = np.indices((n, n))
     return _triangles(n, A, rows, cols, rows > cols, rows < cols, d)
 
