@@ -60,7 +60,7 @@ _EXPORTS = {
     "Problem": "secopt.problem",
     "solve": "secopt.solvers.solve",
     "solve_discounted": "secopt.solvers.solve",
-    "DiscountedResult": "secopt.solvers.result",
+    "DiscountedResult": "secopt.solvers.valued",
     "InfeasibleResult": "secopt.solvers.result",
     "solve_dp": "secopt.solvers.solve",
     "solve_lp": "secopt.solvers.solve",

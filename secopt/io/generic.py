@@ -2,7 +2,7 @@
 
 :mod:`secopt.io.report` calls :func:`policy_lines` (and :mod:`secopt.io.contract` its
 ``policy_json``) for a model without the estimation extension (a user's model),
-and this module registers the renderers of :class:`~secopt.solvers.result.DiscountedResult`
+and this module registers the renderers of :class:`~secopt.solvers.valued.DiscountedResult`
 and :class:`~secopt.solvers.result.InfeasibleResult`.
 Every state is named through the model's :class:`~secopt.mdp.layout.StateLayout` (any
 number of coordinates) and every action by its name.
@@ -14,7 +14,8 @@ import numpy as np
 
 from secopt.base.tolerances import RANDOMIZED_TOL
 from secopt.io.contract import jsonable, jsonable_float, policy_json, state_entry
-from secopt.solvers.result import DiscountedResult, InfeasibleResult, render_dict, render_text
+from secopt.solvers.result import InfeasibleResult, render_dict, render_text
+from secopt.solvers.valued import DiscountedResult
 
 __all__ = ["policy_lines", "action_text", "bound_lines"]
 

@@ -19,8 +19,8 @@ of their problem:
   decision ``k``; ``policy`` gives the same as probabilities ``[k-1, s, a]``;
 * a domain's own finite-horizon results (the estimation domain's ``MeasurementResult``,
   Section VI, lives with the DP that returns it);
-* :class:`DiscountedResult` (discounted criterion, any model): ``policy[s, a]`` and the
-  discounted ``values`` of every state (:mod:`secopt.solvers.discounted.methods`).
+* :class:`~secopt.solvers.valued.DiscountedResult` (discounted criterion, any model),
+  in :mod:`secopt.solvers.valued` with the other answers that hold a value per state.
 
 ``summary()`` is the human report and ``to_dict()``/``to_json()`` the JSON contract of
 docs/output.md. Both dispatch on the result type through :func:`render_text` and
@@ -68,7 +68,6 @@ __all__ = [
     "Result",
     "StationaryResult",
     "FiniteResult",
-    "DiscountedResult",
     "InfeasibleResult",
     "render_text",
     "render_dict",
@@ -324,49 +323,6 @@ class InfeasibleResult(Result):
             conflict=getattr(exc, "conflict", None),
             least=getattr(exc, "least", None),
         )
-
-
-@dataclasses.dataclass(frozen=True, eq=False, kw_only=True, repr=False)
-class DiscountedResult(Result):
-    """Discounted answer: :math:`\\min_\\pi E^\\pi \\sum_{t \\ge 0} \\beta^t c(s_t, \\nu_t)`.
-
-    Attributes
-    ----------
-    objective, metrics
-        Discounted totals from the initial distribution (``objective`` is the weighted sum).
-    model : MDP
-    discount : float
-    policy : (S, n_actions) ndarray
-        Stationary action probabilities (deterministic without constraints).
-    values : (S,) ndarray
-        The objective's discounted total from every state, :math:`v_\\pi`.
-    occupation : (L,) ndarray or None
-        Discounted state-action frequencies from the initial distribution (LP).
-    bounds : tuple of Bound
-        One per constraint bound row, with its multiplier.
-    certificate : DualityCertificate or None
-        Constrained answers: the Lagrangian dual at the multipliers, by policy iteration.
-    """
-
-    model: MDP = dataclasses.field(repr=False)
-    discount: float
-    policy: np.ndarray
-    values: np.ndarray
-    occupation: np.ndarray | None = None
-    bounds: tuple[Bound, ...] = ()
-    certificate: DualityCertificate | None = None
-    crosscheck: Crosscheck | None = None
-
-    @property
-    def randomized_states(self) -> int:
-        """States with positive discounted frequency where the policy randomizes."""
-        if self.occupation is None:
-            return 0
-        mass = np.bincount(self.model.state_of, self.occupation, self.model.n_states)
-        return int(randomized_states(self.policy, mass).size)
-
-    def _repr_fields(self) -> str:
-        return f", discount={self.discount}"
 
 
 class _OwnValues(typing.NamedTuple):

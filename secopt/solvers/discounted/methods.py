@@ -69,7 +69,7 @@ from secopt.mdp.evaluate import check_policy
 from secopt.mdp.gth import CAREFUL_TIME, gth_solve
 from secopt.mdp.objective import BoundRow, Constraint, Objective, bound_rows, lagrangian
 from secopt.solvers.parts import Bound, Crosscheck, DualityCertificate, SolverInfo, merge_equalities
-from secopt.solvers.result import DiscountedResult
+from secopt.solvers.valued import DiscountedResult
 
 __all__ = ["run_pi", "run_vi", "run_lp", "run_all", "discounted_values"]
 
