@@ -2,6 +2,7 @@
 is, line for line, what examples/own_cmdp.py prints."""
 
 import contextlib
+import importlib.util
 import io
 import re
 import runpy
@@ -16,6 +17,8 @@ def test_the_pages_python_blocks_run():
     assert blocks
     env: dict = {}
     for code in blocks:
+        if "import stormpy" in code and importlib.util.find_spec("stormpy") is None:
+            continue  # no stormpy wheel for this platform (pyproject.toml, test extra)
         exec(compile(code, "docs/own-models.md", "exec"), env)
     assert env["r"].objective == 1.6 or abs(env["r"].objective - 1.6) < 1e-12
 

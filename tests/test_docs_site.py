@@ -80,8 +80,8 @@ def test_each_tutorial_ran_and_shows_its_output(tutorial):
     assert "Total running time of the script" in page
 
 
-def test_tutorials_cover_the_seven_topics():
-    assert len(TUTORIALS) == 7
+def test_tutorials_cover_the_ten_topics():
+    assert len(TUTORIALS) == 10
 
 
 @pytest.fixture(scope="module")

@@ -46,8 +46,9 @@ def frontier_inputs(args, data):
     from secopt.io.builder import to_user_formulation
 
     form = to_user_formulation(data, Path(args.file).parent)
-    if form.discount is not None or form.horizon is not None:
-        what = "solve.discount" if form.discount is not None else "solve.horizon"
+    if form.discount is not None or form.horizon is not None or form.until is not None:
+        what = next(f"solve.{k}" for k in ("discount", "horizon", "until")
+                    if getattr(form, k) is not None)  # fmt: skip
         raise InputError(f"frontier applies to the average-cost criterion; remove {what}")
     form.model.check_metrics([args.x], "--x metric")
     form.model.check_metrics([args.y], "--y metric")

@@ -31,26 +31,13 @@ import numpy as np
 from secopt.base.errors import InputError
 from secopt.base.tolerances import SPD_RTOL
 
+# fmt: off
 __all__ = [
-    "integer",
-    "real",
-    "probability",
-    "choice",
-    "boolean",
-    "matrix",
-    "array",
-    "indices",
-    "covariance",
-    "stochastic",
-    "probabilities",
-    "mapping",
-    "instance",
-    "options",
-    "output_path",
-    "dp_size",
-    "MAX_DP_BYTES",
-    "describe",
+    "integer", "real", "probability", "choice", "boolean", "matrix", "array", "indices",
+    "state_mask", "covariance", "stochastic", "probabilities", "mapping", "instance",
+    "options", "output_path", "dp_size", "MAX_DP_BYTES", "describe",
 ]
+# fmt: on
 
 
 def describe(value) -> str:
@@ -183,6 +170,31 @@ def array(value, name: str, *, shape: tuple | None = None) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise InputError(f"{name} must have finite entries, found NaN or inf")
     return arr
+
+
+def state_mask(value, name: str, size: int) -> np.ndarray:
+    """A set of states as a boolean mask of shape ``(size,)``, from that mask or from state
+    indices in ``0..size-1`` (possibly none).
+
+    >>> state_mask([2, 0], "until", 4).tolist()
+    [True, False, True, False]
+    """
+    raw = None if isinstance(value, (str, bytes, Mapping)) else np.asarray(value)
+    if raw is not None and raw.dtype == bool and raw.shape == (size,):
+        return raw.copy()
+    mask = np.zeros(size, dtype=bool)
+    if (
+        raw is None
+        or raw.dtype == bool
+        or (raw.ndim == 1 and raw.size and raw.dtype.kind not in "iu")
+    ):
+        raise InputError(
+            f"{name} must be a boolean mask of shape ({size},) or state indices, found "
+            f"{describe(value)}" + ("" if raw is None else f" of shape {raw.shape}")
+        )
+    if raw.size:
+        mask[indices(value, name, size=size)] = True
+    return mask
 
 
 def indices(value, name: str, *, size: int | None = None) -> np.ndarray:

@@ -17,6 +17,7 @@ paper's plant (docs/formulations.md, "Your own model")::
     method = "lp"          # optional: the criterion's exact default otherwise
     discount = 0.9         # optional: the discounted criterion
     horizon = 5            # optional: a finite horizon
+    until = "goal"         # optional: the expected total until the model's label "goal"
 
 The builder is imported with :func:`importlib.import_module`, or, when its module part is
 a ``.py`` path (``"models.py:machine_replacement"``), loaded from that file relative to the
@@ -35,7 +36,7 @@ from pathlib import Path
 
 from secopt.base import validate
 from secopt.base.errors import InputError, UnknownKeyError
-from secopt.io.formulation import check_keys
+from secopt.io.formulation import check_keys, objective_table
 from secopt.mdp.core import MDP
 from secopt.mdp.objective import Constraint, Objective
 from secopt.solvers.solve import solve
@@ -44,7 +45,7 @@ __all__ = ["is_builder", "UserFormulation", "to_user_formulation", "check_sweep_
 
 _TOP = {"name", "description", "model", "objective", "constraint", "solve"}
 _MODEL = {"builder", "args"}
-_SOLVE = {"method", "discount", "horizon"}
+_SOLVE = {"method", "discount", "horizon", "until"}
 
 
 def is_builder(data: dict) -> bool:
@@ -64,6 +65,7 @@ class UserFormulation:
     discount: float | None
     horizon: int | None
     method: str | None
+    until: str | None = None
 
     def solve(self, method: str | None = None):
         """:func:`secopt.solve` with the file's criterion (``method`` overrides the file's)."""
@@ -73,6 +75,7 @@ class UserFormulation:
             self.constraints,
             discount=self.discount,
             horizon=self.horizon,
+            until=self.until,
             method=method or self.method,
         )
 
@@ -126,10 +129,7 @@ def to_user_formulation(
     check_keys(data, _TOP, "")
     md = check_keys(data["model"], _MODEL, "model")
     args = check_keys(md.get("args", {}), set(md.get("args", {})), "model.args")
-    obj = check_keys(data.get("objective", {}), {"minimize"}, "objective")
-    if "minimize" not in obj:
-        raise InputError("missing required key 'objective.minimize'")
-    objective = Objective(obj["minimize"])
+    objective = objective_table(data.get("objective", {}))
     raw = data.get("constraint", [])
     if not isinstance(raw, list):
         raise InputError(f"constraint must be an array of tables, found {validate.describe(raw)}")
@@ -151,8 +151,14 @@ def to_user_formulation(
     horizon = sv.get("horizon")
     if horizon is not None:
         horizon = validate.integer(horizon, "solve.horizon", minimum=1)
+    until = sv.get("until")
+    if until is not None:
+        validate.instance(until, "solve.until", str)
     if model is None:
         model = _build(md["builder"], args, Path(base))
+    if until is not None and until not in model.labels:
+        have = ", ".join(map(repr, model.labels)) or "none"
+        raise InputError(f"solve.until must be a label of the model ({have}), found {until!r}")
     model.check_metrics(list(objective.weights) + [c.metric for c in constraints], "metric")
     return UserFormulation(
         name=str(data.get("name", "")),
@@ -163,6 +169,7 @@ def to_user_formulation(
         discount=discount,
         horizon=horizon,
         method=method,
+        until=until,
     )
 
 

@@ -117,11 +117,17 @@ def _solver_json(res) -> dict:
     }
 
 
+def sense_note(res) -> str:
+    """``", maximised"`` for a maximisation's report (the objective is a maximum)."""
+    return ", maximised" if res.sense == "max" else ""
+
+
 def _head(res) -> dict:
     return {
         "status": res.status,
         "success": res.success,
         "message": res.message,
+        "sense": res.sense,
         "objective": jsonable_float(res.objective),
         "metrics": {m: jsonable_float(v) for m, v in res.metrics.items()},
     }

@@ -55,7 +55,7 @@ _SCHEMA = {
     },
     "power": {"levels": list, "reception": list, "eavesdrop": list},
     "model": {"sends": str, "eavesdropper": str, "horizon": (str, int), "truncation": int},
-    "objective": {"minimize": dict},
+    "objective": {"minimize": dict, "maximize": dict},
     "constraint": list,
     "solve": {"method": str},
 }
@@ -64,6 +64,30 @@ _CONSTRAINT_KEYS = {"metric", "at_most", "at_least"}
 
 #: largest formulation file read (a formulation is a few hundred bytes)
 MAX_FILE_BYTES = 1 << 20
+
+
+def objective_table(table) -> Objective:
+    """The :class:`Objective` of an ``[objective]`` table: exactly one of ``minimize``
+    and ``maximize``, each a table of metric weights.
+
+    Examples
+    --------
+    >>> objective_table({"maximize": {"reward": 1.0}}).sense
+    'max'
+    """
+    if not isinstance(table, dict):
+        raise InputError(f"objective must be a table, found {validate.describe(table)}")
+    check_keys(table, _SCHEMA["objective"], "objective")
+    given = [k for k in ("minimize", "maximize") if k in table]
+    if len(given) != 1:
+        found = "both" if given else "neither"
+        raise InputError(
+            f"objective needs exactly one of 'objective.minimize' and 'objective.maximize', "
+            f"found {found}"
+        )
+    (key,) = given
+    weights = _get(table, key, dict, f"objective.{key}", required=True)
+    return Objective(weights, sense="max" if key == "maximize" else "min")
 
 
 def load(path: str | Path, overrides: list[str] | tuple = ()) -> Problem:
@@ -155,9 +179,7 @@ def to_problem(data: dict, system: System | None = None) -> Problem:
         raise InputError(f"model.horizon must be 'infinite' or an integer >= 1, found {horizon!r}")
 
     ob = _get(data, "objective", dict, "objective", required=True)
-    check_keys(ob, _SCHEMA["objective"], "objective")
-    minimize = _get(ob, "minimize", dict, "objective.minimize", required=True)
-    objective = Objective(minimize)
+    objective = objective_table(ob)
 
     cons = []
     for i, c in enumerate(_get(data, "constraint", list, "constraint", default=[])):
@@ -333,7 +355,11 @@ def to_formulation(problem: Problem) -> dict:
             "eavesdropper": problem.eavesdropper,
             "horizon": problem.horizon,
         },
-        "objective": {"minimize": dict(problem.objective.weights)},
+        "objective": {
+            ("maximize" if problem.objective.maximizes else "minimize"): dict(
+                problem.objective.weights
+            )
+        },
     }
     if problem.truncation is not None:
         data["model"]["truncation"] = problem.truncation

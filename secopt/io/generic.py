@@ -2,8 +2,8 @@
 
 :mod:`secopt.io.report` calls :func:`policy_lines` (and :mod:`secopt.io.contract` its
 ``policy_json``) for a model without the estimation extension (a user's model),
-and this module registers the renderers of :class:`~secopt.solvers.valued.DiscountedResult`
-and :class:`~secopt.solvers.result.InfeasibleResult`.
+and this module registers the renderers of :class:`~secopt.solvers.valued.DiscountedResult`,
+:class:`~secopt.solvers.valued.TotalResult` and :class:`~secopt.solvers.result.InfeasibleResult`.
 Every state is named through the model's :class:`~secopt.mdp.layout.StateLayout` (any
 number of coordinates) and every action by its name.
 """
@@ -13,9 +13,9 @@ from __future__ import annotations
 import numpy as np
 
 from secopt.base.tolerances import RANDOMIZED_TOL
-from secopt.io.contract import jsonable, jsonable_float, policy_json, state_entry
+from secopt.io.contract import jsonable, jsonable_float, policy_json, sense_note, state_entry
 from secopt.solvers.result import InfeasibleResult, render_dict, render_text
-from secopt.solvers.valued import DiscountedResult
+from secopt.solvers.valued import DiscountedResult, TotalResult
 
 __all__ = ["policy_lines", "action_text", "bound_lines"]
 
@@ -79,16 +79,29 @@ def bound_lines(bounds) -> list[str]:
 
 @render_text.register
 def _discounted_text(res: DiscountedResult, title: str = "") -> str:
+    return _policy_report(
+        res, title, f"discount {res.discount:g}", "discounted total from the start",
+        "(never reached from the start)",
+    )  # fmt: skip
+
+
+@render_text.register
+def _total_text(res: TotalResult, title: str = "") -> str:
+    return _policy_report(
+        res, title, f"until {int(res.target.sum())} target state(s)",
+        "expected total until the target, from the start", "(not visited from the start)",
+    )  # fmt: skip
+
+
+def _policy_report(res, title: str, criterion: str, reading: str, unvisited: str) -> str:
     lines = [title] if title else []
-    lines.append(f"status     {res.status}   (method {res.method}, discount {res.discount:g})")
-    lines.append(f"objective  {res.objective:.12g}   (discounted total from the start)")
+    lines.append(f"status     {res.status}   (method {res.method}, {criterion}{sense_note(res)})")
+    lines.append(f"objective  {res.objective:.12g}   ({reading})")
     lines += [f"  {m:<20s} {v:.12g}" for m, v in res.metrics.items()]
     mass = None
     if res.occupation is not None:
         mass = np.bincount(res.model.state_of, res.occupation, res.model.n_states)
-    lines += policy_lines(
-        res.model, res.policy, mass, res.values, "value per state", "(never reached from the start)"
-    )
+    lines += policy_lines(res.model, res.policy, mass, res.values, "value per state", unvisited)
     lines += bound_lines(res.bounds)
     cert = res.certificate
     if cert is not None:
@@ -104,13 +117,28 @@ def _discounted_text(res: DiscountedResult, title: str = "") -> str:
 
 @render_dict.register
 def _discounted_dict(res: DiscountedResult) -> dict:
+    return _policy_dict(res, {"criterion": "discounted", "discount": res.discount})
+
+
+@render_dict.register
+def _total_dict(res: TotalResult) -> dict:
+    return _policy_dict(
+        res,
+        {
+            "criterion": "total",
+            "target": [int(s) for s in np.flatnonzero(res.target)],
+            "infinite_states": [int(s) for s in res.infinite_states],
+        },
+    )
+
+
+def _policy_dict(res, criterion: dict) -> dict:
     model = res.model
     out = {
         "status": res.status,
         "success": res.success,
         "message": res.message,
-        "criterion": "discounted",
-        "discount": res.discount,
+        **criterion,
         "objective": jsonable_float(res.objective),
         "metrics": {m: jsonable_float(v) for m, v in res.metrics.items()},
         "values": [jsonable_float(v) for v in res.values],

@@ -18,7 +18,7 @@ from secopt.analysis.structure import (
     measurement_violations,
 )
 from secopt.base.tolerances import RANDOMIZED_TOL
-from secopt.io.contract import chain_of
+from secopt.io.contract import chain_of, sense_note
 from secopt.io.generic import action_text, policy_lines
 from secopt.models.extension import estimation
 from secopt.models.measurement_dp import MeasurementResult
@@ -167,7 +167,7 @@ def _policy_lines(res: StationaryResult, max_grid: int) -> list[str]:
 def _stationary_text(res: StationaryResult, title: str = "", max_grid: int = 30) -> str:
     res = as_estimation(res) or res  # a counter model's truncation and transmissions
     lines = [title] if title else []
-    lines.append(f"status     {res.status}   (method {res.method})")
+    lines.append(f"status     {res.status}   (method {res.method}{sense_note(res)})")
     N = res.truncation.N if isinstance(res, EstimationResult) else None
     lines.append(
         f"objective  {res.objective:.12g}"
@@ -263,7 +263,7 @@ def _finite_text(res: FiniteResult, title: str = "", stage: int | None = None) -
     res = as_estimation(res) or res
     K = res.horizon
     lines = [title] if title else []
-    lines.append(f"status     {res.status}   (method {res.method}, horizon K={K})")
+    lines.append(f"status     {res.status}   (method {res.method}, horizon K={K}{sense_note(res)})")
     lines.append(f"objective  {res.objective:.12g}   (sum over k = 1..K)")
     for m, v in res.metrics.items():
         lines.append(f"  {m:<20s} {v:.12g}   (time average)")

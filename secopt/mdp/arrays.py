@@ -17,7 +17,18 @@ from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.base.tolerances import ROW_SUM_ATOL
 
-__all__ = ["from_arrays", "from_pairs"]
+__all__ = [
+    "from_arrays",
+    "from_pairs",
+    "checked_transitions",
+    "checked_labels",
+    "SMALLEST_PROBABILITY",
+]
+
+#: the least positive transition probability a model may hold: the smallest normal double
+#: (a subnormal one, 5e-324, has no digits left, and the expected time to take it, 1e323,
+#: overflows with the first cost it multiplies)
+SMALLEST_PROBABILITY = float(np.finfo(float).tiny)
 
 
 def from_arrays(P, costs: Mapping, start, admissible, actions, layout) -> dict:
@@ -132,3 +143,44 @@ def _action_matrices(P) -> list:
         if m.shape != (S, S):
             raise InputError(f"P[{a}] must have shape ({S}, {S}), found {m.shape}")
     return mats
+
+
+def checked_transitions(P, L: int, S: int) -> sp.csr_array:
+    """``MDP.P`` as CSR, checked: shape ``(L, S)``, finite, non-negative, rows summing to 1
+    and no subnormal probability (:data:`SMALLEST_PROBABILITY`)."""
+    if not sp.issparse(P):
+        P = sp.csr_array(np.asarray(P, dtype=float))
+    elif not isinstance(P, sp.csr_array):
+        P = sp.csr_array(P)
+    if P.shape != (L, S):
+        raise InputError(f"MDP.P must have shape ({L}, {S}), found {P.shape}")
+    if P.nnz and not np.all(np.isfinite(P.data)):
+        raise InputError("MDP.P must have finite entries, found NaN or inf")
+    rows = np.asarray(P.sum(axis=1)).ravel()
+    if np.max(np.abs(rows - 1.0)) > ROW_SUM_ATOL:
+        l = int(np.argmax(np.abs(rows - 1.0)))
+        raise InputError(f"MDP.P row {l} sums to {float(rows[l])!r}, expected 1")
+    if P.nnz and P.data.min() < 0:
+        raise InputError("MDP.P must have non-negative entries")
+    subnormal = (P.data > 0) & (P.data < SMALLEST_PROBABILITY)
+    if np.any(subnormal):
+        l = int(np.searchsorted(P.indptr, np.flatnonzero(subnormal)[0], side="right") - 1)
+        raise InputError(
+            f"MDP.P row {l} has a probability {float(P.data[subnormal][0])!r} below the "
+            f"smallest normal double {SMALLEST_PROBABILITY:.3g}: a passage that rare "
+            "overflows every expected time; make it 0, or at least that"
+        )
+    return P
+
+
+def checked_labels(labels, n_states: int) -> dict[str, np.ndarray]:
+    """``MDP.labels`` as a dict of read-only boolean masks of shape ``(n_states,)`` (a
+    label may be given as a mask or as state indices)."""
+    validate.instance(labels, "MDP.labels", Mapping)
+    out = {}
+    for name, states in labels.items():
+        validate.instance(name, "MDP.labels key", str)
+        mask = validate.state_mask(states, f"MDP.labels[{name!r}]", n_states)
+        mask.setflags(write=False)
+        out[name] = mask
+    return out

@@ -28,17 +28,13 @@ import scipy.sparse as sp
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.base.tolerances import ROW_SUM_ATOL, UNIT_ROUNDOFF
-from secopt.mdp import arrays
+from secopt.mdp import adapters, arrays
+from secopt.mdp.arrays import SMALLEST_PROBABILITY
 from secopt.mdp.layout import StateLayout
 from secopt.mdp.linalg import policy_rows
 from secopt.mdp.objective import Constraint, Objective
 
 __all__ = ["MDP", "StateLayout", "SMALLEST_PROBABILITY"]
-
-#: the least positive transition probability a model may hold: the smallest normal double
-#: (a subnormal one, 5e-324, has no digits left, and the expected time to take it, 1e323,
-#: overflows with the first cost it multiplies)
-SMALLEST_PROBABILITY = float(np.finfo(float).tiny)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -61,6 +57,9 @@ class MDP:
         Action names; ``action_of`` indexes into it.
     layout : StateLayout, optional
         Coordinates of the states (default: one coordinate ``"state"``).
+    labels : mapping of str to (S,) bool arrays, optional
+        Named sets of states (Storm's and PRISM's labels: ``"goal"``, ``"finished"``),
+        e.g. the target of ``solve(..., until="goal")``.
     extensions : tuple
         A domain's typed additions, each finishing the results solved on the model
         (:mod:`secopt.solvers.finish`; empty: the core's answer is the answer); an
@@ -80,6 +79,7 @@ class MDP:
     layout: StateLayout | None = None
     initial: np.ndarray | None = None
     extensions: tuple = ()
+    labels: Mapping[str, np.ndarray] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self):
         S = validate.integer(self.n_states, "MDP.n_states", minimum=1)
@@ -100,28 +100,7 @@ class MDP:
             raise InputError("MDP pairs must be sorted by state, then strictly by action")
         if np.unique(state_of).size != S:
             raise InputError("MDP: every state needs at least one admissible action")
-        if not sp.issparse(self.P):
-            object.__setattr__(self, "P", sp.csr_array(np.asarray(self.P, dtype=float)))
-        elif not isinstance(self.P, sp.csr_array):
-            object.__setattr__(self, "P", sp.csr_array(self.P))
-        if self.P.shape != (L, S):
-            raise InputError(f"MDP.P must have shape ({L}, {S}), found {self.P.shape}")
-        if self.P.nnz and not np.all(np.isfinite(self.P.data)):
-            raise InputError("MDP.P must have finite entries, found NaN or inf")
-        rows = np.asarray(self.P.sum(axis=1)).ravel()
-        if np.max(np.abs(rows - 1.0)) > ROW_SUM_ATOL:
-            l = int(np.argmax(np.abs(rows - 1.0)))
-            raise InputError(f"MDP.P row {l} sums to {float(rows[l])!r}, expected 1")
-        if self.P.nnz and self.P.data.min() < 0:
-            raise InputError("MDP.P must have non-negative entries")
-        subnormal = (self.P.data > 0) & (self.P.data < SMALLEST_PROBABILITY)
-        if np.any(subnormal):
-            l = int(np.searchsorted(self.P.indptr, np.flatnonzero(subnormal)[0], side="right") - 1)
-            raise InputError(
-                f"MDP.P row {l} has a probability {float(self.P.data[subnormal][0])!r} below the "
-                f"smallest normal double {SMALLEST_PROBABILITY:.3g}: a passage that rare "
-                "overflows every expected time; make it 0, or at least that"
-            )
+        object.__setattr__(self, "P", arrays.checked_transitions(self.P, L, S))
         for name, v in self.metrics.items():
             if np.shape(v) != (L,) or not np.all(np.isfinite(v)):
                 raise InputError(f"MDP.metrics[{name!r}] must be a finite array of shape ({L},)")
@@ -138,6 +117,7 @@ class MDP:
             object.__setattr__(self, "initial", p0)
         validate.integer(self.start, "MDP.start", minimum=0, maximum=S - 1)
         validate.instance(self.extensions, "MDP.extensions", tuple)
+        object.__setattr__(self, "labels", arrays.checked_labels(self.labels, S))
 
     # ---------------------------------------------------------- constructors
     @classmethod
@@ -150,6 +130,7 @@ class MDP:
         admissible=None,
         actions=None,
         layout: StateLayout | None = None,
+        labels: Mapping[str, object] | None = None,
     ) -> MDP:
         """A user's MDP from per-action transition matrices and ``(S, A)`` metric tables.
 
@@ -168,6 +149,8 @@ class MDP:
             Action names (default ``"0"``, ``"1"``, ...).
         layout : StateLayout, optional
             Named state coordinates (default: one coordinate ``"state"``).
+        labels : mapping of str to (S,) bool masks or state indices, optional
+            Named sets of states (:attr:`labels`), e.g. a target for ``until=``.
 
         Examples
         --------
@@ -176,7 +159,8 @@ class MDP:
         >>> m.n_states, m.n_pairs, m.actions
         (2, 4, ('keep', 'repair'))
         """
-        return cls(**arrays.from_arrays(P, costs, start, admissible, actions, layout))
+        fields = arrays.from_arrays(P, costs, start, admissible, actions, layout)
+        return cls(**fields, labels=labels or {})
 
     @classmethod
     def from_pairs(
@@ -189,6 +173,7 @@ class MDP:
         start=0,
         actions=None,
         layout: StateLayout | None = None,
+        labels: Mapping[str, object] | None = None,
     ) -> MDP:
         """A user's MDP in QuantEcon's state-action form (pairs in any order).
 
@@ -200,6 +185,8 @@ class MDP:
             ``P[l, s']`` for pair ``l``.
         costs : mapping of metric name to (L,) array
             The metrics per pair.
+        labels : mapping of str to (S,) bool masks or state indices, optional
+            Named sets of states (:attr:`labels`).
 
         Examples
         --------
@@ -207,9 +194,93 @@ class MDP:
         >>> m.state_of.tolist(), m.action_of.tolist(), m.metrics["c"].tolist()
         ([0, 0, 1], [0, 1, 0], [3.0, 2.0, 1.0])
         """
-        return cls(**arrays.from_pairs(s_indices, a_indices, P, costs, start, actions, layout))
+        fields = arrays.from_pairs(s_indices, a_indices, P, costs, start, actions, layout)
+        return cls(**fields, labels=labels or {})
 
     # ---------------------------------------------------------------- sizes
+    @classmethod
+    def from_mdptoolbox(cls, P, R, *, start=0, actions=None) -> MDP:
+        """A pymdptoolbox model ``(P, R)`` (:mod:`secopt.mdp.adapters`): every form
+        pymdptoolbox takes, the metric ``"reward"`` (maximise it).
+
+        Examples
+        --------
+        pymdptoolbox's ``example.small()``: its discounted optimum at 0.9 (pymdptoolbox's
+        ``PolicyIteration`` gives the same) takes action 1 in state 0, action 0 in state 1:
+
+        >>> from secopt import Objective, solve
+        >>> P = [[[0.5, 0.5], [0.8, 0.2]], [[0.0, 1.0], [0.1, 0.9]]]
+        >>> m = MDP.from_mdptoolbox(np.array(P), np.array([[5, 10], [-1, 2]]))
+        >>> solve(m, Objective({"reward": 1.0}, sense="max"), discount=0.9).sigma.tolist()
+        [1, 0]
+        """
+        mats, reward = adapters.mdptoolbox_arrays(P, R)
+        return cls.from_arrays(mats, {"reward": reward}, start=start, actions=actions)
+
+    @classmethod
+    def from_quantecon(cls, ddp, *, start=0, actions=None) -> MDP:
+        """A QuantEcon ``DiscreteDP`` in product or pair form (:mod:`secopt.mdp.adapters`);
+        ``-inf`` rewards mark inadmissible actions; the metric ``"reward"``. The discount
+        is the solve's: ``solve(m, objective, discount=ddp.beta)``.
+
+        Examples
+        --------
+        >>> from quantecon.markov import DiscreteDP                     # doctest: +SKIP
+        >>> R = [[5.0, 10.0], [-1.0, -np.inf]]
+        >>> Q = [[[0.5, 0.5], [0.0, 1.0]], [[0.0, 1.0], [0.5, 0.5]]]
+        >>> m = MDP.from_quantecon(DiscreteDP(R, Q, 0.95))              # doctest: +SKIP
+        >>> m.n_pairs                                                   # doctest: +SKIP
+        3
+        """
+        s_idx, a_idx, Q, reward = adapters.quantecon_pairs(ddp)
+        return cls.from_pairs(s_idx, a_idx, Q, {"reward": reward}, start=start, actions=actions)
+
+    @classmethod
+    def from_gymnasium(cls, env, *, terminal: str = "absorb") -> MDP:
+        """A gymnasium toy-text environment by its transition table
+        ``env.unwrapped.P`` (:mod:`secopt.mdp.adapters`): the metric ``"reward"``, the
+        start its initial distribution; a terminated transition goes to one added
+        absorbing state of reward 0 (``terminal="absorb"``, the last state) or restarts
+        from the initial distribution (``"restart"``).
+
+        Examples
+        --------
+        >>> import gymnasium as gym                                     # doctest: +SKIP
+        >>> m = MDP.from_gymnasium(gym.make("FrozenLake-v1"))           # doctest: +SKIP
+        >>> m.n_states                                                  # doctest: +SKIP
+        17
+        """
+        f = adapters.gymnasium_pairs(env, terminal)
+        actions = tuple(str(a) for a in range(int(f["a_indices"].max()) + 1))
+        labels = {"terminated": [f["P"].shape[1] - 1]} if terminal == "absorb" else {}
+        return cls.from_pairs(
+            f["s_indices"], f["a_indices"], f["P"], {"reward": f["reward"]},
+            start=f["start"], actions=actions, labels=labels,
+        )  # fmt: skip
+
+    @classmethod
+    def from_storm(cls, model) -> MDP:
+        """A stormpy sparse MDP or DTMC (a PRISM or JANI model built by
+        ``stormpy.build_model``; :mod:`secopt.mdp.adapters`): a metric per reward model, a
+        state mask per label in :attr:`labels`, the start its initial state(s).
+
+        Examples
+        --------
+        Storm's ``R{"steps"}min=? [F "finished"]`` on its consensus example is 48:
+
+        >>> import stormpy, stormpy.examples.files as files          # doctest: +SKIP
+        >>> from secopt import Objective, solve
+        >>> prog = stormpy.parse_prism_program(files.prism_mdp_coin_2_2)  # doctest: +SKIP
+        >>> m = MDP.from_storm(stormpy.build_model(prog))            # doctest: +SKIP
+        >>> solve(m, Objective({"steps": 1.0}), until="finished").objective  # doctest: +SKIP
+        48.0
+        """
+        f = adapters.storm_pairs(model)
+        return cls.from_pairs(
+            f["s_indices"], f["a_indices"], f["P"], f["metrics"], start=f["start"],
+            actions=f["actions"], labels=f["labels"],
+        )  # fmt: skip
+
     @property
     def start_distribution(self) -> np.ndarray:
         """The initial distribution, shape ``(S,)`` (one-hot at ``start`` unless ``initial``)."""
@@ -261,11 +332,12 @@ class MDP:
         return np.maximum.reduceat(q, self.state_starts)
 
     def cost(self, objective: Objective) -> np.ndarray:
-        """Per-pair cost ``Σ_j w_j m_j`` of ``objective``."""
+        """Per-pair cost ``Σ_j w_j m_j`` of ``objective`` (of the minimisation a
+        maximising objective is solved as: the weights negated)."""
         self.check_metrics(objective.weights)
         c = np.zeros(self.n_pairs)
-        for name, w in objective.weights.items():
-            c += w * self.metrics[name]
+        for name in objective.weights:
+            c += objective.cost_weight(name) * self.metrics[name]
         return c
 
     def check_metrics(self, names, where: str = "metric") -> None:

@@ -1,6 +1,7 @@
 """Metric names, weighted objectives and metric constraints (docs/conventions.md, "Metrics").
 
-A problem minimises :math:`\\sum_j w_j\\, m_j` over the long-run averages (or discounted or
+A problem minimises (``sense="min"``, the default) or maximises (``sense="max"``)
+:math:`\\sum_j w_j\\, m_j` over the long-run averages (or discounted or
 finite-horizon totals) of metrics :math:`m_j`. Any metric name is accepted here; the model
 the objective is solved on must have it (:meth:`secopt.mdp.core.MDP.cost` names the ones it
 has; the paper's metric names are :mod:`secopt.plant.metrics`), subject to zero or more linear bounds
@@ -13,6 +14,7 @@ eq. (21) (infinite_horizon_problem_full_CSI), ``{estimation_error: β, informati
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from typing import NamedTuple
 
@@ -21,6 +23,8 @@ from secopt.base.errors import InputError
 
 __all__ = [
     "Objective",
+    "SENSES",
+    "MinimizedRewardWarning",
     "Constraint",
     "BoundRow",
     "bound_rows",
@@ -41,34 +45,87 @@ def metric_name(name, where: str) -> str:
     return name
 
 
+#: the senses an objective may have
+SENSES = ("min", "max")
+
+
+class MinimizedRewardWarning(UserWarning):
+    """A metric named ``reward`` is minimised: the adapters name a reward so (issue 38),
+    and minimising one returns the worst policy; pass ``sense="max"``."""
+
+
 @dataclasses.dataclass(frozen=True)
 class Objective:
-    """Weighted sum of metrics to minimise.
+    """Weighted sum of metrics to minimise (``sense="min"``) or maximise (``"max"``).
+
+    A maximisation is solved as the minimisation of the negated weights
+    (:meth:`minimized`) and read back as a maximum by :func:`secopt.solve`: its
+    ``objective``, values, gains and bias are those of the sum itself.
 
     Parameters
     ----------
     weights : mapping of metric name to float
-        Non-zero weights; a negative weight rewards the metric.
+        Non-zero weights; with ``sense="min"`` a negative weight rewards the metric.
+    sense : {"min", "max"}
+        Whether the weighted sum is minimised or maximised. Solving an objective that
+        minimises a metric named ``reward`` (what the adapters call one) warns
+        (:class:`MinimizedRewardWarning`).
 
     Examples
     --------
     >>> Objective.information_tradeoff(0.7).weights
     {'estimation_error': 0.7, 'information': 0.30000000000000004}
+    >>> Objective({"reward": 1.0}, sense="max").minimized().weights
+    {'reward': -1.0}
     """
 
     weights: Mapping[str, float]
+    sense: str = "min"
 
     def __post_init__(self):
+        key = "objective.maximize" if self.sense == "max" else "objective.minimize"
+        if self.sense not in SENSES:
+            raise InputError(
+                f"objective sense must be 'min' or 'max', found {validate.describe(self.sense)}"
+            )
         if not isinstance(self.weights, Mapping) or not self.weights:
             raise InputError(
-                "objective.minimize must be a non-empty table of metric weights, "
+                f"{key} must be a non-empty table of metric weights, "
                 f"found {validate.describe(self.weights)}"
             )
         clean = {}
         for k, v in self.weights.items():
-            metric_name(k, "objective.minimize")
-            clean[k] = validate.real(v, f"objective.minimize.{k}")
+            metric_name(k, key)
+            clean[k] = validate.real(v, f"{key}.{k}")
         object.__setattr__(self, "weights", clean)
+
+    def warn_if_minimizing_reward(self, stacklevel: int = 2) -> None:
+        """Warn (:class:`MinimizedRewardWarning`) if this objective minimises a metric
+        named ``reward``: :func:`secopt.solve` calls it on the user's objective."""
+        if self.sense == "min" and self.weights.get("reward", 0.0) > 0.0:
+            warnings.warn(
+                "the objective minimises the metric 'reward'; pass sense='max' (or "
+                "'maximize' in a formulation) to maximise it",
+                MinimizedRewardWarning,
+                stacklevel=stacklevel + 1,
+            )
+
+    @property
+    def maximizes(self) -> bool:
+        """``True`` for ``sense="max"``."""
+        return self.sense == "max"
+
+    def minimized(self) -> Objective:
+        """The minimisation this objective is solved as: itself for ``"min"``, the
+        negated weights for ``"max"``."""
+        if not self.maximizes:
+            return self
+        return Objective({k: -w for k, w in self.weights.items()})
+
+    def cost_weight(self, metric: str) -> float:
+        """The weight of ``metric`` in the cost minimised (negated for ``"max"``)."""
+        w = self.weights.get(metric, 0.0)
+        return -w if self.maximizes else w
 
     @classmethod
     def trace_tradeoff(cls, beta: float) -> Objective:
@@ -95,6 +152,7 @@ class Objective:
             return cls(w)
         zero = object.__new__(cls)
         object.__setattr__(zero, "weights", {})
+        object.__setattr__(zero, "sense", "min")
         return zero
 
     def weight(self, metric: str) -> float:
@@ -102,12 +160,14 @@ class Objective:
         return self.weights.get(metric, 0.0)
 
     def rewards(self, metric: str) -> bool:
-        """``True`` if the objective rewards (negative weight) ``metric``."""
-        return self.weight(metric) < 0.0
+        """``True`` if the objective rewards ``metric`` (a negative weight minimised, a
+        positive one maximised)."""
+        return self.cost_weight(metric) < 0.0
 
     def penalises(self, metric: str) -> bool:
-        """``True`` if the objective penalises (positive weight) ``metric``."""
-        return self.weight(metric) > 0.0
+        """``True`` if the objective penalises ``metric`` (a positive weight minimised, a
+        negative one maximised)."""
+        return self.cost_weight(metric) > 0.0
 
     def value(self, metrics: Mapping[str, float]) -> float:
         """``Σ_j w_j m_j`` for metric values ``metrics`` (a zero weight ignores its metric,
@@ -247,8 +307,9 @@ def merged_constraints(constraints) -> tuple[tuple[Constraint, ...], str | None]
 
 
 def lagrangian(objective: Objective, rows: Sequence[BoundRow], mu: Sequence[float]) -> Objective:
-    """``objective + Σ_k sign_k mu_k metric_k``: the Lagrangian cost at multipliers ``mu``."""
-    w = dict(objective.weights)
+    """``objective + Σ_k sign_k mu_k metric_k``: the Lagrangian cost at multipliers ``mu``
+    (of the minimisation a maximising objective is solved as)."""
+    w = dict(objective.minimized().weights)
     for row, mu_k in zip(rows, mu, strict=True):
         w[row.metric] = w.get(row.metric, 0.0) + row.sign * float(mu_k)
     return Objective.from_weights(w)

@@ -38,10 +38,15 @@ from collections.abc import Callable, Iterator
 
 from secopt.base import providers
 
-__all__ = ["finish", "finish_with", "finishes", "inner"]
+__all__ = ["finish", "finish_with", "finishes", "inner", "outermost"]
 
 #: how many public solves are running in this context (0: none)
 _DEPTH: contextvars.ContextVar[int] = contextvars.ContextVar("secopt_solve_depth", default=0)
+
+
+def outermost() -> bool:
+    """``True`` outside every public solve (the call is the user's own)."""
+    return _DEPTH.get() == 0
 
 
 @contextlib.contextmanager

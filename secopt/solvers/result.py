@@ -74,13 +74,15 @@ __all__ = [
     "randomized_states",
     "objective_value",
     "stationary_result",
+    "SigmaMixin",
 ]
 
 #: status values and their meaning (cvxpy-style status table)
 STATUSES: Mapping[str, str] = {
     "optimal": "solved to the stated tolerance; objective is the exact value of the policy",
     "infeasible": "no policy meets the constraints",
-    "unbounded": "the objective has no finite optimum (objective = -inf); a theorem says so",
+    "unbounded": "the objective has no finite optimum (objective = -inf, or +inf for a "
+    "maximum); a theorem or the model's graph says so",
     "diverges": "every policy has an infinite long-run cost (objective = inf)",
 }
 
@@ -143,6 +145,8 @@ class Result:
     iterations: int = 0
     message: str = ""
     notes: tuple[str, ...] = ()
+    #: ``"max"`` where the objective was maximised (:func:`~secopt.solvers.maximum.read_as_maximum`)
+    sense: str = "min"
 
     @property
     def success(self) -> bool:
@@ -176,8 +180,46 @@ class Result:
         )
 
 
+def _sigma(policy: np.ndarray) -> np.ndarray | None:
+    """The action index per state of a deterministic ``policy`` (``None`` if it
+    randomizes anywhere)."""
+    top = policy.max(axis=1)
+    if np.any(top < 1.0 - RANDOMIZED_TOL):
+        return None
+    return policy.argmax(axis=1)
+
+
+class SigmaMixin:
+    """``sigma`` and ``sigma_names`` of a stationary policy ``policy[s, a]``."""
+
+    @property
+    def sigma(self) -> np.ndarray | None:
+        """The action index in every state, where the policy is deterministic (``None``
+        where it randomizes: :attr:`policy` holds the probabilities).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from secopt import MDP, Objective, solve
+        >>> m = MDP.from_arrays(np.ones((2, 1, 1)), {"c": [[2.0, 1.0]]}, actions=("a", "b"))
+        >>> r = solve(m, Objective({"c": 1.0}))
+        >>> r.sigma.tolist(), r.sigma_names
+        ([1], ('b',))
+        """
+        return _sigma(self.policy)
+
+    @property
+    def sigma_names(self) -> tuple[str, ...] | None:
+        """:attr:`sigma` by the model's action names (``None`` where it randomizes)."""
+        sigma = self.sigma
+        if sigma is None:
+            return None
+        names = self.model.actions
+        return tuple(names[a] for a in sigma)
+
+
 @dataclasses.dataclass(frozen=True, eq=False, kw_only=True, repr=False)
-class StationaryResult(Result):
+class StationaryResult(SigmaMixin, Result):
     """Average-cost answer (infinite horizon).
 
     Attributes

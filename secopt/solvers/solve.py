@@ -18,21 +18,22 @@ r"""One door to every solve: :func:`solve`, and the named doors that are exactly
 5. lets the model's extensions finish the answer (:mod:`secopt.solvers.finish`), once,
    at the outermost solve.
 
+A maximisation (``Objective(..., sense="max")``) is the minimisation of the negated
+weights, read back as a maximum (:func:`~secopt.solvers.maximum.read_as_maximum`): every
+method, criterion and constraint applies unchanged.
+
 The named doors are :func:`solve` with the method fixed, so a status, an error or an
 option is checked in exactly one place:
 
-================================================  ==========================================
-door                                              is
-================================================  ==========================================
-``solve_lp(model, objective, constraints, **o)``  ``solve(model, objective, constraints,
-                                                  method="lp", **o)``
-``solve_pi(model, objective, **o)``               ``solve(model, objective, method="pi", **o)``
-``solve_rvi(model, objective, **o)``              ``solve(model, objective, method="rvi", **o)``
-``solve_dp(model, objective, horizon)``           ``solve(model, objective, horizon=horizon,
-                                                  method="dp")``
-``solve_discounted(model, objective,              ``solve(model, objective, constraints,
-constraints, discount=β, method=m, **o)``         discount=β, method=m, **o)``
-================================================  ==========================================
+* ``solve_lp(model, objective, constraints, **options)`` is
+  ``solve(model, objective, constraints, method="lp", **options)``;
+* ``solve_pi(model, objective, **options)`` is ``solve(model, objective, method="pi", **options)``;
+* ``solve_rvi(model, objective, **options)`` is
+  ``solve(model, objective, method="rvi", **options)``;
+* ``solve_dp(model, objective, horizon)`` is
+  ``solve(model, objective, horizon=horizon, method="dp")``;
+* ``solve_discounted(model, objective, constraints, discount=β, method=m, **options)`` is
+  ``solve(model, objective, constraints, discount=β, method=m, **options)``.
 
 :meth:`secopt.Problem.solve`, ``secopt solve`` and sweeps call :func:`solve` too.
 """
@@ -45,14 +46,14 @@ from secopt.base import validate
 from secopt.base.errors import InfeasibleError, InputError
 from secopt.mdp.core import MDP
 from secopt.mdp.objective import Constraint, Objective, bound_rows, merged_constraints
-from secopt.solvers.finish import finishes, model_objective_constraints
+from secopt.solvers.finish import finishes, model_objective_constraints, outermost
+from secopt.solvers.maximum import read_as_maximum
 from secopt.solvers.result import InfeasibleResult, Result
 from secopt.solvers.table import Task, lookup
 
 __all__ = ["solve", "solve_lp", "solve_pi", "solve_rvi", "solve_dp", "solve_discounted"]
 
 
-@finishes(model_objective_constraints)
 def solve(
     model,
     objective: Objective,
@@ -60,6 +61,7 @@ def solve(
     *,
     discount: float | None = None,
     horizon: int | None = None,
+    until=None,
     method: str | None = None,
     **options,
 ) -> Result:
@@ -71,13 +73,20 @@ def solve(
         Any finite model (:meth:`MDP.from_arrays`, :meth:`MDP.from_pairs`, or the
         paper's), or a model of a registered finite-horizon kind.
     objective : Objective
-        Weights of the model's metrics (any names the model has).
+        Weights of the model's metrics (any names the model has), minimised or, with
+        ``sense="max"``, maximised: then solved as the minimisation of the negated
+        weights and read back (:func:`~secopt.solvers.maximum.read_as_maximum`), so the
+        result's ``objective`` is the maximum and ``sense`` is ``"max"``.
     constraints : Constraint or sequence of them
         Bounds on the model's metrics (average or discounted criterion).
     discount : float in [0, 1), optional
         The discounted criterion.
     horizon : int, optional
         The finite-horizon criterion with ``horizon`` decisions.
+    until : str, (S,) bool array or state indices, optional
+        The expected total until the target is first reached (a label of
+        ``model.labels``, a mask or indices): Storm's ``R min/max [F target]``
+        (:mod:`secopt.solvers.total.methods`).
     method : str, optional
         A method of the criterion (:data:`secopt.solvers.table.TABLE`); ``None`` picks
         the criterion's default.
@@ -88,8 +97,9 @@ def solve(
     Returns
     -------
     Result
-        A :class:`StationaryResult` (average cost), :class:`DiscountedResult` or
-        :class:`FiniteResult`; bounds no policy meets give an :class:`InfeasibleResult`.
+        A :class:`StationaryResult` (average cost), :class:`DiscountedResult`,
+        :class:`TotalResult` or :class:`FiniteResult`; bounds no policy meets give an
+        :class:`InfeasibleResult`.
 
     Examples
     --------
@@ -106,7 +116,33 @@ def solve(
     >>> r.status, round(r.objective, 12), [m.actions[a] for a in r.policy.argmax(axis=1)]
     ('optimal', 0.833333333333, ['keep', 'repair', 'repair'])
     """
-    task, merged = _task(model, objective, constraints, discount, horizon)
+    validate.instance(objective, "objective", Objective)
+    if outermost():
+        objective.warn_if_minimizing_reward(stacklevel=2)
+    kwargs = dict(discount=discount, horizon=horizon, until=until, method=method, **options)
+    if objective.maximizes:
+        # a path that misses the target counts +inf of the maximised metrics: -inf of the
+        # minimised negation (secopt.solvers.total.methods)
+        kwargs["_unreached"] = -float("inf")
+        return read_as_maximum(_solve(model, objective.minimized(), constraints, **kwargs))
+    return _solve(model, objective, constraints, **kwargs)
+
+
+@finishes(model_objective_constraints)
+def _solve(
+    model,
+    objective: Objective,
+    constraints: Sequence[Constraint] | Constraint = (),
+    *,
+    discount: float | None = None,
+    horizon: int | None = None,
+    until=None,
+    method: str | None = None,
+    _unreached: float = float("inf"),
+    **options,
+) -> Result:
+    """:func:`solve` of a minimisation, finished by the model's extensions."""
+    task, merged = _task(model, objective, constraints, discount, horizon, until, _unreached)
     row = lookup(task, method)
     opts = validate.options(options, row.options, f"method {row.name!r}")
     try:
@@ -116,23 +152,33 @@ def solve(
     return res if merged is None else res.replace(notes=res.notes + (merged,))
 
 
-def _task(model, objective, constraints, discount, horizon) -> tuple[Task, str | None]:
+def _task(
+    model, objective, constraints, discount, horizon, until=None, unreached=float("inf")
+) -> tuple[Task, str | None]:
     """The checked arguments of :func:`solve` (module docstring, step 1), with the
     constraints merged to one bound per metric and sense
     (:func:`~secopt.mdp.objective.merged_constraints`) and the note saying so."""
     validate.instance(objective, "objective", Objective)
     cons, merged = merged_constraints(constraints)  # checks that each entry is a Constraint
     rows = bound_rows(cons)
-    if discount is not None and horizon is not None:
-        raise InputError("give discount or horizon, not both (found both)")
+    given = [k for k, v in (("discount", discount), ("horizon", horizon), ("until", until))
+             if v is not None]  # fmt: skip
+    if len(given) > 1:
+        raise InputError(f"give one of discount, horizon and until, found {' and '.join(given)}")
     if discount is not None:
         discount = validate.real(discount, "discount", minimum=0.0, maximum=1.0, strict_max=True)
     if horizon is not None:
         horizon = validate.integer(horizon, "horizon", minimum=1)
-    task = Task(model, objective, cons, discount, horizon)
+    task = Task(model, objective, cons, discount, horizon, until, unreached)
     kind = task.kind  # an MDP or a registered kind, else an InputError naming them
     if kind is None:
         model.check_metrics(list(objective.weights) + [r.metric for r in rows])
+        if until is not None:
+            from secopt.solvers.total.methods import target_mask
+
+            target_mask(model, until)  # checked here, before a method runs
+    elif until is not None:
+        raise InputError(f"until does not apply to {kind.description}")
     elif discount is not None:
         raise InputError(f"discount does not apply to {kind.description}")
     elif horizon is not None and horizon != getattr(model, "horizon", horizon):

@@ -17,12 +17,16 @@ discounted  pi      no           --          :func:`secopt.solvers.discounted.me
 discounted  vi      no           --          :func:`secopt.solvers.discounted.methods.run_vi`
 discounted  lp      yes          --          :func:`secopt.solvers.discounted.methods.run_lp`
 discounted  all     yes          --          :func:`secopt.solvers.discounted.methods.run_all`
+total       pi      no           --          :func:`secopt.solvers.total.methods.run_pi`
+total       vi      no           --          :func:`secopt.solvers.total.methods.run_vi`
+total       lp      yes          --          :func:`secopt.solvers.total.methods.run_lp`
+total       all     yes          --          :func:`secopt.solvers.total.methods.run_all`
 finite      dp      no           --          :func:`secopt.solvers.finite.dp.run_dp`
 finite      all     no           --          the same, with the forward check
 ==========  ======  ===========  ==========  ==================================================
 
 The criterion is the keyword given: ``horizon=K`` (finite), ``discount=β`` (discounted),
-neither (average). A model of a registered kind (:func:`register_kind`: a finite-horizon
+``until=target`` (the expected total until the target), none of them (average). A model of a registered kind (:func:`register_kind`: a finite-horizon
 model with its own backward induction, such as the estimation domain's measurement
 words) has the criterion ``finite`` and runs its own DP under ``dp`` and ``all``.
 "Multichain" says what a method does where the optimal gain depends on the start:
@@ -33,7 +37,7 @@ Defaults (:func:`default_method`, the one rule)
     where it offers one (the paper's counter models: their successive LP), else ``pi``;
     past :data:`~secopt.solvers.average.lp.LP_MAX_STATES` states an unconstrained default
     LP becomes ``rvi`` (the LP's factorisation would take hours). discounted: ``lp`` with
-    constraints, else ``pi``. finite: ``dp``.
+    constraints, else ``pi``. total: as discounted. finite: ``dp``.
 
 Options
     Each row lists the keyword options its method takes, with a check per option
@@ -68,7 +72,7 @@ __all__ = [
 ]
 
 #: the criteria, in the order the documentation lists them
-CRITERIA = ("average", "discounted", "finite")
+CRITERIA = ("average", "discounted", "total", "finite")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -145,11 +149,17 @@ class Task:
     constraints: tuple[Constraint, ...] = ()
     discount: float | None = None
     horizon: int | None = None
+    #: the target of the total criterion (``until=``), and what a path missing it is
+    #: worth in the minimisation solved: ``+inf``, or ``-inf`` for a maximum's negation
+    until: object = None
+    unreached: float = float("inf")
 
     @property
     def criterion(self) -> str:
         if self.horizon is not None or kind_of(self.model) is not None:
             return "finite"
+        if self.until is not None:
+            return "total"
         return "average" if self.discount is None else "discounted"
 
     @property
@@ -189,6 +199,7 @@ def _rows() -> dict[tuple[str, str], Method]:
     from secopt.solvers.crosscheck import check_forward
     from secopt.solvers.discounted import methods as discounted
     from secopt.solvers.finite.dp import run_dp
+    from secopt.solvers.total import methods as total
 
     def on_average(run):
         return lambda task, **o: run(task.model, task.objective, task.constraints, **o)
@@ -197,6 +208,12 @@ def _rows() -> dict[tuple[str, str], Method]:
         return lambda task, **o: run(
             task.model, task.objective, task.constraints, discount=task.discount, **o
         )
+
+    def on_total(run):
+        return lambda task, **o: run(
+            task.model, task.objective, task.constraints, until=task.until,
+            unreached=task.unreached, **o,
+        )  # fmt: skip
 
     def finite(task, **o):
         kind = task.kind
@@ -231,6 +248,14 @@ def _rows() -> dict[tuple[str, str], Method]:
                True, "--", {}, on_discounted(discounted.run_lp)),
         Method("discounted", "all", "LP, PI and VI, cross-checked",
                True, "--", {}, on_discounted(discounted.run_all)),
+        Method("total", "pi", "policy iteration from a proper policy, exact evaluation",
+               False, "--", pi_options, on_total(total.run_pi)),
+        Method("total", "vi", "value iteration, exact final policy",
+               False, "--", vi_options, on_total(total.run_vi)),
+        Method("total", "lp", "expected-visits LP by HiGHS's dual simplex (a basic optimum)",
+               True, "--", {}, on_total(total.run_lp)),
+        Method("total", "all", "LP, PI and VI, cross-checked",
+               True, "--", {}, on_total(total.run_all)),
         Method("finite", "dp", "backward induction, checked by forward evaluation",
                False, "--", {}, finite),
         Method("finite", "all", "backward induction, checked by forward evaluation",
@@ -319,7 +344,7 @@ def default_method(task: Task) -> str:
         return "dp"
     if task.constraints:
         return "lp"
-    if criterion == "discounted":
+    if criterion in ("discounted", "total"):
         return "pi"
     preferred = task.model.hint("preferred_method", "pi")
     return planned_method(criterion, False, None, task.model.n_states, preferred)
@@ -347,7 +372,9 @@ def planned_method(
     """
     if criterion == "finite":
         return name or "dp"
-    chosen = name or ("lp" if constrained else "pi" if criterion == "discounted" else preferred)
+    chosen = name or (
+        "lp" if constrained else "pi" if criterion in ("discounted", "total") else preferred
+    )
     if criterion == "average" and lp_too_large(
         n_states, chosen, name, constrained, coarsened, smaller
     ):

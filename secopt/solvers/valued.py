@@ -1,9 +1,14 @@
-"""Answers that hold a value per state: the discounted criterion's.
+"""Answers that hold a value per state: the discounted criterion's and the total until a target.
 
-:class:`DiscountedResult` is a :class:`~secopt.solvers.result.Result` with the policy
-``policy[s, a]`` and the discounted ``values`` of every state
-(:mod:`secopt.solvers.discounted.methods`); its report and JSON live in
-:mod:`secopt.io.generic`.
+* :class:`DiscountedResult` is a :class:`~secopt.solvers.result.Result` with the policy
+  ``policy[s, a]`` and the discounted ``values`` of every state
+  (:mod:`secopt.solvers.discounted.methods`);
+* :class:`TotalResult` (expected total until a target, ``until=``): ``policy[s, a]``, the
+  ``values`` until the target and the ``infinite_states``
+  (:mod:`secopt.solvers.total.methods`).
+
+Both have ``sigma`` (the action per state of a deterministic policy). Their reports and
+JSON live in :mod:`secopt.io.generic`.
 """
 
 from __future__ import annotations
@@ -14,13 +19,13 @@ import numpy as np
 
 from secopt.mdp.core import MDP
 from secopt.solvers.parts import Bound, Crosscheck, DualityCertificate
-from secopt.solvers.result import Result, randomized_states
+from secopt.solvers.result import Result, SigmaMixin, randomized_states
 
-__all__ = ["DiscountedResult"]
+__all__ = ["DiscountedResult", "TotalResult"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False, kw_only=True, repr=False)
-class DiscountedResult(Result):
+class DiscountedResult(SigmaMixin, Result):
     """Discounted answer: :math:`\\min_\\pi E^\\pi \\sum_{t \\ge 0} \\beta^t c(s_t, \\nu_t)`.
 
     Attributes
@@ -60,3 +65,51 @@ class DiscountedResult(Result):
 
     def _repr_fields(self) -> str:
         return f", discount={self.discount}"
+
+
+@dataclasses.dataclass(frozen=True, eq=False, kw_only=True, repr=False)
+class TotalResult(SigmaMixin, Result):
+    r"""Expected total until a target, :math:`\min_\pi E^\pi \sum_{t < \tau} c(s_t, \nu_t)`
+    with :math:`\tau` the first visit of the target (:mod:`secopt.solvers.total.methods`).
+
+    Attributes
+    ----------
+    objective, metrics
+        Expected totals until the target from the initial distribution; ``inf`` where the
+        start may miss it (a path that never reaches the target counts as ``+inf``).
+    model : MDP
+    target : (S,) bool ndarray
+        The target states (``until=``).
+    policy : (S, n_actions) ndarray
+        Stationary action probabilities (deterministic without constraints).
+    values : (S,) ndarray
+        The objective's total until the target from every state (0 on the target,
+        ``inf``, or ``-inf`` for a maximisation's minimised negation, where infinite).
+    infinite_states : (k,) int ndarray
+        The states of infinite value (module docstring of the methods).
+    occupation : (L,) ndarray or None
+        Expected visits of each pair from the LP's weights (LP).
+    bounds, certificate, crosscheck
+        As for :class:`DiscountedResult`.
+    """
+
+    model: MDP = dataclasses.field(repr=False)
+    target: np.ndarray
+    policy: np.ndarray
+    values: np.ndarray
+    infinite_states: np.ndarray
+    occupation: np.ndarray | None = None
+    bounds: tuple[Bound, ...] = ()
+    certificate: DualityCertificate | None = None
+    crosscheck: Crosscheck | None = None
+
+    @property
+    def randomized_states(self) -> int:
+        """States with positive expected visits where the policy randomizes."""
+        if self.occupation is None:
+            return 0
+        mass = np.bincount(self.model.state_of, self.occupation, self.model.n_states)
+        return int(randomized_states(self.policy, mass).size)
+
+    def _repr_fields(self) -> str:
+        return f", targets={int(self.target.sum())}"

@@ -87,3 +87,32 @@ def test_an_infeasible_budget_exits_3_with_the_range(capsys):
     out = json.loads(captured.out)
     assert out["status"] == "infeasible" and out["ranges"] == {"downtime": [0.0, 1.0]}
     assert captured.err.startswith("secopt: infeasible: downtime <= -1")
+
+
+def test_solve_until_a_label_of_the_users_model(tmp_path, capsys):
+    """``[solve] until = "goal"``: a fair walk on 0..4 absorbed at 0 and 4, from 2, lasts
+    2 * (4 - 2) = 4 steps (the gambler's ruin duration i(N - i)); maximised it is the same
+    (one action)."""
+    (tmp_path / "walk.py").write_text(
+        "import numpy as np\n"
+        "from secopt import MDP\n"
+        "def walk(n=4):\n"
+        "    P = np.zeros((n + 1, n + 1)); P[0, 0] = P[n, n] = 1.0\n"
+        "    for i in range(1, n):\n"
+        "        P[i, i - 1] = P[i, i + 1] = 0.5\n"
+        "    return MDP.from_arrays([P], {'steps': np.ones((n + 1, 1))}, start=n // 2,\n"
+        "                           labels={'goal': [0, n]})\n"
+    )
+    path = tmp_path / "walk.toml"
+    path.write_text(
+        '[model]\nbuilder = "walk.py:walk"\n[objective]\nminimize = { steps = 1.0 }\n'
+        '[solve]\nuntil = "goal"\n'
+    )
+    assert main(["solve", str(path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["criterion"] == "total" and out["objective"] == pytest.approx(4.0, rel=1e-12)
+    assert out["target"] == [0, 4] and out["values"] == pytest.approx([0, 3, 4, 3, 0])
+    assert main(["solve", str(path), "--set", 'solve.until="nowhere"']) == 2
+    assert "solve.until must be a label of the model ('goal'), found 'nowhere'" in (
+        capsys.readouterr().err
+    )

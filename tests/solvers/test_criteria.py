@@ -178,7 +178,7 @@ def test_the_51_state_service_queue_from_every_initial_policy(initial):
 
 def test_discount_and_horizon_are_exclusive_and_methods_checked():
     m = machine_replacement()
-    with pytest.raises(InputError, match="not both"):
+    with pytest.raises(InputError, match="give one of discount, horizon and until"):
         solve(m, COST, discount=0.9, horizon=3)
     with pytest.raises(InputError, match="method"):
         solve(m, COST, method="vi")

@@ -38,3 +38,28 @@ def test_finite_result_api(paper_system, channel):
     assert isinstance(r, FiniteResult) and r.success
     assert r.stage_grid(4).shape == (5, 5) and r.policy.sum(axis=-1).min() == 1.0
     assert json.loads(r.to_json())["horizon"] == 4
+
+
+def test_sigma_is_the_action_per_state_and_none_where_the_policy_randomizes():
+    """Machine replacement by hand (tests/solvers/test_solve.py's doctest model): keep at
+    wear 0, repair at 1 and 2, gain 2.5/3. With the repair rate capped at 1/4 the optimum
+    must randomize (repairing at 1 has rate 1/3 > 1/4; repairing only at 2, the policy
+    (keep, keep, repair), has rate 1/5 < 1/4 and the larger gain 0.9, so the binding cap
+    mixes them)."""
+    import secopt
+    from secopt import MDP, Constraint, Objective
+
+    keep = [[0.5, 0.5, 0.0], [0.0, 0.5, 0.5], [0.0, 0.0, 1.0]]
+    repair = [[1.0, 0.0, 0.0]] * 3
+    m = MDP.from_arrays(
+        [keep, repair],
+        {"cost": [[0, 2.5], [1, 2.5], [4, 2.5]], "repairs": [[0, 1], [0, 1], [0, 1]]},
+        actions=("keep", "repair"),
+    )
+    res = secopt.solve(m, Objective({"cost": 1.0}))
+    assert res.sigma.tolist() == [0, 1, 1]
+    assert res.sigma_names == ("keep", "repair", "repair")
+    assert secopt.solve(m, Objective({"cost": 1.0}), discount=0.9).sigma_names is not None
+    capped = secopt.solve(m, Objective({"cost": 1.0}), Constraint("repairs", at_most=0.25))
+    assert capped.randomized_states == 1
+    assert capped.sigma is None and capped.sigma_names is None

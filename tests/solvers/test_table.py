@@ -31,7 +31,9 @@ def test_the_documented_table_is_the_table():
     """The module docstring's table (what a reader sees) lists exactly the rows that run,
     with their constraints and multichain columns."""
     rows = re.findall(
-        r"^(average|discounted|finite)\s+(\w+)\s+(yes|no)\s+(exact|refuses|--)", table.__doc__, re.M
+        r"^(average|discounted|total|finite)\s+(\w+)\s+(yes|no)\s+(exact|refuses|--)",
+        table.__doc__,
+        re.M,
     )
     documented = {(c, m): (k == "yes", mc) for c, m, k, mc in rows}
     assert documented == {key: (row.constraints, row.multichain) for key, row in TABLE.items()}

@@ -28,6 +28,7 @@ Termination in floating point
     "Long passages"); and should a step return to a policy it left all the same, the
     loop stops with a :class:`~secopt.base.errors.SolverError` instead of cycling to
     its budget :data:`~secopt.base.tolerances.PI_MAX_ITER`.
+
 :func:`improve_policy` is also the LP's crossover step (:mod:`secopt.solvers.average.crossover`).
 """
 

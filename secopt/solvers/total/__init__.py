@@ -1,0 +1,1 @@
+"""The expected total until a target (``until=``): policy and value iteration, the LP and CMDPs."""
