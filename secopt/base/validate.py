@@ -35,7 +35,7 @@ from secopt.base.tolerances import SPD_RTOL
 __all__ = [
     "integer", "real", "probability", "choice", "boolean", "matrix", "array", "indices",
     "state_mask", "covariance", "stochastic", "probabilities", "mapping", "instance",
-    "options", "output_path", "dp_size", "MAX_DP_BYTES", "describe",
+    "options", "output_path", "describe",
 ]
 # fmt: on
 
@@ -385,28 +385,3 @@ def output_path(path, name: str, suffixes: tuple[str, ...] = ()) -> str:
     if not folder.is_dir():
         raise InputError(f"{name}: the folder {str(folder)!r} does not exist")
     return path
-
-
-#: the largest memory a finite-horizon DP may allocate (values, gaps, distributions)
-MAX_DP_BYTES = 4 << 30
-
-
-def dp_size(K: int, S: int, where: str = "model.horizon") -> None:
-    """Refuse backward induction over ``K`` stages and ``S`` states whose tables exceed
-    :data:`MAX_DP_BYTES`, before anything is built: the values ``(K+1, S)``, the gaps and
-    the forward distributions ``(K, S)`` in float64 and the decisions in int8 (about 25
-    bytes per stage and state).
-
-    Examples
-    --------
-    >>> dp_size(1255, 1256**2)
-    Traceback (most recent call last):
-    ...
-    secopt.base.errors.InputError: model.horizon = 1255 on 1,577,536 states needs 46.1 GiB for the DP tables (limit 4 GiB); use a shorter horizon
-    """
-    need = 8 * (K + 1) * S + 17 * K * S
-    if need > MAX_DP_BYTES:
-        raise InputError(
-            f"{where} = {K} on {S:,} states needs {need / 2**30:.1f} GiB for the DP tables "
-            f"(limit {MAX_DP_BYTES / 2**30:.0f} GiB); use a shorter horizon"
-        )

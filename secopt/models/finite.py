@@ -22,7 +22,7 @@ Size limit
 
 from __future__ import annotations
 
-from secopt.base import validate
+from secopt.base import sizes, validate
 from secopt.base.errors import InputError
 from secopt.mdp.core import MDP
 from secopt.models.known import known_model
@@ -62,7 +62,7 @@ def finite_model(
     system.check_counter(K, "model.horizon")
     if eavesdropper == "known":
         states = getattr(channel, "n_states", 1) * (K + 1) ** 2
-        validate.dp_size(K, states)  # before the model is built
+        sizes.dp_size(K, states)  # before the model is built
         return known_model(system, channel, K)
     if truncation is not None:
         truncation = validate.integer(truncation, "model.truncation", minimum=1)

@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from secopt.base import validate
+from secopt.base import sizes, validate
 from secopt.base.errors import InputError
 from secopt.mdp.core import MDP
 from secopt.mdp.objective import Objective
@@ -57,7 +57,7 @@ def run_dp(model: MDP, objective: Objective, K: int) -> FiniteResult:
             f"K = {K} exceeds the model's counter range {limit}: build the model with "
             f"finite_model(..., K={K}) so that no reachable state is clipped"
         )
-    validate.dp_size(K, model.n_states)
+    sizes.dp_size(K, model.n_states)
     t0 = time.perf_counter()
     S = model.n_states
     c = model.cost(objective)
