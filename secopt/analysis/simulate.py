@@ -75,7 +75,7 @@ from secopt.plant.link import MarkovChannel
 from secopt.plant.metrics import PAPER_METRICS
 from secopt.plant.system import System
 
-__all__ = ["SimulationResult", "simulate", "block_runs", "HeavyTailWarning"]
+__all__ = ["SimulationResult", "simulate", "block_runs", "check_budget", "HeavyTailWarning"]
 
 #: the batch sums (runs x batches x metrics doubles) held at once
 MAX_BATCH_BYTES = 2 * 2**30
@@ -87,6 +87,25 @@ MAX_RUN_STEPS = 10**12
 #: runs at most for which a threshold policy is simulated event by event, run by run
 #: (:mod:`secopt.analysis.along_time`); more runs step together, vectorised over runs
 FEW_RUNS = 64
+
+
+def check_budget(runs: int, steps: int, batches: int, names=("runs", "steps")) -> None:
+    """Refuse ``runs`` runs of ``steps`` steps whose batch sums exceed
+    :data:`MAX_BATCH_BYTES` or whose run-steps exceed :data:`MAX_RUN_STEPS`, before any
+    run (``names``: how the caller calls the two, e.g. ``("--mc-seeds", "--mc-steps")``)."""
+    r, s = names
+    memory = runs * batches * len(PAPER_METRICS) * 8
+    if memory > MAX_BATCH_BYTES:
+        raise InputError(
+            f"{r} must be at most {MAX_BATCH_BYTES // (batches * len(PAPER_METRICS) * 8):,} "
+            f"with {batches} batches (the batch sums take {memory / 2**30:.1f} GiB), found {runs:,}"
+        )
+    if runs * steps > MAX_RUN_STEPS:
+        raise InputError(
+            f"{r} x {s} must be at most {MAX_RUN_STEPS:.0e} (about "
+            f"{MAX_RUN_STEPS / RUN_STEPS_PER_S / 3600:.0f} core-hours at "
+            f"{RUN_STEPS_PER_S:.0e} run-steps/s), found {runs * steps:.3g}"
+        )
 
 
 def block_runs(runs: int) -> int:
@@ -169,18 +188,7 @@ def simulate(
         beliefs = _link_beliefs(model, channel, policy)
     else:
         policy = _check_policy(policy, model)
-    memory = runs * batches * len(PAPER_METRICS) * 8
-    if memory > MAX_BATCH_BYTES:
-        raise InputError(
-            f"runs must be at most {MAX_BATCH_BYTES // (batches * len(PAPER_METRICS) * 8):,} "
-            f"with {batches} batches (the batch sums take {memory / 2**30:.1f} GiB), found {runs:,}"
-        )
-    if runs * steps > MAX_RUN_STEPS:
-        raise InputError(
-            f"runs x steps must be at most {MAX_RUN_STEPS:.0e} (about "
-            f"{MAX_RUN_STEPS / RUN_STEPS_PER_S / 3600:.0f} core-hours at "
-            f"{RUN_STEPS_PER_S:.0e} run-steps/s), found {runs * steps:.3g}"
-        )
+    check_budget(runs, steps, batches)
     ex = SERIAL if executor is None else executor
     if not (hasattr(ex, "map") and hasattr(ex, "workers")):
         raise InputError(

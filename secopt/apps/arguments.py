@@ -75,6 +75,12 @@ def parser() -> argparse.ArgumentParser:
         "docs/formulations.md; output: docs/output.md.",
     )
     p.add_argument("--version", action="version", version=f"secopt {__version__}")
+    p.add_argument(
+        "--traceback",
+        action="store_true",
+        help="when a builder file or function fails, print its full traceback (also "
+        "SECOPT_DEBUG=1)",
+    )
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     s = sub.add_parser("solve", help="solve a formulation file")
     s.add_argument("file", help="formulation TOML file")
@@ -108,6 +114,12 @@ def parser() -> argparse.ArgumentParser:
     m.add_argument("--steps", type=int, required=True)
     m.add_argument("--runs", type=int, default=1)
     m.add_argument("--seed", type=int, required=True)
+    m.add_argument(
+        "--force",
+        action="store_true",
+        help="run even when the pilot estimates more than an hour (secopt.apps.policies."
+        "MAX_SIMULATE_SECONDS)",
+    )
     m.add_argument("--mode", choices=["counters", "full"], default="counters")
     m.add_argument("--batches", type=int, default=20)
     m.add_argument("--json", action="store_true")

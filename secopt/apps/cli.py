@@ -9,12 +9,13 @@ runs, so ``secopt --help`` and argument errors answer at once.
 
 from __future__ import annotations
 
+import os
 import sys
 import warnings
 from pathlib import Path
 
 from secopt.apps.arguments import parser
-from secopt.base import validate
+from secopt.base import outputs, validate
 from secopt.base.errors import InfeasibleError, InputError, SecoptError
 
 __all__ = ["main"]
@@ -42,7 +43,9 @@ def _frontier(args) -> int:
     if args.x_max is not None:
         validate.real(args.x_max, "--x-max", minimum=0.0, strict_min=True)
     if args.out:
-        validate.output_path(args.out, "--out", (".csv", ".png", ".pdf", ".svg"))
+        outputs.output_path(
+            args.out, "--out", (".csv", ".png", ".pdf", ".svg"), companions=(".csv",)
+        )
     data = apply_overrides(read(args.file), args.overrides)
     if is_builder(data):
         from secopt.apps.user_models import frontier_inputs
@@ -111,7 +114,7 @@ def _heatmap(args) -> int:
             "heatmap needs model.sends = 'estimate' (the measurement case's policy is over "
             "covariance words, not (n, n_e))"
         )
-    validate.output_path(args.out, "--out", (".png", ".pdf", ".svg"))
+    outputs.output_path(args.out, "--out", (".png", ".pdf", ".svg"))
     _check_stage(problem, args.stage)
     with _working(problem, None):
         res = problem.solve()
@@ -211,8 +214,6 @@ def main(argv: list[str] | None = None) -> int:
             warnings.showwarning = _show_warning
             return _dispatch(args)
     except BrokenPipeError:  # stdout closed early (| head): stop quietly
-        import os
-
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 141
@@ -256,7 +257,10 @@ def _dispatch(args) -> int:
                     raise InputError(f"{name} must be an integer >= {lo}, found {v}")
             if args.mc_steps % 20:
                 raise InputError(f"--mc-steps must be a multiple of 20, found {args.mc_steps}")
-            validate.output_path(args.out, "--out")
+            from secopt.analysis.simulate import check_budget
+
+            check_budget(args.mc_seeds, args.mc_steps, 20, ("--mc-seeds", "--mc-steps"))
+            outputs.output_path(args.out, "--out", folder=True)
             with _executor(args) as ex:
                 reproduce(
                     args.out,
@@ -264,6 +268,7 @@ def _dispatch(args) -> int:
                     mc_seeds=args.mc_seeds,
                     executor=ex,
                     progress=sys.stderr.isatty(),
+                    quiet=not sys.stderr.isatty(),  # no progress lines in a log
                 )
             print(f"wrote {args.out}/report.md and the figures")
             return 0
@@ -283,6 +288,9 @@ def _dispatch(args) -> int:
     except SecoptError as exc:
         kind = "error" if exc.exit_code == 2 else "failure"
         sys.stderr.write(f"secopt: {kind}: {exc}\n")
+        user_traceback = getattr(exc, "user_traceback", "")
+        if user_traceback and (args.traceback or os.environ.get("SECOPT_DEBUG") == "1"):
+            sys.stderr.write(user_traceback)
         return exc.exit_code
     return 2  # pragma: no cover
 

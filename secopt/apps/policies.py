@@ -149,6 +149,56 @@ def _evaluate_link(args, problem) -> int:
     return 0
 
 
+#: the longest run ``secopt simulate`` starts without ``--force`` (by its pilot's estimate)
+MAX_SIMULATE_SECONDS = 3600.0
+#: requests of more run-steps than this are timed by a pilot first (:func:`_check_duration`)
+PILOT_STEPS = 1_000_000
+
+
+def _check_duration(args, problem, grid, model, executor) -> None:
+    """Refuse a simulation whose pilot estimates more than :data:`MAX_SIMULATE_SECONDS`,
+    unless ``--force``. The pilot runs as many runs as the request (up to 64): a first call
+    of :data:`~secopt.analysis.along_time.TABLE_CAP` steps builds the counter tables (the
+    run reuses them), a second of as many steps is timed, and a third of ten times more
+    if the second took under 0.2 s, whose difference to the second is the cost per step
+    (a call's fixed cost cancels). Requests of at most :data:`PILOT_STEPS` run-steps run
+    no pilot."""
+    import time
+
+    from secopt.analysis.along_time import TABLE_CAP
+    from secopt.analysis.simulate import simulate
+
+    total = args.steps * args.runs
+    if total <= PILOT_STEPS or args.force:
+        return
+    batches = max(2, args.batches)
+    runs = min(args.runs, 64)
+    first = -(-(TABLE_CAP + 1) // batches) * batches
+
+    def timed(steps: int) -> float:
+        t0 = time.process_time()
+        simulate(problem.system, problem.channel, grid, steps=steps, runs=runs,
+                 seed=args.seed, mode=args.mode, batches=batches, model=model)  # fmt: skip
+        return time.process_time() - t0
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        timed(first)
+        t1 = timed(first)
+        per_run_step = t1 / (first * runs)
+        if t1 < 0.2:
+            t2 = timed(10 * first)
+            per_run_step = max(t2 - t1, t2 / 10) / (9 * first * runs)
+    workers = getattr(executor, "workers", 1) or 1
+    estimate = per_run_step * total / workers
+    if estimate > MAX_SIMULATE_SECONDS:
+        raise InputError(
+            f"--steps {args.steps:,} x --runs {args.runs:,} would take about "
+            f"{estimate / 3600:.3g} h on {workers} worker(s) (by a pilot of {runs} x "
+            f"{first:,} steps: {per_run_step:.3g} s per run-step); use fewer steps, or --force"
+        )
+
+
 def simulate(args, executor=None) -> int:
     """``secopt simulate``: Monte Carlo of a threshold or the optimal policy; ``executor``
     runs the blocks of runs (:mod:`secopt.base.executor`)."""
@@ -195,6 +245,7 @@ def simulate(args, executor=None) -> int:
 
         grid = pol
         ref, ref_name = evaluate_link_threshold(problem.system, link, pol).metrics, "exact"
+    _check_duration(args, problem, grid, model, executor)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sim = simulate(

@@ -34,7 +34,7 @@ import warnings
 from pathlib import Path
 
 from secopt.apps.executor import executor as make_executor
-from secopt.base import validate
+from secopt.base import outputs
 from secopt.base.errors import (
     InfeasibleError,
     InputError,
@@ -317,7 +317,7 @@ def _check_plot(args, axes, metric_names) -> None:
         if args.x or args.y or args.z:
             raise InputError("--x, --y and --z go with --plot PATH")
         return
-    validate.output_path(args.plot, "--plot", PLOT_SUFFIXES)
+    outputs.output_path(args.plot, "--plot", PLOT_SUFFIXES)
     for name, key in (("--x", args.x), ("--y", args.y)):
         if (key is not None or name == "--x") and key not in axes:
             raise InputError(f"{name} must be a --grid key ({', '.join(axes)}), found {key!r}")

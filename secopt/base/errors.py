@@ -21,6 +21,7 @@ __all__ = [
     "SecoptError",
     "InputError",
     "UnknownKeyError",
+    "UserCodeError",
     "InfeasibleError",
     "SolverError",
     "CrosscheckError",
@@ -46,6 +47,16 @@ class UnknownKeyError(InputError):
     """A formulation key that the schema does not have, a path through a value that is not
     a table, a list index out of range, or a required key the table lacks: an error of the
     keys themselves, whatever the values (a sweep refuses it before any point runs)."""
+
+
+class UserCodeError(InputError):
+    """The user's own code (a builder file or function) failed: the message names the
+    file, the function and the user's exception; ``user_traceback`` holds its traceback
+    (``secopt --traceback`` or ``SECOPT_DEBUG=1`` prints it)."""
+
+    def __init__(self, message: str, user_traceback: str = ""):
+        super().__init__(message)
+        self.user_traceback = user_traceback
 
 
 class InfeasibleError(SecoptError):

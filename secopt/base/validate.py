@@ -24,7 +24,6 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Callable, Iterable, Mapping
-from pathlib import Path
 
 import numpy as np
 
@@ -34,8 +33,9 @@ from secopt.base.tolerances import SPD_RTOL
 # fmt: off
 __all__ = [
     "integer", "real", "probability", "choice", "boolean", "matrix", "array", "indices",
+    "text", "texts", "sparse",
     "state_mask", "covariance", "stochastic", "probabilities", "mapping", "instance",
-    "options", "output_path", "describe",
+    "options", "describe",
 ]
 # fmt: on
 
@@ -113,6 +113,10 @@ def probability(value, name: str, *, open_interval: bool = True) -> float:
     ok = (0.0 < v < 1.0) if open_interval else (0.0 <= v <= 1.0)
     if not ok:  # NaN fails both comparisons
         raise InputError(f"{name} must be a probability in {where}, found {v!r}")
+    if 0.0 < v < np.finfo(float).tiny:  # subnormal: no digits left (secopt.mdp.arrays)
+        raise InputError(
+            f"{name} must be 0 or at least the smallest normal double 2.2e-308, found {v!r}"
+        )
     return v
 
 
@@ -170,6 +174,31 @@ def array(value, name: str, *, shape: tuple | None = None) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise InputError(f"{name} must have finite entries, found NaN or inf")
     return arr
+
+
+def text(value, name: str) -> str:
+    """A non-empty string (a metric, action or label name)."""
+    if not isinstance(value, str) or not value:
+        raise InputError(f"{name} must be a non-empty string, found {describe(value)}")
+    return value
+
+
+def texts(value, name: str) -> tuple[str, ...]:
+    """A sequence of non-empty strings (not one string)."""
+    if isinstance(value, (str, bytes, Mapping)) or not hasattr(value, "__iter__"):
+        raise InputError(f"{name} must be a sequence of names, found {describe(value)}")
+    return tuple(text(v, f"{name}[{i}]") for i, v in enumerate(value))
+
+
+def sparse(value, name: str):
+    """A sparse matrix as real float64 CSR (complex refused, other reals cast)."""
+    import scipy.sparse as sp  # a sparse input has loaded scipy already
+
+    if value.dtype.kind == "c":
+        raise InputError(f"{name} must be real, found a complex sparse matrix")
+    if value.dtype.kind not in "iuf":
+        raise InputError(f"{name} must hold real numbers, found dtype {value.dtype}")
+    return sp.csr_array(value, dtype=np.float64)
 
 
 def state_mask(value, name: str, size: int) -> np.ndarray:
@@ -367,21 +396,3 @@ def covariance(M: np.ndarray, name: str, *, definite: bool) -> np.ndarray:
             f"(largest {eig[-1]:.6g})"
         )
     return sym
-
-
-def output_path(path, name: str, suffixes: tuple[str, ...] = ()) -> str:
-    """An output file path ending in one of ``suffixes`` (any if empty) whose folder
-    exists: checked before the work that would write it.
-
-    Examples
-    --------
-    >>> output_path("out.csv", "--out", (".csv",))
-    'out.csv'
-    """
-    instance(path, name, str)
-    if suffixes and not path.lower().endswith(tuple(suffixes)):
-        raise InputError(f"{name} must end in {' or '.join(suffixes)}, found {path!r}")
-    folder = Path(path).resolve().parent
-    if not folder.is_dir():
-        raise InputError(f"{name}: the folder {str(folder)!r} does not exist")
-    return path

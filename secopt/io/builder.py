@@ -32,10 +32,12 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import importlib.util
+import inspect
+import traceback
 from pathlib import Path
 
 from secopt.base import validate
-from secopt.base.errors import InputError, UnknownKeyError
+from secopt.base.errors import InputError, UnknownKeyError, UserCodeError
 from secopt.io.formulation import check_keys, objective_table
 from secopt.mdp.core import MDP
 from secopt.mdp.objective import Constraint, Objective
@@ -80,25 +82,63 @@ class UserFormulation:
         )
 
 
+def _user_failure(spec: str, what: str, exc: BaseException, path: str | None) -> UserCodeError:
+    """One line naming the builder and the user's exception, with the line of the user's
+    file where it was raised; the traceback kept for ``--traceback``."""
+    frames = traceback.extract_tb(exc.__traceback__)
+    mine = [f for f in frames if path is not None and f.filename == path]
+    if isinstance(exc, SyntaxError):
+        where = ""  # its message names the line
+    else:
+        where = f" (line {mine[-1].lineno})" if mine else ""
+    if isinstance(exc, SystemExit):
+        text = f"called exit({exc.code!r})"
+    elif isinstance(exc, KeyboardInterrupt):
+        text = "was interrupted (KeyboardInterrupt)"
+    else:
+        detail = " ".join(str(exc).split())[:300]
+        text = f"raised {type(exc).__name__}" + (f": {detail}" if detail else "")
+    full = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+    return UserCodeError(f"model.builder {spec!r}: {what} {text}{where}", full)
+
+
 def _module(spec: str, module_name: str, base: Path):
     if not module_name.endswith(".py"):
+        if module_name.startswith(".") or not all(
+            part.isidentifier() for part in module_name.split(".")
+        ):
+            raise InputError(
+                f"model.builder {spec!r}: {module_name!r} is not an absolute module name; "
+                "use 'package.module:function' (importable) or 'path/file.py:function' "
+                "(relative to the formulation file)"
+            )
         try:
             return importlib.import_module(module_name)
         except ImportError as exc:
             raise InputError(
                 f"model.builder {spec!r}: cannot import {module_name!r} ({exc})"
             ) from None
+        except BaseException as exc:  # the user's module failed while it ran
+            raise _user_failure(spec, f"importing {module_name!r}", exc, None) from None
     path = (base / module_name).resolve()
     if not path.is_file():
         raise InputError(f"model.builder {spec!r}: no file {str(path)!r}")
     loader = importlib.util.spec_from_file_location(f"secopt_builder_{path.stem}", path)
     module = importlib.util.module_from_spec(loader)
-    loader.loader.exec_module(module)
+    try:
+        loader.loader.exec_module(module)
+    except BaseException as exc:  # syntax errors, NUL bytes, failed imports, exit() ...
+        raise _user_failure(spec, f"loading {str(path)!r}", exc, str(path)) from None
     return module
 
 
-def _build(spec, args: dict, base: Path) -> MDP:
-    if not isinstance(spec, str) or spec.count(":") != 1 or not all(spec.split(":")):
+def _build(spec, args, base: Path) -> MDP:
+    if (
+        not isinstance(spec, str)
+        or "\x00" in spec
+        or spec.count(":") != 1
+        or not all(spec.split(":"))
+    ):
         raise InputError(
             "model.builder must be 'package.module:function' or 'path/file.py:function', "
             f"found {validate.describe(spec)}"
@@ -109,9 +149,16 @@ def _build(spec, args: dict, base: Path) -> MDP:
     if not callable(func):
         raise InputError(f"model.builder {spec!r}: {module_name} has no function {func_name!r}")
     try:
-        model = func(**args)
+        inspect.signature(func).bind(**args)
     except TypeError as exc:
         raise InputError(f"model.args do not fit {spec}: {exc}") from None
+    except ValueError:  # no signature to check (a builtin): the call decides
+        pass
+    try:
+        model = func(**args)
+    except BaseException as exc:  # the user's function failed
+        path = getattr(module, "__file__", None)
+        raise _user_failure(spec, f"function {func_name!r}", exc, path) from None
     if not isinstance(model, MDP):
         raise InputError(
             f"model.builder {spec!r} must return a secopt.MDP, found {type(model).__name__}"
@@ -128,7 +175,8 @@ def to_user_formulation(
     again (a sweep's points that differ only in the objective or the budgets)."""
     check_keys(data, _TOP, "")
     md = check_keys(data["model"], _MODEL, "model")
-    args = check_keys(md.get("args", {}), set(md.get("args", {})), "model.args")
+    args = validate.mapping(md.get("args", {}), "model.args")
+    args = check_keys(args, set(args), "model.args")
     objective = objective_table(data.get("objective", {}))
     raw = data.get("constraint", [])
     if not isinstance(raw, list):

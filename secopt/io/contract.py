@@ -30,8 +30,10 @@ __all__ = ["jsonable", "jsonable_float", "state_entry", "chain_of"]
 
 
 def print_json(obj, allow_nan: bool = False) -> None:
-    """``obj`` as one line of JSON on stdout (the ``--json`` output of every command)."""
-    json.dump(obj, sys.stdout, allow_nan=allow_nan)
+    """``obj`` as one line of JSON on stdout (the ``--json`` output of every command); an
+    infinite number is the string ``"inf"`` (``"-inf"``), NaN ``null`` (docs/output.md),
+    wherever it is in ``obj``."""
+    json.dump(obj if allow_nan else jsonable(obj), sys.stdout, allow_nan=allow_nan)
     sys.stdout.write("\n")
 
 

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from secopt.base import validate
+from secopt.base import outputs, validate
 from secopt.base.errors import InputError
 from secopt.io.keys import parse_value
 from secopt.plant.metrics import METRICS
@@ -45,29 +45,44 @@ __all__ = [
 ]
 
 
+#: the columns every row has besides the metrics' (reserved: no metric may take one)
+RESERVED = ("point", "status", "objective", "truncated_objective", "boundary_mass",
+            "randomized", "thresholds", "method", "solve_time_s", "notes", "error_class",
+            "error_message")  # fmt: skip
+
+
 def columns(metrics=METRICS) -> tuple[str, ...]:
-    """The columns of a row after the parameters, for a model with ``metrics``.
+    """The columns of a row after the parameters, for a model with ``metrics``: each
+    metric ``m`` has ``m`` and ``m_status``; a metric named like a reserved column or like
+    another metric's columns is refused, before any point runs.
 
     Examples
     --------
     >>> columns(("cost",))[:5]
     ('point', 'status', 'objective', 'cost', 'cost_status')
+    >>> columns(("cost", "cost_status"))
+    Traceback (most recent call last):
+    ...
+    secopt.base.errors.InputError: the model's metric 'cost_status' is also the name of a sweep column (metric 'cost' has the columns cost and cost_status); rename it: a sweep's rows have the columns point, status, objective, truncated_objective, boundary_mass, randomized, thresholds, method, solve_time_s, notes, error_class, error_message, and METRIC and METRIC_status for each metric
     """
-    return (
-        "point",
-        "status",
-        "objective",
-        *[c for m in metrics for c in (m, f"{m}_status")],
-        "truncated_objective",
-        "boundary_mass",
-        "randomized",
-        "thresholds",
-        "method",
-        "solve_time_s",
-        "notes",
-        "error_class",
-        "error_message",
-    )
+    owner: dict[str, str] = {}
+    for m in metrics:
+        for c in (m, f"{m}_status"):
+            clash = "a reserved column" if c in RESERVED else owner.get(c)
+            if clash is not None:
+                what = (
+                    clash
+                    if clash == "a reserved column"
+                    else (f"metric {clash!r} has the columns {clash} and {clash}_status")
+                )
+                raise InputError(
+                    f"the model's metric {m!r} is also the name of a sweep column ({what}); "
+                    f"rename it: a sweep's rows have the columns {', '.join(RESERVED)}, and "
+                    "METRIC and METRIC_status for each metric"
+                )  # fmt: skip
+            owner[c] = m
+    metric_columns = [c for m in metrics for c in (m, f"{m}_status")]
+    return (*RESERVED[:3], *metric_columns, *RESERVED[3:])
 
 
 #: the columns of a row after the parameters, for the paper's models
@@ -102,10 +117,14 @@ def parse_values(raw: str, key: str) -> list:
             count = int(parts[2])
         except ValueError:
             count = None
-        nums = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (start, stop))
+        nums = all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            for v in (start, stop)
+        )
         if count is None or count < 1 or not nums:
             raise InputError(
-                f"--grid {key}: start:stop:count needs two numbers and a count >= 1, found {raw!r}"
+                f"--grid {key}: start:stop:count needs two finite numbers and a count >= 1, "
+                f"found {raw!r}"
             )
         if count > MAX_GRID_POINTS:
             raise InputError(
@@ -266,11 +285,18 @@ class SweepTable:
 
     def __init__(self, path: str | None, params: list[str], metrics=METRICS):
         self.path = None if path is None else Path(path)
-        self.columns = list(params) + [c for c in columns(metrics) if c not in params]
+        row_columns = columns(metrics)
+        clash = sorted(set(params) & set(row_columns))
+        if clash:
+            raise InputError(
+                f"--grid key {clash[0]!r} is also the name of a column of the rows; sweep "
+                "a formulation key (e.g. model.args.NAME) instead"
+            )
+        self.columns = list(params) + list(row_columns)
         self.rows: dict[str, dict] = {}
         if self.path is None:
             return
-        validate.output_path(str(path), "--out", (".csv", ".parquet"))
+        outputs.output_path(str(path), "--out", (".csv", ".parquet"))
         self.parquet = self.path.suffix.lower() == ".parquet"
         self.journal = self.path.with_name(self.path.name + ".partial.jsonl")
         pd = pandas_module()

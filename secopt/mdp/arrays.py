@@ -16,6 +16,7 @@ import scipy.sparse as sp
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.base.tolerances import ROW_SUM_ATOL
+from secopt.mdp.layout import StateLayout
 
 __all__ = [
     "from_arrays",
@@ -54,7 +55,9 @@ def from_arrays(P, costs: Mapping, start, admissible, actions, layout) -> dict:
             f"found {float(sums[l])!r}"
         )
     tables = {
-        name: validate.array(v, f"costs[{name!r}]", shape=(S, A))[s_idx, a_idx]
+        validate.text(name, "costs key"): validate.array(v, f"costs[{name!r}]", shape=(S, A))[
+            s_idx, a_idx
+        ]
         for name, v in validate.mapping(costs, "costs").items()
     }
     return _fields(S, s_idx, a_idx, stacked[a_idx * S + s_idx], tables, start, actions, A, layout)
@@ -70,7 +73,9 @@ def from_pairs(s_indices, a_indices, P, costs: Mapping, start, actions, layout) 
             f"s_indices and a_indices must have the same length, found {L} and {a_idx.size}"
         )
     Pm = (
-        sp.csr_array(P) if sp.issparse(P) else sp.csr_array(validate.array(P, "P", shape=(L, None)))
+        validate.sparse(P, "P")
+        if sp.issparse(P)
+        else sp.csr_array(validate.array(P, "P", shape=(L, None)))
     )
     if Pm.shape[0] != L:
         raise InputError(f"P must have shape ({L}, S), found {Pm.shape}")
@@ -83,7 +88,7 @@ def from_pairs(s_indices, a_indices, P, costs: Mapping, start, actions, layout) 
             f"s_indices/a_indices name the pair (state {s_idx[l]}, action {a_idx[l]}) twice"
         )
     tables = {
-        name: validate.array(v, f"costs[{name!r}]", shape=(L,))[order]
+        validate.text(name, "costs key"): validate.array(v, f"costs[{name!r}]", shape=(L,))[order]
         for name, v in validate.mapping(costs, "costs").items()
     }
     A = int(a_idx.max()) + 1 if actions is None else len(actions)
@@ -93,13 +98,14 @@ def from_pairs(s_indices, a_indices, P, costs: Mapping, start, actions, layout) 
 def _fields(S, s_idx, a_idx, rows, tables, start, actions, A, layout) -> dict:
     if actions is None:
         actions = tuple(str(a) for a in range(A))
+    actions = validate.texts(actions, "actions")
+    if layout is not None:
+        validate.instance(layout, "layout", StateLayout)
     if len(actions) != A or a_idx.max() >= len(actions):
         raise InputError(
             f"actions must name {max(A, int(a_idx.max()) + 1)} actions, found {len(actions)}"
         )
-    missing = np.setdiff1d(np.arange(S), s_idx)
-    if missing.size:
-        raise InputError(f"state {int(missing[0])} has no admissible action")
+    first_missing(S, s_idx)
     initial = None
     if np.ndim(start) == 0:
         start = validate.integer(start, "start", minimum=0, maximum=S - 1)
@@ -135,23 +141,79 @@ def _action_matrices(P) -> list:
             f"P must be (A, S, S) or a sequence of A (S, S) matrices, found {validate.describe(P)}"
         )
     mats = [
-        sp.csr_array(m) if sp.issparse(m) else sp.csr_array(validate.array(m, f"P[{a}]"))
+        validate.sparse(m, f"P[{a}]")
+        if sp.issparse(m)
+        else sp.csr_array(validate.array(m, f"P[{a}]"))
         for a, m in enumerate(P)
     ]
     S = mats[0].shape[0]
+    if S == 0:
+        raise InputError(f"P must have at least one state, found P[0] of shape {mats[0].shape}")
     for a, m in enumerate(mats):
         if m.shape != (S, S):
             raise InputError(f"P[{a}] must have shape ({S}, {S}), found {m.shape}")
     return mats
 
 
+def checked_pairs(n_states, state_of, action_of, actions) -> tuple:
+    """``MDP``'s pair arrays checked: integers, sorted by state then strictly by action,
+    every state with a pair (before anything of ``n_states`` entries is built), the
+    actions a sequence of names."""
+    S = validate.integer(n_states, "MDP.n_states", minimum=1)
+    actions = validate.texts(actions, "MDP.actions")
+    arrs = []
+    for name, value in (("MDP.state_of", state_of), ("MDP.action_of", action_of)):
+        raw = np.asarray(value) if not isinstance(value, (str, bytes)) else np.asarray([value])
+        if raw.ndim != 1 or raw.size == 0 or raw.dtype.kind not in "iu":
+            raise InputError(
+                f"{name} must be a non-empty 1-D array of integers, found {validate.describe(value)}"
+            )
+        arrs.append(raw.astype(np.int64))
+    s_idx, a_idx = arrs
+    L, A = s_idx.size, len(actions)
+    if a_idx.size != L:
+        raise InputError(
+            f"MDP.state_of and MDP.action_of must have equal lengths, found {L} and {a_idx.size}"
+        )
+    if s_idx.min() < 0 or s_idx.max() >= S or a_idx.min() < 0 or a_idx.max() >= A:
+        raise InputError(f"MDP pairs must have states in 0..{S - 1} and actions in 0..{A - 1}")
+    step = np.diff(s_idx)
+    if np.any(step < 0) or np.any((step == 0) & (np.diff(a_idx) <= 0)):
+        raise InputError("MDP pairs must be sorted by state, then strictly by action")
+    first_missing(S, s_idx)
+    return S, s_idx, a_idx, actions
+
+
+def checked_metrics(metrics, L: int) -> dict[str, np.ndarray]:
+    """``MDP.metrics``: non-empty names, finite real float arrays of shape ``(L,)``."""
+    out = {}
+    for name, values in validate.mapping(metrics, "MDP.metrics").items():
+        validate.text(name, "MDP.metrics key")
+        out[name] = validate.array(values, f"MDP.metrics[{name!r}]", shape=(L,))
+    return out
+
+
+def first_missing(S: int, s_idx: np.ndarray) -> None:
+    """Raise naming the first of the ``S`` states without a pair (``s_idx`` sorted), in
+    O(L): no array of ``S`` entries is built, as a P of 2^40 columns would need."""
+    states = np.unique(s_idx)
+    if states.size == S:
+        return
+    gap = np.flatnonzero(states != np.arange(states.size))
+    s = int(gap[0]) if gap.size else int(states.size)
+    raise InputError(
+        f"state {s} has no admissible action (P has {S} columns, so {S} states, and the "
+        f"pairs cover {states.size})"
+    )
+
+
 def checked_transitions(P, L: int, S: int) -> sp.csr_array:
     """``MDP.P`` as CSR, checked: shape ``(L, S)``, finite, non-negative, rows summing to 1
     and no subnormal probability (:data:`SMALLEST_PROBABILITY`)."""
     if not sp.issparse(P):
-        P = sp.csr_array(np.asarray(P, dtype=float))
-    elif not isinstance(P, sp.csr_array):
-        P = sp.csr_array(P)
+        P = sp.csr_array(validate.array(P, "MDP.P"))
+    elif not isinstance(P, sp.csr_array) or P.dtype != np.float64:
+        P = validate.sparse(P, "MDP.P")
     if P.shape != (L, S):
         raise InputError(f"MDP.P must have shape ({L}, {S}), found {P.shape}")
     if P.nnz and not np.all(np.isfinite(P.data)):

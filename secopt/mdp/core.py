@@ -82,30 +82,17 @@ class MDP:
     labels: Mapping[str, np.ndarray] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self):
-        S = validate.integer(self.n_states, "MDP.n_states", minimum=1)
-        state_of = np.asarray(self.state_of)
-        action_of = np.asarray(self.action_of)
-        L = state_of.shape[0]
-        if state_of.shape != (L,) or action_of.shape != (L,) or L == 0:
-            raise InputError(
-                f"MDP.state_of and MDP.action_of must be equal non-empty 1-D arrays, found "
-                f"shapes {state_of.shape} and {action_of.shape}"
-            )
-        object.__setattr__(self, "actions", tuple(str(a) for a in self.actions))
-        A = len(self.actions)
-        if state_of.min() < 0 or state_of.max() >= S or action_of.min() < 0 or action_of.max() >= A:
-            raise InputError(f"MDP pairs must have states in 0..{S - 1} and actions in 0..{A - 1}")
-        step = np.diff(state_of)
-        if np.any(step < 0) or np.any((step == 0) & (np.diff(action_of) <= 0)):
-            raise InputError("MDP pairs must be sorted by state, then strictly by action")
-        if np.unique(state_of).size != S:
-            raise InputError("MDP: every state needs at least one admissible action")
+        S, state_of, action_of, actions = arrays.checked_pairs(
+            self.n_states, self.state_of, self.action_of, self.actions
+        )
+        L = state_of.size
+        for name, value in (("state_of", state_of), ("action_of", action_of), ("actions", actions)):
+            object.__setattr__(self, name, value)
         object.__setattr__(self, "P", arrays.checked_transitions(self.P, L, S))
-        for name, v in self.metrics.items():
-            if np.shape(v) != (L,) or not np.all(np.isfinite(v)):
-                raise InputError(f"MDP.metrics[{name!r}] must be a finite array of shape ({L},)")
+        object.__setattr__(self, "metrics", arrays.checked_metrics(self.metrics, L))
         if self.layout is None:
             object.__setattr__(self, "layout", StateLayout(("state",), (S,)))
+        validate.instance(self.layout, "MDP.layout", StateLayout)
         if self.layout.n_states != S:
             raise InputError(f"MDP.layout covers {self.layout.n_states} states, the model has {S}")
         if self.initial is not None:
@@ -336,8 +323,16 @@ class MDP:
         maximising objective is solved as: the weights negated)."""
         self.check_metrics(objective.weights)
         c = np.zeros(self.n_pairs)
-        for name in objective.weights:
-            c += objective.cost_weight(name) * self.metrics[name]
+        with np.errstate(over="ignore", invalid="ignore"):
+            for name in objective.weights:
+                c += objective.cost_weight(name) * self.metrics[name]
+        if not np.all(np.isfinite(c)):
+            l = int(np.flatnonzero(~np.isfinite(c))[0])
+            raise InputError(
+                f"objective weights {dict(objective.weights)} times the metrics overflow at "
+                f"pair {l} (state {int(self.state_of[l])}): the per-stage cost is not a finite "
+                "double; rescale the metrics or the weights"
+            )
         return c
 
     def check_metrics(self, names, where: str = "metric") -> None:

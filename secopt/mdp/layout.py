@@ -8,6 +8,7 @@ C order, and every report, JSON field and plot goes through it.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable, Mapping
 from functools import cached_property
 
@@ -54,6 +55,11 @@ class StateLayout:
             )
         if min(self.shape) < 1:
             raise InputError(f"StateLayout extents must be >= 1, found {self.shape}")
+        if math.prod(self.shape) > 2**62:
+            raise InputError(
+                f"StateLayout shape {self.shape} has {math.prod(self.shape):.3g} states, more "
+                "than any model can hold"
+            )
         unknown = set(self.value_labels) - set(self.names)
         if unknown:
             raise InputError(
@@ -62,7 +68,7 @@ class StateLayout:
 
     @property
     def n_states(self) -> int:
-        return int(np.prod(self.shape))
+        return math.prod(self.shape)
 
     @cached_property
     def _coords(self) -> dict[str, np.ndarray]:

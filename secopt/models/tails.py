@@ -130,6 +130,9 @@ EXACT_RTOL = 1e-15
 CONVERGED_RTOL = 1e-9
 #: largest Kronecker system (unknowns) solved for a trace correction
 MAX_KRONECKER_UNKNOWNS = 2_000_000
+#: largest Kronecker matrix (stored entries, about 12 bytes each) built for it: a 100-state
+#: plant's X = A (x) A has 10^8 entries, and its product with T would not fit in memory
+MAX_KRONECKER_ENTRIES = 20_000_000
 #: information terms summed at most
 MAX_INFORMATION_TERMS = 100_000
 #: increments this many ulps from their limit have reached it (the information tail sum
@@ -236,13 +239,16 @@ def _class_correction(tail: CounterTail, name: str, kappa_pi: np.ndarray, cls, p
                     f"rho(T) = {rho:.6g} per step and rho(T) max(1, rho(A)^2) = {rho * seq.growth:.6g} >= 1"
                 ),
             )
-        if TR.shape[0] * seq.X.shape[0] > MAX_KRONECKER_UNKNOWNS:
+        X_entries = seq.X.nnz if sp.issparse(seq.X) else int(np.count_nonzero(seq.X))
+        entries = sp.csr_array(TR).nnz * X_entries
+        if TR.shape[0] * seq.X.shape[0] > MAX_KRONECKER_UNKNOWNS or entries > MAX_KRONECKER_ENTRIES:
             return (
                 0.0,
                 "truncation-driven",
                 (
                     f"the exact tail of {tail.counter} needs {TR.shape[0] * seq.X.shape[0]:,} unknowns "
-                    f"(limit {MAX_KRONECKER_UNKNOWNS:,})"
+                    f"and a matrix of {entries:,} entries (limits {MAX_KRONECKER_UNKNOWNS:,} and "
+                    f"{MAX_KRONECKER_ENTRIES:,})"
                 ),
             )
         total = _trace_sum(TR, qR, kR, seq, N)

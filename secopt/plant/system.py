@@ -247,14 +247,16 @@ class System:
         :math:`\mathrm{tr} f^n` grows like :math:`\rho(A)^{2n}`; beyond this ``n`` the
         model's costs overflow, so the model builders refuse larger truncations.
 
-        Computed without stepping through every ``n``: with the augmented Kronecker matrix
-        :math:`M = \begin{bmatrix} A\otimes A & \mathrm{vec}\,Q \\ 0 & 1\end{bmatrix}`,
-        :math:`[\mathrm{vec} f^n(\bar P); 1] = M^n [\mathrm{vec}\,\bar P; 1]` (repeated
-        squaring, :math:`O(\log n)` products of a :math:`(d^2+1)`-square matrix), and
-        :math:`\mathrm{tr} f^n(\bar P)` is non-decreasing in ``n`` (:math:`f(\bar P) \ge
-        \bar P` and ``f`` is monotone), so an exponential then a binary search over ``n``
-        finds the last one below the ceiling: about 40 evaluations instead of ``n`` steps
-        (1,255 on the paper's example, about 10^5 at :math:`\rho(A) = 1.001`).
+        Computed without stepping through every ``n``: :math:`f^n(X) = A^n X A^{nT} + S_n`,
+        :math:`S_n = \sum_{k<n} A^k Q A^{kT}`, and two such affine maps compose as
+        :math:`(A^a, S_a) \circ (A^b, S_b) = (A^{a+b}, A^a S_b A^{aT} + S_a)`, so repeated
+        squaring gives :math:`f^n(\bar P)` in :math:`O(\log n)` products of
+        :math:`d \times d` matrices (the Kronecker form on :math:`d^2` unknowns would cost
+        :math:`d^6` per product: hours at :math:`d = 100`). :math:`\mathrm{tr} f^n(\bar P)`
+        is non-decreasing in ``n`` (:math:`f(\bar P) \ge \bar P` and ``f`` is monotone),
+        so an exponential then a binary search over ``n`` finds the last one below the
+        ceiling: about 40 evaluations instead of ``n`` steps (1,255 on the paper's example,
+        about 10^5 at :math:`\rho(A) = 1.001`).
 
         Examples
         --------
@@ -263,18 +265,25 @@ class System:
         """
         if self.spectral_radius <= 1.0:
             return None
-        d = self.A.shape[0]
-        M = np.zeros((d * d + 1, d * d + 1))
-        M[:-1, :-1] = np.kron(self.A, self.A)
-        M[:-1, -1] = self.Q.ravel()
-        M[-1, -1] = 1.0
-        start = np.r_[np.asarray(self.P_bar, dtype=float).ravel(), 1.0]
-        diagonal = np.arange(d) * (d + 1)  # positions of the diagonal in vec(X)
+        A, Q = self.A, self.Q
+        P_bar = np.asarray(self.P_bar, dtype=float)
 
         def fits(n: int) -> bool:
             with np.errstate(over="ignore", invalid="ignore"):
-                v = np.linalg.matrix_power(M, n) @ start
-            return bool(np.all(np.isfinite(v)) and v[diagonal].sum() <= TRACE_CEILING)
+                power, total = np.eye(A.shape[0]), np.zeros_like(Q)  # the identity map
+                base_power, base_total = A, Q  # f itself
+                while n:
+                    if n & 1:
+                        power, total = (
+                            base_power @ power,
+                            base_power @ total @ base_power.T + base_total,
+                        )
+                    n >>= 1
+                    if n:
+                        base_total = base_power @ base_total @ base_power.T + base_total
+                        base_power = base_power @ base_power
+                X = power @ P_bar @ power.T + total
+            return bool(np.all(np.isfinite(X)) and np.trace(X) <= TRACE_CEILING)
 
         hi = 1
         while fits(hi):

@@ -45,7 +45,7 @@ def test_general_state_action_form():
                 P=sp.csr_array(np.eye(3)[[0, 1, 2, 0]]),
                 layout=StateLayout(("n",), (3,)),
             ),
-            "at least one admissible action",
+            "has no admissible action",
         ),
         (dict(P=sp.csr_array(np.ones((4, 2)))), "sums to"),
         (dict(P=sp.csr_array(np.ones((3, 2)) / 2)), "shape"),

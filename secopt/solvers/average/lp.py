@@ -85,7 +85,7 @@ from secopt.mdp.objective import BoundRow, Constraint, Objective, bound_rows
 from secopt.solvers.average.cmdp import certify as cmdp
 from secopt.solvers.average.crossover import crossover
 from secopt.solvers.average.successive import coarse_warm_start, solve_successive
-from secopt.solvers.backends.adapters import solve_scaled_dual
+from secopt.solvers.backends.adapters import checked_solver, solve_scaled_dual
 from secopt.solvers.backends.scaled_lp import DROP_TOL, LP_STATUS
 from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
 
@@ -142,7 +142,7 @@ def _settings(value, name):
 
 #: the keyword options of :func:`lp_result` and their checks (the method table's ``lp`` row)
 LP_OPTIONS = {
-    "solver": lambda v, n: validate.instance(v, n, str).upper(),
+    "solver": checked_solver,
     "settings": _settings,
     "mass_tol": lambda v, n: validate.real(v, n, minimum=0.0, strict_min=True),
     "value_rtol": lambda v, n: validate.real(v, n, minimum=0.0, strict_min=True, finite=False),

@@ -27,7 +27,11 @@ Termination in floating point
     evaluations are therefore accurate where a passage is long (:mod:`secopt.mdp.bias`,
     "Long passages"); and should a step return to a policy it left all the same, the
     loop stops with a :class:`~secopt.base.errors.SolverError` instead of cycling to
-    its budget :data:`~secopt.base.tolerances.PI_MAX_ITER`.
+    its budget :data:`~secopt.base.tolerances.PI_MAX_ITER`. The bias step ranges over
+    the actions whose :math:`Pg` is within ``GAIN_RTOL`` of the least; an action worse by
+    less (4e-12 where the policy leaves a state with probability 1e-6) can raise the gain
+    by that amount over the passage time (4e-6). A step whose gain rises anywhere is
+    therefore undone and redone with the ties of the gain test at rounding level.
 
 :func:`improve_policy` is also the LP's crossover step (:mod:`secopt.solvers.average.crossover`).
 """
@@ -40,7 +44,13 @@ import time
 import numpy as np
 
 from secopt.base.errors import SolverError
-from secopt.base.tolerances import GAIN_RTOL, IMPROVE_RTOL, PI_MAX_ITER
+from secopt.base.tolerances import (
+    GAIN_RTOL,
+    IMPROVE_RTOL,
+    PI_MAX_ITER,
+    ROUNDING_KAPPA,
+    UNIT_ROUNDOFF,
+)
 from secopt.mdp.bias import gain_and_bias, unichain_step
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import Evaluation, check_policy, evaluate_policy
@@ -78,28 +88,37 @@ def improve_policy(
     changed = np.zeros(model.n_states, dtype=bool)
     reference = None
     seen: set[bytes] = set()
+    last = None  # the previous policy and its (gain, bias, evaluation)
     for it in range(1, max_iter + 1):
         g, h, ev, reference = _gain_and_bias(model, pol, cost, objective, weight, reference)
-        better, q = _improvable(model, pol, cost, g, h, tie_tol)
-        if frozen is not None:
-            better &= ~frozen
-        if not np.any(better):
-            if ev is None:  # the returned evaluation is the standard one
-                ev = evaluate_policy(model, pol, objective, weight=weight)
-            return pol, ev, h, it, changed
-        idx = np.flatnonzero(better)
-        first = model.greedy_pairs(q)
-        pol[idx] = 0.0
-        pol[idx, model.action_of[first[idx]]] = 1.0
-        changed[idx] = True
+        tight = False
+        if last is not None and np.any(
+            g > last[1] + GAIN_RTOL * max(1.0, float(np.max(np.abs(last[1]))))
+        ):
+            # the gain rose: the bias step took an action tied in gain only within
+            # GAIN_RTOL (module docstring, "Termination"); redo the step with exact ties
+            pol, (g, h, ev), tight = last[0], last[1:], True
         key = hashlib.blake2b(pol.tobytes(), digest_size=16).digest()
-        if key in seen:  # exact steps never return to a policy (module docstring)
+        if key in seen and not tight:  # exact steps never return to a policy (docstring)
             raise SolverError(
                 f"policy iteration returned to a policy it had left (step {it}): the "
                 "evaluations of this model are not accurate enough to order its policies; "
                 "use method 'lp'"
             )
         seen.add(key)
+        better, q = _improvable(model, pol, cost, g, h, tie_tol, tight)
+        if frozen is not None:
+            better &= ~frozen
+        if not np.any(better):
+            if ev is None:  # the returned evaluation is the standard one
+                ev = evaluate_policy(model, pol, objective, weight=weight)
+            return pol, ev, h, it, changed
+        last = (pol.copy(), g, h, ev)
+        idx = np.flatnonzero(better)
+        first = model.greedy_pairs(q)
+        pol[idx] = 0.0
+        pol[idx, model.action_of[first[idx]]] = 1.0
+        changed[idx] = True
     raise SolverError(f"policy iteration did not terminate within {max_iter} iterations")
 
 
@@ -116,9 +135,11 @@ def _gain_and_bias(model: MDP, pol, cost, objective: Objective, weight, referenc
     return np.full(model.n_states, gain), h, None, int(np.argmax(law))
 
 
-def _improvable(model: MDP, pol, cost, g, h, tie_tol: float):
+def _improvable(model: MDP, pol, cost, g, h, tie_tol: float, tight: bool = False):
     """The states a Howard step improves (Puterman §9.2: first the gain, then among the
-    gain-optimal actions the bias), and the pair Q-values of the bias step."""
+    gain-optimal actions the bias), and the pair Q-values of the bias step. The bias step
+    takes the actions whose ``P g`` is within ``GAIN_RTOL`` of the least, or with ``tight``
+    within its rounding only (``ROUNDING_KAPPA`` ulps)."""
     q = cost + model.P @ h
     if np.ptp(g) == 0.0:
         # one gain g (a unichain policy): every row of P sums to one within ROW_SUM_ATOL,
@@ -129,6 +150,8 @@ def _improvable(model: MDP, pol, cost, g, h, tie_tol: float):
         best_g = model.state_min(pg)
         slack_g = GAIN_RTOL * max(1.0, float(np.max(np.abs(g))))
         better = best_g < model.policy_average(pol, pg) - slack_g
+        if tight:
+            slack_g = ROUNDING_KAPPA * UNIT_ROUNDOFF * max(1.0, float(np.max(np.abs(g))))
         q = np.where(pg <= best_g[model.state_of] + slack_g, q, np.inf)
     cur = model.policy_average(pol, np.where(np.isfinite(q), q, 0.0))
     best = model.state_min(q)

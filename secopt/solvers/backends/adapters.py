@@ -10,13 +10,32 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from secopt.base import validate
+from secopt.base.errors import InputError
 from secopt.mdp.core import MDP
 from secopt.mdp.objective import BoundRow
 from secopt.solvers.backends import clarabel as clarabel_lp
 from secopt.solvers.backends import cvxpy_lp
 from secopt.solvers.backends.scaled_lp import DROP_TOL, LPSolution, scaled_dual
 
-__all__ = ["solve_scaled_dual"]
+__all__ = ["solve_scaled_dual", "checked_solver"]
+
+
+def checked_solver(value, name: str) -> str:
+    """An LP solver cvxpy has installed (Clarabel, the default, always is): checked here,
+    so that a misspelt name is an input error, not a solver failure."""
+    solver = validate.instance(value, name, str).upper()
+    if solver == "CLARABEL":
+        return solver
+    import cvxpy  # only when another solver is named
+
+    installed = cvxpy.installed_solvers()
+    if solver not in installed:
+        raise InputError(
+            f"{name} must be an LP solver installed for cvxpy ({', '.join(installed)}), "
+            f"found {value!r}"
+        )
+    return solver
 
 
 def solve_scaled_dual(

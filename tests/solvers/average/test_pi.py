@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from secopt import InputError, Objective, SolverError, known_model, solve_pi, solve_rvi
+from secopt import MDP, InputError, Objective, SolverError, known_model, solve, solve_pi, solve_rvi
 from tests.solvers.average.test_lp import OBJECTIVES
 
 
@@ -96,3 +96,54 @@ def test_the_service_rate_queue_terminates_at_every_weight(B):
         assert res.objective == pytest.approx(gain, rel=1e-12), w
         assert gain - lower <= 1e-9 * max(1.0, abs(gain)), w
         assert highs_average(m, m.cost(obj)) == pytest.approx(gain, rel=1e-6), w
+
+
+@pytest.mark.parametrize("method", ["pi", "lp", "all"])
+def test_a_gain_tie_within_tolerance_does_not_cycle(method):
+    """Found by the conformance property: states 0 (cost 0) and 2 (cost 1) absorb; state 1
+    may stay at cost 1, or at cost 0 leave for 0 w.p. 1e-6 and for 2 w.p. 1/4 (action 1),
+    or leave for 2 w.p. 1e-6 (action 2). Action 1 absorbs in 0 with probability
+    1e-6 / (1e-6 + 1/4), so its gain at state 1 is 0.25 / 0.250001, the least; action 2's
+    P g exceeds that gain by only 4e-12 (inside GAIN_RTOL), but adopting it raises the gain
+    to 1. Policy iteration used to cycle between the two."""
+    P = [
+        np.eye(3),
+        [[1.0, 0, 0], [1e-6, 0.749999, 0.25], [0, 0, 1.0]],
+        [[1.0, 0, 0], [0, 0.999999, 1e-6], [0, 0, 1.0]],
+    ]
+    m = MDP.from_arrays(P, {"cost": [[0, 0, 0], [1, 0, 0], [1, 1, 1]]}, start=1)
+    r = solve(m, Objective({"cost": 1.0}), method=method)
+    assert r.sigma[1] == 1
+    assert r.objective == pytest.approx(0.25 / 0.250001, rel=1e-13)
+
+
+def test_a_second_gain_tie_found_by_the_property_matches_brute_force():
+    """A 22-state chain found by the conformance property (states 19 and 20 leave each
+    other with probabilities 1e-4 and 1e-5). Reference: each of the four deterministic
+    choices at states 19 and 20, its gain ``lim P^n c`` by 40 squarings of the policy's
+    matrix; the optimal gain is their least in every state (a deterministic stationary
+    policy attains it in all states at once, Puterman Theorem 9.1.8)."""
+    S = 22
+    P0, P1 = np.eye(S), np.eye(S)
+    P0[19] = 0.0
+    P0[19, [18, 19, 20]] = [1e-4, 0.6249, 0.375]
+    P0[20] = 0.0
+    P0[20, [19, 20, 21]] = [1e-5, 0.62499, 0.375]
+    P1[20] = 0.0
+    P1[20, [20, 21]] = [0.875, 0.125]
+    C = np.zeros((S, 2))
+    C[19], C[21] = [2.0, 1.0], [1.0, 1.0]
+    best = np.full(S, np.inf)
+    for a19 in (0, 1):
+        for a20 in (0, 1):
+            act = np.zeros(S, dtype=int)
+            act[19], act[20] = a19, a20
+            Ppi = np.array([(P0, P1)[act[s]][s] for s in range(S)])
+            limit = Ppi
+            for _ in range(40):
+                limit = limit @ limit
+            best = np.minimum(best, limit @ C[np.arange(S), act])
+    m = MDP.from_arrays([P0, P1], {"cost": C})
+    for method in ("pi", "lp"):
+        r = solve(m, Objective({"cost": 1.0}), method=method)
+        np.testing.assert_allclose(r.gain, best, rtol=1e-12, atol=1e-15)
