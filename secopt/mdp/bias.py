@@ -51,6 +51,7 @@ from secopt.base.tolerances import LAW_CHECK_RTOL
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import recurrent_classes
 from secopt.mdp.gth import CAREFUL_TIME, gth_solve
+from secopt.mdp.krylov import poisson_bias
 from secopt.mdp.linalg import factor_m_matrix, scaled_m_matrix, solve_m_matrix
 from secopt.mdp.stationary import (
     LIGHT_REFERENCE,
@@ -298,6 +299,9 @@ def unichain_step(
     else:
         return None
     g = float(p @ cpi)
+    if getattr(solve, "iterative", False):  # a graph without order (secopt.mdp.krylov)
+        h = poisson_bias(Ppi, p, cpi - g)
+        return None if h is None else (p, g, h - h[cls.min()])
     z = solve(np.column_stack([keep * cpi / w, keep / w]))
     if _needs_care(w * z[:, 1]):  # z[:, 1] holds the scaled times to reach r
         return None

@@ -15,7 +15,9 @@ Orderings
     states of a belief chain jump across the index (the belief's successor is its history
     shifted), where index order fills the factors (an unknown-eavesdropper model on a
     Gilbert-Elliott link, 15,302 states: fill 275 and 4.2 s against 1.1 s). Either way the
-    ``last`` states are eliminated last.
+    ``last`` states are eliminated last. A large natural-order system whose elimination
+    would fill in (a random sparse graph) is solved iteratively instead
+    (:mod:`secopt.mdp.krylov`).
 
 Supernodes
     SuperLU groups columns into supernodes (dense blocks for BLAS), and by default also
@@ -57,6 +59,7 @@ import scipy.sparse.linalg as spla
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from secopt.base.errors import InputError
+from secopt.mdp.krylov import fills_in, iterative_solver
 
 __all__ = [
     "factor_m_matrix",
@@ -165,24 +168,30 @@ def factor_m_matrix(M: sp.sparray, last=None, ordering: str = "natural"):
         order = np.lexsort((np.arange(m), hub, tail))
     else:
         raise InputError(f"ordering must be one of {', '.join(ORDERINGS)}, found {ordering!r}")
-    lu = spla.splu(
-        _permuted_csc(M, order),
-        permc_spec="NATURAL",
-        diag_pivot_thresh=0.0,
-        relax=1,  # no relaxed supernodes (module docstring, "Supernodes")
-        panel_size=1,
-        options={"SymmetricMode": True},
-    )
 
-    def solve(rhs: np.ndarray, trans: str = "N") -> np.ndarray:
-        rhs = np.asarray(rhs)
-        y = np.empty(rhs.shape, dtype=np.result_type(rhs.dtype, float))
-        if transposed:
-            trans = {"N": "T", "T": "N"}[trans]
-        y[order] = lu.solve(rhs[order], trans=trans)
-        return y
+    def direct():
+        lu = spla.splu(
+            _permuted_csc(M, order),
+            permc_spec="NATURAL",
+            diag_pivot_thresh=0.0,
+            relax=1,  # no relaxed supernodes (module docstring, "Supernodes")
+            panel_size=1,
+            options={"SymmetricMode": True},
+        )
 
-    return solve
+        def solve(rhs: np.ndarray, trans: str = "N") -> np.ndarray:
+            rhs = np.asarray(rhs)
+            y = np.empty(rhs.shape, dtype=np.result_type(rhs.dtype, float))
+            if transposed:
+                trans = {"N": "T", "T": "N"}[trans]
+            y[order] = lu.solve(rhs[order], trans=trans)
+            return y
+
+        return solve
+
+    if ordering == "natural" and fills_in(M, order):  # a graph without order (krylov.py)
+        return iterative_solver(M.T if transposed else M, direct)
+    return direct()
 
 
 def policy_rows(P: sp.csr_array, starts: np.ndarray, weights: np.ndarray) -> sp.csr_array:

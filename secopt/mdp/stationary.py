@@ -168,6 +168,8 @@ def _scaled_stationary(
     try:
         solve = factor_m_matrix(M, last=r if last else None, ordering=ordering)
         y = solve(rhs)
+        if getattr(solve, "iterative", False):  # a fast-mixing graph (secopt.mdp.krylov):
+            return y / w if np.all(np.isfinite(y)) else None  # no passage-time check
         # M^T x = 1/w  <=>  t = w x solves t(s) = 1 + sum_{s' != r} P(s, s') t(s'):
         # the expected time to reach r
         times = w * solve(1.0 / w, "T")

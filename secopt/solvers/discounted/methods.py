@@ -50,7 +50,6 @@ from collections.abc import Sequence
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from secopt.base import validate
 from secopt.base.errors import CrosscheckError, InfeasibleError, SolverError
@@ -67,6 +66,7 @@ from secopt.base.tolerances import (
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import check_policy
 from secopt.mdp.gth import CAREFUL_TIME, gth_solve
+from secopt.mdp.krylov import sparse_solve
 from secopt.mdp.objective import BoundRow, Constraint, Objective, bound_rows, lagrangian
 from secopt.solvers.parts import Bound, Crosscheck, DualityCertificate, SolverInfo, merge_equalities
 from secopt.solvers.valued import DiscountedResult
@@ -105,8 +105,7 @@ def discounted_values(model: MDP, policy: np.ndarray, cost: np.ndarray, beta: fl
         if v is not None:
             return v
     M = sp.csc_array(sp.eye_array(model.n_states) - beta * Ppi)
-    v = spla.spsolve(M, c)
-    return np.atleast_1d(np.asarray(v, dtype=float))
+    return sparse_solve(M, c)  # GMRES where the LU would fill in (secopt.mdp.krylov)
 
 
 def _slack(model: MDP, cost: np.ndarray, beta: float, v: np.ndarray) -> np.ndarray:

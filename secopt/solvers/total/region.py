@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.base.tolerances import IMPROVE_RTOL, MASS_TOL, ROUNDING_KAPPA, UNIT_ROUNDOFF
 from secopt.mdp.core import MDP
+from secopt.mdp.krylov import sparse_solve
 from secopt.mdp.reach import Reachability, can_reach, prob1a, prob1e
 
 __all__ = ["Region", "Improper", "target_mask", "listed", "LISTED"]
@@ -97,7 +97,7 @@ class Region:
         Q = sp.csc_array(Ppi[K][:, K])
         M = sp.csc_array(sp.eye_array(K.size) - Q)
         c = m.policy_average(policy, cost)[K]
-        v[K] = np.atleast_1d(spla.spsolve(M, c)) if K.size > 1 else c / M.toarray()[0, 0]
+        v[K] = sparse_solve(M, c) if K.size > 1 else c / M.toarray()[0, 0]
         return v
 
     def q(self, cost: np.ndarray, v: np.ndarray) -> np.ndarray:

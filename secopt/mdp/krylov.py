@@ -1,0 +1,205 @@
+r"""Iterative solves for large M-matrices whose direct factors would fill in.
+
+:func:`secopt.mdp.linalg.factor_m_matrix` eliminates in index order ("natural", hubs
+last), which leaves nearly triangular factors on counter grids, queues and grid worlds.
+On a random sparse graph (a user's 10,000-state model with six successors per pair) the
+same elimination fills the factors completely: :math:`n^3/3` operations, minutes per
+policy-iteration step. This module decides before any factorisation and solves such
+systems by restarted GMRES preconditioned by an incomplete LU.
+
+When (:func:`fills_in`)
+    Without pivoting, the factors of an elimination in a given order stay inside the
+    matrix's envelope: row :math:`i` of :math:`L` from its first non-zero column
+    :math:`f_i` (of the symmetrised pattern) to :math:`i`. :math:`W = \sum_i (i - f_i)^2`
+    bounds the operations. Both are estimated from :data:`SAMPLE` rows spread evenly over
+    the order (the check runs before every factorisation, so it costs a gather of those
+    rows and columns, not a pass over the matrix); a hub's long column widens only its
+    own row. A matrix of at least :data:`ITERATIVE_MIN_STATES` rows whose
+    :math:`W` exceeds :data:`DIRECT_WORK` and whose median width exceeds
+    :data:`WIDE_FRACTION` of its size (a graph with no order, unlike a counter grid or a
+    lattice, whose widths are a small fraction of :math:`n`) is solved iteratively.
+How (:func:`iterative_solver`)
+    Restarted GMRES (scipy), first without a preconditioner (a chain that mixes fast: 50
+    iterations at 5,000 states) and refined on its residual up to :data:`REFINEMENTS`
+    times, then from there with the incomplete LU of scipy's
+    ``spilu`` (COLAMD order, drop tolerance :data:`ILU_DROP_TOL`, fill at most
+    :data:`ILU_FILL` times the matrix). Each answer is accepted only if its residual
+    :math:`\|b - My\|_\infty` is at most :data:`KRYLOV_RTOL`
+    :math:`(\|M\|_\infty\|y\|_\infty + \|b\|_\infty)`, a backward error of about a
+    few hundred ulps, about the direct factors'. A system that fails both is solved by
+    the direct factors after all (correct, if slow): an iterative solve never returns an
+    unchecked answer.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+__all__ = [
+    "fills_in",
+    "iterative_solver",
+    "sparse_solve",
+    "poisson_bias",
+    "ITERATIVE_MIN_STATES",
+    "DIRECT_WORK",
+    "WIDE_FRACTION",
+    "KRYLOV_RTOL",
+]
+
+#: smaller systems are always factored (the dense and direct paths are exact and fast)
+ITERATIVE_MIN_STATES = 500
+#: the envelope bound on the direct factorisation's operations past which it may fill in
+#: (5e7: about 25 ms)
+DIRECT_WORK = 5e7
+#: ... if the median envelope width is also above this fraction of the size
+WIDE_FRACTION = 0.05
+#: rows whose envelope widths estimate the work and the median (evenly spread)
+SAMPLE = 512
+#: an answer is accepted when its residual is below this, relative to ||M|| ||y|| + ||b||
+#: (sup norms): a backward error of a few hundred ulps
+KRYLOV_RTOL = 1e-13
+#: GMRES's own stopping rule (relative to ||b||, 2-norm) and its restart length
+GMRES_RTOL = 1e-12
+GMRES_RESTART = 100
+#: rounds of GMRES on the residual before the preconditioner is built
+REFINEMENTS = 3
+#: the incomplete LU preconditioner: drop tolerance and fill factor
+ILU_DROP_TOL = 1e-5
+ILU_FILL = 4.0
+
+
+def fills_in(M: sp.sparray, order: np.ndarray) -> bool:
+    """Whether eliminating ``M`` in ``order`` would fill in (module docstring, "When").
+
+    Examples
+    --------
+    >>> n = 3000
+    >>> tridiagonal = sp.diags_array([-0.5, 1.0, -0.5], offsets=[-1, 0, 1], shape=(n, n))
+    >>> fills_in(sp.csr_array(tridiagonal), np.arange(n))
+    False
+    """
+    n = M.shape[0]
+    if n < ITERATIVE_MIN_STATES:
+        return False
+    rank = np.empty(n, dtype=np.int64)
+    rank[order] = np.arange(n)
+    A = sp.csr_array(M) if M.format not in ("csr", "csc") else M
+    # the envelope widths of SAMPLE rows spread evenly over the order, each the distance
+    # to its first entry in its row or its column (O(SAMPLE) segments gathered at once:
+    # the check runs before every factorisation)
+    positions = np.unique(np.linspace(0, n - 1, SAMPLE).astype(np.int64))
+    rows = np.asarray(order)[positions]
+    first = positions.copy()
+    for X in (A, A.T):  # the rows' entries, then the columns' (a CSR's .T is CSC)
+        starts, lengths = X.indptr[rows], X.indptr[rows + 1] - X.indptr[rows]
+        filled = lengths > 0
+        if not filled.any():
+            continue
+        seg = np.concatenate(([0], np.cumsum(lengths)[:-1]))
+        gather = np.repeat(starts - seg, lengths) + np.arange(int(lengths.sum()))
+        least = np.minimum.reduceat(rank[X.indices[gather]], seg[filled])
+        first[filled] = np.minimum(first[filled], least)
+    width = (positions - first).astype(float)
+    work = n * float(np.mean(width**2))
+    return work > DIRECT_WORK and float(np.median(width)) > WIDE_FRACTION * n
+
+
+def iterative_solver(M: sp.sparray, direct):
+    """``solve(rhs, trans="N")`` of ``M y = rhs`` (``"T"``: ``M^T y = rhs``) by GMRES,
+    plain and then with an incomplete-LU preconditioner, each answer checked by its
+    residual; ``direct()`` gives the direct solver for a system both fail (module
+    docstring, "How")."""
+    A = sp.csc_array(M)
+    norm = float(abs(A).sum(axis=1).max())
+    cache: dict = {}
+
+    def accepted(op, b, y) -> bool:
+        if not np.all(np.isfinite(y)):
+            return False
+        residual = float(np.max(np.abs(b - op @ y), initial=0.0))
+        size = norm * float(np.max(np.abs(y), initial=0.0)) + float(np.max(np.abs(b), initial=0.0))
+        return residual <= KRYLOV_RTOL * size
+
+    def solve(rhs: np.ndarray, trans: str = "N") -> np.ndarray:
+        b = np.asarray(rhs, dtype=float)
+        if b.ndim == 2:  # several right-hand sides: one by one
+            return np.column_stack([solve(b[:, k], trans) for k in range(b.shape[1])])
+        op = A if trans == "N" else A.T
+        y = np.zeros_like(b)
+        for _ in range(REFINEMENTS):  # GMRES on the residual: iterative refinement
+            step, _ = spla.gmres(op, b - op @ y, rtol=GMRES_RTOL, atol=0.0,
+                                 restart=GMRES_RESTART, maxiter=10)  # fmt: skip
+            y = y + step
+            if accepted(op, b, y):
+                return y
+        if "ilu" not in cache:
+            cache["ilu"] = spla.spilu(A, drop_tol=ILU_DROP_TOL, fill_factor=ILU_FILL)
+        ilu = cache["ilu"]
+        pre = spla.LinearOperator(A.shape, lambda x: ilu.solve(x, trans=trans))
+        y, _ = spla.gmres(op, b, x0=y if np.all(np.isfinite(y)) else None, M=pre,
+                          rtol=GMRES_RTOL, atol=0.0, restart=GMRES_RESTART, maxiter=10)  # fmt: skip
+        if accepted(op, b, y):
+            return y
+        if "direct" not in cache:
+            cache["direct"] = direct()
+        return cache["direct"](rhs, trans)
+
+    solve.iterative = True  # callers skip what only the direct factors give cheaply
+    return solve
+
+
+def sparse_solve(M: sp.sparray, b: np.ndarray) -> np.ndarray:
+    """``M^{-1} b`` for a non-singular M-matrix: scipy's ``spsolve`` (COLAMD, partial
+    pivoting), or GMRES where elimination in index order would fill in (:func:`fills_in`),
+    checked by its residual and falling back to ``spsolve``.
+
+    Examples
+    --------
+    >>> sparse_solve(sp.csc_array([[2.0, -1.0], [0.0, 1.0]]), np.array([1.0, 1.0])).tolist()
+    [1.0, 1.0]
+    """
+    A = sp.csc_array(M)
+
+    def direct():
+        return lambda rhs, trans="N": np.atleast_1d(
+            spla.spsolve(A if trans == "N" else sp.csc_array(A.T), rhs)
+        )
+
+    if fills_in(A, np.arange(A.shape[0])):
+        return iterative_solver(A, direct)(np.asarray(b, dtype=float))
+    return direct()(np.asarray(b, dtype=float))
+
+
+def poisson_bias(Ppi: sp.sparray, law: np.ndarray, excess: np.ndarray) -> np.ndarray | None:
+    r"""The bias :math:`h` of a unichain policy from the Poisson equation
+    :math:`(I - P_\pi)h = c_\pi - g` with :math:`p\,h = 0`, solved as
+    :math:`(I - P_\pi + \mathbf 1 p)h = c_\pi - g` by GMRES (matrix-free: the rank-one term
+    is never formed). Its eigenvalues are 1 and :math:`1 - \lambda_i(P_\pi)`, so a chain
+    that mixes fast converges in a few dozen iterations whatever its size, where the
+    expected times to reach one state (the direct route's second column) grow with the
+    size. ``None`` if the residual check fails (the caller then takes the careful path).
+
+    Examples
+    --------
+    >>> P = sp.csr_array([[0.5, 0.5], [0.2, 0.8]])
+    >>> p = np.array([2.0, 5.0]) / 7
+    >>> h = poisson_bias(P, p, np.array([1.0, 0.0]) - 2 / 7)
+    >>> np.round(h - h[0], 12).tolist()
+    [0.0, -1.428571428571]
+    """
+    P = sp.csr_array(Ppi)
+    n = P.shape[0]
+    op = spla.LinearOperator((n, n), lambda x: x - P @ x + float(law @ x), dtype=float)
+    b = np.asarray(excess, dtype=float)
+    h = np.zeros(n)
+    for _ in range(REFINEMENTS):
+        step, _ = spla.gmres(op, b - op @ h, rtol=GMRES_RTOL, atol=0.0,
+                             restart=GMRES_RESTART, maxiter=10)  # fmt: skip
+        h = h + step
+        residual = float(np.max(np.abs(b - op @ h), initial=0.0))
+        size = 3.0 * float(np.max(np.abs(h), initial=0.0)) + float(np.max(np.abs(b), initial=0.0))
+        if np.all(np.isfinite(h)) and residual <= KRYLOV_RTOL * size:
+            return h
+    return None

@@ -1,0 +1,82 @@
+"""The iterative solves of large unordered graphs (secopt.mdp.krylov) against numpy's
+dense solves of the same systems, and against value iteration (an independent method)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from secopt import MDP, Objective, solve
+from secopt.mdp.krylov import ITERATIVE_MIN_STATES, fills_in, poisson_bias, sparse_solve
+from secopt.mdp.linalg import factor_m_matrix
+
+
+def random_sparse_model(S: int, A: int = 3, k: int = 6, seed: int = 0) -> MDP:
+    """A random sparse MDP: k random successors per pair, random costs."""
+    rng = np.random.default_rng(seed)
+    L = S * A
+    cols = rng.integers(0, S, (L, k))
+    vals = rng.random((L, k))
+    vals /= vals.sum(axis=1, keepdims=True)
+    P = sp.csr_array((vals.ravel(), cols.ravel(), np.arange(0, L * k + 1, k)), shape=(L, S))
+    P.sum_duplicates()
+    s, a = np.repeat(np.arange(S), A), np.tile(np.arange(A), S)
+    return MDP.from_pairs(s, a, P, {"cost": rng.random(L)})
+
+
+S = ITERATIVE_MIN_STATES + 500
+
+
+@pytest.fixture(scope="module")
+def model():
+    return random_sparse_model(S)
+
+
+def test_an_unordered_graph_fills_in_and_a_lattice_does_not(model):
+    Ppi = model.policy_matrix(model.deterministic(np.zeros(S, dtype=int)))
+    M = sp.csr_array(sp.eye_array(S) - 0.5 * Ppi)
+    assert fills_in(M, np.arange(S))
+    side = 60  # a 60 x 60 lattice walk: widths of 60, 1.7 % of the size
+    grid = sp.kron(
+        sp.eye_array(side), sp.diags_array([0.25, 0.25], offsets=[-1, 1], shape=(side, side))
+    )
+    grid = grid + sp.kron(
+        sp.diags_array([0.25, 0.25], offsets=[-1, 1], shape=(side, side)), sp.eye_array(side)
+    )
+    assert not fills_in(sp.csr_array(sp.eye_array(side * side) - grid), np.arange(side * side))
+
+
+def test_the_iterative_solves_match_numpys_dense_ones(model):
+    rng = np.random.default_rng(1)
+    Ppi = model.policy_matrix(model.deterministic(rng.integers(0, 3, S)))
+    M = sp.csr_array(sp.eye_array(S) - 0.9 * Ppi)
+    b = rng.random(S)
+    dense = np.linalg.solve(M.toarray(), b)
+    np.testing.assert_allclose(sparse_solve(M, b), dense, rtol=1e-12)
+    solver = factor_m_matrix(M)
+    assert getattr(solver, "iterative", False)
+    np.testing.assert_allclose(solver(b), dense, rtol=1e-12)
+    np.testing.assert_allclose(solver(b, "T"), np.linalg.solve(M.toarray().T, b), rtol=1e-12)
+    # the bias of the policy: (I - P) h = c - g with p h = 0, p the stationary law
+    Pd = Ppi.toarray()
+    w, V = np.linalg.eig(Pd.T)
+    p = np.real(V[:, np.argmin(np.abs(w - 1))])
+    p /= p.sum()
+    c = rng.random(S)
+    g = p @ c
+    h = poisson_bias(Ppi, p, c - g)
+    np.testing.assert_allclose(h - Pd @ h, c - g, atol=1e-12)
+
+
+def test_average_and_discounted_answers_match_value_iteration(model):
+    """The default (PI, iterative evaluations) against RVI and VI, independent methods,
+    and the discounted values of the returned policy against numpy's dense solve."""
+    o = Objective({"cost": 1.0})
+    pi, rvi = solve(model, o), solve(model, o, method="rvi")
+    assert pi.objective == pytest.approx(rvi.objective, rel=1e-10)
+    d, vi = solve(model, o, discount=0.95), solve(model, o, discount=0.95, method="vi")
+    np.testing.assert_allclose(d.values, vi.values, rtol=1e-10)
+    Ppi = model.policy_matrix(d.policy).toarray()
+    cpi = model.policy_average(d.policy, model.metrics["cost"])
+    np.testing.assert_allclose(d.values, np.linalg.solve(np.eye(S) - 0.95 * Ppi, cpi), rtol=1e-12)
