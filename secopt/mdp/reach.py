@@ -60,6 +60,16 @@ def _graph(model, pairs: np.ndarray) -> sp.csr_array:
     return G
 
 
+def _reversed(rows, cols, targets, n: int) -> sp.csr_array:
+    """The reversed graph of the edges ``rows -> cols`` with a node ``n`` before the
+    targets, with 32-bit indices (scipy's csgraph wants them; older scipy refuses 64)."""
+    heads = np.r_[cols, np.full(int(targets.sum()), n)].astype(np.int32)
+    tails = np.r_[rows, np.flatnonzero(targets)].astype(np.int32)
+    G = sp.csr_array((np.ones(heads.size), (heads, tails)), shape=(n + 1, n + 1))
+    G.indices, G.indptr = G.indices.astype(np.int32), G.indptr.astype(np.int32)
+    return G
+
+
 def can_reach(G: sp.csr_array, targets: np.ndarray, within: np.ndarray) -> np.ndarray:
     """States of ``within`` from which a path of ``G`` through ``within`` reaches
     ``targets`` (the targets themselves excluded), by one breadth-first search from a node
@@ -67,16 +77,7 @@ def can_reach(G: sp.csr_array, targets: np.ndarray, within: np.ndarray) -> np.nd
     S = G.shape[0]
     rows = G.tocoo()
     keep = within[rows.row]
-    rev = sp.csr_array(
-        (
-            np.ones(int(keep.sum()) + int(targets.sum())),
-            (
-                np.r_[rows.col[keep], np.full(int(targets.sum()), S)],
-                np.r_[rows.row[keep], np.flatnonzero(targets)],
-            ),
-        ),
-        shape=(S + 1, S + 1),
-    )
+    rev = _reversed(rows.row[keep], rows.col[keep], targets, S)
     order = csg.breadth_first_order(rev, S, directed=True, return_predecessors=False)
     out = np.zeros(S + 1, dtype=bool)
     out[order] = True
@@ -115,16 +116,7 @@ def _attractor(model, pairs, target, sure) -> np.ndarray:
     S = model.n_states
     G = _graph(model, pairs)
     rows = G.tocoo()
-    rev = sp.csr_array(
-        (
-            np.ones(rows.row.size + int(target.sum())),
-            (
-                np.r_[rows.col, np.full(int(target.sum()), S)],
-                np.r_[rows.row, np.flatnonzero(target)],
-            ),
-        ),
-        shape=(S + 1, S + 1),
-    )
+    rev = _reversed(rows.row, rows.col, target, S)
     dist = csg.shortest_path(rev, directed=True, unweighted=True, indices=S)[:S] - 1.0
     P = model.P
     succ = dist[P.indices]
