@@ -266,9 +266,10 @@ def _link_beliefs(model, link: MarkovChannel, grid: np.ndarray):
 
 def _check_policy(policy, model):
     """A threshold T >= 0, or a transmit-probability grid of the right shape in [0, 1]."""
-    if model is not None and not hasattr(model, "family"):
+    if model is not None and estimation(model) is None:
         raise InputError(
-            f"model must be an MDP (the unknown pattern's), found {validate.describe(model)}"
+            "model must be an estimation model (known_model or unknown_model), found "
+            f"{validate.describe(model)}"
         )
     if policy is None or isinstance(policy, (str, bytes)):
         raise InputError(

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from secopt import InputError, Objective, evaluate_policy, frontier, known_model, solve_rvi
+from secopt.models.extension import estimation
 
 
 def test_frontier_convex_monotone_and_vertices_are_weighted_optima(paper_system, channel):
@@ -58,7 +59,7 @@ def test_frontier_vertices_carry_their_untruncated_values(paper_system, channel)
     row = fr.to_csv().splitlines()[1].split(",")
     assert row[3] == "v0" and row[8] == "exact"
     j = driven[-1]
-    grid = m.layout.grid(m.transmit_probability(fr.policies[j]))
+    grid = m.layout.grid(estimation(m).transmit_probability(fr.policies[j]))
     idx = np.minimum(np.arange(121), N)
     far = evaluate_policy(known_model(paper_system, channel, 120), grid[np.ix_(idx, idx)].ravel())
     u = fr.untruncated[j].metrics["information"]
