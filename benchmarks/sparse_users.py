@@ -20,22 +20,11 @@ import time
 from pathlib import Path
 
 import numpy as np
-import scipy.sparse as sp
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from secopt import MDP, Objective, solve  # noqa: E402
-
-
-def model_arrays(S: int, A: int = 4, k: int = 6, seed: int = 0):
-    rng = np.random.default_rng(seed)
-    L = S * A
-    cols = rng.integers(0, S, (L, k))
-    vals = rng.random((L, k))
-    vals /= vals.sum(axis=1, keepdims=True)
-    P = sp.csr_array((vals.ravel(), cols.ravel(), np.arange(0, L * k + 1, k)), shape=(L, S))
-    P.sum_duplicates()
-    return P, rng.random(L), A
+from tests.textbook import random_sparse  # noqa: E402
 
 
 def hand_rvi(P, c, A, tol=1e-12):
@@ -72,7 +61,7 @@ def main(argv=None) -> None:
     print(f"{'states':>8} {'criterion':<12} {'secopt s':>9} {'hand s':>8} {'ratio':>7} "
           f"{'method':<6} {'rel. diff':>9}")  # fmt: skip
     for S in sizes:
-        P, c, A = model_arrays(S)
+        P, c, A = random_sparse(S)
         m = MDP.from_pairs(np.repeat(np.arange(S), A), np.tile(np.arange(A), S), P, {"cost": c})
         o = Objective({"cost": 1.0})
         cases = (

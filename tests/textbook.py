@@ -49,6 +49,21 @@ def mdptoolbox_rand(S, A, seed):
     return MDP.from_arrays(P, {"reward": R}), P, R
 
 
+def random_sparse(S, A=4, k=6, seed=0):
+    """A random sparse MDP in pair form: ``k`` random successors per pair with random
+    probabilities, and costs uniform in [0, 1); ``(P (S*A, S) CSR, cost (S*A,), A)``."""
+    import scipy.sparse as sp
+
+    rng = np.random.default_rng(seed)
+    L = S * A
+    cols = rng.integers(0, S, (L, k))
+    vals = rng.random((L, k))
+    vals /= vals.sum(axis=1, keepdims=True)
+    P = sp.csr_array((vals.ravel(), cols.ravel(), np.arange(0, L * k + 1, k)), shape=(L, S))
+    P.sum_duplicates()
+    return P, rng.random(L), A
+
+
 def puterman_inventory():
     """Puterman (1994) §3.2 / §4.6.1, single-product stochastic inventory control, in
     QuantEcon's state-action form: stock 0..3, order a with s + a <= 3 (per-state action

@@ -25,7 +25,30 @@ __all__ = ["DiscountedResult", "TotalResult"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False, kw_only=True, repr=False)
-class DiscountedResult(SigmaMixin, Result):
+class _PolicyValues(SigmaMixin, Result):
+    """What both results hold: the model, a stationary policy, a value per state, and the
+    LP's occupation, bounds, certificate and cross-check (see each subclass)."""
+
+    model: MDP = dataclasses.field(repr=False)
+    policy: np.ndarray
+    values: np.ndarray
+    occupation: np.ndarray | None = None
+    bounds: tuple[Bound, ...] = ()
+    certificate: DualityCertificate | None = None
+    crosscheck: Crosscheck | None = None
+
+    @property
+    def randomized_states(self) -> int:
+        """States with positive occupation (discounted frequency, expected visits) where
+        the policy randomizes."""
+        if self.occupation is None:
+            return 0
+        mass = np.bincount(self.model.state_of, self.occupation, self.model.n_states)
+        return int(randomized_states(self.policy, mass).size)
+
+
+@dataclasses.dataclass(frozen=True, eq=False, kw_only=True, repr=False)
+class DiscountedResult(_PolicyValues):
     """Discounted answer: :math:`\\min_\\pi E^\\pi \\sum_{t \\ge 0} \\beta^t c(s_t, \\nu_t)`.
 
     Attributes
@@ -46,29 +69,14 @@ class DiscountedResult(SigmaMixin, Result):
         Constrained answers: the Lagrangian dual at the multipliers, by policy iteration.
     """
 
-    model: MDP = dataclasses.field(repr=False)
     discount: float
-    policy: np.ndarray
-    values: np.ndarray
-    occupation: np.ndarray | None = None
-    bounds: tuple[Bound, ...] = ()
-    certificate: DualityCertificate | None = None
-    crosscheck: Crosscheck | None = None
-
-    @property
-    def randomized_states(self) -> int:
-        """States with positive discounted frequency where the policy randomizes."""
-        if self.occupation is None:
-            return 0
-        mass = np.bincount(self.model.state_of, self.occupation, self.model.n_states)
-        return int(randomized_states(self.policy, mass).size)
 
     def _repr_fields(self) -> str:
         return f", discount={self.discount}"
 
 
 @dataclasses.dataclass(frozen=True, eq=False, kw_only=True, repr=False)
-class TotalResult(SigmaMixin, Result):
+class TotalResult(_PolicyValues):
     r"""Expected total until a target, :math:`\min_\pi E^\pi \sum_{t < \tau} c(s_t, \nu_t)`
     with :math:`\tau` the first visit of the target (:mod:`secopt.solvers.total.methods`).
 
@@ -93,23 +101,8 @@ class TotalResult(SigmaMixin, Result):
         As for :class:`DiscountedResult`.
     """
 
-    model: MDP = dataclasses.field(repr=False)
     target: np.ndarray
-    policy: np.ndarray
-    values: np.ndarray
     infinite_states: np.ndarray
-    occupation: np.ndarray | None = None
-    bounds: tuple[Bound, ...] = ()
-    certificate: DualityCertificate | None = None
-    crosscheck: Crosscheck | None = None
-
-    @property
-    def randomized_states(self) -> int:
-        """States with positive expected visits where the policy randomizes."""
-        if self.occupation is None:
-            return 0
-        mass = np.bincount(self.model.state_of, self.occupation, self.model.n_states)
-        return int(randomized_states(self.policy, mass).size)
 
     def _repr_fields(self) -> str:
         return f", targets={int(self.target.sum())}"

@@ -10,19 +10,14 @@ import scipy.sparse as sp
 from secopt import MDP, Objective, solve
 from secopt.mdp.krylov import ITERATIVE_MIN_STATES, fills_in, poisson_bias, sparse_solve
 from secopt.mdp.linalg import factor_m_matrix
+from tests.textbook import random_sparse
 
 
-def random_sparse_model(S: int, A: int = 3, k: int = 6, seed: int = 0) -> MDP:
-    """A random sparse MDP: k random successors per pair, random costs."""
-    rng = np.random.default_rng(seed)
-    L = S * A
-    cols = rng.integers(0, S, (L, k))
-    vals = rng.random((L, k))
-    vals /= vals.sum(axis=1, keepdims=True)
-    P = sp.csr_array((vals.ravel(), cols.ravel(), np.arange(0, L * k + 1, k)), shape=(L, S))
-    P.sum_duplicates()
+def random_sparse_model(S: int, A: int = 3, seed: int = 0) -> MDP:
+    """A random sparse MDP (tests.textbook.random_sparse: six successors per pair)."""
+    P, cost, A = random_sparse(S, A, seed=seed)
     s, a = np.repeat(np.arange(S), A), np.tile(np.arange(A), S)
-    return MDP.from_pairs(s, a, P, {"cost": rng.random(L)})
+    return MDP.from_pairs(s, a, P, {"cost": cost})
 
 
 S = ITERATIVE_MIN_STATES + 500
