@@ -266,7 +266,7 @@ def _link_beliefs(model, link: MarkovChannel, grid: np.ndarray):
 
 def _check_policy(policy, model):
     """A threshold T >= 0, or a transmit-probability grid of the right shape in [0, 1]."""
-    if model is not None and estimation(model) is None:
+    if model is not None and (not isinstance(model, MDP) or estimation(model) is None):
         raise InputError(
             "model must be an estimation model (known_model or unknown_model), found "
             f"{validate.describe(model)}"
