@@ -332,7 +332,7 @@ def counter_tail(
 ) -> CounterTail:
     """The tail of a counter held as a state coordinate (clipped at ``N``): it enters the
     boundary from ``counter = N - 1`` and survives on the moves that land at ``counter = N``."""
-    at_boundary = sp.diags_array((counter == N).astype(float))
-    return CounterTail(
-        name, N, (counter == N - 1).astype(float), sp.csr_array(P @ at_boundary), costs
-    )
+    at_boundary = counter == N
+    survive = sp.csr_array(P @ sp.diags_array(at_boundary.astype(float)))
+    exits = P @ (~at_boundary).astype(float)  # the resets, summed (tails, "Rare resets")
+    return CounterTail(name, N, (counter == N - 1).astype(float), survive, costs, exits)

@@ -46,6 +46,20 @@ Level process
       growing without bound: the metric is :math:`\kappa_\pi\,\varphi(\infty)` there, ``inf``
       unless :math:`A` is stable.
 
+Rare resets
+    A policy that transmits in the corner with probability 3.6e-18 resets the counter at
+    that rate: :math:`T_\pi`'s rows are one to rounding, an LU of :math:`I - T_\pi` loses
+    every digit, and the information would be read as never reset (``inf``). Yet it is
+    finite: information is charged on the resets themselves, at rate :math:`\kappa_\pi`
+    about the leak, after a gap of about :math:`1/\text{leak}` steps, so the correction is
+    about :math:`d_\infty` times the mass beyond :math:`N`. Where the tail carries its
+    ``exits`` (the reset probabilities, summed from the transitions) and the expected time
+    to reset passes :data:`~secopt.mdp.gth.CAREFUL_TIME`, the solves with
+    :math:`(I - T_\pi)^{-1}` are GTH eliminations with those exits
+    (:func:`secopt.mdp.gth.gth_factor`): every pivot a sum of non-negative terms, each entry
+    of :math:`h` and :math:`h_2` to a few ulps however rare the reset. Only a class whose
+    exits are all exactly zero never resets.
+
 Transient states
     The long-run law puts no mass on transient states, but the counter's *cost* can still
     blow up there: if the start reaches the level process through transient states in
@@ -78,6 +92,7 @@ import scipy.sparse.linalg as spla
 
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import Evaluation, reachable
+from secopt.mdp.gth import CAREFUL_TIME, gth_factor
 from secopt.mdp.linalg import solve_m_matrix, spectral_radius, spectral_radius_below
 
 __all__ = [
@@ -112,6 +127,12 @@ class CounterTail:
         The metric's cost at a state whose counter is ``c`` is ``kappa[l] * phi(c + 1)`` plus
         a part that does not depend on ``c``; the model charges ``phi(min(c + 1, N))``.
         ``sequence`` gives ``phi`` (:mod:`secopt.plant.sequences`).
+    exits : (L,) float array, optional
+        ``exits[l]``: probability that pair ``l``'s move does *not* survive (the counter
+        resets), summed from the transitions, never computed as ``1 - survive.sum(1)``. With
+        it a counter that resets with probability 1e-18 per step keeps its tail finite
+        (module docstring, "Rare resets"); without it rows within rounding of one are read
+        as never resetting.
     """
 
     counter: str
@@ -119,6 +140,7 @@ class CounterTail:
     entry: np.ndarray
     survive: sp.csr_array
     costs: Mapping[str, tuple]
+    exits: np.ndarray | None = None
 
 
 #: the per-metric statuses of an untruncated value
@@ -168,10 +190,9 @@ def _trace_sum(T, q0, k, seq, N) -> float:
     return float((k @ Y) @ seq.readout) * ws * qs
 
 
-def _information_sum(T, q0, k, seq, N) -> tuple[float, float]:
-    """``sum_i d_{N+i} A_i`` and the width of its final bracket (module docstring)."""
-    h = _solve(T, k)
-    h2 = _solve(T, h)
+def _information_sum(T, q0, k, seq, N, h, h2) -> tuple[float, float]:
+    """``sum_i d_{N+i} A_i`` and the width of its final bracket (module docstring), from
+    ``h = (I - T)^{-1} k`` and ``h2 = (I - T)^{-1} h``."""
     TT = sp.csr_array(T).T
     q = q0.copy()
     acc = 0.0
@@ -192,14 +213,20 @@ def _information_sum(T, q0, k, seq, N) -> tuple[float, float]:
     return 0.5 * (lo + hi), hi - lo
 
 
-def _class_correction(tail: CounterTail, name: str, kappa_pi: np.ndarray, cls, p, Tpi):
-    """Correction of metric ``name`` on the recurrent class ``cls``: ``(value, status, reason)``."""
+def _class_correction(
+    tail: CounterTail, name: str, kappa_pi: np.ndarray, cls, p, Tpi, exits_pi=None
+):
+    """Correction of metric ``name`` on the recurrent class ``cls``: ``(value, status, reason)``;
+    ``exits_pi`` the policy's reset probabilities per state (module docstring, "Rare resets")."""
     _, seq = tail.costs[name]
     N = tail.N
     TK = sp.csr_array(Tpi[cls][:, cls])
     k = kappa_pi[cls]
-    rows = np.asarray(TK.sum(axis=1)).ravel()
-    if np.all(rows >= 1.0 - STUCK_ATOL):
+    if exits_pi is not None:
+        stuck = not np.any(exits_pi[cls] > 0.0)
+    else:
+        stuck = bool(np.all(np.asarray(TK.sum(axis=1)).ravel() >= 1.0 - STUCK_ATOL))
+    if stuck:
         weight = float(p @ k)
         if weight <= 0.0:
             return 0.0, "exact", ""
@@ -254,14 +281,24 @@ def _class_correction(tail: CounterTail, name: str, kappa_pi: np.ndarray, cls, p
         total = _trace_sum(TR, qR, kR, seq, N)
         corr = total - seq.value(N) * float(qR @ _solve(TR, kR))
         return max(corr, 0.0), "exact", ""
-    if not spectral_radius_below(TR, 1.0 - 1e-12):
-        rho = spectral_radius(TR)
+    solved = _rare_reset_solves(TR, exits_pi[cls][reach], kR) if exits_pi is not None else None
+    if solved is None:
+        if not spectral_radius_below(TR, 1.0 - 1e-12):
+            rho = spectral_radius(TR)
+            return (
+                math.inf,
+                "inf",
+                f"the counter {tail.counter} almost never resets (rho(T) = {rho:.12g})",
+            )
+        h = _solve(TR, kR)
+        solved = h, _solve(TR, h)
+    elif not (np.all(np.isfinite(solved[0])) and np.all(np.isfinite(solved[1]))):
         return (
             math.inf,
             "inf",
-            f"the counter {tail.counter} almost never resets (rho(T) = {rho:.12g})",
+            f"the counter {tail.counter} never resets on a set of states the level process reaches",
         )
-    corr, width = _information_sum(TR, qR, kR, seq, N)
+    corr, width = _information_sum(TR, qR, kR, seq, N, *solved)
     if width <= EXACT_RTOL * max(abs(corr), 1e-300):
         return corr, "exact", ""
     status = (
@@ -272,6 +309,19 @@ def _class_correction(tail: CounterTail, name: str, kappa_pi: np.ndarray, cls, p
         status,
         f"the tail sum of {name} stopped with relative bracket {width / max(abs(corr), 1e-300):.2g}",
     )
+
+
+def _rare_reset_solves(TR, exits: np.ndarray, k: np.ndarray):
+    """``(h, h2)`` by GTH elimination with the exact exits where resetting is rare (the
+    expected time to reset past :data:`~secopt.mdp.gth.CAREFUL_TIME`, module docstring
+    "Rare resets"); ``None`` where it is not (the LU is accurate) or the band is too wide."""
+    if spectral_radius_below(TR, 1.0 - 1.0 / CAREFUL_TIME):
+        return None
+    solve = gth_factor(TR, exits)
+    if solve is None:
+        return None
+    h = solve(k)
+    return h, solve(h)
 
 
 def untruncated(
@@ -341,6 +391,7 @@ def _untruncated(model: MDP, policy: np.ndarray, evaluation: Evaluation, tails) 
     transient = _transient_states(model, policy, evaluation)
     for tail in tails:
         Tpi = sp.csr_array(W @ tail.survive)
+        exits_pi = None if tail.exits is None else W @ np.asarray(tail.exits, dtype=float)
         for name, (_, seq) in tail.costs.items():
             why = _transient_blowup(tail, seq, Tpi, transient) if seq.linear else ""
             if why:
@@ -351,7 +402,7 @@ def _untruncated(model: MDP, policy: np.ndarray, evaluation: Evaluation, tails) 
                 if alpha <= 0 or status[name] == "inf":
                     continue
                 p = evaluation.distribution[cls] / alpha
-                corr, st, why = _class_correction(tail, name, kappa_pi, cls, p, Tpi)
+                corr, st, why = _class_correction(tail, name, kappa_pi, cls, p, Tpi, exits_pi)
                 if st != "truncation-driven":
                     metrics[name] = metrics[name] + alpha * corr
                 if rank[st] > rank[status[name]]:

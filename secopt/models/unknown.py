@@ -233,7 +233,7 @@ def unknown_model(
     nb, o = np.divmod(s, C)
     n, b = np.divmod(nb, B)
     n1 = np.minimum(n + 1, M)
-    rows, cols, probs, miss = [], [], [], []
+    rows, cols, probs, miss, hear = [], [], [], [], []
     for action in range(A):
         lam = np.zeros(C) if action == 0 else link.reception[action - 1]
         for c in range(C):
@@ -247,14 +247,17 @@ def unknown_model(
                     cols.append((n_next * B + b1) * C + o1)
                     probs.append(p)
                     miss.append(p * (1.0 - q))
+                    hear.append(p * q)
     rows, cols = np.concatenate(rows), np.concatenate(cols)
-    probs, miss = np.concatenate(probs), np.concatenate(miss)
+    probs, miss, hear = np.concatenate(probs), np.concatenate(miss), np.concatenate(hear)
     keep = probs > 0
     P = sp.csr_array((probs[keep], (rows[keep], cols[keep])), shape=(A * S, S))
     P.sum_duplicates()
     keep = miss > 0
     P_miss = sp.csr_array((miss[keep], (rows[keep], cols[keep])), shape=(A * S, S))
     P_miss.sum_duplicates()
+    # the eavesdropper hears: its counter resets (summed, not 1 - P_miss's rows)
+    heard = np.bincount(rows, weights=hear, minlength=A * S)
 
     idx = np.minimum(np.arange(N + 1) + 1, N)  # clipped f^{i+1}
     tr = chain.trace
@@ -285,6 +288,7 @@ def unknown_model(
         bs.vectors[b, N - 1].copy(),
         P_miss,
         {"eavesdropper_error": (1 - lam_e, trace), "information": (lam_e, info)},
+        heard,
     )
     tails = (counter_tail("n", M, n, P, {"estimation_error": (1 - lam_r, trace)}), hidden)
     if C == 1:

@@ -265,3 +265,128 @@ def test_a_cross_check_pays_for_each_policys_tails_once(paper_system, monkeypatc
     r = p.replace(method="all").solve()
     assert r.crosscheck is not None and seen
     assert len(seen) == len(set(seen)), seen
+
+
+def _rare_corner_policy(m, N, eps):
+    """Transmit everywhere but the corner (N, N), where transmit with probability ``eps``:
+    the policy the rate-constrained design returns on the paper's corner case (issue 40)."""
+    pol = np.zeros((m.n_states, 2))
+    pol[:, 1] = 1.0
+    corner = m.layout.index(n=N, n_e=N)
+    pol[corner] = [1.0 - eps, eps]
+    return pol
+
+
+@pytest.mark.parametrize(
+    "eps",
+    [
+        3.62092717e-18,
+        pytest.param(1e-30, marks=pytest.mark.slow),
+        pytest.param(1e-8, marks=pytest.mark.slow),
+    ],
+)
+def test_a_reset_rarer_than_rounding_keeps_the_information_finite(paper_system, eps):
+    """The paper's system with lambda = 0.7523, lambda_e = 0.8928, N = 11, and the corner
+    left with probability ``eps`` (3.6e-18 is what the LP returns, test below): the rows
+    of T_pi are one to rounding, yet information is charged on the resets themselves, so
+    its tail is finite. Reference, independent of secopt's solves: 50-digit mpmath from
+    the model's pair data (each row normalised) and the policy, the truncated chain's
+    stationary law p by a
+    dense solve, then the level process of n_e in closed form,
+
+        Delta = sum_j d_{N+j} q0 T^j (I - T)^{-1} kappa
+              = d_inf q0 (I - T)^{-2} kappa + sum_j (d_{N+j} - d_inf) q0 T^j (I - T)^{-1} kappa
+
+    (phi(N + l + 1) - phi(N) = sum_{j <= l} d_{N+j}, the order of summation swapped), with
+    d_m = phi(m + 1) - phi(m) from log det f^m(P_bar) recomputed in mpmath and d_inf the log
+    of the unstable eigenvalue (1 + sqrt(0.1), here of A as stored)."""
+    N, lam, lam_e = 11, 0.7523, 0.8928
+    m = known_model(paper_system, Channel(lam, lam_e), N)
+    pol = _rare_corner_policy(m, N, eps)
+    u = _u(m, pol)
+    assert u.status["information"] == "exact" and math.isfinite(u.metrics["information"])
+    mp.mp.dps = 50
+    S = m.n_states
+    Pd = m.P.toarray()
+    # the policy's rows as stored, [1.0, eps], sum to 1 + eps: normalised in mpmath too
+    w = [
+        [
+            mp.mpf(float(pol[m.state_of[l], m.action_of[l]]))
+            / mp.fsum(map(mp.mpf, pol[m.state_of[l]]))
+        ]
+        for l in range(m.n_pairs)
+    ]
+    Ppi = mp.matrix(S, S)
+    for l in range(m.n_pairs):
+        s, succ = int(m.state_of[l]), np.flatnonzero(Pd[l])
+        # each pair's row as stored sums to one within 1e-16, a leak far above eps: the
+        # chain the data mean has the rows normalised, in mpmath
+        row = [mp.mpf(float(Pd[l, t])) for t in succ]
+        total = mp.fsum(row)
+        for t, v in zip(succ, row, strict=True):
+            Ppi[s, int(t)] += w[l][0] * v / total
+    M = mp.eye(S) - Ppi.T
+    for j in range(S):
+        M[S - 1, j] = 1
+    p = mp.lu_solve(M, mp.matrix([0] * (S - 1) + [1]))
+    info = m.metrics["information"]
+    truncated = mp.fsum(
+        p[int(m.state_of[l])] * w[l][0] * mp.mpf(float(info[l])) for l in range(m.n_pairs)
+    )
+    ne = m.layout.coordinate("n_e")
+    B = [int(s) for s in np.flatnonzero(ne == N)]
+    q0 = mp.matrix(1, len(B))
+    for i, t in enumerate(B):
+        q0[0, i] = mp.fsum(p[int(s)] * Ppi[int(s), t] for s in np.flatnonzero(ne == N - 1))
+    T = mp.matrix(len(B), len(B))
+    for i, s in enumerate(B):
+        for j, t in enumerate(B):
+            T[i, j] = Ppi[s, t]
+    pair = m.pair_index()
+    kappa = mp.matrix([w[pair[s, 1]][0] * mp.mpf(lam_e) for s in B])
+    IT = mp.eye(len(B)) - T
+    h = mp.lu_solve(IT, kappa)
+    h2 = mp.lu_solve(IT, h)
+    with mp.workdps(150):  # det f^m(P_bar) cancels ~m log10(1.73) digits
+        A = mp.matrix(paper_system.A.tolist())
+        X = mp.matrix(paper_system.P_bar.tolist())
+        logdet = []
+        for _ in range(N + 130):
+            logdet.append(mp.log(mp.det(X)))
+            X = A * X * A.T + mp.matrix(paper_system.Q.tolist())
+        increments = [(b - a) / 2 for a, b in zip(logdet[N:-1], logdet[N + 1 :], strict=True)]
+        # the float A's unstable eigenvalue (1 + sqrt(0.1) for the decimal entries)
+        d_inf = mp.fsum(mp.log(abs(e)) for e in mp.eig(A)[0] if abs(e) > 1)
+    assert abs(increments[-1] - d_inf) < mp.mpf(10) ** -30  # the rest: far below 1e-12
+    delta = d_inf * (q0 * h2)[0, 0]
+    q = q0
+    for d in increments:
+        delta += (d - d_inf) * (q * h)[0, 0]
+        q = q * T
+    assert u.metrics["information"] == pytest.approx(float(truncated + delta), rel=1e-12)
+
+
+def test_the_papers_corner_case_reports_a_finite_information(paper_system):
+    """The rate-constrained design on the paper's corner case (issue 40): the LP leaves the
+    corner with probability 3.6e-18 to meet transmission_rate >= 0.438994. Its reported
+    information is the untruncated value of the returned policy (reference: the mpmath
+    test above, at the same eps), finite and exact; the trace metrics are inf, with their
+    growth rate as the reason."""
+    from secopt import Constraint, Problem
+
+    prob = Problem(
+        system=paper_system,
+        channel=Channel(0.7523, 0.8928),
+        truncation=11,
+        objective=Objective({"information": 1.0}),
+        constraints=(Constraint("transmission_rate", at_least=0.438994),),
+    )
+    with pytest.warns(Warning):
+        res = prob.solve("lp")
+    m = prob.model()
+    corner = res.policy[m.layout.index(n=11, n_e=11)]
+    assert 0.0 < corner[1] < 1e-12
+    ref = _u(m, res.policy)
+    assert res.metrics["information"] == ref.metrics["information"]
+    assert math.isfinite(res.metrics["information"]) and res.metric_status["information"] == "exact"
+    assert res.metrics["estimation_error"] == math.inf
