@@ -18,7 +18,8 @@ from :math:`\alpha` over *all* policies (Kallenberg 1983). The stationary policy
 mass. In a multichain CMDP a stationary policy need not be optimal (Altman 1999):
 the policy is evaluated exactly and returned only if it attains the LP's value and meets
 every bound; otherwise the LP value is reported in a :class:`SolverError`, never a
-wrong answer. HiGHS's dual simplex solves the LP (small models: :data:`MAX_PAIRS`).
+wrong answer, unless it lies below the unconstrained optimum (exact policy iteration):
+then the LP's tolerances could not resolve the chain, and the error says that instead. HiGHS's dual simplex solves the LP (small models: :data:`MAX_PAIRS`).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from secopt.base.tolerances import ACTIVE_RTOL, MASS_TOL
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import evaluate_policy
 from secopt.mdp.objective import BoundRow, Objective
+from secopt.solvers.average.pi import policy_iteration
 from secopt.solvers.parts import SolverInfo
 from secopt.solvers.result import StationaryResult, stationary_result
 
@@ -103,6 +105,7 @@ def solve_multichain_lp(
         if r.sign * (ev.metrics[r.metric] - r.bound) > ACTIVE_RTOL * max(1.0, abs(r.bound))
     ]
     if abs(value - lp_value) > 1e-9 * scale or missed:
+        _check_lower_bound(model, objective, lp_value)
         raise SolverError(
             f"multichain CMDP: the least long-run average over all policies is {lp_value:.12g} "
             f"(the multichain LP), but the stationary policy it gives has {value:.12g}"
@@ -125,6 +128,20 @@ def solve_multichain_lp(
         ),
     )
     return result, mu
+
+
+def _check_lower_bound(model: MDP, objective: Objective, lp_value: float) -> None:
+    """Refuse an LP value below the unconstrained optimum from the start (exact policy
+    iteration, which no bound can undercut): HiGHS's tolerances (1e-7) have then merged
+    classes that the chain couples more weakly (by 1e-9), and the LP says nothing about
+    the model, neither its value nor that no stationary policy attains it."""
+    free = policy_iteration(model, objective)[1].value(objective)
+    if lp_value < free - 1e-9 * max(1.0, abs(free)):
+        raise SolverError(
+            f"multichain CMDP: the multichain LP's value {lp_value:.12g} lies below the "
+            f"unconstrained optimum {free:.12g} (policy iteration): its tolerances cannot "
+            "resolve this chain's slowest passages, and no answer is certified"
+        )
 
 
 def _policy(model: MDP, x: np.ndarray, y: np.ndarray) -> np.ndarray:

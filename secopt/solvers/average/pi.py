@@ -32,6 +32,11 @@ Termination in floating point
     less (4e-12 where the policy leaves a state with probability 1e-6) can raise the gain
     by that amount over the passage time (4e-6). A step whose gain rises anywhere is
     therefore undone and redone with the ties of the gain test at rounding level.
+    A cycle whose policies share one gain to rounding is a tie, not an inaccuracy: two
+    policies of a Lagrangian at its breakpoint, in a chain of two blocks coupled by 1e-9,
+    whose biases (0.3 beside -1.1e8) the evaluation resolves only to 2e-8 while their
+    Q-values differ by 1e-16. Each of them is optimal, and the loop stops at the one it
+    returned to.
 
 :func:`improve_policy` is also the LP's crossover step (:mod:`secopt.solvers.average.crossover`).
 """
@@ -87,7 +92,8 @@ def improve_policy(
     weight = model.magnitude(objective)
     changed = np.zeros(model.n_states, dtype=bool)
     reference = None
-    seen: set[bytes] = set()
+    seen: dict[bytes, int] = {}  # each policy's step
+    gains: list[tuple[float, float]] = []  # each step's (least, largest) gain
     last = None  # the previous policy and its (gain, bias, evaluation)
     for it in range(1, max_iter + 1):
         g, h, ev, reference = _gain_and_bias(model, pol, cost, objective, weight, reference)
@@ -100,19 +106,20 @@ def improve_policy(
             pol, (g, h, ev), tight = last[0], last[1:], True
         key = hashlib.blake2b(pol.tobytes(), digest_size=16).digest()
         if key in seen and not tight:  # exact steps never return to a policy (docstring)
+            if _tied(gains[seen[key] :]):  # a cycle of tied policies: this one is optimal
+                return _finished(model, pol, ev, objective, weight, h, it, changed)
             raise SolverError(
                 f"policy iteration returned to a policy it had left (step {it}): the "
                 "evaluations of this model are not accurate enough to order its policies; "
                 "use method 'lp'"
             )
-        seen.add(key)
+        seen.setdefault(key, len(gains))
+        gains.append((float(np.min(g)), float(np.max(g))))
         better, q = _improvable(model, pol, cost, g, h, tie_tol, tight)
         if frozen is not None:
             better &= ~frozen
         if not np.any(better):
-            if ev is None:  # the returned evaluation is the standard one
-                ev = evaluate_policy(model, pol, objective, weight=weight)
-            return pol, ev, h, it, changed
+            return _finished(model, pol, ev, objective, weight, h, it, changed)
         last = (pol.copy(), g, h, ev)
         idx = np.flatnonzero(better)
         first = model.greedy_pairs(q)
@@ -120,6 +127,22 @@ def improve_policy(
         pol[idx, model.action_of[first[idx]]] = 1.0
         changed[idx] = True
     raise SolverError(f"policy iteration did not terminate within {max_iter} iterations")
+
+
+def _finished(model: MDP, pol, ev, objective: Objective, weight, h, it, changed):
+    """:func:`improve_policy`'s answer, with the standard evaluation of ``pol``."""
+    if ev is None:
+        ev = evaluate_policy(model, pol, objective, weight=weight)
+    return pol, ev, h, it, changed
+
+
+def _tied(cycle: list[tuple[float, float]]) -> bool:
+    """Whether the policies of a cycle have one gain to rounding (``ROUNDING_KAPPA``
+    ulps of the largest): a Lagrangian at its breakpoint, whose biases differ by less
+    than the evaluation resolves (module docstring, "Termination")."""
+    lo = min(g[0] for g in cycle)
+    hi = max(g[1] for g in cycle)
+    return hi - lo <= ROUNDING_KAPPA * UNIT_ROUNDOFF * max(1.0, abs(lo), abs(hi))
 
 
 def _gain_and_bias(model: MDP, pol, cost, objective: Objective, weight, reference):

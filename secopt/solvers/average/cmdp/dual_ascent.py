@@ -17,7 +17,9 @@ Lagrangian, :func:`secopt.solvers.average.pi.policy_iteration`) returns a minimi
 
 a small LP (HiGHS) over a trust region around the best multipliers found so far, calls the
 oracle at its solution and stops when the master's value equals the best dual value found
-(:data:`DUAL_RTOL`): by concavity the centre is then a global maximiser :math:`\mu^*`, a
+(:data:`DUAL_RTOL`) and the master's maximiser is not pressed against the region's edge
+(else the region, not the dual, held the gap small, and it grows): by concavity the
+centre is then a global maximiser :math:`\mu^*`, a
 breakpoint of :math:`D`, and the master's own multipliers :math:`\theta_j \ge 0`
 (:math:`\sum_j \theta_j = 1`) weight the Lagrangian-optimal policies whose mixture meets
 the bounds (complementary slackness). The region grows fourfold whenever an improving step
@@ -152,6 +154,11 @@ def _master(cuts, lo, hi, simplex):
     return min(sigma * float(res.x[0]), envelope), mu, weights
 
 
+def _on_edge(mu, lo_box, hi_box) -> np.ndarray:
+    """The multipliers on the region's edge (a lower edge at zero is the dual's own)."""
+    return (mu >= hi_box * (1 - 1e-9)) | ((mu <= lo_box * (1 + 1e-9)) & (lo_box > 0))
+
+
 def _ascend(model, objective, rows, mu0_scaled, initial, f_weight, simplex):
     """Kelley's method in a trust region around the best multipliers found (a stabilised
     cutting-plane method). The region reaches down to a tenth of the centre (0 for a zero
@@ -177,12 +184,19 @@ def _ascend(model, objective, rows, mu0_scaled, initial, f_weight, simplex):
             lo_box, hi_box = np.maximum(center - radius, 0.0), np.minimum(center + radius, 1.0)
         theta, mu, weights = _master(cuts, lo_box, hi_box, simplex)
         if theta - best <= DUAL_RTOL * max(1.0, abs(best)):
-            return DualSolution(center / scales, best, cuts, weights, it, True)
+            on_edge = _on_edge(mu, lo_box, hi_box) & (mu != center)
+            rising = theta - best > 4.0 * np.finfo(float).eps * max(1.0, abs(best))
+            if not (rising and np.any(on_edge)) or simplex:
+                return DualSolution(center / scales, best, cuts, weights, it, True)
+            # the gap is small only because the region is (a warm start of 3e-11 gave a
+            # region 1.4e-11 wide, in which a slope of 0.008 gains 1e-13): widen it
+            radius = np.where(on_edge, 4.0 * radius, radius)
+            continue
         cut = _oracle(model, objective, rows, scales, mu, cuts[-1].policy, f_weight)
         cuts.append(cut)
         val = cut.f + float(mu @ cut.g)
         if val > best + DUAL_RTOL * max(1.0, abs(best)):  # a serious step: move the centre
-            on_edge = (mu >= hi_box * (1 - 1e-9)) | ((mu <= lo_box * (1 + 1e-9)) & (lo_box > 0))
+            on_edge = _on_edge(mu, lo_box, hi_box)
             center, best = mu, val
             radius = np.where(on_edge, 4.0 * radius, radius)
             if not simplex and np.max(center) > MAX_BOX:

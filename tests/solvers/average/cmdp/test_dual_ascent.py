@@ -49,3 +49,42 @@ def test_master_tolerance_does_not_stall_the_ascent():
     assert res.status == "optimal"
     assert res.truncated.objective == pytest.approx(max(fa, fb), rel=1e-8)
     assert res.truncated.metrics["estimation_error"] == pytest.approx(5.0, rel=1e-10)
+
+
+def test_a_tiny_warm_start_does_not_end_the_ascent_inside_its_region():
+    """A warm start of 3e-11 (the unichain LP's multiplier on a nearly decomposable chain)
+    made a region 1.4e-11 wide, in which the first cut's slope 0.008 gains only 1e-13, below
+    DUAL_RTOL: the ascent stopped at mu = 3e-11 and the design was refused. Reference: the
+    dual maximised independently over the enumerated deterministic policies of this
+    3-state model (D(mu) = min_j f_j + mu g_j, a concave piecewise-linear function, whose
+    maximum over mu >= 0 is at a crossing of two pieces or at mu = 0)."""
+    import itertools
+
+    import numpy as np
+
+    from secopt import MDP, evaluate_policy
+    from secopt.mdp.objective import Constraint, bound_rows
+    from secopt.solvers.average.cmdp.dual_ascent import dual_ascent
+
+    rng = np.random.default_rng(7)
+    P = rng.random((2, 3, 3))
+    P /= P.sum(axis=2, keepdims=True)
+    c, d = rng.random((3, 2)), rng.random((3, 2))
+    m = MDP.from_arrays(P, {"c": c, "d": d})
+    pieces = []
+    for acts in itertools.product(range(2), repeat=3):
+        ev = evaluate_policy(m, m.deterministic(np.array(acts)))
+        pieces.append((ev.metrics["c"], ev.metrics["d"]))
+    budget = float(np.median([p[1] for p in pieces]))
+    free_d = min(pieces, key=lambda p: p[0])[1]
+    assert free_d > budget  # the bound binds
+    f = np.array([p[0] for p in pieces])
+    g = np.array([p[1] - budget for p in pieces])
+    crossings = [0.0] + [
+        (f[j] - f[i]) / (g[i] - g[j]) for i in range(len(f)) for j in range(len(f)) if g[i] != g[j]
+    ]
+    best = max(float(np.min(f + mu * g)) for mu in crossings if mu >= 0)
+    rows = bound_rows(Constraint("d", at_most=budget))
+    for mu0 in (None, np.array([3e-11])):
+        sol = dual_ascent(m, Objective({"c": 1.0}), rows, mu0)
+        assert sol.value == pytest.approx(best, rel=1e-12)
