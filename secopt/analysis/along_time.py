@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from secopt.analysis.batch_means import PartialRuns
 from secopt.base.errors import InputError
 from secopt.plant.metrics import PAPER_METRICS
 
@@ -210,23 +211,27 @@ def threshold_runs(unif, widths, T, channel, per, batches, tr, half, chunk, prog
 
         bar = tqdm(total=per * batches * R, unit="step", unit_scale=True, leave=False)
     row = 0
-    for rng, width in zip(unif, widths, strict=True):
-        for _ in range(width):
-            run = threshold_run(
-                rng,
-                T,
-                channel.reception,
-                channel.eavesdrop,
-                per,
-                batches,
-                tr,
-                half,
-                chunk=chunk,
-                on_batch=None if bar is None else bar.update,
-            )
-            for m in PAPER_METRICS:
-                sums[m][row] = run[m]
-            row += 1
-    if bar is not None:
-        bar.close()
+    try:
+        for rng, width in zip(unif, widths, strict=True):
+            for _ in range(width):
+                run = threshold_run(
+                    rng,
+                    T,
+                    channel.reception,
+                    channel.eavesdrop,
+                    per,
+                    batches,
+                    tr,
+                    half,
+                    chunk=chunk,
+                    on_batch=None if bar is None else bar.update,
+                )
+                for m in PAPER_METRICS:
+                    sums[m][row] = run[m]
+                row += 1
+    except KeyboardInterrupt:  # the runs done, one after the other (batch_means, "Interrupted")
+        raise PartialRuns({m: v[:row] for m, v in sums.items()}) from None
+    finally:
+        if bar is not None:
+            bar.close()
     return sums

@@ -6,6 +6,14 @@ batch holds more than 10% of a metric's total, or the counter's survival rate ti
 :math:`\rho(A)^4` reaches 1 (the per-step variance of :math:`\mathrm{tr} f^n(\bar P)` is
 infinite for every policy), the tail dominates and the interval is meaningless: a
 :class:`HeavyTailWarning` flags the metric.
+
+Interrupted runs
+    Ctrl-C during the runs (serial: the executor's own workers stop as their pool does)
+    raises :class:`PartialRuns`, a :class:`KeyboardInterrupt` that carries the batch sums
+    completed so far: every run's first batches (all runs advance together), or the runs
+    done (a threshold with few runs runs them one after the other). The estimates of
+    those are returned with ``interrupted = True`` (:func:`partial_statistics`); with fewer
+    than two batches or no run done the interrupt stands.
 """
 
 from __future__ import annotations
@@ -16,7 +24,7 @@ import warnings
 
 import numpy as np
 
-__all__ = ["HeavyTailWarning", "SimulationResult"]
+__all__ = ["HeavyTailWarning", "PartialRuns", "SimulationResult", "partial_statistics"]
 
 
 class HeavyTailWarning(UserWarning):
@@ -35,6 +43,29 @@ class SimulationResult:
     batches: int
     mode: str
     seed: int
+    #: stopped by Ctrl-C: the estimates cover the ``runs`` x ``steps`` completed
+    interrupted: bool = False
+
+
+class PartialRuns(KeyboardInterrupt):
+    """Ctrl-C during the runs, with ``sums`` (``{metric: runs x batches}``) completed so
+    far (module docstring, "Interrupted runs")."""
+
+    def __init__(self, sums: dict):
+        super().__init__("interrupted")
+        self.sums = sums
+
+
+def partial_statistics(system, fail, stop: PartialRuns, per, mode, seed) -> SimulationResult:
+    """The estimates of the runs an interrupt left (module docstring); re-raises the
+    interrupt if they are fewer than one run of two batches."""
+    first = next(iter(stop.sums.values()))
+    R, done = first.shape
+    if R < 1 or done < 2:
+        raise KeyboardInterrupt from None
+    return dataclasses.replace(
+        _statistics(system, fail, stop.sums, per, R, done, mode, seed), interrupted=True
+    )
 
 
 def _statistics(system, fail, sums, per, R, batches, mode, seed) -> SimulationResult:

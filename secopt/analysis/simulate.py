@@ -61,7 +61,13 @@ from __future__ import annotations
 import numpy as np
 
 from secopt.analysis.along_time import counter_tables, half_logdet, threshold_runs
-from secopt.analysis.batch_means import HeavyTailWarning, SimulationResult, _statistics
+from secopt.analysis.batch_means import (
+    HeavyTailWarning,
+    PartialRuns,
+    SimulationResult,
+    _statistics,
+    partial_statistics,
+)
 from secopt.analysis.runs import BlockStreams, PlantRuns, advance
 from secopt.analysis.simulate_link import link_action_grid, simulate_link_blocks
 from secopt.base import validate
@@ -207,42 +213,25 @@ def simulate(
     else:
         groups = [tuple(range(n_blocks))]
     per = steps // batches
+    common = dict(steps=int(steps), runs=R, seed=int(seed), mode=mode, batches=int(batches))
     if markov:
-        parts = ex.map(
-            simulate_link_blocks,
-            groups,
-            system=system,
-            link=channel,
-            grid=policy,
-            steps=int(steps),
-            runs=R,
-            seed=int(seed),
-            mode=mode,
-            batches=int(batches),
-            block_size=size,
-            chunk=chunk,
-            beliefs=beliefs,
-        )
-        sums = {m: np.concatenate([p[m] for p in parts], axis=0) for m in parts[0]}
         fail = (channel.failure_radius("reception")[0], channel.failure_radius("eavesdrop")[0])
-        return _statistics(system, fail, sums, per, R, batches, mode, int(seed))
-    parts = ex.map(
-        _simulate_blocks,
-        groups,
-        system=system,
-        channel=channel,
-        policy=policy if isinstance(policy, (int, np.integer)) else np.asarray(policy, float),
-        beliefs_next=estimation(model).params.beliefs.next if unknown else None,
-        steps=int(steps),
-        runs=R,
-        seed=int(seed),
-        mode=mode,
-        batches=int(batches),
-        chunk=chunk,
-        progress=progress and ex.workers == 1,
-    )
-    sums = {m: np.concatenate([p[m] for p in parts], axis=0) for m in PAPER_METRICS}
-    fail = (1.0 - channel.reception, 1.0 - channel.eavesdrop)
+        task, kwargs = simulate_link_blocks, dict(
+            system=system, link=channel, grid=policy, block_size=size, chunk=chunk,
+            beliefs=beliefs,
+        )  # fmt: skip
+    else:
+        fail = (1.0 - channel.reception, 1.0 - channel.eavesdrop)
+        task, kwargs = _simulate_blocks, dict(
+            system=system, channel=channel, chunk=chunk, progress=progress and ex.workers == 1,
+            policy=policy if isinstance(policy, (int, np.integer)) else np.asarray(policy, float),
+            beliefs_next=estimation(model).params.beliefs.next if unknown else None,
+        )  # fmt: skip
+    try:
+        parts = ex.map(task, groups, **common, **kwargs)
+    except PartialRuns as stop:  # Ctrl-C: the estimates of the runs done (batch_means)
+        return partial_statistics(system, fail, stop, per, mode, int(seed))
+    sums = {m: np.concatenate([p[m] for p in parts], axis=0) for m in parts[0]}
     return _statistics(system, fail, sums, per, R, batches, mode, int(seed))
 
 
@@ -349,36 +338,40 @@ def _simulate_blocks(
         from tqdm import tqdm  # a dependency; loaded only for a bar
 
         bar = tqdm(total=steps, unit="step", unit_scale=True, leave=False, desc="simulate")
-    k = 0
-    while k < per * batches:
-        m_ = min(chunk, per * batches - k)
-        U = streams.uniforms(m_, 3 if randomised else 2)
-        RD = U[:, 0] < lam
-        ED = U[:, 1] < lam_e
-        for i in range(m_):
-            step = k + i
-            if T is not None:
-                nu = n >= T
-            else:
-                col = b if unknown else np.minimum(e, grid.shape[1] - 1)
-                p = grid[np.minimum(n, grid.shape[0] - 1), col]
-                nu = U[i, 2] < p if randomised else p > 0.5
-            rec = nu & RD[i]
-            eav = nu & ED[i]
-            info = half_logdet(half, e + 1) * eav
-            advance(n, e, rec, eav, plant, tr, acc)
-            if unknown:
-                b = beliefs_next[b, nu.astype(np.int64)]
-            acc["information"] += info
-            acc["transmission_rate"] += nu
-            if (step + 1) % per == 0:
-                j = step // per
-                for m in PAPER_METRICS:
-                    sums[m][:, j] = acc[m]
-                    acc[m][:] = 0.0
-        k += m_
+    k = done = 0
+    try:
+        while k < per * batches:
+            m_ = min(chunk, per * batches - k)
+            U = streams.uniforms(m_, 3 if randomised else 2)
+            RD = U[:, 0] < lam
+            ED = U[:, 1] < lam_e
+            for i in range(m_):
+                step = k + i
+                if T is not None:
+                    nu = n >= T
+                else:
+                    col = b if unknown else np.minimum(e, grid.shape[1] - 1)
+                    p = grid[np.minimum(n, grid.shape[0] - 1), col]
+                    nu = U[i, 2] < p if randomised else p > 0.5
+                rec = nu & RD[i]
+                eav = nu & ED[i]
+                info = half_logdet(half, e + 1) * eav
+                advance(n, e, rec, eav, plant, tr, acc)
+                if unknown:
+                    b = beliefs_next[b, nu.astype(np.int64)]
+                acc["information"] += info
+                acc["transmission_rate"] += nu
+                if (step + 1) % per == 0:
+                    done = step // per + 1
+                    for m in PAPER_METRICS:
+                        sums[m][:, done - 1] = acc[m]
+                        acc[m][:] = 0.0
+            k += m_
+            if bar is not None:
+                bar.update(m_)
+    except KeyboardInterrupt:  # the batches every run completed (batch_means, "Interrupted")
+        raise PartialRuns({m: v[:, :done] for m, v in sums.items()}) from None
+    finally:
         if bar is not None:
-            bar.update(m_)
-    if bar is not None:
-        bar.close()
+            bar.close()
     return sums

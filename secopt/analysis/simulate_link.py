@@ -43,6 +43,7 @@ from __future__ import annotations
 import numpy as np
 
 from secopt.analysis.along_time import counter_tables, half_logdet
+from secopt.analysis.batch_means import PartialRuns
 from secopt.analysis.runs import BlockStreams, PlantRuns, advance
 from secopt.base import validate
 from secopt.base.errors import InputError
@@ -158,31 +159,35 @@ def simulate_link_blocks(
         chunk = max(1, (1 << 21) // (5 * R))
     sums = {m: np.zeros((R, batches)) for m in names}
     acc = {m: np.zeros(R) for m in names}
-    k = 0
-    while k < per * batches:
-        m_ = min(chunk, per * batches - k)
-        U = streams.uniforms(m_, draws)
-        for i in range(m_):
-            cell = (np.minimum(n, Nn), b if beliefs else np.minimum(e, Ne), o)
-            if deterministic:
-                nu = act[cell]
-            else:
-                nu = (U[i, 3][:, None] > act_cdf[cell]).sum(axis=1)
-            slot = _categorical(D, o, U[i, 2]) if random_slot else o
-            rec = U[i, 0] < rec_p[nu, slot]
-            eav = U[i, 1] < eav_p[nu, slot]
-            o = _categorical(E, slot, U[i, 2]) if not random_slot else slot
-            if beliefs:
-                b = beliefs[0][b, beliefs[1][nu, slot]]
-            acc["information"] += half_logdet(half, e + 1) * eav
-            advance(n, e, rec, eav, plant, tr, acc)
-            acc["transmission_rate"] += nu > 0
-            if "energy" in acc:
-                acc["energy"] += power[nu]
-            step = k + i
-            if (step + 1) % per == 0:
-                for name in names:
-                    sums[name][:, step // per] = acc[name]
-                    acc[name][:] = 0.0
-        k += m_
+    k = done = 0
+    try:
+        while k < per * batches:
+            m_ = min(chunk, per * batches - k)
+            U = streams.uniforms(m_, draws)
+            for i in range(m_):
+                cell = (np.minimum(n, Nn), b if beliefs else np.minimum(e, Ne), o)
+                if deterministic:
+                    nu = act[cell]
+                else:
+                    nu = (U[i, 3][:, None] > act_cdf[cell]).sum(axis=1)
+                slot = _categorical(D, o, U[i, 2]) if random_slot else o
+                rec = U[i, 0] < rec_p[nu, slot]
+                eav = U[i, 1] < eav_p[nu, slot]
+                o = _categorical(E, slot, U[i, 2]) if not random_slot else slot
+                if beliefs:
+                    b = beliefs[0][b, beliefs[1][nu, slot]]
+                acc["information"] += half_logdet(half, e + 1) * eav
+                advance(n, e, rec, eav, plant, tr, acc)
+                acc["transmission_rate"] += nu > 0
+                if "energy" in acc:
+                    acc["energy"] += power[nu]
+                step = k + i
+                if (step + 1) % per == 0:
+                    done = step // per + 1
+                    for name in names:
+                        sums[name][:, done - 1] = acc[name]
+                        acc[name][:] = 0.0
+            k += m_
+    except KeyboardInterrupt:  # the batches every run completed (batch_means, "Interrupted")
+        raise PartialRuns({m: v[:, :done] for m, v in sums.items()}) from None
     return sums

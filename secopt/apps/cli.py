@@ -217,6 +217,9 @@ def main(argv: list[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 141
+    except KeyboardInterrupt:  # Ctrl-C: one line, the shell's code (docs/output.md)
+        sys.stderr.write("\nsecopt: interrupted\n")
+        return 130
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:

@@ -263,8 +263,14 @@ def simulate(args, executor=None) -> int:
         )
     for w in caught:
         sys.stderr.write(f"secopt: warning: {w.category.__name__}: {w.message}\n")
+    if sim.interrupted:  # Ctrl-C: what the runs completed (docs/output.md, "simulate")
+        sys.stderr.write(
+            f"secopt: warning: interrupted: the estimates cover the {sim.runs} run(s) x "
+            f"{sim.steps:,} steps completed\n"
+        )
+    code = 130 if sim.interrupted else 0
     policy = res.policy if pol == "optimal" else None
-    transient = _transient_reference(problem, pol, model, policy, args.steps)
+    transient = _transient_reference(problem, pol, model, policy, sim.steps)
     if transient is None:
         far = [
             k
@@ -277,7 +283,7 @@ def simulate(args, executor=None) -> int:
         if far:
             sys.stderr.write(
                 f"secopt: warning: {', '.join(far)} differ from the long-run values by more "
-                f"than {FAR_HALF_WIDTHS} half-widths: runs of {args.steps} steps from n = "
+                f"than {FAR_HALF_WIDTHS} half-widths: runs of {sim.steps} steps from n = "
                 "n_e = 0 average the transient too; use more --steps\n"
             )
     if args.json:
@@ -287,6 +293,7 @@ def simulate(args, executor=None) -> int:
             "steps": sim.steps,
             "runs": sim.runs,
             "seed": sim.seed,
+            "interrupted": sim.interrupted,
             "mean": sim.mean,
             "half_width_95": sim.half_width,
             "heavy_tail": sim.heavy_tail,
@@ -297,21 +304,21 @@ def simulate(args, executor=None) -> int:
             else {k: jsonable_float(v) for k, v in transient.items()},
         }
         print_json(out)
-        return 0
+        return code
     print(
         f"Monte Carlo ({args.mode}): {sim.runs} run(s) x {sim.steps} steps, seed {sim.seed}, "
-        f"95% batch-means intervals"
+        f"95% batch-means intervals" + (" (interrupted)" if sim.interrupted else "")
     )
     for k in sim.mean:
         flag = "  (heavy tail: interval not reliable)" if sim.heavy_tail[k] else ""
         exact = f"[{ref_name}: {ref[k]:.8g}]"
         if transient is not None:
             exact = (
-                f"[exact over {args.steps} steps from the start: {transient[k]:.8g}; "
+                f"[exact over {sim.steps} steps from the start: {transient[k]:.8g}; "
                 f"long run, {ref_name}: {ref[k]:.8g}]"
             )
         print(f"  {k:<20s} {sim.mean[k]:.8g} +- {sim.half_width[k]:.2g}   {exact}{flag}")
-    return 0
+    return code
 
 
 #: a Monte Carlo mean this many half-widths from its reference is reported

@@ -98,3 +98,67 @@ def test_randomised_grid_matches_its_geometric_closed_form():
     sim = simulate(s, Channel(lam, lam_e), np.full((6, 6), q), steps=2000, runs=200, seed=8)
     for key, value in exact.items():
         assert abs(sim.mean[key] - value) <= 4 * sim.half_width[key] + 1e-12, key
+
+
+def _interrupt_after(monkeypatch, module, name, calls):
+    """Make ``module.name`` raise KeyboardInterrupt on its ``calls + 1``-th call (Ctrl-C)."""
+    real = getattr(module, name)
+    count = {"n": 0}
+
+    def wrapped(*args, **kwargs):
+        count["n"] += 1
+        if count["n"] > calls:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(module, name, wrapped)
+
+
+def _same_estimates(a, b):
+    for m in a.mean:
+        assert a.mean[m] == b.mean[m] and a.half_width[m] == b.half_width[m], m
+
+
+def test_ctrl_c_keeps_the_batches_every_run_completed(monkeypatch):
+    """Runs stepped together (80 runs of "transmit iff n >= 2"), Ctrl-C in step 2,500 of
+    batches of 1,000: the estimates of the first two batches, equal to those of a run
+    asked for 2,000 steps in two batches (the same streams, drawn a batch at a time)."""
+    import secopt.analysis.simulate as simulate_module
+
+    s = System([[1.2, 0.2], [0.3, 0.8]], [[1, 1]], np.eye(2), [[1]])
+    ch = Channel(0.7, 0.6)
+    kw = dict(runs=80, seed=3, chunk=1000)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", HeavyTailWarning)
+        reference = simulate(s, ch, 2, steps=2000, batches=2, **kw)
+        _interrupt_after(monkeypatch, simulate_module, "advance", 2500)
+        partial = simulate(s, ch, 2, steps=20000, batches=20, **kw)
+    assert partial.interrupted and not reference.interrupted
+    assert (partial.steps, partial.batches, partial.runs) == (2000, 2, 80)
+    _same_estimates(partial, reference)
+
+
+def test_ctrl_c_keeps_the_runs_done_one_after_the_other(monkeypatch):
+    """Few runs of a threshold are simulated one after the other: Ctrl-C in the third of
+    three keeps the first two, equal to asking for two runs (a block per run, and
+    SeedSequence.spawn gives the first two blocks the same streams either way)."""
+    import secopt.analysis.along_time as along_time
+
+    s = System([[1.2, 0.2], [0.3, 0.8]], [[1, 1]], np.eye(2), [[1]])
+    ch = Channel(0.7, 0.6)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", HeavyTailWarning)
+        reference = simulate(s, ch, 1, steps=4000, runs=2, seed=5)
+        _interrupt_after(monkeypatch, along_time, "threshold_run", 2)
+        partial = simulate(s, ch, 1, steps=4000, runs=3, seed=5)
+    assert partial.interrupted and (partial.runs, partial.steps) == (2, 4000)
+    _same_estimates(partial, reference)
+
+
+def test_ctrl_c_before_two_batches_is_the_interrupt(monkeypatch):
+    import secopt.analysis.simulate as simulate_module
+
+    s = System([[1.2, 0.2], [0.3, 0.8]], [[1, 1]], np.eye(2), [[1]])
+    _interrupt_after(monkeypatch, simulate_module, "advance", 1500)
+    with pytest.raises(KeyboardInterrupt):
+        simulate(s, Channel(0.7, 0.6), 2, steps=20000, runs=80, seed=3, batches=20)

@@ -258,6 +258,39 @@ def test_an_infinite_mean_is_the_string_inf_in_json(capsys):
     assert out["half_width_95"]["estimation_error"] == "inf"
 
 
+def test_ctrl_c_is_one_line_and_simulate_keeps_what_its_runs_completed(capsys, monkeypatch):
+    """Ctrl-C (a KeyboardInterrupt raised in the 1,201st simulated step of batches of 500):
+    simulate prints the estimates of the two batches every run completed, flagged, exit
+    130; its transmission rate is 1 exactly (threshold:0 always transmits). Ctrl-C in a
+    solve is the one line ``secopt: interrupted``, exit 130."""
+    import secopt.analysis.simulate as simulate_module
+    import secopt.problem as problem_module
+
+    real, count = simulate_module.advance, {"n": 0}
+
+    def advance(*args):
+        count["n"] += 1
+        if count["n"] > 1200:
+            raise KeyboardInterrupt
+        return real(*args)
+
+    monkeypatch.setattr(simulate_module, "advance", advance)
+    argv = ["simulate", P, "--policy", "threshold:0", "--steps", "10000", "--runs", "80"]
+    assert main([*argv, "--seed", "1", "--json"]) == 130
+    captured = capsys.readouterr()
+    out = json.loads(captured.out)
+    assert out["interrupted"] is True and (out["steps"], out["runs"]) == (1000, 80)
+    assert out["mean"]["transmission_rate"] == 1.0
+    assert "interrupted: the estimates cover the 80 run(s) x 1,000 steps" in captured.err
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(problem_module.Problem, "solve", interrupted)
+    assert main(["solve", P]) == 130
+    assert capsys.readouterr().err.strip() == "secopt: interrupted"
+
+
 def test_a_budget_on_a_start_that_may_miss_the_target_is_not_a_traceback():
     m = MDP.from_arrays([E], C, labels={"goal": [1]})
     with pytest.raises(InputError, match="the target may be missed"):
