@@ -91,9 +91,10 @@ import scipy.sparse.csgraph as csg
 import scipy.sparse.linalg as spla
 
 from secopt.mdp.core import MDP
-from secopt.mdp.evaluate import Evaluation, reachable
+from secopt.mdp.evaluate import Evaluation
 from secopt.mdp.gth import CAREFUL_TIME, gth_factor
 from secopt.mdp.linalg import solve_m_matrix, spectral_radius, spectral_radius_below
+from secopt.models.tail_transients import transient_blowup, transient_states
 
 __all__ = [
     "CounterTail",
@@ -388,12 +389,12 @@ def _untruncated(model: MDP, policy: np.ndarray, evaluation: Evaluation, tails) 
         (weights, (model.state_of, np.arange(model.n_pairs))), shape=(model.n_states, model.n_pairs)
     )
     rank = {"exact": 0, "converged": 1, "truncation-driven": 2, "inf": 3}
-    transient = _transient_states(model, policy, evaluation)
+    transient = transient_states(model, policy, evaluation)
     for tail in tails:
         Tpi = sp.csr_array(W @ tail.survive)
         exits_pi = None if tail.exits is None else W @ np.asarray(tail.exits, dtype=float)
         for name, (_, seq) in tail.costs.items():
-            why = _transient_blowup(tail, seq, Tpi, transient) if seq.linear else ""
+            why = transient_blowup(tail, seq, Tpi, transient) if seq.linear else ""
             if why:
                 status[name], reasons[name] = "inf", why
         for name, (kappa, _) in tail.costs.items():
@@ -415,37 +416,3 @@ def _untruncated(model: MDP, policy: np.ndarray, evaluation: Evaluation, tails) 
         elif st == "inf":
             metrics[name] = math.inf
     return Untruncated(metrics, status, reasons)
-
-
-def _transient_states(model: MDP, policy: np.ndarray, evaluation: Evaluation) -> np.ndarray:
-    """The states the start reaches under ``policy`` that are in no recurrent class."""
-    support = np.flatnonzero(model.start_distribution > 0)
-    seen = np.zeros(model.n_states, dtype=bool)
-    seen[reachable(model.policy_matrix(policy), support)] = True
-    for cls in evaluation.recurrent_classes:
-        seen[cls] = False
-    return np.flatnonzero(seen)
-
-
-def _transient_blowup(tail: CounterTail, seq, Tpi: sp.csr_array, transient: np.ndarray) -> str:
-    """Why a trace metric is infinite through the transient states (module docstring,
-    "Transient states"), or ``""``."""
-    if transient.size == 0:
-        return ""
-    entry = np.asarray(tail.entry)[transient] > 0
-    if not entry.any():
-        return ""
-    TT = sp.csr_array(Tpi[transient][:, transient])
-    starts = np.flatnonzero(entry)
-    reach = np.zeros(transient.size, dtype=bool)
-    reach[reachable(TT, starts)] = True
-    TR = sp.csr_array(TT[reach][:, reach])
-    if spectral_radius_below(TR, 1.0 / seq.growth):
-        return ""
-    rho = spectral_radius(TR)
-    return (
-        f"beyond N = {tail.N} the counter {tail.counter} survives on transient states the "
-        f"start reaches with spectral radius rho(T) = {rho:.6g} per step and rho(T) "
-        f"max(1, rho(A)^2) = {rho * seq.growth:.6g} >= 1: its expected cost grows without "
-        "bound while the chain is still there"
-    )
