@@ -116,6 +116,7 @@ def _solver_json(res) -> dict:
         "status": st.status,
         "setup_time_s": float(st.setup_time_s),
         "solve_time_s": float(st.solve_time_s),
+        "route": st.route,
     }
 
 

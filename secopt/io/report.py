@@ -251,9 +251,8 @@ def _stationary_text(res: StationaryResult, title: str = "", max_grid: int = 30)
             f"{ch.transient} transient"
         )
     st = res.solver
-    lines.append(
-        f"solver {st.name} ({st.status}): setup {st.setup_time_s:.3f} s, solve {st.solve_time_s:.3f} s"
-    )
+    line = f"solver {st.name} ({st.status}): setup {st.setup_time_s:.3f} s, solve {st.solve_time_s:.3f} s"
+    lines += [line] + ([f"route: {st.route}"] if st.route else [])
     lines += [f"note: {n}" for n in res.notes]
     return "\n".join(lines)
 

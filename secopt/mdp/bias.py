@@ -199,7 +199,11 @@ def gain_and_bias(
     if _needs_care(times) or (times_T is not None and _needs_care(times_T)):
         g, h = _careful(Ppi, cpi, classes, refs, g, h)
     if not (np.all(np.isfinite(g)) and np.all(np.isfinite(h))):
-        raise SolverError("multichain evaluation: singular system")
+        raise SolverError(
+            "policy evaluation: the bias is not finite in double precision (a passage "
+            "past the floating-point range: a queue that drifts back from a state once "
+            "in 1e400 steps); use method 'rvi' or 'lp'"
+        )
     if (
         len(classes) == 1
     ):  # the unichain convention of :func:`bias`: h = 0 at the class's first state

@@ -39,7 +39,9 @@ import scipy.sparse.linalg as spla
 
 __all__ = [
     "fills_in",
+    "envelope_work",
     "iterative_solver",
+    "power_law",
     "sparse_solve",
     "poisson_bias",
     "ITERATIVE_MIN_STATES",
@@ -65,6 +67,11 @@ GMRES_RTOL = 1e-12
 GMRES_RESTART = 100
 #: rounds of GMRES on the residual before the preconditioner is built
 REFINEMENTS = 3
+#: damped power iteration for a fast-mixing law (:func:`power_law`): sweeps at most,
+#: the residual checked every POWER_CHECK sweeps, and the damping weight
+POWER_SWEEPS = 300
+POWER_CHECK = 4
+POWER_DAMPING = 0.1
 #: the incomplete LU preconditioner: drop tolerance and fill factor
 ILU_DROP_TOL = 1e-5
 ILU_FILL = 4.0
@@ -83,6 +90,23 @@ def fills_in(M: sp.sparray, order: np.ndarray) -> bool:
     n = M.shape[0]
     if n < ITERATIVE_MIN_STATES:
         return False
+    work, width = envelope_work(M, order)
+    return work > DIRECT_WORK and width > WIDE_FRACTION * n
+
+
+def envelope_work(M: sp.sparray, order: np.ndarray) -> tuple[float, float]:
+    """The envelope bound ``W`` on the operations of eliminating ``M`` in ``order``, and
+    the median envelope width, both estimated from :data:`SAMPLE` rows (module
+    docstring, "When").
+
+    Examples
+    --------
+    >>> n = 1000
+    >>> tridiagonal = sp.diags_array([-0.5, 1.0, -0.5], offsets=[-1, 0, 1], shape=(n, n))
+    >>> [round(x) for x in envelope_work(sp.csr_array(tridiagonal), np.arange(n))]
+    [998, 1]
+    """
+    n = M.shape[0]
     rank = np.empty(n, dtype=np.int64)
     rank[order] = np.arange(n)
     A = sp.csr_array(M) if M.format not in ("csr", "csc") else M
@@ -102,8 +126,7 @@ def fills_in(M: sp.sparray, order: np.ndarray) -> bool:
         least = np.minimum.reduceat(rank[X.indices[gather]], seg[filled])
         first[filled] = np.minimum(first[filled], least)
     width = (positions - first).astype(float)
-    work = n * float(np.mean(width**2))
-    return work > DIRECT_WORK and float(np.median(width)) > WIDE_FRACTION * n
+    return n * float(np.mean(width**2)), float(np.median(width))
 
 
 def iterative_solver(M: sp.sparray, direct):
@@ -148,6 +171,35 @@ def iterative_solver(M: sp.sparray, direct):
 
     solve.iterative = True  # callers skip what only the direct factors give cheaply
     return solve
+
+
+def power_law(P: sp.sparray, max_sweeps: int = POWER_SWEEPS) -> np.ndarray | None:
+    r"""The stationary law of an irreducible ``P`` by damped power iteration,
+    :math:`p \leftarrow p\,(\tau I + (1 - \tau) P)` from the uniform law (``tau`` =
+    :data:`POWER_DAMPING`, for periodic chains), accepted only at the backward error of
+    the Krylov solves: :math:`\|p P - p\|_\infty \le` :data:`KRYLOV_RTOL`
+    :math:`\cdot 2\|p\|_\infty`. A chain that mixes fast (a random sparse graph: its
+    error halves every sweep) meets it in a few dozen products with :math:`P`, several
+    times cheaper than GMRES's orthogonalisations; ``None`` if ``max_sweeps`` do not.
+
+    Examples
+    --------
+    >>> P = sp.csr_array([[0.5, 0.5], [0.2, 0.8]])
+    >>> np.round(power_law(P) * 7, 12).tolist()
+    [2.0, 5.0]
+    """
+    PT = sp.csr_array(sp.csr_array(P).T)
+    n = PT.shape[0]
+    p = np.full(n, 1.0 / n)
+    for sweep in range(1, max_sweeps + 1):
+        q = PT @ p
+        if sweep % POWER_CHECK == 0:
+            if np.max(np.abs(q - p)) <= KRYLOV_RTOL * 2.0 * np.max(p):
+                return p / p.sum()
+        q *= 1.0 - POWER_DAMPING
+        q += POWER_DAMPING * p
+        p = q / q.sum()
+    return None
 
 
 def sparse_solve(M: sp.sparray, b: np.ndarray) -> np.ndarray:

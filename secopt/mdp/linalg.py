@@ -380,6 +380,14 @@ def gth_stationary(P) -> np.ndarray:
         A[:k, :k] += np.outer(A[:k, k], A[k, :k])
     x = np.zeros(n)
     x[0] = 1.0
-    for k in range(1, n):
-        x[k] = x[:k] @ A[:k, k]
+    with np.errstate(under="ignore"):  # masses below 1e-308 of the largest are zero
+        for k in range(1, n):
+            x[k] = x[:k] @ A[:k, k]
+            if x[k] > GTH_RESCALE:  # masses spanning past the floating-point range
+                x[: k + 1] /= x[k]
     return x / x.sum()
+
+
+#: :func:`gth_stationary` rescales its unnormalised masses when one passes this (a queue
+#: whose law falls by 1e400 over its states would otherwise overflow to inf)
+GTH_RESCALE = 1e250

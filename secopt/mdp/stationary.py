@@ -38,6 +38,15 @@ reach the reference state. The same factors give :math:`\tau` (one more solve,
 elimination of :func:`secopt.mdp.gth.gth_law` (the expected visits between two returns
 to the reference), or from dense GTH where the band is too wide; past both sizes the LU
 stands.
+
+Fast-mixing graphs
+------------------
+A class whose factors would fill in (:func:`secopt.mdp.krylov.fills_in`: a random sparse
+graph) and whose magnitudes span at most :data:`POWER_MAX_SPREAD` (the scaling changes
+the backward error by no more) gets its law by damped power iteration first
+(:func:`secopt.mdp.krylov.power_law`), accepted at the backward error of the Krylov
+solves; a class that does not meet it within its sweeps goes on to the scaled solve
+(GMRES, then the direct factors).
 """
 
 from __future__ import annotations
@@ -48,6 +57,7 @@ import scipy.sparse.linalg as spla
 
 from secopt.base.errors import SolverError
 from secopt.mdp.gth import CAREFUL_TIME, gth_law
+from secopt.mdp.krylov import fills_in, power_law
 from secopt.mdp.linalg import factor_m_matrix, gth_stationary, scaled_m_matrix
 
 __all__ = [
@@ -99,6 +109,14 @@ def stationary_distribution(
         Pc = Pc[cls][:, cls]
     if solved_by_gth(float(np.min(1.0 - Pc.diagonal())), m):
         return gth_stationary(Pc)  # a state left with tiny probability (module docstring)
+    if (
+        w.max() <= POWER_MAX_SPREAD * w.min()
+        and ordering == "natural"
+        and fills_in(Pc, np.arange(m))
+    ):
+        p = power_law(Pc)  # a graph with no order that mixes fast (module docstring)
+        if p is not None:
+            return p
     r = int(np.argmin(w))
     p = _scaled_stationary(Pc, w, r, ordering=ordering)
     if p is None or p.min() < -1e-10 * p[r] or p[r] < LIGHT_REFERENCE * p.max():
@@ -116,6 +134,9 @@ def stationary_distribution(
     return p / p.sum()
 
 
+#: the largest spread of magnitudes max w / min w whose law may come from power
+#: iteration (module docstring, "Fast-mixing graphs")
+POWER_MAX_SPREAD = 1e3
 #: a class with a state left with probability below this is nearly decomposable: its law
 #: comes from GTH state reduction (module docstring, "Nearly decomposable chains")
 NEARLY_DECOMPOSABLE = 1e-6

@@ -33,10 +33,17 @@ class SolverInfo:
     setup_time_s: float = 0.0
     solve_time_s: float = 0.0
     stats: Mapping[str, object] = dataclasses.field(default_factory=dict)
+    #: which route :func:`secopt.solve` took and why (``method=`` given, or the default's
+    #: choice by structure and size: :mod:`secopt.solvers.average.default`)
+    route: str = ""
 
     def with_stats(self, **extra) -> SolverInfo:
         """The same record with ``extra`` added to (or replacing entries of) ``stats``."""
         return dataclasses.replace(self, stats={**self.stats, **extra})
+
+    def with_route(self, why: str) -> SolverInfo:
+        """The same record, saying which route ran and why."""
+        return dataclasses.replace(self, route=why)
 
 
 @dataclasses.dataclass(frozen=True)

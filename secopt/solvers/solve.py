@@ -49,6 +49,7 @@ from secopt.mdp.objective import Constraint, Objective, bound_rows, merged_const
 from secopt.solvers.finish import finishes, model_objective_constraints, outermost
 from secopt.solvers.maximum import read_as_maximum
 from secopt.solvers.result import InfeasibleResult, Result
+from secopt.solvers.route import chooses_route, route_reason
 from secopt.solvers.table import Task, lookup
 
 __all__ = ["solve", "solve_lp", "solve_pi", "solve_rvi", "solve_dp", "solve_discounted"]
@@ -143,12 +144,18 @@ def _solve(
 ) -> Result:
     """:func:`solve` of a minimisation, finished by the model's extensions."""
     task, merged = _task(model, objective, constraints, discount, horizon, until, _unreached)
-    row = lookup(task, method)
-    opts = validate.options(options, row.options, f"method {row.name!r}")
-    try:
-        res = row.run(task, **opts)
-    except InfeasibleError as exc:
-        res = InfeasibleResult.of(exc, row.name)
+    if chooses_route(task, method, options):  # by structure and size (average/default.py)
+        from secopt.solvers.average import routes
+
+        res = routes.run_chosen(task.model, task.objective)
+    else:
+        row = lookup(task, method)
+        opts = validate.options(options, row.options, f"method {row.name!r}")
+        try:
+            res = row.run(task, **opts)
+        except InfeasibleError as exc:
+            res = InfeasibleResult.of(exc, row.name)
+        res = res.replace(solver=res.solver.with_route(route_reason(task, method)))
     return res if merged is None else res.replace(notes=res.notes + (merged,))
 
 

@@ -47,7 +47,7 @@ def test_solve_json_contract():
     assert d["truncation"]["N"] == 20 and 0 <= d["truncation"]["boundary_mass"] <= 1
     assert set(d["crosscheck"]) >= {"lp", "rvi", "pi", "dp", "policy_mismatches"}
     assert d["crosscheck"]["lp"] == pytest.approx(d["crosscheck"]["rvi"], rel=1e-8)
-    assert set(d["solver"]) == {"name", "status", "setup_time_s", "solve_time_s"}
+    assert set(d["solver"]) == {"name", "status", "setup_time_s", "solve_time_s", "route"}
     assert d["status"] == "optimal" and d["success"] is True
 
 

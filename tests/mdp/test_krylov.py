@@ -75,3 +75,32 @@ def test_average_and_discounted_answers_match_value_iteration(model):
     Ppi = model.policy_matrix(d.policy).toarray()
     cpi = model.policy_average(d.policy, model.metrics["cost"])
     np.testing.assert_allclose(d.values, np.linalg.solve(np.eye(S) - 0.95 * Ppi, cpi), rtol=1e-12)
+
+
+def test_the_power_law_is_the_dense_solves_law(model):
+    """A fast-mixing class's law by damped power iteration (krylov.power_law) against
+    numpy's dense solve of p (I - P) = 0, sum p = 1; and the stationary module takes it
+    (the graph fills in, its magnitudes share one scale)."""
+    from secopt.mdp.krylov import power_law
+    from secopt.mdp.stationary import stationary_distribution
+
+    pol = model.deterministic(model.action_of[model.greedy_pairs(model.metrics["cost"])])
+    P = model.policy_matrix(pol)
+    dense = np.eye(S) - P.toarray().T
+    dense[-1] = 1.0
+    ref = np.linalg.solve(dense, np.r_[np.zeros(S - 1), 1.0])
+    p = power_law(P)
+    assert p is not None and np.max(np.abs(p - ref)) <= 1e-12 * ref.max()
+    q = stationary_distribution(P, np.arange(S), np.ones(S))
+    assert np.max(np.abs(q - ref)) <= 1e-12 * ref.max()
+
+
+def test_a_periodic_chain_meets_the_power_rule_through_its_damping():
+    """A cycle 0 -> 1 -> ... -> n-1 -> 0 is periodic: undamped powers never settle; the
+    damped iteration converges to the uniform law (exact: the chain is doubly stochastic)."""
+    from secopt.mdp.krylov import power_law
+
+    n = 5
+    P = sp.csr_array((np.ones(n), (np.arange(n), (np.arange(n) + 1) % n)), shape=(n, n))
+    p = power_law(P)
+    assert p is not None and np.allclose(p, 1.0 / n, rtol=0, atol=1e-15)

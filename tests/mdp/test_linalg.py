@@ -249,3 +249,29 @@ def test_a_permuted_m_matrix_is_scipys_indexing_and_factors_either_format(seed, 
         np.testing.assert_allclose(
             solve(b, "T"), np.linalg.solve(dense.T, b), rtol=1e-12, atol=1e-12
         )
+
+
+def test_gth_law_of_masses_spanning_past_the_floating_point_range():
+    """A birth-death chain with up 0.09 and down 0.44 per step over 600 states: its law is
+    geometric, p(k) proportional to (0.09 / 0.44)^k (detailed balance, a closed form),
+    spanning 1e-413: the masses past 1e-308 of the largest are zero, the others exact."""
+    import numpy as np
+
+    from secopt.mdp.linalg import gth_stationary
+
+    n, up, down = 600, 0.09, 0.44
+    P = np.zeros((n, n))
+    for k in range(n):
+        if k + 1 < n:
+            P[k, k + 1] = up
+        if k > 0:
+            P[k, k - 1] = down
+        P[k, k] = 1.0 - P[k].sum()
+    p = gth_stationary(P)
+    r = up / down
+    k = np.arange(n)
+    with np.errstate(under="ignore"):
+        ref = (1 - r) * r**k / (1 - r**n)
+    assert np.all(np.isfinite(p)) and abs(p.sum() - 1.0) < 1e-15
+    big = ref > 1e-290
+    np.testing.assert_allclose(p[big], ref[big], rtol=1e-12)

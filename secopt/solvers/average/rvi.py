@@ -66,8 +66,10 @@ from secopt.mdp.objective import Objective
 from secopt.solvers.average.pi import improve_policy
 from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
 
-__all__ = ["rvi_result", "bellman_q", "RVI_MAX_ITER"]
+__all__ = ["rvi_result", "bellman_q", "bellman_sweep", "RVI_MAX_ITER", "TAU"]
 
+#: the aperiodicity transform's default weight tau (module docstring)
+TAU = 0.1
 #: iterations between checks for a span that stopped shrinking (module docstring)
 STALL_WINDOW = 1000
 #: the iterations RVI takes at most
@@ -77,6 +79,23 @@ RVI_MAX_ITER = 100_000
 def bellman_q(model: MDP, cost: np.ndarray, h: np.ndarray) -> np.ndarray:
     """State-action values ``c(s,ν) + Σ_s' P(s'|s,ν) h(s')`` (untransformed)."""
     return cost + model.P @ h
+
+
+def bellman_sweep(model: MDP, Pa, cost: np.ndarray, h: np.ndarray, tau: float) -> np.ndarray:
+    r"""One transformed Bellman step :math:`\min_\nu (c + P_a h) + \tau h` with
+    ``Pa`` :math:`= (1 - \tau) P` (module docstring, "Aperiodicity transform")."""
+    q = Pa @ h
+    q += cost
+    if model.regular:  # strided np.minimum: ~50x faster than reshape(...).min(axis=1)
+        n_act = model.n_actions
+        Th = q[0::n_act].copy()
+        for j in range(1, n_act):
+            np.minimum(Th, q[j::n_act], out=Th)
+    else:
+        Th = np.minimum.reduceat(q, model.state_starts)
+    if tau:
+        Th += tau * h
+    return Th
 
 
 def _refuse_slow(span: float, before: float, target: float, it: int, max_iter: int) -> None:
@@ -118,7 +137,7 @@ def rvi_result(
     objective: Objective,
     *,
     tol: float = RVI_TOL,
-    tau: float = 0.1,
+    tau: float = TAU,
     max_iter: int = RVI_MAX_ITER,
     tie_tol: float = TIE_RTOL,
     initial: np.ndarray | None = None,
@@ -164,8 +183,6 @@ def rvi_result(
     starts = model.state_starts
     s0 = model.start
     S = model.n_states
-    regular = model.regular
-    n_act = model.n_actions
     Pa = (1.0 - tau) * P  # transformed transitions, scaled once
     if initial is None:
         h = np.zeros(S)
@@ -179,16 +196,7 @@ def rvi_result(
     last_span = np.inf
     restarted = False
     for it in range(1, max_iter + 1):
-        q = Pa @ h
-        q += c
-        if regular:  # strided np.minimum: ~50x faster than reshape(...).min(axis=1)
-            Th = q[0::n_act].copy()
-            for j in range(1, n_act):
-                np.minimum(Th, q[j::n_act], out=Th)
-        else:
-            Th = np.minimum.reduceat(q, starts)
-        if tau:
-            Th += tau * h
+        Th = bellman_sweep(model, Pa, c, h, tau)
         if it % check_every == 0 or it == max_iter:
             D = Th - h
             slack = np.abs(Th)

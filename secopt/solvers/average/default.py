@@ -1,0 +1,147 @@
+r"""The average-cost default on a model that prefers no method: chosen by structure and size.
+
+A Howard step factors :math:`I - P_\pi`; a relative-value-iteration sweep multiplies by
+:math:`P` once. Which is cheaper depends on the model, and is estimated before either
+runs (:func:`average_route`):
+
+1. **Small** (at most :data:`~secopt.mdp.krylov.ITERATIVE_MIN_STATES` states): policy
+   iteration. Its dense or sparse factors cost microseconds to milliseconds, and it ends
+   in a handful of steps with an exact evaluation.
+2. **Factors that stay sparse**: the envelope of :math:`I - P_\pi` for the greedy policy
+   of the costs, estimated from sampled rows (:func:`secopt.mdp.krylov.envelope_work`),
+   bounds the elimination's operations. Counter grids, queues and grid worlds, whose
+   envelopes are narrow, keep policy iteration: each direct step is about as cheap as a
+   few sweeps.
+3. **Factors that would fill in** (a graph with no order: a user's random sparse model):
+   :data:`PROBE_SWEEPS` sweeps of RVI measure how fast its span contracts. If the sweeps
+   still needed to meet the span rule (:data:`~secopt.base.tolerances.RVI_TOL`) cost fewer
+   operations than :data:`PI_STEPS` iterative evaluations (each about
+   :data:`EVALUATION_SWEEPS` products with :math:`P_\pi`), RVI runs on from the probe's
+   values; otherwise policy iteration with GMRES evaluations
+   (:mod:`secopt.mdp.krylov`). A model whose optimal gain RVI finds not constant
+   (multichain) falls back to policy iteration, which answers it; a policy-iteration step
+   whose bias passes the floating-point range falls back to RVI.
+
+Either way the answer is certified: RVI's gain by the span bracket of its last Bellman
+step, which the exact evaluation of its greedy policy must meet
+(:mod:`secopt.solvers.average.rvi`), PI's by the optimality test of its last step.
+``result.solver.route`` says which route ran and why; ``method=`` forces one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from secopt.base.errors import SolverError
+from secopt.base.tolerances import RVI_TOL
+from secopt.mdp.core import MDP
+from secopt.mdp.krylov import DIRECT_WORK, ITERATIVE_MIN_STATES, WIDE_FRACTION, envelope_work
+from secopt.mdp.objective import Objective
+from secopt.solvers.average.rvi import TAU, bellman_sweep
+
+__all__ = ["Route", "average_route", "run_default", "PROBE_SWEEPS"]
+
+#: RVI sweeps that measure the span's contraction before the route is chosen
+PROBE_SWEEPS = 24
+#: policy-iteration steps assumed by the cost comparison (random models take 4 to 6)
+PI_STEPS = 5
+#: products with P_pi per iterative evaluation (GMRES with its refinements, and the law)
+EVALUATION_SWEEPS = 150
+
+
+@dataclasses.dataclass(frozen=True)
+class Route:
+    """The method the default runs, why, and the options it runs with."""
+
+    method: str
+    why: str
+    options: dict = dataclasses.field(default_factory=dict)
+
+
+def average_route(model: MDP, objective: Objective) -> Route:
+    """The route of an unconstrained average-cost solve (module docstring).
+
+    Examples
+    --------
+    >>> from secopt import MDP, Objective
+    >>> m = MDP.from_arrays([[[0.5, 0.5], [0.2, 0.8]]], {"c": [[1.0], [0.0]]})
+    >>> average_route(m, Objective({"c": 1.0})).method
+    'pi'
+    """
+    S = model.n_states
+    if S <= ITERATIVE_MIN_STATES:
+        return Route("pi", f"{S:,} states: direct policy-iteration steps are cheap")
+    cost = model.cost(objective)
+    greedy = model.deterministic(model.action_of[model.greedy_pairs(cost)])
+    Ppi = model.policy_matrix(greedy)
+    work, width = envelope_work(Ppi, np.arange(S))  # I - P_pi's pattern: P_pi's and the diagonal
+    if work <= DIRECT_WORK or width <= WIDE_FRACTION * S:
+        return Route(
+            "pi",
+            f"the factors of I - P_pi stay sparse (envelope work about {work:.2g}, median "
+            f"width {width:.0f} of {S:,}): direct policy-iteration steps",
+        )
+    h, rate, span = _probe(model, cost)
+    target = RVI_TOL * max(1.0, abs(span[1]))
+    needed = np.inf if not 0.0 < rate < 1.0 else np.log(target / span[0]) / np.log(rate)
+    needed = max(float(needed), 0.0)
+    rvi_ops = needed * model.P.nnz
+    pi_ops = PI_STEPS * EVALUATION_SWEEPS * Ppi.nnz
+    fill = f"the factors of I - P_pi would fill in (envelope work about {work:.2g})"
+    if rvi_ops <= pi_ops:
+        return Route(
+            "rvi",
+            f"{fill}, and RVI's span contracts by {rate:.3g} per sweep: about "
+            f"{PROBE_SWEEPS + needed:.0f} sweeps",
+            {"initial": h},
+        )
+    return Route(
+        "pi",
+        f"{fill}, and RVI's span contracts only by {rate:.6g} per sweep (about "
+        f"{needed:.3g} more sweeps): policy iteration with iterative (GMRES) evaluations",
+    )
+
+
+def _probe(model: MDP, cost: np.ndarray):
+    """:data:`PROBE_SWEEPS` transformed RVI sweeps from zero: the relative values reached
+    (untransformed), the span's contraction per sweep over the second half, and the last
+    span with the gain estimate ``(span, gain)``."""
+    Pa = (1.0 - TAU) * model.P
+    h = np.zeros(model.n_states)
+    spans = []
+    gain = 0.0
+    for _ in range(PROBE_SWEEPS):
+        Th = bellman_sweep(model, Pa, cost, h, TAU)
+        D = Th - h
+        spans.append(float(D.max() - D.min()))
+        gain = float(0.5 * (D.max() + D.min()))
+        h = Th - Th[model.start]
+    half = PROBE_SWEEPS // 2
+    if spans[-1] <= 0.0:
+        rate = 0.0
+    elif spans[half] <= 0.0:
+        rate = 1.0
+    else:
+        rate = (spans[-1] / spans[half]) ** (1.0 / (PROBE_SWEEPS - 1 - half))
+    return (1.0 - TAU) * h, min(rate, 1.0), (spans[-1], gain)
+
+
+def run_default(model: MDP, objective: Objective, route: Route, run_pi, run_rvi):
+    """Run ``route`` (``run_pi``, ``run_rvi``: the table's runs), with the route in
+    ``result.solver.route``. Either method's failure falls back to the other, which
+    says so: RVI refuses a multichain or slowly mixing model, which policy iteration
+    answers; policy iteration fails where a policy's bias passes the floating-point range
+    (a queue that drifts back from its top once in 1e400 steps), which RVI does not need."""
+    first, second = (run_rvi, run_pi) if route.method == "rvi" else (run_pi, run_rvi)
+    try:
+        res = first(model, objective, **route.options)
+    except SolverError as exc:
+        names = (
+            ("RVI", "policy iteration") if route.method == "rvi" else ("policy iteration", "RVI")
+        )
+        why = f"{route.why}; {names[0]} failed ({exc}), so {names[1]} answered"
+        res = second(model, objective)
+        return res.replace(solver=res.solver.with_route(why))
+    return res.replace(solver=res.solver.with_route(route.why))
