@@ -21,6 +21,14 @@ the answer is the full LP's, or the full LP runs when the coarse model did not d
 A constrained design's LP only warm-starts the exact dual ascent, so it is solved on the
 coarse model too.
 
+Solvers
+-------
+Clarabel by default (:data:`DEFAULT_SOLVER`), directly; ``solver="HIGHS"`` hands the same
+scaled LP to HiGHS through scipy (:mod:`secopt.solvers.backends.highs`: a vertex, which
+the crossover only checks), any other name to cvxpy. On random sparse models of 1,000 and
+3,000 states Clarabel took 0.6 and 1.0 times what HiGHS takes on the plain occupation LP
+(``benchmarks/peers.py``).
+
 Solver tolerance
 ----------------
 Without metric constraints the crossover, not the interior-point tolerance, is what makes
@@ -140,6 +148,8 @@ def _settings(value, name):
     return dict(value)
 
 
+#: the LP solver unless ``solver=`` names another (module docstring, "Solvers")
+DEFAULT_SOLVER = "CLARABEL"
 #: the keyword options of :func:`lp_result` and their checks (the method table's ``lp`` row)
 LP_OPTIONS = {
     "solver": checked_solver,
@@ -157,7 +167,7 @@ def lp_result(
     objective: Objective,
     constraints: Sequence[Constraint] | Constraint = (),
     *,
-    solver: str = "CLARABEL",
+    solver: str | None = None,
     settings: dict | None = None,
     mass_tol: float = MASS_TOL,
     value_rtol: float | None = None,
@@ -176,8 +186,9 @@ def lp_result(
     objective : Objective
     constraints : Constraint or sequence of Constraint
         Long-run metric bounds.
-    solver : str
-        cvxpy solver name (default ``"CLARABEL"``).
+    solver : str, optional
+        ``"CLARABEL"`` (the default), ``"HIGHS"`` (scipy's) or another cvxpy solver name
+        (module docstring, "Solvers").
     settings : dict, optional
         Solver settings, used as given (one attempt). Default for Clarabel:
         :data:`CLARABEL_FAST_SETTINGS` without constraints and :data:`CLARABEL_SETTINGS`
@@ -228,6 +239,8 @@ def lp_result(
     >>> abs(lp_result(m, o).objective - lp_result(m, o, successive=False).objective) < 1e-12
     True
     """
+    if solver is None:
+        solver = DEFAULT_SOLVER
     opts = validate.options(
         {
             "solver": solver,
@@ -301,7 +314,9 @@ def _interior_point(
     weight = model.magnitude(objective, constraints)
     auto = settings is None and opts["solver"] == "CLARABEL"
     sets = opts.get("settings")
-    if sets is None:
+    if sets is None and opts["solver"] != "CLARABEL":
+        sets = {}  # the adapter's own defaults
+    elif sets is None:
         sets = CLARABEL_FAST_SETTINGS if (auto and not rows) else CLARABEL_SETTINGS
     attempts = [(sets, opts["drop_tol"], weight)]
     if auto and (sets is not CLARABEL_SETTINGS or opts["drop_tol"] > 0.0):

@@ -1,5 +1,6 @@
 r"""The scaled dual LP (:mod:`secopt.solvers.backends.scaled_lp`) solved by the adapter of the chosen
-solver: Clarabel directly (:mod:`secopt.solvers.backends.clarabel`), any other through cvxpy
+solver: Clarabel directly (:mod:`secopt.solvers.backends.clarabel`), HiGHS through scipy
+(:mod:`secopt.solvers.backends.highs`), any other through cvxpy
 (:mod:`secopt.solvers.backends.cvxpy_lp`), and the answer read back in the model's units.
 """
 
@@ -16,6 +17,7 @@ from secopt.mdp.core import MDP
 from secopt.mdp.objective import BoundRow
 from secopt.solvers.backends import clarabel as clarabel_lp
 from secopt.solvers.backends import cvxpy_lp
+from secopt.solvers.backends import highs as highs_lp
 from secopt.solvers.backends.scaled_lp import DROP_TOL, LPSolution, scaled_dual
 
 __all__ = ["solve_scaled_dual", "checked_solver"]
@@ -25,7 +27,7 @@ def checked_solver(value, name: str) -> str:
     """An LP solver cvxpy has installed (Clarabel, the default, always is): checked here,
     so that a misspelt name is an input error, not a solver failure."""
     solver = validate.instance(value, name, str).upper()
-    if solver == "CLARABEL":
+    if solver in ("CLARABEL", "HIGHS"):  # the direct adapters (HiGHS: scipy's)
         return solver
     import cvxpy  # only when another solver is named
 
@@ -66,6 +68,8 @@ def solve_scaled_dual(
     t0 = time.perf_counter()
     if solver == "CLARABEL":
         raw = clarabel_lp.solve(dual, rhs, bvec, settings)
+    elif solver == "HIGHS":
+        raw = highs_lp.solve(dual, rhs, bvec, settings)
     else:
         raw = cvxpy_lp.solve(dual, rhs, bvec, solver, settings)
     wall = time.perf_counter() - t0
