@@ -198,6 +198,12 @@ def _scaled_stationary(
         return None
     if not (np.all(np.isfinite(times)) and times.min() >= 0.0) or times.max() > CAREFUL_TIME:
         p = gth_law(Pc, r)
+        if p is None and np.any(np.isfinite(y)):
+            # the visits to the heavy states overflowed: the reference is light (a queue
+            # that drifts to its full buffer, referred to its empty one); the likeliest
+            # state of the LU's answer, however rough, is a heavy one
+            rough = np.where(np.isfinite(y), np.abs(y) / w, 0.0)
+            p = gth_law(Pc, int(np.argmax(rough)))
         if p is None and m <= GTH_MAX_STATES:
             p = gth_stationary(Pc)
         if p is not None:

@@ -101,3 +101,28 @@ def test_a_sticky_corner_reached_rarely_keeps_every_digit(paper_system):
             per_state = m.policy_average(pol, values)[cls]
             exact = mp.fsum(p[i] * mp.mpf(float(per_state[i])) for i in range(cls.size))
             assert ev.metrics[name] == pytest.approx(float(exact), rel=1e-14, abs=1e-300), name
+
+
+def test_a_law_referred_to_a_light_state_is_taken_from_a_heavy_one():
+    """A birth-death chain drifting up (up 0.44, down 0.09) over 1,000 states, referred to
+    state 0, whose mass is (0.09/0.44)^999 ~ 1e-689 of the top's: the visits between two
+    returns to 0 overflow, and the law comes from the likeliest state instead (banded
+    GTH, not the dense O(n^3) elimination). Reference: detailed balance, the geometric
+    law p(k) ~ (0.44/0.09)^k normalised at the top."""
+    import numpy as np
+    import scipy.sparse as sp
+
+    from secopt.mdp.stationary import stationary_distribution
+
+    n, up, down = 1000, 0.44, 0.09
+    k = np.arange(n)
+    rows = np.r_[k[:-1], k[1:], k]
+    cols = np.r_[k[1:], k[:-1], k]
+    stay = 1.0 - np.where(k < n - 1, up, 0.0) - np.where(k > 0, down, 0.0)
+    P = sp.csr_array((np.r_[np.full(n - 1, up), np.full(n - 1, down), stay], (rows, cols)))
+    p = stationary_distribution(P, k, np.ones(n))
+    r = down / up
+    with np.errstate(under="ignore"):
+        ref = (1 - r) * r ** (n - 1 - k) / (1 - r**n)
+    big = ref > 1e-290
+    np.testing.assert_allclose(p[big], ref[big], rtol=1e-12)

@@ -1,0 +1,383 @@
+"""secopt's defaults against lean hand-written solvers and the peers, in one run and one table.
+
+Run: python benchmarks/peers.py [--sizes 1000,10000,100000] [--quick]
+
+Models (seeded; S states):
+
+- ``tiny``: 5 states x 2 actions, dense random, built *and* solved per call (the cell is
+  the time per call, milliseconds);
+- ``dense``: dense random rows (pymdptoolbox's ``rand``), S = 1,000, 3 actions;
+- ``queue``: a buffer of S - 1 places, arrivals 0.4, service rates 0.2/0.5/0.8 at powers
+  0/1/3, cost ``queue + 5 power`` (tridiagonal);
+- ``grid``: a k x k grid world (S = k^2), four moves that slip sideways with probability
+  0.2, cost 1 per step, the corner goal sends back to the start at cost 0;
+- ``sparse``: six random successors per pair, 4 actions, costs in [0, 1);
+- ``cmdp``: the sparse model (S = 1,000) with one and with three budgets.
+
+Each model is solved for the average cost and discounted at 0.99 (``dense``: 0.95), with
+``secopt.solve(model, objective)`` and no options. Columns: secopt's process CPU time
+and method; the fastest lean hand baseline in the same run (relative value iteration with
+the span rule, policy iteration by sparse LU, value iteration to a Bellman residual of
+1e-12 (1 - beta)) and secopt's ratio to it; the peers: pymdptoolbox (RVI for the average,
+the faster of PI and VI discounted), QuantEcon's ``DiscreteDP`` (the fastest of PI and
+modified PI, discounted only), mdpsolver (C++ modified PI, discounted; where installed),
+HiGHS (``scipy.optimize.linprog``) on the occupation LP for the CMDP rows; and the largest
+relative difference of any answer from secopt's (``acc``). A peer is skipped (``-``) where
+it would need dense arrays beyond 2 GiB or its own limit. Not a test: numbers depend on the
+machine. README quotes the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from secopt import MDP, Constraint, Objective, solve  # noqa: E402
+from tests.textbook import random_sparse  # noqa: E402
+
+O = Objective({"cost": 1.0})
+HAND_SWEEPS = 200_000
+
+
+def cpu(fn, rounds=1):
+    """Median process CPU time of ``rounds`` calls, and the last answer."""
+    times, out = [], None
+    for _ in range(rounds):
+        t0 = time.process_time()
+        out = fn()
+        times.append(time.process_time() - t0)
+    return float(np.median(times)), out
+
+
+# ----------------------------------------------------------------------------- models
+
+
+def pair_model(P, c, A):
+    S = P.shape[1]
+    return MDP.from_pairs(np.repeat(np.arange(S), A), np.tile(np.arange(A), S), P, {"cost": c})
+
+
+def dense_random(S, A, seed):
+    rng = np.random.default_rng(seed)
+    P = rng.random((S * A, S))
+    P /= P.sum(axis=1, keepdims=True)
+    return sp.csr_array(P), rng.random(S * A), A
+
+
+def queue(S, arrival=0.4, rates=(0.2, 0.5, 0.8), power=(0.0, 1.0, 3.0), w=5.0):
+    A = len(rates)
+    q = np.repeat(np.arange(S), A)
+    mu = np.tile(rates, S)
+    up = np.where(q < S - 1, arrival * (1 - mu), 0.0)
+    down = np.where(q > 0, mu * (1 - arrival), 0.0)
+    rows = np.arange(S * A)
+    data = np.r_[up, down, 1 - up - down]
+    cols = np.r_[np.minimum(q + 1, S - 1), np.maximum(q - 1, 0), q]
+    P = sp.csr_array((data, (np.r_[rows, rows, rows], cols)), shape=(S * A, S))
+    P.sum_duplicates()
+    P.eliminate_zeros()
+    return P, q + w * np.tile(power, S), A
+
+
+def grid(S, slip=0.2):
+    k = int(round(np.sqrt(S)))
+    S = k * k
+    x, y = np.divmod(np.arange(S), k)
+    moves = [(1, 0), (0, 1), (-1, 0), (0, -1)]
+
+    def target(dx, dy):
+        return np.clip(x + dx, 0, k - 1) * k + np.clip(y + dy, 0, k - 1)
+
+    rows, cols, vals = [], [], []
+    for a, (dx, dy) in enumerate(moves):
+        side = moves[(a + 1) % 4], moves[(a + 3) % 4]
+        pair = np.arange(S) * 4 + a
+        for (ddx, ddy), p in (((dx, dy), 1 - slip), (side[0], slip / 2), (side[1], slip / 2)):
+            rows.append(pair), cols.append(target(ddx, ddy)), vals.append(np.full(S, p))
+    rows, cols, vals = map(np.concatenate, (rows, cols, vals))
+    goal = S - 1
+    at_goal = rows // 4 == goal
+    cols = np.where(at_goal, 0, cols)  # the goal sends back to the start
+    P = sp.csr_array((vals, (rows, cols)), shape=(S * 4, S))
+    P.sum_duplicates()
+    cost = np.ones(S * 4)
+    cost[goal * 4 : goal * 4 + 4] = 0.0
+    return P, cost, 4
+
+
+# -------------------------------------------------------------------- hand baselines
+
+
+def hand_rvi(P, c, A, tau=0.1, tol=1e-12):
+    S = P.shape[1]
+    Pa = (1 - tau) * P
+    h = np.zeros(S)
+    for _ in range(HAND_SWEEPS):
+        Th = (c + Pa @ h).reshape(S, A).min(axis=1) + tau * h
+        D = Th - h
+        if D.max() - D.min() < tol * max(1.0, abs(D.max())):
+            return 0.5 * (D.max() + D.min())
+        h = Th - Th[0]
+    return None
+
+
+def hand_pi(P, c, A, beta=None, max_steps=100):
+    """Howard PI by sparse LU (average: gain and bias with h(0) = 0)."""
+    S = P.shape[1]
+    a = (c.reshape(S, A)).argmin(axis=1)
+    for _ in range(max_steps):
+        rows = np.arange(S) * A + a
+        Pp, cp = P[rows], c[rows]
+        if beta is None:
+            M = sp.lil_array(sp.eye_array(S) - Pp)
+            M[:, 0] = 1.0  # unknowns (g, h(1..)), h(0) = 0
+            z = spla.spsolve(sp.csc_array(M), cp)
+            g, h = z[0], np.r_[0.0, z[1:]]
+            q = (c + P @ h).reshape(S, A)
+        else:
+            v = spla.spsolve(sp.csc_array(sp.eye_array(S) - beta * Pp), cp)
+            q = (c + beta * (P @ v)).reshape(S, A)
+        new = q.argmin(axis=1)
+        cur = q[np.arange(S), a]
+        keep = q[np.arange(S), new] >= cur - 1e-12 * np.maximum(1.0, np.abs(cur))
+        new[keep] = a[keep]
+        if np.array_equal(new, a):
+            return g if beta is None else v[0]
+        a = new
+    return None
+
+
+def hand_vi(P, c, A, beta, tol=1e-12):
+    S = P.shape[1]
+    v = np.zeros(S)
+    for _ in range(HAND_SWEEPS):
+        new = (c + beta * (P @ v)).reshape(S, A).min(axis=1)
+        if np.max(np.abs(new - v)) < tol * (1 - beta) * max(1.0, np.max(np.abs(new))):
+            return new[0]
+        v = new
+    return None
+
+
+# ---------------------------------------------------------------------------- peers
+
+
+def mdptoolbox_lists(P, c, A):
+    S = P.shape[1]
+    return [sp.csr_matrix(P[np.arange(S) * A + a]) for a in range(A)], -c.reshape(S, A)
+
+
+def peer_mdptoolbox(P, c, A, beta):
+    import mdptoolbox.mdp as mdp
+
+    Ps, R = mdptoolbox_lists(P, c, A)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if beta is None:
+            r = mdp.RelativeValueIteration(Ps, R, epsilon=1e-12, max_iter=HAND_SWEEPS)
+            r.run()
+            return -float(r.average_reward)
+        best = None
+        for cls in (mdp.PolicyIteration, mdp.ValueIteration):
+            kw = {"epsilon": 1e-12, "max_iter": 100_000} if cls is mdp.ValueIteration else {}
+            r = cls(Ps, R, beta, **kw)
+            r.run()
+            best = -float(r.V[0])
+        return best
+
+
+def peer_quantecon(P, c, A, beta):
+    from quantecon.markov import DiscreteDP
+
+    S = P.shape[1]
+    ddp = DiscreteDP(-c, P, beta, np.repeat(np.arange(S), A), np.tile(np.arange(A), S))
+    return -float(ddp.solve(method="policy_iteration").v[0])
+
+
+def peer_quantecon_mpi(P, c, A, beta):
+    from quantecon.markov import DiscreteDP
+
+    S = P.shape[1]
+    ddp = DiscreteDP(-c, P, beta, np.repeat(np.arange(S), A), np.tile(np.arange(A), S))
+    return -float(ddp.solve(method="modified_policy_iteration", epsilon=1e-10).v[0])
+
+
+def peer_mdpsolver(P, c, A, beta):
+    import mdpsolver
+
+    S = P.shape[1]
+    Pc = sp.csr_array(P)
+    probs = [
+        [list(Pc.data[Pc.indptr[s * A + a] : Pc.indptr[s * A + a + 1]]) for a in range(A)]
+        for s in range(S)
+    ]
+    cols = [[list(map(int, Pc.indices[Pc.indptr[s * A + a] : Pc.indptr[s * A + a + 1]])) for a in range(A)] for s in range(S)]  # fmt: skip
+    m = mdpsolver.model()
+    m.mdp(
+        discount=beta, rewards=(-c.reshape(S, A)).tolist(), tranMatProbs=probs, tranMatColumns=cols
+    )
+    m.solve(algorithm="mpi", tolerance=1e-10, update="standard", verbose=False)
+    return -float(m.getValueVector()[0])
+
+
+def highs_occupation(P, c, A, rows):
+    from scipy.optimize import linprog
+
+    S = P.shape[1]
+    L = S * A
+    E = sp.csr_array((np.ones(L), (np.repeat(np.arange(S), A), np.arange(L))), shape=(S, L))
+    A_ub = np.array([d for d, _ in rows]) if rows else None
+    b_ub = np.array([b for _, b in rows]) if rows else None
+    res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=sp.vstack([E - P.T, np.ones((1, L))]),
+                  b_eq=np.r_[np.zeros(S), 1.0], bounds=(0, None), method="highs")  # fmt: skip
+    return float(res.fun) if res.status == 0 else None
+
+
+# ------------------------------------------------------------------------------ runs
+
+
+def fmt_t(t):
+    return "-" if t is None else (f"{t * 1e3:.2f}ms" if t < 0.1 else f"{t:.2f}s")
+
+
+def rel(v, ours):
+    return abs(v - ours) / max(1.0, abs(ours))
+
+
+def row(name, S, crit, t_s, method, hands, peers, ours):
+    """One line: secopt, the fastest hand baseline (its ratio and accuracy), each peer."""
+    timed_hands = [(n, t, v) for n, t, v in hands if v is not None]
+    best = min(timed_hands, key=lambda x: x[1]) if timed_hands else ("-", None, None)
+    ratio = f"{t_s / best[1]:.2f}" if best[1] else "-"
+    acc = f"{rel(best[2], ours):.0e}" if best[2] is not None else "-"
+    cells = "  ".join(
+        f"{n} {fmt_t(t)} ({t_s / t:.2g}x" + (f", {rel(v, ours):.0e})" if v is not None else ")")
+        if t
+        else f"{n} -"
+        for n, t, v in peers
+    )
+    print(f"{name:<7} {S:>9,} {crit:<10} {fmt_t(t_s):>9} {method:<4} {best[0]:>4} {fmt_t(best[1]):>9} "
+          f"{ratio:>6} {acc:>6}  {cells}", flush=True)  # fmt: skip
+
+
+def attempt(fn):
+    try:
+        return fn()
+    except Exception:  # noqa: BLE001 - a peer that fails is reported as '-'
+        return None
+
+
+def timed(fn, rounds=1):
+    t, v = cpu(lambda: attempt(fn), rounds)
+    return (t, v) if v is not None else (None, None)
+
+
+def run_model(name, S, build, criteria):
+    P, c, A = build(S)
+    S = P.shape[1]
+    m = pair_model(P, c, A)
+    rounds = 3 if S <= 10_000 else 1
+    for crit, beta in criteria:
+        kw = {} if beta is None else {"discount": beta}
+        t_s, res = cpu(functools.partial(solve, m, O, **kw), rounds)
+        ours = res.objective if beta is None else float(res.values[0])
+        hands = []
+        if beta is None:
+            hands.append(("rvi", *timed(functools.partial(hand_rvi, P, c, A), rounds)))
+        else:
+            hands.append(("vi", *timed(functools.partial(hand_vi, P, c, A, beta), rounds)))
+        if name in ("queue", "grid") or S <= 2_000:
+            hands.append(("pi", *timed(functools.partial(hand_pi, P, c, A, beta), rounds)))
+        peers = []
+        dense_bytes = S * S * A * 8
+        if S <= 20_000 and dense_bytes < 2**31 or name != "dense" and S <= 20_000:
+            peers.append(("mdptoolbox", *timed(functools.partial(peer_mdptoolbox, P, c, A, beta))))
+        if beta is not None:
+            qe = [
+                timed(functools.partial(f, P, c, A, beta))
+                for f in (peer_quantecon, peer_quantecon_mpi)
+            ]
+            qe = [x for x in qe if x[0] is not None]
+            peers.append(("quantecon", *(min(qe) if qe else (None, None))))
+            if S <= 10_000:
+                peers.append(
+                    ("mdpsolver", *timed(functools.partial(peer_mdpsolver, P, c, A, beta)))
+                )
+        hands = [(n, t, v) for n, t, v in hands]
+        row(name, S, crit, t_s, res.method, hands, [(n, t, v) for n, t, v in peers], ours)
+
+
+def run_tiny():
+    rng = np.random.default_rng(0)
+    P = rng.random((2, 5, 5))
+    P /= P.sum(axis=2, keepdims=True)
+    C = rng.random((5, 2))
+    n = 200
+
+    def ours(**kw):
+        for _ in range(n):
+            solve(MDP.from_arrays(P, {"cost": C}), O, **kw)
+
+    def quantecon():
+        from quantecon.markov import DiscreteDP
+
+        for _ in range(n):
+            DiscreteDP(-C, P.transpose(1, 0, 2), 0.95).solve()
+
+    for crit, kw in (("average", {}), ("disc 0.95", {"discount": 0.95})):
+        ours(**kw)  # warm
+        t_s, _ = cpu(functools.partial(ours, **kw), 3)
+        peers = []
+        if kw:
+            t_q, _ = cpu(quantecon, 3)
+            peers.append(("quantecon", t_q / n, None))
+        peers = [(p, t, None) for p, t, _ in peers]
+        row("tiny", 5, crit, t_s / n, "pi", [], peers, 0.0)
+
+
+def run_cmdp(S=1000):
+    P, c, A = random_sparse(S, seed=7)
+    rng = np.random.default_rng(8)
+    extra = {f"d{k}": rng.random(S * A) for k in range(3)}
+    m = MDP.from_pairs(
+        np.repeat(np.arange(S), A), np.tile(np.arange(A), S), P, {"cost": c, **extra}
+    )
+    for K in (1, 3):
+        bounds = [(extra[f"d{k}"], 0.48) for k in range(K)]
+        cons = [Constraint(f"d{k}", at_most=0.48) for k in range(K)]
+        t_s, res = cpu(lambda cons=cons: solve(m, O, cons))
+        t_h, v = cpu(lambda bounds=bounds: highs_occupation(P, c, A, bounds))
+        row("cmdp", S, f"{K} budget", t_s, res.method, [], [("highs", t_h, v)], res.objective)
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sizes", default="1000,10000,100000")
+    ap.add_argument("--quick", action="store_true", help="1,000 states only")
+    args = ap.parse_args(argv)
+    sizes = [1000] if args.quick else [int(s) for s in args.sizes.split(",")]
+    print(f"{'model':<7} {'states':>9} {'criterion':<10} {'secopt':>9} {'meth':<4} {'hand':>4} "
+          f"{'hand t':>9} {'ratio':>6} {'acc':>6}  peers (time, secopt's ratio to it, accuracy)")  # fmt: skip
+    run_tiny()
+    avg_disc = (("average", None), ("disc 0.99", 0.99))
+    run_model(
+        "dense", 1000, lambda S: dense_random(S, 3, 1), (("average", None), ("disc 0.95", 0.95))
+    )
+    for S in sizes:
+        run_model("queue", S, queue, avg_disc)
+        run_model("grid", S, grid, avg_disc)
+        run_model("sparse", S, lambda S: random_sparse(S), avg_disc)
+    run_cmdp()
+
+
+if __name__ == "__main__":
+    main()
