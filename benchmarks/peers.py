@@ -19,11 +19,12 @@ Each model is solved for the average cost and discounted at 0.99 (``dense``: 0.9
 and method; the fastest lean hand baseline in the same run (relative value iteration with
 the span rule, policy iteration by sparse LU, value iteration to a Bellman residual of
 1e-12 (1 - beta)) and secopt's ratio to it; the peers: pymdptoolbox (RVI for the average,
-the faster of PI and VI discounted), QuantEcon's ``DiscreteDP`` (the fastest of PI and
+PI discounted: its VI stops early by its own epsilon rule), QuantEcon's ``DiscreteDP`` (the fastest of PI and
 modified PI, discounted only), mdpsolver (C++ modified PI, discounted; where installed),
 HiGHS (``scipy.optimize.linprog``) on the occupation LP for the CMDP rows; and the largest
 relative difference of any answer from secopt's (``acc``). A peer is skipped (``-``) where
-it would need dense arrays beyond 2 GiB or its own limit. Not a test: numbers depend on the
+it would take hours (pymdptoolbox past 1,000 states on queues and grids, 10,000 elsewhere;
+QuantEcon's sparse LU past 10,000 random states). Not a test: numbers depend on the
 machine. README quotes the table.
 """
 
@@ -47,6 +48,8 @@ from tests.textbook import random_sparse  # noqa: E402
 
 O = Objective({"cost": 1.0})
 HAND_SWEEPS = 200_000
+#: a hand loop gives up (and shows '-') after this many CPU seconds
+HAND_BUDGET_S = 60.0
 
 
 def cpu(fn, rounds=1):
@@ -122,7 +125,10 @@ def hand_rvi(P, c, A, tau=0.1, tol=1e-12):
     S = P.shape[1]
     Pa = (1 - tau) * P
     h = np.zeros(S)
-    for _ in range(HAND_SWEEPS):
+    t0 = time.process_time()
+    for it in range(HAND_SWEEPS):
+        if it % 100 == 0 and time.process_time() - t0 > HAND_BUDGET_S:
+            return None
         Th = (c + Pa @ h).reshape(S, A).min(axis=1) + tau * h
         D = Th - h
         if D.max() - D.min() < tol * max(1.0, abs(D.max())):
@@ -160,7 +166,10 @@ def hand_pi(P, c, A, beta=None, max_steps=100):
 def hand_vi(P, c, A, beta, tol=1e-12):
     S = P.shape[1]
     v = np.zeros(S)
-    for _ in range(HAND_SWEEPS):
+    t0 = time.process_time()
+    for it in range(HAND_SWEEPS):
+        if it % 100 == 0 and time.process_time() - t0 > HAND_BUDGET_S:
+            return None
         new = (c + beta * (P @ v)).reshape(S, A).min(axis=1)
         if np.max(np.abs(new - v)) < tol * (1 - beta) * max(1.0, np.max(np.abs(new))):
             return new[0]
@@ -186,13 +195,9 @@ def peer_mdptoolbox(P, c, A, beta):
             r = mdp.RelativeValueIteration(Ps, R, epsilon=1e-12, max_iter=HAND_SWEEPS)
             r.run()
             return -float(r.average_reward)
-        best = None
-        for cls in (mdp.PolicyIteration, mdp.ValueIteration):
-            kw = {"epsilon": 1e-12, "max_iter": 100_000} if cls is mdp.ValueIteration else {}
-            r = cls(Ps, R, beta, **kw)
-            r.run()
-            best = -float(r.V[0])
-        return best
+        r = mdp.PolicyIteration(Ps, R, beta)  # its VI stops by its own epsilon rule, early
+        r.run()
+        return -float(r.V[0])
 
 
 def peer_quantecon(P, c, A, beta):
@@ -298,10 +303,11 @@ def run_model(name, S, build, criteria):
         if name in ("queue", "grid") or S <= 2_000:
             hands.append(("pi", *timed(functools.partial(hand_pi, P, c, A, beta), rounds)))
         peers = []
-        dense_bytes = S * S * A * 8
-        if S <= 20_000 and dense_bytes < 2**31 or name != "dense" and S <= 20_000:
+        # pymdptoolbox's RVI takes 13 s on the 1,000-state queue and a minute on the grid
+        # discounted; past these sizes it would take hours (or 74 GiB at 100,000 states)
+        if S <= (1_000 if name in ("queue", "grid") else 10_000):
             peers.append(("mdptoolbox", *timed(functools.partial(peer_mdptoolbox, P, c, A, beta))))
-        if beta is not None:
+        if beta is not None and (name != "sparse" or S <= 10_000):
             qe = [
                 timed(functools.partial(f, P, c, A, beta))
                 for f in (peer_quantecon, peer_quantecon_mpi)

@@ -146,8 +146,15 @@ def _solve(
     task, merged = _task(model, objective, constraints, discount, horizon, until, _unreached)
     if chooses_route(task, method, options):  # by structure and size (average/default.py)
         from secopt.solvers.average import routes
+        from secopt.solvers.average.default import discounted_route, run_default
+        from secopt.solvers.discounted import methods as discounted
 
-        res = routes.run_chosen(task.model, task.objective)
+        if task.criterion == "average":
+            res = routes.run_chosen(task.model, task.objective)
+        else:
+            route = discounted_route(task.model, task.objective)
+            runs = {"pi": discounted.run_pi, "vi": discounted.run_vi}
+            res = run_default(task.model, task.objective, route, runs, discount=task.discount)
     else:
         row = lookup(task, method)
         opts = validate.options(options, row.options, f"method {row.name!r}")

@@ -22,6 +22,12 @@ runs (:func:`average_route`):
    (multichain) falls back to policy iteration, which answers it; a policy-iteration step
    whose bias passes the floating-point range falls back to RVI.
 
+Discounted
+    The same test of the factors decides between policy iteration and value iteration
+    with the span rule (:func:`discounted_route`), whose MacQueen bounds contract at the
+    chain's mixing rate, not at :math:`\beta`: 32 sweeps on a random sparse model at
+    :math:`\beta = 0.99`.
+
 Either way the answer is certified: RVI's gain by the span bracket of its last Bellman
 step, which the exact evaluation of its greedy policy must meet
 (:mod:`secopt.solvers.average.rvi`), PI's by the optimality test of its last step.
@@ -41,7 +47,7 @@ from secopt.mdp.krylov import DIRECT_WORK, ITERATIVE_MIN_STATES, WIDE_FRACTION, 
 from secopt.mdp.objective import Objective
 from secopt.solvers.average.rvi import TAU, bellman_sweep
 
-__all__ = ["Route", "average_route", "run_default", "PROBE_SWEEPS"]
+__all__ = ["Route", "average_route", "discounted_route", "run_default", "PROBE_SWEEPS"]
 
 #: RVI sweeps that measure the span's contraction before the route is chosen
 PROBE_SWEEPS = 24
@@ -128,20 +134,56 @@ def _probe(model: MDP, cost: np.ndarray):
     return (1.0 - TAU) * h, min(rate, 1.0), (spans[-1], gain)
 
 
-def run_default(model: MDP, objective: Objective, route: Route, run_pi, run_rvi):
-    """Run ``route`` (``run_pi``, ``run_rvi``: the table's runs), with the route in
-    ``result.solver.route``. Either method's failure falls back to the other, which
-    says so: RVI refuses a multichain or slowly mixing model, which policy iteration
-    answers; policy iteration fails where a policy's bias passes the floating-point range
-    (a queue that drifts back from its top once in 1e400 steps), which RVI does not need."""
-    first, second = (run_rvi, run_pi) if route.method == "rvi" else (run_pi, run_rvi)
-    try:
-        res = first(model, objective, **route.options)
-    except SolverError as exc:
-        names = (
-            ("RVI", "policy iteration") if route.method == "rvi" else ("policy iteration", "RVI")
+def discounted_route(model: MDP, objective: Objective) -> Route:
+    """The route of an unconstrained discounted solve (module docstring, "Discounted"):
+    policy iteration where its direct factors are cheap, else value iteration with the
+    span rule, at most :data:`VI_ROUTE_SWEEPS` sweeps before policy iteration takes over.
+
+    Examples
+    --------
+    >>> from secopt import MDP, Objective
+    >>> m = MDP.from_arrays([[[0.5, 0.5], [0.2, 0.8]]], {"c": [[1.0], [0.0]]})
+    >>> discounted_route(m, Objective({"c": 1.0})).method
+    'pi'
+    """
+    S = model.n_states
+    if S <= ITERATIVE_MIN_STATES:
+        return Route("pi", f"{S:,} states: direct policy-iteration steps are cheap")
+    cost = model.cost(objective)
+    greedy = model.deterministic(model.action_of[model.greedy_pairs(cost)])
+    work, width = envelope_work(model.policy_matrix(greedy), np.arange(S))
+    if work <= DIRECT_WORK or width <= WIDE_FRACTION * S:
+        return Route(
+            "pi",
+            f"the factors of I - beta P_pi stay sparse (envelope work about {work:.2g}): "
+            "direct policy-iteration steps",
         )
-        why = f"{route.why}; {names[0]} failed ({exc}), so {names[1]} answered"
-        res = second(model, objective)
+    return Route(
+        "vi",
+        f"the factors of I - beta P_pi would fill in (envelope work about {work:.2g}): value "
+        f"iteration with the span rule (at most {VI_ROUTE_SWEEPS} sweeps)",
+        {"max_iter": VI_ROUTE_SWEEPS},  # read at call time (a test lowers it)
+    )
+
+
+#: sweeps the discounted route gives value iteration before policy iteration takes over
+#: (about the products with P of policy iteration's iterative evaluations)
+VI_ROUTE_SWEEPS = 400
+
+
+def run_default(model: MDP, objective: Objective, route: Route, runs: dict, **kwargs):
+    """Run ``route`` by ``runs[route.method]`` (the table's runs, two of them), with the
+    route in ``result.solver.route``. Either method's failure falls back to the other,
+    which says so: RVI refuses a multichain or slowly mixing model, which policy
+    iteration answers; policy iteration fails where a policy's bias passes the
+    floating-point range (a queue that drifts back from its top once in 1e400 steps),
+    which RVI does not need; value iteration that has not met its rule within its sweeps
+    leaves the discounted model to policy iteration."""
+    other = next(name for name in runs if name != route.method)
+    try:
+        res = runs[route.method](model, objective, **route.options, **kwargs)
+    except SolverError as exc:
+        why = f"{route.why}; {route.method} failed ({exc}), so {other} answered"
+        res = runs[other](model, objective, **kwargs)
         return res.replace(solver=res.solver.with_route(why))
     return res.replace(solver=res.solver.with_route(route.why))

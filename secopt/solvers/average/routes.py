@@ -63,7 +63,7 @@ __all__ = ["run_chosen", "run_pi", "run_rvi", "run_lp", "run_all", "with_gain"]
 def run_chosen(model: MDP, objective: Objective) -> StationaryResult:
     """The default's route by structure and size (:mod:`secopt.solvers.average.default`)."""
     route = average_route(model, objective)
-    return run_default(model, objective, route, run_pi, run_rvi)
+    return run_default(model, objective, route, {"pi": run_pi, "rvi": run_rvi})
 
 
 def run_pi(model: MDP, objective: Objective, constraints=(), **options) -> StationaryResult:

@@ -68,7 +68,7 @@ def test_a_policy_whose_bias_overflows_falls_back_to_rvi():
     with pytest.raises(Exception, match="floating-point range"):
         solve(m, O, method="pi")
     r = solve(m, O)
-    assert r.method == "rvi" and "so RVI answered" in r.solver.route
+    assert r.method == "rvi" and "so rvi answered" in r.solver.route
     assert r.objective == pytest.approx(solve(m, O, method="lp").objective, rel=1e-12)
 
 
@@ -121,3 +121,33 @@ def test_a_slowly_mixing_graph_keeps_policy_iteration():
     start = m.deterministic(np.full(1600, A - 1))
     ref = solve(m, O, method="pi", initial=start)
     assert r.objective == pytest.approx(ref.objective, rel=1e-12)
+
+
+def test_discounted_a_random_sparse_model_runs_value_iteration():
+    """Discounted at 0.99: the factors of I - beta P_pi would fill in, so value iteration
+    with the span rule runs; its values equal forced policy iteration's in every state."""
+    m = _sparse(1500, seed=5)
+    r = solve(m, O, discount=0.99)
+    ref = solve(m, O, discount=0.99, method="pi")
+    assert r.method == "vi" and "span rule" in r.solver.route
+    np.testing.assert_allclose(r.values, ref.values, rtol=1e-12)
+    np.testing.assert_array_equal(r.policy, ref.policy)
+
+
+def test_discounted_value_iteration_out_of_sweeps_leaves_it_to_policy_iteration(monkeypatch):
+    """With the route's sweep budget cut to 3, value iteration cannot meet its rule and
+    policy iteration answers, saying so; the values are forced PI's."""
+    import secopt.solvers.average.default as default
+
+    monkeypatch.setattr(default, "VI_ROUTE_SWEEPS", 3)
+    m = _sparse(1500, seed=5)
+    r = solve(m, O, discount=0.99)
+    assert r.method == "pi" and "vi failed" in r.solver.route and "so pi answered" in r.solver.route
+    np.testing.assert_allclose(r.values, solve(m, O, discount=0.99, method="pi").values, rtol=1e-12)
+
+
+def test_discounted_a_queue_keeps_policy_iteration():
+    m = service_queue(n=800)
+    r = solve(m, O, discount=0.95)
+    assert r.method == "pi" and "stay sparse" in r.solver.route
+    np.testing.assert_allclose(r.values, solve(m, O, discount=0.95, method="vi").values, rtol=1e-10)
