@@ -1,6 +1,7 @@
 r"""Average-cost problems by the occupation-measure LP: one call, an exact or certified answer.
 
 :func:`lp_result` runs the scaled LP (:mod:`secopt.solvers.backends.scaled_lp`: Clarabel directly,
+HiGHS with ``solver="HIGHS"``,
 other solvers through cvxpy), extracts and completes the policy by the Howard crossover
 (:mod:`secopt.solvers.average.crossover`), and
 
@@ -20,14 +21,6 @@ LP): at N = 200 on the paper's model the LP runs on 1,681 states instead of 40,4
 the answer is the full LP's, or the full LP runs when the coarse model did not decide it.
 A constrained design's LP only warm-starts the exact dual ascent, so it is solved on the
 coarse model too.
-
-Solvers
--------
-Clarabel by default (:data:`DEFAULT_SOLVER`), directly; ``solver="HIGHS"`` hands the same
-scaled LP to HiGHS through scipy (:mod:`secopt.solvers.backends.highs`: a vertex, which
-the crossover only checks), any other name to cvxpy. On random sparse models of 1,000 and
-3,000 states Clarabel took 0.6 and 1.0 times what HiGHS takes on the plain occupation LP
-(``benchmarks/peers.py``).
 
 Solver tolerance
 ----------------
@@ -148,8 +141,6 @@ def _settings(value, name):
     return dict(value)
 
 
-#: the LP solver unless ``solver=`` names another (module docstring, "Solvers")
-DEFAULT_SOLVER = "CLARABEL"
 #: the keyword options of :func:`lp_result` and their checks (the method table's ``lp`` row)
 LP_OPTIONS = {
     "solver": checked_solver,
@@ -167,7 +158,7 @@ def lp_result(
     objective: Objective,
     constraints: Sequence[Constraint] | Constraint = (),
     *,
-    solver: str | None = None,
+    solver: str = "CLARABEL",
     settings: dict | None = None,
     mass_tol: float = MASS_TOL,
     value_rtol: float | None = None,
@@ -186,9 +177,8 @@ def lp_result(
     objective : Objective
     constraints : Constraint or sequence of Constraint
         Long-run metric bounds.
-    solver : str, optional
-        ``"CLARABEL"`` (the default), ``"HIGHS"`` (scipy's) or another cvxpy solver name
-        (module docstring, "Solvers").
+    solver : str
+        ``"CLARABEL"`` (default), ``"HIGHS"`` (:mod:`secopt.solvers.backends.highs`) or cvxpy's.
     settings : dict, optional
         Solver settings, used as given (one attempt). Default for Clarabel:
         :data:`CLARABEL_FAST_SETTINGS` without constraints and :data:`CLARABEL_SETTINGS`
@@ -239,8 +229,6 @@ def lp_result(
     >>> abs(lp_result(m, o).objective - lp_result(m, o, successive=False).objective) < 1e-12
     True
     """
-    if solver is None:
-        solver = DEFAULT_SOLVER
     opts = validate.options(
         {
             "solver": solver,
@@ -314,10 +302,9 @@ def _interior_point(
     weight = model.magnitude(objective, constraints)
     auto = settings is None and opts["solver"] == "CLARABEL"
     sets = opts.get("settings")
-    if sets is None and opts["solver"] != "CLARABEL":
-        sets = {}  # the adapter's own defaults
-    elif sets is None:
+    if sets is None:  # Clarabel's (module docstring); any other solver's own defaults
         sets = CLARABEL_FAST_SETTINGS if (auto and not rows) else CLARABEL_SETTINGS
+        sets = sets if opts["solver"] == "CLARABEL" else {}
     attempts = [(sets, opts["drop_tol"], weight)]
     if auto and (sets is not CLARABEL_SETTINGS or opts["drop_tol"] > 0.0):
         attempts.append((CLARABEL_SETTINGS, 0.0, weight))  # the plain fallback
