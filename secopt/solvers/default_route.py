@@ -47,7 +47,14 @@ from secopt.mdp.krylov import DIRECT_WORK, ITERATIVE_MIN_STATES, WIDE_FRACTION, 
 from secopt.mdp.objective import Objective
 from secopt.solvers.average.rvi import TAU, bellman_sweep
 
-__all__ = ["Route", "average_route", "discounted_route", "run_default", "PROBE_SWEEPS"]
+__all__ = [
+    "Route",
+    "average_route",
+    "discounted_route",
+    "run_chosen",
+    "run_default",
+    "PROBE_SWEEPS",
+]
 
 #: RVI sweeps that measure the span's contraction before the route is chosen
 PROBE_SWEEPS = 24
@@ -187,3 +194,17 @@ def run_default(model: MDP, objective: Objective, route: Route, runs: dict, **kw
         res = runs[other](model, objective, **kwargs)
         return res.replace(solver=res.solver.with_route(why))
     return res.replace(solver=res.solver.with_route(route.why))
+
+
+def run_chosen(model: MDP, objective: Objective, discount: float | None = None):
+    """The unconstrained solve by the route of the model's structure and size: average
+    cost (``discount`` ``None``) or discounted (module docstring)."""
+    if discount is None:
+        from secopt.solvers.average.routes import run_pi, run_rvi
+
+        route = average_route(model, objective)
+        return run_default(model, objective, route, {"pi": run_pi, "rvi": run_rvi})
+    from secopt.solvers.discounted.methods import run_pi, run_vi
+
+    route = discounted_route(model, objective)
+    return run_default(model, objective, route, {"pi": run_pi, "vi": run_vi}, discount=discount)

@@ -34,7 +34,7 @@ class SolverInfo:
     solve_time_s: float = 0.0
     stats: Mapping[str, object] = dataclasses.field(default_factory=dict)
     #: which route :func:`secopt.solve` took and why (``method=`` given, or the default's
-    #: choice by structure and size: :mod:`secopt.solvers.average.default`)
+    #: choice by structure and size: :mod:`secopt.solvers.default_route`)
     route: str = ""
 
     def with_stats(self, **extra) -> SolverInfo:

@@ -3,7 +3,7 @@
 A method asked for runs as asked. Otherwise the criterion's default rule
 (:func:`secopt.solvers.table.default_method`) picks it, except for an unconstrained
 average-cost or discounted solve of a model that prefers no method, whose route is
-chosen by the model's structure and size (:mod:`secopt.solvers.average.default`).
+chosen by the model's structure and size (:mod:`secopt.solvers.default_route`).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ __all__ = ["chooses_route", "route_reason"]
 
 def chooses_route(task: Task, name: str | None, options: Mapping) -> bool:
     """Whether the default picks its route by the model's structure and size
-    (:mod:`secopt.solvers.average.default`): an unconstrained average-cost or discounted
+    (:mod:`secopt.solvers.default_route`): an unconstrained average-cost or discounted
     solve of an MDP that prefers no method, with no method or option given."""
     return (
         name is None

@@ -144,17 +144,10 @@ def _solve(
 ) -> Result:
     """:func:`solve` of a minimisation, finished by the model's extensions."""
     task, merged = _task(model, objective, constraints, discount, horizon, until, _unreached)
-    if chooses_route(task, method, options):  # by structure and size (average/default.py)
-        from secopt.solvers.average import routes
-        from secopt.solvers.average.default import discounted_route, run_default
-        from secopt.solvers.discounted import methods as discounted
+    if chooses_route(task, method, options):  # by structure and size (default_route.py)
+        from secopt.solvers.default_route import run_chosen
 
-        if task.criterion == "average":
-            res = routes.run_chosen(task.model, task.objective)
-        else:
-            route = discounted_route(task.model, task.objective)
-            runs = {"pi": discounted.run_pi, "vi": discounted.run_vi}
-            res = run_default(task.model, task.objective, route, runs, discount=task.discount)
+        res = run_chosen(task.model, task.objective, task.discount)
     else:
         row = lookup(task, method)
         opts = validate.options(options, row.options, f"method {row.name!r}")

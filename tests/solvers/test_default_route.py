@@ -1,4 +1,4 @@
-"""The average-cost default's route by structure and size (secopt/solvers/average/default.py).
+"""The average-cost default's route by structure and size (secopt/solvers/default_route.py).
 
 References: the answers of the route are checked against a second algorithm forced by
 ``method=`` (policy iteration with its exact evaluations, or the LP) and, on fast-mixing
@@ -137,7 +137,7 @@ def test_discounted_a_random_sparse_model_runs_value_iteration():
 def test_discounted_value_iteration_out_of_sweeps_leaves_it_to_policy_iteration(monkeypatch):
     """With the route's sweep budget cut to 3, value iteration cannot meet its rule and
     policy iteration answers, saying so; the values are forced PI's."""
-    import secopt.solvers.average.default as default
+    import secopt.solvers.default_route as default
 
     monkeypatch.setattr(default, "VI_ROUTE_SWEEPS", 3)
     m = _sparse(1500, seed=5)

@@ -48,7 +48,6 @@ from secopt.mdp.evaluate import reachable, recurrent_classes
 from secopt.mdp.objective import Objective, bound_rows
 from secopt.mdp.structure import closed_core
 from secopt.solvers.average.cmdp.certify import bounds_of, duality_check
-from secopt.solvers.average.default import average_route, run_default
 from secopt.solvers.average.lp import UnattainedValue, lp_result
 from secopt.solvers.average.multichain_lp import solve_multichain_lp
 from secopt.solvers.average.pi import improve_policy, pi_result
@@ -57,13 +56,7 @@ from secopt.solvers.crosscheck import crosscheck
 from secopt.solvers.parts import merge_equalities
 from secopt.solvers.result import StationaryResult, stationary_result
 
-__all__ = ["run_chosen", "run_pi", "run_rvi", "run_lp", "run_all", "with_gain"]
-
-
-def run_chosen(model: MDP, objective: Objective) -> StationaryResult:
-    """The default's route by structure and size (:mod:`secopt.solvers.average.default`)."""
-    route = average_route(model, objective)
-    return run_default(model, objective, route, {"pi": run_pi, "rvi": run_rvi})
+__all__ = ["run_pi", "run_rvi", "run_lp", "run_all", "with_gain"]
 
 
 def run_pi(model: MDP, objective: Objective, constraints=(), **options) -> StationaryResult:
