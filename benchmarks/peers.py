@@ -12,6 +12,8 @@ Models (seeded; S states):
 - ``grid``: a k x k grid world (S = k^2), four moves that slip sideways with probability
   0.2, cost 1 per step, the corner goal sends back to the start at cost 0;
 - ``sparse``: six random successors per pair, 4 actions, costs in [0, 1);
+- ``lp``: the sparse model (S = 1,000), unconstrained, by ``method="lp"`` (Clarabel, then
+  the HiGHS adapter);
 - ``cmdp``: the sparse model (S = 1,000) with one and with three budgets.
 
 Each model is solved for the average cost and discounted at 0.99 (``dense``: 0.95), with
@@ -365,6 +367,17 @@ def run_cmdp(S=1000):
         row("cmdp", S, f"{K} budget", t_s, res.method, [], [("highs", t_h, v)], res.objective)
 
 
+def run_lp(S=1000):
+    """``method="lp"`` (Clarabel, and the HiGHS adapter) against HiGHS on the plain
+    occupation LP of the same random sparse model."""
+    P, c, A = random_sparse(S, seed=7)
+    m = pair_model(P, c, A)
+    t_h, v = cpu(lambda: highs_occupation(P, c, A, []))
+    for solver in ("CLARABEL", "HIGHS"):
+        t_s, res = cpu(lambda solver=solver: solve(m, O, method="lp", solver=solver))
+        row("lp", S, solver.lower(), t_s, "lp", [], [("highs", t_h, v)], res.objective)
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--sizes", default="1000,10000,100000")
@@ -382,6 +395,7 @@ def main(argv=None) -> None:
         run_model("queue", S, queue, avg_disc)
         run_model("grid", S, grid, avg_disc)
         run_model("sparse", S, lambda S: random_sparse(S), avg_disc)
+    run_lp()
     run_cmdp()
 
 
