@@ -279,11 +279,7 @@ def _rare_corner_policy(m, N, eps):
 
 @pytest.mark.parametrize(
     "eps",
-    [
-        3.62092717e-18,
-        pytest.param(1e-30, marks=pytest.mark.slow),
-        pytest.param(1e-8, marks=pytest.mark.slow),
-    ],
+    [pytest.param(e, marks=pytest.mark.slow) for e in (3.62092717e-18, 1e-30, 1e-8)],
 )
 def test_a_reset_rarer_than_rounding_keeps_the_information_finite(paper_system, eps):
     """The paper's system with lambda = 0.7523, lambda_e = 0.8928, N = 11, and the corner

@@ -98,6 +98,7 @@ def test_a_multichain_model_is_answered_by_policy_iteration():
     assert r.gain.max() > r.gain.min() + 0.5  # the other block's costs are one higher
 
 
+@pytest.mark.slow
 def test_a_slowly_mixing_graph_keeps_policy_iteration():
     """Two random sparse blocks coupled by 1e-7 each way: the factors would fill in, but
     RVI's span contracts by about 1 - 1e-7 per sweep once the blocks have mixed inside,

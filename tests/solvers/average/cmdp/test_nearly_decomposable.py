@@ -76,7 +76,14 @@ def _hull_optimum(points, budget):
     return best
 
 
-@pytest.mark.parametrize("seed", range(30))
+#: the seeds that failed before (3, 18, 20, 25: refused; 28: infeasible) run by default
+DEFAULT_SEEDS = (0, 1, 3, 18, 20, 25, 28)
+
+
+@pytest.mark.parametrize(
+    "seed",
+    [s if s in DEFAULT_SEEDS else pytest.param(s, marks=pytest.mark.slow) for s in range(30)],
+)
 def test_a_budget_on_two_blocks_coupled_by_1e9_is_met_exactly_or_refused(seed):
     """The returned policy's exact metrics are what the report says (1e-12), the budget
     holds on them, and the objective is the hull optimum; or the hull has no feasible
