@@ -73,7 +73,7 @@ def solve(dual: ScaledDual, rhs: np.ndarray, bvec: np.ndarray, settings: dict) -
     q = np.zeros(n)
     q[dual.nu] = -1.0
     q[dual.nu + 1 :] = bvec
-    bounds = np.array([(None, None)] * (dual.nu + 1) + [(0.0, None)] * dual.K, dtype=object)
+    bounds = [(None, None)] * (dual.nu + 1) + [(0.0, None)] * dual.K
     t0 = time.process_time()
     try:
         res = linprog(q, A_ub=dual.A, b_ub=rhs, bounds=bounds, method=method, options=opts)
