@@ -39,6 +39,7 @@ import scipy.sparse.linalg as spla
 
 __all__ = [
     "fills_in",
+    "would_fill",
     "envelope_work",
     "iterative_solver",
     "power_law",
@@ -88,9 +89,12 @@ def fills_in(M: sp.sparray, order: np.ndarray) -> bool:
     False
     """
     n = M.shape[0]
-    if n < ITERATIVE_MIN_STATES:
-        return False
-    work, width = envelope_work(M, order)
+    return n >= ITERATIVE_MIN_STATES and would_fill(n, *envelope_work(M, order))
+
+
+def would_fill(n: int, work: float, width: float) -> bool:
+    """The rule of :func:`fills_in` on an envelope estimate (:func:`envelope_work`): work
+    past :data:`DIRECT_WORK` and a median width past :data:`WIDE_FRACTION` of ``n``."""
     return work > DIRECT_WORK and width > WIDE_FRACTION * n
 
 
@@ -138,32 +142,21 @@ def iterative_solver(M: sp.sparray, direct):
     norm = float(abs(A).sum(axis=1).max())
     cache: dict = {}
 
-    def accepted(op, b, y) -> bool:
-        if not np.all(np.isfinite(y)):
-            return False
-        residual = float(np.max(np.abs(b - op @ y), initial=0.0))
-        size = norm * float(np.max(np.abs(y), initial=0.0)) + float(np.max(np.abs(b), initial=0.0))
-        return residual <= KRYLOV_RTOL * size
-
     def solve(rhs: np.ndarray, trans: str = "N") -> np.ndarray:
         b = np.asarray(rhs, dtype=float)
         if b.ndim == 2:  # several right-hand sides: one by one
             return np.column_stack([solve(b[:, k], trans) for k in range(b.shape[1])])
         op = A if trans == "N" else A.T
-        y = np.zeros_like(b)
-        for _ in range(REFINEMENTS):  # GMRES on the residual: iterative refinement
-            step, _ = spla.gmres(op, b - op @ y, rtol=GMRES_RTOL, atol=0.0,
-                                 restart=GMRES_RESTART, maxiter=10)  # fmt: skip
-            y = y + step
-            if accepted(op, b, y):
-                return y
+        y, ok = _refined_gmres(op, b, norm)
+        if ok:
+            return y
         if "ilu" not in cache:
             cache["ilu"] = spla.spilu(A, drop_tol=ILU_DROP_TOL, fill_factor=ILU_FILL)
         ilu = cache["ilu"]
         pre = spla.LinearOperator(A.shape, lambda x: ilu.solve(x, trans=trans))
         y, _ = spla.gmres(op, b, x0=y if np.all(np.isfinite(y)) else None, M=pre,
                           rtol=GMRES_RTOL, atol=0.0, restart=GMRES_RESTART, maxiter=10)  # fmt: skip
-        if accepted(op, b, y):
+        if _accepted(op, b, y, norm):
             return y
         if "direct" not in cache:
             cache["direct"] = direct()
@@ -200,6 +193,31 @@ def power_law(P: sp.sparray, max_sweeps: int = POWER_SWEEPS) -> np.ndarray | Non
         q += POWER_DAMPING * p
         p = q / q.sum()
     return None
+
+
+def _accepted(op, b: np.ndarray, y: np.ndarray, norm: float) -> bool:
+    r"""The Krylov acceptance (module docstring, "How"): ``y`` finite and
+    :math:`\|b - \mathrm{op}\,y\|_\infty \le` :data:`KRYLOV_RTOL`
+    :math:`(\mathrm{norm}\,\|y\|_\infty + \|b\|_\infty)`, ``norm`` bounding
+    :math:`\|\mathrm{op}\|_\infty`."""
+    if not np.all(np.isfinite(y)):
+        return False
+    residual = float(np.max(np.abs(b - op @ y), initial=0.0))
+    size = norm * float(np.max(np.abs(y), initial=0.0)) + float(np.max(np.abs(b), initial=0.0))
+    return residual <= KRYLOV_RTOL * size
+
+
+def _refined_gmres(op, b: np.ndarray, norm: float) -> tuple[np.ndarray, bool]:
+    """Unpreconditioned GMRES refined on its residual up to :data:`REFINEMENTS` times:
+    ``(y, accepted)`` (:func:`_accepted`)."""
+    y = np.zeros_like(b)
+    for _ in range(REFINEMENTS):
+        step, _ = spla.gmres(op, b - op @ y, rtol=GMRES_RTOL, atol=0.0,
+                             restart=GMRES_RESTART, maxiter=10)  # fmt: skip
+        y = y + step
+        if _accepted(op, b, y, norm):
+            return y, True
+    return y, False
 
 
 def sparse_solve(M: sp.sparray, b: np.ndarray) -> np.ndarray:
@@ -244,14 +262,6 @@ def poisson_bias(Ppi: sp.sparray, law: np.ndarray, excess: np.ndarray) -> np.nda
     P = sp.csr_array(Ppi)
     n = P.shape[0]
     op = spla.LinearOperator((n, n), lambda x: x - P @ x + float(law @ x), dtype=float)
-    b = np.asarray(excess, dtype=float)
-    h = np.zeros(n)
-    for _ in range(REFINEMENTS):
-        step, _ = spla.gmres(op, b - op @ h, rtol=GMRES_RTOL, atol=0.0,
-                             restart=GMRES_RESTART, maxiter=10)  # fmt: skip
-        h = h + step
-        residual = float(np.max(np.abs(b - op @ h), initial=0.0))
-        size = 3.0 * float(np.max(np.abs(h), initial=0.0)) + float(np.max(np.abs(b), initial=0.0))
-        if np.all(np.isfinite(h)) and residual <= KRYLOV_RTOL * size:
-            return h
-    return None
+    # ||I - P + 1 p||_inf <= 3 bounds the operator in the acceptance
+    h, ok = _refined_gmres(op, np.asarray(excess, dtype=float), 3.0)
+    return h if ok else None

@@ -43,7 +43,7 @@ import numpy as np
 from secopt.base.errors import SolverError
 from secopt.base.tolerances import RVI_TOL
 from secopt.mdp.core import MDP
-from secopt.mdp.krylov import DIRECT_WORK, ITERATIVE_MIN_STATES, WIDE_FRACTION, envelope_work
+from secopt.mdp.krylov import ITERATIVE_MIN_STATES, envelope_work, would_fill
 from secopt.mdp.objective import Objective
 from secopt.solvers.average.rvi import TAU, bellman_sweep
 
@@ -83,19 +83,10 @@ def average_route(model: MDP, objective: Objective) -> Route:
     >>> average_route(m, Objective({"c": 1.0})).method
     'pi'
     """
-    S = model.n_states
-    if S <= ITERATIVE_MIN_STATES:
-        return Route("pi", f"{S:,} states: direct policy-iteration steps are cheap")
     cost = model.cost(objective)
-    greedy = model.deterministic(model.action_of[model.greedy_pairs(cost)])
-    Ppi = model.policy_matrix(greedy)
-    work, width = envelope_work(Ppi, np.arange(S))  # I - P_pi's pattern: P_pi's and the diagonal
-    if work <= DIRECT_WORK or width <= WIDE_FRACTION * S:
-        return Route(
-            "pi",
-            f"the factors of I - P_pi stay sparse (envelope work about {work:.2g}, median "
-            f"width {width:.0f} of {S:,}): direct policy-iteration steps",
-        )
+    direct, Ppi, work = _direct_route(model, cost, "I - P_pi")
+    if direct is not None:
+        return direct
     h, rate, span = _probe(model, cost)
     target = RVI_TOL * max(1.0, abs(span[1]))
     needed = np.inf if not 0.0 < rate < 1.0 else np.log(target / span[0]) / np.log(rate)
@@ -115,6 +106,26 @@ def average_route(model: MDP, objective: Objective) -> Route:
         f"{fill}, and RVI's span contracts only by {rate:.6g} per sweep (about "
         f"{needed:.3g} more sweeps): policy iteration with iterative (GMRES) evaluations",
     )
+
+
+def _direct_route(model: MDP, cost: np.ndarray, system: str):
+    """``(route, P_pi, work)``: policy iteration's route where its direct factors of
+    ``system`` are cheap (a small model, or factors that stay sparse for the greedy
+    policy of the costs: :func:`secopt.mdp.krylov.would_fill`), else ``None`` with the
+    greedy policy's matrix and the envelope work estimated."""
+    S = model.n_states
+    if S <= ITERATIVE_MIN_STATES:
+        return Route("pi", f"{S:,} states: direct policy-iteration steps are cheap"), None, 0.0
+    greedy = model.deterministic(model.action_of[model.greedy_pairs(cost)])
+    Ppi = model.policy_matrix(greedy)
+    work, width = envelope_work(Ppi, np.arange(S))  # I - P_pi's pattern: P_pi's and the diagonal
+    if would_fill(S, work, width):
+        return None, Ppi, work
+    why = (
+        f"the factors of {system} stay sparse (envelope work about {work:.2g}, median "
+        f"width {width:.0f} of {S:,}): direct policy-iteration steps"
+    )
+    return Route("pi", why), Ppi, work
 
 
 def _probe(model: MDP, cost: np.ndarray):
@@ -153,18 +164,9 @@ def discounted_route(model: MDP, objective: Objective) -> Route:
     >>> discounted_route(m, Objective({"c": 1.0})).method
     'pi'
     """
-    S = model.n_states
-    if S <= ITERATIVE_MIN_STATES:
-        return Route("pi", f"{S:,} states: direct policy-iteration steps are cheap")
-    cost = model.cost(objective)
-    greedy = model.deterministic(model.action_of[model.greedy_pairs(cost)])
-    work, width = envelope_work(model.policy_matrix(greedy), np.arange(S))
-    if work <= DIRECT_WORK or width <= WIDE_FRACTION * S:
-        return Route(
-            "pi",
-            f"the factors of I - beta P_pi stay sparse (envelope work about {work:.2g}): "
-            "direct policy-iteration steps",
-        )
+    direct, _, work = _direct_route(model, model.cost(objective), "I - beta P_pi")
+    if direct is not None:
+        return direct
     return Route(
         "vi",
         f"the factors of I - beta P_pi would fill in (envelope work about {work:.2g}): value "
