@@ -25,7 +25,7 @@ import numpy as np
 
 from secopt.plant.system import System
 
-__all__ = ["BlockStreams", "PlantRuns", "advance"]
+__all__ = ["BlockStreams", "PlantRuns", "advance", "end_batch"]
 
 
 class BlockStreams:
@@ -105,3 +105,15 @@ def advance(n, e, received, overheard, plant: PlantRuns | None, trace, acc: dict
     else:
         acc["estimation_error"] += trace.take(n, mode="clip")
         acc["eavesdropper_error"] += trace.take(e, mode="clip")
+
+
+def end_batch(acc: dict, sums: dict, step: int, per: int) -> int:
+    """The batches completed after ``step`` (0-based, batches of ``per`` steps); where a
+    batch ends at ``step``, its per-run sums ``acc`` move to its column of ``sums`` and
+    are zeroed."""
+    if (step + 1) % per:
+        return step // per
+    for name, total in acc.items():
+        sums[name][:, step // per] = total
+        total[:] = 0.0
+    return step // per + 1

@@ -68,7 +68,7 @@ from secopt.analysis.batch_means import (
     _statistics,
     partial_statistics,
 )
-from secopt.analysis.runs import BlockStreams, PlantRuns, advance
+from secopt.analysis.runs import BlockStreams, PlantRuns, advance, end_batch
 from secopt.analysis.simulate_link import link_action_grid, simulate_link_blocks
 from secopt.base import validate
 from secopt.base.errors import InputError
@@ -361,11 +361,7 @@ def _simulate_blocks(
                     b = beliefs_next[b, nu.astype(np.int64)]
                 acc["information"] += info
                 acc["transmission_rate"] += nu
-                if (step + 1) % per == 0:
-                    done = step // per + 1
-                    for m in PAPER_METRICS:
-                        sums[m][:, done - 1] = acc[m]
-                        acc[m][:] = 0.0
+                done = end_batch(acc, sums, step, per)
             k += m_
             if bar is not None:
                 bar.update(m_)

@@ -44,7 +44,7 @@ import numpy as np
 
 from secopt.analysis.along_time import counter_tables, half_logdet
 from secopt.analysis.batch_means import PartialRuns
-from secopt.analysis.runs import BlockStreams, PlantRuns, advance
+from secopt.analysis.runs import BlockStreams, PlantRuns, advance, end_batch
 from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.plant.link import MarkovChannel
@@ -181,12 +181,7 @@ def simulate_link_blocks(
                 acc["transmission_rate"] += nu > 0
                 if "energy" in acc:
                     acc["energy"] += power[nu]
-                step = k + i
-                if (step + 1) % per == 0:
-                    done = step // per + 1
-                    for name in names:
-                        sums[name][:, done - 1] = acc[name]
-                        acc[name][:] = 0.0
+                done = end_batch(acc, sums, k + i, per)
             k += m_
     except KeyboardInterrupt:  # the batches every run completed (batch_means, "Interrupted")
         raise PartialRuns({m: v[:, :done] for m, v in sums.items()}) from None
