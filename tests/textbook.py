@@ -283,3 +283,15 @@ def average_bracket(model, cost, policy):
     q = cost + model.P @ h
     D = np.minimum.reduceat(q, model.state_starts) - h
     return float(D.min()), float(g[model.start])
+
+
+def birth_death(n, up, down):
+    """A dense birth-death chain on ``0..n-1``: up with probability ``up``, down with
+    ``down``, else stay (reflecting ends). Its law is ``p(k) ~ (up / down)^k`` (detailed
+    balance)."""
+    P = np.zeros((n, n))
+    k = np.arange(n)
+    P[k[:-1], k[1:]] = up
+    P[k[1:], k[:-1]] = down
+    P[k, k] = 1.0 - P.sum(axis=1)
+    return P

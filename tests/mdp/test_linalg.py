@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 
 import secopt.mdp.linalg as linalg
 from secopt.mdp.linalg import gth_stationary, spectral_radius_below
+from tests.textbook import birth_death
 
 
 def test_gth_keeps_relative_accuracy_on_a_nearly_decomposable_birth_death_chain():
@@ -17,13 +18,7 @@ def test_gth_keeps_relative_accuracy_on_a_nearly_decomposable_birth_death_chain(
     relative, however small."""
     n = 6
     up, down = 1e-12, 0.5
-    P = np.zeros((n, n))
-    for i in range(n):
-        if i + 1 < n:
-            P[i, i + 1] = up
-        if i > 0:
-            P[i, i - 1] = down
-        P[i, i] = 1.0 - P[i].sum()
+    P = birth_death(n, up, down)
     ratio = up / down
     exact = ratio ** np.arange(n)
     exact /= exact.sum()
@@ -255,18 +250,8 @@ def test_gth_law_of_masses_spanning_past_the_floating_point_range():
     """A birth-death chain with up 0.09 and down 0.44 per step over 600 states: its law is
     geometric, p(k) proportional to (0.09 / 0.44)^k (detailed balance, a closed form),
     spanning 1e-413: the masses past 1e-308 of the largest are zero, the others exact."""
-    import numpy as np
-
-    from secopt.mdp.linalg import gth_stationary
-
     n, up, down = 600, 0.09, 0.44
-    P = np.zeros((n, n))
-    for k in range(n):
-        if k + 1 < n:
-            P[k, k + 1] = up
-        if k > 0:
-            P[k, k - 1] = down
-        P[k, k] = 1.0 - P[k].sum()
+    P = birth_death(n, up, down)
     p = gth_stationary(P)
     r = up / down
     k = np.arange(n)

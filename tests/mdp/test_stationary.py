@@ -113,13 +113,11 @@ def test_a_law_referred_to_a_light_state_is_taken_from_a_heavy_one():
     import scipy.sparse as sp
 
     from secopt.mdp.stationary import stationary_distribution
+    from tests.textbook import birth_death
 
     n, up, down = 1000, 0.44, 0.09
     k = np.arange(n)
-    rows = np.r_[k[:-1], k[1:], k]
-    cols = np.r_[k[1:], k[:-1], k]
-    stay = 1.0 - np.where(k < n - 1, up, 0.0) - np.where(k > 0, down, 0.0)
-    P = sp.csr_array((np.r_[np.full(n - 1, up), np.full(n - 1, down), stay], (rows, cols)))
+    P = sp.csr_array(birth_death(n, up, down))
     p = stationary_distribution(P, k, np.ones(n))
     r = down / up
     with np.errstate(under="ignore"):
