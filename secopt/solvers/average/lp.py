@@ -1,8 +1,8 @@
 r"""Average-cost problems by the occupation-measure LP: one call, an exact or certified answer.
 
-:func:`lp_result` runs the scaled LP (:mod:`secopt.solvers.backends.scaled_lp`: Clarabel directly,
-HiGHS with ``solver="HIGHS"``,
-other solvers through cvxpy), extracts and completes the policy by the Howard crossover
+:func:`lp_result` runs the scaled LP (:mod:`secopt.solvers.backends.scaled_lp`: Clarabel
+directly, HiGHS with ``solver="HIGHS"``, other solvers through cvxpy), extracts and
+completes the policy by the Howard crossover
 (:mod:`secopt.solvers.average.crossover`), and
 
 * without constraints, checks the LP's own value against the exact value of the returned
@@ -14,49 +14,48 @@ other solvers through cvxpy), extracts and completes the policy by the Howard cr
   duality gap; the LP's own value is only a starting point there (on badly truncated
   problems it can be off by 1e-3).
 
-Where the model's extension offers a smaller model of the same problem (a coarser
-truncation), the LP is solved on that one first and the full model only gets the Howard
-steps (:mod:`secopt.solvers.average.successive`, the default; ``successive=False`` solves the full
-LP): at N = 200 on the paper's model the LP runs on 1,681 states instead of 40,401, and
-the answer is the full LP's, or the full LP runs when the coarse model did not decide it.
-A constrained design's LP only warm-starts the exact dual ascent, so it is solved on the
-coarse model too.
+Where the model's extension offers a smaller model of the same problem (a coarser truncation),
+the LP is solved on that one first and the full model only gets the Howard steps
+(:mod:`secopt.solvers.average.successive`, the default; ``successive=False`` solves the full
+LP): at N = 200 on the paper's model the LP runs on 1,681 states instead of 40,401, and the
+answer is the full LP's, or the full LP runs when the coarse model did not decide it. A
+constrained design's LP only warm-starts the exact dual ascent, so it is solved on the coarse
+model too.
 
 Solver tolerance
 ----------------
 Without metric constraints the crossover, not the interior-point tolerance, is what makes
 the answer exact: the returned policy satisfies the Bellman optimality conditions with the
 exact bias, whatever interior point it started from. The IPM only has to identify the
-optimal actions where the mass is resolvable, and tightening it does not do that better:
-on the paper's information objective at N = 100, the policy extracted from the LP is
-4.6e-11 (beta = 0.01) and 2.9e-7 (beta = 0.7) above the optimum at Clarabel's default
-tolerance 1e-8, 4.3e-9 and 5.8e-8 at 1e-6, and 2.2e-7 and 2.9e-7 at 1e-4, with the same
-number of Howard steps (5 and 2) after it at 1e-6 and 1e-4; on a two-state Markov link,
-with three power levels and for the unknown eavesdropper the Howard steps are the same at
-1e-6 and 1e-4 too. Unconstrained solves therefore use :data:`CLARABEL_FAST_SETTINGS`
-(tolerances 1e-4, no iterative refinement: 20-30 % fewer iterations than at 1e-6, and
-cheaper ones; the value check above then allows 1e-3 between the LP's value and the
-exact value of its policy).
+optimal actions where the mass is resolvable, and tightening it does not do that better: on
+the paper's information objective at N = 100, the policy extracted from the LP is 4.6e-11
+(beta = 0.01) and 2.9e-7 (beta = 0.7) above the optimum at Clarabel's default tolerance
+1e-8, 4.3e-9 and 5.8e-8 at 1e-6, and 2.2e-7 and 2.9e-7 at 1e-4, with the same number of
+Howard steps (5 and 2) after it at 1e-6 and 1e-4; on a two-state Markov link, with three
+power levels and for the unknown eavesdropper the Howard steps are the same at 1e-6 and 1e-4
+too. Unconstrained solves therefore use :data:`CLARABEL_FAST_SETTINGS` (tolerances 1e-4, no
+iterative refinement: 20-30 % fewer iterations than at 1e-6, and cheaper ones; the value
+check above then allows 1e-3 between the LP's value and the exact value of its policy).
 With constraints the interior point's randomization *is* the answer on resolved states,
 so :data:`CLARABEL_SETTINGS` (the defaults, 1e-8) are used. A solve that does not end
 ``optimal``, or whose value fails the check above, is repeated with
 :data:`CLARABEL_SETTINGS` and every coefficient (``drop_tol = 0``), and with constraints
 once more with magnitudes of the objective alone (a loose budget on a fast-growing metric
-can dominate them), before anything is reported; ``solver.stats["first_attempt_error"]``
-then says why.
+can dominate them), and last unscaled (magnitudes that span 1e45, from costs of 1e-45
+beside 1, are more than Clarabel resolves), before anything is reported;
+``solver.stats["first_attempt_error"]`` then says why.
 
 Factorisation
 -------------
 Clarabel factorises the KKT system with QDLDL or faer (its default, a supernodal
-factorisation that pivots on the values), and neither is the faster on every model
-(measured at the same iterations): on the unknown eavesdropper faer takes 2.4 s against
-6.2-8.1 s at N = 10 and 7.9 s against 99 s at N = 11, where the factors fill in; on a
-Markov link with three channel states faer takes 11.5 s against 2.0 s at N = 60 (35 s
-against 6.6 s at N = 100), where its pivoting costs more than the fill saves; on the
-known eavesdropper with an i.i.d. or two-state link they are within 10 %. Unless
-``settings`` are given, QDLDL is used, or the factorisation a model's extension suggests
-(:meth:`secopt.mdp.core.MDP.hint` ``"kkt_method"``: the unknown eavesdropper's models
-suggest faer).
+factorisation that pivots on the values), and neither is the faster on every model (measured
+at the same iterations): on the unknown eavesdropper faer takes 2.4 s against 6.2-8.1 s at N
+= 10 and 7.9 s against 99 s at N = 11, where the factors fill in; on a Markov link with
+three channel states faer takes 11.5 s against 2.0 s at N = 60 (35 s against 6.6 s at N =
+100), where its pivoting costs more than the fill saves; on the known eavesdropper with an
+i.i.d. or two-state link they are within 10 %. Unless ``settings`` are given, QDLDL is used,
+or the factorisation a model's extension suggests (:meth:`secopt.mdp.core.MDP.hint`
+``"kkt_method"``: the unknown eavesdropper's models suggest faer).
 
 Size
 ----
@@ -312,6 +311,8 @@ def _interior_point(
         # a constrained metric far larger than the objective (a loose budget on a metric
         # that grows like rho(A)^(2n)) can dominate the magnitudes and spoil the scaling
         attempts.append((CLARABEL_SETTINGS, 0.0, model.magnitude(objective)))
+    if auto and weight.max() > 1.0:  # last, unscaled (module docstring)
+        attempts.append((CLARABEL_SETTINGS, 0.0, np.ones(model.n_states)))
     if auto:
         kkt = model.hint("kkt_method", "qdldl")
         attempts = [({**s_k, "direct_solve_method": kkt}, d, w) for s_k, d, w in attempts]

@@ -124,6 +124,24 @@ def test_fast_lp_failure_falls_back_to_plain(paper_system, paper_channel, monkey
     crosscheck(r, solve_rvi(m, obj))
 
 
+def test_magnitudes_that_span_1e45_fall_back_to_the_unscaled_lp():
+    """Hypothesis found it: states 0 -> 1 -> 2 (each left with probability 1/4), 2 absorbing,
+    costs 4e-154, 1 and 1.4e-45. The magnitudes are normalised by the typical positive
+    cost (1.4e-45), so state 1's is 7e44 and Clarabel fails twice; the last attempt,
+    unscaled, answers. By hand: the chain is absorbed in state 2 with probability one, so
+    the Cesàro average is its cost, 1.4e-45; the one policy's exact value."""
+    from secopt import MDP
+
+    S = 27  # as found; states 3..26 are absorbing with cost 0 and never reached
+    P = np.eye(S)
+    P[0, :2] = P[1, 1:3] = [0.75, 0.25]
+    C = np.zeros((S, 1))
+    C[:3, 0] = [4.08686335984275e-154, 1.0, 1.401298464324817e-45]
+    r = solve_lp(MDP.from_arrays([P], {"cost": C}), Objective({"cost": 1.0}))
+    assert r.objective == pytest.approx(1.401298464324817e-45, rel=1e-12)
+    assert "first_attempt_error" in r.solver.stats
+
+
 def test_lp_crossover_start_is_unichain():
     """Random problem from a sweep (rho(A) = 0.99, lambda = 0.3, N = 8): the LP's greedy
     completion of massless states waited into a closed set of its own, and the crossover
