@@ -34,8 +34,9 @@ SMALLEST_PROBABILITY = float(np.finfo(float).tiny)
 
 def from_arrays(P, costs: Mapping, start, admissible, actions, layout) -> dict:
     """``MDP`` fields from ``P`` (A, S, S) and ``(S, A)`` metric tables (``MDP.from_arrays``)."""
-    mats = _action_matrices(P)
-    A, S = len(mats), mats[0].shape[0]
+    dense = _dense_stack(P)  # one (A, S, S) array: its pairs' rows gathered at once
+    mats = _action_matrices(P) if dense is None else None
+    A, S = (len(mats), mats[0].shape[0]) if dense is None else dense.shape[:2]
     if admissible is None:
         mask = np.ones((S, A), dtype=bool)
     else:
@@ -46,8 +47,12 @@ def from_arrays(P, costs: Mapping, start, admissible, actions, layout) -> dict:
                 f"{validate.describe(admissible)} of shape {mask.shape}"
             )
     s_idx, a_idx = np.nonzero(mask)
-    stacked = sp.csr_array(sp.vstack(mats))  # row a*S + s is P[a][s]
-    sums = np.asarray(stacked.sum(axis=1)).ravel()[a_idx * S + s_idx]
+    if dense is None:
+        stacked = sp.csr_array(sp.vstack(mats))  # row a*S + s is P[a][s]
+        sums = np.asarray(stacked.sum(axis=1)).ravel()[a_idx * S + s_idx]
+    else:
+        rows = dense[a_idx, s_idx]
+        sums = rows.sum(axis=1)
     if sums.size and np.max(np.abs(sums - 1.0)) > ROW_SUM_ATOL:
         l = int(np.argmax(np.abs(sums - 1.0)))
         raise InputError(
@@ -60,7 +65,37 @@ def from_arrays(P, costs: Mapping, start, admissible, actions, layout) -> dict:
         ]
         for name, v in validate.mapping(costs, "costs").items()
     }
-    return _fields(S, s_idx, a_idx, stacked[a_idx * S + s_idx], tables, start, actions, A, layout)
+    rows = stacked[a_idx * S + s_idx] if dense is None else _csr_of_dense(rows)
+    return _fields(S, s_idx, a_idx, rows, tables, start, actions, A, layout)
+
+
+def _csr_of_dense(rows: np.ndarray) -> sp.csr_array:
+    """The canonical CSR of a dense matrix, without scipy's COO detour (which is most of a
+    small model's build)."""
+    r, c = np.nonzero(rows)
+    indptr = np.zeros(rows.shape[0] + 1, dtype=np.int64)
+    np.cumsum(np.bincount(r, minlength=rows.shape[0]), out=indptr[1:])
+    return sp.csr_array((rows[r, c], c, indptr), shape=rows.shape)
+
+
+def _dense_stack(P) -> np.ndarray | None:
+    """``P`` as one finite real ``(A, S, S)`` float array where it is one (an array, or
+    nested sequences of numbers), else ``None``: sparse matrices, ragged or non-finite
+    input take :func:`_action_matrices`, whose checks name the matrix at fault."""
+    if sp.issparse(P) or isinstance(P, (str, bytes, Mapping)):
+        return None
+    if isinstance(P, (list, tuple)) and any(sp.issparse(m) for m in P):
+        return None
+    try:
+        arr = np.asarray(P)
+    except (TypeError, ValueError):  # ragged
+        return None
+    if arr.ndim != 3 or arr.dtype.kind not in "iuf" or 0 in arr.shape:
+        return None
+    if arr.shape[1] != arr.shape[2]:
+        return None
+    arr = arr.astype(np.float64, copy=False)
+    return arr if np.isfinite(arr).all() else None
 
 
 def from_pairs(s_indices, a_indices, P, costs: Mapping, start, actions, layout) -> dict:
@@ -196,6 +231,8 @@ def checked_metrics(metrics, L: int) -> dict[str, np.ndarray]:
 def first_missing(S: int, s_idx: np.ndarray) -> None:
     """Raise naming the first of the ``S`` states without a pair (``s_idx`` sorted), in
     O(L): no array of ``S`` entries is built, as a P of 2^40 columns would need."""
+    if s_idx[0] == 0 and s_idx[-1] == S - 1 and np.count_nonzero(np.diff(s_idx)) == S - 1:
+        return  # S distinct sorted values in 0..S-1: every state
     states = np.unique(s_idx)
     if states.size == S:
         return
@@ -218,7 +255,10 @@ def checked_transitions(P, L: int, S: int) -> sp.csr_array:
         raise InputError(f"MDP.P must have shape ({L}, {S}), found {P.shape}")
     if P.nnz and not np.all(np.isfinite(P.data)):
         raise InputError("MDP.P must have finite entries, found NaN or inf")
-    rows = np.asarray(P.sum(axis=1)).ravel()
+    rows = np.zeros(L)
+    if P.nnz:  # reduceat gives an empty row the next entry: those are set to 0 after
+        rows = np.add.reduceat(P.data, np.minimum(P.indptr[:-1], P.nnz - 1))
+        rows[np.diff(P.indptr) == 0] = 0.0
     if np.max(np.abs(rows - 1.0)) > ROW_SUM_ATOL:
         l = int(np.argmax(np.abs(rows - 1.0)))
         raise InputError(f"MDP.P row {l} sums to {float(rows[l])!r}, expected 1")

@@ -49,6 +49,7 @@ import scipy.sparse.csgraph as csg
 from secopt.base.errors import SolverError
 from secopt.base.tolerances import LAW_CHECK_RTOL
 from secopt.mdp.core import MDP
+from secopt.mdp.dense import DENSE_MAX_STATES
 from secopt.mdp.evaluate import recurrent_classes
 from secopt.mdp.gth import CAREFUL_TIME, gth_solve
 from secopt.mdp.krylov import poisson_bias
@@ -243,12 +244,23 @@ def _careful(Ppi, cpi, classes, refs, g, h):
     return g, h
 
 
+def _row(Ppi, r: int) -> np.ndarray:
+    """Row ``r`` of ``Ppi`` as a dense vector (of a sparse one without a row extraction)."""
+    if isinstance(Ppi, np.ndarray):
+        return Ppi[r].copy()
+    row = np.zeros(Ppi.shape[1])
+    at = slice(Ppi.indptr[r], Ppi.indptr[r + 1])
+    np.add.at(row, Ppi.indices[at], Ppi.data[at])
+    return row
+
+
 def unichain_step(
     model: MDP, policy: np.ndarray, cost: np.ndarray, weight: np.ndarray, reference=None
-) -> tuple[np.ndarray, float, np.ndarray] | None:
-    """``(law, gain, bias)`` of a unichain ``policy`` from one factorisation (module
+) -> tuple[np.ndarray, float, np.ndarray, np.ndarray] | None:
+    """``(law, gain, bias, class)`` of a unichain ``policy`` from one factorisation (module
     docstring), or ``None`` where the two-solve path must run (multichain, nearly
-    decomposable, or a reference that turns out light twice).
+    decomposable, or a reference that turns out light twice). ``class`` holds the states
+    of the chain's one closed class.
 
     ``reference`` (a likely state, e.g. the previous step's likeliest) is eliminated last;
     default the state of least magnitude in the closed class. ``law`` is the stationary
@@ -259,18 +271,18 @@ def unichain_step(
     >>> import numpy as np
     >>> from secopt.mdp.core import MDP
     >>> m = MDP.from_arrays([[[0.5, 0.5], [0.2, 0.8]]], {"c": [[1.0], [0.0]]})
-    >>> p, g, h = unichain_step(m, np.ones((2, 1)), m.metrics["c"], np.ones(2))
+    >>> p, g, h, cls = unichain_step(m, np.ones((2, 1)), m.metrics["c"], np.ones(2))
     >>> np.round(p, 12).tolist(), round(g, 12), np.round(h, 12).tolist()
     ([0.285714285714, 0.714285714286], 0.285714285714, [0.0, -1.428571428571])
     """
-    Ppi = model.policy_matrix(policy)
+    S = model.n_states
+    Ppi = model.policy_matrix(policy, dense=S <= DENSE_MAX_STATES)  # secopt.mdp.dense
     classes = recurrent_classes(Ppi)
     if len(classes) != 1:
         return None
     cls = classes[0]
     if solved_by_gth(float(np.min(1.0 - Ppi.diagonal()[cls])), cls.size):
         return None  # the law needs GTH (secopt.mdp.stationary)
-    S = model.n_states
     in_class = np.zeros(S, dtype=bool)
     in_class[cls] = True
     w = np.asarray(weight, dtype=float)
@@ -286,9 +298,7 @@ def unichain_step(
             solve = factor_m_matrix(M, last=r, ordering=model.lu_ordering)
         except RuntimeError:  # SuperLU: "Factor is exactly singular"
             return None
-        row_r = np.zeros(S)  # P(r, .), without a sparse row extraction
-        at = slice(Ppi.indptr[r], Ppi.indptr[r + 1])
-        np.add.at(row_r, Ppi.indices[at], Ppi.data[at])
+        row_r = _row(Ppi, r)
         y = solve(w * row_r / w[r], "T")
         if not (np.all(np.isfinite(y)) and abs(y[r] - 1.0) <= LAW_CHECK_RTOL):
             return None
@@ -305,11 +315,11 @@ def unichain_step(
     g = float(p @ cpi)
     if getattr(solve, "iterative", False):  # a graph without order (secopt.mdp.krylov)
         h = poisson_bias(Ppi, p, cpi - g)
-        return None if h is None else (p, g, h - h[cls.min()])
+        return None if h is None else (p, g, h - h[cls.min()], cls)
     z = solve(np.column_stack([keep * cpi / w, keep / w]))
     if _needs_care(w * z[:, 1]):  # z[:, 1] holds the scaled times to reach r
         return None
     h = w * (z[:, 0] - g * z[:, 1])
     if not np.all(np.isfinite(h)):
         return None
-    return p, g, h - h[cls.min()]
+    return p, g, h - h[cls.min()], cls

@@ -30,6 +30,7 @@ from secopt.base.errors import InputError
 from secopt.base.tolerances import ROW_SUM_ATOL, UNIT_ROUNDOFF
 from secopt.mdp import adapters, arrays
 from secopt.mdp.arrays import SMALLEST_PROBABILITY
+from secopt.mdp.dense import dense_policy_rows
 from secopt.mdp.layout import StateLayout
 from secopt.mdp.linalg import policy_rows
 from secopt.mdp.objective import Constraint, Objective
@@ -376,10 +377,15 @@ class MDP:
         )
         return sp.csr_array(E @ self.P)
 
-    def policy_matrix(self, policy: np.ndarray) -> sp.csr_array:
-        """Transition matrix ``(S, S)`` of a stationary ``(S, n_actions)`` policy, canonical
-        CSR (:func:`~secopt.mdp.linalg.policy_rows`)."""
-        return policy_rows(self.P, self.state_starts, policy[self.state_of, self.action_of])
+    def policy_matrix(self, policy: np.ndarray, dense: bool = False):
+        """Transition matrix ``(S, S)`` of a stationary ``(S, n_actions)`` policy: canonical
+        CSR (:func:`~secopt.mdp.linalg.policy_rows`), or with ``dense`` an array."""
+        weights = policy[self.state_of, self.action_of]
+        if not dense:
+            return policy_rows(self.P, self.state_starts, weights)
+        if "_P_dense" not in self.__dict__:  # P's dense copy, kept (the model is frozen)
+            self.__dict__["_P_dense"] = self.P.toarray()
+        return dense_policy_rows(self.__dict__["_P_dense"], self.state_starts, weights)
 
     def policy_average(self, policy: np.ndarray, values: np.ndarray) -> np.ndarray:
         """Per-state average ``Σ_a π(a|s) values[pair(s, a)]``."""
@@ -395,8 +401,7 @@ class MDP:
         each normalised by its value at the start state (by the median of its positive
         values where the start's is 0, or negligible against that median: below the unit
         roundoff times it, where dividing by it would only overflow); floored at 1. It
-        depends on which
-        metrics matter, not on the weights, so the objectives of a trade-off (a beta sweep)
+        depends on which metrics matter, not on the weights, so the objectives of a trade-off (a beta sweep)
         share one scaling and one compiled LP (:mod:`secopt.solvers.backends.scaled_lp`)."""
         names = [m for m, w in objective.weights.items() if w != 0]
         names += [c.metric for c in constraints if c.metric not in names]

@@ -34,6 +34,7 @@ from secopt.base import validate
 from secopt.base.errors import InputError
 from secopt.base.tolerances import POLICY_ATOL
 from secopt.mdp.core import MDP
+from secopt.mdp.dense import closed_classes
 from secopt.mdp.gth import CAREFUL_TIME, gth_solve
 from secopt.mdp.objective import Objective
 from secopt.mdp.stationary import stationary_distribution
@@ -41,6 +42,7 @@ from secopt.mdp.stationary import stationary_distribution
 __all__ = [
     "Evaluation",
     "evaluate_policy",
+    "law_evaluation",
     "transient_average",
     "check_policy",
     "check_weight",
@@ -64,12 +66,17 @@ class Evaluation:
         Closed classes reachable from the start.
     absorption : ndarray
         Probability of ending in each class.
+    closed_classes : int, optional
+        The number of closed classes of the chain in all, where the evaluation counted
+        them (:func:`law_evaluation`); ``None`` where only those the start reaches were
+        found.
     """
 
     distribution: np.ndarray
     metrics: dict
     recurrent_classes: list
     absorption: np.ndarray
+    closed_classes: int | None = None
 
     def value(self, objective: Objective) -> float:
         """Long-run average of ``objective``."""
@@ -96,8 +103,11 @@ def recurrent_classes(P: sp.sparray, start=None) -> list[np.ndarray]:
     one state or an array of states).
 
     Uses strongly connected components (``scipy.sparse.csgraph``); a component is closed
-    when no transition leaves it.
+    when no transition leaves it. A dense ``P`` (a small model's) is read by its
+    reachability matrix (:func:`secopt.mdp.dense.closed_classes`).
     """
+    if isinstance(P, np.ndarray):
+        return closed_classes(P, start)
     P = P if isinstance(P, sp.csr_array) else sp.csr_array(P)
     if P.nnz and not np.all(P.data != 0):
         P = P.copy()  # the caller's matrix keeps its stored zeros
@@ -235,6 +245,24 @@ def evaluate_policy(
         recurrent_classes=classes,
         absorption=absorption,
     )
+
+
+def law_evaluation(model: MDP, policy: np.ndarray, law: np.ndarray, cls: np.ndarray) -> Evaluation:
+    """The :class:`Evaluation` of a ``policy`` whose chain has one closed class in all,
+    ``cls``, with stationary law ``law`` (zero outside it): what :func:`evaluate_policy`
+    computes, from a law already solved (policy iteration's unichain step,
+    :func:`secopt.mdp.bias.unichain_step`, factors the system once for law and bias).
+    ``policy`` is taken as checked.
+
+    Examples
+    --------
+    >>> m = MDP.from_arrays([[[0.5, 0.5], [0.2, 0.8]]], {"c": [[1.0], [0.0]]})
+    >>> ev = law_evaluation(m, np.ones((2, 1)), np.array([2 / 7, 5 / 7]), np.arange(2))
+    >>> round(ev.metrics["c"], 12), ev.closed_classes
+    (0.285714285714, 1)
+    """
+    metrics = {m: float(law @ model.policy_average(policy, v)) for m, v in model.metrics.items()}
+    return Evaluation(law, metrics, [cls], np.ones(1), closed_classes=1)
 
 
 def _absorption(P: sp.sparray, classes: list[np.ndarray], p0: np.ndarray) -> np.ndarray:

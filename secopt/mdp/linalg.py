@@ -59,6 +59,7 @@ import scipy.sparse.linalg as spla
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from secopt.base.errors import InputError
+from secopt.mdp.dense import DENSE_MAX_STATES, dense_factors
 from secopt.mdp.krylov import fills_in, iterative_solver
 
 __all__ = [
@@ -101,7 +102,12 @@ def scaled_m_matrix(P: sp.sparray, left: np.ndarray, right: np.ndarray) -> sp.sp
     >>> P = sp.csr_array([[0.5, 0.5], [0.2, 0.8]])
     >>> scaled_m_matrix(P, np.array([1.0, 0.0]), np.ones(2)).toarray().tolist()
     [[0.5, -0.5], [0.0, 1.0]]
+
+    A dense ``P`` gives the dense matrix, the same entries.
     """
+    if isinstance(P, np.ndarray):
+        left, right = np.asarray(left, dtype=float), np.asarray(right, dtype=float)
+        return np.eye(P.shape[0]) - (left[:, None] * P) * right[None, :]
     by_column = sp.issparse(P) and P.format == "csc"
     P = P if by_column else sp.csr_array(P)
     if not P.has_canonical_format:
@@ -145,6 +151,21 @@ def factor_m_matrix(M: sp.sparray, last=None, ordering: str = "natural"):
     >>> solve(np.array([1.0, 2.0])).tolist(), solve(np.array([1.0, 2.0]), "T").tolist()
     ([2.0, 2.0], [1.0, 2.5])
     """
+    if ordering not in ORDERINGS:
+        raise InputError(f"ordering must be one of {', '.join(ORDERINGS)}, found {ordering!r}")
+    m = M.shape[0]
+    if m <= DENSE_MAX_STATES:  # a small system: LAPACK's factors (secopt.mdp.dense)
+        tail = np.zeros(m, dtype=bool)
+        if last is not None:
+            tail[last] = True
+        order = np.argsort(tail, kind="stable")
+        return dense_factors(M, order, lambda: _sparse_factors(M, last, ordering))
+    return _sparse_factors(M, last, ordering)
+
+
+def _sparse_factors(M, last, ordering: str):
+    """:func:`factor_m_matrix` by SuperLU, or by GMRES where the factors would fill in."""
+    m = M.shape[0]
     if not (sp.issparse(M) and M.format in ("csr", "csc")):
         M = sp.csr_array(M)
     # SuperLU takes CSC: a CSR M's arrays are the CSC of M^T, so M^T is factored (no
@@ -152,7 +173,6 @@ def factor_m_matrix(M: sp.sparray, last=None, ordering: str = "natural"):
     transposed = M.format == "csr"
     if transposed:
         M = M.T
-    m = M.shape[0]
     degree = np.diff(M.indptr) + np.bincount(M.indices, minlength=m)
     hub = degree > max(HUB_DEGREE, HUB_FACTOR * _median(degree))
     tail = np.zeros(m, dtype=bool)
@@ -164,10 +184,8 @@ def factor_m_matrix(M: sp.sparray, last=None, ordering: str = "natural"):
         rank = np.full(m, body.size)
         rank[body[reverse_cuthill_mckee(pattern, symmetric_mode=True)]] = np.arange(body.size)
         order = np.lexsort((np.arange(m), rank, hub, tail))
-    elif ordering == "natural":
+    else:  # natural
         order = np.lexsort((np.arange(m), hub, tail))
-    else:
-        raise InputError(f"ordering must be one of {', '.join(ORDERINGS)}, found {ordering!r}")
 
     def direct():
         lu = spla.splu(

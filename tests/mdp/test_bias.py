@@ -69,7 +69,7 @@ def test_one_factorisation_gives_the_law_gain_and_bias(seed, transient):
     pol = m.deterministic(rng.integers(0, A, S))
     c = m.metrics["c"]
     w = 10 ** rng.uniform(0, 2, S)  # any positive scaling gives the same answer
-    law, g, h = unichain_step(m, pol, c, w)
+    law, g, h, cls = unichain_step(m, pol, c, w)
     Ppi = m.policy_matrix(pol).toarray()
     cpi = m.policy_average(pol, c)
     stacked = np.vstack([(np.eye(S) - Ppi).T, np.ones((1, S))])

@@ -3,8 +3,8 @@ r"""Average-cost policy iteration, multichain (Puterman 1994, §9.2), exact at e
 Each step evaluates the current policy exactly in every state: its gain :math:`g` and bias
 :math:`h` from the multichain evaluation equations (:func:`secopt.mdp.bias.gain_and_bias`),
 or for a unichain policy from one factorisation that gives the stationary law, the gain
-and the bias together (:func:`secopt.mdp.bias.unichain_step`; the policy returned is
-evaluated by :func:`~secopt.mdp.evaluate.evaluate_policy` once more at the end), then
+and the bias together (:func:`secopt.mdp.bias.unichain_step`, whose law is the policy's
+evaluation: :func:`~secopt.mdp.evaluate.law_evaluation`), then
 improves in two stages,
 
 .. math:: \pi'(s) \in \arg\min_{\nu \in G(s)}\; c(s,\nu) + \sum_{s'} P(s'|s,\nu)\, h(s'),
@@ -58,7 +58,7 @@ from secopt.base.tolerances import (
 )
 from secopt.mdp.bias import gain_and_bias, unichain_step
 from secopt.mdp.core import MDP
-from secopt.mdp.evaluate import Evaluation, check_policy, evaluate_policy
+from secopt.mdp.evaluate import Evaluation, check_policy, evaluate_policy, law_evaluation
 from secopt.mdp.objective import Objective
 from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
 
@@ -107,7 +107,7 @@ def improve_policy(
         key = hashlib.blake2b(pol.tobytes(), digest_size=16).digest()
         if key in seen and not tight:  # exact steps never return to a policy (docstring)
             if _tied(gains[seen[key] :]):  # a cycle of tied policies: this one is optimal
-                return _finished(model, pol, ev, objective, weight, h, it, changed)
+                return pol, ev, h, it, changed
             raise SolverError(
                 f"policy iteration returned to a policy it had left (step {it}): the "
                 "evaluations of this model are not accurate enough to order its policies; "
@@ -119,7 +119,7 @@ def improve_policy(
         if frozen is not None:
             better &= ~frozen
         if not np.any(better):
-            return _finished(model, pol, ev, objective, weight, h, it, changed)
+            return pol, ev, h, it, changed
         last = (pol.copy(), g, h, ev)
         idx = np.flatnonzero(better)
         first = model.greedy_pairs(q)
@@ -127,13 +127,6 @@ def improve_policy(
         pol[idx, model.action_of[first[idx]]] = 1.0
         changed[idx] = True
     raise SolverError(f"policy iteration did not terminate within {max_iter} iterations")
-
-
-def _finished(model: MDP, pol, ev, objective: Objective, weight, h, it, changed):
-    """:func:`improve_policy`'s answer, with the standard evaluation of ``pol``."""
-    if ev is None:
-        ev = evaluate_policy(model, pol, objective, weight=weight)
-    return pol, ev, h, it, changed
 
 
 def _tied(cycle: list[tuple[float, float]]) -> bool:
@@ -146,16 +139,18 @@ def _tied(cycle: list[tuple[float, float]]) -> bool:
 
 
 def _gain_and_bias(model: MDP, pol, cost, objective: Objective, weight, reference):
-    """``(gain, bias, evaluation or None, likeliest state)`` of ``pol``: one factorisation
-    for a unichain policy (:func:`~secopt.mdp.bias.unichain_step`, ``reference`` eliminated
-    last), else the multichain equations with the standard evaluation."""
+    """``(gain, bias, evaluation, likeliest state)`` of ``pol``: one factorisation for a
+    unichain policy (:func:`~secopt.mdp.bias.unichain_step`, ``reference`` eliminated
+    last, its law the evaluation), else the multichain equations with the standard
+    evaluation."""
     step = unichain_step(model, pol, cost, weight, reference)
     if step is None:  # multichain, or a law that needs the careful path
         ev = evaluate_policy(model, pol, objective, weight=weight)
         g, h = gain_and_bias(model, pol, cost, weight, ev)
         return g, h, ev, reference
-    law, gain, h = step
-    return np.full(model.n_states, gain), h, None, int(np.argmax(law))
+    law, gain, h, cls = step
+    ev = law_evaluation(model, pol, law, cls)
+    return np.full(model.n_states, gain), h, ev, int(np.argmax(law))
 
 
 def _improvable(model: MDP, pol, cost, g, h, tie_tol: float, tight: bool = False):
@@ -269,6 +264,7 @@ def pi_result(
     """
     t0 = time.perf_counter()
     pol, ev, h, it = policy_iteration(model, objective, initial=initial, max_iter=max_iter)
+    one_class = ev.closed_classes == 1  # the gain is one number: no multichain equations
     return stationary_result(
         model=model,
         policy=pol,
@@ -279,4 +275,5 @@ def pi_result(
         converged=True,
         iterations=it,
         values=h,
+        gain=np.full(model.n_states, ev.value(objective)) if one_class else None,
     )

@@ -188,8 +188,9 @@ def run_all(model: MDP, objective: Objective, constraints=()) -> StationaryResul
 def with_gain(res: StationaryResult, objective: Objective) -> StationaryResult:
     """``res`` with the gain of its policy in every state: one number where the policy's
     chain has one closed class, else the multichain evaluation equations. A randomized
-    constrained policy keeps its gain from the start (its ``objective``)."""
-    if res.bounds:
+    constrained policy keeps its gain from the start (its ``objective``); a result whose
+    method found it (policy iteration's unichain evaluation) keeps it."""
+    if res.bounds or res.gain is not None:
         return res
     model = res.model
     if len(recurrent_classes(model.policy_matrix(res.policy))) == 1:

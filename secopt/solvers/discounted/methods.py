@@ -64,9 +64,11 @@ from secopt.base.tolerances import (
     UNIT_ROUNDOFF,
 )
 from secopt.mdp.core import MDP
+from secopt.mdp.dense import DENSE_MAX_STATES
 from secopt.mdp.evaluate import check_policy
 from secopt.mdp.gth import CAREFUL_TIME, gth_solve
 from secopt.mdp.krylov import sparse_solve
+from secopt.mdp.linalg import scaled_m_matrix
 from secopt.mdp.objective import BoundRow, Constraint, Objective, bound_rows, lagrangian
 from secopt.solvers.parts import Bound, Crosscheck, DualityCertificate, SolverInfo, merge_equalities
 from secopt.solvers.valued import DiscountedResult
@@ -83,7 +85,9 @@ LP_MAX_HORIZON = 2e9
 
 
 def discounted_values(model: MDP, policy: np.ndarray, cost: np.ndarray, beta: float) -> np.ndarray:
-    """Exact :math:`v_\\pi = (I - \\beta P_\\pi)^{-1} c_\\pi` of a stationary policy.
+    """Exact :math:`v_\\pi = (I - \\beta P_\\pi)^{-1} c_\\pi` of a stationary policy: ``cost``
+    holds the pair costs ``(L,)``, or several as the columns of ``(L, k)`` (then one
+    factorisation solves for all, and ``v`` is ``(S, k)``).
 
     One sparse LU where the horizon :math:`1/(1-\\beta)` is at most
     :data:`~secopt.mdp.gth.CAREFUL_TIME`; past it the LU's pivots
@@ -98,14 +102,23 @@ def discounted_values(model: MDP, policy: np.ndarray, cost: np.ndarray, beta: fl
     >>> discounted_values(m, np.ones((1, 1)), m.metrics["c"], 0.5).tolist()
     [2.0]
     """
+    S, cost = model.n_states, np.asarray(cost, dtype=float)
+    if cost.ndim == 1:
+        c = model.policy_average(policy, cost)
+    else:
+        c = np.column_stack([model.policy_average(policy, col) for col in cost.T])
+    careful = beta > 0.0 and 1.0 / (1.0 - beta) > CAREFUL_TIME
+    if S <= DENSE_MAX_STATES and not careful:  # LAPACK, pivoting as spsolve does
+        Ppi = model.policy_matrix(policy, dense=True)
+        return np.linalg.solve(scaled_m_matrix(Ppi, np.full(S, beta), np.ones(S)), c)
     Ppi = model.policy_matrix(policy)
-    c = model.policy_average(policy, cost)
-    if beta > 0.0 and 1.0 / (1.0 - beta) > CAREFUL_TIME:
-        v = gth_solve(beta * Ppi, np.full(model.n_states, 1.0 - beta), c)
+    if careful:
+        v = gth_solve(beta * Ppi, np.full(S, 1.0 - beta), c)
         if v is not None:
             return v
-    M = sp.csc_array(sp.eye_array(model.n_states) - beta * Ppi)
-    return sparse_solve(M, c)  # GMRES where the LU would fill in (secopt.mdp.krylov)
+    M = scaled_m_matrix(Ppi, np.full(S, beta), np.ones(S))  # I - beta P_pi
+    v = sparse_solve(M, c)  # GMRES where the LU would fill in (secopt.mdp.krylov)
+    return v.reshape(c.shape)  # spsolve returns one column as a vector
 
 
 def _slack(model: MDP, cost: np.ndarray, beta: float, v: np.ndarray) -> np.ndarray:
@@ -319,10 +332,11 @@ def run_all(
 def _result(model, objective, beta, method, pol, v, it, t0, solver=None) -> DiscountedResult:
     """The :class:`DiscountedResult` of ``pol`` with its exact values ``v``."""
     alpha = model.start_distribution
-    metrics = {
-        m: float(alpha @ discounted_values(model, pol, val, beta))
-        for m, val in model.metrics.items()
-    }
+    metrics = {}
+    if model.metrics:  # one factorisation for every metric
+        table = np.column_stack(list(model.metrics.values()))
+        values = discounted_values(model, pol, table, beta)
+        metrics = {m: float(alpha @ values[:, k]) for k, m in enumerate(model.metrics)}
     return DiscountedResult(
         status="optimal",
         method=method,

@@ -26,6 +26,7 @@ from secopt.solvers.average.cmdp.certify import metric_range
 from tests.helpers import FORMULATIONS, highs_occupation_lp
 
 PAPER = FORMULATIONS / "paper-infinite-information-known.toml"
+EPS = float(np.finfo(float).eps)
 
 
 def _design(seed: int, K: int, N: int = 8):
@@ -163,7 +164,9 @@ def test_two_active_bounds_randomize_in_two_states():
 def test_a_slack_bound_gives_exactly_the_unconstrained_optimum(budget):
     """E[tr P] <= 1000 (or 100) on the paper's information trade-off: the optimum without
     the bound (RVI, deterministic) has E[tr P] = 4.44, so the bound is slack: the same
-    deterministic policy, to the last digit, multiplier 0, no LP solved."""
+    deterministic policy, to the last digit, multiplier 0, no LP solved. Its value is
+    that policy's exact evaluation by policy iteration's own factors, so it meets RVI's
+    (the same policy's law by another factorisation) to rounding: a few ulps."""
     p = load(PAPER)
     free = solve_rvi(p.model(), p.objective)
     with warnings.catch_warnings():
@@ -176,7 +179,7 @@ def test_a_slack_bound_gives_exactly_the_unconstrained_optimum(budget):
                 'solve.method="lp"',
             ],
         ).solve()
-    assert r.truncated.objective == free.truncated.objective
+    assert r.truncated.objective == pytest.approx(free.truncated.objective, rel=8 * EPS, abs=0)
     np.testing.assert_array_equal(r.policy, free.policy)
     assert r.randomized_states == 0 and r.bounds[0].multiplier == 0.0 and not r.bounds[0].active
     assert r.certificate.gap == 0.0
