@@ -104,3 +104,30 @@ def test_a_periodic_chain_meets_the_power_rule_through_its_damping():
     P = sp.csr_array((np.ones(n), (np.arange(n), (np.arange(n) + 1) % n)), shape=(n, n))
     p = power_law(P)
     assert p is not None and np.allclose(p, 1.0 / n, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("beta", [0.5, 0.99])
+def test_discounted_sweeps_meet_numpys_solve_within_their_bound(model, beta):
+    """MacQueen's bounds on a random sparse graph: the midpoint against numpy's dense
+    solve of (I - beta P_pi) v = c, to the acceptance bound (KRYLOV_RTOL of 2|v| + |c|),
+    for one column and for two at once."""
+    from secopt.mdp.krylov import KRYLOV_RTOL, discounted_sweeps
+
+    rng = np.random.default_rng(3)
+    Ppi = model.policy_matrix(model.deterministic(rng.integers(0, 3, S)))
+    C = rng.random((S, 2))
+    ref = np.linalg.solve(np.eye(S) - beta * Ppi.toarray(), C)
+    both = discounted_sweeps(Ppi, C, beta)
+    one = discounted_sweeps(Ppi, C[:, 0], beta)
+    bound = KRYLOV_RTOL * (2 * np.abs(ref).max(axis=0) + np.abs(C).max(axis=0))
+    assert np.all(np.abs(both - ref).max(axis=0) <= bound)
+    assert np.abs(one - ref[:, 0]).max() <= bound[0]
+
+
+def test_discounted_sweeps_give_up_on_a_periodic_chain():
+    """A two-cycle: the span of T v - v never shrinks (each sweep swaps the states), so
+    the sweeps give up (None) within their window and GMRES answers instead."""
+    from secopt.mdp.krylov import SWEEP_MAX, discounted_sweeps
+
+    P = sp.csr_array(np.array([[0.0, 1.0], [1.0, 0.0]]))
+    assert SWEEP_MAX > 20 and discounted_sweeps(P, np.array([1.0, 0.0]), 0.99) is None

@@ -67,7 +67,7 @@ from secopt.mdp.core import MDP
 from secopt.mdp.dense import DENSE_MAX_STATES
 from secopt.mdp.evaluate import check_policy
 from secopt.mdp.gth import CAREFUL_TIME, gth_solve
-from secopt.mdp.krylov import sparse_solve
+from secopt.mdp.krylov import discounted_sweeps, fills_in, sparse_solve
 from secopt.mdp.linalg import scaled_m_matrix
 from secopt.mdp.objective import BoundRow, Constraint, Objective, bound_rows, lagrangian
 from secopt.solvers.parts import Bound, Crosscheck, DualityCertificate, SolverInfo, merge_equalities
@@ -116,6 +116,10 @@ def discounted_values(model: MDP, policy: np.ndarray, cost: np.ndarray, beta: fl
         v = gth_solve(beta * Ppi, np.full(S, 1.0 - beta), c)
         if v is not None:
             return v
+    # a graph without order (I - beta P_pi has P_pi's envelope): sweeps with MacQueen's
+    # bounds, else GMRES (secopt.mdp.krylov)
+    if fills_in(Ppi, np.arange(S)) and (v := discounted_sweeps(Ppi, c, beta)) is not None:
+        return v
     M = scaled_m_matrix(Ppi, np.full(S, beta), np.ones(S))  # I - beta P_pi
     v = sparse_solve(M, c)  # GMRES where the LU would fill in (secopt.mdp.krylov)
     return v.reshape(c.shape)  # spsolve returns one column as a vector
