@@ -30,8 +30,10 @@ How
 Cost
     The states are ordered by reverse Cuthill-McKee, and the elimination runs on the
     band of that order (the fill of an LU without pivoting stays in the band): about
-    :math:`n\,b_l b_u` operations and one vectorised step per state. A birth-death queue
-    has bandwidth 1 (about 20 µs a state); a dense block of 500 states about 0.1 s.
+    :math:`n\,b_l b_u` operations. A narrow band (:data:`SCALAR_BAND`) is eliminated by a
+    loop over Python floats, a wide one by one vectorised step per state: a birth-death
+    queue (bandwidth 1) costs about 0.6 µs a state (18 µs vectorised, numpy's fixed cost
+    per call), a dense block of 500 states about 0.1 s.
     :func:`gth_solve` refuses (returns ``None``) past :data:`GTH_SOLVE_MAX_WORK`, and the
     caller keeps its LU. Callers use it only where the LU is known to lose digits (a
     hitting time past :data:`CAREFUL_TIME`), so fast-mixing models never pay for it.
@@ -206,8 +208,10 @@ def _band_factors(n, lower, upper, r, c, vals, e_in):
     below = np.arange(1, lower + 1)  # rows k + i below the pivot
     shear = np.arange(1, upper + 1)[None, :] - below[:, None] + lower  # band column of (k+i, k+j)
     right = slice(lower + 1, lower + 1 + upper)
+    if lower * upper <= SCALAR_BAND:
+        _scalar_elimination(n, lower, upper, band, e, d)
     # the band's diagonal (offset 0) is never read, so the updates need not skip it
-    for k in range(n):
+    for k in range(n if lower * upper > SCALAR_BAND else 0):
         u_row = band[k, right]
         d[k] = e[k] + u_row.sum()
         if lower:
@@ -226,6 +230,42 @@ def _band_factors(n, lower, upper, r, c, vals, e_in):
     rows = np.broadcast_to(np.arange(n)[:, None], cols.shape)
     valid = (cols >= 0) & (cols < n)
     return _triangles(n, band[:n], rows, cols, valid & (offsets < 0), valid & (offsets > 0), d)
+
+
+#: a band of at most this many lower x upper updates a pivot is eliminated by a loop over
+#: Python floats (about 0.5 µs a state at bandwidth one, against 18 µs for the vectorised
+#: step, whose fixed cost is numpy's calls)
+SCALAR_BAND = 64
+
+
+def _scalar_elimination(n, lower, upper, band, e, d) -> None:
+    """:func:`_band_factors`'s elimination, in place, one Python float at a time: the
+    same operations in the same order (each multiplier ``N[k+i, k] / d_k``, each update
+    ``l * N[k, k+j]`` added), without a numpy call per pivot."""
+    if lower == 1 and upper == 1:  # tridiagonal: the updates fall on the unread diagonal
+        a, u, E = band[:, 0].tolist(), band[:, 2].tolist(), e.tolist()
+        for k in range(n):
+            dk = E[k] + u[k]
+            d[k] = dk
+            if a[k + 1] != 0.0:
+                a[k + 1] /= dk  # kept: the multipliers
+                E[k + 1] += a[k + 1] * E[k]
+        band[:, 0] = a
+        return
+    B, E = band.tolist(), e.tolist()
+    for k in range(n):
+        row = B[k]
+        dk = E[k] + sum(row[lower + 1 : lower + 1 + upper])
+        d[k] = dk
+        for i in range(1, lower + 1):
+            below = B[k + i]
+            if below[lower - i] != 0.0:
+                mult = below[lower - i] / dk
+                below[lower - i] = mult  # kept: the multipliers
+                for j in range(1, upper + 1):
+                    below[j - i + lower] += mult * row[lower + j]
+                E[k + i] += mult * E[k]
+    band[:] = B
 
 
 def _dense_factors(n, r, c, vals, e):

@@ -136,3 +136,31 @@ def test_the_law_of_two_blocks_coupled_by_1e_12():
     P[5, 3], P[5, 0] = 1 - eps, eps
     law = gth.gth_law(sp.csr_array(P), 0)
     np.testing.assert_allclose(law, np.full(6, 1 / 6), rtol=1e-14)
+
+
+@pytest.mark.parametrize(
+    "lower, upper, seed", [(1, 1, 0), (1, 1, 1), (2, 1, 2), (1, 3, 3), (3, 2, 4)]
+)
+def test_the_scalar_elimination_is_the_vectorised_one(monkeypatch, lower, upper, seed):
+    """Banded substochastic chains of 400 states (past the dense size) whose moves reach
+    `lower` states back and `upper` ahead, some entries zero: the loop over Python floats
+    (SCALAR_BAND) and the vectorised step give the same solves, bit for bit, as both run
+    the same operations in the same order; and they solve the system (numpy's dense
+    solve, 1e-12)."""
+    import secopt.mdp.gth as gth
+
+    rng = np.random.default_rng(seed)
+    n = gth.DENSE_TRIANGLES + 200
+    offsets = [o for o in range(-lower, upper + 1) if o != 0]
+    diags = [rng.random(n - abs(o)) * (rng.random(n - abs(o)) < 0.8) for o in offsets]
+    Q = sp.diags_array(diags, offsets=offsets, shape=(n, n)).tocsr()
+    Q = sp.csr_array(Q / (1.2 * np.asarray(Q.sum(axis=1)).ravel().max()))
+    exits = 1.0 - np.asarray(Q.sum(axis=1)).ravel()
+    b = rng.random(n)
+    scalar = gth.gth_factor(Q, exits)
+    monkeypatch.setattr(gth, "SCALAR_BAND", -1)
+    vectorised = gth.gth_factor(Q, exits)
+    for trans in (False, True):
+        np.testing.assert_array_equal(scalar(b, trans), vectorised(b, trans))
+    M = np.eye(n) - Q.toarray()
+    np.testing.assert_allclose(scalar(b), np.linalg.solve(M, b), rtol=1e-12)
