@@ -132,12 +132,11 @@ def _probe(model: MDP, cost: np.ndarray):
     """:data:`PROBE_SWEEPS` transformed RVI sweeps from zero: the relative values reached
     (untransformed), the span's contraction per sweep over the second half, and the last
     span with the gain estimate ``(span, gain)``."""
-    Pa = (1.0 - TAU) * model.P
     h = np.zeros(model.n_states)
     spans = []
     gain = 0.0
     for _ in range(PROBE_SWEEPS):
-        Th = bellman_sweep(model, Pa, cost, h, TAU)
+        Th = bellman_sweep(model, model.P, cost, h, TAU)
         D = Th - h
         spans.append(float(D.max() - D.min()))
         gain = float(0.5 * (D.max() + D.min()))

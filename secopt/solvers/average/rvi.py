@@ -81,10 +81,13 @@ def bellman_q(model: MDP, cost: np.ndarray, h: np.ndarray) -> np.ndarray:
     return cost + model.P @ h
 
 
-def bellman_sweep(model: MDP, Pa, cost: np.ndarray, h: np.ndarray, tau: float) -> np.ndarray:
-    r"""One transformed Bellman step :math:`\min_\nu (c + P_a h) + \tau h` with
-    ``Pa`` :math:`= (1 - \tau) P` (module docstring, "Aperiodicity transform")."""
-    q = Pa @ h
+def bellman_sweep(model: MDP, P, cost: np.ndarray, h: np.ndarray, tau: float) -> np.ndarray:
+    r"""One transformed Bellman step :math:`\min_\nu (c + (1 - \tau) P h) + \tau h`
+    (module docstring, "Aperiodicity transform"); the product is scaled, not ``P`` (a
+    scaled copy of a dense model's 3e6 entries costs 9 ms, and its memory)."""
+    q = P @ h
+    if tau:
+        q *= 1.0 - tau
     q += cost
     if model.regular:  # strided np.minimum: ~50x faster than reshape(...).min(axis=1)
         n_act = model.n_actions
@@ -183,7 +186,6 @@ def rvi_result(
     starts = model.state_starts
     s0 = model.start
     S = model.n_states
-    Pa = (1.0 - tau) * P  # transformed transitions, scaled once
     if initial is None:
         h = np.zeros(S)
     else:
@@ -196,7 +198,7 @@ def rvi_result(
     last_span = np.inf
     restarted = False
     for it in range(1, max_iter + 1):
-        Th = bellman_sweep(model, Pa, c, h, tau)
+        Th = bellman_sweep(model, P, c, h, tau)
         if it % check_every == 0 or it == max_iter:
             D = Th - h
             slack = np.abs(Th)
