@@ -28,6 +28,17 @@ Discounted
     chain's mixing rate, not at :math:`\beta`: 32 sweeps on a random sparse model at
     :math:`\beta = 0.99`.
 
+Warm starts
+    Where policy iteration keeps its direct steps but one step costs many sweeps (a grid
+    world: an envelope of width :math:`k` on :math:`k^2` states), its start is the
+    greedy policy of value-iteration sweeps from zero (transformed RVI's; discounted,
+    VI's), as many as one step's envelope work buys, at most :data:`WARM_MAX_SWEEPS`,
+    ended once no state's action has improved past ties (``IMPROVE_RTOL``, as policy
+    iteration's own test) for :data:`WARM_STABLE` sweeps. From the costs' greedy policy
+    a grid's steps only move the frontier of good actions a few cells each (55 steps on
+    a 100 x 100 grid, 15 s); after 262 sweeps it takes 17 (1.7 s), and the discounted
+    solve 4 instead of 32. A queue, whose step costs less than a sweep, is not warmed.
+
 Either way the answer is certified: RVI's gain by the span bracket of its last Bellman
 step, which the exact evaluation of its greedy policy must meet
 (:mod:`secopt.solvers.average.rvi`), PI's by the optimality test of its last step.
@@ -41,7 +52,7 @@ import dataclasses
 import numpy as np
 
 from secopt.base.errors import SolverError
-from secopt.base.tolerances import RVI_TOL
+from secopt.base.tolerances import IMPROVE_RTOL, RVI_TOL
 from secopt.mdp.core import MDP
 from secopt.mdp.krylov import ITERATIVE_MIN_STATES, envelope_work, would_fill
 from secopt.mdp.objective import Objective
@@ -86,7 +97,7 @@ def average_route(model: MDP, objective: Objective) -> Route:
     cost = model.cost(objective)
     direct, Ppi, work = _direct_route(model, cost, "I - P_pi")
     if direct is not None:
-        return direct
+        return _warmed(model, cost, direct, work)
     h, rate, span = _probe(model, cost)
     target = RVI_TOL * max(1.0, abs(span[1]))
     needed = np.inf if not 0.0 < rate < 1.0 else np.log(target / span[0]) / np.log(rate)
@@ -128,6 +139,43 @@ def _direct_route(model: MDP, cost: np.ndarray, system: str):
     return Route("pi", why), Ppi, work
 
 
+#: value-iteration sweeps that warm policy iteration's start at most (module docstring,
+#: "Warm starts"), and the sweeps its greedy policy must stay unchanged to end them
+WARM_MAX_SWEEPS = 2000
+WARM_STABLE = 8
+
+
+def _warmed(model: MDP, cost: np.ndarray, route: Route, work: float, beta=None) -> Route:
+    """``route`` (policy iteration) from the greedy policy of value-iteration sweeps
+    (transformed RVI's, or with ``beta`` discounted), as many as one Howard step's
+    operations ``work`` buy (at most :data:`WARM_MAX_SWEEPS`), ended once the greedy
+    policy has not changed for :data:`WARM_STABLE` sweeps (module docstring, "Warm
+    starts"); ``route`` itself where a Howard step costs less than that."""
+    budget = min(WARM_MAX_SWEEPS, int(work / max(model.P.nnz, 1)))
+    if budget <= WARM_STABLE:
+        return route
+    h, pairs, stable, sweeps = np.zeros(model.n_states), None, 0, 0
+    while sweeps < budget and stable < WARM_STABLE:
+        sweeps += 1
+        q = model.P @ h
+        q *= 1.0 - TAU if beta is None else beta
+        q += cost
+        Th = model.state_min(q)
+        if pairs is None:
+            pairs = model.greedy_pairs(q)
+        else:  # a state keeps its action unless another is better past ties (as PI's steps)
+            better = q[pairs] > Th + IMPROVE_RTOL * np.maximum(1.0, np.abs(Th))
+            stable = 0 if better.any() else stable + 1
+            pairs = np.where(better, model.greedy_pairs(q), pairs)
+        if beta is None:  # the transformed step, referred to the start (secopt.solvers.average.rvi)
+            Th += TAU * h
+            Th -= Th[model.start]
+        h = Th
+    start = model.deterministic(model.action_of[pairs])
+    why = f"{route.why}, from the greedy policy of {sweeps} value-iteration sweeps"
+    return Route(route.method, why, {**route.options, "initial": start})
+
+
 def _probe(model: MDP, cost: np.ndarray):
     """:data:`PROBE_SWEEPS` transformed RVI sweeps from zero: the relative values reached
     (untransformed), the span's contraction per sweep over the second half, and the last
@@ -151,7 +199,7 @@ def _probe(model: MDP, cost: np.ndarray):
     return (1.0 - TAU) * h, min(rate, 1.0), (spans[-1], gain)
 
 
-def discounted_route(model: MDP, objective: Objective) -> Route:
+def discounted_route(model: MDP, objective: Objective, beta: float) -> Route:
     """The route of an unconstrained discounted solve (module docstring, "Discounted"):
     policy iteration where its direct factors are cheap, else value iteration with the
     span rule, at most :data:`VI_ROUTE_SWEEPS` sweeps before policy iteration takes over.
@@ -160,12 +208,13 @@ def discounted_route(model: MDP, objective: Objective) -> Route:
     --------
     >>> from secopt import MDP, Objective
     >>> m = MDP.from_arrays([[[0.5, 0.5], [0.2, 0.8]]], {"c": [[1.0], [0.0]]})
-    >>> discounted_route(m, Objective({"c": 1.0})).method
+    >>> discounted_route(m, Objective({"c": 1.0}), 0.9).method
     'pi'
     """
-    direct, _, work = _direct_route(model, model.cost(objective), "I - beta P_pi")
+    cost = model.cost(objective)
+    direct, _, work = _direct_route(model, cost, "I - beta P_pi")
     if direct is not None:
-        return direct
+        return _warmed(model, cost, direct, work, beta)
     return Route(
         "vi",
         f"the factors of I - beta P_pi would fill in (envelope work about {work:.2g}): value "
@@ -207,5 +256,5 @@ def run_chosen(model: MDP, objective: Objective, discount: float | None = None):
         return run_default(model, objective, route, {"pi": run_pi, "rvi": run_rvi})
     from secopt.solvers.discounted.methods import run_pi, run_vi
 
-    route = discounted_route(model, objective)
+    route = discounted_route(model, objective, discount)
     return run_default(model, objective, route, {"pi": run_pi, "vi": run_vi}, discount=discount)

@@ -152,3 +152,51 @@ def test_discounted_a_queue_keeps_policy_iteration():
     r = solve(m, O, discount=0.95)
     assert r.method == "pi" and "stay sparse" in r.solver.route
     np.testing.assert_allclose(r.values, solve(m, O, discount=0.95, method="vi").values, rtol=1e-10)
+
+
+def _grid_world(k: int, slip: float = 0.2) -> MDP:
+    """A k x k grid world: four moves, each slipping to either side with probability
+    slip / 2 (walls hold), cost 1 a step; the corner (k-1, k-1) sends back to (0, 0) at
+    cost 0 whatever the action."""
+    S = k * k
+    x, y = np.divmod(np.arange(S), k)
+    moves = [(1, 0), (0, 1), (-1, 0), (0, -1)]
+    P = np.zeros((4, S, S))
+    for a in range(4):
+        for (mx, my), p in ((moves[a], 1 - slip), (moves[(a + 1) % 4], slip / 2),
+                            (moves[(a + 3) % 4], slip / 2)):  # fmt: skip
+            target = np.clip(x + mx, 0, k - 1) * k + np.clip(y + my, 0, k - 1)
+            np.add.at(P[a], (np.arange(S), target), p)
+    P[:, S - 1, :] = 0.0
+    P[:, S - 1, 0] = 1.0
+    cost = np.ones((S, 4))
+    cost[S - 1] = 0.0
+    return MDP.from_arrays([sp.csr_array(p) for p in P], {"cost": cost})
+
+
+def test_a_grid_world_warms_policy_iteration_with_value_iteration_sweeps():
+    """A 40 x 40 grid world: its factors stay sparse, and a Howard step costs as much as
+    a hundred sweeps, so policy iteration starts from the greedy policy of value
+    iteration's sweeps (the route says how many), which takes fewer steps than from the
+    greedy policy of the costs; the gain equals forced PI's (the cold start) and the
+    LP's, and the discounted values forced PI's and VI's."""
+    m = _grid_world(40)
+    r = solve(m, O)
+    assert r.method == "pi" and "value-iteration sweeps" in r.solver.route
+    cold = solve(m, O, method="pi")
+    assert r.iterations < cold.iterations
+    assert r.objective == pytest.approx(cold.objective, rel=1e-12)
+    assert r.objective == pytest.approx(solve(m, O, method="lp").objective, rel=1e-9)
+    d = solve(m, O, discount=0.99)
+    assert "value-iteration sweeps" in d.solver.route
+    for method in ("pi", "vi"):
+        np.testing.assert_allclose(
+            d.values, solve(m, O, discount=0.99, method=method).values, rtol=1e-10
+        )
+
+
+def test_a_cheap_howard_step_is_not_warmed():
+    """A tridiagonal queue: a Howard step costs less than one sweep's worth of
+    WARM_STABLE sweeps, so policy iteration starts from the costs' greedy policy."""
+    r = solve(service_queue(n=800), O)
+    assert "value-iteration sweeps" not in r.solver.route
