@@ -269,10 +269,11 @@ SWEEP_WINDOW = 10
 SWEEP_SHRINK = 0.1
 
 
-def sparse_solve(M: sp.sparray, b: np.ndarray) -> np.ndarray:
+def sparse_solve(M: sp.sparray, b: np.ndarray, fill: bool | None = None) -> np.ndarray:
     """``M^{-1} b`` for a non-singular M-matrix: scipy's ``spsolve`` (COLAMD, partial
-    pivoting), or GMRES where elimination in index order would fill in (:func:`fills_in`),
-    checked by its residual and falling back to ``spsolve``.
+    pivoting), or GMRES where elimination in index order would fill in (:func:`fills_in`,
+    or ``fill`` where the caller has tested it), checked by its residual and falling back
+    to ``spsolve``.
 
     Examples
     --------
@@ -286,7 +287,7 @@ def sparse_solve(M: sp.sparray, b: np.ndarray) -> np.ndarray:
             spla.spsolve(A if trans == "N" else sp.csc_array(A.T), rhs)
         )
 
-    if fills_in(A, np.arange(A.shape[0])):
+    if fills_in(A, np.arange(A.shape[0])) if fill is None else fill:
         return iterative_solver(A, direct)(np.asarray(b, dtype=float))
     return direct()(np.asarray(b, dtype=float))
 

@@ -118,10 +118,11 @@ def discounted_values(model: MDP, policy: np.ndarray, cost: np.ndarray, beta: fl
             return v
     # a graph without order (I - beta P_pi has P_pi's envelope): sweeps with MacQueen's
     # bounds, else GMRES (secopt.mdp.krylov)
-    if fills_in(Ppi, np.arange(S)) and (v := discounted_sweeps(Ppi, c, beta)) is not None:
+    fill = fills_in(Ppi, np.arange(S))
+    if fill and (v := discounted_sweeps(Ppi, c, beta)) is not None:
         return v
-    M = scaled_m_matrix(Ppi, np.full(S, beta), np.ones(S))  # I - beta P_pi
-    v = sparse_solve(M, c)  # GMRES where the LU would fill in (secopt.mdp.krylov)
+    M = sp.csc_array(sp.eye_array(S) - beta * Ppi)
+    v = sparse_solve(M, c, fill)  # GMRES where the LU would fill in (secopt.mdp.krylov)
     return v.reshape(c.shape)  # spsolve returns one column as a vector
 
 
