@@ -52,10 +52,11 @@ from secopt.mdp.core import MDP
 from secopt.mdp.dense import DENSE_MAX_STATES
 from secopt.mdp.evaluate import recurrent_classes
 from secopt.mdp.gth import CAREFUL_TIME, gth_solve
-from secopt.mdp.krylov import poisson_bias
+from secopt.mdp.krylov import poisson_bias, power_law
 from secopt.mdp.linalg import factor_m_matrix, scaled_m_matrix, solve_m_matrix
 from secopt.mdp.stationary import (
     LIGHT_REFERENCE,
+    POWER_MAX_SPREAD,
     solved_by_gth,
     stationary_distribution,
 )
@@ -244,6 +245,20 @@ def _careful(Ppi, cpi, classes, refs, g, h):
     return g, h
 
 
+def _power(Ppi, in_class: np.ndarray, w: np.ndarray) -> np.ndarray | None:
+    """The law by damped power iteration (:func:`secopt.mdp.krylov.power_law`, accepted at
+    the Krylov backward error) where the magnitudes of the class span at most
+    ``POWER_MAX_SPREAD``, as :func:`~secopt.mdp.stationary.stationary_distribution`
+    takes it; ``None`` otherwise, or where it does not converge."""
+    if w[in_class].max() > POWER_MAX_SPREAD * w[in_class].min():
+        return None
+    p = power_law(Ppi)
+    if p is None:
+        return None
+    p = np.where(in_class, np.clip(p, 0.0, None), 0.0)
+    return p / p.sum()
+
+
 def _row(Ppi, r: int) -> np.ndarray:
     """Row ``r`` of ``Ppi`` as a dense vector (of a sparse one without a row extraction)."""
     if isinstance(Ppi, np.ndarray):
@@ -298,6 +313,8 @@ def unichain_step(
             solve = factor_m_matrix(M, last=r, ordering=model.lu_ordering)
         except RuntimeError:  # SuperLU: "Factor is exactly singular"
             return None
+        if getattr(solve, "iterative", False) and (p := _power(Ppi, in_class, w)) is not None:
+            break  # a fast-mixing graph's law by power iteration (secopt.mdp.stationary)
         row_r = _row(Ppi, r)
         y = solve(w * row_r / w[r], "T")
         if not (np.all(np.isfinite(y)) and abs(y[r] - 1.0) <= LAW_CHECK_RTOL):

@@ -262,6 +262,31 @@ def discounted_sweeps(P: sp.sparray, c: np.ndarray, beta: float) -> np.ndarray |
     return None
 
 
+def _bias_sweeps(P: sp.csr_array, excess: np.ndarray) -> np.ndarray | None:
+    r"""A solution of :math:`(I - P)x = b` (``b = excess``, summing to zero under the law)
+    by the damped sweeps of :func:`poisson_bias`, whose fixed point is :math:`x / (1 -
+    \tau)`; accepted where :math:`\|b - (I - P)x\|_\infty \le` :data:`KRYLOV_RTOL`
+    :math:`(2\|x\|_\infty + \|b\|_\infty)` (checked every :data:`POWER_CHECK` sweeps);
+    ``None`` where the residual stops shrinking (a slowly mixing chain) or
+    :data:`SWEEP_MAX` sweeps do not meet it."""
+    tau = POWER_DAMPING
+    h, residuals = excess.copy(), []
+    for sweep in range(1, SWEEP_MAX + 1):
+        Ph = P @ h
+        if sweep % POWER_CHECK == 0:
+            x = (1.0 - tau) * h
+            r = float(np.max(np.abs(excess - (x - (1.0 - tau) * Ph))))
+            size = 2.0 * float(np.max(np.abs(x))) + float(np.max(np.abs(excess)))
+            if r <= KRYLOV_RTOL * size:
+                return x
+            residuals.append(r)
+            window = SWEEP_WINDOW // POWER_CHECK
+            if len(residuals) > window and r > SWEEP_SHRINK * residuals[-1 - window]:
+                return None
+        h = excess + tau * h + (1.0 - tau) * Ph
+    return None
+
+
 #: sweeps of :func:`discounted_sweeps` at most; it gives up when its bounds narrow by
 #: less than SWEEP_SHRINK over SWEEP_WINDOW sweeps
 SWEEP_MAX = 200
@@ -299,7 +324,10 @@ def poisson_bias(Ppi: sp.sparray, law: np.ndarray, excess: np.ndarray) -> np.nda
     is never formed). Its eigenvalues are 1 and :math:`1 - \lambda_i(P_\pi)`, so a chain
     that mixes fast converges in a few dozen iterations whatever its size, where the
     expected times to reach one state (the direct route's second column) grow with the
-    size. ``None`` if the residual check fails (the caller then takes the careful path).
+    size. Damped sweeps :math:`h \leftarrow (c_\pi - g) + (\tau I + (1 - \tau)P_\pi)h`
+    come first (:func:`_bias_sweeps`: no orthogonalisations, about a tenth of GMRES's
+    cost on a random sparse graph), under the same residual test. ``None`` if the
+    residual check fails (the caller then takes the careful path).
 
     Examples
     --------
@@ -311,6 +339,9 @@ def poisson_bias(Ppi: sp.sparray, law: np.ndarray, excess: np.ndarray) -> np.nda
     """
     P = sp.csr_array(Ppi)
     n = P.shape[0]
+    h = _bias_sweeps(P, np.asarray(excess, dtype=float))
+    if h is not None:
+        return h - float(law @ h)
     op = spla.LinearOperator((n, n), lambda x: x - P @ x + float(law @ x), dtype=float)
     # ||I - P + 1 p||_inf <= 3 bounds the operator in the acceptance
     h, ok = _refined_gmres(op, np.asarray(excess, dtype=float), 3.0)
