@@ -335,13 +335,18 @@ def run_all(
 
 
 def _result(model, objective, beta, method, pol, v, it, t0, solver=None) -> DiscountedResult:
-    """The :class:`DiscountedResult` of ``pol`` with its exact values ``v``."""
+    """The :class:`DiscountedResult` of ``pol`` with its exact values ``v`` (of the
+    objective's pair costs): a metric equal to those costs takes ``v``, the others one
+    factorisation together."""
     alpha = model.start_distribution
-    metrics = {}
-    if model.metrics:  # one factorisation for every metric
-        table = np.column_stack(list(model.metrics.values()))
+    cost = model.cost(objective)
+    own = {m: float(alpha @ v) for m, val in model.metrics.items() if np.array_equal(val, cost)}
+    others = [m for m in model.metrics if m not in own]
+    if others:
+        table = np.column_stack([model.metrics[m] for m in others])
         values = discounted_values(model, pol, table, beta)
-        metrics = {m: float(alpha @ values[:, k]) for k, m in enumerate(model.metrics)}
+        own.update({m: float(alpha @ values[:, k]) for k, m in enumerate(others)})
+    metrics = {m: own[m] for m in model.metrics}
     return DiscountedResult(
         status="optimal",
         method=method,
