@@ -358,8 +358,8 @@ class MDP:
 
     @property
     def lu_ordering(self) -> str:
-        """Order of the sparse solves (:mod:`secopt.mdp.linalg`): hint or ``"natural"``."""
-        return self.hint("lu_ordering", "natural")
+        """The sparse solves' order (:mod:`secopt.mdp.linalg`): hint, ``"natural"``, ``"auto"``."""
+        return self.hint("lu_ordering", "natural" if self.extensions else "auto")  # a bare model
 
     # -------------------------------------------------------------- policies
     def deterministic(self, actions: np.ndarray) -> np.ndarray:
@@ -401,8 +401,8 @@ class MDP:
         each normalised by its value at the start state (by the median of its positive
         values where the start's is 0, or negligible against that median: below the unit
         roundoff times it, where dividing by it would only overflow); floored at 1. It
-        depends on which metrics matter, not on the weights, so the objectives of a trade-off (a beta sweep)
-        share one scaling and one compiled LP (:mod:`secopt.solvers.backends.scaled_lp`)."""
+        depends on which metrics matter, not on the weights, so a trade-off's objectives
+        (a beta sweep) share one scaling and one LP (:mod:`secopt.solvers.backends.scaled_lp`)."""
         names = [m for m, w in objective.weights.items() if w != 0]
         names += [c.metric for c in constraints if c.metric not in names]
         self.check_metrics(names)

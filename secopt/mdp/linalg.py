@@ -1,54 +1,56 @@
 r"""Sparse solves for the chains of counter models (stationary laws, biases, passage sums).
 
 The matrices solved here are diagonally scaled non-singular M-matrices ``I - D P D^{-1}``
-(``P`` substochastic or stochastic with one row replaced). Elimination without pivoting
-is stable for them, and the ordering decides the fill: reset targets such as ``(0, n_e)``
-have a predecessor in every row of the grid, so eliminating them first fills the factors
-(COLAMD: 7.5e7 non-zeros at N = 200). Ordering these "hub" states last, with the rest in
-index order, leaves an almost triangular factor (4e5 non-zeros).
+(``P`` substochastic or stochastic with one row replaced). Elimination without pivoting is
+stable for them, and the ordering decides the fill: reset targets such as ``(0, n_e)`` have
+a predecessor in every row of the grid, so eliminating them first fills the factors (COLAMD:
+7.5e7 non-zeros at N = 200). Ordering these "hub" states last, with the rest in index order,
+leaves an almost triangular factor (4e5 non-zeros).
 
 Orderings
-    ``"natural"`` (the default): the states in index order, hubs last. ``"rcm"``: the
-    non-hub states in reverse Cuthill-McKee order of the symmetrised pattern, then the
-    hubs. A model says which suits it (:meth:`secopt.mdp.core.MDP.hint`
-    ``"lu_ordering"``): a counter grid's index order already follows its moves, while the
-    states of a belief chain jump across the index (the belief's successor is its history
-    shifted), where index order fills the factors (an unknown-eavesdropper model on a
-    Gilbert-Elliott link, 15,302 states: fill 275 and 4.2 s against 1.1 s). Either way the
-    ``last`` states are eliminated last. A large natural-order system whose elimination
-    would fill in (a random sparse graph) is solved iteratively instead
-    (:mod:`secopt.mdp.krylov`).
+    ``"natural"`` (the default): the states in index order, hubs last. ``"rcm"``: the non-hub
+    states in reverse Cuthill-McKee order of the symmetrised pattern, then the hubs. A model
+    says which suits it (:meth:`secopt.mdp.core.MDP.hint` ``"lu_ordering"``): a counter
+    grid's index order already follows its moves, while the states of a belief chain jump
+    across the index (the belief's successor is its history shifted), where index order
+    fills the factors (an unknown-eavesdropper model on a Gilbert-Elliott link, 15,302
+    states: fill 275 and 4.2 s against 1.1 s). Either way the ``last`` states are eliminated
+    last. A large natural-order system whose elimination would fill in (a random sparse
+    graph) is solved iteratively instead (:mod:`secopt.mdp.krylov`). ``"auto"`` (a bare
+    model's) is ``"natural"`` but past :data:`LATTICE_WORK` takes SuperLU's minimum degree
+    (a 100,000-state grid world: 0.5 s and 4e6 non-zeros, against 6.1 s and 4.5e7),
+    unpivoted (a symmetric order keeps an M-matrix one; a replaced reference row is an
+    identity row, which updates nothing); the paper's counter grids, whose estimate
+    (4.8e11 at N = 200) is far above their hub-last factors, keep ``"natural"``.
 
 Supernodes
     SuperLU groups columns into supernodes (dense blocks for BLAS), and by default also
-    *relaxes* them, merging small neighbouring subtrees into one block. The factors of
-    these nearly triangular orderings have few wide blocks, and relaxed blocks only add
-    work: with ``relax = 1`` and ``panel_size = 1`` the same factors (the same non-zeros)
-    take 18.6 ms against 34.0 ms at 40,401 states (the paper's model at N = 200), 17.0
-    against 23.5 ms on a Gilbert-Elliott link at N = 100, and 0.15 against 0.25 ms at 441
-    states (the convergence check of N = 10).
+    *relaxes* them, merging small neighbouring subtrees into one block. The factors of these
+    nearly triangular orderings have few wide blocks, and relaxed blocks only add work: with
+    ``relax = 1`` and ``panel_size = 1`` the same factors (the same non-zeros) take 18.6 ms
+    against 34.0 ms at 40,401 states (the paper's model at N = 200), 17.0 against 23.5 ms on
+    a Gilbert-Elliott link at N = 100, and 0.15 against 0.25 ms at 441 states (the
+    convergence check of N = 10).
 
 Transposed factors
-    SuperLU factors a matrix in CSC. A CSR matrix's arrays are the CSC arrays of its
-    transpose, so :func:`factor_m_matrix` factors :math:`M^T` for a CSR :math:`M` (no
-    conversion: at 121 states one costs 46 µs, nearly SuperLU's 56 µs factorisation) and
-    solves :math:`M y = b` as :math:`(M^T)^T y = b`. The pivots are the same: the LU of
-    :math:`M^T` in the same order is :math:`(U^T D^{-1})(D L^T)`, and its rounding is
-    that of the same elimination of a diagonally dominant M-matrix, by columns instead
-    of rows.
+    SuperLU factors a matrix in CSC. A CSR matrix's arrays are the CSC arrays of its transpose,
+    so :func:`factor_m_matrix` factors :math:`M^T` for a CSR :math:`M` (no conversion: at
+    121 states one costs 46 µs, nearly SuperLU's 56 µs factorisation) and solves :math:`M y
+    = b` as :math:`(M^T)^T y = b`. The pivots are the same: the LU of :math:`M^T` in the
+    same order is :math:`(U^T D^{-1})(D L^T)`, and its rounding is that of the same
+    elimination of a diagonally dominant M-matrix, by columns instead of rows.
 
 Spectral radius tests
-    Whether a counter's tail is finite asks whether :math:`\rho(T) < \ell` for a
-    non-negative survival matrix :math:`T` (:mod:`secopt.models.tails`), and a bracket often
-    decides it without the eigenvalues (:func:`spectral_radius_below`): for
-    :math:`y_k = T^k \mathbf 1`, :math:`\rho(T) \le \|T^k\|_\infty^{1/k} =
-    (\max_i y_{k,i})^{1/k}` (an induced norm bounds the spectral radius), and the
-    Collatz-Wielandt bounds: :math:`\rho(T) \ge \alpha` whenever :math:`Ty \ge \alpha y`
-    for some :math:`y \ge 0`, :math:`y \ne 0`, so :math:`\min_{y_i > 0} (Ty)_i / y_i \le
-    \rho(T)`, and :math:`\rho(T) \le \max_i (Ty)_i / y_i` when :math:`y > 0` (Horn and
-    Johnson, *Matrix Analysis*, ch. 8). Up to :data:`RADIUS_BRACKET_STEPS` products
-    decide when the bracket clears :math:`\ell` by :data:`RADIUS_MARGIN` relative;
-    otherwise the eigenvalues do (:func:`spectral_radius`).
+    Whether a counter's tail is finite asks whether :math:`\rho(T) < \ell` for a non-negative
+    survival matrix :math:`T` (:mod:`secopt.models.tails`), and a bracket often decides it
+    without the eigenvalues (:func:`spectral_radius_below`): for :math:`y_k = T^k \mathbf
+    1`, :math:`\rho(T) \le \|T^k\|_\infty^{1/k} = (\max_i y_{k,i})^{1/k}` (an induced norm
+    bounds the spectral radius), and the Collatz-Wielandt bounds: :math:`\rho(T) \ge \alpha`
+    whenever :math:`Ty \ge \alpha y` for some :math:`y \ge 0`, :math:`y \ne 0`, so
+    :math:`\min_{y_i > 0} (Ty)_i / y_i \le \rho(T)`, and :math:`\rho(T) \le \max_i (Ty)_i /
+    y_i` when :math:`y > 0` (Horn and Johnson, *Matrix Analysis*, ch. 8). Up to
+    :data:`RADIUS_BRACKET_STEPS` products decide when the bracket clears :math:`\ell` by
+    :data:`RADIUS_MARGIN` relative; otherwise the eigenvalues do (:func:`spectral_radius`).
 """
 
 from __future__ import annotations
@@ -60,7 +62,7 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from secopt.base.errors import InputError
 from secopt.mdp.dense import DENSE_MAX_STATES, dense_factors
-from secopt.mdp.krylov import fills_in, iterative_solver
+from secopt.mdp.krylov import ITERATIVE_MIN_STATES, envelope_work, iterative_solver, would_fill
 
 __all__ = [
     "factor_m_matrix",
@@ -74,17 +76,17 @@ __all__ = [
 ]
 
 #: the elimination orders of :func:`factor_m_matrix` (module docstring, "Orderings")
-ORDERINGS = ("natural", "rcm")
+ORDERINGS = ("natural", "rcm", "auto")
 
-#: a state with more non-zeros in its row and column than this, and than HUB_FACTOR times
-#: the median state's, is a hub (a Markov channel multiplies every state's degree by its
-#: number of channel states, so the threshold scales with the median). On a 21 x 21 grid
-#: (the convergence check of N = 10) a reset target has 25 non-zeros against a median of
-#: 7: at 4 times the median it was no hub and the factor filled in completely (98,001
-#: non-zeros, 1.8 ms; 4,691 and 0.7 ms at 3 times). On the 11 x 11 grid of N = 10 itself
-#: it has 15 against 7, and the stationary law's factor held 6,307 non-zeros of 14,641
-#: at 3 times the median and 16 (0.30 ms); 1,079 at twice the median and 10 (0.06 ms),
-#: the same factors from N = 20 on and on a Gilbert-Elliott link at N = 60
+#: a state with more non-zeros in its row and column than this, and than HUB_FACTOR times the
+#: median state's, is a hub (a Markov channel multiplies every state's degree by its number of
+#: channel states, so the threshold scales with the median). On a 21 x 21 grid (the convergence
+#: check of N = 10) a reset target has 25 non-zeros against a median of 7: at 4 times the median
+#: it was no hub and the factor filled in completely (98,001 non-zeros, 1.8 ms; 4,691 and 0.7 ms
+#: at 3 times). On the 11 x 11 grid of N = 10 itself it has 15 against 7, and the stationary law's
+#: factor held 6,307 non-zeros of 14,641 at 3 times the median and 16 (0.30 ms); 1,079 at twice
+#: the median and 10 (0.06 ms), the same factors from N = 20 on and on a Gilbert-Elliott link at N
+#: = 60
 HUB_DEGREE = 10
 HUB_FACTOR = 2
 
@@ -156,8 +158,7 @@ def factor_m_matrix(M: sp.sparray, last=None, ordering: str = "natural"):
     m = M.shape[0]
     if m <= DENSE_MAX_STATES:  # a small system: LAPACK's factors (secopt.mdp.dense)
         tail = np.zeros(m, dtype=bool)
-        if last is not None:
-            tail[last] = True
+        tail[np.asarray([] if last is None else last, dtype=np.int64)] = True
         order = np.argsort(tail, kind="stable")
         return dense_factors(M, order, lambda: _sparse_factors(M, last, ordering))
     return _sparse_factors(M, last, ordering)
@@ -187,29 +188,37 @@ def _sparse_factors(M, last, ordering: str):
     else:  # natural
         order = np.lexsort((np.arange(m), hub, tail))
 
-    def direct():
-        lu = spla.splu(
-            _permuted_csc(M, order),
-            permc_spec="NATURAL",
-            diag_pivot_thresh=0.0,
-            relax=1,  # no relaxed supernodes (module docstring, "Supernodes")
-            panel_size=1,
-            options={"SymmetricMode": True},
-        )
+    measured = ordering != "rcm" and m >= ITERATIVE_MIN_STATES
+    work, width = envelope_work(M, order) if measured else (0.0, 0.0)
+    if measured and would_fill(m, work, width):  # a graph without order (secopt.mdp.krylov)
+        return iterative_solver(M.T if transposed else M, lambda: _direct(M, order, transposed))
+    if ordering == "auto" and work > LATTICE_WORK:  # a lattice (docstring, "Orderings")
+        return _direct(M, np.arange(m), transposed, spec="MMD_AT_PLUS_A")
+    return _direct(M, order, transposed)
 
-        def solve(rhs: np.ndarray, trans: str = "N") -> np.ndarray:
-            rhs = np.asarray(rhs)
-            y = np.empty(rhs.shape, dtype=np.result_type(rhs.dtype, float))
-            if transposed:
-                trans = {"N": "T", "T": "N"}[trans]
-            y[order] = lu.solve(rhs[order], trans=trans)
-            return y
 
-        return solve
+#: natural-order envelope work past which "auto" factors by minimum degree (docstring)
+LATTICE_WORK = 1e9
 
-    if ordering == "natural" and fills_in(M, order):  # a graph without order (krylov.py)
-        return iterative_solver(M.T if transposed else M, direct)
-    return direct()
+
+def _direct(M, order: np.ndarray, transposed: bool, spec: str = "NATURAL"):
+    """SuperLU's factors of the CSC ``M``, unpivoted, in ``order`` or by its own ``spec``."""
+    lu = spla.splu(
+        _permuted_csc(M, order) if spec == "NATURAL" else M,
+        permc_spec=spec,
+        diag_pivot_thresh=0.0,
+        relax=1,  # no relaxed supernodes (module docstring, "Supernodes")
+        panel_size=1,
+        options={"SymmetricMode": True},
+    )
+
+    def solve(rhs: np.ndarray, trans: str = "N") -> np.ndarray:
+        rhs = np.asarray(rhs)
+        y = np.empty(rhs.shape, dtype=np.result_type(rhs.dtype, float))
+        y[order] = lu.solve(rhs[order], trans={"N": "T", "T": "N"}[trans] if transposed else trans)
+        return y
+
+    return solve
 
 
 def policy_rows(P: sp.csr_array, starts: np.ndarray, weights: np.ndarray) -> sp.csr_array:

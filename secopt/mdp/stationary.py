@@ -109,11 +109,7 @@ def stationary_distribution(
         Pc = Pc[cls][:, cls]
     if solved_by_gth(float(np.min(1.0 - Pc.diagonal())), m):
         return gth_stationary(Pc)  # a state left with tiny probability (module docstring)
-    if (
-        w.max() <= POWER_MAX_SPREAD * w.min()
-        and ordering == "natural"
-        and fills_in(Pc, np.arange(m))
-    ):
+    if w.max() <= POWER_MAX_SPREAD * w.min() and ordering != "rcm" and fills_in(Pc, np.arange(m)):
         p = power_law(Pc)  # a graph with no order that mixes fast (module docstring)
         if p is not None:
             return p

@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import secopt.mdp.linalg as linalg
-from secopt.mdp.linalg import gth_stationary, spectral_radius_below
+from secopt.mdp.linalg import factor_m_matrix, gth_stationary, spectral_radius_below
 from tests.textbook import birth_death
 
 
@@ -98,7 +98,7 @@ def test_an_unknown_ordering_is_named():
     from secopt.base.errors import InputError
     from secopt.mdp.linalg import factor_m_matrix
 
-    with pytest.raises(InputError, match="ordering must be one of natural, rcm, found 'amd'"):
+    with pytest.raises(InputError, match="ordering must be one of natural, rcm, auto, found 'amd'"):
         factor_m_matrix(sp.eye_array(3), ordering="amd")
 
 
@@ -260,3 +260,30 @@ def test_gth_law_of_masses_spanning_past_the_floating_point_range():
     assert np.all(np.isfinite(p)) and abs(p.sum() - 1.0) < 1e-15
     big = ref > 1e-290
     np.testing.assert_allclose(p[big], ref[big], rtol=1e-12)
+
+
+def test_a_lattice_past_lattice_work_is_factored_by_minimum_degree(monkeypatch):
+    """A 40 x 40 grid walk's system I - 0.99 P (its factors stay sparse): with
+    LATTICE_WORK lowered below its envelope work, the "auto" order (a bare model's)
+    takes SuperLU's minimum-degree order, without pivoting, and both solves equal those
+    in index order and numpy's dense ones (1e-12)."""
+    side = 40
+    walk = sp.diags_array([0.25, 0.25], offsets=[-1, 1], shape=(side, side))
+    grid = sp.kron(sp.eye_array(side), walk) + sp.kron(walk, sp.eye_array(side))
+    n = side * side
+    M = sp.csr_array(sp.eye_array(n) - 0.99 * grid)
+    b = np.random.default_rng(0).random(n)
+    natural = factor_m_matrix(M, last=n - 1)
+    monkeypatch.setattr(linalg, "LATTICE_WORK", 0.0)
+    calls = []
+    real_splu = linalg.spla.splu
+    monkeypatch.setattr(
+        linalg.spla, "splu", lambda A, **kw: calls.append(kw["permc_spec"]) or real_splu(A, **kw)
+    )
+    mmd = factor_m_matrix(M, last=n - 1, ordering="auto")
+    assert calls == ["MMD_AT_PLUS_A"]
+    dense = M.toarray()
+    for trans, op in (("N", dense), ("T", dense.T)):
+        ref = np.linalg.solve(op, b)
+        np.testing.assert_allclose(mmd(b, trans), ref, rtol=1e-12)
+        np.testing.assert_allclose(natural(b, trans), ref, rtol=1e-12)
