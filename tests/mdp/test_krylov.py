@@ -134,14 +134,15 @@ def test_discounted_sweeps_give_up_on_a_periodic_chain():
 
 
 def test_the_bias_sweeps_hand_a_slowly_mixing_chain_to_gmres():
-    """Two 300-state random blocks coupled by 1e-6 each way: the damped sweeps'
+    """Two 150-state random blocks coupled by 1e-6 each way: the damped sweeps'
     residual stops shrinking (the coupling mode decays by 1e-6 a sweep), so they give up
     and GMRES answers; on the fast-mixing random graph the sweeps answer themselves. Each
-    bias solves the Poisson equation (numpy's dense law and residual)."""
+    bias solves the Poisson equation (the law by numpy's dense solve of p (I - P) = 0 with
+    one equation replaced by the normalisation)."""
     from secopt.mdp.krylov import _bias_sweeps
 
     rng = np.random.default_rng(5)
-    n, eps = 300, 1e-6
+    n, eps = 150, 1e-6
     blocks = [rng.random((n, n)) * (rng.random((n, n)) < 0.02) + np.eye(n) * 1e-3 for _ in "ab"]
     P = np.zeros((2 * n, 2 * n))
     P[:n, :n], P[n:, n:] = blocks
@@ -151,9 +152,9 @@ def test_the_bias_sweeps_hand_a_slowly_mixing_chain_to_gmres():
     P[np.arange(n), n + np.arange(n)] = eps
     P[n + np.arange(n), np.arange(n)] = eps
     for chain in (P, random_sparse_model(S).policy_matrix(np.eye(3)[np.zeros(S, int)]).toarray()):
-        w, V = np.linalg.eig(chain.T)
-        p = np.real(V[:, np.argmin(np.abs(w - 1))])
-        p /= p.sum()
+        A = np.eye(chain.shape[0]) - chain.T
+        A[0] = 1.0
+        p = np.linalg.solve(A, np.eye(chain.shape[0])[0])
         c = rng.random(chain.shape[0])
         excess = c - p @ c
         slow = chain is P
