@@ -37,6 +37,12 @@ Where a scaling breaks the dominance
     such step is componentwise stable); a solve that still fails it, and a zero pivot,
     go to the sparse factors.
 
+Banded systems
+    :func:`banded_solve` solves :math:`(I - \beta P)\,v = c` for a ``P`` whose moves
+    reach at most :data:`BANDED_MAX_WIDTH` states away (a queue: one) by LAPACK's banded
+    LU (``gbsv``, partial pivoting, as ``spsolve``): 1.3 ms against 9 ms at 10,000
+    states, where SuperLU's setup is most of the cost.
+
 Closed classes
     :func:`closed_classes` finds the closed communicating classes of a small chain from
     its reachability matrix :math:`R` (reflexive and transitive closure of the graph,
@@ -50,15 +56,51 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+import scipy.linalg as sla
 import scipy.linalg.lapack as lapack
 
 from secopt.base.tolerances import ROUNDING_KAPPA, UNIT_ROUNDOFF
 
-__all__ = ["dense_factors", "dense_policy_rows", "closed_classes", "DENSE_MAX_STATES"]
+__all__ = [
+    "dense_factors",
+    "dense_policy_rows",
+    "closed_classes",
+    "banded_solve",
+    "DENSE_MAX_STATES",
+    "BANDED_MAX_WIDTH",
+]
 
 #: the largest system factored densely (a dense LU of 128 rows costs about 80 µs, what
 #: SuperLU's setup alone costs)
 DENSE_MAX_STATES = 128
+
+
+#: the widest band (lower + upper) :func:`banded_solve` takes
+BANDED_MAX_WIDTH = 16
+
+
+def banded_solve(P, beta: float, c: np.ndarray) -> np.ndarray | None:
+    """``(I - beta P)^{-1} c`` for a canonical CSR ``P`` by LAPACK's banded LU (module
+    docstring, "Banded systems"), or ``None`` where its band is wider than
+    :data:`BANDED_MAX_WIDTH`.
+
+    Examples
+    --------
+    >>> import scipy.sparse as sp
+    >>> P = sp.csr_array([[0.5, 0.5, 0.0], [0.5, 0.0, 0.5], [0.0, 0.5, 0.5]])
+    >>> banded_solve(P, 0.5, np.ones(3)).round(12).tolist()   # 1 / (1 - beta)
+    [2.0, 2.0, 2.0]
+    """
+    n = P.shape[0]
+    rows = np.repeat(np.arange(n), np.diff(P.indptr))
+    offset = P.indices - rows
+    lower, upper = int(max(0, -offset.min(initial=0))), int(max(0, offset.max(initial=0)))
+    if lower + upper > BANDED_MAX_WIDTH:
+        return None
+    ab = np.zeros((lower + upper + 1, n))
+    ab[upper - offset, P.indices] = -beta * P.data  # ab[u + i - j, j] = M[i, j]
+    ab[upper] += 1.0
+    return sla.solve_banded((lower, upper), ab, c, check_finite=False)
 
 
 def dense_policy_rows(P: np.ndarray, starts: np.ndarray, weights: np.ndarray) -> np.ndarray:

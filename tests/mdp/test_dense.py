@@ -194,3 +194,26 @@ def test_deterministic_moves_tie_and_are_factored_without_a_swap(n):
     solve = dense_factors(M, np.arange(n), _unused)
     # M t = K 1: t(s) = 1 + t(s + 1), t(n - 1) = 0, so t(s) = n - 1 - s
     np.testing.assert_array_equal(solve(keep), n - 1.0 - np.arange(n))
+
+
+@pytest.mark.parametrize("lower, upper, seed", [(1, 1, 0), (2, 1, 1), (0, 3, 2), (4, 4, 3)])
+def test_banded_solve_is_numpys_solve_and_refuses_a_wide_band(lower, upper, seed):
+    """Random stochastic chains of 300 states whose moves reach `lower` states back and
+    `upper` ahead: (I - beta P)^{-1} c by the banded LU equals numpy's dense solve
+    (1e-12), for one column and two; a chain with a move across the whole index is
+    refused (None)."""
+    from secopt.mdp.dense import banded_solve
+
+    rng = np.random.default_rng(seed)
+    n = 300
+    offsets = list(range(-lower, upper + 1))
+    diags = [rng.random(n - abs(o)) for o in offsets]
+    P = sp.diags_array(diags, offsets=offsets, shape=(n, n)).toarray()
+    P /= P.sum(axis=1, keepdims=True)
+    C = rng.random((n, 2))
+    for c in (C[:, 0], C):
+        ref = np.linalg.solve(np.eye(n) - 0.99 * P, c)
+        np.testing.assert_allclose(banded_solve(sp.csr_array(P), 0.99, c), ref, rtol=1e-12)
+    P[0, n - 1] = 0.1
+    P[0] /= P[0].sum()
+    assert banded_solve(sp.csr_array(P), 0.99, C[:, 0]) is None

@@ -64,7 +64,7 @@ from secopt.base.tolerances import (
     UNIT_ROUNDOFF,
 )
 from secopt.mdp.core import MDP
-from secopt.mdp.dense import DENSE_MAX_STATES
+from secopt.mdp.dense import DENSE_MAX_STATES, banded_solve
 from secopt.mdp.evaluate import check_policy
 from secopt.mdp.gth import CAREFUL_TIME, gth_solve
 from secopt.mdp.krylov import discounted_sweeps, fills_in, sparse_solve
@@ -121,6 +121,8 @@ def discounted_values(model: MDP, policy: np.ndarray, cost: np.ndarray, beta: fl
     fill = fills_in(Ppi, np.arange(S))
     if fill and (v := discounted_sweeps(Ppi, c, beta)) is not None:
         return v
+    if not fill and (v := banded_solve(Ppi, beta, c)) is not None:
+        return v  # a narrow band (a queue): LAPACK's banded LU (secopt.mdp.dense)
     M = sp.csc_array(sp.eye_array(S) - beta * Ppi)
     v = sparse_solve(M, c, fill)  # GMRES where the LU would fill in (secopt.mdp.krylov)
     return v.reshape(c.shape)  # spsolve returns one column as a vector
