@@ -320,8 +320,7 @@ class MDP:
         return np.maximum.reduceat(q, self.state_starts)
 
     def cost(self, objective: Objective) -> np.ndarray:
-        """Per-pair cost ``Σ_j w_j m_j`` of ``objective`` (of the minimisation a
-        maximising objective is solved as: the weights negated)."""
+        """Per-pair cost ``Σ_j w_j m_j`` of ``objective`` (a maximum's: weights negated)."""
         self.check_metrics(objective.weights)
         c = np.zeros(self.n_pairs)
         with np.errstate(over="ignore", invalid="ignore"):
@@ -337,8 +336,7 @@ class MDP:
         return c
 
     def check_metrics(self, names, where: str = "metric") -> None:
-        """Raise :class:`InputError` if the model lacks one of the metric ``names``, naming
-        the metrics it has."""
+        """Raise :class:`InputError` naming the metrics it has if one of ``names`` is missing."""
         for name in names:
             if name not in self.metrics:
                 raise InputError(
@@ -383,9 +381,11 @@ class MDP:
         weights = policy[self.state_of, self.action_of]
         if not dense:
             return policy_rows(self.P, self.state_starts, weights)
-        if "_P_dense" not in self.__dict__:  # P's dense copy, kept (the model is frozen)
-            self.__dict__["_P_dense"] = self.P.toarray()
-        return dense_policy_rows(self.__dict__["_P_dense"], self.state_starts, weights)
+        return dense_policy_rows(self._P_dense, self.state_starts, weights)
+
+    @cached_property
+    def _P_dense(self) -> np.ndarray:
+        return self.P.toarray()  # a small model's dense copy (secopt.mdp.dense)
 
     def policy_average(self, policy: np.ndarray, values: np.ndarray) -> np.ndarray:
         """Per-state average ``Σ_a π(a|s) values[pair(s, a)]``."""
@@ -401,8 +401,8 @@ class MDP:
         each normalised by its value at the start state (by the median of its positive
         values where the start's is 0, or negligible against that median: below the unit
         roundoff times it, where dividing by it would only overflow); floored at 1. It
-        depends on which metrics matter, not on the weights, so a trade-off's objectives
-        (a beta sweep) share one scaling and one LP (:mod:`secopt.solvers.backends.scaled_lp`)."""
+        depends on which metrics matter, not on the weights, so a trade-off's objectives (a
+        beta sweep) share one scaling and one LP (:mod:`secopt.solvers.backends.scaled_lp`)."""
         names = [m for m, w in objective.weights.items() if w != 0]
         names += [c.metric for c in constraints if c.metric not in names]
         self.check_metrics(names)
