@@ -23,6 +23,8 @@ __all__ = [
     "from_pairs",
     "checked_transitions",
     "checked_labels",
+    "checked_initial",
+    "first_bad_probability",
     "SMALLEST_PROBABILITY",
 ]
 
@@ -65,13 +67,27 @@ def from_arrays(P, costs: Mapping, start, admissible, actions, layout) -> dict:
         ]
         for name, v in validate.mapping(costs, "costs").items()
     }
-    rows = stacked[a_idx * S + s_idx] if dense is None else _csr_of_dense(rows)
-    return _fields(S, s_idx, a_idx, rows, tables, start, actions, A, layout)
+    if dense is None:
+        return _fields(
+            S, s_idx, a_idx, stacked[a_idx * S + s_idx], tables, start, actions, A, layout
+        )
+    bad = first_bad_probability(rows.ravel())
+    if bad is not None:
+        l, why = bad[0] // S, bad[1]
+        raise InputError(f"P[{a_idx[l]}][{s_idx[l]}] (action {a_idx[l]} in state {s_idx[l]}) {why}")
+    # every field is now as MDP.__post_init__ would check it: pairs from a mask's nonzeros
+    # (sorted by state, then action), rows finite, summing to 1, with no bad entry
+    fields = _fields(S, s_idx, a_idx, _csr_of_dense(rows), tables, start, actions, A, layout)
+    return {**fields, "_checked": True}
 
 
 def _csr_of_dense(rows: np.ndarray) -> sp.csr_array:
     """The canonical CSR of a dense matrix, without scipy's COO detour (which is most of a
     small model's build)."""
+    L, S = rows.shape
+    if np.count_nonzero(rows) == rows.size:  # no zero entry: each row holds every column
+        columns = np.tile(np.arange(S, dtype=np.int64), L)
+        return sp.csr_array((rows.ravel(), columns, np.arange(0, L * S + 1, S)), shape=rows.shape)
     r, c = np.nonzero(rows)
     indptr = np.zeros(rows.shape[0] + 1, dtype=np.int64)
     np.cumsum(np.bincount(r, minlength=rows.shape[0]), out=indptr[1:])
@@ -156,7 +172,7 @@ def _fields(S, s_idx, a_idx, rows, tables, start, actions, A, layout) -> dict:
         n_states=S,
         state_of=np.asarray(s_idx, dtype=np.int64),
         action_of=np.asarray(a_idx, dtype=np.int64),
-        P=sp.csr_array(rows),
+        P=rows if isinstance(rows, sp.csr_array) else sp.csr_array(rows),
         metrics=tables,
         start=start,
         actions=tuple(actions),
@@ -262,17 +278,47 @@ def checked_transitions(P, L: int, S: int) -> sp.csr_array:
     if np.max(np.abs(rows - 1.0)) > ROW_SUM_ATOL:
         l = int(np.argmax(np.abs(rows - 1.0)))
         raise InputError(f"MDP.P row {l} sums to {float(rows[l])!r}, expected 1")
-    if P.nnz and P.data.min() < 0:
-        raise InputError("MDP.P must have non-negative entries")
-    subnormal = (P.data > 0) & (P.data < SMALLEST_PROBABILITY)
-    if np.any(subnormal):
-        l = int(np.searchsorted(P.indptr, np.flatnonzero(subnormal)[0], side="right") - 1)
-        raise InputError(
-            f"MDP.P row {l} has a probability {float(P.data[subnormal][0])!r} below the "
-            f"smallest normal double {SMALLEST_PROBABILITY:.3g}: a passage that rare "
-            "overflows every expected time; make it 0, or at least that"
-        )
+    bad = first_bad_probability(P.data)
+    if bad is not None:
+        l = int(np.searchsorted(P.indptr, bad[0], side="right") - 1)
+        raise InputError(f"MDP.P row {l} {bad[1]}")
     return P
+
+
+def first_bad_probability(data: np.ndarray) -> tuple[int, str] | None:
+    """The index of the first entry of ``data`` that no transition probability may be
+    (negative, or positive below :data:`SMALLEST_PROBABILITY`) and what is wrong with
+    it, or ``None``; each caller names where the entry sits.
+
+    Examples
+    --------
+    >>> first_bad_probability(np.array([0.5, 0.0, -0.25]))
+    (2, 'has a negative probability -0.25')
+    """
+    if data.size == 0 or (data.min() >= SMALLEST_PROBABILITY):
+        return None  # the dense models' common case: one pass
+    negative = data < 0
+    subnormal = (data > 0) & (data < SMALLEST_PROBABILITY)
+    if not (np.any(negative) or np.any(subnormal)):
+        return None
+    k = int(np.flatnonzero(negative | subnormal)[0])
+    if negative[k]:
+        return k, f"has a negative probability {float(data[k])!r}"
+    return k, (
+        f"has a probability {float(data[k])!r} below the smallest normal double "
+        f"{SMALLEST_PROBABILITY:.3g}: a passage that rare overflows every expected time; "
+        "make it 0, or at least that"
+    )
+
+
+def checked_initial(initial, n_states: int) -> np.ndarray:
+    """``MDP.initial``: a distribution over the ``n_states`` states."""
+    p0 = np.asarray(initial, dtype=float)
+    if p0.shape != (n_states,) or not np.all(np.isfinite(p0)) or p0.min() < 0:
+        raise InputError(f"MDP.initial must be a distribution of shape ({n_states},)")
+    if abs(p0.sum() - 1.0) > ROW_SUM_ATOL:
+        raise InputError(f"MDP.initial must sum to 1, found {p0.sum()!r}")
+    return p0
 
 
 def checked_labels(labels, n_states: int) -> dict[str, np.ndarray]:

@@ -27,7 +27,7 @@ import scipy.sparse as sp
 
 from secopt.base import validate
 from secopt.base.errors import InputError
-from secopt.base.tolerances import ROW_SUM_ATOL, UNIT_ROUNDOFF
+from secopt.base.tolerances import UNIT_ROUNDOFF
 from secopt.mdp import adapters, arrays
 from secopt.mdp.arrays import SMALLEST_PROBABILITY
 from secopt.mdp.dense import dense_policy_rows
@@ -81,28 +81,27 @@ class MDP:
     initial: np.ndarray | None = None
     extensions: tuple = ()
     labels: Mapping[str, np.ndarray] = dataclasses.field(default_factory=dict)
+    #: the pairs, ``P`` and the metrics come checked (:func:`secopt.mdp.arrays.from_arrays`)
+    _checked: dataclasses.InitVar[bool] = False
 
-    def __post_init__(self):
-        S, state_of, action_of, actions = arrays.checked_pairs(
-            self.n_states, self.state_of, self.action_of, self.actions
-        )
-        L = state_of.size
-        for name, value in (("state_of", state_of), ("action_of", action_of), ("actions", actions)):
-            object.__setattr__(self, name, value)
-        object.__setattr__(self, "P", arrays.checked_transitions(self.P, L, S))
-        object.__setattr__(self, "metrics", arrays.checked_metrics(self.metrics, L))
+    def __post_init__(self, _checked: bool = False):
+        S = self.n_states
+        if not _checked:  # a small model's build is otherwise half these second checks
+            S, s_idx, a_idx, actions = arrays.checked_pairs(
+                S, self.state_of, self.action_of, self.actions
+            )
+            checked = {"state_of": s_idx, "action_of": a_idx, "actions": actions,
+                       "P": arrays.checked_transitions(self.P, s_idx.size, S),
+                       "metrics": arrays.checked_metrics(self.metrics, s_idx.size)}  # fmt: skip
+            for name, value in checked.items():
+                object.__setattr__(self, name, value)
         if self.layout is None:
             object.__setattr__(self, "layout", StateLayout(("state",), (S,)))
         validate.instance(self.layout, "MDP.layout", StateLayout)
         if self.layout.n_states != S:
             raise InputError(f"MDP.layout covers {self.layout.n_states} states, the model has {S}")
         if self.initial is not None:
-            p0 = np.asarray(self.initial, dtype=float)
-            if p0.shape != (S,) or not np.all(np.isfinite(p0)) or p0.min() < 0:
-                raise InputError(f"MDP.initial must be a distribution of shape ({S},)")
-            if abs(p0.sum() - 1.0) > ROW_SUM_ATOL:
-                raise InputError(f"MDP.initial must sum to 1, found {p0.sum()!r}")
-            object.__setattr__(self, "initial", p0)
+            object.__setattr__(self, "initial", arrays.checked_initial(self.initial, S))
         validate.integer(self.start, "MDP.start", minimum=0, maximum=S - 1)
         validate.instance(self.extensions, "MDP.extensions", tuple)
         object.__setattr__(self, "labels", arrays.checked_labels(self.labels, S))
@@ -274,9 +273,7 @@ class MDP:
         """The initial distribution, shape ``(S,)`` (one-hot at ``start`` unless ``initial``)."""
         if self.initial is not None:
             return self.initial
-        p0 = np.zeros(self.n_states)
-        p0[self.start] = 1.0
-        return p0
+        return np.eye(1, self.n_states, self.start).ravel()
 
     @property
     def n_pairs(self) -> int:
@@ -289,7 +286,9 @@ class MDP:
     @cached_property
     def state_starts(self) -> np.ndarray:
         """Index of each state's first pair (pairs are sorted by state)."""
-        return np.flatnonzero(np.r_[True, self.state_of[1:] != self.state_of[:-1]])
+        if self.regular:  # every state's actions: a grid of pairs
+            return np.arange(0, self.n_pairs, self.n_actions)
+        return np.flatnonzero(np.diff(self.state_of, prepend=-1))
 
     @cached_property
     def regular(self) -> bool:

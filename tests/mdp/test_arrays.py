@@ -75,3 +75,30 @@ def test_bad_pairs_name_the_argument():
         MDP.from_pairs([0.5], [0], [[1.0]], {"c": [1]})
     with pytest.raises(InputError, match=r"costs\['c'\] must have shape \(1,\)"):
         MDP.from_pairs([0], [0], [[1.0]], {"c": [1, 2]})
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_dense_build_skips_no_check_the_full_one_makes(seed):
+    """An (A, S, S) array is checked once, in ``from_arrays`` (its rows gathered at once),
+    and the model skips ``MDP.__post_init__``'s second pass. The same model through the
+    checked route (a list of sparse matrices) and re-checked field by field must be the
+    same, bit for bit, with a canonical CSR (sorted, no stored zeros), dense rows or not."""
+    rng = np.random.default_rng(seed)
+    A, S = 3, 7
+    P = rng.random((A, S, S)) * (rng.random((A, S, S)) < (1.0 if seed % 2 else 0.4))
+    P[:, np.arange(S), np.arange(S)] += 0.1  # every row has mass
+    P /= P.sum(axis=2, keepdims=True)
+    mask = rng.random((S, A)) < 0.7
+    mask[:, 0] = True
+    costs = {"cost": rng.random((S, A)), "d": rng.random((S, A))}
+    fast = MDP.from_arrays(P, costs, admissible=mask)
+    slow = MDP.from_arrays([sp.csr_array(m) for m in P], costs, admissible=mask)
+    again = MDP(fast.n_states, fast.state_of, fast.action_of, fast.P, fast.metrics, 0, fast.actions)
+    for m in (slow, again):
+        assert m.P.has_canonical_format and np.all(m.P.data != 0)
+        for name in ("data", "indices", "indptr"):
+            np.testing.assert_array_equal(getattr(fast.P, name), getattr(m.P, name))
+        np.testing.assert_array_equal(fast.state_of, m.state_of)
+        np.testing.assert_array_equal(fast.action_of, m.action_of)
+        for k in costs:
+            np.testing.assert_array_equal(fast.metrics[k], m.metrics[k])

@@ -85,10 +85,25 @@ def test_a_subnormal_probability_is_refused_naming_its_row():
     """5e-324 has no significant digits left, and the expected time to take it (1e323)
     overflows: refused at the boundary (hypothesis found it breaking the class solves)."""
     P = np.array([[[1.0, 5e-324], [0.0, 1.0]]])
-    with pytest.raises(InputError, match=r"row 0 has a probability 5e-324 below the smallest"):
+    found = r"P\[0\]\[0\] \(action 0 in state 0\) has a probability 5e-324 below the smallest"
+    with pytest.raises(InputError, match=found):
         MDP.from_arrays(P, {"c": [[0.0], [0.0]]})
+    with pytest.raises(InputError, match=r"row 0 has a probability 5e-324 below the smallest"):
+        MDP.from_pairs([0, 1], [0, 0], sp.csr_array(P[0]), {"c": [0.0, 0.0]})  # sparse: MDP.P
     ok = np.array([[[1.0 - 1e-300, 1e-300], [0.0, 1.0]]])  # normal: kept
     assert MDP.from_arrays(ok, {"c": [[0.0], [0.0]]}).P.nnz == 3
+
+
+def test_a_negative_probability_is_refused_naming_its_pair():
+    """A row summing to 1 with a negative entry is no distribution: the dense build
+    names the pair (action 1 in state 1), the sparse one the row of ``MDP.P``."""
+    P = np.array([[[0.5, 0.5], [0.5, 0.5]], [[0.5, 0.5], [1.5, -0.5]]])
+    with pytest.raises(
+        InputError, match=r"P\[1\]\[1\] \(action 1 in state 1\) has a negative probability -0.5"
+    ):
+        MDP.from_arrays(P, {"c": np.zeros((2, 2))})
+    with pytest.raises(InputError, match=r"MDP.P row 3 has a negative probability -0.5"):
+        MDP.from_arrays([sp.csr_array(m) for m in P], {"c": np.zeros((2, 2))})
 
 
 @pytest.mark.parametrize("start_cost", [1e-38, 2.2250738585072014e-308])
