@@ -217,7 +217,7 @@ def _needs_care(times: np.ndarray) -> bool:
     """Whether expected passage times ``times`` (from the LU) say the LU lost digits: one
     past :data:`~secopt.mdp.gth.CAREFUL_TIME`, or one that came out non-finite or
     negative (module docstring, "Long passages")."""
-    return not (np.all(np.isfinite(times)) and times.min() >= 0.0) or times.max() > CAREFUL_TIME
+    return not (np.isfinite(times).all() and times.min() >= 0.0) or times.max() > CAREFUL_TIME
 
 
 def _careful(Ppi, cpi, classes, refs, g, h):
@@ -296,7 +296,7 @@ def unichain_step(
     if len(classes) != 1:
         return None
     cls = classes[0]
-    if solved_by_gth(float(np.min(1.0 - Ppi.diagonal()[cls])), cls.size):
+    if solved_by_gth(1.0 - float(Ppi.diagonal()[cls].max()), cls.size):
         return None  # the law needs GTH (secopt.mdp.stationary)
     in_class = np.zeros(S, dtype=bool)
     in_class[cls] = True
@@ -317,7 +317,7 @@ def unichain_step(
             break  # a fast-mixing graph's law by power iteration (secopt.mdp.stationary)
         row_r = _row(Ppi, r)
         y = solve(w * row_r / w[r], "T")
-        if not (np.all(np.isfinite(y)) and abs(y[r] - 1.0) <= LAW_CHECK_RTOL):
+        if not (np.isfinite(y).all() and abs(y[r] - 1.0) <= LAW_CHECK_RTOL):
             return None
         p = np.where(in_class, y / w, 0.0)
         if p.min() < -1e-10 * p.max():
@@ -337,6 +337,6 @@ def unichain_step(
     if _needs_care(w * z[:, 1]):  # z[:, 1] holds the scaled times to reach r
         return None
     h = w * (z[:, 0] - g * z[:, 1])
-    if not np.all(np.isfinite(h)):
+    if not np.isfinite(h).all():
         return None
     return p, g, h - h[cls.min()], cls

@@ -132,17 +132,23 @@ def closed_classes(P: np.ndarray, start=None) -> list[np.ndarray]:
     ([[1], [2]], [[1]])
     """
     n = P.shape[0]
-    R = (P != 0.0) | np.eye(n, dtype=bool)
-    for _ in range(max(1, int(np.ceil(np.log2(max(n, 2)))))):
-        nxt = (R.astype(np.float64) @ R.astype(np.float64)) > 0.0
-        if np.array_equal(nxt, R):
+    R = (P != 0.0).astype(np.float64)  # 0/1 entries: a product's entries count paths (<= n)
+    R.flat[:: n + 1] = 1.0
+    reached = np.count_nonzero(R)
+    for _ in range(max(1, (n - 1).bit_length())):  # ceil(log2 n) squarings
+        if reached == n * n:  # every state reaches every state: one class
+            return [np.arange(n)]
+        R = np.minimum(R @ R, 1.0, out=np.empty_like(R))
+        if reached == (reached := np.count_nonzero(R)):  # R only grows: unchanged
             break
-        R = nxt
+    if reached == n * n:
+        return [np.arange(n)]
+    R = R > 0.0
     mutual = R & R.T
-    recurrent = ~np.any(R & ~R.T, axis=1)
+    recurrent = ~(R & ~R.T).any(axis=1)
     if start is not None:
-        recurrent &= np.any(R[np.atleast_1d(np.asarray(start, dtype=np.int64))], axis=0)
-    leader = np.argmax(mutual, axis=1)  # each state's smallest mutually reachable state
+        recurrent &= R[np.atleast_1d(np.asarray(start, dtype=np.int64))].any(axis=0)
+    leader = mutual.argmax(axis=1)  # each state's smallest mutually reachable state
     return [
         np.flatnonzero(recurrent & (leader == s))
         for s in np.flatnonzero(recurrent & (leader == np.arange(n)))
@@ -165,7 +171,7 @@ def dense_factors(M, order: np.ndarray, sparse: Callable):
     >>> solve(np.array([1.0, 2.0])).tolist(), solve(np.array([1.0, 2.0]), "T").tolist()
     ([2.0, 2.0], [1.0, 2.5])
     """
-    A = (M if isinstance(M, np.ndarray) else M.toarray())[np.ix_(order, order)]
+    A = (M if isinstance(M, np.ndarray) else M.toarray())[order[:, None], order]
     n = A.shape[0]
     unswapped = np.arange(n, dtype=np.int32)
     halving = np.ldexp(1.0, -np.arange(n))[:, None]  # row i times 2^-i: exact (docstring)
@@ -208,15 +214,18 @@ def _solver(lu, piv, order: np.ndarray, transposed: bool, d: np.ndarray) -> Call
     ``order`` or (``transposed``) its transpose, ``D = diag(d)``."""
 
     def solve(rhs: np.ndarray, trans: str = "N") -> np.ndarray:
-        b = np.asarray(rhs, dtype=float)[order]
-        if b.ndim == 2:  # column by column: OpenBLAS threads a many-column solve, and its
-            # threads then spin on the other core through every small operation after it
-            cols = [solve(_unordered(b[:, k], order), trans) for k in range(b.shape[1])]
-            return np.column_stack(cols) if cols else np.zeros(b.shape)
-        dd = d
+        b = np.asarray(rhs, dtype=float)
         flip = (trans == "T") != transposed  # the factored matrix's own system, or its transpose
         # B y = b is L U y = D b; B^T y = b is (L U)^T z = b with y = D z
-        x, _ = lapack.dgetrs(lu, piv, b if flip else dd * b, trans=1 if flip else 0)
-        return _unordered(dd * x if flip else x, order)
+        if b.ndim == 1:
+            x, _ = lapack.dgetrs(lu, piv, b[order] if flip else d * b[order], trans=int(flip))
+            return _unordered(d * x if flip else x, order)
+        columns = b[order] if flip else d[:, None] * b[order]
+        out = np.empty(columns.shape)
+        for k in range(columns.shape[1]):  # column by column: OpenBLAS threads a solve of
+            # two columns already, and its threads then spin through every later operation
+            x, _ = lapack.dgetrs(lu, piv, columns[:, k], trans=int(flip))
+            out[order, k] = d * x if flip else x
+        return out
 
     return solve

@@ -93,18 +93,22 @@ def finish(model, result, objective, constraints=(), notes=()):
 def finishes(parts: Callable[[dict], tuple]) -> Callable:
     """Decorate a public solve: it finishes its result when it is the outermost solve.
 
-    ``parts`` maps the call's bound arguments to ``(model, objective, constraints)``.
+    ``parts`` maps the call's bound arguments to ``(model, objective, constraints)``;
+    ``fn``'s first parameter is the model, and a model without extensions is its own
+    answer (its call is not bound: a small model's solve is a few hundred µs).
     """
 
     def decorate(fn: Callable) -> Callable:
         signature = inspect.signature(fn)
+        first = next(iter(signature.parameters))
 
         @functools.wraps(fn)
         def solve(*args, **kwargs):
             outermost = _DEPTH.get() == 0
             with inner():
                 result = fn(*args, **kwargs)
-            if not outermost:
+            model = args[0] if args else kwargs.get(first)
+            if not outermost or not getattr(model, "extensions", ()):
                 return result
             bound = signature.bind(*args, **kwargs)
             bound.apply_defaults()

@@ -107,8 +107,9 @@ def randomized_states(
     """States whose likeliest action has probability below ``1 - RANDOMIZED_TOL`` among
     those with positive long-run mass and, given the ``model``, those the start reaches
     under the policy (a transient start that randomizes counts too)."""
-    top = np.max(policy, axis=1)
-    mixed = top < 1.0 - RANDOMIZED_TOL
+    mixed = policy.max(axis=1) < 1.0 - RANDOMIZED_TOL
+    if not mixed.any():  # a deterministic policy
+        return np.flatnonzero(mixed)
     seen = distribution > 0
     if model is not None and np.any(mixed & ~seen):
         support = np.flatnonzero(model.start_distribution > 0)

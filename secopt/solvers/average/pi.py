@@ -114,11 +114,11 @@ def improve_policy(
                 "use method 'lp'"
             )
         seen.setdefault(key, len(gains))
-        gains.append((float(np.min(g)), float(np.max(g))))
+        gains.append((float(g.min()), float(g.max())))
         better, q = _improvable(model, pol, cost, g, h, tie_tol, tight)
         if frozen is not None:
             better &= ~frozen
-        if not np.any(better):
+        if not better.any():
             return pol, ev, h, it, changed
         last = (pol.copy(), g, h, ev)
         idx = np.flatnonzero(better)
@@ -159,10 +159,11 @@ def _improvable(model: MDP, pol, cost, g, h, tie_tol: float, tight: bool = False
     takes the actions whose ``P g`` is within ``GAIN_RTOL`` of the least, or with ``tight``
     within its rounding only (``ROUNDING_KAPPA`` ulps)."""
     q = cost + model.P @ h
-    if np.ptp(g) == 0.0:
+    if g.min() == g.max():
         # one gain g (a unichain policy): every row of P sums to one within ROW_SUM_ATOL,
         # far inside GAIN_RTOL, so P g = g for every action and the gain test passes all
         better = np.zeros(model.n_states, dtype=bool)
+        cur = model.policy_average(pol, q)  # q is finite: no action is masked
     else:
         pg = model.P @ g
         best_g = model.state_min(pg)
@@ -171,7 +172,7 @@ def _improvable(model: MDP, pol, cost, g, h, tie_tol: float, tight: bool = False
         if tight:
             slack_g = ROUNDING_KAPPA * UNIT_ROUNDOFF * max(1.0, float(np.max(np.abs(g))))
         q = np.where(pg <= best_g[model.state_of] + slack_g, q, np.inf)
-    cur = model.policy_average(pol, np.where(np.isfinite(q), q, 0.0))
+        cur = model.policy_average(pol, np.where(np.isfinite(q), q, 0.0))
     best = model.state_min(q)
     scale = np.maximum(np.abs(cur), np.maximum(np.abs(best), 1.0))
     return better | (best < cur - tie_tol * scale), q
@@ -221,16 +222,14 @@ def policy_iteration(
     costs.
     """
     hinted = model.hint("initial_actions") if initial is None else None
+    cost = model.cost(objective)
     if initial is None and hinted is None:
-        cost = model.cost(objective)
         start = model.deterministic(model.action_of[model.greedy_pairs(cost)])
     elif initial is None:
         start = model.deterministic(hinted)
     else:
         start = check_policy(model, initial, "initial")
-    pol, ev, h, it, _ = improve_policy(
-        model, start, model.cost(objective), objective, max_iter=max_iter
-    )
+    pol, ev, h, it, _ = improve_policy(model, start, cost, objective, max_iter=max_iter)
     return pol, ev, h, it
 
 
