@@ -30,7 +30,7 @@ from secopt.base.errors import InputError
 from secopt.base.tolerances import UNIT_ROUNDOFF
 from secopt.mdp import adapters, arrays
 from secopt.mdp.arrays import SMALLEST_PROBABILITY
-from secopt.mdp.dense import dense_policy_rows
+from secopt.mdp.dense import DENSE_MAX_STATES, dense_policy_rows
 from secopt.mdp.layout import StateLayout
 from secopt.mdp.linalg import policy_rows
 from secopt.mdp.objective import Constraint, Objective
@@ -184,7 +184,6 @@ class MDP:
         fields = arrays.from_pairs(s_indices, a_indices, P, costs, start, actions, layout)
         return cls(**fields, labels=labels or {})
 
-    # ---------------------------------------------------------------- sizes
     @classmethod
     def from_mdptoolbox(cls, P, R, *, start=0, actions=None) -> MDP:
         """A pymdptoolbox model ``(P, R)`` (:mod:`secopt.mdp.adapters`): every form
@@ -304,11 +303,13 @@ class MDP:
     # ------------------------------------------------------- pair reductions
     def greedy_pairs(self, q: np.ndarray) -> np.ndarray:
         """Per state, the pair index of the first minimiser of the pair values ``q``."""
-        starts = self.state_starts
-        best = np.minimum.reduceat(q, starts)
-        L = q.size
-        cand = np.where(q <= best[self.state_of], np.arange(L), L)
-        return np.minimum.reduceat(cand, starts)
+        cand = np.where(q <= self.state_min(q)[self.state_of], np.arange(q.size), q.size)
+        return np.minimum.reduceat(cand, self.state_starts)
+
+    def expected(self, values: np.ndarray) -> np.ndarray:
+        """``P @ values``: per pair, the next state's expected ``values`` (a small model's
+        by its dense copy, :data:`~secopt.mdp.dense.DENSE_MAX_STATES`: no sparse dispatch)."""
+        return (self._P_dense if self.n_states <= DENSE_MAX_STATES else self.P) @ values
 
     def state_min(self, q: np.ndarray) -> np.ndarray:
         """Per state, ``min`` over its pairs of ``q``."""

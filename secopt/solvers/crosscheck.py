@@ -76,7 +76,7 @@ def _q_tied(a: StationaryResult, b: StationaryResult, objective) -> np.ndarray:
         h = getattr(r, "values", None)
         if h is None or np.shape(h) != (model.n_states,) or not np.all(np.isfinite(h)):
             continue
-        q = cost + model.P @ h
+        q = cost + model.expected(h)
         qa = np.bincount(
             model.state_of, a.policy[model.state_of, model.action_of] * q, model.n_states
         )

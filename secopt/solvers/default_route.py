@@ -157,7 +157,7 @@ def _warmed(model: MDP, cost: np.ndarray, route: Route, work: float, beta=None) 
     h, pairs, stable, sweeps = np.zeros(model.n_states), None, 0, 0
     while sweeps < budget and stable < WARM_STABLE:
         sweeps += 1
-        q = model.P @ h
+        q = model.expected(h)
         q *= 1.0 - TAU if beta is None else beta
         q += cost
         Th = model.state_min(q)

@@ -83,7 +83,7 @@ def extract_policy(
     lag = np.array(cost, dtype=float)
     for row, mu_k in zip(rows, sol.mu, strict=True):
         lag += row.sign * mu_k * model.metrics[row.metric]
-    q = lag + model.P @ sol.h
+    q = lag + model.expected(sol.h)
     Qs = np.full((S, A), np.inf)
     Qs[model.state_of, model.action_of] = q
     greedy = np.argmin(Qs, axis=1)

@@ -158,14 +158,14 @@ def _improvable(model: MDP, pol, cost, g, h, tie_tol: float, tight: bool = False
     gain-optimal actions the bias), and the pair Q-values of the bias step. The bias step
     takes the actions whose ``P g`` is within ``GAIN_RTOL`` of the least, or with ``tight``
     within its rounding only (``ROUNDING_KAPPA`` ulps)."""
-    q = cost + model.P @ h
+    q = cost + model.expected(h)
     if g.min() == g.max():
         # one gain g (a unichain policy): every row of P sums to one within ROW_SUM_ATOL,
         # far inside GAIN_RTOL, so P g = g for every action and the gain test passes all
         better = np.zeros(model.n_states, dtype=bool)
         cur = model.policy_average(pol, q)  # q is finite: no action is masked
     else:
-        pg = model.P @ g
+        pg = model.expected(g)
         best_g = model.state_min(pg)
         slack_g = GAIN_RTOL * max(1.0, float(np.max(np.abs(g))))
         better = best_g < model.policy_average(pol, pg) - slack_g

@@ -78,7 +78,7 @@ RVI_MAX_ITER = 100_000
 
 def bellman_q(model: MDP, cost: np.ndarray, h: np.ndarray) -> np.ndarray:
     """State-action values ``c(s,ν) + Σ_s' P(s'|s,ν) h(s')`` (untransformed)."""
-    return cost + model.P @ h
+    return cost + model.expected(h)
 
 
 def bellman_sweep(model: MDP, P, cost: np.ndarray, h: np.ndarray, tau: float) -> np.ndarray:

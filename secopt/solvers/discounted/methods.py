@@ -137,7 +137,7 @@ def _slack(model: MDP, cost: np.ndarray, beta: float, v: np.ndarray) -> np.ndarr
     would hide every improvement at :math:`\\beta = 1 - 10^{-12}`."""
     horizon = 1.0 / (1.0 - beta)
     lu_error = horizon if horizon <= CAREFUL_TIME else 1.0
-    size = np.abs(cost) + beta * (model.P @ np.abs(v))
+    size = np.abs(cost) + beta * model.expected(np.abs(v))
     per_state = model.state_max(np.abs(cost))
     rounding = ROUNDING_KAPPA * UNIT_ROUNDOFF * max(1.0, lu_error) * model.state_max(size)
     return IMPROVE_RTOL * per_state + rounding
@@ -169,7 +169,7 @@ def _pi(model, cost, beta, initial=None, max_iter=PI_MAX_ITER):
     for it in range(1, max_iter + 1):
         v = discounted_values(model, pol, cost, beta)
         slack = _slack(model, cost, beta, v)
-        pol, changed = _greedy(model, cost + beta * (model.P @ v), pol, slack)
+        pol, changed = _greedy(model, cost + beta * model.expected(v), pol, slack)
         if not changed:
             return pol, v, it
     raise SolverError(f"discounted policy iteration did not terminate within {max_iter} steps")
@@ -181,14 +181,14 @@ def _vi(model, cost, beta, tol=VI_EPSILON, max_iter=VI_MAX_ITER, initial=None):
     v = np.zeros(model.n_states) if initial is None else initial.copy()
     it = 0
     for it in range(1, max_iter + 1):
-        new = model.state_min(cost + beta * (model.P @ v))
+        new = model.state_min(cost + beta * model.expected(v))
         diff = new - v
         v = new
         if beta == 0.0 or np.ptp(diff) < eps * (1.0 - beta) / beta:
-            pol, _ = _greedy(model, cost + beta * (model.P @ v), None)
+            pol, _ = _greedy(model, cost + beta * model.expected(v), None)
             exact = discounted_values(model, pol, cost, beta)
             slack = _slack(model, cost, beta, exact)
-            _, changed = _greedy(model, cost + beta * (model.P @ exact), pol, slack)
+            _, changed = _greedy(model, cost + beta * model.expected(exact), pol, slack)
             if not changed:
                 return pol, exact, it
             eps *= 1e-2  # the greedy policy is eps-optimal but not optimal: go on
@@ -298,7 +298,7 @@ def run_lp(
     if out is None:
         raise InfeasibleError(*_infeasible(model, rows, beta, alpha))
     x, values, mu = out
-    pol = _policy_of(model, x, cost + beta * (model.P @ values))
+    pol = _policy_of(model, x, cost + beta * model.expected(values))
     bounds, cert = (), None
     if not rows:
         pol, v, steps = _pi(model, cost, beta, initial=pol)

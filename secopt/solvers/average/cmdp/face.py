@@ -72,7 +72,7 @@ def lagrangian_actions(
     gain, h = gain_and_bias(model, policy, cost, weight, evaluation)
     if np.ptp(gain) > GAIN_RTOL * max(1.0, float(np.max(np.abs(gain)))):
         return None
-    q = cost + model.P @ h
+    q = cost + model.expected(h)
     low = model.state_min(q)[model.state_of]
     return q - low <= TIE_RTOL * np.maximum(1.0, np.abs(low))
 
