@@ -127,21 +127,28 @@ def envelope_work(M: sp.sparray, order: np.ndarray) -> tuple[float, float]:
     rank = np.empty(n, dtype=np.int64)
     rank[order] = np.arange(n)
     A = sp.csr_array(M) if M.format not in ("csr", "csc") else M
-    # the envelope widths of SAMPLE rows spread evenly over the order, each the distance
-    # to its first entry in its row or its column (O(SAMPLE) segments gathered at once:
-    # the check runs before every factorisation)
+    # the envelope widths of SAMPLE states spread evenly over the order, each the
+    # distance to its first entry in its row or its column (the symmetrised pattern). A
+    # compressed matrix stores one of the two by state: those segments are gathered;
+    # the other is read from the entries whose index is a sampled state (one pass of
+    # a mask over the indices, about a product's cost; the check runs before every
+    # factorisation)
     positions = np.unique(np.linspace(0, n - 1, SAMPLE).astype(np.int64))
     rows = np.asarray(order)[positions]
     first = positions.copy()
-    for X in (A, A.T):  # the rows' entries, then the columns' (a CSR's .T is CSC)
-        starts, lengths = X.indptr[rows], X.indptr[rows + 1] - X.indptr[rows]
-        filled = lengths > 0
-        if not filled.any():
-            continue
+    starts, lengths = A.indptr[rows], A.indptr[rows + 1] - A.indptr[rows]
+    filled = lengths > 0
+    if filled.any():  # the stored segments of the sampled states
         seg = np.concatenate(([0], np.cumsum(lengths)[:-1]))
         gather = np.repeat(starts - seg, lengths) + np.arange(int(lengths.sum()))
-        least = np.minimum.reduceat(rank[X.indices[gather]], seg[filled])
+        least = np.minimum.reduceat(rank[A.indices[gather]], seg[filled])
         first[filled] = np.minimum(first[filled], least)
+    sample_of = np.full(n, -1, dtype=np.int64)
+    sample_of[rows] = np.arange(rows.size)
+    hits = np.flatnonzero(sample_of[A.indices] >= 0)  # entries in a sampled state's other line
+    if hits.size:
+        owner = np.searchsorted(A.indptr, hits, side="right") - 1
+        np.minimum.at(first, sample_of[A.indices[hits]], rank[owner])
     width = (positions - first).astype(float)
     return n * float(np.mean(width**2)), float(np.median(width))
 
@@ -194,7 +201,7 @@ def power_law(P: sp.sparray, max_sweeps: int = POWER_SWEEPS) -> np.ndarray | Non
     >>> np.round(power_law(P) * 7, 12).tolist()
     [2.0, 5.0]
     """
-    PT = sp.csr_array(sp.csr_array(P).T)
+    PT = sp.csr_array(P).T  # CSC, no conversion: its products are faster than a CSR copy's
     n = PT.shape[0]
     p = np.full(n, 1.0 / n)
     for sweep in range(1, max_sweeps + 1):

@@ -8,7 +8,14 @@ import pytest
 import scipy.sparse as sp
 
 from secopt import MDP, Objective, solve
-from secopt.mdp.krylov import ITERATIVE_MIN_STATES, fills_in, poisson_bias, sparse_solve
+from secopt.mdp.krylov import (
+    ITERATIVE_MIN_STATES,
+    SAMPLE,
+    envelope_work,
+    fills_in,
+    poisson_bias,
+    sparse_solve,
+)
 from secopt.mdp.linalg import factor_m_matrix
 from tests.textbook import random_sparse
 
@@ -40,6 +47,30 @@ def test_an_unordered_graph_fills_in_and_a_lattice_does_not(model):
         sp.diags_array([0.25, 0.25], offsets=[-1, 1], shape=(side, side)), sp.eye_array(side)
     )
     assert not fills_in(sp.csr_array(sp.eye_array(side * side) - grid), np.arange(side * side))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_envelope_is_that_of_the_symmetrised_pattern(seed):
+    """With every state sampled (n <= SAMPLE) the estimate is exact, so it must equal the
+    brute-force envelope of the pattern of A + A^T, built densely here: f_i the first
+    column of row i of that pattern in the order, W = sum_i (i - f_i)^2. A hub's row
+    (an upper arrow) and a hub's column (a lower arrow) must count alike, in CSR and
+    CSC and transposed."""
+    rng = np.random.default_rng(seed)
+    n = 300
+    assert n <= SAMPLE
+    dense = (rng.random((n, n)) < 0.01) * rng.random((n, n))
+    dense[0, :] = 1.0 if seed % 2 else dense[0, :]  # a hub's row in half the cases
+    dense[np.arange(n), np.arange(n)] = 1.0
+    order = rng.permutation(n) if seed >= 2 else np.arange(n)
+    B = (dense != 0) | (dense.T != 0)
+    Bo = B[np.ix_(order, order)]
+    first = np.argmax(Bo, axis=1)  # first column in the order, <= the diagonal
+    widths = np.arange(n) - first
+    expected = (float(np.sum(widths.astype(float) ** 2)), float(np.median(widths)))
+    for A in (sp.csr_array(dense), sp.csc_array(dense), sp.csr_array(dense.T)):
+        work, width = envelope_work(A, order)
+        assert work == pytest.approx(expected[0], rel=1e-12) and width == expected[1]
 
 
 def test_the_iterative_solves_match_numpys_dense_ones(model):
