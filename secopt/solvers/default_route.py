@@ -13,7 +13,8 @@ runs (:func:`average_route`):
    envelopes are narrow, keep policy iteration: each direct step is about as cheap as a
    few sweeps.
 3. **Factors that would fill in** (a graph with no order: a user's random sparse model):
-   :data:`PROBE_SWEEPS` sweeps of RVI measure how fast its span contracts. If the sweeps
+   :data:`PROBE_SWEEPS` sweeps of RVI measure how fast its span contracts (fewer where
+   the span meets RVI's rule first: a dense random model's takes 14). If the sweeps
    still needed to meet the span rule (:data:`~secopt.base.tolerances.RVI_TOL`) cost fewer
    operations than :data:`PI_STEPS` iterative evaluations (each about
    :data:`EVALUATION_SWEEPS` products with :math:`P_\pi`), RVI runs on from the probe's
@@ -98,10 +99,13 @@ def average_route(model: MDP, objective: Objective) -> Route:
     direct, Ppi, work = _direct_route(model, cost, "I - P_pi")
     if direct is not None:
         return _warmed(model, cost, direct, work)
-    h, rate, span = _probe(model, cost)
+    h, rate, span, probed = _probe(model, cost)
     target = RVI_TOL * max(1.0, abs(span[1]))
-    needed = np.inf if not 0.0 < rate < 1.0 else np.log(target / span[0]) / np.log(rate)
-    needed = max(float(needed), 0.0)
+    if span[0] <= target:  # the probe met RVI's rule already (a fast-mixing model)
+        needed = 0.0
+    else:
+        needed = np.inf if not 0.0 < rate < 1.0 else np.log(target / span[0]) / np.log(rate)
+        needed = max(float(needed), 0.0)
     rvi_ops = needed * model.P.nnz
     pi_ops = PI_STEPS * EVALUATION_SWEEPS * Ppi.nnz
     fill = f"the factors of I - P_pi would fill in (envelope work about {work:.2g})"
@@ -109,7 +113,7 @@ def average_route(model: MDP, objective: Objective) -> Route:
         return Route(
             "rvi",
             f"{fill}, and RVI's span contracts by {rate:.3g} per sweep: about "
-            f"{PROBE_SWEEPS + needed:.0f} sweeps",
+            f"{probed + needed:.0f} sweeps",
             {"initial": h},
         )
     return Route(
@@ -177,26 +181,29 @@ def _warmed(model: MDP, cost: np.ndarray, route: Route, work: float, beta=None) 
 
 
 def _probe(model: MDP, cost: np.ndarray):
-    """:data:`PROBE_SWEEPS` transformed RVI sweeps from zero: the relative values reached
-    (untransformed), the span's contraction per sweep over the second half, and the last
-    span with the gain estimate ``(span, gain)``."""
+    """:data:`PROBE_SWEEPS` transformed RVI sweeps from zero, fewer where the span meets
+    RVI's rule (:data:`~secopt.base.tolerances.RVI_TOL`) before: the relative values
+    reached (untransformed), the span's contraction per sweep over the second half, the
+    last span with the gain estimate ``(span, gain)``, and the sweeps run."""
     h = np.zeros(model.n_states)
     spans = []
     gain = 0.0
-    for _ in range(PROBE_SWEEPS):
+    while len(spans) < PROBE_SWEEPS:
         Th = bellman_sweep(model, model.P, cost, h, TAU)
         D = Th - h
         spans.append(float(D.max() - D.min()))
         gain = float(0.5 * (D.max() + D.min()))
         h = Th - Th[model.start]
-    half = PROBE_SWEEPS // 2
+        if spans[-1] <= RVI_TOL * max(1.0, abs(gain)):
+            break  # RVI runs on from here: no rate is needed
+    n, half = len(spans), len(spans) // 2
     if spans[-1] <= 0.0:
         rate = 0.0
-    elif spans[half] <= 0.0:
+    elif spans[half] <= 0.0 or n - 1 == half:
         rate = 1.0
     else:
-        rate = (spans[-1] / spans[half]) ** (1.0 / (PROBE_SWEEPS - 1 - half))
-    return (1.0 - TAU) * h, min(rate, 1.0), (spans[-1], gain)
+        rate = (spans[-1] / spans[half]) ** (1.0 / (n - 1 - half))
+    return (1.0 - TAU) * h, min(rate, 1.0), (spans[-1], gain), n
 
 
 def discounted_route(model: MDP, objective: Objective, beta: float) -> Route:
