@@ -86,6 +86,9 @@ REFINEMENTS = 3
 POWER_SWEEPS = 300
 POWER_CHECK = 4
 POWER_DAMPING = 0.1
+#: power-iteration sweeps before the damping starts (a fast-mixing chain converges at its
+#: own rate, several times the damped one; a periodic one only oscillates through them)
+POWER_UNDAMPED = 8
 #: the incomplete LU preconditioner: drop tolerance and fill factor
 ILU_DROP_TOL = 1e-5
 ILU_FILL = 4.0
@@ -144,7 +147,8 @@ def envelope_work(M: sp.sparray, order: np.ndarray) -> tuple[float, float]:
         least = np.minimum.reduceat(rank[A.indices[gather]], seg[filled])
         first[filled] = np.minimum(first[filled], least)
     sample_of = np.full(n, -1, dtype=np.int64)
-    sample_of[rows] = np.arange(rows.size)
+    open_ = first > 0  # a state already reaching the first in the order needs no more
+    sample_of[rows[open_]] = np.flatnonzero(open_)
     hits = np.flatnonzero(sample_of[A.indices] >= 0)  # entries in a sampled state's other line
     if hits.size:
         owner = np.searchsorted(A.indptr, hits, side="right") - 1
@@ -187,8 +191,9 @@ def iterative_solver(M: sp.sparray, direct):
 
 
 def power_law(P: sp.sparray, max_sweeps: int = POWER_SWEEPS) -> np.ndarray | None:
-    r"""The stationary law of an irreducible ``P`` by damped power iteration,
-    :math:`p \leftarrow p\,(\tau I + (1 - \tau) P)` from the uniform law (``tau`` =
+    r"""The stationary law of an irreducible ``P`` by power iteration from the uniform
+    law, :math:`p \leftarrow p P` for :data:`POWER_UNDAMPED` sweeps and then damped,
+    :math:`p \leftarrow p\,(\tau I + (1 - \tau) P)` (``tau`` =
     :data:`POWER_DAMPING`, for periodic chains), accepted only at the backward error of
     the Krylov solves: :math:`\|p P - p\|_\infty \le` :data:`KRYLOV_RTOL`
     :math:`\cdot 2\|p\|_\infty`. A chain that mixes fast (a random sparse graph: its
@@ -209,8 +214,9 @@ def power_law(P: sp.sparray, max_sweeps: int = POWER_SWEEPS) -> np.ndarray | Non
         if sweep % POWER_CHECK == 0:
             if np.max(np.abs(q - p)) <= KRYLOV_RTOL * 2.0 * np.max(p):
                 return p / p.sum()
-        q *= 1.0 - POWER_DAMPING
-        q += POWER_DAMPING * p
+        if sweep > POWER_UNDAMPED:
+            q *= 1.0 - POWER_DAMPING
+            q += POWER_DAMPING * p
         p = q / q.sum()
     return None
 
