@@ -199,7 +199,9 @@ def rvi_result(
     restarted = False
     for it in range(1, max_iter + 1):
         Th = bellman_sweep(model, P, c, h, tau)
-        if it % check_every == 0 or it == max_iter:
+        # checked every few sweeps, and after the first from a given start (the default
+        # route's probe may have met the rule already: secopt.solvers.default_route)
+        if it % check_every == 0 or it == max_iter or (it == 1 and initial is not None):
             D = Th - h
             slack = np.abs(Th)
             slack += np.abs(h)
