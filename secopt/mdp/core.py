@@ -304,7 +304,7 @@ class MDP:
     def greedy_pairs(self, q: np.ndarray) -> np.ndarray:
         """Per state, the pair index of the first minimiser of the pair values ``q``."""
         cand = np.where(q <= self.state_min(q)[self.state_of], np.arange(q.size), q.size)
-        return np.minimum.reduceat(cand, self.state_starts)
+        return arrays.per_state(np.minimum, cand, self.state_starts, self.regular)
 
     def expected(self, values: np.ndarray) -> np.ndarray:
         """``P @ values``: per pair, the next state's expected ``values`` (a small model's
@@ -312,12 +312,12 @@ class MDP:
         return (self._P_dense if self.n_states <= DENSE_MAX_STATES else self.P) @ values
 
     def state_min(self, q: np.ndarray) -> np.ndarray:
-        """Per state, ``min`` over its pairs of ``q``."""
-        return np.minimum.reduceat(q, self.state_starts)
+        """Per state, ``min`` over its pairs of ``q`` (:func:`~secopt.mdp.arrays.per_state`)."""
+        return arrays.per_state(np.minimum, q, self.state_starts, self.regular)
 
     def state_max(self, q: np.ndarray) -> np.ndarray:
         """Per state, ``max`` over its pairs of ``q``."""
-        return np.maximum.reduceat(q, self.state_starts)
+        return arrays.per_state(np.maximum, q, self.state_starts, self.regular)
 
     def cost(self, objective: Objective) -> np.ndarray:
         """Per-pair cost ``Σ_j w_j m_j`` of ``objective`` (a maximum's: weights negated)."""

@@ -89,13 +89,7 @@ def bellman_sweep(model: MDP, P, cost: np.ndarray, h: np.ndarray, tau: float) ->
     if tau:
         q *= 1.0 - tau
     q += cost
-    if model.regular:  # strided np.minimum: ~50x faster than reshape(...).min(axis=1)
-        n_act = model.n_actions
-        Th = q[0::n_act].copy()
-        for j in range(1, n_act):
-            np.minimum(Th, q[j::n_act], out=Th)
-    else:
-        Th = np.minimum.reduceat(q, model.state_starts)
+    Th = model.state_min(q)
     if tau:
         Th += tau * h
     return Th
@@ -183,7 +177,6 @@ def rvi_result(
     t0 = time.perf_counter()
     c = model.cost(objective)
     P = model.P
-    starts = model.state_starts
     s0 = model.start
     S = model.n_states
     if initial is None:
@@ -232,9 +225,9 @@ def rvi_result(
     # g + h~ = min(c + (1-tau) P h~) + tau h~ is the Bellman equation for h = (1-tau) h~
     hq = (1.0 - tau) * h
     q = bellman_q(model, c, hq)
-    best = np.minimum.reduceat(q, starts)
+    best = model.state_min(q)
     gap = q - best[model.state_of]
-    scale = np.maximum.reduceat(np.abs(q), starts)[model.state_of]
+    scale = model.state_max(np.abs(q))[model.state_of]
     tied = gap <= tie_tol * np.maximum(scale, 1.0)
     greedy_pair = model.greedy_pairs(q)
     policy = model.deterministic(model.action_of[greedy_pair])
