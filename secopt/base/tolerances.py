@@ -23,8 +23,8 @@ name                              value    meaning
                                            better by more than this (relative): termination
 ``GAIN_RTOL``                     1e-9     multichain policy iteration switches an action for its
                                            gain only if ``P g`` improves by more than this,
-                                           relative to ``max(1, max |g|)``; actions within it
-                                           are gain-optimal
+                                           relative to ``max |g|`` (at least the costs'
+                                           rounding in it); actions within it are gain-optimal
 ``RVI_TOL``                       1e-11    relative span of the RVI stopping rule
 ``PI_MAX_ITER``                   1000     the Howard steps policy iteration takes at most (the
                                            service-rate queue with a buffer of 250 takes 55

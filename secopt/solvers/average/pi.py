@@ -98,9 +98,7 @@ def improve_policy(
     for it in range(1, max_iter + 1):
         g, h, ev, reference = _gain_and_bias(model, pol, cost, objective, weight, reference)
         tight = False
-        if last is not None and np.any(
-            g > last[1] + GAIN_RTOL * max(1.0, float(np.max(np.abs(last[1]))))
-        ):
+        if last is not None and np.any(g > last[1] + GAIN_RTOL * _gain_scale(last[1], cost)):
             # the gain rose: the bias step took an action tied in gain only within
             # GAIN_RTOL (module docstring, "Termination"); redo the step with exact ties
             pol, (g, h, ev), tight = last[0], last[1:], True
@@ -153,6 +151,17 @@ def _gain_and_bias(model: MDP, pol, cost, objective: Objective, weight, referenc
     return np.full(model.n_states, gain), h, ev, int(np.argmax(law))
 
 
+def _gain_scale(g: np.ndarray, cost: np.ndarray) -> float:
+    """What a gain difference is relative to (``GAIN_RTOL``): the largest gain, and at
+    least the evaluation's rounding of the costs in it (``ROUNDING_KAPPA`` ulps of the
+    largest cost, in units of ``GAIN_RTOL``). A cheap class the other states reach
+    rarely has gains far below the costs: 1e-4 beside costs of 100, where reaching it
+    through an exit of 1e-6 improves ``P g`` by 1e-10, which a scale of ``max(1, |g|)``
+    hid (hypothesis found it)."""
+    floor = ROUNDING_KAPPA * UNIT_ROUNDOFF / GAIN_RTOL * float(np.max(np.abs(cost), initial=0.0))
+    return max(float(np.max(np.abs(g))), floor)
+
+
 def _improvable(model: MDP, pol, cost, g, h, tie_tol: float, tight: bool = False):
     """The states a Howard step improves (Puterman §9.2: first the gain, then among the
     gain-optimal actions the bias), and the pair Q-values of the bias step. The bias step
@@ -167,7 +176,7 @@ def _improvable(model: MDP, pol, cost, g, h, tie_tol: float, tight: bool = False
     else:
         pg = model.expected(g)
         best_g = model.state_min(pg)
-        slack_g = GAIN_RTOL * max(1.0, float(np.max(np.abs(g))))
+        slack_g = GAIN_RTOL * _gain_scale(g, cost)
         better = best_g < model.policy_average(pol, pg) - slack_g
         if tight:
             slack_g = ROUNDING_KAPPA * UNIT_ROUNDOFF * max(1.0, float(np.max(np.abs(g))))

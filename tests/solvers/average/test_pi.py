@@ -147,3 +147,17 @@ def test_a_second_gain_tie_found_by_the_property_matches_brute_force():
     for method in ("pi", "lp"):
         r = solve(m, Objective({"cost": 1.0}), method=method)
         np.testing.assert_allclose(r.gain, best, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("method", [None, "pi", "lp", "rvi"])
+def test_a_cheap_class_reached_through_a_rare_exit_is_found(method):
+    """Found by the conformance property (reduced to two states). State 1 absorbs at
+    cost 0. State 0 may stay at cost 1e-4 (action 0), or pay 75 and leave for state 1
+    with probability 1e-6 (action 1). By hand: action 1 reaches state 1 with
+    probability one, so its gain from state 0 is 0, the optimum; action 0's is 1e-4.
+    From action 0, action 1's P g is 1e-4 (1 - 1e-6): better by 1e-10, a millionth of the
+    gain, which a gain test relative to max(1, |g|) (1e-9) did not see."""
+    P = [np.eye(2), [[1.0 - 1e-6, 1e-6], [0.0, 1.0]]]
+    m = MDP.from_arrays(P, {"cost": [[1e-4, 75.0], [0.0, 0.0]]})
+    r = solve(m, Objective({"cost": 1.0}), method=method)
+    assert r.objective == 0.0 and r.sigma[0] == 1
