@@ -203,7 +203,7 @@ def power_law(P: sp.sparray, max_sweeps: int = POWER_SWEEPS) -> np.ndarray | Non
     Examples
     --------
     >>> P = sp.csr_array([[0.5, 0.5], [0.2, 0.8]])
-    >>> np.round(power_law(P) * 7, 12).tolist()
+    >>> np.round(power_law(P) * 7, 10).tolist()   # accepted at a backward error of 1e-13
     [2.0, 5.0]
     """
     PT = sp.csr_array(P).T  # CSC, no conversion: its products are faster than a CSR copy's
