@@ -246,10 +246,14 @@ def _refined_gmres(op, b: np.ndarray, norm: float) -> tuple[np.ndarray, bool]:
     return y, False
 
 
-def discounted_sweeps(P: sp.sparray, c: np.ndarray, beta: float) -> np.ndarray | None:
+def discounted_sweeps(
+    P: sp.sparray, c: np.ndarray, beta: float, initial: np.ndarray | None = None
+) -> np.ndarray | None:
     r""":math:`v = (I - \beta P)^{-1} c` for a stochastic ``P`` (``c`` one column or
     several) by successive approximation with MacQueen's bounds (module docstring,
-    "Discounted evaluations"), or ``None`` where the bounds do not close.
+    "Discounted evaluations"), or ``None`` where the bounds do not close. The sweeps
+    start from ``initial`` (a guess of ``v``, such as value iteration's values: the
+    bounds hold from any start), else from ``c``.
 
     Examples
     --------
@@ -259,7 +263,8 @@ def discounted_sweeps(P: sp.sparray, c: np.ndarray, beta: float) -> np.ndarray |
     """
     c = np.asarray(c, dtype=float)
     reach = beta / (1.0 - beta)
-    v, spans = c.copy(), []
+    v = c.copy() if initial is None else np.array(initial, dtype=float).reshape(c.shape)
+    spans: list[float] = []
     for _ in range(SWEEP_MAX):
         new = c + beta * (P @ v)
         step = new - v

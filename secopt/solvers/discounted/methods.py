@@ -84,7 +84,9 @@ VI_EPSILON = 1e-10
 LP_MAX_HORIZON = 2e9
 
 
-def discounted_values(model: MDP, policy: np.ndarray, cost: np.ndarray, beta: float) -> np.ndarray:
+def discounted_values(
+    model: MDP, policy: np.ndarray, cost: np.ndarray, beta: float, initial=None
+) -> np.ndarray:
     """Exact :math:`v_\\pi = (I - \\beta P_\\pi)^{-1} c_\\pi` of a stationary policy: ``cost``
     holds the pair costs ``(L,)``, or several as the columns of ``(L, k)`` (then one
     factorisation solves for all, and ``v`` is ``(S, k)``).
@@ -95,6 +97,9 @@ def discounted_values(model: MDP, policy: np.ndarray, cost: np.ndarray, beta: fl
     accuracy (1e-4 at :math:`\\beta = 1 - 10^{-12}`), so the values come from
     subtraction-free elimination (:func:`~secopt.mdp.gth.gth_solve`, each state left with
     probability :math:`1 - \\beta`, exact in floating point for :math:`\\beta \\ge 1/2`).
+
+    Where the LU would fill in, MacQueen sweeps from ``initial`` (a guess of ``v``:
+    value iteration's values), accepted by their bound (:mod:`secopt.mdp.krylov`).
 
     Examples
     --------
@@ -119,7 +124,7 @@ def discounted_values(model: MDP, policy: np.ndarray, cost: np.ndarray, beta: fl
     # a graph without order (I - beta P_pi has P_pi's envelope): sweeps with MacQueen's
     # bounds, else GMRES (secopt.mdp.krylov)
     fill = fills_in(Ppi, np.arange(S))
-    if fill and (v := discounted_sweeps(Ppi, c, beta)) is not None:
+    if fill and (v := discounted_sweeps(Ppi, c, beta, initial)) is not None:
         return v
     if not fill and (v := banded_solve(Ppi, beta, c)) is not None:
         return v  # a narrow band (a queue): LAPACK's banded LU (secopt.mdp.dense)
@@ -186,7 +191,7 @@ def _vi(model, cost, beta, tol=VI_EPSILON, max_iter=VI_MAX_ITER, initial=None):
         v = new
         if beta == 0.0 or np.ptp(diff) < eps * (1.0 - beta) / beta:
             pol, _ = _greedy(model, cost + beta * model.expected(v), None)
-            exact = discounted_values(model, pol, cost, beta)
+            exact = discounted_values(model, pol, cost, beta, initial=v)
             slack = _slack(model, cost, beta, exact)
             _, changed = _greedy(model, cost + beta * model.expected(exact), pol, slack)
             if not changed:
