@@ -170,7 +170,8 @@ def _warmed(model: MDP, cost: np.ndarray, route: Route, work: float, beta=None) 
         else:  # a state keeps its action unless another is better past ties (as PI's steps)
             better = q[pairs] > Th + IMPROVE_RTOL * np.maximum(1.0, np.abs(Th))
             stable = 0 if better.any() else stable + 1
-            pairs = np.where(better, model.greedy_pairs(q), pairs)
+            if not stable:
+                pairs = np.where(better, model.greedy_pairs(q), pairs)
         if beta is None:  # the transformed step, referred to the start (secopt.solvers.average.rvi)
             Th += TAU * h
             Th -= Th[model.start]
