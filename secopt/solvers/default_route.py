@@ -95,8 +95,7 @@ def average_route(model: MDP, objective: Objective) -> Route:
     >>> average_route(m, Objective({"c": 1.0})).method
     'pi'
     """
-    cost = model.cost(objective)
-    direct, Ppi, work = _direct_route(model, cost, "I - P_pi")
+    direct, Ppi, work, cost = _direct_route(model, objective, "I - P_pi")
     if direct is not None:
         return _warmed(model, cost, direct, work)
     h, rate, span, probed = _probe(model, cost)
@@ -123,24 +122,27 @@ def average_route(model: MDP, objective: Objective) -> Route:
     )
 
 
-def _direct_route(model: MDP, cost: np.ndarray, system: str):
-    """``(route, P_pi, work)``: policy iteration's route where its direct factors of
-    ``system`` are cheap (a small model, or factors that stay sparse for the greedy
+def _direct_route(model: MDP, objective: Objective, system: str):
+    """``(route, P_pi, work, cost)``: policy iteration's route where its direct factors
+    of ``system`` are cheap (a small model, or factors that stay sparse for the greedy
     policy of the costs: :func:`secopt.mdp.krylov.would_fill`), else ``None`` with the
-    greedy policy's matrix and the envelope work estimated."""
+    greedy policy's matrix and the envelope work estimated; ``cost`` the pair costs
+    (``None`` for a small model, which needs none to choose)."""
     S = model.n_states
     if S <= ITERATIVE_MIN_STATES:
-        return Route("pi", f"{S:,} states: direct policy-iteration steps are cheap"), None, 0.0
+        why = f"{S:,} states: direct policy-iteration steps are cheap"
+        return Route("pi", why), None, 0.0, None
+    cost = model.cost(objective)
     greedy = model.deterministic(model.action_of[model.greedy_pairs(cost)])
     Ppi = model.policy_matrix(greedy)
     work, width = envelope_work(Ppi, np.arange(S))  # I - P_pi's pattern: P_pi's and the diagonal
     if would_fill(S, work, width):
-        return None, Ppi, work
+        return None, Ppi, work, cost
     why = (
         f"the factors of {system} stay sparse (envelope work about {work:.2g}, median "
         f"width {width:.0f} of {S:,}): direct policy-iteration steps"
     )
-    return Route("pi", why), Ppi, work
+    return Route("pi", why), Ppi, work, cost
 
 
 #: value-iteration sweeps that warm policy iteration's start at most (module docstring,
@@ -219,8 +221,7 @@ def discounted_route(model: MDP, objective: Objective, beta: float) -> Route:
     >>> discounted_route(m, Objective({"c": 1.0}), 0.9).method
     'pi'
     """
-    cost = model.cost(objective)
-    direct, _, work = _direct_route(model, cost, "I - beta P_pi")
+    direct, _, work, cost = _direct_route(model, objective, "I - beta P_pi")
     if direct is not None:
         return _warmed(model, cost, direct, work, beta)
     return Route(
