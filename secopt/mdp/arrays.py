@@ -21,6 +21,7 @@ from secopt.mdp.layout import StateLayout
 __all__ = [
     "from_arrays",
     "from_pairs",
+    "checked_fields",
     "checked_transitions",
     "checked_labels",
     "checked_initial",
@@ -79,7 +80,7 @@ def from_arrays(P, costs: Mapping, start, admissible, actions, layout) -> dict:
     # every field is now as MDP.__post_init__ would check it: pairs from a mask's nonzeros
     # (sorted by state, then action), rows finite, summing to 1, with no bad entry
     fields = _fields(S, s_idx, a_idx, _csr_of_dense(rows), tables, start, actions, A, layout)
-    return {**fields, "_checked": True}
+    return {**fields, "_checked": True, "_dense": rows}
 
 
 def _csr_of_dense(rows: np.ndarray) -> sp.csr_array:
@@ -234,6 +235,20 @@ def checked_pairs(n_states, state_of, action_of, actions) -> tuple:
         raise InputError("MDP pairs must be sorted by state, then strictly by action")
     first_missing(S, s_idx)
     return S, s_idx, a_idx, actions
+
+
+def checked_fields(n_states, state_of, action_of, actions, P, metrics) -> dict:
+    """``MDP``'s data fields checked (:func:`checked_pairs`, :func:`checked_transitions`,
+    :func:`checked_metrics`), by name."""
+    S, s_idx, a_idx, actions = checked_pairs(n_states, state_of, action_of, actions)
+    return {
+        "n_states": S,
+        "state_of": s_idx,
+        "action_of": a_idx,
+        "actions": actions,
+        "P": checked_transitions(P, s_idx.size, S),
+        "metrics": checked_metrics(metrics, s_idx.size),
+    }
 
 
 def checked_metrics(metrics, L: int) -> dict[str, np.ndarray]:

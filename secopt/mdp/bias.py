@@ -322,7 +322,7 @@ def unichain_step(
         p = np.where(in_class, y / w, 0.0)
         if p.min() < -1e-10 * p.max():
             return None
-        p = np.clip(p, 0.0, None)
+        p = np.maximum(p, 0.0)
         p /= p.sum()
         if p[r] >= LIGHT_REFERENCE * p.max():
             break
@@ -333,10 +333,10 @@ def unichain_step(
     if getattr(solve, "iterative", False):  # a graph without order (secopt.mdp.krylov)
         h = poisson_bias(Ppi, p, cpi - g)
         return None if h is None else (p, g, h - h[cls.min()], cls)
-    z = solve(np.column_stack([keep * cpi / w, keep / w]))
-    if _needs_care(w * z[:, 1]):  # z[:, 1] holds the scaled times to reach r
+    z_cost, z_time = solve(keep * cpi / w), solve(keep / w)  # z_time: scaled times to reach r
+    if _needs_care(w * z_time):
         return None
-    h = w * (z[:, 0] - g * z[:, 1])
+    h = w * (z_cost - g * z_time)
     if not np.isfinite(h).all():
         return None
     return p, g, h - h[cls.min()], cls

@@ -81,20 +81,20 @@ class MDP:
     initial: np.ndarray | None = None
     extensions: tuple = ()
     labels: Mapping[str, np.ndarray] = dataclasses.field(default_factory=dict)
-    #: the pairs, ``P`` and the metrics come checked (:func:`secopt.mdp.arrays.from_arrays`)
+    #: the pairs, ``P`` and the metrics come checked (:func:`secopt.mdp.arrays.from_arrays`),
+    #: with ``P`` as a dense array where the model is small (:attr:`_P_dense`)
     _checked: dataclasses.InitVar[bool] = False
+    _dense: dataclasses.InitVar[np.ndarray | None] = None
 
-    def __post_init__(self, _checked: bool = False):
+    def __post_init__(self, _checked: bool = False, _dense: np.ndarray | None = None):
         S = self.n_states
+        if _checked and _dense is not None and S <= DENSE_MAX_STATES:
+            object.__setattr__(self, "_P_dense", _dense)  # the cached_property's value
         if not _checked:  # a small model's build is otherwise half these second checks
-            S, s_idx, a_idx, actions = arrays.checked_pairs(
-                S, self.state_of, self.action_of, self.actions
-            )
-            checked = {"state_of": s_idx, "action_of": a_idx, "actions": actions,
-                       "P": arrays.checked_transitions(self.P, s_idx.size, S),
-                       "metrics": arrays.checked_metrics(self.metrics, s_idx.size)}  # fmt: skip
-            for name, value in checked.items():
+            fields = (self.state_of, self.action_of, self.actions, self.P, self.metrics)
+            for name, value in arrays.checked_fields(S, *fields).items():
                 object.__setattr__(self, name, value)
+            S = self.n_states
         if self.layout is None:
             object.__setattr__(self, "layout", StateLayout(("state",), (S,)))
         validate.instance(self.layout, "MDP.layout", StateLayout)
