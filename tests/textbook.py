@@ -168,8 +168,14 @@ def cesaro_gain(Ppi, c):
     Reachability is the boolean transitive closure (repeated squaring, exact); a state is
     recurrent iff every state it reaches reaches it back. On each closed class the gain is
     the stationary average (dense least squares on ``[P_C^T - I; 1] p = e``); on the
-    transient states ``g_T = (I - P_TT)^{-1} P_TR g_R``. Multichain and periodic chains
-    included; independent of secopt's sparse solves."""
+    transient states ``g_T = (I - P_TT)^{-1} P_TR g_R``. Where ``I - P_TT`` is
+    ill-conditioned (two rare exits in a row, 1e-5 then 1e-6: a condition number of 1e10,
+    and the double solve wrong in the sixth digit, which the conformance property found)
+    it is solved again in 50-digit mpmath, each diagonal entry ``1 - P_ss`` taken as the
+    sum of the row's other entries: the chain the doubles stand for is stochastic, and
+    ``1 - 0.749999`` in doubles exceeds ``0.25 + 1e-6`` by 3e-17, which that condition
+    number turns into 1e-6. Multichain and periodic chains included; independent of
+    secopt's sparse solves."""
     S = len(c)
     reach = (np.eye(S) + Ppi) > 0
     for _ in range(int(np.ceil(np.log2(S))) + 1):
@@ -188,8 +194,32 @@ def cesaro_gain(Ppi, c):
         done[cls] = True
     T, R = np.flatnonzero(~recurrent), np.flatnonzero(recurrent)
     if T.size:
-        g[T] = np.linalg.solve(np.eye(T.size) - Ppi[np.ix_(T, T)], Ppi[np.ix_(T, R)] @ g[R])
+        A, b = np.eye(T.size) - Ppi[np.ix_(T, T)], Ppi[np.ix_(T, R)] @ g[R]
+        if np.linalg.cond(A) < 1e6:
+            g[T] = np.linalg.solve(A, b)
+        else:
+            g[T] = _transient_mp(Ppi, T, R, g[R])
     return g
+
+
+def _transient_mp(Ppi: np.ndarray, T: np.ndarray, R: np.ndarray, g_R: np.ndarray) -> np.ndarray:
+    """``(I - P_TT) g_T = P_TR g_R`` in 50-digit arithmetic from the doubles given, the
+    diagonal of ``I - P_TT`` the sum of each row's entries off the diagonal."""
+    import mpmath as mp
+
+    with mp.workdps(50):
+        n = T.size
+        A = mp.matrix(n, n)
+        b = mp.matrix(n, 1)
+        for i, s in enumerate(T):
+            row = [mp.mpf(float(x)) for x in Ppi[s]]
+            A[i, i] = mp.fsum(row[j] for j in range(len(row)) if j != s)
+            for k, t in enumerate(T):
+                if t != s:
+                    A[i, k] = -row[t]
+            b[i] = mp.fsum(row[r] * mp.mpf(float(gr)) for r, gr in zip(R, g_R, strict=True))
+        x = mp.lu_solve(A, b)
+        return np.array([float(v) for v in x])
 
 
 def brute_force_discounted(P, C, beta, admissible=None):

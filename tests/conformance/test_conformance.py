@@ -286,6 +286,22 @@ def _birth_death(draw):
     return _birth_death_queue(S, A, ups, downs, costs)
 
 
+def test_two_rare_exits_in_a_row_leave_the_gain_exact():
+    """Found by the property below (reduced to three states): state 0 leaves for 1 w.p.
+    1e-5, state 1 returns w.p. 1/4 and leaves for the absorbing state 2 (cost 1) w.p.
+    1e-6. By hand: 2 is the only way out of {0, 1}, so it absorbs with probability one
+    and the gain from 0 is 1. I - P_TT has condition number 1e10; the dense reference
+    was wrong in the sixth digit until it solved such systems in mpmath."""
+    P = [[[0.99999, 1e-5, 0.0], [0.25, 0.749999, 1e-6], [0.0, 0.0, 1.0]]]
+    m = secopt.MDP.from_arrays(P, {"cost": [[0.0], [0.0], [1.0]]})
+    assert cesaro_gain(np.array(P[0]), np.array([0.0, 0.0, 1.0]))[0] == pytest.approx(
+        1.0, rel=1e-14
+    )
+    for method in (None, "pi", "lp"):
+        res = secopt.solve(m, secopt.Objective({"cost": 1.0}), method=method)
+        assert res.objective == pytest.approx(1.0, rel=1e-12), method
+
+
 @settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(_birth_death())
 def test_random_birth_death_chains_and_queues(m):
