@@ -42,8 +42,8 @@ so :data:`CLARABEL_SETTINGS` (the defaults, 1e-8) are used. A solve that does no
 :data:`CLARABEL_SETTINGS` and every coefficient (``drop_tol = 0``), and with constraints
 once more with magnitudes of the objective alone (a loose budget on a fast-growing metric
 can dominate them), and last unscaled (magnitudes that span 1e45, from costs of 1e-45
-beside 1, are more than Clarabel resolves), before anything is reported;
-``solver.stats["first_attempt_error"]`` then says why.
+beside 1, are more than Clarabel resolves; without bounds, "infeasible" is such a
+failure), before anything is reported; ``solver.stats["first_attempt_error"]`` says why.
 
 Factorisation
 -------------
@@ -367,7 +367,7 @@ def _solve_once(
         value_rtol = max(1e-6, 10.0 * float(settings.get("tol_gap_rel", 1e-8)))
     if sol.x is None:
         meaning = LP_STATUS.get(sol.status, sol.status)
-        if meaning == "infeasible":
+        if meaning == "infeasible" and rows:
             ranges = {m: cmdp.metric_range(model, m) for m in sorted({r.metric for r in rows})}
             txt = "; ".join(
                 f"{m} achievable in [{lo:.10g}, {hi:.10g}]" for m, (lo, hi) in ranges.items()

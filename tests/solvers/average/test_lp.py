@@ -142,6 +142,21 @@ def test_magnitudes_that_span_1e45_fall_back_to_the_unscaled_lp():
     assert "first_attempt_error" in r.solver.stats
 
 
+def test_an_unconstrained_lp_called_infeasible_is_tried_again():
+    """Hypothesis found it: state 0 (cost 2.2e-122) leaves for the absorbing state 1 (cost
+    1) w.p. 1/4; state 2 (cost 1.2e-45) leaves for 1 w.p. 1/4. Clarabel called the
+    unconstrained LP infeasible, which an occupation-measure LP without bounds never is,
+    and the answer was an InfeasibleResult. By hand: state 1 absorbs from the start with
+    probability one, so the gain is its cost, 1."""
+    from secopt import MDP
+
+    P = [[[0.75, 0.25, 0.0], [0.0, 1.0, 0.0], [0.0, 0.25, 0.75]]]
+    C = [[2.2166502952587312e-122], [1.0], [1.2428047403665105e-45]]
+    r = solve_lp(MDP.from_arrays(P, {"cost": C}), Objective({"cost": 1.0}))
+    assert r.status == "optimal" and r.objective == pytest.approx(1.0, rel=1e-12)
+    assert "infeasible" in r.solver.stats["first_attempt_error"]
+
+
 def test_lp_crossover_start_is_unichain():
     """Random problem from a sweep (rho(A) = 0.99, lambda = 0.3, N = 8): the LP's greedy
     completion of massless states waited into a closed set of its own, and the crossover
