@@ -80,7 +80,7 @@ def from_arrays(P, costs: Mapping, start, admissible, actions, layout) -> dict:
     # every field is now as MDP.__post_init__ would check it: pairs from a mask's nonzeros
     # (sorted by state, then action), rows finite, summing to 1, with no bad entry
     fields = _fields(S, s_idx, a_idx, _csr_of_dense(rows), tables, start, actions, A, layout)
-    return {**fields, "_checked": True, "_dense": rows}
+    return {**fields, "_dense": rows}
 
 
 def _csr_of_dense(rows: np.ndarray) -> sp.csr_array:
@@ -311,14 +311,11 @@ def first_bad_probability(data: np.ndarray) -> tuple[int, str] | None:
     >>> first_bad_probability(np.array([0.5, 0.0, -0.25]))
     (2, 'has a negative probability -0.25')
     """
-    if data.size == 0 or (data.min() >= SMALLEST_PROBABILITY):
-        return None  # the dense models' common case: one pass
-    negative = data < 0
-    subnormal = (data > 0) & (data < SMALLEST_PROBABILITY)
-    if not (np.any(negative) or np.any(subnormal)):
+    bad = np.flatnonzero((data < SMALLEST_PROBABILITY) & (data != 0.0))
+    if bad.size == 0:
         return None
-    k = int(np.flatnonzero(negative | subnormal)[0])
-    if negative[k]:
+    k = int(bad[0])
+    if data[k] < 0:
         return k, f"has a negative probability {float(data[k])!r}"
     return k, (
         f"has a probability {float(data[k])!r} below the smallest normal double "

@@ -81,16 +81,15 @@ class MDP:
     initial: np.ndarray | None = None
     extensions: tuple = ()
     labels: Mapping[str, np.ndarray] = dataclasses.field(default_factory=dict)
-    #: the pairs, ``P`` and the metrics come checked (:func:`secopt.mdp.arrays.from_arrays`),
-    #: with ``P`` as a dense array where the model is small (:attr:`_P_dense`)
-    _checked: dataclasses.InitVar[bool] = False
+    #: ``P``'s rows as a dense array, checked with the pairs and the metrics by
+    #: :func:`secopt.mdp.arrays.from_arrays`; a small model keeps them (:attr:`_P_dense`)
     _dense: dataclasses.InitVar[np.ndarray | None] = None
 
-    def __post_init__(self, _checked: bool = False, _dense: np.ndarray | None = None):
+    def __post_init__(self, _dense: np.ndarray | None = None):
         S = self.n_states
-        if _checked and _dense is not None and S <= DENSE_MAX_STATES:
+        if _dense is not None and S <= DENSE_MAX_STATES:
             object.__setattr__(self, "_P_dense", _dense)  # the cached_property's value
-        if not _checked:  # a small model's build is otherwise half these second checks
+        if _dense is None:  # a small model's build is otherwise half these second checks
             fields = (self.state_of, self.action_of, self.actions, self.P, self.metrics)
             for name, value in arrays.checked_fields(S, *fields).items():
                 object.__setattr__(self, name, value)

@@ -136,12 +136,12 @@ def closed_classes(P: np.ndarray, start=None) -> list[np.ndarray]:
     R.flat[:: n + 1] = 1.0
     reached = np.count_nonzero(R)
     for _ in range(max(1, (n - 1).bit_length())):  # ceil(log2 n) squarings
-        if reached == n * n:  # every state reaches every state: one class
-            return [np.arange(n)]
+        if reached == n * n:
+            break
         R = np.minimum(R @ R, 1.0, out=np.empty_like(R))
         if reached == (reached := np.count_nonzero(R)):  # R only grows: unchanged
             break
-    if reached == n * n:
+    if reached == n * n:  # every state reaches every state: one class
         return [np.arange(n)]
     R = R > 0.0
     mutual = R & R.T

@@ -85,8 +85,8 @@ ORDERINGS = ("natural", "rcm", "auto")
 #: it was no hub and the factor filled in completely (98,001 non-zeros, 1.8 ms; 4,691 and 0.7 ms
 #: at 3 times). On the 11 x 11 grid of N = 10 itself it has 15 against 7, and the stationary law's
 #: factor held 6,307 non-zeros of 14,641 at 3 times the median and 16 (0.30 ms); 1,079 at twice
-#: the median and 10 (0.06 ms), the same factors from N = 20 on and on a Gilbert-Elliott link at N
-#: = 60
+#: the median and 10 (0.06 ms), the same factors from N = 20 on and on a Gilbert-Elliott link
+#: at N = 60
 HUB_DEGREE = 10
 HUB_FACTOR = 2
 
