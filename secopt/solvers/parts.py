@@ -17,7 +17,30 @@ __all__ = [
     "Crosscheck",
     "Artefact",
     "TruncatedValues",
+    "frozen_copy",
 ]
+
+
+def frozen_copy(record, changes: Mapping[str, object]):
+    """``dataclasses.replace(record, **changes)`` for a frozen dataclass whose fields are
+    its whole state and that checks nothing in ``__post_init__`` (the results and their
+    parts): a copy of its ``__dict__``, not a second ``__init__`` (1 µs against 10 for a
+    result of 27 fields: a small model's solve replaces its result twice). An unknown
+    field is a ``TypeError``, as ``dataclasses.replace`` raises.
+
+    Examples
+    --------
+    >>> info = SolverInfo("pi", "converged")
+    >>> frozen_copy(info, {"route": "chosen"}).route, info.route
+    ('chosen', '')
+    """
+    unknown = changes.keys() - record.__dataclass_fields__.keys()
+    if unknown:
+        raise TypeError(f"{type(record).__name__} has no field {', '.join(sorted(unknown))}")
+    copy = object.__new__(type(record))
+    copy.__dict__.update(record.__dict__)
+    copy.__dict__.update(changes)
+    return copy
 
 
 @dataclasses.dataclass(frozen=True)
@@ -39,11 +62,11 @@ class SolverInfo:
 
     def with_stats(self, **extra) -> SolverInfo:
         """The same record with ``extra`` added to (or replacing entries of) ``stats``."""
-        return dataclasses.replace(self, stats={**self.stats, **extra})
+        return frozen_copy(self, {"stats": {**self.stats, **extra}})
 
     def with_route(self, why: str) -> SolverInfo:
         """The same record, saying which route ran and why."""
-        return dataclasses.replace(self, route=why)
+        return frozen_copy(self, {"route": why})
 
 
 @dataclasses.dataclass(frozen=True)

@@ -54,6 +54,7 @@ from secopt.solvers.parts import (
     DualityCertificate,
     SolverInfo,
     TruncatedValues,
+    frozen_copy,
 )
 
 __all__ = [
@@ -168,8 +169,8 @@ class Result:
         return json.dumps(self.to_dict(), allow_nan=False, **kwargs)
 
     def replace(self, **changes) -> Result:
-        """A copy with ``changes`` (results are frozen)."""
-        return dataclasses.replace(self, **changes)
+        """A copy with ``changes`` (results are frozen; :func:`~secopt.solvers.parts.frozen_copy`)."""
+        return frozen_copy(self, changes)
 
     def _repr_fields(self) -> str:
         return ""

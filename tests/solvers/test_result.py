@@ -63,3 +63,22 @@ def test_sigma_is_the_action_per_state_and_none_where_the_policy_randomizes():
     capped = secopt.solve(m, Objective({"cost": 1.0}), Constraint("repairs", at_most=0.25))
     assert capped.randomized_states == 1
     assert capped.sigma is None and capped.sigma_names is None
+
+
+def test_replace_is_dataclasses_replace_without_a_second_init():
+    """``Result.replace`` and ``SolverInfo.with_route`` copy the fields
+    (``secopt.solvers.parts.frozen_copy``): every field equal to what
+    ``dataclasses.replace`` gives, the original unchanged, an unknown field a TypeError."""
+    import numpy as np
+
+    from secopt import MDP, solve
+
+    m = MDP.from_arrays(np.full((2, 2, 2), 0.5), {"cost": [[1.0, 2.0], [3.0, 0.5]]})
+    r = solve(m, Objective({"cost": 1.0}))
+    fast, slow = r.replace(status="user_limit"), dataclasses.replace(r, status="user_limit")
+    assert type(fast) is type(slow) and r.status == "optimal"
+    for f in dataclasses.fields(r):
+        assert getattr(fast, f.name) is getattr(slow, f.name), f.name
+    assert r.solver.with_route("why").route == "why" and r.solver.route != "why"
+    with pytest.raises(TypeError, match="no field colour"):
+        r.replace(colour="red")
