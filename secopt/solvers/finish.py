@@ -104,9 +104,13 @@ def finishes(parts: Callable[[dict], tuple]) -> Callable:
 
         @functools.wraps(fn)
         def solve(*args, **kwargs):
-            outermost = _DEPTH.get() == 0
-            with inner():
+            depth = _DEPTH.get()
+            token = _DEPTH.set(depth + 1)  # inner(), without a generator's cost per call
+            try:
                 result = fn(*args, **kwargs)
+            finally:
+                _DEPTH.reset(token)
+            outermost = depth == 0
             model = args[0] if args else kwargs.get(first)
             if not outermost or not getattr(model, "extensions", ()):
                 return result
