@@ -69,14 +69,19 @@ def _range_text(minimum, maximum, strict_min=False, strict_max=False) -> str:
 
 def integer(value, name: str, *, minimum: int | None = None, maximum: int | None = None) -> int:
     """An integer (Python or numpy) in ``[minimum, maximum]``."""
-    rng = _range_text(minimum, maximum)
-    expected = "an integer" + (f" {rng}" if rng else "")
     if not _is_integer(value):
-        raise InputError(f"{name} must be {expected}, found {describe(value)}")
+        raise InputError(
+            f"{name} must be {_integer_text(minimum, maximum)}, found {describe(value)}"
+        )
     v = int(value)
     if (minimum is not None and v < minimum) or (maximum is not None and v > maximum):
-        raise InputError(f"{name} must be {expected}, found {v}")
+        raise InputError(f"{name} must be {_integer_text(minimum, maximum)}, found {v}")
     return v
+
+
+def _integer_text(minimum, maximum) -> str:
+    rng = _range_text(minimum, maximum)
+    return "an integer" + (f" {rng}" if rng else "")
 
 
 def real(
@@ -90,18 +95,18 @@ def real(
     finite: bool = True,
 ) -> float:
     """A real number (Python or numpy), finite unless ``finite=False``, within the bounds."""
-    rng = _range_text(minimum, maximum, strict_min, strict_max)
+    if _is_real(value):
+        v = float(value)
+        low_bad = minimum is not None and (v <= minimum if strict_min else v < minimum)
+        high_bad = maximum is not None and (v >= maximum if strict_max else v > maximum)
+        if not (math.isnan(v) or (finite and math.isinf(v)) or low_bad or high_bad):
+            return v
+        found = repr(v)
+    else:
+        found = describe(value)
+    rng = _range_text(minimum, maximum, strict_min, strict_max)  # the message only
     expected = ("a finite number" if finite else "a number") + (f" {rng}" if rng else "")
-    if not _is_real(value):
-        raise InputError(f"{name} must be {expected}, found {describe(value)}")
-    v = float(value)
-    if math.isnan(v) or (finite and math.isinf(v)):
-        raise InputError(f"{name} must be {expected}, found {v!r}")
-    low_bad = minimum is not None and (v <= minimum if strict_min else v < minimum)
-    high_bad = maximum is not None and (v >= maximum if strict_max else v > maximum)
-    if low_bad or high_bad:
-        raise InputError(f"{name} must be {expected}, found {v!r}")
-    return v
+    raise InputError(f"{name} must be {expected}, found {found}")
 
 
 def probability(value, name: str, *, open_interval: bool = True) -> float:
@@ -171,7 +176,7 @@ def array(value, name: str, *, shape: tuple | None = None) -> np.ndarray:
             "," if len(shape) == 1 else ""
         )
         raise InputError(f"{name} must have shape ({want}), found {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise InputError(f"{name} must have finite entries, found NaN or inf")
     return arr
 
