@@ -27,6 +27,7 @@ __all__ = [
     "checked_initial",
     "first_bad_probability",
     "per_state",
+    "first_minimisers",
     "SMALLEST_PROBABILITY",
 ]
 
@@ -57,7 +58,7 @@ def from_arrays(P, costs: Mapping, start, admissible, actions, layout) -> dict:
     else:
         rows = dense[a_idx, s_idx]
         sums = rows.sum(axis=1)
-    if sums.size and np.max(np.abs(sums - 1.0)) > ROW_SUM_ATOL:
+    if sums.size and np.abs(sums - 1.0).max() > ROW_SUM_ATOL:
         l = int(np.argmax(np.abs(sums - 1.0)))
         raise InputError(
             f"P[{a_idx[l]}][{s_idx[l]}] (action {a_idx[l]} in state {s_idx[l]}) must sum to 1, "
@@ -88,7 +89,7 @@ def _csr_of_dense(rows: np.ndarray) -> sp.csr_array:
     small model's build)."""
     L, S = rows.shape
     if np.count_nonzero(rows) == rows.size:  # no zero entry: each row holds every column
-        columns = np.tile(np.arange(S, dtype=np.int64), L)
+        columns = np.broadcast_to(np.arange(S, dtype=np.int64), (L, S)).ravel()
         return sp.csr_array((rows.ravel(), columns, np.arange(0, L * S + 1, S)), shape=rows.shape)
     r, c = np.nonzero(rows)
     indptr = np.zeros(rows.shape[0] + 1, dtype=np.int64)
@@ -150,8 +151,9 @@ def from_pairs(s_indices, a_indices, P, costs: Mapping, start, actions, layout) 
 
 def _fields(S, s_idx, a_idx, rows, tables, start, actions, A, layout) -> dict:
     if actions is None:
-        actions = tuple(str(a) for a in range(A))
-    actions = validate.texts(actions, "actions")
+        actions = tuple(str(a) for a in range(A))  # "0", "1", ...: names by construction
+    else:
+        actions = validate.texts(actions, "actions")
     if layout is not None:
         validate.instance(layout, "layout", StateLayout)
     if len(actions) != A or a_idx.max() >= len(actions):
@@ -344,6 +346,27 @@ def per_state(ufunc: np.ufunc, q: np.ndarray, starts: np.ndarray, regular: bool)
     for a in range(1, n_actions):
         ufunc(out, q[a::n_actions], out=out)
     return out
+
+
+def first_minimisers(
+    q: np.ndarray, state_of: np.ndarray, starts: np.ndarray, regular: bool
+) -> np.ndarray:
+    """Per state, the index of the first pair that minimises the pair values ``q`` (pairs
+    sorted by state, :func:`per_state`); of a ``regular`` model's ``(S, A)`` grid by
+    ``argmin``, which takes the first.
+
+    Examples
+    --------
+    >>> q = np.array([3.0, 1.0, 2.0, 2.0])
+    >>> first_minimisers(q, np.array([0, 0, 1, 1]), np.array([0, 2]), True).tolist()
+    [1, 2]
+    """
+    if regular and starts.size:
+        return np.argmin(q.reshape(starts.size, -1), axis=1) + starts
+    cand = np.where(
+        q <= per_state(np.minimum, q, starts, regular)[state_of], np.arange(q.size), q.size
+    )
+    return per_state(np.minimum, cand, starts, regular)
 
 
 def checked_initial(initial, n_states: int) -> np.ndarray:

@@ -31,7 +31,7 @@ from secopt.base.tolerances import UNIT_ROUNDOFF
 from secopt.mdp import adapters, arrays
 from secopt.mdp.arrays import SMALLEST_PROBABILITY
 from secopt.mdp.dense import DENSE_MAX_STATES, dense_policy_rows
-from secopt.mdp.layout import StateLayout
+from secopt.mdp.layout import StateLayout, plain_layout
 from secopt.mdp.linalg import policy_rows
 from secopt.mdp.objective import Constraint, Objective
 
@@ -94,14 +94,14 @@ class MDP:
             for name, value in arrays.checked_fields(S, *fields).items():
                 object.__setattr__(self, name, value)
             S = self.n_states
+            validate.integer(self.start, "MDP.start", minimum=0, maximum=S - 1)
         if self.layout is None:
-            object.__setattr__(self, "layout", StateLayout(("state",), (S,)))
+            object.__setattr__(self, "layout", plain_layout(S))
         validate.instance(self.layout, "MDP.layout", StateLayout)
         if self.layout.n_states != S:
             raise InputError(f"MDP.layout covers {self.layout.n_states} states, the model has {S}")
         if self.initial is not None:
             object.__setattr__(self, "initial", arrays.checked_initial(self.initial, S))
-        validate.integer(self.start, "MDP.start", minimum=0, maximum=S - 1)
         validate.instance(self.extensions, "MDP.extensions", tuple)
         object.__setattr__(self, "labels", arrays.checked_labels(self.labels, S))
 
@@ -302,8 +302,7 @@ class MDP:
     # ------------------------------------------------------- pair reductions
     def greedy_pairs(self, q: np.ndarray) -> np.ndarray:
         """Per state, the pair index of the first minimiser of the pair values ``q``."""
-        cand = np.where(q <= self.state_min(q)[self.state_of], np.arange(q.size), q.size)
-        return arrays.per_state(np.minimum, cand, self.state_starts, self.regular)
+        return arrays.first_minimisers(q, self.state_of, self.state_starts, self.regular)
 
     def expected(self, values: np.ndarray) -> np.ndarray:
         """``P @ values``: per pair, the next state's expected ``values`` (a small model's
@@ -325,7 +324,7 @@ class MDP:
         with np.errstate(over="ignore", invalid="ignore"):
             for name in objective.weights:
                 c += objective.cost_weight(name) * self.metrics[name]
-        if not np.all(np.isfinite(c)):
+        if not np.isfinite(c).all():
             l = int(np.flatnonzero(~np.isfinite(c))[0])
             raise InputError(
                 f"objective weights {dict(objective.weights)} times the metrics overflow at "

@@ -10,14 +10,14 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Mapping
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 
 from secopt.base import validate
 from secopt.base.errors import InputError
 
-__all__ = ["StateLayout"]
+__all__ = ["StateLayout", "plain_layout"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -139,3 +139,17 @@ class StateLayout:
                 f"values must have {self.n_states} rows (one per state), found shape {values.shape}"
             )
         return values.reshape(self.shape + values.shape[1:])
+
+
+@lru_cache(maxsize=256)
+def plain_layout(n_states: int) -> StateLayout:
+    """The default layout of ``n_states`` states, one coordinate ``"state"``: one shared
+    object per size (a layout is immutable; building and checking one is a tenth of a
+    small model's build).
+
+    Examples
+    --------
+    >>> plain_layout(3).names, plain_layout(3).shape, plain_layout(3) is plain_layout(3)
+    (('state',), (3,), True)
+    """
+    return StateLayout(("state",), (n_states,))

@@ -102,3 +102,34 @@ def test_the_dense_build_skips_no_check_the_full_one_makes(seed):
         np.testing.assert_array_equal(fast.action_of, m.action_of)
         for k in costs:
             np.testing.assert_array_equal(fast.metrics[k], m.metrics[k])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_per_state_reductions_match_a_loop_over_states(seed):
+    """``per_state`` and ``first_minimisers`` (strided and ``argmin`` on a regular grid,
+    ``reduceat`` otherwise) against a Python loop over each state's pairs, with ties
+    (values drawn from three levels): the minimum, the maximum and the first minimiser."""
+    from secopt.mdp.arrays import first_minimisers, per_state
+
+    rng = np.random.default_rng(seed)
+    S, A = 6, 3
+    for regular in (True, False):
+        counts = np.full(S, A) if regular else rng.integers(1, A + 1, S)
+        state_of = np.repeat(np.arange(S), counts)
+        starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
+        q = rng.integers(0, 3, state_of.size).astype(float)
+        pairs = [np.flatnonzero(state_of == s) for s in range(S)]
+        assert per_state(np.minimum, q, starts, regular).tolist() == [q[p].min() for p in pairs]
+        assert per_state(np.maximum, q, starts, regular).tolist() == [q[p].max() for p in pairs]
+        first = [int(p[np.flatnonzero(q[p] == q[p].min())[0]]) for p in pairs]
+        assert first_minimisers(q, state_of, starts, regular).tolist() == first
+
+
+def test_models_of_one_size_share_their_default_layout():
+    """The default layout (one coordinate ``"state"``) is immutable, so models of one size
+    share one object; a given layout is the model's own."""
+    P = np.full((1, 3, 3), 1 / 3)
+    a, b = MDP.from_arrays(P, {"c": np.ones((3, 1))}), MDP.from_arrays(P, {"c": np.zeros((3, 1))})
+    assert a.layout is b.layout and a.layout.names == ("state",) and a.layout.shape == (3,)
+    own = StateLayout(("n",), (3,))
+    assert MDP.from_arrays(P, {"c": np.ones((3, 1))}, layout=own).layout is own
