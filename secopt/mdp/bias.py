@@ -217,7 +217,7 @@ def _needs_care(times: np.ndarray) -> bool:
     """Whether expected passage times ``times`` (from the LU) say the LU lost digits: one
     past :data:`~secopt.mdp.gth.CAREFUL_TIME`, or one that came out non-finite or
     negative (module docstring, "Long passages")."""
-    return not (np.isfinite(times).all() and times.min() >= 0.0) or times.max() > CAREFUL_TIME
+    return not (times.min() >= 0.0 and times.max() <= CAREFUL_TIME)  # NaN compares False
 
 
 def _careful(Ppi, cpi, classes, refs, g, h):

@@ -53,6 +53,7 @@ Closed classes
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import numpy as np
@@ -115,7 +116,7 @@ def dense_policy_rows(P: np.ndarray, starts: np.ndarray, weights: np.ndarray) ->
     [[0.75, 0.25], [0.0, 1.0]]
     """
     chosen = np.flatnonzero(weights)
-    if chosen.size == starts.size and np.all(weights[chosen] == 1.0):
+    if chosen.size == starts.size and (weights[chosen] == 1.0).all():
         return P[chosen]  # one pair per state with probability one (sorted by state)
     return np.add.reduceat(weights[:, None] * P, starts, axis=0)
 
@@ -173,12 +174,11 @@ def dense_factors(M, order: np.ndarray, sparse: Callable):
     """
     A = (M if isinstance(M, np.ndarray) else M.toarray())[order[:, None], order]
     n = A.shape[0]
-    unswapped = np.arange(n, dtype=np.int32)
-    halving = np.ldexp(1.0, -np.arange(n))[:, None]  # row i times 2^-i: exact (docstring)
+    unswapped, halving = _unswapped_halving(n)
     for transposed in (True, False):
-        lu, piv, info = lapack.dgetrf(halving * (A.T if transposed else A))
-        if info == 0 and np.array_equal(piv, unswapped):
-            return _solver(lu, piv, order, transposed, halving[:, 0])
+        lu, piv, info = lapack.dgetrf(halving[:, None] * (A.T if transposed else A))
+        if info == 0 and (piv == unswapped).all():
+            return _solver(lu, piv, order, transposed, halving)
     lu, piv, info = lapack.dgetrf(A)  # partial pivoting, certified per solve
     if info > 0:
         return sparse()
@@ -201,6 +201,16 @@ def dense_factors(M, order: np.ndarray, sparse: Callable):
         return cache["sparse"](b, trans)
 
     return solve
+
+
+@functools.lru_cache(maxsize=DENSE_MAX_STATES)
+def _unswapped_halving(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """LAPACK's pivots of a factorisation that swaps no row of ``n``, and the row scales
+    ``2^-i`` (module docstring), read-only: each system of ``n`` rows uses the same."""
+    unswapped, halving = np.arange(n, dtype=np.int32), np.ldexp(1.0, -np.arange(n))
+    unswapped.setflags(write=False)
+    halving.setflags(write=False)
+    return unswapped, halving
 
 
 def _unordered(x: np.ndarray, order: np.ndarray) -> np.ndarray:

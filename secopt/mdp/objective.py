@@ -255,6 +255,8 @@ def bound_rows(constraints: Iterable[Constraint] | Constraint) -> list[BoundRow]
     """
     if isinstance(constraints, Constraint):
         constraints = (constraints,)
+    if isinstance(constraints, tuple) and not constraints:
+        return []
     if isinstance(constraints, (str, bytes, Mapping)) or not isinstance(constraints, Iterable):
         raise InputError(
             f"constraints must be a Constraint or a sequence of them, found {validate.describe(constraints)}"
@@ -281,6 +283,8 @@ def merged_constraints(constraints) -> tuple[tuple[Constraint, ...], str | None]
     >>> cons, note
     ((Constraint(metric='d', at_most=4.0, at_least=None), Constraint(metric='e', at_most=None, at_least=1.0)), 'the 3 constraints are merged into 2: one bound per metric and sense, the tightest')
     """
+    if isinstance(constraints, tuple) and not constraints:  # no constraint: nothing to merge
+        return (), None
     rows = bound_rows(constraints)
     given = len((constraints,) if isinstance(constraints, Constraint) else tuple(constraints))
     tightest: dict[str, dict[float, float]] = {}
