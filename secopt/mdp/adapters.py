@@ -156,8 +156,9 @@ def quantecon_pairs(ddp) -> tuple:
 
 
 def gymnasium_pairs(env, terminal: str = "absorb") -> dict:
-    """``s_indices, a_indices, P, reward, start`` of a gymnasium toy-text environment
-    (module docstring).
+    """:meth:`MDP.from_pairs`' arguments (``s_indices, a_indices, P, costs, start,
+    actions, labels``) of a gymnasium toy-text environment (module docstring): the metric
+    ``"reward"``, the label ``"terminated"`` on the absorbing state.
 
     Examples
     --------
@@ -170,8 +171,10 @@ def gymnasium_pairs(env, terminal: str = "absorb") -> dict:
     ...     initial_state_distrib = np.array([1.0, 0.0])
     ...     unwrapped = property(lambda self: self)
     >>> fields = gymnasium_pairs(Env())
-    >>> fields["P"].toarray().tolist()[1], fields["reward"].tolist()
+    >>> fields["P"].toarray().tolist()[1], fields["costs"]["reward"].tolist()
     ([0.0, 0.0, 1.0], [0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    >>> fields["actions"], fields["labels"]
+    (('0', '1'), {'terminated': [2]})
     """
     if terminal not in TERMINAL_RULES:
         raise InputError(
@@ -225,25 +228,28 @@ def gymnasium_pairs(env, terminal: str = "absorb") -> dict:
     P = sp.csr_array((np.asarray(probs, dtype=float), (rows, cols)), shape=(pair, n))
     start = np.zeros(n)
     start[:S] = initial
+    a_idx = np.asarray(a_list)
     return {
         "s_indices": np.asarray(s_list),
-        "a_indices": np.asarray(a_list),
+        "a_indices": a_idx,
         "P": P,
-        "reward": np.asarray(rewards),
+        "costs": {"reward": np.asarray(rewards)},
         "start": start,
+        "actions": tuple(str(a) for a in range(int(a_idx.max()) + 1)),
+        "labels": {"terminated": [n - 1]} if absorb else {},
     }
 
 
 def storm_pairs(model) -> dict:
-    """``s_indices, a_indices, P, metrics, labels, start, actions`` of a stormpy sparse MDP
-    or DTMC (module docstring).
+    """:meth:`MDP.from_pairs`' arguments (``s_indices, a_indices, P, costs, labels, start,
+    actions``) of a stormpy sparse MDP or DTMC (module docstring): a metric per reward model.
 
     Examples
     --------
     >>> import stormpy, stormpy.examples.files as files                # doctest: +SKIP
     >>> prog = stormpy.parse_prism_program(files.prism_mdp_coin_2_2)   # doctest: +SKIP
     >>> f = storm_pairs(stormpy.build_model(prog))                     # doctest: +SKIP
-    >>> f["P"].shape, sorted(f["metrics"]), f["labels"]["finished"].sum()  # doctest: +SKIP
+    >>> f["P"].shape, sorted(f["costs"]), f["labels"]["finished"].sum()  # doctest: +SKIP
     ((400, 272), ['steps'], 16)
     """
     matrix = getattr(model, "transition_matrix", None)
@@ -283,7 +289,7 @@ def storm_pairs(model) -> dict:
     else:
         actions = tuple(sorted(set(names)))
         a_idx = np.searchsorted(actions, names)
-    return {"s_indices": s_idx, "a_indices": a_idx, "P": P, "metrics": metrics,
+    return {"s_indices": s_idx, "a_indices": a_idx, "P": P, "costs": metrics,
             "labels": labels, "start": start, "actions": actions}  # fmt: skip
 
 

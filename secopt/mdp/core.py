@@ -235,13 +235,7 @@ class MDP:
         >>> m.n_states                                                  # doctest: +SKIP
         17
         """
-        f = adapters.gymnasium_pairs(env, terminal)
-        actions = tuple(str(a) for a in range(int(f["a_indices"].max()) + 1))
-        labels = {"terminated": [f["P"].shape[1] - 1]} if terminal == "absorb" else {}
-        return cls.from_pairs(
-            f["s_indices"], f["a_indices"], f["P"], {"reward": f["reward"]},
-            start=f["start"], actions=actions, labels=labels,
-        )  # fmt: skip
+        return cls.from_pairs(**adapters.gymnasium_pairs(env, terminal))
 
     @classmethod
     def from_storm(cls, model) -> MDP:
@@ -260,11 +254,7 @@ class MDP:
         >>> solve(m, Objective({"steps": 1.0}), until="finished").objective  # doctest: +SKIP
         48.0
         """
-        f = adapters.storm_pairs(model)
-        return cls.from_pairs(
-            f["s_indices"], f["a_indices"], f["P"], f["metrics"], start=f["start"],
-            actions=f["actions"], labels=f["labels"],
-        )  # fmt: skip
+        return cls.from_pairs(**adapters.storm_pairs(model))
 
     @property
     def start_distribution(self) -> np.ndarray:
