@@ -27,6 +27,7 @@ __all__ = [
     "checked_initial",
     "first_bad_probability",
     "per_state",
+    "csr_of_dense",
     "first_minimisers",
     "SMALLEST_PROBABILITY",
 ]
@@ -80,13 +81,20 @@ def from_arrays(P, costs: Mapping, start, admissible, actions, layout) -> dict:
         raise InputError(f"P[{a_idx[l]}][{s_idx[l]}] (action {a_idx[l]} in state {s_idx[l]}) {why}")
     # every field is now as MDP.__post_init__ would check it: pairs from a mask's nonzeros
     # (sorted by state, then action), rows finite, summing to 1, with no bad entry
-    fields = _fields(S, s_idx, a_idx, _csr_of_dense(rows), tables, start, actions, A, layout)
-    return {**fields, "_dense": rows}
+    fields = _fields(S, s_idx, a_idx, None, tables, start, actions, A, layout)
+    return {**fields, "_dense": rows}  # the rows stand for P (MDP.__post_init__)
 
 
-def _csr_of_dense(rows: np.ndarray) -> sp.csr_array:
-    """The canonical CSR of a dense matrix, without scipy's COO detour (which is most of a
-    small model's build)."""
+def csr_of_dense(rows: np.ndarray) -> sp.csr_array:
+    """The canonical CSR of a dense matrix (sorted, no stored zeros), without scipy's COO
+    detour: ``P`` of a model built by :func:`from_arrays` (``MDP.P``).
+
+    Examples
+    --------
+    >>> P = csr_of_dense(np.array([[0.5, 0.5], [0.0, 1.0]]))
+    >>> P.indices.tolist(), P.indptr.tolist(), P.has_canonical_format
+    ([0, 1, 1], [0, 2, 3], True)
+    """
     L, S = rows.shape
     if np.count_nonzero(rows) == rows.size:  # no zero entry: each row holds every column
         columns = np.broadcast_to(np.arange(S, dtype=np.int64), (L, S)).ravel()
@@ -176,7 +184,7 @@ def _fields(S, s_idx, a_idx, rows, tables, start, actions, A, layout) -> dict:
         n_states=S,
         state_of=np.asarray(s_idx, dtype=np.int64),
         action_of=np.asarray(a_idx, dtype=np.int64),
-        P=rows if isinstance(rows, sp.csr_array) else sp.csr_array(rows),
+        P=rows if rows is None or isinstance(rows, sp.csr_array) else sp.csr_array(rows),
         metrics=tables,
         start=start,
         actions=tuple(actions),

@@ -81,20 +81,24 @@ class MDP:
     initial: np.ndarray | None = None
     extensions: tuple = ()
     labels: Mapping[str, np.ndarray] = dataclasses.field(default_factory=dict)
-    #: ``P``'s rows as a dense array, checked with the pairs and the metrics by
-    #: :func:`secopt.mdp.arrays.from_arrays`; a small model keeps them (:attr:`_P_dense`)
+    #: ``P``'s rows as a dense array (``P`` given as ``None``), checked with the pairs and
+    #: the metrics by :func:`secopt.mdp.arrays.from_arrays`; a small model keeps them
+    #: (:attr:`_P_dense`) and builds its CSR ``P`` on first use (:meth:`__getattr__`)
     _dense: dataclasses.InitVar[np.ndarray | None] = None
 
     def __post_init__(self, _dense: np.ndarray | None = None):
         S = self.n_states
-        if _dense is not None and S <= DENSE_MAX_STATES:
-            object.__setattr__(self, "_P_dense", _dense)  # the cached_property's value
         if _dense is None:  # a small model's build is otherwise half these second checks
             fields = (self.state_of, self.action_of, self.actions, self.P, self.metrics)
             for name, value in arrays.checked_fields(S, *fields).items():
                 object.__setattr__(self, name, value)
             S = self.n_states
             validate.integer(self.start, "MDP.start", minimum=0, maximum=S - 1)
+        elif S <= DENSE_MAX_STATES:  # a small solve reads the dense rows only
+            object.__setattr__(self, "_P_dense", _dense)  # the cached_property's value
+            del self.__dict__["P"]  # a third of the build was the CSR
+        else:
+            object.__setattr__(self, "P", arrays.csr_of_dense(_dense))
         if self.layout is None:
             object.__setattr__(self, "layout", plain_layout(S))
         validate.instance(self.layout, "MDP.layout", StateLayout)
@@ -104,6 +108,14 @@ class MDP:
             object.__setattr__(self, "initial", arrays.checked_initial(self.initial, S))
         validate.instance(self.extensions, "MDP.extensions", tuple)
         object.__setattr__(self, "labels", arrays.checked_labels(self.labels, S))
+
+    def __getattr__(self, name: str):
+        """Called for an attribute not found only: ``P`` of a small model from
+        :meth:`from_arrays`, built from its dense rows (``_dense``) on first use."""
+        if name == "P" and "_P_dense" in self.__dict__:
+            object.__setattr__(self, "P", arrays.csr_of_dense(self.__dict__["_P_dense"]))
+            return self.__dict__["P"]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     # ---------------------------------------------------------- constructors
     @classmethod

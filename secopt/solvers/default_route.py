@@ -157,6 +157,8 @@ def _warmed(model: MDP, cost: np.ndarray, route: Route, work: float, beta=None) 
     operations ``work`` buy (at most :data:`WARM_MAX_SWEEPS`), ended once the greedy
     policy has not changed for :data:`WARM_STABLE` sweeps (module docstring, "Warm
     starts"); ``route`` itself where a Howard step costs less than that."""
+    if work <= WARM_STABLE * model.n_pairs:  # implies the test below (nnz >= n_pairs)
+        return route  # a small model's (work 0), without reading P
     budget = min(WARM_MAX_SWEEPS, int(work / max(model.P.nnz, 1)))
     if budget <= WARM_STABLE:
         return route

@@ -133,3 +133,35 @@ def test_models_of_one_size_share_their_default_layout():
     assert a.layout is b.layout and a.layout.names == ("state",) and a.layout.shape == (3,)
     own = StateLayout(("n",), (3,))
     assert MDP.from_arrays(P, {"c": np.ones((3, 1))}, layout=own).layout is own
+
+
+def test_a_small_dense_model_builds_its_sparse_p_on_first_use():
+    """A model from an ``(A, S, S)`` array of at most ``DENSE_MAX_STATES`` states keeps the
+    dense rows and builds ``P`` only when read: its small solves never read it. ``P`` is
+    then the CSR of the sparse route, bit for bit; a copy, a pickle round trip and
+    ``dataclasses.replace`` keep the model; a larger model holds ``P`` from the start."""
+    import dataclasses
+    import pickle
+
+    from secopt import Objective, solve
+    from secopt.mdp.dense import DENSE_MAX_STATES
+
+    rng = np.random.default_rng(3)
+    P = rng.random((2, 5, 5)) * (rng.random((2, 5, 5)) < 0.6) + np.eye(5)
+    P /= P.sum(axis=2, keepdims=True)
+    costs = {"cost": rng.random((5, 2))}
+    m = MDP.from_arrays(P, costs)
+    solve(m, Objective({"cost": 1.0}))
+    solve(m, Objective({"cost": 1.0}), discount=0.9)
+    assert "P" not in vars(m)  # not read by either solve
+    again = pickle.loads(pickle.dumps(m))
+    ref = MDP.from_arrays([sp.csr_array(a) for a in P], costs).P
+    for model in (m, again, dataclasses.replace(m, start=1)):
+        for name in ("data", "indices", "indptr"):
+            np.testing.assert_array_equal(getattr(model.P, name), getattr(ref, name))
+    assert "P" in vars(m) and m.P is m.P  # built once
+    with pytest.raises(AttributeError, match="no attribute 'nothing'"):
+        assert not hasattr(m, "nothing") and m.nothing
+    S = DENSE_MAX_STATES + 1
+    big = MDP.from_arrays(np.full((1, S, S), 1.0 / S), {"c": np.ones((S, 1))})
+    assert "P" in vars(big) and big.P.nnz == S * S
