@@ -273,7 +273,7 @@ def checked_metrics(metrics, L: int) -> dict[str, np.ndarray]:
 def first_missing(S: int, s_idx: np.ndarray) -> None:
     """Raise naming the first of the ``S`` states without a pair (``s_idx`` sorted), in
     O(L): no array of ``S`` entries is built, as a P of 2^40 columns would need."""
-    if s_idx[0] == 0 and s_idx[-1] == S - 1 and np.count_nonzero(np.diff(s_idx)) == S - 1:
+    if s_idx[0] == 0 and s_idx[-1] == S - 1 and np.count_nonzero(s_idx[1:] != s_idx[:-1]) == S - 1:
         return  # S distinct sorted values in 0..S-1: every state
     states = np.unique(s_idx)
     if states.size == S:
@@ -321,7 +321,7 @@ def first_bad_probability(data: np.ndarray) -> tuple[int, str] | None:
     >>> first_bad_probability(np.array([0.5, 0.0, -0.25]))
     (2, 'has a negative probability -0.25')
     """
-    bad = np.flatnonzero((data < SMALLEST_PROBABILITY) & (data != 0.0))
+    bad = ((data < SMALLEST_PROBABILITY) & (data != 0.0)).nonzero()[0]
     if bad.size == 0:
         return None
     k = int(bad[0])

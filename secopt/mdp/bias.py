@@ -304,7 +304,7 @@ def unichain_step(
     cpi = model.policy_average(policy, cost)
     r = int(reference) if reference is not None and in_class[reference] else None
     if r is None:
-        r = int(cls[np.argmin(w[cls])])
+        r = int(cls[w[cls].argmin()])
     for _ in range(2):
         keep = np.ones(S)
         keep[r] = 0.0

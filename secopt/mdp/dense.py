@@ -115,7 +115,7 @@ def dense_policy_rows(P: np.ndarray, starts: np.ndarray, weights: np.ndarray) ->
     >>> dense_policy_rows(P, np.array([0, 2]), np.array([0.5, 0.5, 1.0])).tolist()
     [[0.75, 0.25], [0.0, 1.0]]
     """
-    chosen = np.flatnonzero(weights)
+    chosen = weights.nonzero()[0]
     if chosen.size == starts.size and (weights[chosen] == 1.0).all():
         return P[chosen]  # one pair per state with probability one (sorted by state)
     return np.add.reduceat(weights[:, None] * P, starts, axis=0)

@@ -110,7 +110,7 @@ def randomized_states(
     under the policy (a transient start that randomizes counts too)."""
     mixed = policy.max(axis=1) < 1.0 - RANDOMIZED_TOL
     if not mixed.any():  # a deterministic policy
-        return np.flatnonzero(mixed)
+        return mixed.nonzero()[0]
     seen = distribution > 0
     if model is not None and np.any(mixed & ~seen):
         support = np.flatnonzero(model.start_distribution > 0)

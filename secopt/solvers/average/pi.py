@@ -148,7 +148,7 @@ def _gain_and_bias(model: MDP, pol, cost, objective: Objective, weight, referenc
         return g, h, ev, reference
     law, gain, h, cls = step
     ev = law_evaluation(model, pol, law, cls)
-    return np.full(model.n_states, gain), h, ev, int(np.argmax(law))
+    return np.full(model.n_states, gain), h, ev, int(law.argmax())
 
 
 def _gain_scale(g: np.ndarray, cost: np.ndarray) -> float:
