@@ -136,19 +136,22 @@ def gth_factor(Q: sp.sparray, exits: np.ndarray):
             return np.full(b.shape, np.inf)
         B = b.reshape(n, -1)[order]
         both = np.hstack([np.maximum(B, 0.0), np.maximum(-B, 0.0)])
-        if small and trans:  # M^T = U^T L^T: U^T lower, L^T unit upper
-            x2 = _substitute(Ld.T, _substitute(Ud.T, both, lower=True), lower=False, unit=True)
-        elif small:
-            x2 = _substitute(Ud, _substitute(Ld, both, lower=True, unit=True), lower=False)
-        elif trans:  # M^T = U^T L^T
-            y = spla.spsolve_triangular(sp.csr_array(U.T), both, lower=True)
-            x2 = spla.spsolve_triangular(sp.csr_array(L.T), y, lower=False, unit_diagonal=True)
-        else:
-            y = spla.spsolve_triangular(L, both, lower=True, unit_diagonal=True)
-            x2 = spla.spsolve_triangular(U, y, lower=False)
-        m = B.shape[1]
-        out = np.empty((n, m))
-        out[order] = x2[:, :m] - x2[:, m:]
+        # a passage past the floating-point range overflows to inf (and inf - inf to NaN),
+        # which the callers read as such: no numpy warning reaches the user
+        with np.errstate(over="ignore", invalid="ignore"):
+            if small and trans:  # M^T = U^T L^T: U^T lower, L^T unit upper
+                x2 = _substitute(Ld.T, _substitute(Ud.T, both, lower=True), lower=False, unit=True)
+            elif small:
+                x2 = _substitute(Ud, _substitute(Ld, both, lower=True, unit=True), lower=False)
+            elif trans:  # M^T = U^T L^T
+                y = spla.spsolve_triangular(sp.csr_array(U.T), both, lower=True)
+                x2 = spla.spsolve_triangular(sp.csr_array(L.T), y, lower=False, unit_diagonal=True)
+            else:
+                y = spla.spsolve_triangular(L, both, lower=True, unit_diagonal=True)
+                x2 = spla.spsolve_triangular(U, y, lower=False)
+            m = B.shape[1]
+            out = np.empty((n, m))
+            out[order] = x2[:, :m] - x2[:, m:]
         return out.reshape(b.shape)
 
     return solve
