@@ -24,6 +24,7 @@ __all__ = [
     "UserCodeError",
     "InfeasibleError",
     "SolverError",
+    "BiasOverflowError",
     "CrosscheckError",
     "ClusterError",
     "TruncationWarning",
@@ -80,6 +81,13 @@ class SolverError(SecoptError):
     """The numerical solver did not return a trustworthy optimum."""
 
     exit_code = 4
+
+
+class BiasOverflowError(SolverError):
+    """A policy's bias (relative values) is past the floating-point range: its chain leaves
+    a set of states once in more than 1e308 steps, so no double holds the expected costs
+    until then. Another start of policy iteration, or a method that needs no bias, may
+    still answer (:func:`secopt.solvers.average.routes.run_pi`)."""
 
 
 class CrosscheckError(SecoptError):

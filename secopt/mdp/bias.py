@@ -46,7 +46,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csg
 
-from secopt.base.errors import SolverError
+from secopt.base.errors import BiasOverflowError, SolverError
 from secopt.base.tolerances import LAW_CHECK_RTOL
 from secopt.mdp.core import MDP
 from secopt.mdp.dense import DENSE_MAX_STATES
@@ -201,7 +201,7 @@ def gain_and_bias(
     if _needs_care(times) or (times_T is not None and _needs_care(times_T)):
         g, h = _careful(Ppi, cpi, classes, refs, g, h)
     if not (np.all(np.isfinite(g)) and np.all(np.isfinite(h))):
-        raise SolverError(
+        raise BiasOverflowError(
             "policy evaluation: the bias is not finite in double precision (a passage "
             "past the floating-point range: a queue that drifts back from a state once "
             "in 1e400 steps); use method 'rvi' or 'lp'"

@@ -20,8 +20,10 @@ runs (:func:`average_route`):
    :data:`EVALUATION_SWEEPS` products with :math:`P_\pi`), RVI runs on from the probe's
    values; otherwise policy iteration with GMRES evaluations
    (:mod:`secopt.mdp.krylov`). A model whose optimal gain RVI finds not constant
-   (multichain) falls back to policy iteration, which answers it; a policy-iteration step
-   whose bias passes the floating-point range falls back to RVI.
+   (multichain) falls back to policy iteration, which answers it; policy iteration
+   that reaches a policy whose bias passes the floating-point range starts again from
+   RVI's sweeps (:func:`secopt.solvers.average.routes.run_pi`), and where that fails
+   too the default falls back to RVI.
 
 Discounted
     The same test of the factors decides between policy iteration and value iteration
@@ -244,8 +246,8 @@ def run_default(model: MDP, objective: Objective, route: Route, runs: dict, **kw
     route in ``result.solver.route``. Either method's failure falls back to the other,
     which says so: RVI refuses a multichain or slowly mixing model, which policy
     iteration answers; policy iteration fails where a policy's bias passes the
-    floating-point range (a queue that drifts back from its top once in 1e400 steps),
-    which RVI does not need; value iteration that has not met its rule within its sweeps
+    floating-point range (a queue that drifts back from its top once in 1e400 steps)
+    from every start it tries, which RVI does not need; value iteration that has not met its rule within its sweeps
     leaves the discounted model to policy iteration."""
     other = next(name for name in runs if name != route.method)
     try:

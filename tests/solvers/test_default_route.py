@@ -12,6 +12,7 @@ import pytest
 import scipy.sparse as sp
 
 from secopt import MDP, Objective, solve
+from secopt.base.errors import BiasOverflowError
 from tests.textbook import random_sparse, rate_queue, service_queue
 
 
@@ -59,17 +60,29 @@ def test_a_queue_keeps_direct_policy_iteration():
     assert r.objective == pytest.approx(solve(m, O, method="lp").objective, rel=1e-12)
 
 
-def test_a_policy_whose_bias_overflows_falls_back_to_rvi():
-    """The queue at B = 600: policy iteration's second policy serves at 0.8 below 584 and
-    never at 595 and above, so the chain leaves its low states once in about
-    (0.44 / 0.09)^584 ~ 1e400 steps before the full buffer absorbs it: its bias is past
-    the floating-point range, and RVI answers (the optimum of the LP, a second algorithm)."""
-    m = rate_queue(600, 5.0)
-    with pytest.raises(Exception, match="floating-point range"):
+@pytest.mark.filterwarnings("error::RuntimeWarning")  # the overflow stays inside
+def test_a_policy_whose_bias_overflows_restarts_policy_iteration(monkeypatch):
+    """The queue at B = 600: policy iteration's second policy from the costs' greedy start
+    serves at 0.8 below 584 and never at 595 and above, so the chain leaves its low states
+    once in about (0.44 / 0.09)^584 ~ 1e400 steps before the full buffer absorbs it: its
+    bias is past the floating-point range. Policy iteration starts again from the greedy
+    policy of RVI sweeps and answers the optimum of the LP (a second algorithm); without
+    restarts (a budget of 0 sweeps) it raises, and the default falls back to RVI. At
+    B = 450 the overflow happens inside GTH's substitutions, which numpy would warn of."""
+    import secopt.solvers.average.routes as routes
+
+    for B in (450, 600):
+        m = rate_queue(B, 5.0)
+        lp = solve(m, O, method="lp").objective
+        for r in (solve(m, O, method="pi"), solve(m, O)):
+            assert r.method == "pi" and any("started again" in n for n in r.notes)
+            assert r.objective == pytest.approx(lp, rel=1e-12)
+    monkeypatch.setattr(routes, "RESTART_MAX_SWEEPS", 0)
+    with pytest.raises(BiasOverflowError, match="floating-point range"):
         solve(m, O, method="pi")
     r = solve(m, O)
     assert r.method == "rvi" and "so rvi answered" in r.solver.route
-    assert r.objective == pytest.approx(solve(m, O, method="lp").objective, rel=1e-12)
+    assert r.objective == pytest.approx(lp, rel=1e-12)
 
 
 def test_a_small_model_keeps_policy_iteration():

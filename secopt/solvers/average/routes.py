@@ -2,7 +2,12 @@ r"""How each average-cost method answers any finite model: the runs of the metho
 
 ``pi``
     Multichain Howard policy iteration (:mod:`secopt.solvers.average.pi`), exact on every
-    model, multichain included.
+    model, multichain included. Where a policy it reaches has a bias past the
+    floating-point range (:class:`~secopt.base.errors.BiasOverflowError`: a queue whose
+    chain drifts back from its top once in 1e400 steps), it starts again from the greedy
+    policy of relative value iteration's sweeps, :data:`RESTART_SWEEPS` of them, then four
+    times as many, until a start's iteration ends or the sweeps meet RVI's rule; a note
+    says so. Near the optimum the biases are those of good policies, which drift back.
 ``rvi``
     Relative value iteration (:mod:`secopt.solvers.average.rvi`); it needs a constant
     optimal gain and refuses a model whose gain depends on the start, naming ``pi`` and
@@ -40,8 +45,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from secopt.base.errors import SolverError
-from secopt.base.tolerances import DUALITY_GAP_TOL
+from secopt.base.errors import BiasOverflowError, SolverError
+from secopt.base.tolerances import DUALITY_GAP_TOL, RVI_TOL
 from secopt.mdp.bias import gain_and_bias
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import reachable, recurrent_classes
@@ -51,17 +56,46 @@ from secopt.solvers.average.cmdp.certify import bounds_of, duality_check
 from secopt.solvers.average.lp import UnattainedValue, lp_result
 from secopt.solvers.average.multichain_lp import solve_multichain_lp
 from secopt.solvers.average.pi import improve_policy, pi_result
-from secopt.solvers.average.rvi import rvi_result
+from secopt.solvers.average.rvi import TAU, bellman_q, bellman_sweep, rvi_result
 from secopt.solvers.crosscheck import crosscheck
 from secopt.solvers.parts import merge_equalities
 from secopt.solvers.result import StationaryResult, stationary_result
 
-__all__ = ["run_pi", "run_rvi", "run_lp", "run_all", "with_gain"]
+__all__ = ["run_pi", "run_rvi", "run_lp", "run_all", "with_gain", "RESTART_SWEEPS"]
+
+#: RVI sweeps before policy iteration's first restart (module docstring, ``pi``); each
+#: further restart sweeps four times as far, at most :data:`RESTART_MAX_SWEEPS` in all
+RESTART_SWEEPS = 64
+RESTART_MAX_SWEEPS = 65_536
 
 
 def run_pi(model: MDP, objective: Objective, constraints=(), **options) -> StationaryResult:
     """The ``pi`` method (module docstring)."""
-    return with_gain(pi_result(model, objective, **options), objective)
+    try:
+        return with_gain(pi_result(model, objective, **options), objective)
+    except BiasOverflowError as exc:
+        first = exc
+    cost = model.cost(objective)
+    h, swept, target = np.zeros(model.n_states), 0, RESTART_SWEEPS
+    converged = False
+    while not converged and swept < RESTART_MAX_SWEEPS:
+        while swept < target and not converged:  # transformed RVI sweeps (rvi_result's)
+            Th = bellman_sweep(model, model.P, cost, h, TAU)
+            D = Th - h
+            converged = D.max() - D.min() <= RVI_TOL * max(1.0, abs(0.5 * (D.max() + D.min())))
+            h, swept = Th - Th[model.start], swept + 1
+        start = model.deterministic(model.action_of[model.greedy_pairs(bellman_q(model, cost, h))])
+        try:
+            res = pi_result(model, objective, **{**options, "initial": start})
+        except BiasOverflowError:
+            target *= 4
+            continue
+        note = (
+            "policy iteration reached a policy whose bias is past the floating-point range, "
+            f"so it started again from the greedy policy of {swept} RVI sweeps"
+        )
+        return with_gain(res.replace(notes=res.notes + (note,)), objective)
+    raise first
 
 
 def run_rvi(model: MDP, objective: Objective, constraints=(), **options) -> StationaryResult:
