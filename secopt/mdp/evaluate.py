@@ -109,11 +109,13 @@ def recurrent_classes(P: sp.sparray, start=None) -> list[np.ndarray]:
     if isinstance(P, np.ndarray):
         return closed_classes(P, start)
     P = P if isinstance(P, sp.csr_array) else sp.csr_array(P)
-    if P.nnz and not np.all(P.data != 0):
+    if P.nnz and not (P.data != 0).all():
         P = P.copy()  # the caller's matrix keeps its stored zeros
         P.eliminate_zeros()
     P = graph(P)
     n_comp, label = csg.connected_components(P, directed=True, connection="strong")
+    if n_comp == 1:  # every state reaches every other: one closed class, reached from all
+        return [np.arange(P.shape[0])]
     row = np.repeat(np.arange(P.shape[0]), np.diff(P.indptr))
     leaving = np.zeros(n_comp, dtype=bool)
     cross = label[row] != label[P.indices]

@@ -149,7 +149,9 @@ def envelope_work(M: sp.sparray, order: np.ndarray) -> tuple[float, float]:
     sample_of = np.full(n, -1, dtype=np.int64)
     open_ = first > 0  # a state already reaching the first in the order needs no more
     sample_of[rows[open_]] = np.flatnonzero(open_)
-    hits = np.flatnonzero(sample_of[A.indices] >= 0)  # entries in a sampled state's other line
+    # entries in a sampled state's other line (none to read where every sampled state
+    # already reaches the first in the order: a dense model's)
+    hits = np.flatnonzero(sample_of[A.indices] >= 0) if open_.any() else np.empty(0, np.int64)
     if hits.size:
         owner = np.searchsorted(A.indptr, hits, side="right") - 1
         np.minimum.at(first, sample_of[A.indices[hits]], rank[owner])
