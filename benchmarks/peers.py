@@ -26,8 +26,11 @@ modified PI, discounted only), mdpsolver (C++ modified PI, discounted; where ins
 HiGHS (``scipy.optimize.linprog``) on the occupation LP for the CMDP rows; and the largest
 relative difference of any answer from secopt's (``acc``). A peer is skipped (``-``) where
 it would take hours (pymdptoolbox past 1,000 states on queues and grids, 10,000 elsewhere;
-QuantEcon's sparse LU past 10,000 random states). Not a test: numbers depend on the
-machine. README quotes the table.
+QuantEcon's sparse LU past 10,000 random states). secopt and its hand baselines are timed
+in interleaved rounds (the median of 5 up to 10,000 states, else one; the tiny model's
+200 calls against QuantEcon's, median of 7), after one warming solve: this machine's
+speed varies within minutes, and a slow spell then falls on both sides of a ratio. Not
+a test: numbers depend on the machine. README quotes the table.
 """
 
 from __future__ import annotations
@@ -62,6 +65,22 @@ def cpu(fn, rounds=1):
         out = fn()
         times.append(time.process_time() - t0)
     return float(np.median(times)), out
+
+
+def interleaved(fns, rounds):
+    """``cpu`` of each of ``fns`` (a hand baseline wrapped in :func:`attempt`), the rounds
+    interleaved: each round calls every function once in turn, so a slow spell of the
+    machine (this one's speed varies by 2x within minutes) falls on secopt and its
+    baselines alike and their ratio holds. A function that failed is not called again."""
+    times, outs = [[] for _ in fns], [None] * len(fns)
+    for r in range(rounds):
+        for k, fn in enumerate(fns):
+            if r and outs[k] is None:
+                continue
+            t0 = time.process_time()
+            outs[k] = fn()
+            times[k].append(time.process_time() - t0)
+    return [(float(np.median(t)), out) for t, out in zip(times, outs, strict=True)]
 
 
 # ----------------------------------------------------------------------------- models
@@ -292,18 +311,26 @@ def run_model(name, S, build, criteria):
     P, c, A = build(S)
     S = P.shape[1]
     m = pair_model(P, c, A)
-    rounds = 3 if S <= 10_000 else 1
+    rounds = 5 if S <= 10_000 else 1
     for crit, beta in criteria:
         kw = {} if beta is None else {"discount": beta}
-        t_s, res = cpu(functools.partial(solve, m, O, **kw), rounds)
-        ours = res.objective if beta is None else float(res.values[0])
-        hands = []
-        if beta is None:
-            hands.append(("rvi", *timed(functools.partial(hand_rvi, P, c, A), rounds)))
-        else:
-            hands.append(("vi", *timed(functools.partial(hand_vi, P, c, A, beta), rounds)))
+        solve(m, O, **kw)  # the first call imports and warms what the route uses
+        names = ["rvi" if beta is None else "vi"]
+        fns = [functools.partial(hand_rvi, P, c, A) if beta is None else
+               functools.partial(hand_vi, P, c, A, beta)]  # fmt: skip
         if name in ("queue", "grid") or S <= 2_000:
-            hands.append(("pi", *timed(functools.partial(hand_pi, P, c, A, beta), rounds)))
+            names.append("pi")
+            fns.append(functools.partial(hand_pi, P, c, A, beta))
+        runs = interleaved(
+            [functools.partial(solve, m, O, **kw)] + [functools.partial(attempt, f) for f in fns],
+            rounds,
+        )
+        (t_s, res), timed_hands = runs[0], runs[1:]
+        ours = res.objective if beta is None else float(res.values[0])
+        hands = [
+            (n, t, v) if v is not None else (n, None, None)
+            for n, (t, v) in zip(names, timed_hands, strict=True)
+        ]
         peers = []
         # pymdptoolbox's RVI takes 13 s on the 1,000-state queue and a minute on the grid
         # discounted; past these sizes it would take hours (or 74 GiB at 100,000 states)
@@ -320,7 +347,6 @@ def run_model(name, S, build, criteria):
                 peers.append(
                     ("mdpsolver", *timed(functools.partial(peer_mdpsolver, P, c, A, beta)))
                 )
-        hands = [(n, t, v) for n, t, v in hands]
         row(name, S, crit, t_s, res.method, hands, [(n, t, v) for n, t, v in peers], ours)
 
 
@@ -341,15 +367,11 @@ def run_tiny():
         for _ in range(n):
             DiscreteDP(-C, P.transpose(1, 0, 2), 0.95).solve()
 
+    quantecon()  # warm
     for crit, kw in (("average", {}), ("disc 0.95", {"discount": 0.95})):
         ours(**kw)  # warm
-        t_s, _ = cpu(functools.partial(ours, **kw), 3)
-        peers = []
-        if kw:
-            t_q, _ = cpu(quantecon, 3)
-            peers.append(("quantecon", t_q / n, None))
-        peers = [(p, t, None) for p, t, _ in peers]
-        row("tiny", 5, crit, t_s / n, "pi", [], peers, 0.0)
+        (t_s, _), (t_q, _) = interleaved([functools.partial(ours, **kw), quantecon], 7)
+        row("tiny", 5, crit, t_s / n, "pi", [], [("quantecon", t_q / n, None)], 0.0)
 
 
 def run_cmdp(S=1000):
