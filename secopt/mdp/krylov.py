@@ -58,6 +58,7 @@ __all__ = [
     "sparse_solve",
     "discounted_sweeps",
     "poisson_bias",
+    "median_of",
     "ITERATIVE_MIN_STATES",
     "DIRECT_WORK",
     "WIDE_FRACTION",
@@ -366,3 +367,12 @@ def poisson_bias(Ppi: sp.sparray, law: np.ndarray, excess: np.ndarray) -> np.nda
     # ||I - P + 1 p||_inf <= 3 bounds the operator in the acceptance
     h, ok = _refined_gmres(op, np.asarray(excess, dtype=float), 3.0)
     return h if ok else None
+
+
+def median_of(values: np.ndarray) -> float:
+    """``np.median`` of a non-empty 1-D array, without its dispatch (a tenth of the time)."""
+    ordered = np.sort(values)
+    half = ordered.size // 2
+    return (
+        float(ordered[half]) if ordered.size % 2 else 0.5 * float(ordered[half - 1] + ordered[half])
+    )

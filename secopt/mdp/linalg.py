@@ -62,7 +62,13 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 from secopt.base.errors import InputError
 from secopt.mdp.dense import DENSE_MAX_STATES, dense_factors
-from secopt.mdp.krylov import ITERATIVE_MIN_STATES, envelope_work, iterative_solver, would_fill
+from secopt.mdp.krylov import (
+    ITERATIVE_MIN_STATES,
+    envelope_work,
+    iterative_solver,
+    median_of,
+    would_fill,
+)
 
 __all__ = [
     "factor_m_matrix",
@@ -175,7 +181,7 @@ def _sparse_factors(M, last, ordering: str):
     if transposed:
         M = M.T
     degree = np.diff(M.indptr) + np.bincount(M.indices, minlength=m)
-    hub = degree > max(HUB_DEGREE, HUB_FACTOR * _median(degree))
+    hub = degree > max(HUB_DEGREE, HUB_FACTOR * median_of(degree))
     tail = np.zeros(m, dtype=bool)
     if last is not None:
         tail[last] = True
@@ -272,15 +278,6 @@ def _gathered(indptr: np.ndarray, chosen: np.ndarray) -> tuple[np.ndarray, np.nd
     np.cumsum(lengths, out=gathered[1:])
     source = np.repeat(lo - gathered[:-1], lengths) + np.arange(gathered[-1], dtype=lo.dtype)
     return gathered, source
-
-
-def _median(values: np.ndarray) -> float:
-    """``np.median`` of a non-empty 1-D array, without its dispatch (a tenth of the time)."""
-    ordered = np.sort(values)
-    half = ordered.size // 2
-    return (
-        float(ordered[half]) if ordered.size % 2 else 0.5 * float(ordered[half - 1] + ordered[half])
-    )
 
 
 def _permuted_csc(M: sp.csc_array, order: np.ndarray) -> sp.csc_array:
