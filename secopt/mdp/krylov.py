@@ -45,6 +45,8 @@ Discounted evaluations (:func:`discounted_sweeps`)
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -137,7 +139,7 @@ def envelope_work(M: sp.sparray, order: np.ndarray) -> tuple[float, float]:
     # the other is read from the entries whose index is a sampled state (one pass of
     # a mask over the indices, about a product's cost; the check runs before every
     # factorisation)
-    positions = np.unique(np.linspace(0, n - 1, SAMPLE).astype(np.int64))
+    positions = _sample_positions(n)
     rows = np.asarray(order)[positions]
     first = positions.copy()
     starts, lengths = A.indptr[rows], A.indptr[rows + 1] - A.indptr[rows]
@@ -157,7 +159,16 @@ def envelope_work(M: sp.sparray, order: np.ndarray) -> tuple[float, float]:
         owner = np.searchsorted(A.indptr, hits, side="right") - 1
         np.minimum.at(first, sample_of[A.indices[hits]], rank[owner])
     width = (positions - first).astype(float)
-    return n * float(np.mean(width**2)), float(np.median(width))
+    return n * float(width @ width) / width.size, median_of(width)
+
+
+@functools.lru_cache(maxsize=64)
+def _sample_positions(n: int) -> np.ndarray:
+    """The :data:`SAMPLE` positions of :func:`envelope_work` in an order of ``n`` states,
+    spread evenly, read-only (one array per size: each route and each solve checks)."""
+    positions = np.unique(np.linspace(0, n - 1, SAMPLE).astype(np.int64))
+    positions.setflags(write=False)
+    return positions
 
 
 def iterative_solver(M: sp.sparray, direct):
@@ -268,15 +279,16 @@ def discounted_sweeps(
     reach = beta / (1.0 - beta)
     v = c.copy() if initial is None else np.array(initial, dtype=float).reshape(c.shape)
     spans: list[float] = []
+    c_size = np.abs(c).max(axis=0)
     for _ in range(SWEEP_MAX):
         new = c + beta * (P @ v)
         step = new - v
         lo, hi = step.min(axis=0), step.max(axis=0)
         extrapolated = new + reach * 0.5 * (lo + hi)
-        size = 2.0 * np.abs(extrapolated).max(axis=0) + np.abs(c).max(axis=0)
-        if np.all(reach * 0.5 * (hi - lo) <= KRYLOV_RTOL * size):
+        size = 2.0 * np.abs(extrapolated).max(axis=0) + c_size
+        if (reach * 0.5 * (hi - lo) <= KRYLOV_RTOL * size).all():
             return extrapolated
-        spans.append(float(np.max(hi - lo)))
+        spans.append(float((hi - lo).max()))
         if len(spans) > SWEEP_WINDOW and spans[-1] > SWEEP_SHRINK * spans[-1 - SWEEP_WINDOW]:
             return None  # slow mixing: the Krylov solves take it
         v = new

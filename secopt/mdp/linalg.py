@@ -244,17 +244,17 @@ def policy_rows(P: sp.csr_array, starts: np.ndarray, weights: np.ndarray) -> sp.
     [[0.75, 0.25], [0.0, 1.0]]
     """
     S, n_pairs = starts.size, P.shape[0]
-    chosen = np.flatnonzero(weights)
+    chosen = weights.nonzero()[0]
     if (
         chosen.size == S
         and P.has_canonical_format
-        and np.all(weights[chosen] == 1.0)
-        and np.all(chosen < np.append(starts[1:], n_pairs))
-        and np.all(chosen >= starts)
+        and (weights[chosen] == 1.0).all()
+        and (chosen < np.append(starts[1:], n_pairs)).all()
+        and (chosen >= starts).all()
     ):  # one pair per state, with probability one: its row of P
         indptr, source = _gathered(P.indptr, chosen)
         Ppi = sp.csr_array((P.data[source], P.indices[source], indptr), shape=(S, P.shape[1]))
-        if not np.all(Ppi.data != 0.0):
+        if not (Ppi.data != 0.0).all():
             Ppi.eliminate_zeros()  # as the product drops them
     else:
         W = sp.csr_array(

@@ -189,7 +189,7 @@ def _vi(model, cost, beta, tol=VI_EPSILON, max_iter=VI_MAX_ITER, initial=None):
         new = model.state_min(cost + beta * model.expected(v))
         diff = new - v
         v = new
-        if beta == 0.0 or np.ptp(diff) < eps * (1.0 - beta) / beta:
+        if beta == 0.0 or diff.max() - diff.min() < eps * (1.0 - beta) / beta:
             pol, _ = _greedy(model, cost + beta * model.expected(v), None)
             exact = discounted_values(model, pol, cost, beta, initial=v)
             slack = _slack(model, cost, beta, exact)
