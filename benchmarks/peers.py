@@ -29,7 +29,8 @@ it would take hours (pymdptoolbox past 1,000 states on queues and grids, 10,000 
 QuantEcon's sparse LU past 10,000 random states). secopt and its hand baselines are timed
 in interleaved rounds (the median of 5 up to 10,000 states, else one; the tiny model's
 200 calls against QuantEcon's, median of 7), after one warming solve: this machine's
-speed varies within minutes, and a slow spell then falls on both sides of a ratio. Not
+speed varies within minutes, and a slow spell then falls on both sides of a ratio;
+QuantEcon, the discounted target's peer, runs in the same rounds, the other peers once. Not
 a test: numbers depend on the machine. README quotes the table.
 """
 
@@ -321,11 +322,17 @@ def run_model(name, S, build, criteria):
         if name in ("queue", "grid") or S <= 2_000:
             names.append("pi")
             fns.append(functools.partial(hand_pi, P, c, A, beta))
+        # QuantEcon (the discounted target's peer) runs in the same rounds
+        quantecon = beta is not None and (name != "sparse" or S <= 10_000)
+        if quantecon:
+            fns += [
+                functools.partial(f, P, c, A, beta) for f in (peer_quantecon, peer_quantecon_mpi)
+            ]
         runs = interleaved(
             [functools.partial(solve, m, O, **kw)] + [functools.partial(attempt, f) for f in fns],
             rounds,
         )
-        (t_s, res), timed_hands = runs[0], runs[1:]
+        (t_s, res), timed_hands = runs[0], runs[1 : 1 + len(names)]
         ours = res.objective if beta is None else float(res.values[0])
         hands = [
             (n, t, v) if v is not None else (n, None, None)
@@ -336,12 +343,8 @@ def run_model(name, S, build, criteria):
         # discounted; past these sizes it would take hours (or 74 GiB at 100,000 states)
         if S <= (1_000 if name in ("queue", "grid") else 10_000):
             peers.append(("mdptoolbox", *timed(functools.partial(peer_mdptoolbox, P, c, A, beta))))
-        if beta is not None and (name != "sparse" or S <= 10_000):
-            qe = [
-                timed(functools.partial(f, P, c, A, beta))
-                for f in (peer_quantecon, peer_quantecon_mpi)
-            ]
-            qe = [x for x in qe if x[0] is not None]
+        if quantecon:
+            qe = [x for x in runs[1 + len(names) :] if x[1] is not None]
             peers.append(("quantecon", *(min(qe) if qe else (None, None))))
             if S <= 10_000:
                 peers.append(
