@@ -56,6 +56,8 @@ O = Objective({"cost": 1.0})
 HAND_SWEEPS = 200_000
 #: a hand loop gives up (and shows '-') after this many CPU seconds
 HAND_BUDGET_S = 60.0
+#: a peer's method that takes longer than this is timed once, not in secopt's rounds
+ROUNDS_MAX_S = 2.0
 
 
 def cpu(fn, rounds=1):
@@ -322,12 +324,17 @@ def run_model(name, S, build, criteria):
         if name in ("queue", "grid") or S <= 2_000:
             names.append("pi")
             fns.append(functools.partial(hand_pi, P, c, A, beta))
-        # QuantEcon (the discounted target's peer) runs in the same rounds
+        # QuantEcon (the discounted target's peer) runs in the same rounds, each of its
+        # methods that takes under ROUNDS_MAX_S (its policy iteration factors I - beta P
+        # by a sparse LU that fills in on random graphs: a minute at 10,000 states)
         quantecon = beta is not None and (name != "sparse" or S <= 10_000)
-        if quantecon:
-            fns += [
-                functools.partial(f, P, c, A, beta) for f in (peer_quantecon, peer_quantecon_mpi)
-            ]
+        once = []
+        for f in (peer_quantecon, peer_quantecon_mpi) if quantecon else ():
+            t, v = timed(functools.partial(f, P, c, A, beta))
+            if t is not None and t <= ROUNDS_MAX_S:
+                fns.append(functools.partial(f, P, c, A, beta))
+            elif t is not None:
+                once.append((t, v))
         runs = interleaved(
             [functools.partial(solve, m, O, **kw)] + [functools.partial(attempt, f) for f in fns],
             rounds,
@@ -344,7 +351,7 @@ def run_model(name, S, build, criteria):
         if S <= (1_000 if name in ("queue", "grid") else 10_000):
             peers.append(("mdptoolbox", *timed(functools.partial(peer_mdptoolbox, P, c, A, beta))))
         if quantecon:
-            qe = [x for x in runs[1 + len(names) :] if x[1] is not None]
+            qe = [x for x in runs[1 + len(names) :] + once if x[1] is not None]
             peers.append(("quantecon", *(min(qe) if qe else (None, None))))
             if S <= 10_000:
                 peers.append(
