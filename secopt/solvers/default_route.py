@@ -59,7 +59,7 @@ from secopt.base.tolerances import IMPROVE_RTOL, RVI_TOL
 from secopt.mdp.core import MDP
 from secopt.mdp.krylov import ITERATIVE_MIN_STATES, envelope_work, would_fill
 from secopt.mdp.objective import Objective
-from secopt.solvers.average.rvi import TAU, bellman_sweep
+from secopt.solvers.average.rvi import TAU, relative_sweeps
 
 __all__ = [
     "Route",
@@ -192,17 +192,8 @@ def _probe(model: MDP, cost: np.ndarray):
     RVI's rule (:data:`~secopt.base.tolerances.RVI_TOL`) before: the relative values
     reached (untransformed), the span's contraction per sweep over the second half, the
     last span with the gain estimate ``(span, gain)``, and the sweeps run."""
-    h = np.zeros(model.n_states)
-    spans = []
-    gain = 0.0
-    while len(spans) < PROBE_SWEEPS:
-        Th = bellman_sweep(model, model.P, cost, h, TAU)
-        D = Th - h
-        spans.append(float(D.max() - D.min()))
-        gain = float(0.5 * (D.max() + D.min()))
-        h = Th - Th[model.start]
-        if spans[-1] <= RVI_TOL * max(1.0, abs(gain)):
-            break  # RVI runs on from here: no rate is needed
+    # where the span meets the rule first, RVI runs on from here: no rate is needed
+    h, spans, gain, _ = relative_sweeps(model, cost, np.zeros(model.n_states), PROBE_SWEEPS)
     n, half = len(spans), len(spans) // 2
     if spans[-1] <= 0.0:
         rate = 0.0

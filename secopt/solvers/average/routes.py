@@ -46,7 +46,7 @@ from __future__ import annotations
 import numpy as np
 
 from secopt.base.errors import BiasOverflowError, SolverError
-from secopt.base.tolerances import DUALITY_GAP_TOL, RVI_TOL
+from secopt.base.tolerances import DUALITY_GAP_TOL
 from secopt.mdp.bias import gain_and_bias
 from secopt.mdp.core import MDP
 from secopt.mdp.evaluate import reachable, recurrent_classes
@@ -56,7 +56,7 @@ from secopt.solvers.average.cmdp.certify import bounds_of, duality_check
 from secopt.solvers.average.lp import UnattainedValue, lp_result
 from secopt.solvers.average.multichain_lp import solve_multichain_lp
 from secopt.solvers.average.pi import improve_policy, pi_result
-from secopt.solvers.average.rvi import TAU, bellman_q, bellman_sweep, rvi_result
+from secopt.solvers.average.rvi import TAU, bellman_q, relative_sweeps, rvi_result
 from secopt.solvers.crosscheck import crosscheck
 from secopt.solvers.parts import merge_equalities
 from secopt.solvers.result import StationaryResult, stationary_result
@@ -79,12 +79,10 @@ def run_pi(model: MDP, objective: Objective, constraints=(), **options) -> Stati
     h, swept, target = np.zeros(model.n_states), 0, RESTART_SWEEPS
     converged = False
     while not converged and swept < RESTART_MAX_SWEEPS:
-        while swept < target and not converged:  # transformed RVI sweeps (rvi_result's)
-            Th = bellman_sweep(model, model.P, cost, h, TAU)
-            D = Th - h
-            converged = D.max() - D.min() <= RVI_TOL * max(1.0, abs(0.5 * (D.max() + D.min())))
-            h, swept = Th - Th[model.start], swept + 1
-        start = model.deterministic(model.action_of[model.greedy_pairs(bellman_q(model, cost, h))])
+        h, spans, _, converged = relative_sweeps(model, cost, h, target - swept)  # transformed
+        swept += len(spans)
+        q = bellman_q(model, cost, (1.0 - TAU) * h)  # untransformed, as rvi_result's greedy
+        start = model.deterministic(model.action_of[model.greedy_pairs(q)])
         try:
             res = pi_result(model, objective, **{**options, "initial": start})
         except BiasOverflowError:

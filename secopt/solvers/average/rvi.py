@@ -66,7 +66,7 @@ from secopt.mdp.objective import Objective
 from secopt.solvers.average.pi import improve_policy
 from secopt.solvers.result import SolverInfo, StationaryResult, stationary_result
 
-__all__ = ["rvi_result", "bellman_q", "bellman_sweep", "RVI_MAX_ITER", "TAU"]
+__all__ = ["rvi_result", "bellman_q", "bellman_sweep", "relative_sweeps", "RVI_MAX_ITER", "TAU"]
 
 #: the aperiodicity transform's default weight tau (module docstring)
 TAU = 0.1
@@ -93,6 +93,39 @@ def bellman_sweep(model: MDP, P, cost: np.ndarray, h: np.ndarray, tau: float) ->
     if tau:
         Th += tau * h
     return Th
+
+
+def relative_sweeps(
+    model: MDP, cost: np.ndarray, h: np.ndarray, sweeps: int, tau: float = TAU
+) -> tuple[np.ndarray, list[float], float, bool]:
+    """Up to ``sweeps`` transformed sweeps (:func:`bellman_sweep`) from the transformed
+    relative values ``h``, each referred to the start, ended where the span of
+    ``T h - h`` meets RVI's rule (:data:`~secopt.base.tolerances.RVI_TOL` of the gain
+    estimate, the span's midpoint): the values reached (transformed: ``(1 - tau) h``
+    are the untransformed), each sweep's span, the last gain estimate, and whether the
+    rule was met. What the default route's probe and policy iteration's restart sweep
+    with.
+
+    Examples
+    --------
+    Both states move to each with probability 1/2, at costs 1 and 0: the gain is 1/2.
+
+    >>> m = MDP.from_arrays([[[0.5, 0.5], [0.5, 0.5]]], {"c": [[1.0], [0.0]]})
+    >>> h, spans, gain, met = relative_sweeps(m, m.metrics["c"], np.zeros(2), 100)
+    >>> round(gain, 12), met
+    (0.5, True)
+    """
+    spans: list[float] = []
+    gain = 0.0
+    for _ in range(sweeps):
+        Th = bellman_sweep(model, model.P, cost, h, tau)
+        D = Th - h
+        spans.append(float(D.max() - D.min()))
+        gain = float(0.5 * (D.max() + D.min()))
+        h = Th - Th[model.start]
+        if spans[-1] <= RVI_TOL * max(1.0, abs(gain)):
+            return h, spans, gain, True
+    return h, spans, gain, False
 
 
 def _refuse_slow(span: float, before: float, target: float, it: int, max_iter: int) -> None:
