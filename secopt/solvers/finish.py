@@ -30,11 +30,10 @@ Late binding
 
 from __future__ import annotations
 
-import contextlib
 import contextvars
 import functools
 import inspect
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 
 from secopt.base import providers
 
@@ -49,14 +48,15 @@ def outermost() -> bool:
     return _DEPTH.get() == 0
 
 
-@contextlib.contextmanager
-def inner() -> Iterator[None]:
-    """Run solves inside another: their results are not finished (module docstring)."""
-    token = _DEPTH.set(_DEPTH.get() + 1)
-    try:
-        yield
-    finally:
-        _DEPTH.reset(token)
+class inner:  # noqa: N801 - used as a function: ``with inner():``
+    """Run solves inside another: their results are not finished (module docstring). A
+    plain context manager, not a generator's: every public solve enters one."""
+
+    def __enter__(self) -> None:
+        self._token = _DEPTH.set(_DEPTH.get() + 1)
+
+    def __exit__(self, *exc) -> None:
+        _DEPTH.reset(self._token)
 
 
 @functools.singledispatch
@@ -104,13 +104,9 @@ def finishes(parts: Callable[[dict], tuple]) -> Callable:
 
         @functools.wraps(fn)
         def solve(*args, **kwargs):
-            depth = _DEPTH.get()
-            token = _DEPTH.set(depth + 1)  # inner(), without a generator's cost per call
-            try:
+            outermost = _DEPTH.get() == 0
+            with inner():
                 result = fn(*args, **kwargs)
-            finally:
-                _DEPTH.reset(token)
-            outermost = depth == 0
             model = args[0] if args else kwargs.get(first)
             if not outermost or not getattr(model, "extensions", ()):
                 return result
