@@ -255,9 +255,9 @@ def bound_rows(constraints: Iterable[Constraint] | Constraint) -> list[BoundRow]
     """
     if isinstance(constraints, Constraint):
         constraints = (constraints,)
-    if isinstance(constraints, tuple) and not constraints:
-        return []
-    if isinstance(constraints, (str, bytes, Mapping)) or not isinstance(constraints, Iterable):
+    if not isinstance(constraints, (tuple, list)) and (  # the common containers: no ABC test
+        isinstance(constraints, (str, bytes, Mapping)) or not isinstance(constraints, Iterable)
+    ):
         raise InputError(
             f"constraints must be a Constraint or a sequence of them, found {validate.describe(constraints)}"
         )

@@ -159,9 +159,8 @@ def _warmed(model: MDP, cost: np.ndarray, route: Route, work: float, beta=None) 
     operations ``work`` buy (at most :data:`WARM_MAX_SWEEPS`), ended once the greedy
     policy has not changed for :data:`WARM_STABLE` sweeps (module docstring, "Warm
     starts"); ``route`` itself where a Howard step costs less than that."""
-    if work <= WARM_STABLE * model.n_pairs:  # implies the test below (nnz >= n_pairs)
-        return route  # a small model's (work 0), without reading P
-    budget = min(WARM_MAX_SWEEPS, int(work / max(model.P.nnz, 1)))
+    # a small model's work is 0: its P (built on first use) is not read
+    budget = min(WARM_MAX_SWEEPS, int(work / max(model.P.nnz, 1))) if work > 0 else 0
     if budget <= WARM_STABLE:
         return route
     h, pairs, stable, sweeps = np.zeros(model.n_states), None, 0, 0
@@ -238,8 +237,8 @@ def run_default(model: MDP, objective: Objective, route: Route, runs: dict, **kw
     which says so: RVI refuses a multichain or slowly mixing model, which policy
     iteration answers; policy iteration fails where a policy's bias passes the
     floating-point range (a queue that drifts back from its top once in 1e400 steps)
-    from every start it tries, which RVI does not need; value iteration that has not met its rule within its sweeps
-    leaves the discounted model to policy iteration."""
+    from every start it tries, which RVI does not need; value iteration that has not met
+    its rule within its sweeps leaves the discounted model to policy iteration."""
     other = next(name for name in runs if name != route.method)
     try:
         res = runs[route.method](model, objective, **route.options, **kwargs)
